@@ -1,0 +1,30 @@
+# Two commands on a fresh machine: `make train` and `make test`.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+# Pinned for installing here: any other torch request pulls a CUDA build of several GB.
+TORCH := torch==2.13.0
+ARGS ?=
+
+.PHONY: install train test lint clean
+
+$(BIN)/lunar-dqn: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet "$(TORCH)"
+	$(BIN)/pip install --quiet -e ".[dev]"
+	@touch $@
+
+install: $(BIN)/lunar-dqn
+
+train: install
+	$(BIN)/lunar-dqn train --preset default $(ARGS)
+
+test: install
+	$(BIN)/python -m pytest
+
+lint: install
+	$(BIN)/ruff check src tests benchmarks
+
+clean:
+	rm -rf $(VENV) build src/*.egg-info

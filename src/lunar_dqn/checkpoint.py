@@ -1,0 +1,86 @@
+"""Model files and checkpoints in safetensors: tensors plus JSON metadata, never pickle.
+
+* ``model.safetensors``: ``theta`` ``(K, P)`` with the layer sizes, env and every agent's
+  config in its metadata; enough to act, evaluate and record.
+* ``checkpoint/state.safetensors``: what resume needs (online and target weights, Adam moments,
+  replay memories) with the counters, the episodes in progress and the log marks as JSON.
+
+Both are written atomically. Loading never executes code from the file.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save
+
+from lunar_dqn.config import Config
+from lunar_dqn.errors import ConfigError, ModelFileError
+from lunar_dqn.rundir import write_atomic
+
+MODEL_FORMAT = "lunar-dqn-model/1"
+CHECKPOINT_FORMAT = "lunar-dqn-checkpoint/1"
+
+
+def _write(path: Path, tensors: dict[str, torch.Tensor], fmt: str, meta: dict[str, Any]) -> None:
+    cpu = {name: t.detach().to("cpu").contiguous() for name, t in tensors.items()}
+    header = {"format": fmt, "meta": json.dumps(meta)}
+    write_atomic(path, save(cpu, metadata=header))
+
+
+def _read(path: Path, fmt: str, what: str) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+    if not path.is_file():
+        raise ModelFileError(f"{what} {path} does not exist; give a run directory or a .safetensors file")
+    try:
+        tensors = load_file(str(path))
+        with open(path, "rb") as handle:
+            size = int.from_bytes(handle.read(8), "little")
+            header = json.loads(handle.read(size))
+    except (SafetensorError, OSError, ValueError, UnicodeDecodeError, RuntimeError):
+        raise ModelFileError(f"{what} {path} is truncated or not a safetensors file; "
+                             "retrain, or point at an intact copy") from None
+    metadata = header.get("__metadata__") or {}
+    if metadata.get("format") != fmt:
+        raise ModelFileError(f"{path} is not a lunar-dqn {what} (format {metadata.get('format')!r}, "
+                             f"expected {fmt!r})")
+    try:
+        meta = json.loads(metadata["meta"])
+    except (KeyError, ValueError):
+        raise ModelFileError(f"{what} {path} has corrupt metadata") from None
+    return tensors, meta
+
+
+def save_model(path: Path, theta: torch.Tensor, sizes: tuple[int, ...], configs: list[Config]) -> None:
+    """Write the weights ``theta`` ``(K, P)`` of K agents with what is needed to use them."""
+    meta = {"sizes": list(sizes), "configs": [c.to_dict() for c in configs]}
+    _write(path, {"theta": theta}, MODEL_FORMAT, meta)
+
+
+def load_model(path: Path) -> tuple[torch.Tensor, tuple[int, ...], list[Config]]:
+    """Read a model file: ``theta`` ``(K, P)``, layer sizes, the agents' configs."""
+    tensors, meta = _read(path, MODEL_FORMAT, "model file")
+    try:
+        sizes = tuple(int(s) for s in meta["sizes"])
+        configs = [Config.from_dict(c) for c in meta["configs"]]
+        theta = tensors["theta"]
+    except (KeyError, TypeError, ValueError, ConfigError):
+        raise ModelFileError(f"model file {path} has corrupt metadata") from None
+    expected = sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:], strict=True))
+    if theta.ndim != 2 or theta.shape[1] != expected or theta.shape[0] != len(configs):
+        raise ModelFileError(f"model file {path}: weights of shape {tuple(theta.shape)} do not fit "
+                             f"layers {list(sizes)} for {len(configs)} agents")
+    return theta, sizes, configs
+
+
+def save_checkpoint(path: Path, tensors: dict[str, torch.Tensor], state: dict[str, Any]) -> None:
+    """Write a checkpoint: named tensors plus a JSON-serialisable ``state``."""
+    _write(path, tensors, CHECKPOINT_FORMAT, state)
+
+
+def load_checkpoint(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+    """Read what :func:`save_checkpoint` wrote."""
+    return _read(path, CHECKPOINT_FORMAT, "checkpoint")

@@ -1,0 +1,200 @@
+"""The ``lunar-dqn`` command: parses, calls the Python API, prints. No logic of its own."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any, NoReturn
+
+import numpy as np
+import yaml
+
+from lunar_dqn import config as config_mod
+from lunar_dqn.errors import LunarDQNError
+
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a bad argument on one line (and exits 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _config_args(p: argparse.ArgumentParser) -> None:
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--preset", help="a shipped preset (lunar-dqn config presets); default: default")
+    source.add_argument("--config", metavar="FILE.yaml", help="a YAML file of key: value")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one config key (repeatable), e.g. --set gamma=0.99")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="lunar-dqn", description="Deep Q-Learning on Gymnasium's Lunar Lander.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    t = sub.add_parser("train", help="train with a preset or config, then test the paper's way")
+    _config_args(t)
+    t.add_argument("--seeds", type=int, metavar="N", help="train N agents (seeds S..S+N-1) as one batched population")
+    t.add_argument("--seed", type=int, metavar="S", help="seed of the first agent (config key seed)")
+    t.add_argument("--out", metavar="DIR", help="the run directory (default runs/<preset>-<date>-<time>)")
+    t.add_argument("--device", choices=config_mod.DEVICES, help="cpu, cuda or auto (config key device)")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    e = sub.add_parser("evaluate", help="test a trained model: trials x greedy episodes on unseen seeds")
+    e.add_argument("model", metavar="RUN_DIR|MODEL_FILE")
+    e.add_argument("--trials", type=int, default=10, help="trials (default 10)")
+    e.add_argument("--episodes", type=int, default=100, help="episodes per trial (default 100)")
+    e.add_argument("--epsilon", type=float, default=0.0, help="exploration during the test (default 0)")
+    e.add_argument("--seed", type=int, default=0, help="which fixed set of test seeds (default 0)")
+    e.add_argument("--agent", type=int, help="evaluate only this agent of a population")
+    e.add_argument("--json", action="store_true", help="print the results as JSON")
+
+    r = sub.add_parser("resume", help="continue an interrupted run from its last checkpoint")
+    r.add_argument("run_dir", metavar="RUN_DIR")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    c = sub.add_parser("config", help="show the resolved config, or list the presets")
+    csub = c.add_subparsers(dest="config_command", required=True, parser_class=_Parser)
+    show = csub.add_parser("show", help="print the resolved config as YAML")
+    _config_args(show)
+    csub.add_parser("presets", help="list the shipped presets")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``lunar-dqn`` console script; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return _COMMANDS[args.command](args)
+    except LunarDQNError as exc:
+        print(f"lunar-dqn {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+def _resolve(args: argparse.Namespace) -> config_mod.Config:
+    overrides = config_mod.parse_overrides(args.overrides)
+    if getattr(args, "seed", None) is not None:
+        overrides["seed"] = args.seed
+    if getattr(args, "device", None) is not None:
+        overrides["device"] = args.device
+    return config_mod.make_config(args.preset, args.config, overrides)
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from lunar_dqn.train import default_run_dir, train
+
+    config = _resolve(args)
+    if args.seeds is not None and args.seeds < 1:
+        raise config_mod.ConfigError(f"--seeds {args.seeds} is invalid: expected at least 1")
+    out = args.out or default_run_dir(args.preset or ("custom" if args.config else "default"))
+    with _ProgressBar(not args.no_progress) as bar:
+        result = train(config, out, seeds=args.seeds, progress=bar.update)
+    return _report(result)
+
+
+def _cmd_resume(args: argparse.Namespace) -> int:
+    from lunar_dqn.train import resume
+
+    with _ProgressBar(not args.no_progress) as bar:
+        result = resume(args.run_dir, progress=bar.update)
+    return _report(result)
+
+
+def _report(result: Any) -> int:
+    for note in result.notes:
+        print(note)
+    if result.interrupted:
+        print(f"interrupted: checkpoint saved in {result.run_dir}; continue with "
+              f"`lunar-dqn resume {result.run_dir}`")
+        return EXIT_INTERRUPTED
+    print(f"run directory: {result.run_dir}  ({result.wall_s:.0f} s)")
+    _print_tests(result.tests, result.diverged)
+    return 0
+
+
+def _print_tests(tests: list[dict[str, Any] | None], diverged: list[bool]) -> None:
+    rows = [(k, t) for k, t in enumerate(tests) if t is not None]
+    if rows:
+        t0 = rows[0][1]
+        print(f"test: {t0['trials']} trials x {t0['episodes_per_trial']} episodes, epsilon {t0['epsilon']:g}, "
+              "seeds never used in training")
+    for k, t in rows:
+        trials = " ".join(f"{m:7.1f}" for m in t["trial_means"])
+        print(f"agent {k}: mean {t['mean']:7.1f} ± {t['std']:5.1f}   >=200: {100 * t['share_at_least_200']:5.1f}%   "
+              f"solved: {'yes' if t['solved'] else 'no'}\n  trial means: {trials}")
+    for k, d in enumerate(diverged):
+        if d:
+            print(f"agent {k}: diverged (loss not finite); not tested")
+    if len(rows) > 1:
+        from lunar_dqn.stats import bootstrap_ci, iqm
+
+        means = np.array([t["mean"] for _, t in rows])
+        lo, hi = bootstrap_ci(means)
+        print(f"over {len(rows)} agents: IQM {iqm(means):.1f} (95% bootstrap CI {lo:.1f} to {hi:.1f}), "
+              f"median {np.median(means):.1f}, min {means.min():.1f}, max {means.max():.1f}")
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from lunar_dqn.policy import evaluate, load
+
+    for name in ("trials", "episodes"):
+        if getattr(args, name) < 1:
+            raise config_mod.ConfigError(f"--{name} {getattr(args, name)} is invalid: expected at least 1")
+    if not 0 <= args.epsilon <= 1:
+        raise config_mod.ConfigError(f"--epsilon {args.epsilon} is invalid: expected a value in [0, 1]")
+    if args.seed < 0:
+        raise config_mod.ConfigError(f"--seed {args.seed} is invalid: expected a non-negative integer")
+    policy = load(args.model, agent=args.agent)
+    results = evaluate(policy, args.trials, args.episodes, args.epsilon, args.seed)
+    if args.json:
+        print(json.dumps({"agents": results}))
+    else:
+        _print_tests(results, [False] * len(results))
+    return 0
+
+
+def _cmd_config(args: argparse.Namespace) -> int:
+    if args.config_command == "presets":
+        for name in config_mod.preset_names():
+            print(f"{name:10s} {config_mod.preset_description(name)}")
+        return 0
+    print(yaml.safe_dump(_resolve(args).to_dict(), sort_keys=False), end="")
+    return 0
+
+
+class _ProgressBar:
+    """A tqdm bar fed by :class:`lunar_dqn.train.Progress` updates."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and sys.stderr.isatty()
+        self.bar = None
+
+    def __enter__(self) -> _ProgressBar:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+    def update(self, p: Any) -> None:
+        if not self.enabled:
+            return
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=p.total_units, unit=p.unit,
+                            dynamic_ncols=True, smoothing=0.1)
+        self.bar.n = p.done_units
+        self.bar.set_postfix_str(f"{p.phase} ep {p.episodes} steps {p.env_steps} mean100 {p.mean_reward:.1f} "
+                                 f"eps {p.epsilon:.3f} {p.steps_per_s:.0f} steps/s", refresh=True)
+
+
+_COMMANDS = {"train": _cmd_train, "evaluate": _cmd_evaluate, "resume": _cmd_resume, "config": _cmd_config}
+
+if __name__ == "__main__":
+    sys.exit(main())

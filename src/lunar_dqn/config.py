@@ -1,0 +1,354 @@
+"""What a training run is: one typed, validated, serialisable :class:`Config`.
+
+The dataclass defaults below *are* the ``default`` preset (one place for each default); every
+other preset in ``presets/*.yaml`` lists only what it changes. Names follow the paper where it
+has one (α → ``learning_rate``, γ → ``gamma``, ε_decay → ``epsilon_decay``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from dataclasses import dataclass, field, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from lunar_dqn.errors import ConfigError
+
+EPSILON_SCHEDULES = ("per_episode", "per_step", "linear")
+LOSSES = ("mse", "huber")
+TRUNCATIONS = ("bootstrap", "terminal")
+DEVICES = ("auto", "cpu", "cuda")
+
+# Fields that fix tensor shapes or code paths: every agent of one population must share them.
+# Every other field is a number (or a seed) and may differ between agents.
+SHARED_FIELDS = (
+    "env_id",
+    "env_kwargs",
+    "hidden_sizes",
+    "memory_size",
+    "batch_size",
+    "epsilon_schedule",
+    "double_dqn",
+    "loss",
+    "truncation",
+    "eval_every",
+    "eval_episodes",
+    "eval_epsilon",
+    "test_trials",
+    "test_episodes",
+    "checkpoint_every",
+    "device",
+)
+
+
+@dataclass(frozen=True)
+class Config:
+    """Every hyperparameter of one agent. Built only through :func:`make_config` or
+    :meth:`Config.from_dict`, which validate; units are given per field."""
+
+    # environment
+    env_id: str = field(default="LunarLander-v3", metadata={"help": "Gymnasium env id (discrete actions, vector observation)"})
+    env_kwargs: dict[str, Any] = field(default_factory=dict, metadata={"help": "keyword arguments for gymnasium.make, e.g. gravity, enable_wind, wind_power, turbulence_power"})
+    seed: int = field(default=0, metadata={"help": "seed of this agent: initial weights, exploration, replay sampling, env resets"})
+    # network and optimizer
+    hidden_sizes: tuple[int, ...] = field(default=(256, 128), metadata={"help": "hidden layer widths (ReLU between layers)"})
+    learning_rate: float = field(default=1e-3, metadata={"help": "Adam step size α"})
+    adam_betas: tuple[float, float] = field(default=(0.9, 0.999), metadata={"help": "Adam (β1, β2)"})
+    adam_eps: float = field(default=1e-8, metadata={"help": "Adam ε"})
+    # Q-learning
+    gamma: float = field(default=0.99, metadata={"help": "discount factor γ"})
+    epsilon_schedule: str = field(default="linear", metadata={"help": "per_episode (paper's code), per_step (paper's text) or linear"})
+    epsilon_start: float = field(default=1.0, metadata={"help": "ε_start"})
+    epsilon_min: float = field(default=0.05, metadata={"help": "ε_min (floor)"})
+    epsilon_decay: float = field(default=0.998, metadata={"help": "ε_decay: factor per episode or per step (exponential schedules)"})
+    epsilon_fraction: float = field(default=0.15, metadata={"help": "linear schedule: fraction of the budget over which ε falls to ε_min"})
+    memory_size: int = field(default=50_000, metadata={"help": "replay memory capacity (transitions)"})
+    batch_size: int = field(default=128, metadata={"help": "replay sample size per gradient step"})
+    learning_starts: int = field(default=1_000, metadata={"help": "transitions in memory before learning starts"})
+    train_every: int = field(default=4, metadata={"help": "environment steps between learning phases"})
+    gradient_steps: int = field(default=2, metadata={"help": "gradient steps per learning phase"})
+    target_update: int = field(default=500, metadata={"help": "env steps between target syncs; 0 = no target network (bootstrap from the online net)"})
+    target_tau: float = field(default=1.0, metadata={"help": "1.0 = hard copy; below 1 = Polyak averaging at each sync"})
+    double_dqn: bool = field(default=True, metadata={"help": "choose a' with the online net, value it with the target net"})
+    loss: str = field(default="huber", metadata={"help": "mse or huber (δ = 1)"})
+    max_grad_norm: float = field(default=10.0, metadata={"help": "per-agent gradient norm clip; 0 = none"})
+    truncation: str = field(default="bootstrap", metadata={"help": "time limit: bootstrap through it, or treat as terminal (old gym)"})
+    # budget and stop rules
+    episodes: int | None = field(default=None, metadata={"help": "budget in episodes (exactly one of episodes, env_steps)"})
+    env_steps: int | None = field(default=100_000, metadata={"help": "budget in environment steps"})
+    stop_mean_reward: float | None = field(default=None, metadata={"help": "stop once the 100-episode training mean reaches this (paper's early stop); null = never"})
+    # evaluation, test, checkpoints
+    eval_every: int = field(default=10_000, metadata={"help": "env steps between greedy evaluations; 0 = none"})
+    eval_episodes: int = field(default=10, metadata={"help": "episodes per periodic evaluation"})
+    eval_epsilon: float = field(default=0.0, metadata={"help": "ε used by evaluations and the final test"})
+    test_trials: int = field(default=10, metadata={"help": "final test: number of trials"})
+    test_episodes: int = field(default=100, metadata={"help": "final test: episodes per trial"})
+    checkpoint_every: int = field(default=50, metadata={"help": "episodes between checkpoints (also at exit); 0 = at exit only"})
+    device: str = field(default="auto", metadata={"help": "cpu, cuda or auto (CPU for small networks)"})
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Config:
+        """Build and validate from a mapping of field name to value (unknown keys rejected)."""
+        if not isinstance(data, dict):
+            raise ConfigError(f"a config must be a mapping of key: value, got {type(data).__name__}")
+        known = {f.name: f for f in fields(cls)}
+        values: dict[str, Any] = {}
+        for key, raw in data.items():
+            if key not in known:
+                raise ConfigError(f"unknown config key '{key}'{_suggest(str(key), known)}; "
+                                  "run `lunar-dqn config show` for the valid keys")
+            values[key] = _coerce(key, known[key].type, raw)
+        config = cls(**values)
+        config.validate()
+        return config
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain types only (lists, not tuples), ready for YAML or JSON."""
+        out = dataclasses.asdict(self)
+        out["hidden_sizes"] = list(self.hidden_sizes)
+        out["adam_betas"] = list(self.adam_betas)
+        return out
+
+    def replace(self, **changes: Any) -> Config:
+        """A copy with some fields changed, validated like any other config."""
+        return Config.from_dict({**self.to_dict(), **changes})
+
+    @property
+    def budget(self) -> tuple[str, int]:
+        """("episodes", n) or ("env_steps", n)."""
+        if self.episodes is not None:
+            return "episodes", self.episodes
+        assert self.env_steps is not None
+        return "env_steps", self.env_steps
+
+    def validate(self) -> None:
+        """Raise :class:`ConfigError` naming the first invalid value and its valid range."""
+        c = self
+        _check(bool(c.env_id), "env_id", c.env_id, "a Gymnasium id such as LunarLander-v3")
+        _check(len(c.hidden_sizes) >= 1 and all(h >= 1 for h in c.hidden_sizes), "hidden_sizes",
+               list(c.hidden_sizes), "a list of positive widths, e.g. [256, 128]")
+        _check(0 < c.learning_rate < 1, "learning_rate", c.learning_rate, "in (0, 1)")
+        _check(len(c.adam_betas) == 2 and all(0 <= b < 1 for b in c.adam_betas), "adam_betas",
+               list(c.adam_betas), "two numbers in [0, 1), e.g. [0.9, 0.999]")
+        _check(0 < c.adam_eps < 1, "adam_eps", c.adam_eps, "in (0, 1)")
+        _check(0 <= c.gamma <= 1, "gamma", c.gamma, "in [0, 1]")
+        _check(c.epsilon_schedule in EPSILON_SCHEDULES, "epsilon_schedule", c.epsilon_schedule,
+               f"one of {', '.join(EPSILON_SCHEDULES)}")
+        for name in ("epsilon_start", "epsilon_min", "eval_epsilon"):
+            _check(0 <= getattr(c, name) <= 1, name, getattr(c, name), "in [0, 1]")
+        _check(c.epsilon_min <= c.epsilon_start, "epsilon_min", c.epsilon_min,
+               f"at most epsilon_start ({c.epsilon_start})")
+        _check(0 < c.epsilon_decay <= 1, "epsilon_decay", c.epsilon_decay, "in (0, 1]")
+        _check(0 < c.epsilon_fraction <= 1, "epsilon_fraction", c.epsilon_fraction, "in (0, 1]")
+        _check(c.memory_size >= 1, "memory_size", c.memory_size, "at least 1")
+        _check(1 <= c.batch_size <= c.memory_size, "batch_size", c.batch_size,
+               f"between 1 and memory_size ({c.memory_size})")
+        _check(c.batch_size <= c.learning_starts, "learning_starts", c.learning_starts,
+               f"at least batch_size ({c.batch_size})")
+        _check(c.train_every >= 1, "train_every", c.train_every, "at least 1")
+        _check(c.gradient_steps >= 1, "gradient_steps", c.gradient_steps, "at least 1")
+        _check(c.target_update >= 0, "target_update", c.target_update,
+               "0 (no target network) or a period in env steps")
+        _check(0 < c.target_tau <= 1, "target_tau", c.target_tau, "in (0, 1]")
+        _check(c.loss in LOSSES, "loss", c.loss, f"one of {', '.join(LOSSES)}")
+        _check(c.max_grad_norm >= 0, "max_grad_norm", c.max_grad_norm, "0 (no clipping) or positive")
+        _check(c.truncation in TRUNCATIONS, "truncation", c.truncation,
+               f"one of {', '.join(TRUNCATIONS)}")
+        if (c.episodes is None) == (c.env_steps is None):
+            raise ConfigError("set exactly one budget: episodes or env_steps (set the other to null), "
+                              f"got episodes={c.episodes}, env_steps={c.env_steps}")
+        if c.episodes is not None:
+            _check(c.episodes >= 1, "episodes", c.episodes, "at least 1")
+        if c.env_steps is not None:
+            _check(c.env_steps >= 1, "env_steps", c.env_steps, "at least 1")
+        for name in ("eval_every", "checkpoint_every"):
+            _check(getattr(c, name) >= 0, name, getattr(c, name), "0 (off) or positive")
+        for name in ("eval_episodes", "test_trials", "test_episodes"):
+            _check(getattr(c, name) >= 1, name, getattr(c, name), "at least 1")
+        _check(c.device in DEVICES, "device", c.device, f"one of {', '.join(DEVICES)}")
+        _check(c.seed >= 0, "seed", c.seed, "a non-negative integer")
+
+
+def _check(ok: bool, key: str, value: Any, expected: str) -> None:
+    if not ok:
+        raise ConfigError(f"{key}={value!r} is invalid: expected {expected}")
+
+
+def _suggest(key: str, known: dict[str, Any]) -> str:
+    close = difflib.get_close_matches(key, list(known), n=1)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def _coerce(key: str, annotation: Any, raw: Any) -> Any:
+    """Check one raw YAML value against its field's annotation; return it in the field's type."""
+    kind = str(annotation)
+
+    def fail(expected: str) -> ConfigError:
+        return ConfigError(f"{key}={raw!r} has the wrong type: expected {expected}")
+
+    if "None" in kind and raw is None:
+        return None
+    if kind.startswith("int"):
+        value = _as_number(raw)
+        if value is None or not float(value).is_integer():
+            raise fail("an integer")
+        return int(value)
+    if kind.startswith("float"):
+        value = _as_number(raw)
+        if value is None or not math.isfinite(value):
+            raise fail("a finite number")
+        return float(value)
+    if kind == "bool":
+        if not isinstance(raw, bool):
+            raise fail("true or false")
+        return raw
+    if kind == "str":
+        if not isinstance(raw, str):
+            raise fail("a string")
+        return raw
+    if kind.startswith("dict"):
+        if raw is None:
+            return {}
+        if not isinstance(raw, dict) or not all(isinstance(k, str) for k in raw):
+            raise fail("a mapping of keyword: value")
+        return dict(raw)
+    if kind.startswith("tuple"):
+        item = float if "float" in kind else int
+        if not isinstance(raw, list | tuple) or not raw:
+            raise fail(f"a list of {item.__name__}s")
+        items = [_coerce(key, item.__name__, v) for v in raw]
+        return tuple(items)
+    raise AssertionError(f"unhandled annotation {kind} for {key}")
+
+
+def _as_number(raw: Any) -> float | None:
+    """Numbers, and strings YAML 1.1 leaves unparsed such as '1e-4'; never booleans."""
+    if isinstance(raw, bool):
+        return None
+    if isinstance(raw, int | float):
+        return raw
+    if isinstance(raw, str):
+        try:
+            return float(raw)
+        except ValueError:
+            return None
+    return None
+
+
+# ---------------------------------------------------------------------------------------------
+# presets, files and --set overrides
+
+
+def preset_names() -> list[str]:
+    """Names of the presets shipped in the package."""
+    folder = resources.files("lunar_dqn") / "presets"
+    return sorted(p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def preset_description(name: str) -> str:
+    """The first comment line of a preset file."""
+    text = (resources.files("lunar_dqn") / "presets" / f"{name}.yaml").read_text()
+    first = text.splitlines()[0] if text else ""
+    return first.lstrip("# ").strip()
+
+
+def _preset_values(name: str) -> dict[str, Any]:
+    if name not in preset_names():
+        raise ConfigError(f"unknown preset '{name}'; choose one of: {', '.join(preset_names())}")
+    text = (resources.files("lunar_dqn") / "presets" / f"{name}.yaml").read_text()
+    return _parse_yaml(text, f"preset {name}") or {}
+
+
+def _parse_yaml(text: str, where: str) -> Any:
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{where} is not valid YAML{at}; fix the file's syntax") from None
+
+
+def read_config_file(path: str | Path) -> dict[str, Any]:
+    """Raw values from a YAML config file, or from a run's config.yaml (its first agent)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file {path} does not exist; give the path to a YAML file")
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read config file {path}: {exc}") from None
+    data = _parse_yaml(text, f"config file {path}")
+    if data is None:
+        return {}
+    if isinstance(data, dict) and "agents" in data and isinstance(data["agents"], list):
+        data = data["agents"][0] if data["agents"] else {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"config file {path} must hold a mapping of key: value")
+    return data
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``["gamma=0.99", "hidden_sizes=[64,64]"]`` → mapping; values are parsed as YAML."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set {item!r} is malformed: write key=value, e.g. --set gamma=0.99")
+        out[key.strip()] = _parse_yaml(text, f"--set {item!r}") if text.strip() else None
+    return out
+
+
+def make_config(preset: str | None = None, config_file: str | Path | None = None,
+                overrides: dict[str, Any] | None = None) -> Config:
+    """Resolve a config: defaults ← preset (or file) ← overrides, validated.
+
+    Args:
+        preset: name of a shipped preset (``lunar-dqn config presets``); ``default`` if neither
+            this nor ``config_file`` is given.
+        config_file: a YAML file of key: value (may name a ``preset:`` to start from).
+        overrides: values that win over both, e.g. from ``--set``.
+    """
+    if preset is not None and config_file is not None:
+        raise ConfigError("give either --preset or --config, not both")
+    layers: list[dict[str, Any]] = []
+    if config_file is not None:
+        values = read_config_file(config_file)
+        base = values.pop("preset", None)
+        if base is not None:
+            layers.append(_preset_values(str(base)))
+        layers.append(values)
+    else:
+        layers.append(_preset_values(preset or "default"))
+    layers.append(dict(overrides or {}))
+    merged: dict[str, Any] = {}
+    for layer in layers:
+        merged.update(layer)
+        # a layer that sets one budget and is silent on the other replaces the earlier budget
+        for key, other in (("episodes", "env_steps"), ("env_steps", "episodes")):
+            if layer.get(key) is not None and other not in layer:
+                merged[other] = None
+    return Config.from_dict(merged)
+
+
+def check_population(configs: list[Config]) -> None:
+    """Agents of one population must share every field in :data:`SHARED_FIELDS`."""
+    if not configs:
+        raise ConfigError("a population needs at least one agent")
+    first = configs[0]
+    for other in configs[1:]:
+        for name in SHARED_FIELDS:
+            if getattr(other, name) != getattr(first, name):
+                raise ConfigError(f"agents of one population must share {name}: "
+                                  f"{getattr(first, name)!r} vs {getattr(other, name)!r}")
+        if first.budget[0] != other.budget[0]:
+            raise ConfigError("agents of one population must all budget in episodes or all in env_steps")
+
+
+def field_help() -> list[tuple[str, str]]:
+    """(name, help) for every config key, in declaration order."""
+    return [(f.name, f.metadata.get("help", "")) for f in fields(Config)]

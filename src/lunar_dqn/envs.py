@@ -1,0 +1,115 @@
+"""Making, checking, seeding and stepping the environments: one Gymnasium env per agent.
+
+Every training episode of an agent is reset with a seed drawn from that agent's own stream
+(:mod:`lunar_dqn.rng`), below ``TRAIN_SEED_LIMIT``; evaluation and test seeds lie above it. An
+env's state mid-episode is rebuilt on resume by resetting with the episode's seed and replaying
+the episode's actions (Box2D is deterministic for the same seed and actions).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from lunar_dqn import rng
+from lunar_dqn.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class EnvInfo:
+    """What the network needs to know about an env."""
+
+    obs_dim: int
+    n_actions: int
+
+
+def make_env(env_id: str, env_kwargs: dict[str, Any] | None = None, render_mode: str | None = None) -> gym.Env:
+    """``gymnasium.make`` with errors a user can act on (unknown id, bad keyword, missing extra)."""
+    kwargs = dict(env_kwargs or {})
+    if render_mode is not None:
+        kwargs["render_mode"] = render_mode
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return gym.make(env_id, **kwargs)
+    except gym.error.DeprecatedEnv as exc:
+        raise ConfigError(f"env_id '{env_id}' is deprecated ({exc}); use LunarLander-v3") from None
+    except gym.error.Error as exc:
+        raise ConfigError(f"unknown env_id '{env_id}': {exc}; see gymnasium.registry for ids") from None
+    except TypeError as exc:
+        raise ConfigError(f"env_kwargs {kwargs} do not fit {env_id}: {exc}") from None
+    except ImportError as exc:
+        raise ConfigError(f"{env_id} needs an extra: {exc}; pip install 'gymnasium[box2d]'") from None
+
+
+def env_info(env: gym.Env, env_id: str) -> EnvInfo:
+    """Check that DQN can drive ``env`` (discrete actions, flat vector observations)."""
+    if not isinstance(env.action_space, gym.spaces.Discrete):
+        raise ConfigError(f"{env_id} has a {type(env.action_space).__name__} action space; DQN needs "
+                          "discrete actions (for Lunar Lander use LunarLander-v3, not LunarLanderContinuous-v3)")
+    space = env.observation_space
+    if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
+        raise ConfigError(f"{env_id} has observations of shape {getattr(space, 'shape', None)}; "
+                          "lunar-dqn needs a flat vector observation (a 1-D Box)")
+    return EnvInfo(obs_dim=int(space.shape[0]), n_actions=int(env.action_space.n))
+
+
+def probe_env(env_id: str, env_kwargs: dict[str, Any]) -> EnvInfo:
+    """Make the env once to validate it; returns its sizes."""
+    env = make_env(env_id, env_kwargs)
+    try:
+        return env_info(env, env_id)
+    finally:
+        env.close()
+
+
+def train_episode_seed(agent_seed: int, episode: int) -> int:
+    """The reset seed of an agent's training episode ``episode`` (0-based)."""
+    return int(rng.integers(rng.TRAIN_SEED_LIMIT, agent_seed, rng.EPISODE_SEED, episode)[()])
+
+
+class TrainEnvs:
+    """K training envs; per agent the current episode's index, seed, actions, return and length."""
+
+    def __init__(self, env_id: str, env_kwargs: dict[str, Any], agent_seeds: list[int]):
+        self.envs = [make_env(env_id, env_kwargs) for _ in agent_seeds]
+        self.agent_seeds = list(agent_seeds)
+        k = len(agent_seeds)
+        self.obs: list[np.ndarray] = [np.zeros(0, np.float32)] * k
+        self.episode = np.zeros(k, dtype=np.int64)   # index of the episode in progress
+        self.actions: list[list[int]] = [[] for _ in range(k)]
+        self.ret = np.zeros(k)
+        self.length = np.zeros(k, dtype=np.int64)
+
+    def start(self, k: int, episode: int, replay: list[int] | None = None) -> None:
+        """Reset agent ``k``'s env for ``episode``; replay ``replay`` actions to rebuild a
+        mid-episode state (resume)."""
+        obs, _ = self.envs[k].reset(seed=train_episode_seed(self.agent_seeds[k], episode))
+        self.episode[k], self.actions[k], self.ret[k], self.length[k] = episode, [], 0.0, 0
+        for action in replay or []:
+            obs, reward, terminated, truncated, _ = self.envs[k].step(action)
+            self._record(k, action, float(reward))
+            if terminated or truncated:
+                raise RuntimeError("replayed episode ended early: the environment is not deterministic")
+        self.obs[k] = np.asarray(obs, dtype=np.float32)
+
+    def step(self, k: int, action: int) -> tuple[np.ndarray, float, bool, bool]:
+        """Step agent ``k``'s env; returns (next_obs, reward, terminated, truncated)."""
+        obs, reward, terminated, truncated, _ = self.envs[k].step(action)
+        self._record(k, action, float(reward))
+        next_obs = np.asarray(obs, dtype=np.float32)
+        self.obs[k] = next_obs
+        return next_obs, float(reward), bool(terminated), bool(truncated)
+
+    def _record(self, k: int, action: int, reward: float) -> None:
+        self.actions[k].append(int(action))
+        self.ret[k] += reward
+        self.length[k] += 1
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()

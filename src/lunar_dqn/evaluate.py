@@ -1,0 +1,137 @@
+"""The test protocol and periodic evaluations: K agents, fixed unseen seeds, ε recorded.
+
+Episode ``i`` of an evaluation is reset with a fixed seed at or above
+``rng.EVAL_SEED_BASE`` (periodic evaluations) or ``rng.TEST_SEED_BASE`` (the final test), never
+one that training draws. With ε > 0, the coin and the random action of step ``t`` come from
+(episode seed, t), so every agent meets the same episodes whatever the population.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import torch
+
+from lunar_dqn import rng
+from lunar_dqn.envs import make_env
+
+QFunction = Callable[[torch.Tensor], torch.Tensor]  # obs (K, B, obs_dim) -> Q (K, B, A)
+
+SOLVED_AT = 200.0
+
+
+def test_seeds(trials: int, episodes: int, seed: int = 0) -> np.ndarray:
+    """Reset seeds ``(trials, episodes)`` of the final test; ``seed`` picks another fixed set."""
+    base = rng.TEST_SEED_BASE + seed * 10_000_000
+    return base + np.arange(trials * episodes).reshape(trials, episodes)
+
+
+def eval_seeds(episodes: int) -> np.ndarray:
+    """Reset seeds ``(episodes,)`` of every periodic evaluation (the same each time)."""
+    return rng.EVAL_SEED_BASE + np.arange(episodes)
+
+
+class Evaluator:
+    """Runs episodes for K agents in lockstep, ``parallel`` envs per agent, reusing its envs."""
+
+    def __init__(self, env_id: str, env_kwargs: dict[str, Any], num_agents: int, parallel: int = 16):
+        self.envs = [[make_env(env_id, env_kwargs) for _ in range(parallel)] for _ in range(num_agents)]
+        self.num_agents, self.parallel = num_agents, parallel
+        self.obs_dim = int(self.envs[0][0].observation_space.shape[0])
+        self.n_actions = int(self.envs[0][0].action_space.n)
+
+    def run(self, q_fn: QFunction, seeds: np.ndarray, epsilon: float = 0.0,
+            device: torch.device | str = "cpu", agents: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Play one episode per seed for every agent.
+
+        Args:
+            q_fn: batched Q-function, ``(K, B, obs_dim)`` → ``(K, B, A)``.
+            seeds: reset seeds ``(N,)``; every agent plays all N.
+            epsilon: probability of a uniformly random action at each step.
+            agents: bool ``(K,)``, the agents to evaluate (others get NaN); all by default.
+
+        Returns:
+            rewards ``(K, N)`` (episode returns) and lengths ``(K, N)`` (steps).
+        """
+        k_all, slots, n = self.num_agents, self.parallel, len(seeds)
+        wanted = np.ones(k_all, bool) if agents is None else np.asarray(agents, bool)
+        rewards = np.full((k_all, n), np.nan)
+        lengths = np.zeros((k_all, n), dtype=np.int64)
+        obs = np.zeros((k_all, slots, self.obs_dim), dtype=np.float32)
+        episode = np.full((k_all, slots), -1)  # episode index each slot plays, -1 = idle
+        step = np.zeros((k_all, slots), dtype=np.int64)
+        ret = np.zeros((k_all, slots))
+        queue = np.zeros(k_all, dtype=np.int64)  # next episode to hand out, per agent
+
+        def assign(k: int, s: int) -> None:
+            if not wanted[k] or queue[k] >= n:
+                episode[k, s] = -1
+                return
+            episode[k, s] = queue[k]
+            queue[k] += 1
+            obs[k, s], _ = self.envs[k][s].reset(seed=int(seeds[episode[k, s]]))
+            step[k, s], ret[k, s] = 0, 0.0
+
+        for k in range(k_all):
+            for s in range(slots):
+                assign(k, s)
+        while (episode >= 0).any():
+            q = q_fn(torch.as_tensor(obs, device=device))
+            greedy = q.argmax(dim=2).cpu().numpy()
+            for k, s in zip(*np.nonzero(episode >= 0), strict=True):
+                action = int(greedy[k, s])
+                if epsilon > 0:
+                    seed = int(seeds[episode[k, s]])
+                    if rng.uniform(seed, rng.EVAL_COIN, step[k, s])[()] < epsilon:
+                        action = int(rng.integers(self.n_actions, seed, rng.EVAL_ACTION, step[k, s])[()])
+                next_obs, reward, terminated, truncated, _ = self.envs[k][s].step(action)
+                obs[k, s] = next_obs
+                ret[k, s] += float(reward)
+                step[k, s] += 1
+                if terminated or truncated:
+                    rewards[k, episode[k, s]] = ret[k, s]
+                    lengths[k, episode[k, s]] = step[k, s]
+                    assign(k, s)
+        return rewards, lengths
+
+    def close(self) -> None:
+        for row in self.envs:
+            for env in row:
+                env.close()
+
+
+def summarize_test(rewards: np.ndarray, lengths: np.ndarray, epsilon: float, seed: int) -> dict[str, Any]:
+    """The paper's test numbers for one agent from rewards and lengths ``(trials, episodes)``."""
+    mean = float(rewards.mean())
+    return {
+        "trials": int(rewards.shape[0]),
+        "episodes_per_trial": int(rewards.shape[1]),
+        "epsilon": float(epsilon),
+        "test_seed": int(seed),
+        "mean": mean,
+        "std": float(rewards.std()),
+        "trial_means": [float(x) for x in rewards.mean(axis=1)],
+        "share_at_least_200": float((rewards >= SOLVED_AT).mean()),
+        "mean_length": float(lengths.mean()),
+        "solved": bool(mean >= SOLVED_AT),
+        "rewards": [[round(float(x), 4) for x in row] for row in rewards],
+    }
+
+
+def run_test(evaluator: Evaluator, q_fn: QFunction, trials: int, episodes: int, epsilon: float = 0.0,
+             seed: int = 0, device: torch.device | str = "cpu",
+             agents: np.ndarray | None = None) -> list[dict[str, Any] | None]:
+    """The paper's test: ``trials`` × ``episodes`` episodes per agent on unseen fixed seeds.
+    Returns one summary per agent (None for agents not evaluated)."""
+    seeds = test_seeds(trials, episodes, seed)
+    rewards, lengths = evaluator.run(q_fn, seeds.reshape(-1), epsilon, device, agents)
+    out: list[dict[str, Any] | None] = []
+    for k in range(evaluator.num_agents):
+        if agents is not None and not agents[k]:
+            out.append(None)
+            continue
+        out.append(summarize_test(rewards[k].reshape(trials, episodes),
+                                  lengths[k].reshape(trials, episodes), epsilon, seed))
+    return out

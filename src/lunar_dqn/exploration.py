@@ -1,0 +1,36 @@
+"""ε schedules, evaluated for K agents at once from their own counters (no hidden state)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from lunar_dqn.config import Config
+
+
+class EpsilonSchedule:
+    """ε for each agent as a pure function of its finished episodes and its env steps.
+
+    * ``per_episode``: ε = max(ε_min, ε_start · ε_decay^episodes) — the paper's code.
+    * ``per_step``:    ε = max(ε_min, ε_start · ε_decay^steps) — the paper's text.
+    * ``linear``:      from ε_start to ε_min over ``epsilon_fraction`` of the budget (measured
+      in the budget's own unit, episodes or env steps), then ε_min.
+    """
+
+    def __init__(self, configs: Sequence[Config]):
+        self.kind = configs[0].epsilon_schedule
+        self.start = np.array([c.epsilon_start for c in configs])
+        self.min = np.array([c.epsilon_min for c in configs])
+        self.decay = np.array([c.epsilon_decay for c in configs])
+        self.by_episodes = configs[0].budget[0] == "episodes"
+        self.horizon = np.array([max(c.epsilon_fraction * c.budget[1], 1.0) for c in configs])
+
+    def __call__(self, episodes: np.ndarray, steps: np.ndarray) -> np.ndarray:
+        """ε ``(K,)`` given finished episodes ``(K,)`` and env steps taken ``(K,)``."""
+        if self.kind == "per_episode":
+            return np.maximum(self.min, self.start * self.decay ** episodes)
+        if self.kind == "per_step":
+            return np.maximum(self.min, self.start * self.decay ** steps)
+        progress = (episodes if self.by_episodes else steps) / self.horizon
+        return self.start + (self.min - self.start) * np.minimum(progress, 1.0)

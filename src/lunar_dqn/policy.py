@@ -1,0 +1,96 @@
+"""Trained agents as policies: load a model file (or a run directory) and act with it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from lunar_dqn import rundir
+from lunar_dqn.checkpoint import load_model
+from lunar_dqn.config import Config
+from lunar_dqn.errors import ModelFileError
+from lunar_dqn.evaluate import Evaluator, run_test
+from lunar_dqn.networks import Layout
+
+
+class Policy:
+    """The greedy policies of K trained agents (K = 1 for a single run).
+
+    ``policy(obs)`` gives the greedy action (an int) for one observation ``(obs_dim,)``, when the
+    policy holds one agent; ``policy.q_values(obs)`` gives Q-values ``(B, A)`` for a batch
+    ``(B, obs_dim)`` (one agent) or ``(K, B, A)`` for ``(K, B, obs_dim)``.
+    """
+
+    def __init__(self, theta: torch.Tensor, sizes: tuple[int, ...], configs: list[Config]):
+        self.theta = theta.detach().float()
+        self.layout = Layout(sizes)
+        self.configs = configs
+
+    @property
+    def num_agents(self) -> int:
+        return self.theta.shape[0]
+
+    @property
+    def config(self) -> Config:
+        """The config of the first (or only) agent."""
+        return self.configs[0]
+
+    def agent(self, k: int) -> Policy:
+        """The policy of agent ``k`` alone."""
+        if not 0 <= k < self.num_agents:
+            raise ModelFileError(f"agent {k} does not exist: this model holds agents 0..{self.num_agents - 1}")
+        return Policy(self.theta[k:k + 1], self.layout.sizes, [self.configs[k]])
+
+    def batched_q(self, obs: torch.Tensor) -> torch.Tensor:
+        """Q-values ``(K, B, A)`` for ``obs`` ``(K, B, obs_dim)`` (a tensor)."""
+        with torch.no_grad():
+            return self.layout.forward(self.layout.unpack(self.theta), obs.to(self.theta.dtype))
+
+    def q_values(self, obs: np.ndarray) -> np.ndarray:
+        """Q-values: ``(B, obs_dim)`` → ``(B, A)`` for one agent, ``(K, B, obs_dim)`` → ``(K, B, A)``."""
+        x = torch.as_tensor(np.asarray(obs, dtype=np.float32))
+        if x.ndim == 2:
+            self._need_one()
+            return self.batched_q(x.unsqueeze(0))[0].numpy()
+        return self.batched_q(x).numpy()
+
+    def __call__(self, obs: np.ndarray) -> int:
+        """The greedy action for one observation ``(obs_dim,)``."""
+        self._need_one()
+        return int(self.q_values(np.asarray(obs, dtype=np.float32).reshape(1, -1))[0].argmax())
+
+    def _need_one(self) -> None:
+        if self.num_agents != 1:
+            raise ModelFileError(f"this model holds {self.num_agents} agents; pick one with "
+                                 "policy.agent(k) or load(path, agent=k)")
+
+
+def model_path(path: str | Path) -> Path:
+    """A run directory's model file, or the path itself."""
+    path = Path(path)
+    return path / rundir.MODEL if path.is_dir() else path
+
+
+def load(path: str | Path, agent: int | None = None) -> Policy:
+    """Load the policy in a run directory or a ``model.safetensors`` file (weights only:
+    loading never executes code). ``agent`` picks one agent of a population."""
+    theta, sizes, configs = load_model(model_path(path))
+    policy = Policy(theta, sizes, configs)
+    return policy if agent is None else policy.agent(agent)
+
+
+def evaluate(policy: Policy, trials: int = 10, episodes: int = 100, epsilon: float = 0.0,
+             seed: int = 0) -> list[dict[str, Any]]:
+    """The paper's test for every agent of ``policy``: ``trials`` × ``episodes`` episodes on
+    fixed seeds no training ever draws, at exploration ``epsilon``. Returns one summary per agent
+    (mean, std, trial_means, share_at_least_200, solved, rewards, ...)."""
+    first = policy.config
+    evaluator = Evaluator(first.env_id, first.env_kwargs, policy.num_agents, min(16, episodes))
+    try:
+        results = run_test(evaluator, policy.batched_q, trials, episodes, epsilon, seed)
+    finally:
+        evaluator.close()
+    return [r for r in results if r is not None]

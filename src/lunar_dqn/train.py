@@ -1,0 +1,401 @@
+"""The training loop: K agents stepping in lockstep, one code path for one agent or many.
+
+Each tick, every active agent takes one environment step (one batched forward pass picks all
+actions), stores the transition in its own memory, and, when due, takes its gradient steps (one
+batched learner step for all agents due). Budgets, stop rules, evaluations and divergence are
+per agent; an agent that is done simply stops stepping while the others go on.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from lunar_dqn import rng, rundir
+from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint, save_model
+from lunar_dqn.config import Config, check_population
+from lunar_dqn.devices import resolve_device
+from lunar_dqn.envs import TrainEnvs, probe_env
+from lunar_dqn.evaluate import Evaluator, eval_seeds, run_test
+from lunar_dqn.exploration import EpsilonSchedule
+from lunar_dqn.learner import Learner, done_flags
+from lunar_dqn.memory import ReplayMemory
+from lunar_dqn.networks import Layout
+
+WINDOW = 100  # episodes in the training mean the paper reports
+
+
+@dataclass
+class Progress:
+    """What a progress display needs, passed to the ``progress`` callback about twice a second."""
+
+    episodes: int            # finished episodes, all agents
+    env_steps: int           # environment steps, all agents
+    done_units: int          # progress in the budget's unit (episodes or env steps), all agents
+    total_units: int         # the whole budget in that unit, all agents
+    mean_reward: float       # mean over agents of their last-100-episode training mean
+    epsilon: float           # mean ε over active agents
+    steps_per_s: float       # environment steps per second, all agents, since (re)start
+    unit: str                # the budget's unit: "episode" or "step"
+    phase: str = "train"     # "train" or "test"
+
+
+@dataclass
+class TrainResult:
+    """What :func:`train` returns; the same numbers are in the run directory's files."""
+
+    run_dir: Path
+    configs: list[Config]
+    tests: list[dict[str, Any] | None]   # test summary per agent (None: diverged or interrupted)
+    diverged: list[bool]
+    interrupted: bool
+    env_steps: list[int]
+    episodes: list[int]
+    wall_s: float
+    notes: list[str] = field(default_factory=list)
+
+
+ProgressFn = Callable[[Progress], None]
+
+
+def default_run_dir(preset: str | None) -> Path:
+    """``runs/<preset>-<date>-<time>``."""
+    return Path("runs") / f"{preset or 'custom'}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+
+
+def train(config: Config | Sequence[Config], out: str | Path | None = None, *, seeds: int | None = None,
+          progress: ProgressFn | None = None) -> TrainResult:
+    """Train one agent, or a population, and test it the paper's way.
+
+    Args:
+        config: one config, or one per agent (they must share shapes, see
+            :data:`lunar_dqn.config.SHARED_FIELDS`).
+        out: the run directory to create (must be new or empty); default ``runs/custom-<time>``.
+        seeds: with one config, train this many agents with seeds ``seed, seed+1, ...``.
+        progress: called with a :class:`Progress` about twice a second.
+
+    Returns:
+        A :class:`TrainResult`; the run directory holds config.yaml, episodes.csv,
+        evaluations.csv, test.json, model.safetensors, checkpoint/, TensorBoard events and
+        learning_curve.png.
+    """
+    configs = _expand(config, seeds)
+    run_dir = Path(out) if out is not None else default_run_dir(None)
+    trainer = Trainer(configs, run_dir, fresh=True)
+    return trainer.run(progress)
+
+
+def resume(run_dir: str | Path, progress: ProgressFn | None = None) -> TrainResult:
+    """Continue an interrupted run from its last checkpoint, exactly as if never stopped."""
+    run_dir = Path(run_dir)
+    configs = rundir.load_configs(run_dir)
+    return Trainer(configs, run_dir, fresh=False).run(progress)
+
+
+def _expand(config: Config | Sequence[Config], seeds: int | None) -> list[Config]:
+    if isinstance(config, Config):
+        count = 1 if seeds is None else seeds
+        if count < 1:
+            from lunar_dqn.errors import ConfigError
+            raise ConfigError(f"--seeds {count} is invalid: expected at least 1")
+        configs = [config if i == 0 else config.replace(seed=config.seed + i) for i in range(count)]
+    else:
+        configs = list(config)
+    check_population(configs)
+    return configs
+
+
+class Trainer:
+    """The state of one population's training and the loop that advances it."""
+
+    def __init__(self, configs: list[Config], run_dir: Path, fresh: bool):
+        self.configs = configs
+        self.run_dir = run_dir
+        first = configs[0]
+        k = self.k = len(configs)
+        info = probe_env(first.env_id, first.env_kwargs)  # validates before anything is written
+        self.n_actions = info.n_actions
+        self.device, self.device_note = resolve_device(first.device, first.hidden_sizes, k)
+        self.fresh = fresh
+        if fresh:
+            rundir.prepare_new(run_dir)
+        elif (run_dir / rundir.TEST).exists():
+            from lunar_dqn.errors import RunDirError
+            raise RunDirError(f"{run_dir} is already complete ({rundir.TEST} exists); nothing to resume")
+        elif not (run_dir / rundir.CHECKPOINT).exists():
+            from lunar_dqn.errors import RunDirError
+            raise RunDirError(f"{run_dir} has no checkpoint to resume from; start it again with `lunar-dqn train`")
+        self.layout = Layout((info.obs_dim, *first.hidden_sizes, info.n_actions))
+        self.learner = Learner(self.layout, configs, self.device)
+        self.memory = ReplayMemory(k, first.memory_size, info.obs_dim, self.device)
+        self.schedule = EpsilonSchedule(configs)
+        self.seeds = np.array([c.seed for c in configs], dtype=np.int64)
+        self.budget_kind = first.budget[0]
+        self.budget = np.array([c.budget[1] for c in configs], dtype=np.int64)
+        self.learning_starts = np.array([c.learning_starts for c in configs])
+        self.train_every = np.array([c.train_every for c in configs])
+        self.gradient_steps = np.array([c.gradient_steps for c in configs])
+        self.stop_at = np.array([math.inf if c.stop_mean_reward is None else c.stop_mean_reward
+                                 for c in configs])
+        # counters: these and the tensors above are the whole state (the RNG is counter-based)
+        self.env_steps = np.zeros(k, dtype=np.int64)
+        self.episodes = np.zeros(k, dtype=np.int64)
+        self.updates = np.zeros(k, dtype=np.int64)
+        self.active = np.ones(k, dtype=bool)
+        self.recent: list[deque[float]] = [deque(maxlen=WINDOW) for _ in range(k)]
+        self.loss_sum = np.zeros(k)
+        self.loss_n = np.zeros(k, dtype=np.int64)
+        self.wall_offset = 0.0
+        self.checkpoint_mark = 0
+        self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs])
+        self._evaluator: Evaluator | None = None
+        self._stop_signal: int | None = None
+
+    # ----------------------------------------------------------------------------------------
+    def run(self, progress: ProgressFn | None) -> TrainResult:
+        first = self.configs[0]
+        if self.fresh:
+            rundir.save_configs(self.run_dir, self.configs)
+            self.episode_log = rundir.CsvLog(self.run_dir / rundir.EPISODES, rundir.EPISODE_COLUMNS)
+            self.eval_log = rundir.CsvLog(self.run_dir / rundir.EVALUATIONS, rundir.EVALUATION_COLUMNS)
+            for k in range(self.k):
+                self.envs.start(k, 0)
+        else:
+            self._restore()
+        from torch.utils.tensorboard import SummaryWriter  # slow import: only when training
+
+        self.writer = SummaryWriter(str(self.run_dir), purge_step=int(self.env_steps.max()) or None)
+        handlers = self._catch_signals()
+        started = time.monotonic()
+        steps_at_start = int(self.env_steps.sum())
+        last_report = 0.0
+        interrupted = False
+        try:
+            while self.active.any():
+                if self._stop_signal is not None:
+                    interrupted = True
+                    break
+                self._tick(started)
+                now = time.monotonic()
+                if progress is not None and now - last_report > 0.5:
+                    last_report = now
+                    progress(self._progress(started, steps_at_start))
+                if first.checkpoint_every and self.episodes.max() // first.checkpoint_every > self.checkpoint_mark:
+                    self.checkpoint_mark = int(self.episodes.max() // first.checkpoint_every)
+                    self._checkpoint(started)
+            self._checkpoint(started)
+        finally:
+            for sig, handler in handlers.items():
+                signal.signal(sig, handler)
+        tests: list[dict[str, Any] | None] = [None] * self.k
+        if not interrupted:
+            if progress is not None:
+                progress(self._progress(started, steps_at_start, phase="test"))
+            tests = self._final(started)
+        self.writer.close()
+        self.episode_log.close()
+        self.eval_log.close()
+        self.envs.close()
+        if self._evaluator is not None:
+            self._evaluator.close()
+        notes = [self.device_note] if self.device_note else []
+        return TrainResult(self.run_dir, self.configs, tests, self.learner.diverged.tolist(), interrupted,
+                           self.env_steps.tolist(), self.episodes.tolist(),
+                           self.wall_offset + time.monotonic() - started, notes)
+
+    def _tick(self, started: float) -> None:
+        """One environment step for every active agent, then learning, syncs and bookkeeping."""
+        live = np.nonzero(self.active)[0]
+        obs = torch.as_tensor(np.stack(self.envs.obs), device=self.device)  # (K, obs_dim)
+        greedy = self.learner.q_values(obs.unsqueeze(1)).argmax(dim=2).squeeze(1).cpu().numpy()
+        epsilon = self.schedule(self.episodes, self.env_steps)
+        coin = rng.uniform(self.seeds, rng.EXPLORE_COIN, self.env_steps)
+        random_action = rng.integers(self.n_actions, self.seeds, rng.EXPLORE_ACTION, self.env_steps)
+        actions = np.where(coin < epsilon, random_action, greedy)
+        k_live = len(live)
+        next_obs = np.empty((k_live, obs.shape[1]), dtype=np.float32)
+        rewards = np.empty(k_live, dtype=np.float32)
+        terminated = np.empty(k_live, dtype=bool)
+        truncated = np.empty(k_live, dtype=bool)
+        for j, k in enumerate(live):
+            next_obs[j], rewards[j], terminated[j], truncated[j] = self.envs.step(k, int(actions[k]))
+        dones = done_flags(terminated, truncated, self.configs[0].truncation)
+        as_t = lambda a: torch.as_tensor(a, device=self.device)  # noqa: E731
+        self.memory.add(live, obs[live], as_t(actions[live]), as_t(rewards), as_t(next_obs), as_t(dones))
+        self.env_steps[live] += 1
+        self._learn()
+        self.learner.sync_target(self.active & self.learner.due_for_sync(self.env_steps))
+        newly_diverged = self.active & self.learner.diverged
+        self.active &= ~newly_diverged
+        ended = terminated | truncated
+        for j, k in enumerate(live):
+            if ended[j] and self.active[k]:
+                self._end_episode(k, float(epsilon[k]), started)
+        self._maybe_evaluate(started)
+        if self.budget_kind == "env_steps":
+            self.active &= self.env_steps < self.budget
+
+    def _learn(self) -> None:
+        due = (self.active & (self.memory.count >= self.learning_starts)
+               & (self.env_steps % self.train_every == 0))
+        if not due.any():
+            return
+        for g in range(int(self.gradient_steps[due].max())):
+            mask = due & (self.gradient_steps > g)
+            idx = self.memory.sample_indices(self.configs[0].batch_size, self.seeds, self.updates)
+            self.updates += mask
+            loss = self.learner.step(self.memory.sample(idx), mask)
+            ok = mask & np.isfinite(loss)
+            self.loss_sum[ok] += loss[ok]
+            self.loss_n[ok] += 1
+
+    def _end_episode(self, k: int, epsilon: float, started: float) -> None:
+        reward, length = float(self.envs.ret[k]), int(self.envs.length[k])
+        loss = self.loss_sum[k] / self.loss_n[k] if self.loss_n[k] else math.nan
+        self.loss_sum[k], self.loss_n[k] = 0.0, 0
+        self.recent[k].append(reward)
+        mean100 = float(np.mean(self.recent[k]))
+        episode = int(self.episodes[k])
+        wall = self.wall_offset + time.monotonic() - started
+        self.episode_log.write([k, episode, int(self.env_steps[k]), reward, length, epsilon, loss, round(wall, 3)])
+        step = int(self.env_steps[k])
+        for name, value in (("episodic_return", reward), ("mean_100", mean100), ("epsilon", epsilon),
+                            ("td_loss", loss)):
+            if not math.isnan(value):
+                self.writer.add_scalar(self._tag(name, k), value, step)
+        self.episodes[k] += 1
+        if self.budget_kind == "episodes" and self.episodes[k] >= self.budget[k]:
+            self.active[k] = False
+        elif len(self.recent[k]) >= WINDOW and mean100 >= self.stop_at[k]:
+            self.active[k] = False
+        else:
+            self.envs.start(k, int(self.episodes[k]))
+
+    def _tag(self, name: str, k: int) -> str:
+        return f"charts/{name}" if self.k == 1 else f"agent{k}/{name}"
+
+    def _maybe_evaluate(self, started: float) -> None:
+        first = self.configs[0]
+        if not first.eval_every:
+            return
+        due = (self.env_steps % first.eval_every == 0) & (self.env_steps > 0) & ~self.learner.diverged
+        due &= self.active  # agents that stopped this tick are tested at the end instead
+        if not due.any():
+            return
+        rewards, _ = self.evaluator.run(self.learner.q_values, eval_seeds(first.eval_episodes),
+                                        first.eval_epsilon, self.device, due)
+        wall = self.wall_offset + time.monotonic() - started
+        for k in np.nonzero(due)[0]:
+            mean, std = float(rewards[k].mean()), float(rewards[k].std())
+            self.eval_log.write([int(k), int(self.env_steps[k]), int(self.episodes[k]), mean, std,
+                                 first.eval_epsilon, round(wall, 3)])
+            self.writer.add_scalar(self._tag("eval_mean_reward", int(k)), mean, int(self.env_steps[k]))
+
+    @property
+    def evaluator(self) -> Evaluator:
+        if self._evaluator is None:
+            first = self.configs[0]
+            parallel = min(16, max(first.eval_episodes, first.test_episodes))
+            self._evaluator = Evaluator(first.env_id, first.env_kwargs, self.k, parallel)
+        return self._evaluator
+
+    def _progress(self, started: float, steps_at_start: int, phase: str = "train") -> Progress:
+        means = [np.mean(r) for r in self.recent if r]
+        units = self.episodes if self.budget_kind == "episodes" else self.env_steps
+        elapsed = max(time.monotonic() - started, 1e-9)
+        eps = self.schedule(self.episodes, self.env_steps)[self.active] if self.active.any() else [0.0]
+        return Progress(int(self.episodes.sum()), int(self.env_steps.sum()),
+                        int(np.minimum(units, self.budget).sum()), int(self.budget.sum()),
+                        float(np.mean(means)) if means else math.nan, float(np.mean(eps)),
+                        (int(self.env_steps.sum()) - steps_at_start) / elapsed,
+                        "episode" if self.budget_kind == "episodes" else "step", phase)
+
+    # ----------------------------------------------------------------------------------------
+    def _final(self, started: float) -> list[dict[str, Any] | None]:
+        """Model file, the paper's test for every agent that did not diverge, test.json, plot."""
+        first = self.configs[0]
+        save_model(self.run_dir / rundir.MODEL, self.learner.theta, self.layout.sizes, self.configs)
+        ok = ~self.learner.diverged
+        tests = run_test(self.evaluator, self.learner.q_values, first.test_trials, first.test_episodes,
+                         first.eval_epsilon, 0, self.device, ok) if ok.any() else [None] * self.k
+        wall = self.wall_offset + time.monotonic() - started
+        agents = []
+        for k, test in enumerate(tests):
+            entry = {"agent": k, "seed": int(self.seeds[k]), "diverged": bool(self.learner.diverged[k]),
+                     "episodes": int(self.episodes[k]), "env_steps": int(self.env_steps[k])}
+            if test is not None:
+                entry.update(test)
+            agents.append(entry)
+        rundir.write_json(self.run_dir / rundir.TEST, {"wall_s": round(wall, 3), "agents": agents})
+        from lunar_dqn.plots import learning_curve
+
+        learning_curve(self.run_dir / rundir.EPISODES, self.run_dir / rundir.CURVE)
+        return tests
+
+    def _checkpoint(self, started: float) -> None:
+        learner_tensors, learner_counters = self.learner.state()
+        memory_tensors, memory_counters = self.memory.state()
+        tensors = {**learner_tensors, **{f"memory_{n}": t for n, t in memory_tensors.items()}}
+        state = {
+            "learner": learner_counters,
+            "memory": memory_counters,
+            "env_steps": self.env_steps.tolist(),
+            "episodes": self.episodes.tolist(),
+            "updates": self.updates.tolist(),
+            "active": self.active.tolist(),
+            "recent": [list(r) for r in self.recent],
+            "loss_sum": self.loss_sum.tolist(),
+            "loss_n": self.loss_n.tolist(),
+            "actions": [list(a) if self.active[k] else [] for k, a in enumerate(self.envs.actions)],
+            "wall_s": self.wall_offset + time.monotonic() - started,
+            "checkpoint_mark": self.checkpoint_mark,
+            "episodes_csv_bytes": self.episode_log.flush(),
+            "evaluations_csv_bytes": self.eval_log.flush(),
+        }
+        save_checkpoint(self.run_dir / rundir.CHECKPOINT, tensors, state)
+        self.writer.flush()
+
+    def _restore(self) -> None:
+        tensors, state = load_checkpoint(self.run_dir / rundir.CHECKPOINT)
+        self.learner.load_state(tensors, state["learner"])
+        self.memory.load_state({n: tensors[f"memory_{n}"] for n in ("obs", "action", "reward", "next_obs", "done")},
+                               state["memory"])
+        self.env_steps = np.asarray(state["env_steps"], dtype=np.int64)
+        self.episodes = np.asarray(state["episodes"], dtype=np.int64)
+        self.updates = np.asarray(state["updates"], dtype=np.int64)
+        self.active = np.asarray(state["active"], dtype=bool)
+        self.recent = [deque(r, maxlen=WINDOW) for r in state["recent"]]
+        self.loss_sum = np.asarray(state["loss_sum"], dtype=np.float64)
+        self.loss_n = np.asarray(state["loss_n"], dtype=np.int64)
+        self.wall_offset = float(state["wall_s"])
+        self.checkpoint_mark = int(state["checkpoint_mark"])
+        self.episode_log = rundir.CsvLog(self.run_dir / rundir.EPISODES, rundir.EPISODE_COLUMNS,
+                                         state["episodes_csv_bytes"])
+        self.eval_log = rundir.CsvLog(self.run_dir / rundir.EVALUATIONS, rundir.EVALUATION_COLUMNS,
+                                      state["evaluations_csv_bytes"])
+        for k in range(self.k):
+            if self.active[k]:
+                self.envs.start(k, int(self.episodes[k]), state["actions"][k])
+
+    def _catch_signals(self) -> dict[int, Any]:
+        """Turn SIGINT/SIGTERM into a flag the loop checks between ticks (then it checkpoints)."""
+        def handler(signum: int, _frame: Any) -> None:
+            self._stop_signal = signum
+
+        old = {}
+        try:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                old[sig] = signal.signal(sig, handler)
+        except ValueError:  # not the main thread: leave signals alone
+            pass
+        return old

@@ -1,0 +1,104 @@
+"""Config: presets, validation with actionable messages, files and --set overrides."""
+
+from __future__ import annotations
+
+import pytest
+
+from lunar_dqn.config import Config, check_population, make_config, parse_overrides, preset_names
+from lunar_dqn.errors import ConfigError
+
+
+def test_presets_ship_default_and_paper():
+    assert {"default", "paper"} <= set(preset_names())
+
+
+def test_paper_preset_follows_the_papers_code():
+    c = make_config("paper")
+    assert c.hidden_sizes == (256, 128)
+    assert (c.learning_rate, c.adam_betas, c.adam_eps) == (1e-4, (0.9, 0.98), 1e-8)
+    assert (c.gamma, c.epsilon_start, c.epsilon_decay, c.epsilon_min) == (0.99, 1.0, 0.998, 0.0)
+    assert c.epsilon_schedule == "per_episode"
+    assert (c.memory_size, c.batch_size, c.learning_starts) == (65536, 32, 64)
+    assert (c.train_every, c.gradient_steps) == (1, 1)
+    assert c.target_update == 0 and not c.double_dqn and c.loss == "mse" and c.max_grad_norm == 0
+    assert c.truncation == "terminal"
+    assert c.budget == ("episodes", 2000)
+    assert (c.test_trials, c.test_episodes, c.eval_epsilon) == (10, 100, 0.0)
+
+
+def test_default_preset_is_the_dataclass_defaults():
+    assert make_config("default") == Config()
+    c = Config()
+    assert c.target_update > 0 and c.double_dqn and c.loss == "huber" and c.truncation == "bootstrap"
+
+
+@pytest.mark.parametrize("overrides, fragment", [
+    ({"gamma": 1.5}, "gamma=1.5 is invalid"),
+    ({"learning_rate": -1e-3}, "learning_rate"),
+    ({"batch_size": 100, "memory_size": 50}, "batch_size=100"),
+    ({"gama": 0.9}, "did you mean 'gamma'"),
+    ({"double_dqn": "yes"}, "expected true or false"),
+    ({"hidden_sizes": "abc"}, "hidden_sizes"),
+    ({"hidden_sizes": [64, 0]}, "hidden_sizes"),
+    ({"memory_size": 2.5}, "expected an integer"),
+    ({"loss": "l1"}, "one of mse, huber"),
+    ({"epsilon_schedule": "cosine"}, "per_episode"),
+    ({"epsilon_min": 0.5, "epsilon_start": 0.1}, "at most epsilon_start"),
+    ({"episodes": 10, "env_steps": 10}, "exactly one budget"),
+    ({"learning_starts": 10}, "at least batch_size"),
+    ({"truncation": "ignore"}, "bootstrap"),
+    ({"device": "tpu"}, "device"),
+    ({"env_kwargs": [1, 2]}, "env_kwargs"),
+    ({"gamma": float("nan")}, "finite"),
+])
+def test_bad_values_name_the_key_and_the_fix(overrides, fragment):
+    with pytest.raises(ConfigError, match=None) as info:
+        make_config("default", overrides=overrides)
+    assert fragment in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_yaml_strings_that_are_numbers_are_accepted():
+    # PyYAML reads `1e-4` (no dot) as a string; a user means the number
+    assert make_config(overrides={"learning_rate": "1e-4"}).learning_rate == 1e-4
+    assert make_config(overrides={"memory_size": "1e4"}).memory_size == 10_000
+
+
+def test_a_budget_in_episodes_replaces_the_default_budget_in_steps():
+    assert make_config(overrides={"episodes": 50}).budget == ("episodes", 50)
+    assert make_config("paper", overrides={"env_steps": 5000}).budget == ("env_steps", 5000)
+
+
+def test_parse_overrides_parses_yaml_values():
+    assert parse_overrides(["gamma=0.9", "hidden_sizes=[64, 32]", "double_dqn=false", "env_kwargs={gravity: -5}"]) == {
+        "gamma": 0.9, "hidden_sizes": [64, 32], "double_dqn": False, "env_kwargs": {"gravity": -5}}
+    with pytest.raises(ConfigError, match="key=value"):
+        parse_overrides(["gamma"])
+
+
+def test_config_file_with_preset_and_overrides(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("preset: paper\ngamma: 0.95\n")
+    c = make_config(config_file=path, overrides={"seed": 3})
+    assert (c.gamma, c.seed, c.target_update) == (0.95, 3, 0)
+    path.write_text("gamma: [1, 2\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        make_config(config_file=path)
+    path.write_text("- 1\n- 2\n")
+    with pytest.raises(ConfigError, match="mapping"):
+        make_config(config_file=path)
+    path.write_text("!!python/object/apply:os.system ['echo hi']\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        make_config(config_file=path)
+
+
+def test_round_trip_through_dict():
+    c = make_config("paper", overrides={"env_kwargs": {"gravity": -5.0}})
+    assert Config.from_dict(c.to_dict()) == c
+
+
+def test_population_must_share_shapes():
+    a = Config()
+    check_population([a, a.replace(seed=1, learning_rate=5e-4, gamma=0.9)])
+    with pytest.raises(ConfigError, match="hidden_sizes"):
+        check_population([a, a.replace(hidden_sizes=[64, 64])])

@@ -1,0 +1,86 @@
+"""The batched MLP against K nn.Sequential nets; the replay ring buffer."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from lunar_dqn.memory import ReplayMemory
+from lunar_dqn.networks import Layout
+
+
+def test_batched_network_equals_k_separate_sequential_mlps():
+    torch.manual_seed(0)
+    sizes = (8, 32, 16, 4)
+    nets = [torch.nn.Sequential(torch.nn.Linear(8, 32), torch.nn.ReLU(), torch.nn.Linear(32, 16), torch.nn.ReLU(),
+                                torch.nn.Linear(16, 4)) for _ in range(3)]
+    layout = Layout(sizes)
+    theta = torch.stack([layout.from_linear([m.weight for m in n if isinstance(m, torch.nn.Linear)],
+                                            [m.bias for m in n if isinstance(m, torch.nn.Linear)]) for n in nets])
+    x = torch.randn(3, 5, 8)
+    out = layout.forward(layout.unpack(theta), x)
+    for k, net in enumerate(nets):
+        torch.testing.assert_close(out[k], net(x[k]), rtol=1e-5, atol=1e-6)
+
+
+def test_init_matches_nn_linear_ranges_and_depends_on_the_seed_only():
+    layout = Layout((8, 64, 4))
+    a = layout.init([3, 4])
+    b = layout.init([4])
+    torch.testing.assert_close(a[1], b[0], rtol=0, atol=0)
+    (w1, b1), (w2, _) = layout.unpack(a)
+    assert w1.abs().max() <= 1 / np.sqrt(8) and w2.abs().max() <= 1 / np.sqrt(64)
+    assert w1.abs().max() > 0.9 / np.sqrt(8)
+
+
+def _add(mem: ReplayMemory, agents: np.ndarray, value: float) -> None:
+    j = len(agents)
+    mem.add(agents, torch.full((j, 2), value), torch.full((j,), int(value) % 4), torch.full((j,), value),
+            torch.full((j, 2), value + 0.5), torch.zeros(j))
+
+
+def test_ring_buffer_wraps_around_per_agent():
+    mem = ReplayMemory(2, capacity=3, obs_dim=2)
+    for v in range(5):
+        _add(mem, np.array([0, 1]) if v < 2 else np.array([0]), float(v))
+    assert mem.count.tolist() == [3, 2] and mem.pos.tolist() == [2, 2]
+    assert mem.reward[0].tolist() == [3.0, 4.0, 2.0]   # oldest two overwritten
+    assert mem.reward[1].tolist() == [0.0, 1.0, 0.0]   # agent 1 untouched by agent 0's writes
+    assert mem.next_obs[0, 1].tolist() == [4.5, 4.5]
+
+
+def test_sampling_is_uniform_over_filled_slots_and_per_agent():
+    mem = ReplayMemory(2, capacity=10, obs_dim=2)
+    for v in range(10):
+        _add(mem, np.array([0]) if v >= 4 else np.array([0, 1]), float(v))
+    counts = np.zeros((2, 10))
+    for c in range(2000):
+        idx = mem.sample_indices(8, np.array([1, 2]), np.array([c, c]))
+        for k in range(2):
+            counts[k] += np.bincount(idx[k], minlength=10)
+    assert counts[1, 4:].sum() == 0                      # agent 1 holds 4 transitions only
+    assert np.all(np.abs(counts[0] - 1600) < 200)
+    assert np.all(np.abs(counts[1, :4] - 4000) < 300)
+    batch = mem.sample(mem.sample_indices(8, np.array([1, 2]), np.array([0, 0])))
+    assert batch["obs"].shape == (2, 8, 2) and batch["action"].shape == (2, 8)
+    assert set(batch["reward"][1].tolist()) <= {0.0, 1.0, 2.0, 3.0}
+
+
+def test_sample_depends_on_the_agents_seed_and_counter_only():
+    mem = ReplayMemory(3, capacity=50, obs_dim=2)
+    for v in range(50):
+        _add(mem, np.arange(3), float(v))
+    alone = ReplayMemory(1, capacity=50, obs_dim=2)
+    for v in range(50):
+        _add(alone, np.arange(1), float(v))
+    a = mem.sample_indices(16, np.array([5, 6, 7]), np.array([9, 9, 9]))[1]
+    b = alone.sample_indices(16, np.array([6]), np.array([9]))[0]
+    assert np.array_equal(a, b)
+
+
+def test_no_replay_memory_trains_on_exactly_the_last_transitions():
+    mem = ReplayMemory(1, capacity=4, obs_dim=2)
+    for v in range(6):
+        _add(mem, np.array([0]), float(v))
+    idx = mem.sample_indices(4, np.array([0]), np.array([0]))
+    assert sorted(mem.reward[0, idx[0]].tolist()) == [2.0, 3.0, 4.0, 5.0]

@@ -1,0 +1,144 @@
+"""End to end: determinism, independence from the population, exact resume, divergence."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import lunar_dqn
+from lunar_dqn import rundir
+from lunar_dqn.config import Config
+
+
+def rows(run: Path, agent: int | None = None, drop_wall: bool = True) -> list[list[str]]:
+    """episodes.csv rows (optionally of one agent, with the agent column dropped), wall time dropped."""
+    with (run / rundir.EPISODES).open() as handle:
+        out = list(csv.reader(handle))[1:]
+    if agent is not None:
+        out = [r[1:] for r in out if r[0] == str(agent)]
+    return [r[:-1] if drop_wall else r for r in out]
+
+
+def test_same_config_and_seed_give_the_same_run(tiny: Config, tmp_path: Path):
+    a = lunar_dqn.train(tiny, tmp_path / "a")
+    b = lunar_dqn.train(tiny, tmp_path / "b")
+    assert rows(tmp_path / "a") == rows(tmp_path / "b") and len(rows(tmp_path / "a")) > 5
+    assert a.tests[0]["rewards"] == b.tests[0]["rewards"]
+    assert lunar_dqn.train(tiny.replace(seed=1), tmp_path / "c").tests[0]["rewards"] != a.tests[0]["rewards"]
+
+
+def test_an_agents_run_does_not_depend_on_its_population(tiny: Config, tmp_path: Path):
+    # Exact: every random draw of an agent comes from its own seed and counters, and each agent's
+    # rows of the batched matmuls are computed independently, so on the CPU the episode log of
+    # seed 1 alone equals seed 1's log inside a population of 3, bit for bit.
+    alone = lunar_dqn.train(tiny.replace(seed=1), tmp_path / "alone")
+    together = lunar_dqn.train(tiny, tmp_path / "pop", seeds=3)
+    assert rows(tmp_path / "alone", agent=0) == rows(tmp_path / "pop", agent=1)
+    assert alone.tests[0]["rewards"] == together.tests[1]["rewards"]
+    test = json.loads((tmp_path / "pop" / rundir.TEST).read_text())
+    assert [a["seed"] for a in test["agents"]] == [0, 1, 2]
+
+
+def test_agents_may_differ_in_numbers(tiny: Config, tmp_path: Path):
+    configs = [tiny, tiny.replace(seed=1, learning_rate=5e-4, gamma=0.9, target_update=50, epsilon_min=0.2)]
+    result = lunar_dqn.train(configs, tmp_path / "mixed")
+    lunar_dqn.train(configs[1], tmp_path / "alone")
+    assert rows(tmp_path / "mixed", agent=1) == rows(tmp_path / "alone", agent=0)
+    assert len(result.tests) == 2
+
+
+def test_ctrl_c_then_resume_equals_an_uninterrupted_run(tiny: Config, tmp_path: Path):
+    lunar_dqn.train(tiny, tmp_path / "full", seeds=2)
+    calls = []
+
+    def interrupt_once(progress):  # a real SIGINT, delivered mid-training
+        calls.append(progress)
+        if len(calls) == 2:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    first = lunar_dqn.train(tiny, tmp_path / "cut", seeds=2, progress=interrupt_once)
+    assert first.interrupted and 0 < first.env_steps[0] < tiny.env_steps
+    assert not (tmp_path / "cut" / rundir.TEST).exists()
+    lunar_dqn.resume(tmp_path / "cut")
+    assert rows(tmp_path / "cut") == rows(tmp_path / "full")
+    full = json.loads((tmp_path / "full" / rundir.TEST).read_text())["agents"]
+    cut = json.loads((tmp_path / "cut" / rundir.TEST).read_text())["agents"]
+    assert [a["rewards"] for a in full] == [a["rewards"] for a in cut]
+
+
+def test_sigkill_then_resume_equals_an_uninterrupted_run(tiny: Config, tmp_path: Path):
+    config = tiny.replace(env_steps=6000, checkpoint_every=3)
+    lunar_dqn.train(config, tmp_path / "full")
+    (tmp_path / "c.yaml").write_text(json.dumps(config.to_dict()))
+    run = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "lunar_dqn.cli", "train", "--config", str(tmp_path / "c.yaml"), "--out", str(run),
+           "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    checkpoint = run / rundir.CHECKPOINT
+    deadline = time.monotonic() + 120
+    while not checkpoint.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    first = checkpoint.stat().st_mtime_ns
+    while checkpoint.stat().st_mtime_ns == first and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)  # wait for a second checkpoint, then kill between checkpoints
+    time.sleep(0.3)
+    proc.kill()
+    proc.wait()
+    assert not (run / rundir.TEST).exists(), "the run finished before it could be killed"
+    done = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "resume", str(run), "--no-progress"],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert rows(run) == rows(tmp_path / "full")
+
+
+def test_a_diverging_agent_is_marked_and_the_others_go_on(tiny: Config, tmp_path: Path):
+    tiny = tiny.replace(loss="mse")
+    configs = [tiny, tiny.replace(seed=1, learning_rate=0.9, max_grad_norm=0, gamma=1.0, target_update=0)]
+    # a learning rate near 1 with MSE, γ = 1 and no target network overflows the loss in ~2000 steps
+    result = lunar_dqn.train(configs, tmp_path / "pop")
+    alone = lunar_dqn.train(tiny, tmp_path / "alone")
+    assert result.diverged == [False, True]
+    assert result.tests[1] is None and result.tests[0] is not None
+    assert rows(tmp_path / "pop", agent=0) == rows(tmp_path / "alone", agent=0)
+    test = json.loads((tmp_path / "pop" / rundir.TEST).read_text())
+    assert test["agents"][1]["diverged"] is True
+    assert alone.tests[0]["rewards"] == result.tests[0]["rewards"]
+
+
+def test_budget_in_episodes_and_the_stop_rule(tiny: Config, tmp_path: Path):
+    result = lunar_dqn.train(tiny.replace(episodes=7, env_steps=None), tmp_path / "ep", seeds=2)
+    assert result.episodes == [7, 7]
+    assert [r[0] for r in rows(tmp_path / "ep", agent=1)] == [str(i) for i in range(7)]
+    stop = lunar_dqn.train(tiny.replace(episodes=300, env_steps=None, stop_mean_reward=-1e9), tmp_path / "stop")
+    assert stop.episodes == [100]  # the 100-episode mean is first defined after 100 episodes
+
+
+def test_run_directory_files(tiny: Config, tmp_path: Path):
+    lunar_dqn.train(tiny, tmp_path / "run", seeds=2)
+    run = tmp_path / "run"
+    for name in (rundir.CONFIG, rundir.EPISODES, rundir.EVALUATIONS, rundir.TEST, rundir.MODEL, rundir.CHECKPOINT,
+                 rundir.CURVE):
+        assert (run / name).is_file(), name
+    assert list(run.glob("events.out.tfevents.*"))
+    configs = rundir.load_configs(run)
+    assert [c.seed for c in configs] == [0, 1] and configs[0].replace(seed=0) == tiny
+    evaluations = list(csv.DictReader((run / rundir.EVALUATIONS).open()))
+    assert {r["env_steps"] for r in evaluations} == {"1000", "2000"} and {r["agent"] for r in evaluations} == {"0", "1"}
+    test = json.loads((run / rundir.TEST).read_text())
+    assert len(test["agents"]) == 2 and test["agents"][0]["epsilon"] == 0.0
+    policy = lunar_dqn.load(run, agent=1)
+    obs = np.zeros(8, np.float32)
+    assert policy(obs) in range(4) and policy.q_values(np.zeros((5, 8))).shape == (5, 4)
+    again = lunar_dqn.evaluate(policy, trials=1, episodes=3)
+    assert again[0]["rewards"] == test["agents"][1]["rewards"]  # same unseen seeds, same greedy policy
+    with pytest.raises(lunar_dqn.LunarDQNError, match="2 agents"):
+        lunar_dqn.load(run)(obs)
