@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any, NoReturn
@@ -69,11 +70,23 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lunar-dqn`` console script; returns the exit code."""
     args = build_parser().parse_args(argv)
+    _set_threads()
     try:
         return _COMMANDS[args.command](args)
     except LunarDQNError as exc:
         print(f"lunar-dqn {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:  # e.g. `lunar-dqn evaluate ... --json | head`
+        sys.stderr.close()
+        return 0
+
+
+def _set_threads() -> None:
+    """One torch thread unless OMP_NUM_THREADS says otherwise: a small MLP's ops are too short to
+    split, and a second thread only contends with the environment and other runs for the cores."""
+    import torch
+
+    torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
 
 
 def _resolve(args: argparse.Namespace) -> config_mod.Config:

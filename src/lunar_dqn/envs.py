@@ -40,7 +40,7 @@ def make_env(env_id: str, env_kwargs: dict[str, Any] | None = None, render_mode:
         raise ConfigError(f"env_id '{env_id}' is deprecated ({exc}); use LunarLander-v3") from None
     except gym.error.Error as exc:
         raise ConfigError(f"unknown env_id '{env_id}': {exc}; see gymnasium.registry for ids") from None
-    except TypeError as exc:
+    except (TypeError, ValueError, AssertionError) as exc:  # LunarLander asserts its kwargs' ranges
         raise ConfigError(f"env_kwargs {kwargs} do not fit {env_id}: {exc}") from None
     except ImportError as exc:
         raise ConfigError(f"{env_id} needs an extra: {exc}; pip install 'gymnasium[box2d]'") from None

@@ -29,8 +29,8 @@ CHECKPOINT = "checkpoint/state.safetensors"
 CURVE = "learning_curve.png"
 
 EPISODE_COLUMNS = ("agent", "episode", "env_steps", "reward", "length", "epsilon", "loss", "wall_s")
-EVALUATION_COLUMNS = ("agent", "env_steps", "episodes", "mean_reward", "std_reward", "epsilon",
-                      "wall_s")
+# wall_s: seconds since the run started; eval_s: of those, seconds spent in evaluations so far
+EVALUATION_COLUMNS = ("agent", "env_steps", "episodes", "mean_reward", "std_reward", "epsilon", "wall_s", "eval_s")
 
 
 def write_atomic(path: Path, data: bytes) -> None:

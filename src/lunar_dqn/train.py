@@ -156,6 +156,7 @@ class Trainer:
         self.loss_sum = np.zeros(k)
         self.loss_n = np.zeros(k, dtype=np.int64)
         self.wall_offset = 0.0
+        self.eval_s = 0.0  # seconds spent in periodic evaluations
         self.checkpoint_mark = 0
         self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs])
         self._evaluator: Evaluator | None = None
@@ -292,13 +293,15 @@ class Trainer:
         due &= self.active  # agents that stopped this tick are tested at the end instead
         if not due.any():
             return
+        began = time.monotonic()
         rewards, _ = self.evaluator.run(self.learner.q_values, eval_seeds(first.eval_episodes),
                                         first.eval_epsilon, self.device, due)
+        self.eval_s += time.monotonic() - began
         wall = self.wall_offset + time.monotonic() - started
         for k in np.nonzero(due)[0]:
             mean, std = float(rewards[k].mean()), float(rewards[k].std())
             self.eval_log.write([int(k), int(self.env_steps[k]), int(self.episodes[k]), mean, std,
-                                 first.eval_epsilon, round(wall, 3)])
+                                 first.eval_epsilon, round(wall, 3), round(self.eval_s, 3)])
             self.writer.add_scalar(self._tag("eval_mean_reward", int(k)), mean, int(self.env_steps[k]))
 
     @property
@@ -358,6 +361,7 @@ class Trainer:
             "loss_n": self.loss_n.tolist(),
             "actions": [list(a) if self.active[k] else [] for k, a in enumerate(self.envs.actions)],
             "wall_s": self.wall_offset + time.monotonic() - started,
+            "eval_s": self.eval_s,
             "checkpoint_mark": self.checkpoint_mark,
             "episodes_csv_bytes": self.episode_log.flush(),
             "evaluations_csv_bytes": self.eval_log.flush(),
@@ -378,6 +382,7 @@ class Trainer:
         self.loss_sum = np.asarray(state["loss_sum"], dtype=np.float64)
         self.loss_n = np.asarray(state["loss_n"], dtype=np.int64)
         self.wall_offset = float(state["wall_s"])
+        self.eval_s = float(state["eval_s"])
         self.checkpoint_mark = int(state["checkpoint_mark"])
         self.episode_log = rundir.CsvLog(self.run_dir / rundir.EPISODES, rundir.EPISODE_COLUMNS,
                                          state["episodes_csv_bytes"])

@@ -1,0 +1,265 @@
+"""The ``lunar-dqn`` command end to end, through a real subprocess.
+
+Bad input must give exit code 2, one line on stderr, no traceback and no run directory; the
+happy path trains a tiny two-agent population once (module fixture) and checks every file and
+command that reads it.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import pickle
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+# A tiny run: 2 agents x 2000 env steps, a 2 x 3 episode test.
+TINY = ["--seeds", "2", "--set", "hidden_sizes=[32,32]", "--set", "env_steps=2000", "--set", "learning_starts=200",
+        "--set", "memory_size=2000", "--set", "batch_size=32", "--set", "test_trials=2", "--set", "test_episodes=3",
+        "--set", "eval_every=1000", "--set", "eval_episodes=2", "--set", "checkpoint_every=5"]
+
+
+def run_cli(*args: str | Path, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    """``python -m lunar_dqn.cli ARGS`` in ``cwd``; text output captured."""
+    # One intra-op thread: torch's default on a busy machine makes tiny matmuls 10-20x slower.
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+    return subprocess.run([sys.executable, "-m", "lunar_dqn.cli", *map(str, args)], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def assert_bad_input(proc: subprocess.CompletedProcess[str], fragment: str = "") -> str:
+    """Exit 2, exactly one non-empty line on stderr (containing ``fragment``), nothing on
+    stdout, no traceback anywhere. Returns the line."""
+    both = proc.stdout + proc.stderr
+    assert "Traceback" not in both, both
+    assert proc.returncode == 2, both
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].strip(), f"expected one stderr line, got {lines!r}"
+    assert proc.stdout.strip() == "", proc.stdout
+    assert fragment in lines[0], f"{fragment!r} not in {lines[0]!r}"
+    return lines[0]
+
+
+# ------------------------------------------------------------------------------------------
+# 1. bad config / CLI input to `train`
+
+# (id, args, files to write into cwd first, fragment the error line must contain)
+BAD_TRAIN = [pytest.param(*case, id=case[0]) for case in [
+    ("gamma_above_1", ["--set", "gamma=1.5"], {}, "gamma"),
+    ("negative_lr", ["--set", "learning_rate=-0.001"], {}, "learning_rate"),
+    ("batch_over_memory", ["--set", "batch_size=100", "--set", "memory_size=50"], {}, "batch_size"),
+    ("unknown_key", ["--set", "gama=0.9"], {}, "did you mean 'gamma'"),
+    ("bool_wrong_type", ["--set", "double_dqn=maybe"], {}, "double_dqn"),
+    ("list_wrong_type", ["--set", "hidden_sizes=abc"], {}, "hidden_sizes"),
+    ("unknown_env", ["--set", "env_id=NoSuchEnv-v0"], {}, "NoSuchEnv-v0"),
+    ("continuous_env", ["--set", "env_id=LunarLanderContinuous-v3"], {}, "discrete"),
+    ("unknown_env_kwarg", ["--set", "env_kwargs={no_such_kw: 1}"], {}, "no_such_kw"),
+    ("missing_config", ["--config", "missing.yaml"], {}, "missing.yaml"),
+    ("malformed_yaml", ["--config", "bad.yaml"], {"bad.yaml": "gamma: [1, 2\n"}, "not valid YAML"),
+    ("yaml_list", ["--config", "list.yaml"], {"list.yaml": "- gamma\n- 0.9\n"}, "mapping"),
+    ("yaml_unknown_preset", ["--config", "p.yaml"], {"p.yaml": "preset: nope\n"}, "unknown preset 'nope'"),
+    ("unknown_preset", ["--preset", "nope"], {}, "unknown preset 'nope'"),
+    ("zero_seeds", ["--seeds", "0"], {}, "--seeds"),
+    ("non_int_seeds", ["--seeds", "x"], {}, "--seeds"),
+    ("set_without_equals", ["--set", "foo"], {}, "foo"),
+    ("unknown_device", ["--device", "tpu"], {}, "tpu"),
+    ("two_budgets", ["--set", "episodes=10", "--set", "env_steps=10"], {}, "budget"),
+    ("gravity_out_of_range", ["--set", "env_kwargs={gravity: -99}"], {}, "gravity"),
+]]
+
+
+
+@pytest.mark.parametrize(("case", "args", "files", "fragment"), BAD_TRAIN)
+def test_train_bad_input(tmp_path: Path, case: str, args: list[str], files: dict[str, str], fragment: str) -> None:
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    out = tmp_path / "run"
+    proc = run_cli("train", "--no-progress", "--out", out, *args, cwd=tmp_path)
+    assert_bad_input(proc, fragment)
+    assert not out.exists(), f"{case}: a run directory was left behind"
+    assert not (tmp_path / "runs").exists()
+
+
+# ------------------------------------------------------------------------------------------
+# 2. an --out directory that is already in use
+
+
+@pytest.mark.parametrize("holds", ["another run", "other files"])
+def test_train_refuses_used_out_dir(tmp_path: Path, holds: str) -> None:
+    out = tmp_path / "run"
+    out.mkdir()
+    files = {"notes.txt": b"keep me\n"}
+    if holds == "another run":
+        files["config.yaml"] = b"agents: []\n"
+    for name, data in files.items():
+        (out / name).write_bytes(data)
+    before = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in out.iterdir()}
+    proc = run_cli("train", "--no-progress", "--out", out, "--set", "env_steps=10", cwd=tmp_path)
+    assert_bad_input(proc, holds)
+    after = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in out.iterdir()}
+    assert after == before
+
+
+# ------------------------------------------------------------------------------------------
+# 4. happy path: train once, then read the run with every command
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, subprocess.CompletedProcess[str]]:
+    cwd = tmp_path_factory.mktemp("cli_run")
+    run_dir = cwd / "run"
+    proc = run_cli("train", "--no-progress", "--out", run_dir, *TINY, cwd=cwd, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return run_dir, proc
+
+
+def test_train_writes_the_run_directory(trained: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
+    run_dir, proc = trained
+    assert "Traceback" not in proc.stdout + proc.stderr
+    assert "solved" in proc.stdout and "IQM" in proc.stdout, proc.stdout
+
+    config = yaml.safe_load((run_dir / "config.yaml").read_text())
+    assert [a["seed"] for a in config["agents"]] == [0, 1]
+    assert all(a["hidden_sizes"] == [32, 32] and a["env_steps"] == 2000 for a in config["agents"])
+
+    with (run_dir / "episodes.csv").open(newline="") as handle:
+        rows = list(csv.reader(handle))
+    assert rows[0] == ["agent", "episode", "env_steps", "reward", "length", "epsilon", "loss", "wall_s"]
+    assert {r[0] for r in rows[1:]} == {"0", "1"}
+
+    evals = (run_dir / "evaluations.csv").read_text().splitlines()
+    assert evals[0].startswith("agent,env_steps,") and len(evals) > 1
+
+    test = json.loads((run_dir / "test.json").read_text())
+    assert len(test["agents"]) == 2
+    for agent in test["agents"]:
+        assert len(agent["trial_means"]) == 2
+        assert len(agent["rewards"]) == 2 and all(len(r) == 3 for r in agent["rewards"])
+        assert agent["epsilon"] == 0
+
+    for name in ("model.safetensors", "checkpoint/state.safetensors", "learning_curve.png"):
+        assert (run_dir / name).is_file() and (run_dir / name).stat().st_size > 0, name
+    assert list(run_dir.glob("events.out.tfevents.*"))
+
+
+def test_evaluate_run_dir_json(trained: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
+    run_dir, _ = trained
+    proc = run_cli("evaluate", run_dir, "--trials", "2", "--episodes", "3", "--json", cwd=run_dir.parent)
+    assert proc.returncode == 0, proc.stderr
+    agents = json.loads(proc.stdout)["agents"]
+    assert len(agents) == 2
+    assert all(len(a["trial_means"]) == 2 and len(a["rewards"]) == 2 for a in agents)
+
+
+def test_evaluate_one_agent(trained: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
+    run_dir, _ = trained
+    proc = run_cli("evaluate", run_dir, "--agent", "1", "--trials", "1", "--episodes", "2", "--json",
+                   cwd=run_dir.parent)
+    assert proc.returncode == 0, proc.stderr
+    agents = json.loads(proc.stdout)["agents"]
+    assert len(agents) == 1
+    assert len(agents[0]["trial_means"]) == 1 and [len(r) for r in agents[0]["rewards"]] == [2]
+
+
+def test_evaluate_missing_agent(trained: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
+    run_dir, _ = trained
+    assert_bad_input(run_cli("evaluate", run_dir, "--agent", "5", cwd=run_dir.parent), "agent 5")
+
+
+@pytest.mark.parametrize(("flag", "value"), [("--trials", "0"), ("--epsilon", "2")])
+def test_evaluate_bad_options(trained: tuple[Path, subprocess.CompletedProcess[str]], flag: str, value: str) -> None:
+    run_dir, _ = trained
+    assert_bad_input(run_cli("evaluate", run_dir, flag, value, cwd=run_dir.parent), flag)
+
+
+def test_resume_completed_run(trained: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
+    run_dir, _ = trained
+    before = (run_dir / "test.json").read_bytes()
+    assert_bad_input(run_cli("resume", run_dir, "--no-progress", cwd=run_dir.parent), "complete")
+    assert (run_dir / "test.json").read_bytes() == before
+
+
+def test_config_show_run_config(trained: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
+    run_dir, _ = trained
+    proc = run_cli("config", "show", "--config", run_dir / "config.yaml", cwd=run_dir.parent)
+    assert proc.returncode == 0, proc.stderr
+    shown = yaml.safe_load(proc.stdout)
+    assert shown["hidden_sizes"] == [32, 32] and shown["env_steps"] == 2000
+
+
+def test_config_presets(tmp_path: Path) -> None:
+    proc = run_cli("config", "presets", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    names = [line.split()[0] for line in proc.stdout.splitlines() if line.strip()]
+    assert {"default", "paper"} <= set(names)
+
+
+def test_config_show_paper(tmp_path: Path) -> None:
+    proc = run_cli("config", "show", "--preset", "paper", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    shown = yaml.safe_load(proc.stdout)
+    assert shown["target_update"] == 0 and shown["truncation"] == "terminal"
+    assert "target_update: 0\n" in proc.stdout and "truncation: terminal\n" in proc.stdout
+
+
+# ------------------------------------------------------------------------------------------
+# 3. model files that are not ours, or broken
+
+
+class _MakesMarker:
+    """Unpickling this creates (opens for writing) ``path``."""
+
+    def __init__(self, path: str):
+        self.path = path
+
+    def __reduce__(self) -> tuple[object, tuple[str, str]]:
+        return (open, (self.path, "w"))
+
+
+def _write_model(kind: str, path: Path, real: Path, marker: Path) -> None:
+    if kind == "empty":
+        path.write_bytes(b"")
+    elif kind == "truncated":
+        data = real.read_bytes()
+        path.write_bytes(data[: len(data) // 2])
+    elif kind == "random":
+        path.write_bytes(os.urandom(4096))
+    elif kind == "foreign_safetensors":
+        import torch
+        from safetensors.torch import save_file
+
+        save_file({"x": torch.zeros(3)}, str(path))
+    elif kind == "pickle":
+        path.write_bytes(pickle.dumps({"theta": _MakesMarker(str(marker))}))
+    elif kind == "torch_save":
+        import torch
+
+        torch.save({"theta": _MakesMarker(str(marker))}, str(path))
+    else:
+        raise AssertionError(kind)
+
+
+def test_pickle_payload_works(tmp_path: Path) -> None:
+    """The payload used below really does create its marker when unpickled (so its absence there means
+    the file was never unpickled)."""
+    marker = tmp_path / "marker"
+    pickle.loads(pickle.dumps(_MakesMarker(str(marker)))).close()
+    assert marker.exists()
+
+
+@pytest.mark.parametrize("kind", ["missing", "empty", "truncated", "random", "foreign_safetensors", "pickle",
+                                  "torch_save"])
+def test_evaluate_bad_model_file(trained: tuple[Path, subprocess.CompletedProcess[str]], tmp_path: Path,
+                                 kind: str) -> None:
+    run_dir, _ = trained
+    marker = tmp_path / "MARKER"
+    model = tmp_path / "model.safetensors"
+    if kind != "missing":
+        _write_model(kind, model, run_dir / "model.safetensors", marker)
+    assert_bad_input(run_cli("evaluate", model, "--trials", "1", "--episodes", "1", cwd=tmp_path), "model.safetensors")
+    assert not marker.exists(), "loading the model file executed code from it"
