@@ -180,6 +180,7 @@ class Trainer:
         started = time.monotonic()
         steps_at_start = int(self.env_steps.sum())
         last_report = 0.0
+        ticks = 0
         interrupted = False
         try:
             while self.active.any():
@@ -187,7 +188,11 @@ class Trainer:
                     interrupted = True
                     break
                 self._tick(started)
+                ticks += 1
                 now = time.monotonic()
+                if ticks % 1000 == 0:
+                    rate = (int(self.env_steps.sum()) - steps_at_start) / max(now - started, 1e-9)
+                    self.writer.add_scalar("charts/steps_per_second", rate, int(self.env_steps.max()))
                 if progress is not None and now - last_report > 0.5:
                     last_report = now
                     progress(self._progress(started, steps_at_start))
