@@ -76,6 +76,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except LunarDQNError as exc:
         print(f"lunar-dqn {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except KeyboardInterrupt:  # outside the training loop (which checkpoints and returns on Ctrl-C)
+        print(f"lunar-dqn {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except BrokenPipeError:  # e.g. `lunar-dqn evaluate ... --json | head`
         sys.stderr.close()
         return 0
