@@ -34,6 +34,17 @@ def _config_args(p: argparse.ArgumentParser) -> None:
                    help="override one config key (repeatable), e.g. --set gamma=0.99")
 
 
+def _model_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("model", nargs="?", metavar="RUN_DIR|MODEL_FILE", help="a run directory or a model file")
+    p.add_argument("--pretrained", action="store_true", help="the lander shipped with the package")
+
+
+def _model(args: argparse.Namespace) -> str:
+    if args.pretrained == (args.model is not None):
+        raise config_mod.ConfigError("give a RUN_DIR or MODEL_FILE, or --pretrained (one of them)")
+    return "pretrained" if args.pretrained else args.model
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="lunar-dqn", description="Deep Q-Learning on Gymnasium's Lunar Lander.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -44,16 +55,33 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, metavar="S", help="seed of the first agent (config key seed)")
     t.add_argument("--out", metavar="DIR", help="the run directory (default runs/<preset>-<date>-<time>)")
     t.add_argument("--device", choices=config_mod.DEVICES, help="cpu, cuda or auto (config key device)")
+    t.add_argument("--capture-video", action="store_true", help="videos of greedy episodes in videos/")
+    t.add_argument("--video-every", type=int, metavar="N", help="evaluations between videos (default 1)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     e = sub.add_parser("evaluate", help="test a trained model: trials x greedy episodes on unseen seeds")
-    e.add_argument("model", metavar="RUN_DIR|MODEL_FILE")
+    _model_args(e)
     e.add_argument("--trials", type=int, default=10, help="trials (default 10)")
     e.add_argument("--episodes", type=int, default=100, help="episodes per trial (default 100)")
     e.add_argument("--epsilon", type=float, default=0.0, help="exploration during the test (default 0)")
     e.add_argument("--seed", type=int, default=0, help="which fixed set of test seeds (default 0)")
     e.add_argument("--agent", type=int, help="evaluate only this agent of a population")
     e.add_argument("--json", action="store_true", help="print the results as JSON")
+
+    rec = sub.add_parser("record", help="write greedy episodes to a GIF or MP4 (headless)")
+    _model_args(rec)
+    rec.add_argument("--out", required=True, metavar="FILE.gif|FILE.mp4", help="the video to write")
+    rec.add_argument("--episodes", type=int, default=1, help="episodes (default 1)")
+    rec.add_argument("--seed", type=int, default=0, help="which fixed set of unseen seeds (default 0)")
+    rec.add_argument("--epsilon", type=float, default=0.0, help="exploration (default 0)")
+    rec.add_argument("--fps", type=int, default=30, help="frames per second (default 30)")
+    rec.add_argument("--agent", type=int, default=0, help="which agent of a population (default 0)")
+
+    w = sub.add_parser("watch", help="play greedy episodes in a live window")
+    _model_args(w)
+    w.add_argument("--episodes", type=int, default=3, help="episodes (default 3)")
+    w.add_argument("--seed", type=int, default=0, help="which fixed set of unseen seeds (default 0)")
+    w.add_argument("--agent", type=int, default=0, help="which agent of a population (default 0)")
 
     r = sub.add_parser("resume", help="continue an interrupted run from its last checkpoint")
     r.add_argument("run_dir", metavar="RUN_DIR")
@@ -98,6 +126,10 @@ def _resolve(args: argparse.Namespace) -> config_mod.Config:
         overrides["seed"] = args.seed
     if getattr(args, "device", None) is not None:
         overrides["device"] = args.device
+    if getattr(args, "capture_video", False):
+        overrides["capture_video"] = True
+    if getattr(args, "video_every", None) is not None:
+        overrides["video_every"] = args.video_every
     return config_mod.make_config(args.preset, args.config, overrides)
 
 
@@ -165,12 +197,35 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         raise config_mod.ConfigError(f"--epsilon {args.epsilon} is invalid: expected a value in [0, 1]")
     if args.seed < 0:
         raise config_mod.ConfigError(f"--seed {args.seed} is invalid: expected a non-negative integer")
-    policy = load(args.model, agent=args.agent)
+    policy = load(_model(args), agent=args.agent)
     results = evaluate(policy, args.trials, args.episodes, args.epsilon, args.seed)
     if args.json:
         print(json.dumps({"agents": results}))
     else:
         _print_tests(results, [False] * len(results))
+    return 0
+
+
+def _cmd_record(args: argparse.Namespace) -> int:
+    from lunar_dqn.policy import load
+    from lunar_dqn.render import check_output, record
+
+    check_output(args.out)  # before loading: a bad file name fails fast
+    done = record(load(_model(args), agent=args.agent), args.out, args.episodes, args.seed, args.epsilon, args.fps)
+    rewards = ", ".join(f"{r:.1f}" for r in done.rewards)
+    print(f"wrote {done.path}: {done.frames} frames of {done.size[1]}x{done.size[0]}, episode rewards {rewards}")
+    return 0
+
+
+def _cmd_watch(args: argparse.Namespace) -> int:
+    from lunar_dqn.policy import load
+    from lunar_dqn.render import has_display, watch
+
+    if not has_display():  # say so before loading anything
+        raise LunarDQNError("no display found (DISPLAY is not set), so no window can open; "
+                            "write a video instead: lunar-dqn record ... --out landing.gif")
+    rewards = watch(load(_model(args), agent=args.agent), args.episodes, args.seed)
+    print("episode rewards: " + ", ".join(f"{r:.1f}" for r in rewards))
     return 0
 
 
@@ -210,7 +265,8 @@ class _ProgressBar:
                                  f"eps {p.epsilon:.3f} {p.steps_per_s:.0f} steps/s", refresh=True)
 
 
-_COMMANDS = {"train": _cmd_train, "evaluate": _cmd_evaluate, "resume": _cmd_resume, "config": _cmd_config}
+_COMMANDS = {"train": _cmd_train, "evaluate": _cmd_evaluate, "resume": _cmd_resume, "config": _cmd_config,
+             "record": _cmd_record, "watch": _cmd_watch}
 
 if __name__ == "__main__":
     sys.exit(main())

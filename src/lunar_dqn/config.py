@@ -42,6 +42,8 @@ SHARED_FIELDS = (
     "test_trials",
     "test_episodes",
     "checkpoint_every",
+    "capture_video",
+    "video_every",
     "device",
 )
 
@@ -88,6 +90,8 @@ class Config:
     eval_epsilon: float = field(default=0.0, metadata={"help": "ε used by evaluations and the final test"})
     test_trials: int = field(default=10, metadata={"help": "final test: number of trials"})
     test_episodes: int = field(default=100, metadata={"help": "final test: episodes per trial"})
+    capture_video: bool = field(default=False, metadata={"help": "record a greedy episode to videos/ every video_every evaluations"})
+    video_every: int = field(default=1, metadata={"help": "evaluations between videos (with capture_video)"})
     checkpoint_every: int = field(default=50, metadata={"help": "episodes between checkpoints (also at exit); 0 = at exit only"})
     device: str = field(default="auto", metadata={"help": "cpu, cuda or auto (CPU for small networks)"})
 
@@ -168,7 +172,7 @@ class Config:
             _check(c.env_steps >= 1, "env_steps", c.env_steps, "at least 1")
         for name in ("eval_every", "checkpoint_every"):
             _check(getattr(c, name) >= 0, name, getattr(c, name), "0 (off) or positive")
-        for name in ("eval_episodes", "test_trials", "test_episodes"):
+        for name in ("eval_episodes", "test_trials", "test_episodes", "video_every"):
             _check(getattr(c, name) >= 1, name, getattr(c, name), "at least 1")
         _check(c.device in DEVICES, "device", c.device, f"one of {', '.join(DEVICES)}")
         _check(c.seed >= 0, "seed", c.seed, "a non-negative integer")

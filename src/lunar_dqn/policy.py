@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -68,15 +69,22 @@ class Policy:
                                  "policy.agent(k) or load(path, agent=k)")
 
 
+PRETRAINED = "pretrained"
+
+
 def model_path(path: str | Path) -> Path:
-    """A run directory's model file, or the path itself."""
+    """A run directory's model file, the model shipped in the package for ``"pretrained"``, or
+    the path itself."""
+    if str(path) == PRETRAINED:
+        return Path(str(resources.files("lunar_dqn") / "pretrained" / rundir.MODEL))
     path = Path(path)
     return path / rundir.MODEL if path.is_dir() else path
 
 
 def load(path: str | Path, agent: int | None = None) -> Policy:
-    """Load the policy in a run directory or a ``model.safetensors`` file (weights only:
-    loading never executes code). ``agent`` picks one agent of a population."""
+    """Load the policy in a run directory, a ``model.safetensors`` file, or ``"pretrained"`` (the
+    lander shipped in the package). Weights only: loading never executes code. ``agent`` picks
+    one agent of a population."""
     theta, sizes, configs = load_model(model_path(path))
     policy = Policy(theta, sizes, configs)
     return policy if agent is None else policy.agent(agent)

@@ -27,6 +27,7 @@ TEST = "test.json"
 MODEL = "model.safetensors"
 CHECKPOINT = "checkpoint/state.safetensors"
 CURVE = "learning_curve.png"
+VIDEOS = "videos"
 
 EPISODE_COLUMNS = ("agent", "episode", "env_steps", "reward", "length", "epsilon", "loss", "wall_s")
 # wall_s: seconds since the run started; eval_s: of those, seconds spent in evaluations so far

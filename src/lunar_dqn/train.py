@@ -157,6 +157,7 @@ class Trainer:
         self.loss_n = np.zeros(k, dtype=np.int64)
         self.wall_offset = 0.0
         self.eval_s = 0.0  # seconds spent in periodic evaluations
+        self.eval_count = 0
         self.checkpoint_mark = 0
         self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs])
         self._evaluator: Evaluator | None = None
@@ -302,12 +303,25 @@ class Trainer:
         rewards, _ = self.evaluator.run(self.learner.q_values, eval_seeds(first.eval_episodes),
                                         first.eval_epsilon, self.device, due)
         self.eval_s += time.monotonic() - began
+        self.eval_count += 1
+        if first.capture_video and self.eval_count % first.video_every == 0:
+            self._video(int(np.nonzero(due)[0][0]))
         wall = self.wall_offset + time.monotonic() - started
         for k in np.nonzero(due)[0]:
             mean, std = float(rewards[k].mean()), float(rewards[k].std())
             self.eval_log.write([int(k), int(self.env_steps[k]), int(self.episodes[k]), mean, std,
                                  first.eval_epsilon, round(wall, 3), round(self.eval_s, 3)])
             self.writer.add_scalar(self._tag("eval_mean_reward", int(k)), mean, int(self.env_steps[k]))
+
+    def _video(self, k: int) -> None:
+        """A greedy episode of agent ``k`` as it is now, to videos/agent<k>-step<env_steps>.mp4."""
+        from lunar_dqn.policy import Policy
+        from lunar_dqn.render import record
+
+        folder = self.run_dir / rundir.VIDEOS
+        folder.mkdir(exist_ok=True)
+        policy = Policy(self.learner.theta[k:k + 1].detach().cpu().clone(), self.layout.sizes, [self.configs[k]])
+        record(policy, folder / f"agent{k}-step{int(self.env_steps[k]):08d}.mp4", episodes=1)
 
     @property
     def evaluator(self) -> Evaluator:
@@ -367,6 +381,7 @@ class Trainer:
             "actions": [list(a) if self.active[k] else [] for k, a in enumerate(self.envs.actions)],
             "wall_s": self.wall_offset + time.monotonic() - started,
             "eval_s": self.eval_s,
+            "eval_count": self.eval_count,
             "checkpoint_mark": self.checkpoint_mark,
             "episodes_csv_bytes": self.episode_log.flush(),
             "evaluations_csv_bytes": self.eval_log.flush(),
@@ -388,6 +403,7 @@ class Trainer:
         self.loss_n = np.asarray(state["loss_n"], dtype=np.int64)
         self.wall_offset = float(state["wall_s"])
         self.eval_s = float(state["eval_s"])
+        self.eval_count = int(state["eval_count"])
         self.checkpoint_mark = int(state["checkpoint_mark"])
         self.episode_log = rundir.CsvLog(self.run_dir / rundir.EPISODES, rundir.EPISODE_COLUMNS,
                                          state["episodes_csv_bytes"])

@@ -1,0 +1,166 @@
+"""Watching the agent: GIF/MP4 of greedy episodes (headless) and a live window.
+
+Frames come from Gymnasium's ``rgb_array`` rendering (400 × 600 × 3 for the lander), get a
+small overlay (episode, step, reward so far, action), and are written with imageio: GIF
+through Pillow, MP4 through imageio-ffmpeg's bundled ffmpeg. Each episode is preceded by a
+title frame (shown for a second) with that episode's total reward.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from lunar_dqn import rng
+from lunar_dqn.envs import make_env
+from lunar_dqn.errors import LunarDQNError
+from lunar_dqn.evaluate import test_seeds
+from lunar_dqn.policy import Policy
+
+FORMATS = (".gif", ".mp4")
+ACTION_NAMES = {0: "noop", 1: "left engine", 2: "main engine", 3: "right engine"}
+
+
+@dataclass
+class Recording:
+    """What :func:`record` wrote."""
+
+    path: Path
+    frames: int
+    rewards: list[float]
+    size: tuple[int, int]  # (height, width) of every frame
+
+
+def check_output(path: str | Path) -> Path:
+    """The output path, or a clear error when its format is unknown or its folder unwritable."""
+    path = Path(path)
+    if path.suffix.lower() not in FORMATS:
+        raise LunarDQNError(f"cannot write {path.name}: unknown video format {path.suffix or '(none)'!r}; "
+                            "use a .gif or .mp4 file name")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise LunarDQNError(f"cannot write {path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise LunarDQNError(f"cannot write {path}: folder {folder} is not writable")
+    return path
+
+
+def _overlay(frame: np.ndarray, lines: list[str]) -> np.ndarray:
+    image = Image.fromarray(frame)
+    draw = ImageDraw.Draw(image)
+    draw.rectangle((4, 4, 190, 8 + 13 * len(lines)), fill=(0, 0, 0))
+    for i, line in enumerate(lines):
+        draw.text((8, 6 + 13 * i), line, fill=(255, 255, 255))
+    return np.asarray(image)
+
+
+def _titles(shape: tuple[int, ...], text: str, count: int) -> list[np.ndarray]:
+    """``count`` title frames: centred text over a bar that fills up (so no two frames are equal,
+    and a GIF writer keeps every one)."""
+    height, width = shape[0], shape[1]
+    frames = []
+    for i in range(count):
+        image = Image.new("RGB", (width, height), (12, 12, 40))
+        draw = ImageDraw.Draw(image)
+        box = draw.textbbox((0, 0), text)
+        draw.text(((width - box[2]) / 2, (height - box[3]) / 2), text, fill=(255, 255, 255))
+        draw.rectangle((0, height - 6, int(width * (i + 1) / count), height), fill=(120, 120, 200))
+        frames.append(np.asarray(image))
+    return frames
+
+
+def episode_frames(policy: Policy, seed: int, epsilon: float, label: str) -> tuple[list[np.ndarray], float]:
+    """Render one episode of a one-agent ``policy`` reset with ``seed``; returns frames and return."""
+    env = make_env(policy.config.env_id, policy.config.env_kwargs, render_mode="rgb_array")
+    try:
+        obs, _ = env.reset(seed=seed)
+        n_actions = int(env.action_space.n)
+        frames, total, step, done = [], 0.0, 0, False
+        while not done:
+            action = policy(obs)
+            if epsilon > 0 and rng.uniform(seed, rng.EVAL_COIN, step)[()] < epsilon:
+                action = int(rng.integers(n_actions, seed, rng.EVAL_ACTION, step)[()])
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total += float(reward)
+            step += 1
+            done = terminated or truncated
+            frames.append(_overlay(env.render(), [label, f"step {step}", f"reward {total:8.1f}",
+                                                  f"action {ACTION_NAMES.get(action, action)}"]))
+        return frames, total
+    finally:
+        env.close()
+
+
+def record(policy: Policy, out: str | Path, episodes: int = 1, seed: int = 0, epsilon: float = 0.0,
+           fps: int = 30) -> Recording:
+    """Write ``episodes`` greedy (ε = ``epsilon``) episodes of a one-agent policy to a GIF or MP4.
+
+    Episodes use the test protocol's fixed seeds (``seed`` picks the set), unseen in training.
+    Each episode is preceded by ``fps`` title frames (one second) naming its total reward.
+    """
+    path = check_output(out)
+    if episodes < 1 or fps < 1 or not 0 <= epsilon <= 1:
+        raise LunarDQNError(f"episodes ({episodes}) and fps ({fps}) must be at least 1 and epsilon "
+                            f"({epsilon}) in [0, 1]")
+    seeds = test_seeds(1, episodes, seed)[0]
+    frames: list[np.ndarray] = []
+    rewards: list[float] = []
+    for i, s in enumerate(seeds):
+        shown, total = episode_frames(policy, int(s), epsilon, f"episode {i + 1}/{episodes}")
+        frames.extend(_titles(shown[0].shape, f"episode {i + 1}: reward {total:.1f}", fps))
+        frames.extend(shown)
+        rewards.append(total)
+    write_video(path, frames, fps)
+    return Recording(path, len(frames), rewards, (frames[0].shape[0], frames[0].shape[1]))
+
+
+def write_video(path: Path, frames: list[np.ndarray], fps: int) -> None:
+    """Write frames ``(H, W, 3)`` uint8 beside ``path`` and rename into place."""
+    import imageio.v2 as imageio
+
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    try:
+        if path.suffix.lower() == ".gif":
+            imageio.mimsave(tmp, frames, format="GIF", duration=1000 / fps, loop=0)
+        else:
+            with imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=7,
+                                    macro_block_size=8) as writer:
+                for frame in frames:
+                    writer.append_data(frame)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def has_display() -> bool:
+    """Whether a window can open (an X11 or Wayland display on Linux; assumed elsewhere)."""
+    if sys.platform.startswith("linux"):
+        return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    return True
+
+
+def watch(policy: Policy, episodes: int = 3, seed: int = 0) -> list[float]:
+    """Play greedy episodes in a live window (``human`` render mode); returns their rewards."""
+    if not has_display():
+        raise LunarDQNError("no display found (DISPLAY is not set), so no window can open; "
+                            "write a video instead: lunar-dqn record ... --out landing.gif")
+    env = make_env(policy.config.env_id, policy.config.env_kwargs, render_mode="human")
+    rewards = []
+    try:
+        for s in test_seeds(1, episodes, seed)[0]:
+            obs, _ = env.reset(seed=int(s))
+            total, done = 0.0, False
+            while not done:
+                obs, reward, terminated, truncated, _ = env.step(policy(obs))
+                total += float(reward)
+                done = terminated or truncated
+            rewards.append(total)
+    finally:
+        env.close()
+    return rewards

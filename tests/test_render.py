@@ -1,0 +1,80 @@
+"""Videos of the agent: frames counted, sized and not blank; errors for bad output or no display."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import imageio.v2 as imageio
+import numpy as np
+import pytest
+
+from lunar_dqn.config import Config
+from lunar_dqn.errors import LunarDQNError
+from lunar_dqn.networks import Layout
+from lunar_dqn.policy import Policy
+from lunar_dqn.render import record
+
+
+@pytest.fixture(scope="module")
+def policy() -> Policy:
+    """An untrained lander policy (it crashes quickly, which keeps episodes short)."""
+    sizes = (8, 16, 4)
+    return Policy(Layout(sizes).init([0]), sizes, [Config(hidden_sizes=(16,))])
+
+
+def _check_frames(frames: list[np.ndarray], expected: int) -> None:
+    assert len(frames) == expected
+    assert all(f.shape[:2] == (400, 600) for f in frames)
+    stack = np.stack([f[..., :3] for f in frames]).astype(np.int16)
+    assert np.abs(np.diff(stack, axis=0)).sum(axis=(1, 2, 3)).min() > 0  # every frame differs from the last
+    episode = stack[-1]
+    assert len(np.unique(episode.reshape(-1, 3), axis=0)) > 3  # terrain, sky, lander, flags: not one colour
+
+
+def test_gif_has_title_and_episode_frames(policy, tmp_path):
+    done = record(policy, tmp_path / "a.gif", episodes=2, fps=5)
+    assert done.size == (400, 600) and len(done.rewards) == 2
+    frames = imageio.mimread(tmp_path / "a.gif", memtest=False)
+    _check_frames(frames, done.frames)
+    assert done.frames > 2 * 5 + 2
+
+
+def test_mp4_has_the_expected_frames(policy, tmp_path):
+    done = record(policy, tmp_path / "a.mp4", episodes=1, fps=10)
+    reader = imageio.get_reader(tmp_path / "a.mp4")
+    frames = [frame for frame in reader]
+    reader.close()
+    _check_frames(frames, done.frames)
+
+
+def test_same_seed_same_video_and_unknown_format(policy, tmp_path):
+    a = record(policy, tmp_path / "a.gif", episodes=1, fps=2)
+    b = record(policy, tmp_path / "b.gif", episodes=1, fps=2)
+    assert a.rewards == b.rewards and (tmp_path / "a.gif").read_bytes() == (tmp_path / "b.gif").read_bytes()
+    with pytest.raises(LunarDQNError, match=r"\.gif or \.mp4"):
+        record(policy, tmp_path / "a.avi")
+    with pytest.raises(LunarDQNError, match="does not exist"):
+        record(policy, tmp_path / "nope" / "a.gif")
+
+
+def _cli(*args: str, env: dict[str, str]) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "lunar_dqn.cli", *args], capture_output=True, text=True, env=env)
+
+
+def test_watch_without_a_display_exits_2_with_one_line(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = _cli("watch", str(tmp_path / "none.safetensors"), env=env)
+    assert proc.returncode == 2
+    assert len(proc.stderr.splitlines()) == 1 and "no display" in proc.stderr and "record" in proc.stderr
+    proc = _cli("record", str(tmp_path), "--out", str(tmp_path / "x.webm"), env=env)
+    assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1 and ".gif or .mp4" in proc.stderr
+
+
+def test_capture_video_during_training(tiny, tmp_path):
+    import lunar_dqn
+
+    lunar_dqn.train(tiny.replace(capture_video=True, video_every=2, env_steps=2000, eval_every=500), tmp_path / "run")
+    videos = sorted(p.name for p in (tmp_path / "run" / "videos").iterdir())
+    assert videos == ["agent0-step00001000.mp4", "agent0-step00002000.mp4"]
