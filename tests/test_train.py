@@ -142,3 +142,12 @@ def test_run_directory_files(tiny: Config, tmp_path: Path):
     assert again[0]["rewards"] == test["agents"][1]["rewards"]  # same unseen seeds, same greedy policy
     with pytest.raises(lunar_dqn.LunarDQNError, match="2 agents"):
         lunar_dqn.load(run)(obs)
+
+
+def test_the_papers_no_replay_variant_learns_from_the_last_32_transitions(tiny: Config, tmp_path: Path):
+    # memory 32 < learning_starts 64: learning starts after 64 steps, each batch the whole memory
+    config = tiny.replace(memory_size=32, batch_size=32, learning_starts=64, env_steps=600, train_every=1,
+                          gradient_steps=1)
+    lunar_dqn.train(config, tmp_path / "noreplay")
+    losses = [r[6] for r in rows(tmp_path / "noreplay")]
+    assert any(loss != "" for loss in losses)

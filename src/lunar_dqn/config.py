@@ -71,7 +71,7 @@ class Config:
     epsilon_fraction: float = field(default=0.15, metadata={"help": "linear schedule: fraction of the budget over which ε falls to ε_min"})
     memory_size: int = field(default=50_000, metadata={"help": "replay memory capacity (transitions)"})
     batch_size: int = field(default=128, metadata={"help": "replay sample size per gradient step"})
-    learning_starts: int = field(default=1_000, metadata={"help": "transitions in memory before learning starts"})
+    learning_starts: int = field(default=1_000, metadata={"help": "env steps (transitions stored) before learning starts"})
     train_every: int = field(default=4, metadata={"help": "environment steps between learning phases"})
     gradient_steps: int = field(default=2, metadata={"help": "gradient steps per learning phase"})
     target_update: int = field(default=500, metadata={"help": "env steps between target syncs; 0 = no target network (bootstrap from the online net)"})

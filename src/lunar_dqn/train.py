@@ -143,6 +143,7 @@ class Trainer:
         self.budget_kind = first.budget[0]
         self.budget = np.array([c.budget[1] for c in configs], dtype=np.int64)
         self.learning_starts = np.array([c.learning_starts for c in configs])
+        self.memory_batch = first.batch_size
         self.train_every = np.array([c.train_every for c in configs])
         self.gradient_steps = np.array([c.gradient_steps for c in configs])
         self.stop_at = np.array([math.inf if c.stop_mean_reward is None else c.stop_mean_reward
@@ -253,13 +254,15 @@ class Trainer:
             self.active &= self.env_steps < self.budget
 
     def _learn(self) -> None:
-        due = (self.active & (self.memory.count >= self.learning_starts)
+        # learning starts after `learning_starts` env steps (the paper: once 64 transitions were
+        # stored), and never before the memory holds one batch (its "no replay" keeps only 32)
+        due = (self.active & (self.env_steps >= self.learning_starts) & (self.memory.count >= self.memory_batch)
                & (self.env_steps % self.train_every == 0))
         if not due.any():
             return
         for g in range(int(self.gradient_steps[due].max())):
             mask = due & (self.gradient_steps > g)
-            idx = self.memory.sample_indices(self.configs[0].batch_size, self.seeds, self.updates)
+            idx = self.memory.sample_indices(self.memory_batch, self.seeds, self.updates)
             self.updates += mask
             loss = self.learner.step(self.memory.sample(idx), mask)
             ok = mask & np.isfinite(loss)
