@@ -91,12 +91,15 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(tiny: Config, tmp_path:
     while checkpoint.stat().st_mtime_ns == first and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)  # wait for a second checkpoint, then kill between checkpoints
     time.sleep(0.3)
+    busy = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "resume", str(run), "--no-progress"],
+                          capture_output=True, text=True)
+    assert busy.returncode == 2 and f"in use by process {proc.pid}" in busy.stderr, busy.stderr
     proc.kill()
     proc.wait()
     assert not (run / rundir.TEST).exists(), "the run finished before it could be killed"
     done = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "resume", str(run), "--no-progress"],
                           capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
+    assert done.returncode == 0, done.stderr  # the dead process's lock was taken over
     assert rows(run) == rows(tmp_path / "full")
 
 

@@ -110,6 +110,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `lunar-dqn evaluate ... --json | head`
         sys.stderr.close()
         return 0
+    except OSError as exc:  # a full disk, a folder made read-only mid-run: checkpoints stay loadable
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"lunar-dqn {args.command}: error: cannot write{where}: {exc.strerror or exc}; fix that, then "
+              "`lunar-dqn resume RUN_DIR` continues from the last checkpoint", file=sys.stderr)
+        return EXIT_BAD_INPUT
 
 
 def _set_threads() -> None:

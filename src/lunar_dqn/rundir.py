@@ -55,7 +55,7 @@ def write_json(path: Path, data: Any) -> None:
 
 def prepare_new(run_dir: Path) -> None:
     """Refuse a directory that already holds files; create it otherwise."""
-    if run_dir.exists() and (not run_dir.is_dir() or any(run_dir.iterdir())):
+    if run_dir.exists() and (not run_dir.is_dir() or any(p.name != LOCK for p in run_dir.iterdir())):
         what = "another run" if (run_dir / CONFIG).exists() else "other files"
         raise RunDirError(f"output directory {run_dir} already holds {what}; choose a new --out, "
                           f"or `lunar-dqn resume {run_dir}` to continue it")
@@ -66,6 +66,36 @@ def prepare_new(run_dir: Path) -> None:
         probe.unlink()
     except OSError as exc:
         raise RunDirError(f"cannot write to {run_dir}: {exc.strerror}; choose another --out") from None
+
+
+LOCK = ".lock"
+
+
+class RunLock:
+    """An exclusive lock on a run directory for the life of a process (``fcntl.flock``: the kernel
+    drops it when the holder dies, so a lock left by a dead process is simply taken over). The
+    file holds the holder's PID, to name it in the refusal."""
+
+    def __init__(self, run_dir: Path):
+        import fcntl
+
+        self.path = run_dir / LOCK
+        self.handle = self.path.open("a+")
+        try:
+            fcntl.flock(self.handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self.handle.seek(0)
+            holder = self.handle.read().strip() or "another process"
+            self.handle.close()
+            raise RunDirError(f"{run_dir} is in use by process {holder}; wait for it to finish or stop it "
+                              "first") from None
+        self.handle.seek(0)
+        self.handle.truncate()
+        self.handle.write(str(os.getpid()))
+        self.handle.flush()
+
+    def release(self) -> None:
+        self.handle.close()
 
 
 def save_configs(run_dir: Path, configs: Sequence[Config]) -> None:

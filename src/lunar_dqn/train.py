@@ -26,6 +26,7 @@ from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint, save_model
 from lunar_dqn.config import Config, check_population
 from lunar_dqn.devices import resolve_device
 from lunar_dqn.envs import TrainEnvs, probe_env
+from lunar_dqn.errors import ConfigError, RunDirError
 from lunar_dqn.evaluate import Evaluator, eval_seeds, run_test
 from lunar_dqn.exploration import EpsilonSchedule
 from lunar_dqn.learner import Learner, done_flags
@@ -106,7 +107,6 @@ def _expand(config: Config | Sequence[Config], seeds: int | None) -> list[Config
     if isinstance(config, Config):
         count = 1 if seeds is None else seeds
         if count < 1:
-            from lunar_dqn.errors import ConfigError
             raise ConfigError(f"--seeds {count} is invalid: expected at least 1")
         configs = [config if i == 0 else config.replace(seed=config.seed + i) for i in range(count)]
     else:
@@ -129,11 +129,12 @@ class Trainer:
         self.fresh = fresh
         if fresh:
             rundir.prepare_new(run_dir)
-        elif (run_dir / rundir.TEST).exists():
-            from lunar_dqn.errors import RunDirError
+        elif not run_dir.is_dir():
+            raise RunDirError(f"{run_dir} is not a run directory; give a directory made by `lunar-dqn train`")
+        self.lock = rundir.RunLock(run_dir)  # released when the process ends, however it ends
+        if not fresh and (run_dir / rundir.TEST).exists():
             raise RunDirError(f"{run_dir} is already complete ({rundir.TEST} exists); nothing to resume")
-        elif not (run_dir / rundir.CHECKPOINT).exists():
-            from lunar_dqn.errors import RunDirError
+        if not fresh and not (run_dir / rundir.CHECKPOINT).exists():
             raise RunDirError(f"{run_dir} has no checkpoint to resume from; start it again with `lunar-dqn train`")
         self.layout = Layout((info.obs_dim, *first.hidden_sizes, info.n_actions))
         self.learner = Learner(self.layout, configs, self.device)
@@ -216,6 +217,7 @@ class Trainer:
         self.envs.close()
         if self._evaluator is not None:
             self._evaluator.close()
+        self.lock.release()
         notes = [self.device_note] if self.device_note else []
         return TrainResult(self.run_dir, self.configs, tests, self.learner.diverged.tolist(), interrupted,
                            self.env_steps.tolist(), self.episodes.tolist(),
