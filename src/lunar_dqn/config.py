@@ -104,7 +104,7 @@ class Config:
         values: dict[str, Any] = {}
         for key, raw in data.items():
             if key not in known:
-                raise ConfigError(f"unknown config key '{key}'{_suggest(str(key), known)}; "
+                raise ConfigError(f"unknown config key {key!r}{_suggest(str(key), known)}; "
                                   "run `lunar-dqn config show` for the valid keys")
             values[key] = _coerce(key, known[key].type, raw)
         config = cls(**values)
@@ -263,7 +263,7 @@ def preset_description(name: str) -> str:
 
 def _preset_values(name: str) -> dict[str, Any]:
     if name not in preset_names():
-        raise ConfigError(f"unknown preset '{name}'; choose one of: {', '.join(preset_names())}")
+        raise ConfigError(f"unknown preset {name!r}; choose one of: {', '.join(preset_names())}")
     text = (resources.files("lunar_dqn") / "presets" / f"{name}.yaml").read_text()
     return _parse_yaml(text, f"preset {name}") or {}
 
