@@ -396,6 +396,12 @@ class Trainer:
 
     def _restore(self) -> None:
         tensors, state = load_checkpoint(self.run_dir / rundir.CHECKPOINT)
+        expected = {"theta": self.learner.theta.shape, "memory_obs": self.memory.obs.shape}
+        for name, shape in expected.items():
+            found = tuple(tensors[name].shape) if name in tensors else None
+            if found != tuple(shape):
+                raise RunDirError(f"{self.run_dir}: the checkpoint's {name} has shape {found} but config.yaml "
+                                  f"describes {tuple(shape)}; config.yaml was edited or comes from another run")
         self.learner.load_state(tensors, state["learner"])
         self.memory.load_state({n: tensors[f"memory_{n}"] for n in ("obs", "action", "reward", "next_obs", "done")},
                                state["memory"])

@@ -1,0 +1,131 @@
+"""Real faults, not mocks: a full disk, a read-only folder, SIGKILL during a checkpoint write."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import lunar_dqn
+from lunar_dqn import rundir
+from lunar_dqn.checkpoint import load_checkpoint
+
+
+def _mount_tmpfs(where: Path, options: str) -> bool:
+    where.mkdir(parents=True, exist_ok=True)
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(where)], capture_output=True)
+    return done.returncode == 0
+
+
+@pytest.fixture
+def tmpfs(tmp_path):
+    """Mount points made by the test, unmounted afterwards; skips where mounting is not allowed."""
+    mounted: list[Path] = []
+
+    def mount(name: str, options: str) -> Path:
+        where = tmp_path / name
+        if not _mount_tmpfs(where, options):
+            pytest.skip("cannot mount a tmpfs here (needs root in a sandbox that allows it)")
+        mounted.append(where)
+        return where
+
+    yield mount
+    for where in mounted:
+        subprocess.run(["umount", "-l", str(where)], capture_output=True)
+
+
+def _cli(*args: str) -> subprocess.Popen:
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    return subprocess.Popen([sys.executable, "-m", "lunar_dqn.cli", *args, "--no-progress"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _rows(run: Path) -> list[list[str]]:
+    with (run / rundir.EPISODES).open() as handle:
+        return [r[:-1] for r in list(csv.reader(handle))[1:]]
+
+
+def test_a_full_disk_gives_one_line_and_the_run_resumes_once_space_is_back(tiny, tmpfs, tmp_path):
+    config = tiny.replace(env_steps=5000, checkpoint_every=2)
+    lunar_dqn.train(config, tmp_path / "full")
+    (tmp_path / "c.yaml").write_text(json.dumps(config.to_dict()))
+    disk = tmpfs("disk", "size=4m")
+    run = disk / "run"
+    proc = _cli("train", "--config", str(tmp_path / "c.yaml"), "--out", str(run))
+    deadline = time.monotonic() + 120
+    while not (run / rundir.CHECKPOINT).exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    filler = disk / "filler"
+    subprocess.run(["dd", "if=/dev/zero", f"of={filler}", "bs=64k"], capture_output=True)  # until ENOSPC
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "No space left" in lines[0] and "resume" in lines[0], err
+    assert "Traceback" not in err + out
+    load_checkpoint(run / rundir.CHECKPOINT)  # the last checkpoint is intact
+    filler.unlink()
+    done = _cli("resume", str(run))
+    _, err = done.communicate(timeout=300)
+    assert done.returncode == 0, err
+    assert _rows(run) == _rows(tmp_path / "full")
+
+
+def test_a_read_only_output_folder_is_refused_in_one_line(tmpfs):
+    folder = tmpfs("ro", "ro,size=1m")
+    proc = _cli("train", "--out", str(folder / "run"), "--set", "env_steps=100")
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2 and len(err.strip().splitlines()) == 1 and "cannot write" in err, err
+    assert "Traceback" not in err + out
+
+
+WRITER = """
+import sys, torch
+from pathlib import Path
+from lunar_dqn.checkpoint import save_checkpoint
+path = Path(sys.argv[1])
+i = 0
+while True:
+    save_checkpoint(path, {"x": torch.full((2_000_000,), float(i))}, {"i": i})
+    print(i, flush=True)
+    i += 1
+"""
+
+
+def test_sigkill_during_a_checkpoint_write_leaves_the_previous_one_loadable(tmp_path):
+    path = tmp_path / "checkpoint" / "state.safetensors"
+    for delay in (0.9, 1.3, 1.7):
+        proc = subprocess.Popen([sys.executable, "-c", WRITER, str(path)], stdout=subprocess.PIPE, text=True)
+        assert proc.stdout.readline()  # one complete checkpoint exists
+        time.sleep(delay)  # each write takes tens of ms: the kill lands mid-write most of the time
+        proc.kill()
+        proc.wait()
+        tensors, state = load_checkpoint(path)
+        assert float(tensors["x"][0]) == state["i"] and float(tensors["x"][-1]) == state["i"]
+
+
+def test_a_checkpoint_of_another_architecture_is_refused(tiny, tmp_path):
+    import yaml
+
+    from lunar_dqn.errors import RunDirError
+
+    cut = []
+
+    def interrupt(progress):
+        cut.append(1)
+        if len(cut) == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    run = tmp_path / "run"
+    assert lunar_dqn.train(tiny, run, progress=interrupt).interrupted
+    data = yaml.safe_load((run / rundir.CONFIG).read_text())
+    data["agents"][0]["hidden_sizes"] = [64, 64]
+    (run / rundir.CONFIG).write_text(yaml.safe_dump(data))
+    with pytest.raises(RunDirError, match=r"theta has shape .* describes"):
+        lunar_dqn.resume(run)
