@@ -167,6 +167,8 @@ def _report(result: Any) -> int:
         return EXIT_INTERRUPTED
     print(f"run directory: {result.run_dir}  ({result.wall_s:.0f} s)")
     _print_tests(result.tests, result.diverged)
+    print(f"learning curve: {result.run_dir}/learning_curve.png; "
+          f"see it land: lunar-dqn record {result.run_dir} --out landing.gif")
     return 0
 
 
