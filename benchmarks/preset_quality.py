@@ -80,10 +80,6 @@ def main() -> None:
         *lines, "", summary, "", ""])
     print(block)
     if not args.no_docs:
-        DOCS.parent.mkdir(exist_ok=True)
-        if not DOCS.exists():
-            DOCS.write_text("# Benchmarks\n\nEvery table here was produced by the command above it; nothing is "
-                            "edited by hand.\n\n")
         with DOCS.open("a") as handle:
             handle.write(block)
 

@@ -1,0 +1,92 @@
+"""Training throughput: environment steps per second per agent and in total, for presets at
+several population sizes K, beside the raw environment's steps/s measured in the same run (the
+ceiling). Appends the table, its command and the machine to docs/benchmarks.md.
+
+    python benchmarks/throughput.py --presets paper default --k 1 6 24 --steps 3000
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shlex
+import sys
+import tempfile
+import time
+from datetime import date
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import lunar_dqn
+from lunar_dqn.envs import make_env
+
+DOCS = Path(__file__).resolve().parent.parent / "docs" / "benchmarks.md"
+
+
+def raw_env_steps_per_s(steps: int) -> float:
+    """Random actions through one LunarLander-v3, resets included: the ceiling of any trainer."""
+    env = make_env("LunarLander-v3")
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).integers(0, 4, steps)
+    began = time.perf_counter()
+    for a in actions:
+        _, _, terminated, truncated, _ = env.step(int(a))
+        if terminated or truncated:
+            env.reset()
+    return steps / (time.perf_counter() - began)
+
+
+def training_steps_per_s(preset: str, k: int, steps: int) -> float:
+    """Total agent-steps/s of K agents of ``preset`` over ``steps`` env steps each, learning from
+    the start (learning_starts = batch size), without evaluations; the final test is excluded."""
+    base = lunar_dqn.make_config(preset)
+    config = base.replace(env_steps=steps, episodes=None, learning_starts=base.batch_size, eval_every=0,
+                          test_trials=1, test_episodes=1, checkpoint_every=0)
+    with tempfile.TemporaryDirectory() as tmp:
+        result = lunar_dqn.train(config, Path(tmp) / "run", seeds=k)
+        rows = (Path(tmp) / "run" / "episodes.csv").read_text().splitlines()[1:]
+    # wall of the last finished episode / its env steps, per agent: excludes the test and setup
+    last = {}
+    for row in rows:
+        agent, _, env_steps, *_, wall = row.split(",")
+        last[int(agent)] = (int(env_steps), float(wall))
+    if not last:
+        return k * steps / result.wall_s
+    env_steps = sum(s for s, _ in last.values())
+    wall = max(w for _, w in last.values())
+    return env_steps / wall
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--presets", nargs="+", default=["paper", "default"])
+    parser.add_argument("--k", nargs="+", type=int, default=[1, 6, 24])
+    parser.add_argument("--steps", type=int, default=3000, help="env steps per agent per measurement")
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--no-docs", action="store_true")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    ceiling = raw_env_steps_per_s(20_000)
+    lines = [f"Raw LunarLander-v3, random actions, one core: {ceiling:,.0f} steps/s (the ceiling).", "",
+             "| preset | K | total agent-steps/s | per agent | total / raw env |", "| --- | --- | --- | --- | --- |"]
+    for preset in args.presets:
+        for k in args.k:
+            total = training_steps_per_s(preset, k, args.steps)
+            lines.append(f"| {preset} | {k} | {total:,.0f} | {total / k:,.0f} | {total / ceiling:.2f} |")
+            print(lines[-1], flush=True)
+    cmd = "python " + " ".join(shlex.quote(a) for a in [os.path.relpath(__file__, DOCS.parent.parent), *sys.argv[1:]])
+    block = "\n".join([f"## Training throughput ({date.today().isoformat()})", "", f"Command: `{cmd}`  ",
+                       f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, "
+                       f"{args.threads} thread(s); {args.steps} env steps per agent, learning from the first batch.",
+                       "", *lines, "", ""])
+    print(block)
+    if not args.no_docs:
+        with DOCS.open("a") as handle:
+            handle.write(block)
+
+
+if __name__ == "__main__":
+    main()
