@@ -92,6 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
     show = csub.add_parser("show", help="print the resolved config as YAML")
     _config_args(show)
     csub.add_parser("presets", help="list the shipped presets")
+    from lunar_dqn.experiments.cli import add_commands
+
+    add_commands(sub)
     return parser
 
 
@@ -274,6 +277,10 @@ class _ProgressBar:
 
 _COMMANDS = {"train": _cmd_train, "evaluate": _cmd_evaluate, "resume": _cmd_resume, "config": _cmd_config,
              "record": _cmd_record, "watch": _cmd_watch}
+
+from lunar_dqn.experiments.cli import COMMANDS as _EXPERIMENT_COMMANDS  # noqa: E402  (experiment, reproduce)
+
+_COMMANDS.update(_EXPERIMENT_COMMANDS)
 
 if __name__ == "__main__":
     sys.exit(main())

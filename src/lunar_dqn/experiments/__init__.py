@@ -1,0 +1,23 @@
+"""Experiments: specs (the paper's grids as YAML), grouping into populations, backends, report.
+
+    from lunar_dqn.experiments import load_spec, run_experiments, write_report
+    spec = load_spec("gamma")
+    run_experiments([spec], "experiments/gamma")         # resumable; skips completed runs
+    write_report("experiments/gamma")                    # report.md, report.html, figures/
+"""
+
+from lunar_dqn.experiments.specs import Run, Spec, SpecError, load_spec, shipped_names
+
+__all__ = ["Run", "Spec", "SpecError", "load_spec", "shipped_names", "run_experiments", "plan", "write_report"]
+
+
+def __getattr__(name: str):  # the runner and the report import torch / matplotlib: load them on use
+    if name in ("run_experiments", "plan"):
+        from lunar_dqn.experiments import runner
+
+        return getattr(runner, name)
+    if name == "write_report":
+        from lunar_dqn.experiments.report import write_report
+
+        return write_report
+    raise AttributeError(name)

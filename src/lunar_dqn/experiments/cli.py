@@ -1,0 +1,164 @@
+"""`lunar-dqn experiment {list,plan,run,report}` and `lunar-dqn reproduce`: parse, call, print.
+
+:func:`add_commands` registers the subcommands on the main parser; :data:`COMMANDS` maps each
+command name to its function (each returns an exit code; errors are LunarDQNError, which the main
+CLI prints on one line with exit code 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import Any
+
+from lunar_dqn.config import DEVICES, parse_overrides
+from lunar_dqn.experiments import runner
+from lunar_dqn.experiments.specs import Spec, SpecError, load_spec, shipped_names
+
+EXIT_INTERRUPTED = 130
+
+
+def add_commands(subparsers: Any) -> None:
+    """Register ``experiment`` and ``reproduce`` on the main parser's subparsers."""
+    e = subparsers.add_parser("experiment", help="the paper's experiments (or your own spec): plan, run, report")
+    esub = e.add_subparsers(dest="experiment_command", required=True, parser_class=type(e))
+    esub.add_parser("list", help="list the shipped experiment specs")
+    p = esub.add_parser("plan", help="print every run and how runs are grouped into populations; runs nothing")
+    _spec_args(p)
+    p.add_argument("--out", metavar="DIR", help="leave out the runs already complete in DIR")
+    r = esub.add_parser("run", help="run an experiment (resumable: rerun the same command to finish it)")
+    _spec_args(r)
+    r.add_argument("--out", metavar="DIR", required=True, help="the experiment directory")
+    _backend_args(r)
+    rep = esub.add_parser("report", help="write DIR/report.md and DIR/report.html from the finished runs")
+    rep.add_argument("out", metavar="DIR")
+
+    rp = subparsers.add_parser("reproduce", help="run every paper experiment, then write the report")
+    rp.add_argument("--out", metavar="DIR", required=True, help="the experiment directory")
+    rp.add_argument("--experiments", metavar="A,B", help=f"only these (default: {','.join(_paper_names())})")
+    rp.add_argument("--seeds", type=int, metavar="N", help="repeats per variant instead of the paper's")
+    rp.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a config key in every run (repeatable), e.g. --set episodes=500")
+    rp.add_argument("--population-size", type=int, default=runner.DEFAULT_POPULATION, metavar="K",
+                    help=f"the most runs trained together as one population (default {runner.DEFAULT_POPULATION})")
+    _backend_args(rp)
+
+
+def _spec_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("spec", metavar="SPEC", help="a shipped experiment (lunar-dqn experiment list) or a spec YAML file")
+    p.add_argument("--seeds", type=int, metavar="N", help="repeats per variant instead of the spec's")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config key of the base (repeatable), e.g. --set episodes=500")
+    p.add_argument("--population-size", type=int, default=runner.DEFAULT_POPULATION, metavar="K",
+                   help=f"the most runs trained together as one population (default {runner.DEFAULT_POPULATION})")
+    p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: all cores)")
+    p.add_argument("--device", choices=DEVICES, help="cpu, cuda or auto for every run (config key device)")
+
+
+def _backend_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=runner.BACKENDS, default="local",
+                   help="local: a process pool on this machine; ray: Ray tasks (pip install 'lunar-dqn[ray]')")
+    if not any(a.dest == "workers" for a in p._actions):
+        p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: all cores)")
+        p.add_argument("--device", choices=DEVICES, help="cpu, cuda or auto for every run (config key device)")
+    p.add_argument("--address", metavar="RAY_ADDRESS", help="a Ray cluster to use (default: start a local Ray)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _paper_names() -> list[str]:
+    return [n for n in shipped_names() if load_spec(n).paper]
+
+
+def _overrides(args: argparse.Namespace) -> dict[str, Any]:
+    overrides = parse_overrides(args.overrides)
+    if getattr(args, "device", None) is not None:
+        overrides["device"] = args.device
+    return overrides
+
+
+def _workers(args: argparse.Namespace) -> int:
+    return args.workers if args.workers is not None else (os.cpu_count() or 1)
+
+
+def cmd_experiment(args: argparse.Namespace) -> int:
+    return {"list": cmd_list, "plan": cmd_plan, "run": cmd_run, "report": cmd_report}[args.experiment_command](args)
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    for name in shipped_names():
+        spec = load_spec(name)
+        runs = len(spec.variants) * spec.seeds
+        tag = "paper" if spec.paper else "ours "
+        print(f"{name:14s} {tag} {runs:3d} runs  {spec.description or spec.title}")
+    return 0
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    spec = load_spec(args.spec)
+    the_plan = runner.plan([spec], args.out, args.seeds, _overrides(args), args.population_size, _workers(args))
+    _print_plan(the_plan)
+    return 0
+
+
+def _print_plan(the_plan: runner.Plan) -> None:
+    for exp in the_plan.experiments:
+        keys = ", ".join(exp.spec.varied) or "nothing"
+        print(f"experiment {exp.spec.name}: {exp.spec.title} ({len(exp.spec.variants)} variants varying {keys}, "
+              f"{exp.seeds} seed{'s' if exp.seeds != 1 else ''} each)")
+        for run in exp.runs:
+            budget, n = run.config.budget
+            print(f"  {run.id}  {run.variant:28s} seed {run.seed}  ({budget} {n})")
+    print("populations (runs trained together in one process):")
+    for i, pop in enumerate(the_plan.populations):
+        c = pop[0].config
+        shape = "/".join(str(h) for h in c.hidden_sizes)
+        print(f"  {i:3d}: {len(pop):2d} runs  hidden {shape}, memory {c.memory_size}, batch {c.batch_size}: "
+              + " ".join(r.id for r in pop))
+    pending = sum(len(p) for p in the_plan.populations)
+    shared = the_plan.total - len(the_plan.runs)
+    done = len(the_plan.runs) - pending
+    notes = []
+    if shared:
+        notes.append(f"{shared} shared between experiments")
+    if done:
+        notes.append(f"{done} already complete")
+    print(f"{pending} runs in {len(the_plan.populations)} populations" + (f" ({'; '.join(notes)})" if notes else ""))
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    return _run([load_spec(args.spec)], args, report=False)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from lunar_dqn.experiments.report import write_report
+
+    written = write_report(args.out)
+    print(f"wrote {written['markdown']} and {written['html']} ({len(written['figures'])} figures)")
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    names = _paper_names() if not args.experiments else [n.strip() for n in args.experiments.split(",") if n.strip()]
+    if not names:
+        raise SpecError("--experiments names no experiment; e.g. --experiments gamma,netsize")
+    return _run([load_spec(n) for n in names], args, report=True)
+
+
+def _run(specs: list[Spec], args: argparse.Namespace, report: bool) -> int:
+    summary = runner.run_experiments(specs, args.out, seeds=args.seeds, overrides=_overrides(args),
+                                     backend=args.backend, workers=args.workers, address=args.address,
+                                     population_size=args.population_size,
+                                     progress=not args.no_progress and sys.stderr.isatty())
+    print(f"{args.out}: {len(summary.trained)} runs trained, {len(summary.skipped)} already complete "
+          f"({summary.wall_s:.0f} s)")
+    if summary.interrupted:
+        print("interrupted: completed runs are kept; rerun the same command to finish the rest", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if report:
+        return cmd_report(argparse.Namespace(out=args.out))
+    print(f"report: lunar-dqn experiment report {args.out}")
+    return 0
+
+
+COMMANDS = {"experiment": cmd_experiment, "reproduce": cmd_reproduce}

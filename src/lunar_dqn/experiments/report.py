@@ -1,0 +1,479 @@
+"""The experiment report: DIR/report.md and a self-contained DIR/report.html (figures inline).
+
+Per experiment: a table with a row per variant (test mean as IQM with a 95% bootstrap interval
+over seeds, median, min–max; last-100 training mean; episodes and env steps until the
+100-episode training mean first reached 200; wall time), the paper-style figures, and a
+paragraph that names the winner and checks each of the paper's claims against the numbers.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lunar_dqn import rundir
+from lunar_dqn.errors import RunDirError
+from lunar_dqn.experiments.runner import MANIFEST, RUNS, read_manifest
+from lunar_dqn.experiments.specs import finding_pairs
+from lunar_dqn.plots import read_episodes, rolling_mean
+from lunar_dqn.stats import bootstrap_ci, iqm
+
+SOLVED = 200.0
+WINDOW = 100
+FIGURES = "figures"
+
+
+@dataclass
+class RunResult:
+    id: str
+    seed: int
+    test_mean: float | None          # None: diverged
+    test_rewards: list[list[float]]  # (trials, episodes)
+    train_rewards: np.ndarray        # per episode
+    episode_steps: np.ndarray        # env steps at the end of each episode
+    last100: float
+    solve_episode: float             # episodes until the 100-episode mean first reached 200 (inf: never)
+    solve_steps: float
+    wall_s: float                    # when its training ended, within its population
+    env_steps: int
+    diverged: bool
+
+
+@dataclass
+class VariantStats:
+    label: str
+    runs: list[RunResult]
+    expected: int
+    test: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.test = np.array([r.test_mean for r in self.runs if r.test_mean is not None], dtype=float)
+
+    @property
+    def diverged(self) -> int:
+        return sum(r.diverged for r in self.runs)
+
+    @property
+    def iqm(self) -> float:
+        return iqm(self.test) if len(self.test) else -math.inf
+
+    @property
+    def ci(self) -> tuple[float, float]:
+        return bootstrap_ci(self.test)
+
+    @property
+    def last100_iqm(self) -> float:
+        values = np.array([r.last100 for r in self.runs if np.isfinite(r.last100)])
+        return iqm(values) if len(values) else math.nan
+
+    def median_solve(self, by: str = "episodes") -> float:
+        values = [r.solve_episode if by == "episodes" else r.solve_steps for r in self.runs]
+        return float(np.median(values)) if values else math.inf
+
+    @property
+    def reached(self) -> int:
+        return sum(math.isfinite(r.solve_episode) for r in self.runs)
+
+    @property
+    def ever_solved(self) -> bool:
+        return self.reached > 0 or bool((self.test >= SOLVED).any())
+
+
+def load_run(run_dir: Path, seed: int) -> RunResult:
+    test = json.loads((run_dir / rundir.TEST).read_text())["agents"][0]
+    episodes = read_episodes(run_dir / rundir.EPISODES).get(0)
+    rewards = episodes["reward"] if episodes else np.zeros(0)
+    steps = episodes["env_steps"] if episodes else np.zeros(0)
+    walls = _column(run_dir / rundir.EPISODES, "wall_s")
+    solve_episode = solve_steps = math.inf
+    if len(rewards) >= WINDOW:
+        mean = rolling_mean(rewards, WINDOW)
+        hit = np.nonzero((np.arange(len(rewards)) >= WINDOW - 1) & (mean >= SOLVED))[0]
+        if len(hit):
+            solve_episode, solve_steps = float(hit[0] + 1), float(steps[hit[0]])
+    diverged = bool(test.get("diverged"))
+    return RunResult(run_dir.name, seed, None if diverged or "mean" not in test else float(test["mean"]),
+                     test.get("rewards", []), rewards, steps,
+                     float(np.mean(rewards[-WINDOW:])) if len(rewards) else math.nan,
+                     solve_episode, solve_steps, walls[-1] if walls else math.nan, int(test.get("env_steps", 0)),
+                     diverged)
+
+
+def _column(path: Path, name: str) -> list[float]:
+    import csv
+
+    with path.open(newline="") as handle:
+        return [float(row[name]) for row in csv.DictReader(handle) if row[name] != ""]
+
+
+def collect(out: Path) -> dict[str, dict[str, Any]]:
+    """{experiment: {"entry": manifest entry, "variants": [VariantStats]}} from DIR."""
+    if not (out / MANIFEST).is_file():
+        raise RunDirError(f"{out} holds no experiment ({MANIFEST} missing); give a directory made by "
+                          "`lunar-dqn experiment run` or `lunar-dqn reproduce`")
+    manifest = read_manifest(out)
+    result: dict[str, dict[str, Any]] = {}
+    for name, entry in manifest["experiments"].items():
+        by_variant: dict[str, list[dict[str, Any]]] = {}
+        for run in entry["runs"]:
+            by_variant.setdefault(run["variant"], []).append(run)
+        variants = []
+        for label, runs in by_variant.items():
+            done = [load_run(out / RUNS / r["id"], r["seed"]) for r in runs
+                    if (out / RUNS / r["id"] / rundir.TEST).is_file()]
+            variants.append(VariantStats(label, done, len(runs)))
+        result[name] = {"entry": entry, "variants": variants}
+    return result
+
+
+# ---------------------------------------------------------------------------------------------
+# numbers → words
+
+
+def winner(variants: list[VariantStats]) -> VariantStats | None:
+    ranked = [v for v in variants if len(v.test)]
+    if not ranked:
+        return None
+    return max(ranked, key=lambda v: (v.iqm, -v.median_solve()))
+
+
+def check_finding(finding: dict[str, Any], variants: list[VariantStats]) -> tuple[str, str]:
+    """(verdict, evidence): verdict is "holds", "does not hold" or "cannot tell"."""
+    kind, items = finding_pairs(finding)
+    by = {v.label: v for v in variants}
+    names = [n for item in items for n in (item if isinstance(item, list) else [item])]
+    missing = [n for n in names if n not in by or not by[n].runs]
+    if missing:
+        return "cannot tell", f"no completed runs of {', '.join(missing)}"
+    if kind == "solved":
+        ok = [by[n].iqm >= SOLVED for n in items]
+        return _verdict(all(ok)), "; ".join(f"{n}: test IQM {_num(by[n].iqm)}" for n in items)
+    if kind == "never_solved":
+        ok = [not by[n].ever_solved for n in items]
+        return _verdict(all(ok)), "; ".join(
+            f"{n}: best test mean {_num(by[n].test.max() if len(by[n].test) else -math.inf)}, "
+            f"{by[n].reached}/{len(by[n].runs)} reached 200 in training" for n in items)
+    if kind == "best":
+        best = winner(variants)
+        return _verdict(best is not None and best.label in items), \
+            f"best: {best.label if best else 'none'} (test IQM {_num(best.iqm) if best else '-'})"
+    if kind == "better":
+        ok = [by[a].iqm > by[b].iqm for a, b in items]
+        return _verdict(all(ok)), "; ".join(f"{a} {_num(by[a].iqm)} vs {b} {_num(by[b].iqm)}" for a, b in items)
+    if kind == "faster":
+        metric = finding.get("by", "episodes")
+        unit = "episodes" if metric == "episodes" else "env steps"
+        parts, ok, tell = [], [], True
+        for a, b in items:
+            sa, sb = by[a].median_solve(metric), by[b].median_solve(metric)
+            if math.isinf(sa) and math.isinf(sb):
+                tell = False
+            ok.append(sa < sb)
+            parts.append(f"{a} {_steps(sa)} vs {b} {_steps(sb)} {unit} (median until the 100-episode mean reached 200)")
+        return ("cannot tell" if not tell else _verdict(all(ok))), "; ".join(parts)
+    if kind == "similar":
+        parts, ok, tell = [], [], True
+        for a, b in items:
+            (la, ha), (lb, hb) = by[a].ci, by[b].ci
+            if any(math.isnan(x) for x in (la, ha, lb, hb)):
+                tell = False
+            ok.append(la <= hb and lb <= ha)
+            parts.append(f"{a} CI {_num(la)}–{_num(ha)}, {b} CI {_num(lb)}–{_num(hb)}")
+        verdict = "cannot tell" if not tell else _verdict(all(ok))
+        return verdict, "; ".join(parts) + ("" if tell else " (an interval needs at least 2 seeds)")
+    raise AssertionError(kind)
+
+
+def _verdict(ok: bool) -> str:
+    return "holds" if ok else "does not hold"
+
+
+def _num(x: float) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "–"
+    if math.isinf(x):
+        return "none" if x < 0 else "never"
+    return f"{x:.1f}"
+
+
+def _steps(x: float) -> str:
+    return "never" if math.isinf(x) else f"{x:,.0f}"
+
+
+def summary_paragraph(name: str, spec: dict[str, Any], variants: list[VariantStats]) -> list[str]:
+    """Sentences: the winner with its numbers, then each claim with its verdict."""
+    lines = []
+    best = winner(variants)
+    if best is None:
+        lines.append("No completed runs yet.")
+    else:
+        lo, hi = best.ci
+        ci = f", 95% CI {_num(lo)} to {_num(hi)}" if not math.isnan(lo) else ""
+        solved = int((best.test >= SOLVED).sum())
+        lines.append(f"Winner: **{best.label}** with a test IQM of {_num(best.iqm)}{ci} over {len(best.test)} "
+                     f"seed{'s' if len(best.test) != 1 else ''} ({solved}/{len(best.test)} runs solved, "
+                     f"test mean ≥ 200).")
+    source = "The paper's findings" if spec.get("paper") else "Our expectations"
+    findings = spec.get("findings") or []
+    if findings:
+        lines.append(f"{source}, checked against these numbers:")
+        for finding in findings:
+            verdict, evidence = check_finding(finding, variants)
+            lines.append(f"- {finding['claim']}: **{verdict}** ({evidence}).")
+    return lines
+
+
+# ---------------------------------------------------------------------------------------------
+# figures
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig: Any, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=100)
+    _plt().close(fig)
+    tmp.replace(path)
+
+
+def fig_run_curve(variant: VariantStats, title: str, path: Path) -> bool:
+    """Fig 1 style: the best run's per-episode training reward (grey), its 100-episode mean (red)
+    and its first test trial (blue, top axis)."""
+    runs = [r for r in variant.runs if r.test_mean is not None] or variant.runs
+    if not runs:
+        return False
+    run = max(runs, key=lambda r: r.test_mean if r.test_mean is not None else -math.inf)
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    x = np.arange(1, len(run.train_rewards) + 1)
+    ax.plot(x, run.train_rewards, color="0.65", linewidth=0.6, label="training reward per episode")
+    ax.plot(x, rolling_mean(run.train_rewards, WINDOW), color="tab:red", linewidth=1.5,
+            label="100-episode mean training reward")
+    ax.axhline(SOLVED, color="tab:green", linestyle="--", linewidth=0.8, label="solved (200)")
+    ax.set_xlabel("training episode")
+    ax.set_ylabel("reward per episode")
+    handles, labels = ax.get_legend_handles_labels()
+    if run.test_rewards:
+        top = ax.twiny()
+        trial = run.test_rewards[0]
+        top.plot(np.arange(1, len(trial) + 1), trial, color="tab:blue", linewidth=1.0, marker=".", markersize=3,
+                 label="test reward per episode (one trial, greedy)")
+        top.set_xlabel("test episode (top axis)", color="tab:blue")
+        top.tick_params(axis="x", colors="tab:blue")
+        h2, l2 = top.get_legend_handles_labels()
+        handles, labels = handles + h2, labels + l2
+    test = f"test mean {run.test_mean:.1f}" if run.test_mean is not None else "diverged"
+    ax.set_title(f"{title}\nbest of {len(variant.runs)} run(s): seed {run.seed}, {test}", fontsize=10)
+    ax.legend(handles, labels, loc="lower right", fontsize=8)
+    fig.tight_layout()
+    _save(fig, path)
+    return True
+
+
+def fig_box(variants: list[VariantStats], extras: list[VariantStats], title: str, path: Path) -> bool:
+    """Fig 3 style: box plots per variant of each run's last-100 training mean and its test mean."""
+    shown = [v for v in variants + extras if v.runs]
+    if not shown:
+        return False
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(max(8, 0.9 * len(shown) + 4), 4.8), sharey=True)
+    labels = [v.label for v in shown]
+    panels = (("mean reward of the last 100 training episodes", [[r.last100 for r in v.runs] for v in shown]),
+              ("test mean reward (greedy, every test episode)", [list(v.test) for v in shown]))
+    for ax, (ylabel, data) in zip(axes, panels, strict=True):
+        safe = [d if len(d) else [np.nan] for d in data]
+        box = ax.boxplot(safe, patch_artist=True)
+        ax.set_xticks(range(1, len(labels) + 1), labels, rotation=45 if len(labels) > 4 else 0, ha="right"
+                      if len(labels) > 4 else "center", fontsize=8)
+        for i, patch in enumerate(box["boxes"]):
+            patch.set_facecolor("tab:orange" if i >= len(variants) else "tab:blue")
+            patch.set_alpha(0.45)
+        ax.axhline(SOLVED, color="tab:green", linestyle="--", linewidth=0.8)
+        ax.set_title(ylabel, fontsize=9)
+        ax.set_xlabel("variant" + (" (orange: from another experiment)" if extras else ""), fontsize=8)
+    axes[0].set_ylabel("reward (one value per run)")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    _save(fig, path)
+    return True
+
+
+def fig_mean_curves(variants: list[VariantStats], title: str, path: Path) -> bool:
+    """The 100-episode mean training reward per variant (median over its seeds)."""
+    shown = [v for v in variants if v.runs]
+    if not shown:
+        return False
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    colors = plt.get_cmap("viridis")(np.linspace(0, 0.9, len(shown)))
+    for v, color in zip(shown, colors, strict=True):
+        curves = [rolling_mean(r.train_rewards, WINDOW) for r in v.runs if len(r.train_rewards)]
+        if not curves:
+            continue
+        n = min(len(c) for c in curves)
+        ax.plot(np.arange(1, n + 1), np.median([c[:n] for c in curves], axis=0), color=color, linewidth=1.3,
+                label=v.label)
+    ax.axhline(SOLVED, color="tab:green", linestyle="--", linewidth=0.8, label="solved (200)")
+    ax.set_xlabel("training episode")
+    ax.set_ylabel("100-episode mean training reward\n(median over seeds)")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7, ncol=2, loc="lower right")
+    fig.tight_layout()
+    _save(fig, path)
+    return True
+
+
+# ---------------------------------------------------------------------------------------------
+# the report
+
+
+HEADER = ("variant", "runs", "test IQM [95% CI]", "median", "min – max", "last-100 train (IQM)",
+          "episodes to 200", "env steps to 200", "wall s")
+
+
+def table_rows(variants: list[VariantStats]) -> list[list[str]]:
+    rows = []
+    for v in variants:
+        lo, hi = v.ci
+        test = (f"{_num(v.iqm)} [{_num(lo)}, {_num(hi)}]" if len(v.test) else "–")
+        runs = f"{len(v.runs)}/{v.expected}" + (f" ({v.diverged} diverged)" if v.diverged else "")
+        reached = f" ({v.reached}/{len(v.runs)})" if v.runs else ""
+        walls = [r.wall_s for r in v.runs if np.isfinite(r.wall_s)]
+        rows.append([v.label, runs, test,
+                     _num(float(np.median(v.test))) if len(v.test) else "–",
+                     f"{_num(float(v.test.min()))} – {_num(float(v.test.max()))}" if len(v.test) else "–",
+                     _num(v.last100_iqm),
+                     (_steps(v.median_solve()) + reached) if v.runs else "–",
+                     (_steps(v.median_solve("env_steps")) + reached) if v.runs else "–",
+                     f"{np.median(walls):.0f}" if walls else "–"])
+    return rows
+
+
+def write_report(out: str | Path) -> dict[str, Any]:
+    """Write DIR/report.md, DIR/report.html and DIR/figures/*.png; return what was written."""
+    out = Path(out)
+    data = collect(out)
+    figures: list[Path] = []
+    sections = []   # (name, title, description, rows, paragraph lines, [(figure path, caption)])
+    for name, item in data.items():
+        entry, variants = item["entry"], item["variants"]
+        spec = entry.get("spec", {})
+        title = entry.get("title", name)
+        figs = []
+        for i, fig in enumerate(spec.get("figures") or [{"kind": "box"}, {"kind": "mean_curves"}]):
+            kind = fig["kind"]
+            prefix = f"{fig['paper_figure']} — " if fig.get("paper_figure") else ""
+            path = out / FIGURES / f"{name}-{i}-{kind}.png"
+            if kind == "run_curve":
+                variant = next((v for v in variants if v.label == fig.get("variant")), None)
+                caption = f"{prefix}{title}: {fig.get('variant')}, a run's training and test rewards"
+                made = variant is not None and fig_run_curve(variant, caption, path)
+            elif kind == "box":
+                extras = []
+                for extra in fig.get("extra") or []:
+                    other = data.get(extra.get("experiment"), {}).get("variants", [])
+                    extras += [v for v in other if v.label == extra.get("variant") and v.runs]
+                caption = f"{prefix}{title}: last-100 training mean and test mean per run"
+                made = fig_box(variants, extras, caption, path)
+            else:
+                caption = f"{title}: learning speed per variant"
+                made = fig_mean_curves(variants, caption, path)
+            if made:
+                figures.append(path)
+                figs.append((path, caption))
+        sections.append((name, title, spec.get("description", ""), table_rows(variants),
+                         summary_paragraph(name, spec, variants), figs))
+    protocol = _protocol(out, data)
+    md = _markdown(out, sections, protocol)
+    rundir.write_atomic(out / "report.md", md.encode())
+    page = _html(sections, protocol)
+    rundir.write_atomic(out / "report.html", page.encode())
+    return {"markdown": out / "report.md", "html": out / "report.html", "figures": figures}
+
+
+def _protocol(out: Path, data: dict[str, dict[str, Any]]) -> str:
+    for item in data.values():
+        for v in item["variants"]:
+            for r in v.runs:
+                test = json.loads((out / RUNS / r.id / rundir.TEST).read_text())["agents"][0]
+                if "trials" in test:
+                    return (f"Test of every run: {test['trials']} trials × {test['episodes_per_trial']} episodes at "
+                            f"ε = {test['epsilon']:g} on environment seeds that training never used. Statistics "
+                            "over seeds: interquartile mean (IQM) with a 95% bootstrap interval (2000 resamples of "
+                            "the seeds; one task, so stratified = plain). Episodes to 200: median over runs until "
+                            "the 100-episode training mean first reached 200 (a run that never did counts as "
+                            "never; in brackets, how many did). Wall time: seconds until the run's training ended, "
+                            "inside the population it shared.")
+    return "No completed runs yet."
+
+
+def _markdown(out: Path, sections: list[Any], protocol: str) -> str:
+    lines = ["# Experiment report", "", f"Directory `{out}`, written {datetime.now():%Y-%m-%d %H:%M}.", "",
+             protocol, ""]
+    for name, title, description, rows, paragraph, figs in sections:
+        lines += [f"## {title}", "", f"`{name}`: {description}" if description else f"`{name}`", ""]
+        lines.append("| " + " | ".join(HEADER) + " |")
+        lines.append("|" + "|".join(" --- " for _ in HEADER) + "|")
+        lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows]
+        lines += [""] + paragraph + [""]
+        for path, caption in figs:
+            lines += [f"![{caption}]({path.relative_to(out).as_posix()})", "", f"*{caption}*", ""]
+    return "\n".join(lines)
+
+
+def _inline(text: str) -> str:
+    """Markdown **bold** → <b>, everything escaped."""
+    parts = html.escape(text).split("**")
+    return "".join(f"<b>{p}</b>" if i % 2 else p for i, p in enumerate(parts))
+
+
+def _html(sections: list[Any], protocol: str) -> str:
+    body = ["<h1>Experiment report</h1>", f"<p>{html.escape(protocol)}</p>"]
+    for name, title, description, rows, paragraph, figs in sections:
+        body.append(f'<section id="{html.escape(name)}"><h2>{html.escape(title)}</h2>')
+        if description:
+            body.append(f"<p><code>{html.escape(name)}</code>: {html.escape(description)}</p>")
+        head = "".join(f"<th>{html.escape(h)}</th>" for h in HEADER)
+        body.append(f"<table><thead><tr>{head}</tr></thead><tbody>")
+        for row in rows:
+            body.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>")
+        body.append("</tbody></table>")
+        items = [line for line in paragraph if line.startswith("- ")]
+        for line in paragraph:
+            if not line.startswith("- "):
+                body.append(f"<p>{_inline(line)}</p>")
+        if items:
+            body.append("<ul>" + "".join(f"<li>{_inline(line[2:])}</li>" for line in items) + "</ul>")
+        for path, caption in figs:
+            data = base64.b64encode(path.read_bytes()).decode()
+            body.append(f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(caption)}">'
+                        f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+        body.append("</section>")
+    style = ("body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
+             "table{border-collapse:collapse;font-size:0.85em;margin:1em 0}"
+             "th,td{border:1px solid #ccc;padding:0.25em 0.5em;text-align:right}"
+             "th:first-child,td:first-child{text-align:left}img{max-width:100%}"
+             "figcaption{font-size:0.85em;color:#555}")
+    # the script lets a headless browser report whether every figure decoded
+    script = ("window.addEventListener('load',function(){var i=Array.prototype.slice.call(document.images);"
+              "var ok=i.filter(function(x){return x.complete&&x.naturalWidth>0;}).length;"
+              "document.body.setAttribute('data-figures-loaded',ok+'/'+i.length);});")
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>lunar-dqn experiment report"
+            f"</title><style>{style}</style></head><body>\n" + "\n".join(body) +
+            f"\n<script>{script}</script>\n</body></html>\n")

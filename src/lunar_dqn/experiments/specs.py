@@ -1,0 +1,303 @@
+"""Experiment specs: a base config, variants and axes (a grid), seeds; expanded into runs.
+
+A spec is a YAML file (the paper's experiments ship in ``specs/*.yaml``)::
+
+    name: gamma                         # default: the file's stem
+    title: Discount factor γ
+    description: one line for `lunar-dqn experiment list`
+    paper: true                         # one of the paper's experiments (run by `reproduce`)
+    preset: paper                       # or config: FILE.yaml (relative to the spec)
+    overrides: {}                       # applied to the base
+    variants:                           # optional: named sets of values
+      - {label: "no replay", set: {memory_size: 32, batch_size: 32, learning_starts: 32}}
+    cumulative: false                   # true: each variant adds to the previous one's set
+    axes:                               # optional: key -> values; several axes form a grid
+      gamma: [0.87, 0.93, 0.96, 0.99, 0.995, 0.999]
+    seeds: 2                            # repeats of every variant (seeds base.seed, base.seed + 1, ...)
+    findings: [...]                     # the paper's claims, checked by the report
+    figures: [...]                      # which figures the report draws
+
+A run's config is: base ← overrides ← its variant's set ← its axis values ← ``--set``, then its
+seed. Its id is a short hash of that whole config, so the same config in two experiments is one
+run, and a rerun recognises what is already done.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from lunar_dqn.config import Config, make_config
+from lunar_dqn.errors import ConfigError
+
+SPEC_KEYS = ("name", "title", "description", "paper", "preset", "config", "overrides", "variants",
+             "cumulative", "axes", "seeds", "findings", "figures")
+FINDING_KINDS = ("solved", "never_solved", "best", "better", "faster", "similar")
+FIGURE_KINDS = ("run_curve", "box", "mean_curves")
+
+
+class SpecError(ConfigError):
+    """An experiment spec is missing, malformed or inconsistent."""
+
+
+@dataclass(frozen=True)
+class Run:
+    """One training run of an experiment: a full config (seed included) and how it came about."""
+
+    id: str                 # short hash of the full config
+    experiment: str
+    variant: str            # label of its variant (values other than the seed)
+    seed: int
+    config: Config
+
+
+@dataclass(frozen=True)
+class Spec:
+    name: str
+    title: str
+    description: str
+    paper: bool
+    preset: str | None
+    config_file: Path | None
+    overrides: dict[str, Any]
+    variants: list[tuple[str, dict[str, Any]]]   # (label, values) after expanding the grid
+    varied: tuple[str, ...]                      # keys that some variant sets
+    axis_keys: tuple[str, ...]
+    seeds: int
+    findings: list[dict[str, Any]] = field(default_factory=list)
+    figures: list[dict[str, Any]] = field(default_factory=list)
+    raw: dict[str, Any] = field(default_factory=dict)
+
+    def expand(self, seeds: int | None = None, overrides: dict[str, Any] | None = None) -> list[Run]:
+        """Every run, variant by variant, seed by seed. ``seeds`` replaces the spec's repeats;
+        ``overrides`` (from ``--set``) win over everything but may not set an axis's key."""
+        count = self.seeds if seeds is None else seeds
+        if count < 1:
+            raise SpecError(f"--seeds {count} is invalid: expected at least 1")
+        overrides = dict(overrides or {})
+        for key in overrides:
+            if key in self.axis_keys:
+                raise SpecError(f"--set {key}=... conflicts with experiment {self.name}, which varies {key}; "
+                                "drop the --set or use another experiment")
+            if key == "seed":
+                raise SpecError("--set seed=... is not allowed in an experiment; use --seeds N for repeats")
+        runs: list[Run] = []
+        seen: dict[str, str] = {}
+        for label, values in self.variants:
+            merged = _layer(_layer(dict(self.overrides), values), overrides)
+            try:
+                base = make_config(self.preset, self.config_file, merged)
+            except ConfigError as exc:
+                raise SpecError(f"experiment {self.name}, variant {label}: {exc}") from None
+            for i in range(count):
+                config = base.replace(seed=base.seed + i)
+                rid = run_id(config)
+                if rid in seen:
+                    raise SpecError(f"experiment {self.name}: variants {seen[rid]!r} and {label!r} give the same "
+                                    "config (a --set may have overridden what tells them apart)")
+                seen[rid] = label
+                runs.append(Run(rid, self.name, label, config.seed, config))
+        return runs
+
+
+def run_id(config: Config) -> str:
+    """A short, stable hash of the full config (12 hex digits)."""
+    text = json.dumps(config.to_dict(), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def _layer(merged: dict[str, Any], layer: dict[str, Any]) -> dict[str, Any]:
+    """``merged`` updated by ``layer``; a layer naming one budget and not the other replaces it
+    (the rule of :func:`lunar_dqn.config.make_config`)."""
+    out = {**merged, **layer}
+    for key, other in (("episodes", "env_steps"), ("env_steps", "episodes")):
+        if layer.get(key) is not None and other not in layer:
+            out[other] = None
+    return out
+
+
+def format_value(value: Any) -> str:
+    """A value as a short label: ``[256, 128]`` → ``256/128``, ``0.0001`` → ``1e-4``."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, list | tuple):
+        return "/".join(format_value(v) for v in value)
+    if isinstance(value, float):
+        if value != 0 and abs(value) < 0.01:
+            mantissa, exponent = f"{value:e}".split("e")
+            return f"{mantissa.rstrip('0').rstrip('.')}e{int(exponent)}"
+        return f"{value:g}"
+    if isinstance(value, dict):
+        return ",".join(f"{k}={format_value(v)}" for k, v in value.items())
+    return str(value)
+
+
+# ---------------------------------------------------------------------------------------------
+# loading
+
+
+def shipped_names() -> list[str]:
+    """Names of the specs shipped in the package, the paper's first, in the paper's order."""
+    folder = resources.files("lunar_dqn.experiments") / "specs"
+    names = [p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml")]
+    order = {name: i for i, name in enumerate(PAPER_ORDER)}
+    return sorted(names, key=lambda n: (order.get(n, len(order)), n))
+
+
+PAPER_ORDER = ("replay", "netsize", "gamma", "epsilon_start", "epsilon_decay", "epsilon_min", "learning_rate",
+               "memory_size", "sample_size", "modern")
+
+
+def load_spec(name_or_path: str | Path) -> Spec:
+    """A shipped spec by name (``lunar-dqn experiment list``), or a spec YAML file."""
+    text_name = str(name_or_path)
+    path = Path(text_name)
+    if text_name in shipped_names() and not path.is_file():
+        text = (resources.files("lunar_dqn.experiments") / "specs" / f"{text_name}.yaml").read_text()
+        return parse_spec(_parse(text, f"spec {text_name}"), text_name, None)
+    if not path.is_file():
+        raise SpecError(f"no experiment {text_name!r}: give a spec file or one of {', '.join(shipped_names())} "
+                        "(lunar-dqn experiment list)")
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SpecError(f"cannot read spec file {path}: {exc}") from None
+    return parse_spec(_parse(text, f"spec file {path}"), path.stem, path.parent)
+
+
+def _parse(text: str, where: str) -> Any:
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        raise SpecError(f"{where} is not valid YAML{at}; fix the file's syntax") from None
+
+
+def parse_spec(data: Any, default_name: str, folder: Path | None) -> Spec:
+    """Validate a spec mapping and expand its grid of variants (not yet its seeds)."""
+    if not isinstance(data, dict):
+        raise SpecError(f"spec {default_name} must be a mapping of key: value")
+    for key in data:
+        if key not in SPEC_KEYS:
+            raise SpecError(f"spec {default_name}: unknown key {key!r}; valid keys: {', '.join(SPEC_KEYS)}")
+    name = str(data.get("name") or default_name)
+    where = f"spec {name}"
+    if data.get("preset") is not None and data.get("config") is not None:
+        raise SpecError(f"{where}: give either preset or config, not both")
+    config_file = None
+    if data.get("config") is not None:
+        config_file = Path(str(data["config"]))
+        if folder is not None and not config_file.is_absolute():
+            config_file = folder / config_file
+    preset = None if config_file is not None else str(data.get("preset") or "default")
+    overrides = _mapping(data.get("overrides"), f"{where}: overrides")
+    seeds = data.get("seeds", 1)
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise SpecError(f"{where}: seeds={seeds!r} is invalid: expected a positive integer")
+
+    variants = _variants(data.get("variants"), bool(data.get("cumulative", False)), where)
+    axes = _mapping(data.get("axes"), f"{where}: axes")
+    for key, values in axes.items():
+        if not isinstance(values, list) or not values:
+            raise SpecError(f"{where}: axis {key} must be a non-empty list of values")
+        if key == "seed":
+            raise SpecError(f"{where}: seed cannot be an axis; use seeds: N")
+    grid: list[tuple[str, dict[str, Any]]] = []
+    for (vlabel, vset), combo in itertools.product(variants, itertools.product(*axes.values())):
+        values = dict(vset)
+        parts = [vlabel] if vlabel else []
+        for key, value in zip(axes, combo, strict=True):
+            values[key] = value
+            parts.append(format_value(value) if len(axes) == 1 else f"{key}={format_value(value)}")
+        grid.append((", ".join(parts) or "base", values))
+    labels = [label for label, _ in grid]
+    dupes = sorted({label for label in labels if labels.count(label) > 1})
+    if dupes:
+        raise SpecError(f"{where}: variant labels must differ; repeated: {', '.join(dupes)}")
+    varied = tuple(dict.fromkeys(k for _, values in grid for k in values))
+
+    findings = data.get("findings") or []
+    if not isinstance(findings, list):
+        raise SpecError(f"{where}: findings must be a list")
+    for finding in findings:
+        _check_finding(finding, set(labels), where)
+    figures = data.get("figures")
+    if figures is None:
+        figures = [{"kind": "box"}, {"kind": "mean_curves"}]
+    if not isinstance(figures, list):
+        raise SpecError(f"{where}: figures must be a list")
+    for figure in figures:
+        if not isinstance(figure, dict) or figure.get("kind") not in FIGURE_KINDS:
+            raise SpecError(f"{where}: each figure needs kind: one of {', '.join(FIGURE_KINDS)}")
+        if figure["kind"] == "run_curve" and figure.get("variant") not in labels:
+            raise SpecError(f"{where}: run_curve figure names unknown variant {figure.get('variant')!r}")
+    spec = Spec(name, str(data.get("title") or name), str(data.get("description") or ""), bool(data.get("paper")),
+                preset, config_file, overrides, grid, varied, tuple(axes), seeds, findings, figures, data)
+    spec.expand(seeds=1)  # validates every variant's config now, with a message naming it
+    return spec
+
+
+def _mapping(value: Any, where: str) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise SpecError(f"{where} must be a mapping of key: value")
+    return dict(value)
+
+
+def _variants(raw: Any, cumulative: bool, where: str) -> list[tuple[str, dict[str, Any]]]:
+    if raw is None:
+        return [("", {})]
+    if not isinstance(raw, list) or not raw:
+        raise SpecError(f"{where}: variants must be a non-empty list of {{label: ..., set: {{...}}}}")
+    out: list[tuple[str, dict[str, Any]]] = []
+    acc: dict[str, Any] = {}
+    for item in raw:
+        if not isinstance(item, dict) or "label" not in item or set(item) - {"label", "set"}:
+            raise SpecError(f"{where}: each variant is {{label: NAME, set: {{key: value}}}}, got {item!r}")
+        values = _mapping(item.get("set"), f"{where}: variant {item['label']} set")
+        acc = _layer(acc, values) if cumulative else values
+        out.append((str(item["label"]), dict(acc)))
+    return out
+
+
+def _check_finding(finding: Any, labels: set[str], where: str) -> None:
+    if not isinstance(finding, dict) or "claim" not in finding:
+        raise SpecError(f"{where}: each finding is {{claim: TEXT, <kind>: [variants]}}, got {finding!r}")
+    kinds = [k for k in finding if k in FINDING_KINDS]
+    if len(kinds) != 1:
+        raise SpecError(f"{where}: finding {finding['claim']!r} needs exactly one of {', '.join(FINDING_KINDS)}")
+    value = finding[kinds[0]]
+    pairs = kinds[0] in ("better", "faster", "similar")
+    items = value if isinstance(value, list) else [value]
+    if pairs and items and not isinstance(items[0], list):
+        items = [items]
+    names = [str(x) for item in items for x in (item if pairs else [item])]
+    if pairs and any(not isinstance(item, list) or len(item) != 2 for item in items):
+        raise SpecError(f"{where}: finding {finding['claim']!r}: {kinds[0]} takes a pair [A, B] or a list of pairs")
+    for n in names:
+        if n not in labels:
+            raise SpecError(f"{where}: finding {finding['claim']!r} names unknown variant {n!r}; "
+                            f"variants: {', '.join(sorted(labels))}")
+    if finding.get("by", "episodes") not in ("episodes", "env_steps"):
+        raise SpecError(f"{where}: finding {finding['claim']!r}: by must be episodes or env_steps")
+
+
+def finding_pairs(finding: dict[str, Any]) -> tuple[str, list[Any]]:
+    """(kind, items): items are labels, or [A, B] pairs for better/faster/similar."""
+    kind = next(k for k in finding if k in FINDING_KINDS)
+    value = finding[kind]
+    items = value if isinstance(value, list) else [value]
+    if kind in ("better", "faster", "similar") and items and not isinstance(items[0], list):
+        items = [items]
+    if kind in ("better", "faster", "similar"):
+        return kind, [[str(a), str(b)] for a, b in items]
+    return kind, [str(x) for x in items]

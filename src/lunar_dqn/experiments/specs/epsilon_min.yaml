@@ -1,0 +1,15 @@
+# Experiment 3 of the paper (Fig 7): the exploration floor, 2 trainings per value.
+name: epsilon_min
+title: Exploration floor ε_min (paper Fig 7)
+description: epsilon_min in 0 .. 0.2 x 2 seeds (12 runs)
+paper: true
+preset: paper
+seeds: 2
+axes:
+  epsilon_min: [0.0, 0.01, 0.03, 0.05, 0.1, 0.2]
+findings:
+  - claim: ε_min = 0 clearly has the best performance
+    best: ["0"]
+figures:
+  - {kind: box, paper_figure: Fig 7}
+  - {kind: mean_curves}

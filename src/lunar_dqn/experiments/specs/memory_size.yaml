@@ -1,0 +1,15 @@
+# The paper's "future work" on replay memory size (results not shown in the paper), 2 trainings per value.
+name: memory_size
+title: Replay memory size
+description: memory_size in 100 .. 65536 x 2 seeds (12 runs)
+paper: true
+preset: paper
+seeds: 2
+axes:
+  memory_size: [100, 1000, 5000, 10000, 30000, 65536]
+findings:
+  - claim: the memory should not be too short (10000 beats 100)
+    better: ["10000", "100"]
+figures:
+  - {kind: box}
+  - {kind: mean_curves}

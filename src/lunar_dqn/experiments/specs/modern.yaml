@@ -1,0 +1,28 @@
+# Ours: from the paper's algorithm to our default preset, one change at a time.
+name: modern
+title: From the paper's algorithm to ours, one change at a time
+description: paper -> default adding target network, double DQN, Huber loss, bootstrapping, schedule (x 2 seeds)
+paper: false
+preset: paper
+seeds: 2
+cumulative: true          # each variant keeps the changes of the ones before it
+variants:
+  - {label: paper, set: {}}
+  - {label: + target network, set: {target_update: 500, target_tau: 1.0}}
+  - {label: + double DQN, set: {double_dqn: true}}
+  - {label: + Huber loss, set: {loss: huber, max_grad_norm: 10.0}}
+  - {label: + bootstrap at time limit, set: {truncation: bootstrap}}
+  # the rest of the default preset: its optimizer, ε schedule, replay, learning cadence and budget
+  - label: + default schedule (= default)
+    set: {learning_rate: 1.0e-3, adam_betas: [0.9, 0.999], epsilon_schedule: linear, epsilon_min: 0.05,
+          epsilon_fraction: 0.15, memory_size: 50000, batch_size: 128, learning_starts: 1000, train_every: 4,
+          gradient_steps: 2, env_steps: 100000, eval_every: 10000, checkpoint_every: 50}
+findings:
+  - claim: our default beats the paper's algorithm on the test
+    better: [+ default schedule (= default), paper]
+  - claim: our default needs fewer environment steps to reach a 100-episode mean of 200
+    faster: [+ default schedule (= default), paper]
+    by: env_steps
+figures:
+  - {kind: box}
+  - {kind: mean_curves}

@@ -1,0 +1,227 @@
+"""Experiment specs, grouping, statistics and the report's verdicts: no training here."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lunar_dqn.config import make_config
+from lunar_dqn.experiments import runner
+from lunar_dqn.experiments.report import RunResult, VariantStats, check_finding, winner
+from lunar_dqn.experiments.specs import SpecError, format_value, load_spec, shipped_names
+from lunar_dqn.stats import bootstrap_ci, iqm
+
+ONE_PARAMETER = {
+    "gamma": [0.87, 0.93, 0.96, 0.99, 0.995, 0.999],
+    "epsilon_start": [0.01, 0.2, 0.5, 0.7, 0.9, 1.0],
+    "epsilon_decay": [0.9, 0.95, 0.97, 0.99, 0.994, 0.998],
+    "epsilon_min": [0.0, 0.01, 0.03, 0.05, 0.1, 0.2],
+    "learning_rate": [1e-2, 1e-3, 5e-4, 1e-4, 5e-5, 1e-5],
+    "memory_size": [100, 1000, 5000, 10000, 30000, 65536],
+}
+NETS = [(32, 16), (64, 32), (96, 48), (128, 64), (128, 64, 32), (192, 96), (256, 128), (256, 128, 64),
+        (512, 256), (512, 256, 128)]
+
+
+def test_every_shipped_spec_is_there():
+    assert set(shipped_names()) == {"netsize", "replay", *ONE_PARAMETER, "sample_size", "modern"}
+    assert [n for n in shipped_names() if not load_spec(n).paper] == ["modern"]
+
+
+def test_netsize_is_the_papers_60_runs():
+    runs = load_spec("netsize").expand()
+    assert len(runs) == 60
+    paper = make_config("paper")
+    for net in NETS:
+        mine = [r for r in runs if r.config.hidden_sizes == net]
+        assert sorted(r.seed for r in mine) == list(range(6))
+        assert {r.config.episodes for r in mine} == {2500 if net[0] == 512 else 2000}
+        # everything but the network (and the two long budgets) is the paper's default
+        for r in mine:
+            assert r.config.replace(hidden_sizes=list(paper.hidden_sizes), episodes=2000, seed=0) == paper
+
+
+@pytest.mark.parametrize("name", sorted(ONE_PARAMETER))
+def test_one_parameter_grids_are_12_runs_with_the_papers_values(name: str):
+    runs = load_spec(name).expand()
+    assert len(runs) == 12
+    assert sorted({getattr(r.config, name) for r in runs}) == sorted(ONE_PARAMETER[name])
+    paper = make_config("paper")
+    for r in runs:
+        assert r.seed in (0, 1)
+        assert r.config.replace(**{name: getattr(paper, name)}, seed=0) == paper
+
+
+def test_replay_sample_size_and_modern():
+    replay = load_spec("replay").expand()
+    assert len(replay) == 12
+    off = [r.config for r in replay if r.variant == "no replay"]
+    assert len(off) == 6 and all((c.memory_size, c.batch_size, c.learning_starts) == (32, 32, 32) for c in off)
+    assert all(r.config.replace(seed=0) == make_config("paper") for r in replay if r.variant == "replay")
+    sample = load_spec("sample_size").expand()
+    assert len(sample) == 4 and sorted(r.config.batch_size for r in sample) == [32, 32, 64, 64]
+    modern = load_spec("modern").expand(seeds=1)
+    assert modern[0].config == make_config("paper") and modern[-1].config == make_config("default")
+    # one change at a time: each step differs from the one before it, and keeps its changes
+    assert modern[1].config.target_update == 500 and not modern[1].config.double_dqn
+    assert modern[2].config.double_dqn and modern[2].config.target_update == 500
+    assert modern[3].config.loss == "huber" and modern[4].config.truncation == "bootstrap"
+
+
+def test_seeds_and_set_override():
+    runs = load_spec("gamma").expand(seeds=3, overrides={"episodes": 10, "hidden_sizes": [16, 16]})
+    assert len(runs) == 18 and sorted({r.seed for r in runs}) == [0, 1, 2]
+    assert all(r.config.episodes == 10 and r.config.hidden_sizes == (16, 16) for r in runs)
+    # --set wins over a variant's own values too (netsize's 2500-episode exception)
+    assert {r.config.episodes for r in load_spec("netsize").expand(overrides={"episodes": 5})} == {5}
+    with pytest.raises(SpecError, match="varies gamma"):
+        load_spec("gamma").expand(overrides={"gamma": 0.9})
+    with pytest.raises(SpecError, match="--seeds"):
+        load_spec("gamma").expand(seeds=0)
+    with pytest.raises(SpecError, match="same config"):  # no-replay collapses onto replay
+        load_spec("replay").expand(overrides={"memory_size": 32, "batch_size": 32, "learning_starts": 32})
+
+
+def test_run_ids_are_content_hashes_shared_across_experiments():
+    gamma = {(r.variant, r.seed): r.id for r in load_spec("gamma").expand()}
+    netsize = {(r.variant, r.seed): r.id for r in load_spec("netsize").expand()}
+    assert gamma[("0.99", 0)] == netsize[("256/128", 0)] == load_spec("gamma").expand()[6].id
+    assert len(set(gamma.values())) == 12 and all(len(i) == 12 for i in gamma.values())
+
+
+def test_grouping_never_mixes_shapes_and_bounds_sizes():
+    specs = [load_spec(n) for n in shipped_names()]
+    the_plan = runner.plan(specs, population_size=12, workers=2)
+    runs = [r for pop in the_plan.populations for r in pop]
+    assert sorted(r.id for r in runs) == sorted(r.id for r in the_plan.runs)  # every run once
+    assert len(the_plan.runs) < the_plan.total  # runs shared between experiments train once
+    for pop in the_plan.populations:
+        assert 1 <= len(pop) <= 12
+        assert len({runner.shape_key(r.config) for r in pop}) == 1
+    # the 12 runs of gamma share one shape: split in two for 2 workers, in four for 4
+    gamma = load_spec("gamma")
+    assert [len(p) for p in runner.plan([gamma], workers=2).populations] == [6, 6]
+    assert [len(p) for p in runner.plan([gamma], population_size=5, workers=1).populations] == [4, 4, 4]
+    assert len(runner.plan([gamma], workers=20).populations) == 12
+    netsize = runner.plan([load_spec("netsize")], workers=1).populations
+    assert len(netsize) == 10 and all(len(p) == 6 for p in netsize)
+
+
+@pytest.mark.parametrize(("text", "fragment"), [
+    ("axes: {gamma: [0.9]}\nbogus: 1\n", "unknown key 'bogus'"),
+    ("axes: {gamma: 0.9}\n", "non-empty list"),
+    ("axes: {gamma: [0.9, 2.0]}\n", "gamma=2.0 is invalid"),
+    ("axes: {gamma: [0.9]}\nfindings: [{claim: x, best: ['0.5']}]\n", "unknown variant '0.5'"),
+    ("axes: {gamma: [0.9]\n", "not valid YAML"),
+    ("seeds: 0\n", "seeds=0"),
+    ("axes: {seed: [1, 2]}\n", "seed cannot be an axis"),
+])
+def test_bad_specs_say_what_is_wrong(tmp_path: Path, text: str, fragment: str):
+    path = tmp_path / "spec.yaml"
+    path.write_text(text)
+    with pytest.raises(SpecError, match=fragment.replace("[", r"\[").replace("(", r"\(")):
+        load_spec(path)
+
+
+def test_unknown_spec_names_the_shipped_ones():
+    with pytest.raises(SpecError, match="netsize"):
+        load_spec("nonexistent")
+
+
+def test_labels():
+    assert format_value([256, 128]) == "256/128"
+    assert [format_value(v) for v in ONE_PARAMETER["learning_rate"]] == ["0.01", "1e-3", "5e-4", "1e-4", "5e-5",
+                                                                         "1e-5"]
+    assert format_value(1.0) == "1" and format_value(0.995) == "0.995" and format_value(True) == "true"
+
+
+# ---------------------------------------------------------------------------------------------
+# statistics against hand-computed values
+
+
+def test_iqm_by_hand():
+    assert iqm(np.arange(1, 9)) == pytest.approx(4.5)          # mean of 3, 4, 5, 6
+    # n = 6: quartiles at 1.5 and 4.5, so 2 and 5 count half: (0.5*2 + 3 + 4 + 0.5*5) / 3
+    assert iqm(np.array([6, 1, 5, 2, 4, 3])) == pytest.approx(3.5)
+    assert iqm(np.array([0.0, 100.0, 1.0, 2.0])) == pytest.approx(1.5)   # middle two of 0, 1, 2, 100
+    assert iqm(np.array([7.0])) == 7.0
+
+
+def test_bootstrap_ci_by_hand():
+    # two seeds 0 and 10: resamples (0,0), (0,10), (10,0), (10,10) have IQM 0, 5, 5, 10, so the
+    # 2.5% and 97.5% quantiles of the bootstrap distribution are 0 and 10
+    lo, hi = bootstrap_ci(np.array([0.0, 10.0]), resamples=4000)
+    assert (lo, hi) == (0.0, 10.0)
+    lo, hi = bootstrap_ci(np.array([0.0, 10.0]), confidence=0.4, resamples=20000)   # 30% .. 70% quantiles: 5
+    assert (lo, hi) == (5.0, 5.0)
+    assert bootstrap_ci(np.full(6, 3.0)) == (3.0, 3.0)
+    assert all(np.isnan(bootstrap_ci(np.array([1.0]))))
+
+
+def _variant(label: str, tests: list[float | None], solve: list[float] | None = None) -> VariantStats:
+    solve = solve or [np.inf] * len(tests)
+    runs = [RunResult(f"{label}{i}", i, t, [], np.zeros(0), np.zeros(0), np.nan, s, s * 300, 1.0, 0, t is None)
+            for i, (t, s) in enumerate(zip(tests, solve, strict=True))]
+    return VariantStats(label, runs, len(tests))
+
+
+def test_findings_are_checked_from_the_numbers():
+    v = [_variant("a", [250.0, 260.0], [800, 900]), _variant("b", [100.0, 210.0], [1500, np.inf]),
+         _variant("c", [None, -100.0]), _variant("d", [255.0, 258.0])]
+    assert winner(v).label == "d"
+    assert check_finding({"claim": "", "best": ["a", "d"]}, v)[0] == "holds"
+    assert check_finding({"claim": "", "solved": ["a"]}, v)[0] == "holds"
+    assert check_finding({"claim": "", "solved": ["a", "b"]}, v)[0] == "does not hold"
+    assert check_finding({"claim": "", "never_solved": ["c"]}, v)[0] == "holds"
+    assert check_finding({"claim": "", "never_solved": ["b"]}, v)[0] == "does not hold"
+    assert check_finding({"claim": "", "better": [["a", "b"], ["b", "c"]]}, v)[0] == "holds"
+    assert check_finding({"claim": "", "better": ["c", "b"]}, v)[0] == "does not hold"
+    assert check_finding({"claim": "", "faster": ["a", "b"]}, v)[0] == "holds"
+    assert check_finding({"claim": "", "faster": ["c", "d"]}, v)[0] == "cannot tell"   # neither reached 200
+    assert check_finding({"claim": "", "similar": ["a", "d"]}, v)[0] == "holds"
+    assert check_finding({"claim": "", "similar": ["c", "d"]}, v)[0] == "cannot tell"  # one seed left in c
+    verdict, evidence = check_finding({"claim": "", "best": ["a"]}, [_variant("a", [])])
+    assert verdict == "cannot tell" and "no completed runs" in evidence
+
+
+# ---------------------------------------------------------------------------------------------
+# the command line (no training)
+
+
+def cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "lunar_dqn.cli", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_cli_list_and_plan():
+    listed = cli("experiment", "list")
+    assert listed.returncode == 0 and "netsize" in listed.stdout and " 60 runs" in listed.stdout
+    planned = cli("experiment", "plan", "gamma", "--workers", "2", "--set", "episodes=20")
+    assert planned.returncode == 0, planned.stderr
+    lines = planned.stdout.strip().splitlines()
+    assert lines[-1] == "12 runs in 2 populations"
+    assert sum(" seed " in line for line in lines) == 12 and "0.999" in planned.stdout
+
+
+@pytest.mark.parametrize(("args", "fragment"), [
+    (["experiment", "plan", "nope"], "no experiment 'nope'"),
+    (["experiment", "plan", "gamma", "--set", "gamma=0.5"], "varies gamma"),
+    (["experiment", "plan", "gamma", "--seeds", "0"], "--seeds 0"),
+    (["experiment", "report", "/nonexistent-dir"], "holds no experiment"),
+])
+def test_cli_bad_input_is_one_line_and_exit_2(args: list[str], fragment: str):
+    result = cli(*args)
+    assert result.returncode == 2
+    assert fragment in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_ray_backend_without_ray_says_how_to_install(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    from lunar_dqn.errors import LunarDQNError
+
+    with pytest.raises(LunarDQNError, match=r"pip install 'lunar-dqn\[ray\]'"):
+        runner.run_experiments([load_spec("gamma")], tmp_path / "x", backend="ray")
+    assert not (tmp_path / "x").exists()

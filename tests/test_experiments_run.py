@@ -1,0 +1,182 @@
+"""Experiments end to end on tiny specs: results per run, resume after SIGKILL, the report, Ray."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+import lunar_dqn
+from lunar_dqn import rundir
+from lunar_dqn.errors import RunDirError
+from lunar_dqn.experiments import runner
+from lunar_dqn.experiments.report import write_report
+from lunar_dqn.experiments.specs import load_spec
+
+TINY = {"hidden_sizes": [16, 16], "episodes": 3, "memory_size": 500, "test_trials": 1, "test_episodes": 2,
+        "eval_every": 0, "checkpoint_every": 0}
+
+
+def write_spec(folder: Path, name: str = "tiny", **extra: object) -> Path:
+    spec = {"name": name, "title": "A tiny experiment", "description": "for tests", "preset": "paper",
+            "overrides": dict(TINY), "seeds": 2,
+            "variants": [{"label": "replay", "set": {}},
+                         {"label": "no replay", "set": {"memory_size": 32, "batch_size": 32, "learning_starts": 32}}],
+            "axes": {"gamma": [0.9, 0.99]},
+            "findings": [{"claim": "replay beats no replay", "better": ["replay, 0.99", "no replay, 0.99"]},
+                         {"claim": "0.9 never solves", "never_solved": ["replay, 0.9"]}],
+            "figures": [{"kind": "run_curve", "variant": "replay, 0.99", "paper_figure": "Fig 1"},
+                        {"kind": "box", "paper_figure": "Fig 3", "extra": [{"experiment": "other", "variant": "x"}]},
+                        {"kind": "mean_curves"}]}
+    spec.update(extra)
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(spec, sort_keys=False))
+    return path
+
+
+def rows(path: Path) -> list[list[str]]:
+    """A CSV's rows without the wall-clock column."""
+    with path.open(newline="") as handle:
+        data = list(csv.reader(handle))
+    drop = [i for i, name in enumerate(data[0]) if name.startswith("wall") or name == "eval_s"]
+    return [[v for i, v in enumerate(row) if i not in drop] for row in data]
+
+
+def snapshot(folder: Path) -> dict[str, tuple[int, bytes]]:
+    files = [p for p in folder.rglob("*") if p.is_file()]
+    return {str(p.relative_to(folder)): (p.stat().st_mtime_ns, p.read_bytes()) for p in files}
+
+
+@pytest.fixture(scope="module")
+def experiment(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, runner.RunSummary]:
+    folder = tmp_path_factory.mktemp("tiny")
+    spec = write_spec(folder)
+    out = folder / "out"
+    summary = runner.run_experiments([load_spec(spec)], out, workers=2, population_size=3)
+    return spec, out, summary
+
+
+def test_every_run_lands_in_its_own_directory(experiment: tuple[Path, Path, runner.RunSummary]):
+    spec, out, summary = experiment
+    runs = load_spec(spec).expand()
+    assert len(runs) == 8 and sorted(summary.trained) == sorted(r.id for r in runs)
+    assert sorted(p.name for p in (out / runner.RUNS).iterdir()) == sorted(r.id for r in runs)
+    assert not (out / runner.TMP).exists()
+    for run in runs:
+        folder = out / runner.RUNS / run.id
+        assert {p.name for p in folder.iterdir()} == set(runner.RUN_FILES)
+        assert rundir.load_configs(folder) == [run.config]
+        test = json.loads((folder / rundir.TEST).read_text())
+        assert [a["agent"] for a in test["agents"]] == [0] and test["agents"][0]["seed"] == run.seed
+        assert {r[0] for r in rows(folder / rundir.EPISODES)[1:]} == {"0"}
+        policy = lunar_dqn.load(folder)
+        assert policy.num_agents == 1 and policy.config == run.config
+
+
+def test_a_run_split_from_its_population_equals_the_run_alone(experiment, tmp_path: Path):
+    spec, out, _ = experiment
+    run = load_spec(spec).expand()[3]
+    alone = lunar_dqn.train([run.config], tmp_path / "alone")
+    folder = out / runner.RUNS / run.id
+    assert rows(folder / rundir.EPISODES) == rows(tmp_path / "alone" / rundir.EPISODES)
+    assert json.loads((folder / rundir.TEST).read_text())["agents"][0]["rewards"] == alone.tests[0]["rewards"]
+    # the weights agree to float rounding only: a batched matmul over K agents may round its last
+    # bit differently from K = 1 (about 1e-9 here), below what episodes.csv and test.json print
+    split, single = lunar_dqn.load(folder), lunar_dqn.load(tmp_path / "alone")
+    assert split.configs == single.configs and split.theta.shape == single.theta.shape
+    assert (split.theta - single.theta).abs().max() < 1e-6
+
+
+def test_rerun_skips_completed_runs_and_a_changed_spec_is_refused(experiment, tmp_path: Path):
+    spec, out, _ = experiment
+    before = snapshot(out / runner.RUNS)
+    again = runner.run_experiments([load_spec(spec)], out, workers=1)
+    assert again.trained == [] and len(again.skipped) == 8
+    assert snapshot(out / runner.RUNS) == before
+    with pytest.raises(RunDirError, match="already holds experiment tiny with other runs"):
+        runner.run_experiments([load_spec(spec)], out, seeds=3)
+    changed = write_spec(tmp_path, axes={"gamma": [0.9, 0.95]}, findings=[], figures=None)
+    with pytest.raises(RunDirError, match="spec, --seeds or --set changed"):
+        runner.run_experiments([load_spec(changed)], out)
+
+
+def test_report_has_tables_verdicts_and_every_figure(experiment):
+    _, out, _ = experiment
+    written = write_report(out)
+    md = (out / "report.md").read_text()
+    assert len(written["figures"]) == 3 and all(p.is_file() and p.stat().st_size > 5000 for p in written["figures"])
+    for path in written["figures"]:
+        assert f"]({path.relative_to(out).as_posix()})" in md
+    assert "| replay, 0.99 | 2/2 |" in md and "test IQM [95% CI]" in md
+    assert "Winner: **" in md and "replay beats no replay: **" in md
+    assert "0.9 never solves: **holds**" in md   # 3 episodes of training never reach 200
+    page = (out / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 3 and "src=\"figures/" not in page
+
+
+def test_report_opens_in_headless_chromium(experiment):
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("Chromium is not installed (CI installs it with `apt-get install -y chromium`)")
+    _, out, _ = experiment
+    write_report(out)
+    result = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=10000",
+                             "--dump-dom", (out / "report.html").as_uri()], capture_output=True, text=True,
+                            timeout=120)
+    assert 'data-figures-loaded="3/3"' in result.stdout, result.stderr[-2000:]
+
+
+def test_resume_after_sigkill_completes_every_run_once(tmp_path: Path):
+    spec = write_spec(tmp_path, name="killed", variants=[{"label": "base", "set": {}}], findings=[], figures=None,
+                      axes={"gamma": [0.9, 0.95, 0.99]})
+    out = tmp_path / "out"
+    code = ("import sys; from lunar_dqn.experiments import load_spec, runner; "
+            "runner.run_experiments([load_spec(sys.argv[1])], sys.argv[2], workers=1, population_size=1)")
+    proc = subprocess.Popen([sys.executable, "-c", code, str(spec), str(out)], start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if (out / runner.RUNS).is_dir() and any((out / runner.RUNS).iterdir()):
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the runner finished before it could be killed"
+    os.killpg(proc.pid, signal.SIGKILL)   # the runner and its workers, as an OOM kill or a lost node would
+    proc.wait()
+    done = sorted(p.name for p in (out / runner.RUNS).iterdir())
+    assert 1 <= len(done) < 6
+    before = {name: snapshot(out / runner.RUNS / name) for name in done}
+    summary = runner.run_experiments([load_spec(spec)], out, workers=1, population_size=1)
+    ids = [r.id for r in load_spec(spec).expand()]
+    assert sorted(summary.skipped) == done and sorted(summary.trained + summary.skipped) == sorted(ids)
+    assert sorted(p.name for p in (out / runner.RUNS).iterdir()) == sorted(ids)
+    assert {name: snapshot(out / runner.RUNS / name) for name in done} == before
+    assert not (out / runner.TMP).exists()
+
+
+def test_ray_backend_gives_the_local_backends_results(experiment, tmp_path: Path):
+    ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'lunar-dqn[ray]')")
+    spec, out, _ = experiment
+    small = write_spec(tmp_path, name="tiny", axes={"gamma": [0.99]}, seeds=1, findings=[],
+                       figures=[{"kind": "box"}])
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, _node_ip_address="127.0.0.1")
+    try:
+        summary = runner.run_experiments([load_spec(small)], tmp_path / "ray", backend="ray")
+    finally:
+        ray.shutdown()
+    assert len(summary.trained) == 2
+    for rid in summary.trained:
+        mine, local = tmp_path / "ray" / runner.RUNS / rid, out / runner.RUNS / rid
+        assert rows(mine / rundir.EPISODES) == rows(local / rundir.EPISODES)
+        assert json.loads((mine / rundir.TEST).read_text())["agents"] == \
+            json.loads((local / rundir.TEST).read_text())["agents"]
+        # not the file's bytes: safetensors orders its metadata keys differently from process to process
+        assert (lunar_dqn.load(mine).theta - lunar_dqn.load(local).theta).abs().max() < 1e-6
