@@ -154,3 +154,24 @@ def test_the_papers_no_replay_variant_learns_from_the_last_32_transitions(tiny: 
     lunar_dqn.train(config, tmp_path / "noreplay")
     losses = [r[6] for r in rows(tmp_path / "noreplay")]
     assert any(loss != "" for loss in losses)
+
+
+def test_keep_best_tests_and_saves_the_weights_of_the_best_evaluation(tiny: Config, tmp_path: Path):
+    from lunar_dqn.evaluate import Evaluator, eval_seeds
+
+    config = tiny.replace(env_steps=3000, eval_every=500, eval_episodes=3)
+    lunar_dqn.train(config, tmp_path / "run", seeds=2)
+    evaluations = list(csv.DictReader((tmp_path / "run" / rundir.EVALUATIONS).open()))
+    policy = lunar_dqn.load(tmp_path / "run")
+    evaluator = Evaluator(config.env_id, config.env_kwargs, 2, 3)
+    rewards, _ = evaluator.run(policy.batched_q, eval_seeds(3))
+    test = json.loads((tmp_path / "run" / rundir.TEST).read_text())
+    means = {k: [float(r["mean_reward"]) for r in evaluations if r["agent"] == str(k)] for k in range(2)}
+    assert any(max(m) > m[-1] for m in means.values()), "the best evaluation must not be the last, for this test"
+    for k in range(2):
+        best = max(means[k])
+        assert rewards[k].mean() == pytest.approx(best, abs=1e-3)  # the saved weights are the best evaluated
+        assert test["agents"][k]["tested_weights"].startswith("best periodic evaluation")
+    last = lunar_dqn.train(config.replace(keep_best=False), tmp_path / "last")
+    assert json.loads((tmp_path / "last" / rundir.TEST).read_text())["agents"][0]["tested_weights"] == "last"
+    assert last.tests[0] is not None

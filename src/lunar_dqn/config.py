@@ -39,6 +39,7 @@ SHARED_FIELDS = (
     "eval_every",
     "eval_episodes",
     "eval_epsilon",
+    "keep_best",
     "test_trials",
     "test_episodes",
     "checkpoint_every",
@@ -87,6 +88,7 @@ class Config:
     # evaluation, test, checkpoints
     eval_every: int = field(default=10_000, metadata={"help": "env steps between greedy evaluations; 0 = none"})
     eval_episodes: int = field(default=10, metadata={"help": "episodes per periodic evaluation"})
+    keep_best: bool = field(default=True, metadata={"help": "test and save the weights of the best periodic evaluation (its seeds are disjoint from the test's), not the last"})
     eval_epsilon: float = field(default=0.0, metadata={"help": "ε used by evaluations and the final test"})
     test_trials: int = field(default=10, metadata={"help": "final test: number of trials"})
     test_episodes: int = field(default=100, metadata={"help": "final test: episodes per trial"})

@@ -160,6 +160,10 @@ class Trainer:
         self.wall_offset = 0.0
         self.eval_s = 0.0  # seconds spent in periodic evaluations
         self.eval_count = 0
+        # the weights of each agent's best periodic evaluation so far (keep_best)
+        self.best_theta = self.learner.theta.detach().clone()
+        self.best_mean = np.full(k, -np.inf)
+        self.best_step = np.full(k, -1, dtype=np.int64)
         self.checkpoint_mark = 0
         self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs])
         self._evaluator: Evaluator | None = None
@@ -317,6 +321,9 @@ class Trainer:
             self.eval_log.write([int(k), int(self.env_steps[k]), int(self.episodes[k]), mean, std,
                                  first.eval_epsilon, round(wall, 3), round(self.eval_s, 3)])
             self.writer.add_scalar(self._tag("eval_mean_reward", int(k)), mean, int(self.env_steps[k]))
+            if mean > self.best_mean[k]:
+                self.best_mean[k], self.best_step[k] = mean, int(self.env_steps[k])
+                self.best_theta[k] = self.learner.theta[k].detach()
 
     def _video(self, k: int) -> None:
         """A greedy episode of agent ``k`` as it is now, to videos/agent<k>-step<env_steps>.mp4."""
@@ -351,15 +358,27 @@ class Trainer:
     def _final(self, started: float) -> list[dict[str, Any] | None]:
         """Model file, the paper's test for every agent that did not diverge, test.json, plot."""
         first = self.configs[0]
-        save_model(self.run_dir / rundir.MODEL, self.learner.theta, self.layout.sizes, self.configs)
+        use_best = (self.best_step >= 0) & first.keep_best
+        tested = torch.where(torch.as_tensor(use_best, device=self.device).view(-1, 1), self.best_theta,
+                             self.learner.theta.detach())
+        save_model(self.run_dir / rundir.MODEL, tested, self.layout.sizes, self.configs)
+        layers = self.layout.unpack(tested)
+
+        def q_fn(obs: torch.Tensor) -> torch.Tensor:
+            with torch.no_grad():
+                return self.layout.forward(layers, obs)
+
         ok = ~self.learner.diverged
-        tests = run_test(self.evaluator, self.learner.q_values, first.test_trials, first.test_episodes,
+        tests = run_test(self.evaluator, q_fn, first.test_trials, first.test_episodes,
                          first.eval_epsilon, 0, self.device, ok) if ok.any() else [None] * self.k
         wall = self.wall_offset + time.monotonic() - started
         agents = []
         for k, test in enumerate(tests):
             entry = {"agent": k, "seed": int(self.seeds[k]), "diverged": bool(self.learner.diverged[k]),
-                     "episodes": int(self.episodes[k]), "env_steps": int(self.env_steps[k])}
+                     "episodes": int(self.episodes[k]), "env_steps": int(self.env_steps[k]),
+                     "tested_weights": (f"best periodic evaluation (env step {self.best_step[k]}, "
+                                        f"mean {self.best_mean[k]:.1f} on evaluation seeds)") if use_best[k]
+                     else "last"}
             if test is not None:
                 entry.update(test)
             agents.append(entry)
@@ -372,7 +391,8 @@ class Trainer:
     def _checkpoint(self, started: float) -> None:
         learner_tensors, learner_counters = self.learner.state()
         memory_tensors, memory_counters = self.memory.state()
-        tensors = {**learner_tensors, **{f"memory_{n}": t for n, t in memory_tensors.items()}}
+        tensors = {**learner_tensors, **{f"memory_{n}": t for n, t in memory_tensors.items()},
+                   "best_theta": self.best_theta}
         state = {
             "learner": learner_counters,
             "memory": memory_counters,
@@ -387,6 +407,8 @@ class Trainer:
             "wall_s": self.wall_offset + time.monotonic() - started,
             "eval_s": self.eval_s,
             "eval_count": self.eval_count,
+            "best_mean": self.best_mean.tolist(),
+            "best_step": self.best_step.tolist(),
             "checkpoint_mark": self.checkpoint_mark,
             "episodes_csv_bytes": self.episode_log.flush(),
             "evaluations_csv_bytes": self.eval_log.flush(),
@@ -415,6 +437,9 @@ class Trainer:
         self.wall_offset = float(state["wall_s"])
         self.eval_s = float(state["eval_s"])
         self.eval_count = int(state["eval_count"])
+        self.best_theta.copy_(tensors["best_theta"])
+        self.best_mean = np.asarray(state["best_mean"], dtype=np.float64)
+        self.best_step = np.asarray(state["best_step"], dtype=np.int64)
         self.checkpoint_mark = int(state["checkpoint_mark"])
         self.episode_log = rundir.CsvLog(self.run_dir / rundir.EPISODES, rundir.EPISODE_COLUMNS,
                                          state["episodes_csv_bytes"])

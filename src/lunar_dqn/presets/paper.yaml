@@ -26,4 +26,5 @@ truncation: terminal
 episodes: 2000
 env_steps: null
 eval_every: 0             # the paper evaluated only at the end
+keep_best: false          # and tested its last weights
 checkpoint_every: 100
