@@ -136,7 +136,9 @@ class CsvLog:
         self.writer = csv.writer(self.handle)
 
     def write(self, row: Sequence[Any]) -> None:
+        """Append a row; it reaches the file at once (for `tail -f`), the disk at the next flush."""
         self.writer.writerow([_fmt(v) for v in row])
+        self.handle.flush()
 
     def flush(self) -> int:
         """Flush to disk and return the file's length in bytes (the checkpoint's mark)."""
