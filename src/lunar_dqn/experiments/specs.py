@@ -264,6 +264,13 @@ def _variants(raw: Any, cumulative: bool, where: str) -> list[tuple[str, dict[st
         if not isinstance(item, dict) or "label" not in item or set(item) - {"label", "set"}:
             raise SpecError(f"{where}: each variant is {{label: NAME, set: {{key: value}}}}, got {item!r}")
         values = _mapping(item.get("set"), f"{where}: variant {item['label']} set")
+        if "preset" in values:  # `set: {preset: NAME}`: every value of that preset (one place for defaults)
+            try:
+                full = make_config(str(values.pop("preset"))).to_dict()
+            except ConfigError as exc:
+                raise SpecError(f"{where}: variant {item['label']}: {exc}") from None
+            full.pop("seed")
+            values = {**full, **values}
         acc = _layer(acc, values) if cumulative else values
         out.append((str(item["label"]), dict(acc)))
     return out

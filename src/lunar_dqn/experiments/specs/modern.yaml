@@ -12,11 +12,8 @@ variants:
   - {label: + double DQN, set: {double_dqn: true}}
   - {label: + Huber loss, set: {loss: huber, max_grad_norm: 10.0}}
   - {label: + bootstrap at time limit, set: {truncation: bootstrap}}
-  # the rest of the default preset: its optimizer, ε schedule, replay, learning cadence and budget
-  - label: + default schedule (= default)
-    set: {learning_rate: 1.0e-3, adam_betas: [0.9, 0.999], epsilon_schedule: linear, epsilon_min: 0.05,
-          epsilon_fraction: 0.15, memory_size: 50000, batch_size: 128, learning_starts: 1000, train_every: 4,
-          gradient_steps: 2, env_steps: 100000, eval_every: 10000, checkpoint_every: 50, keep_best: true}
+  # the rest of the default preset (its optimizer, ε schedule, replay, cadence, budget): all its values
+  - {label: + default schedule (= default), set: {preset: default}}
 findings:
   - claim: our default beats the paper's algorithm on the test
     better: [+ default schedule (= default), paper]
