@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 import lunar_dqn
 from lunar_dqn import rundir
@@ -43,17 +44,23 @@ def test_an_agents_run_does_not_depend_on_its_population(tiny: Config, tmp_path:
     alone = lunar_dqn.train(tiny.replace(seed=1), tmp_path / "alone")
     together = lunar_dqn.train(tiny, tmp_path / "pop", seeds=3)
     assert rows(tmp_path / "alone", agent=0) == rows(tmp_path / "pop", agent=1)
+    assert torch.equal(lunar_dqn.load(tmp_path / "alone").theta, lunar_dqn.load(tmp_path / "pop", agent=1).theta)
     assert alone.tests[0]["rewards"] == together.tests[1]["rewards"]
     test = json.loads((tmp_path / "pop" / rundir.TEST).read_text())
     assert [a["seed"] for a in test["agents"]] == [0, 1, 2]
 
 
 def test_agents_may_differ_in_numbers(tiny: Config, tmp_path: Path):
-    configs = [tiny, tiny.replace(seed=1, learning_rate=5e-4, gamma=0.9, target_update=50, epsilon_min=0.2)]
+    # gradient_steps 1 vs 2: in every other learning phase only agent 1 steps (the masked path)
+    configs = [tiny, tiny.replace(seed=1, learning_rate=5e-4, gamma=0.9, target_update=50, epsilon_min=0.2,
+                                  gradient_steps=1, train_every=2)]
     result = lunar_dqn.train(configs, tmp_path / "mixed")
     lunar_dqn.train(configs[1], tmp_path / "alone")
     assert rows(tmp_path / "mixed", agent=1) == rows(tmp_path / "alone", agent=0)
     assert len(result.tests) == 2
+    mixed = lunar_dqn.load(tmp_path / "mixed", agent=1).theta
+    alone = lunar_dqn.load(tmp_path / "alone").theta
+    assert torch.equal(mixed, alone)  # bit for bit, not just to the logs' 6 digits
 
 
 def test_ctrl_c_then_resume_equals_an_uninterrupted_run(tiny: Config, tmp_path: Path):

@@ -139,9 +139,11 @@ class Learner:
                 return
             rows = torch.as_tensor(mask, device=self.device).view(-1, 1)
             grad = torch.where(rows, grad, 0.0)
+            # the same expressions as the fast path above, so that an agent's arithmetic (and its
+            # rounding) does not depend on whether other agents step with it
             m = torch.lerp(self.m, grad, self._one_minus_beta1)
-            v = self.v * self._beta2 + (1 - self._beta2) * grad * grad
-            theta = self.theta - step_size * m / (v.sqrt() / bias2_sqrt + self.eps)
+            v = torch.addcmul(self.v * self._beta2, grad, grad * (1 - self._beta2))
+            theta = self.theta - step_size * m / (v.sqrt() / bias2_sqrt).add_(self.eps)
             self.m.copy_(torch.where(rows, m, self.m))
             self.v.copy_(torch.where(rows, v, self.v))
             self.theta.copy_(torch.where(rows, theta, self.theta))
