@@ -98,9 +98,10 @@ def run_sb3(python: Path, seed: int, steps: int, eval_every: int, trials: int) -
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def run_ours(seed: int, steps: int, eval_every: int, trials: int) -> dict:
-    """One agent alone (K = 1), as a user training one lander would."""
-    config = lunar_dqn.make_config("default", overrides={"env_steps": steps, "eval_every": eval_every, "seed": seed,
+def run_ours(seed: int, eval_every: int, trials: int) -> dict:
+    """One agent alone (K = 1) with the default preset as shipped (its own budget), as a user
+    training one lander would."""
+    config = lunar_dqn.make_config("default", overrides={"eval_every": eval_every, "seed": seed,
                                                          "eval_episodes": 100, "test_trials": trials})
     with tempfile.TemporaryDirectory() as tmp:
         result = lunar_dqn.train(config, Path(tmp) / "run")
@@ -118,14 +119,14 @@ def run_ours(seed: int, steps: int, eval_every: int, trials: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5)
-    parser.add_argument("--steps", type=int, default=100_000)
+    parser.add_argument("--steps", type=int, default=100_000, help="SB3's budget (the RL Zoo's: 100k)")
     parser.add_argument("--eval-every", type=int, default=10_000)
     parser.add_argument("--trials", type=int, default=10, help="test trials of 100 episodes (default 10)")
     parser.add_argument("--no-docs", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(1)
     python = ensure_sb3()
-    ours = [run_ours(s, args.steps, args.eval_every, args.trials) for s in range(args.seeds)]
+    ours = [run_ours(s, args.eval_every, args.trials) for s in range(args.seeds)]
     theirs = [run_sb3(python, s, args.steps, args.eval_every, args.trials) for s in range(args.seeds)]
     lines = ["| seed | lunar-dqn: steps to >= 200 | training s | test mean | SB3: steps to >= 200 | training s | "
              "test mean |", "| --- | --- | --- | --- | --- | --- | --- |"]
@@ -137,14 +138,16 @@ def main() -> None:
     sb3_t = [r["first"][1] for r in theirs if r["first"]]
     a_means, b_means = np.array([r["test_mean"] for r in ours]), np.array([r["test_mean"] for r in theirs])
     summary = [
-        f"Seeds solved (an evaluation >= 200 within {args.steps} steps): lunar-dqn {len(ours_t)}/{args.seeds}, "
-        f"SB3 {len(sb3_t)}/{args.seeds}.",
+        f"Seeds solved (an evaluation >= 200 within the budget: lunar-dqn's default "
+        f"{lunar_dqn.make_config('default').env_steps} steps, SB3's zoo {args.steps}): lunar-dqn "
+        f"{len(ours_t)}/{args.seeds}, SB3 {len(sb3_t)}/{args.seeds}.",
         f"Median training seconds to solve, solved seeds only: lunar-dqn "
         f"{np.median(ours_t) if ours_t else float('nan'):.0f} s, SB3 "
         f"{np.median(sb3_t) if sb3_t else float('nan'):.0f} s (each seed trained alone, one at a time); "
         f"ratio SB3 / lunar-dqn "
         f"{(np.median(sb3_t) / np.median(ours_t)) if ours_t and sb3_t else float('nan'):.1f}x.",
-        f"Final test ({args.trials} x 100 greedy episodes, epsilon 0, unseen seeds), IQM [95% bootstrap CI]: "
+        f"Final test at the end of each budget ({args.trials} x 100 greedy episodes, epsilon 0, unseen seeds; "
+        f"lunar-dqn tests its best-evaluated weights, SB3 its last), IQM [95% bootstrap CI]: "
         f"lunar-dqn {iqm(a_means):.1f} {[round(x, 1) for x in bootstrap_ci(a_means)]}, "
         f"SB3 {iqm(b_means):.1f} {[round(x, 1) for x in bootstrap_ci(b_means)]}.",
     ]
