@@ -129,3 +129,30 @@ def test_a_checkpoint_of_another_architecture_is_refused(tiny, tmp_path):
     (run / rundir.CONFIG).write_text(yaml.safe_dump(data))
     with pytest.raises(RunDirError, match=r"theta has shape .* describes"):
         lunar_dqn.resume(run)
+
+
+HOLDER = """
+import sys, time
+from pathlib import Path
+from lunar_dqn.rundir import RunLock
+lock = RunLock(Path(sys.argv[1]))
+print("held", flush=True)
+time.sleep(60)
+"""
+
+
+def test_a_busy_directory_names_its_holder_and_a_dead_holders_lock_is_taken_over(tmp_path):
+    from lunar_dqn.errors import RunDirError
+    from lunar_dqn.experiments.runner import _locked
+    from lunar_dqn.rundir import RunLock
+
+    holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    assert holder.stdout.readline().strip() == "held"
+    with pytest.raises(RunDirError, match=f"in use by process {holder.pid}"):
+        RunLock(tmp_path)
+    with pytest.raises(RunDirError, match=f"in use by process {holder.pid}"):
+        with _locked(tmp_path):  # the experiment runner's lock is the same
+            pass
+    holder.kill()
+    holder.wait()
+    RunLock(tmp_path).release()  # the dead process's lock is gone with it

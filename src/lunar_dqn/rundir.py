@@ -80,7 +80,10 @@ class RunLock:
         import fcntl
 
         self.path = run_dir / LOCK
-        self.handle = self.path.open("a+")
+        try:
+            self.handle = self.path.open("a+")
+        except OSError as exc:
+            raise RunDirError(f"cannot write to {run_dir}: {exc.strerror}; choose another --out") from None
         try:
             fcntl.flock(self.handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

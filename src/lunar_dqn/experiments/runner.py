@@ -17,7 +17,6 @@ the same files as training each run alone.
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import json
 import math
 import os
@@ -174,22 +173,17 @@ def record(out: Path, expansions: list[Expansion]) -> None:
 
 @contextlib.contextmanager
 def _locked(out: Path) -> Iterator[None]:
-    """One runner per experiment directory at a time (the lock dies with its process)."""
+    """One runner per experiment directory at a time (the lock dies with its process; a refusal
+    names the process that holds it)."""
     try:
         out.mkdir(parents=True, exist_ok=True)
-        handle = open(out / ".lock", "w")  # noqa: SIM115
     except OSError as exc:
         raise RunDirError(f"cannot write to {out}: {exc.strerror}; choose another --out") from None
-    try:
-        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        handle.close()
-        raise RunDirError(f"another `lunar-dqn experiment run` is using {out}; wait for it or choose another --out")\
-            from None
+    lock = rundir.RunLock(out)
     try:
         yield
     finally:
-        handle.close()
+        lock.release()
 
 
 def file_run(out: Path, run_id: str, files: dict[str, bytes]) -> bool:
