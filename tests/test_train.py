@@ -111,9 +111,9 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(tiny: Config, tmp_path:
 
 
 def test_a_diverging_agent_is_marked_and_the_others_go_on(tiny: Config, tmp_path: Path):
-    tiny = tiny.replace(loss="mse")
-    configs = [tiny, tiny.replace(seed=1, learning_rate=0.9, max_grad_norm=0, gamma=1.0, target_update=0)]
-    # a learning rate near 1 with MSE, γ = 1 and no target network overflows the loss in ~2000 steps
+    tiny = tiny.replace(loss="mse", max_grad_norm=0, target_update=0)  # the paper's learner
+    configs = [tiny, tiny.replace(seed=1, learning_rate=0.1)]
+    # the paper's 1e-2 already diverged; at 1e-1 the Q-values explode past divergence_loss (1e10) within 2500 steps
     result = lunar_dqn.train(configs, tmp_path / "pop")
     alone = lunar_dqn.train(tiny, tmp_path / "alone")
     assert result.diverged == [False, True]

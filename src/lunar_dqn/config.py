@@ -79,6 +79,7 @@ class Config:
     target_tau: float = field(default=1.0, metadata={"help": "1.0 = hard copy; below 1 = Polyak averaging at each sync"})
     double_dqn: bool = field(default=True, metadata={"help": "choose a' with the online net, value it with the target net"})
     loss: str = field(default="huber", metadata={"help": "mse or huber (δ = 1)"})
+    divergence_loss: float = field(default=1e10, metadata={"help": "a TD loss above this (or not finite) marks the agent diverged: it stops learning"})
     max_grad_norm: float = field(default=10.0, metadata={"help": "per-agent gradient norm clip; 0 = none"})
     truncation: str = field(default="bootstrap", metadata={"help": "time limit: bootstrap through it, or treat as terminal (old gym)"})
     # budget and stop rules
@@ -162,6 +163,7 @@ class Config:
                "0 (no target network) or a period in env steps")
         _check(0 < c.target_tau <= 1, "target_tau", c.target_tau, "in (0, 1]")
         _check(c.loss in LOSSES, "loss", c.loss, f"one of {', '.join(LOSSES)}")
+        _check(c.divergence_loss > 0, "divergence_loss", c.divergence_loss, "positive")
         _check(c.max_grad_norm >= 0, "max_grad_norm", c.max_grad_norm, "0 (no clipping) or positive")
         _check(c.truncation in TRUNCATIONS, "truncation", c.truncation,
                f"one of {', '.join(TRUNCATIONS)}")

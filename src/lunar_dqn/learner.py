@@ -2,8 +2,9 @@
 
 Everything here is per agent: each row of ``theta`` ``(K, P)`` has its own learning rate,
 Adam moments and step count, its own gradient-norm clip, its own γ and target period, and a
-mask decides which agents take a step. An agent whose loss or gradient is not finite is marked
-diverged and never steps again; the others are untouched by it.
+mask decides which agents take a step. An agent whose loss or gradient is not finite, or whose
+loss exceeds its ``divergence_loss``, is marked diverged and never steps again; the others are
+untouched by it.
 """
 
 from __future__ import annotations
@@ -79,6 +80,7 @@ class Learner:
         self.eps = column([c.adam_eps for c in configs])
         self.gamma = column([c.gamma for c in configs])
         self.max_norm = torch.tensor([c.max_grad_norm for c in configs], device=self.device)
+        self.loss_limit = np.array([c.divergence_loss for c in configs])
         self.tau = column([c.target_tau for c in configs])
         self.target_period = np.array([c.target_update for c in configs], dtype=np.int64)
         self.double = configs[0].double_dqn
@@ -95,7 +97,8 @@ class Learner:
         """One gradient step for the agents where ``mask`` ``(K,)`` is true.
 
         Returns the loss per agent ``(K,)`` (NaN where masked). Agents whose loss or
-        gradient is not finite are added to :attr:`diverged` and left unchanged.
+        gradient is not finite, or whose loss exceeds ``divergence_loss``, are added to
+        :attr:`diverged` and left unchanged.
         """
         mask = mask & ~self.diverged
         no_target = mask & (self.target_period == 0)
@@ -113,7 +116,7 @@ class Learner:
         grad = torch.cat([g.flatten(1) for g in grads], dim=1)  # (K, P), theta's layout
         norm = grad.norm(dim=1)  # (K,): not finite when any element is not
         loss_np = loss.detach().cpu().numpy().astype(np.float64)
-        finite = np.isfinite(loss_np) & np.isfinite(norm.cpu().numpy())
+        finite = np.isfinite(loss_np) & np.isfinite(norm.cpu().numpy()) & (loss_np <= self.loss_limit)
         self.diverged |= mask & ~finite
         mask = mask & finite
         if mask.any():
