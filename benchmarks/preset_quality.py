@@ -12,20 +12,17 @@ import argparse
 import csv
 import os
 import platform
-import shlex
-import sys
 import time
 from datetime import date
 from pathlib import Path
 
 import numpy as np
 import torch
+from _report import command_line, publish
 
 import lunar_dqn
 from lunar_dqn.config import parse_overrides
 from lunar_dqn.stats import bootstrap_ci, iqm
-
-DOCS = Path(__file__).resolve().parent.parent / "docs" / "benchmarks.md"
 
 
 def first_solve(evaluations: Path, agent: int) -> tuple[int | None, float | None]:
@@ -71,17 +68,14 @@ def main() -> None:
                f"unseen seeds): IQM {iqm(means_arr):.1f}, 95% bootstrap CI [{lo:.1f}, {hi:.1f}] "
                f"over {len(means)} seeds; "
                f"whole run (training of all seeds as one population, evaluations, test) {wall:.0f} s.")
-    cmd = "python " + " ".join(shlex.quote(a) for a in [os.path.relpath(__file__, DOCS.parent.parent), *sys.argv[1:]])
+    cmd = command_line()
     block = "\n".join([
         f"## Preset quality: `{args.preset}`, {args.seeds} seeds ({date.today().isoformat()})", "",
         f"Command: `{cmd}`  ",
         f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, {args.threads} thread(s); "
         f"evaluation every {config.eval_every} env steps over {config.eval_episodes} greedy episodes.", "",
         *lines, "", summary, "", ""])
-    print(block)
-    if not args.no_docs:
-        with DOCS.open("a") as handle:
-            handle.write(block)
+    publish(block, not args.no_docs)
 
 
 if __name__ == "__main__":

@@ -10,8 +10,6 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import shlex
-import sys
 import tempfile
 import time
 from datetime import date
@@ -19,11 +17,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from _report import command_line, publish
 
 import lunar_dqn
 from lunar_dqn.envs import make_env
-
-DOCS = Path(__file__).resolve().parent.parent / "docs" / "benchmarks.md"
 
 
 def raw_env_steps_per_s(steps: int) -> float:
@@ -77,15 +74,12 @@ def main() -> None:
             total = training_steps_per_s(preset, k, args.steps)
             lines.append(f"| {preset} | {k} | {total:,.0f} | {total / k:,.0f} | {total / ceiling:.2f} |")
             print(lines[-1], flush=True)
-    cmd = "python " + " ".join(shlex.quote(a) for a in [os.path.relpath(__file__, DOCS.parent.parent), *sys.argv[1:]])
+    cmd = command_line()
     block = "\n".join([f"## Training throughput ({date.today().isoformat()})", "", f"Command: `{cmd}`  ",
                        f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, "
                        f"{args.threads} thread(s); {args.steps} env steps per agent, learning from the first batch.",
                        "", *lines, "", ""])
-    print(block)
-    if not args.no_docs:
-        with DOCS.open("a") as handle:
-            handle.write(block)
+    publish(block, not args.no_docs)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,6 @@ import argparse
 import json
 import os
 import platform
-import shlex
 import subprocess
 import sys
 import tempfile
@@ -23,13 +22,13 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from _report import command_line, publish
 
 import lunar_dqn
 from lunar_dqn import rng
 from lunar_dqn.evaluate import test_seeds
 from lunar_dqn.stats import bootstrap_ci, iqm
 
-DOCS = Path(__file__).resolve().parent.parent / "docs" / "benchmarks.md"
 SB3_VENV = Path(tempfile.gettempdir()) / "lunar-dqn-bench-sb3-venv"
 
 # RL Zoo hyperparams/dqn.yml, LunarLander (see shared FACTS): 1e5 steps.
@@ -151,15 +150,12 @@ def main() -> None:
         f"lunar-dqn {iqm(a_means):.1f} {[round(x, 1) for x in bootstrap_ci(a_means)]}, "
         f"SB3 {iqm(b_means):.1f} {[round(x, 1) for x in bootstrap_ci(b_means)]}.",
     ]
-    cmd = "python " + " ".join(shlex.quote(a) for a in [os.path.relpath(__file__, DOCS.parent.parent), *sys.argv[1:]])
+    cmd = command_line()
     block = "\n".join([f"## Time to solve: lunar-dqn default vs SB3 DQN (RL Zoo hyperparameters) "
                        f"({date.today().isoformat()})", "", f"Command: `{cmd}`  ",
                        f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, one thread "
                        "each.", "", *lines, "", *summary, "", ""])
-    print(block)
-    if not args.no_docs:
-        with DOCS.open("a") as handle:
-            handle.write(block)
+    publish(block, not args.no_docs)
 
 
 if __name__ == "__main__":

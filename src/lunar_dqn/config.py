@@ -269,16 +269,17 @@ def _preset_values(name: str) -> dict[str, Any]:
     if name not in preset_names():
         raise ConfigError(f"unknown preset {name!r}; choose one of: {', '.join(preset_names())}")
     text = (resources.files("lunar_dqn") / "presets" / f"{name}.yaml").read_text()
-    return _parse_yaml(text, f"preset {name}") or {}
+    return parse_yaml(text, f"preset {name}") or {}
 
 
-def _parse_yaml(text: str, where: str) -> Any:
+def parse_yaml(text: str, where: str, error: type[ConfigError] = ConfigError) -> Any:
+    """``yaml.safe_load`` (no Python tags, no code) with a one-line ``error`` naming ``where``."""
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{where} is not valid YAML{at}; fix the file's syntax") from None
+        raise error(f"{where} is not valid YAML{at}; fix the file's syntax") from None
 
 
 def read_config_file(path: str | Path) -> dict[str, Any]:
@@ -290,7 +291,7 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"cannot read config file {path}: {exc}") from None
-    data = _parse_yaml(text, f"config file {path}")
+    data = parse_yaml(text, f"config file {path}")
     if data is None:
         return {}
     if isinstance(data, dict) and "agents" in data and isinstance(data["agents"], list):
@@ -307,7 +308,7 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
         key, sep, text = item.partition("=")
         if not sep or not key.strip():
             raise ConfigError(f"--set {item!r} is malformed: write key=value, e.g. --set gamma=0.99")
-        out[key.strip()] = _parse_yaml(text, f"--set {item!r}") if text.strip() else None
+        out[key.strip()] = parse_yaml(text, f"--set {item!r}") if text.strip() else None
     return out
 
 

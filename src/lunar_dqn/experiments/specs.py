@@ -32,9 +32,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from lunar_dqn.config import Config, make_config
+from lunar_dqn.config import Config, make_config, parse_yaml
 from lunar_dqn.errors import ConfigError
 
 SPEC_KEYS = ("name", "title", "description", "paper", "preset", "config", "overrides", "variants",
@@ -161,7 +159,7 @@ def load_spec(name_or_path: str | Path) -> Spec:
     path = Path(text_name)
     if text_name in shipped_names() and not path.is_file():
         text = (resources.files("lunar_dqn.experiments") / "specs" / f"{text_name}.yaml").read_text()
-        return parse_spec(_parse(text, f"spec {text_name}"), text_name, None)
+        return parse_spec(parse_yaml(text, f"spec {text_name}", SpecError), text_name, None)
     if not path.is_file():
         raise SpecError(f"no experiment {text_name!r}: give a spec file or one of {', '.join(shipped_names())} "
                         "(lunar-dqn experiment list)")
@@ -169,16 +167,7 @@ def load_spec(name_or_path: str | Path) -> Spec:
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as exc:
         raise SpecError(f"cannot read spec file {path}: {exc}") from None
-    return parse_spec(_parse(text, f"spec file {path}"), path.stem, path.parent)
-
-
-def _parse(text: str, where: str) -> Any:
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark is not None else ""
-        raise SpecError(f"{where} is not valid YAML{at}; fix the file's syntax") from None
+    return parse_spec(parse_yaml(text, f"spec file {path}", SpecError), path.stem, path.parent)
 
 
 def parse_spec(data: Any, default_name: str, folder: Path | None) -> Spec:
