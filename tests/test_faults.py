@@ -156,3 +156,28 @@ def test_a_busy_directory_names_its_holder_and_a_dead_holders_lock_is_taken_over
     holder.kill()
     holder.wait()
     RunLock(tmp_path).release()  # the dead process's lock is gone with it
+
+
+def test_a_crafted_checkpoint_runs_nothing(tiny, tmp_path):
+    """A checkpoint replaced by a pickle whose loading would create a marker: resume refuses it."""
+    import pickle
+
+    from lunar_dqn.errors import ModelFileError
+
+    class Payload:
+        def __reduce__(self):
+            return (open, (str(tmp_path / "marker"), "w"))
+
+    cut = []
+
+    def interrupt(progress):
+        cut.append(1)
+        if len(cut) == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    run = tmp_path / "run"
+    lunar_dqn.train(tiny, run, progress=interrupt)
+    (run / rundir.CHECKPOINT).write_bytes(pickle.dumps(Payload()))
+    with pytest.raises(ModelFileError, match="not a safetensors file"):
+        lunar_dqn.resume(run)
+    assert not (tmp_path / "marker").exists()

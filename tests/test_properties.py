@@ -71,3 +71,21 @@ def test_cli_bad_arguments_exit_2_without_writing(args, tmp_path, capsys, monkey
     assert code == 2, (args, code, err)
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert not (tmp_path / "runs").exists() and not any(tmp_path.iterdir())
+
+
+SPEC_KEYS = ["name", "title", "preset", "config", "overrides", "variants", "axes", "seeds", "cumulative",
+             "findings", "figures", "bogus"]
+
+
+@settings(max_examples=200, deadline=None)
+@given(doc=st.dictionaries(st.sampled_from(SPEC_KEYS), st.one_of(
+    VALUES, st.lists(st.dictionaries(st.sampled_from(["label", "set", "x"]), VALUES, max_size=2), max_size=3),
+    st.dictionaries(st.sampled_from(KEYS[:6] + ["nope"]), st.lists(VALUES, max_size=3), max_size=2)), max_size=5))
+def test_any_experiment_spec_parses_or_fails_cleanly(doc):
+    from lunar_dqn.experiments.specs import parse_spec
+
+    try:
+        spec = parse_spec(doc, "prop", None)
+        spec.expand(seeds=1)
+    except ConfigError as exc:
+        assert str(exc) and "\n" not in str(exc)

@@ -108,6 +108,7 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(tiny: Config, tmp_path:
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr  # the dead process's lock was taken over
     assert rows(run) == rows(tmp_path / "full")
+    assert torch.equal(lunar_dqn.load(run).theta, lunar_dqn.load(tmp_path / "full").theta)
 
 
 def test_a_diverging_agent_is_marked_and_the_others_go_on(tiny: Config, tmp_path: Path):
