@@ -110,20 +110,21 @@ def test_sigkill_during_a_checkpoint_write_leaves_the_previous_one_loadable(tmp_
         assert float(tensors["x"][0]) == state["i"] and float(tensors["x"][-1]) == state["i"]
 
 
+def _interrupted_run(config, run: Path) -> Path:
+    """A run stopped by a real SIGINT at its first progress report: a checkpoint, no test yet."""
+    def interrupt(progress):
+        os.kill(os.getpid(), signal.SIGINT)
+
+    assert lunar_dqn.train(config, run, progress=interrupt).interrupted
+    return run
+
+
 def test_a_checkpoint_of_another_architecture_is_refused(tiny, tmp_path):
     import yaml
 
     from lunar_dqn.errors import RunDirError
 
-    cut = []
-
-    def interrupt(progress):
-        cut.append(1)
-        if len(cut) == 1:
-            os.kill(os.getpid(), signal.SIGINT)
-
-    run = tmp_path / "run"
-    assert lunar_dqn.train(tiny, run, progress=interrupt).interrupted
+    run = _interrupted_run(tiny, tmp_path / "run")
     data = yaml.safe_load((run / rundir.CONFIG).read_text())
     data["agents"][0]["hidden_sizes"] = [64, 64]
     (run / rundir.CONFIG).write_text(yaml.safe_dump(data))
@@ -168,15 +169,7 @@ def test_a_crafted_checkpoint_runs_nothing(tiny, tmp_path):
         def __reduce__(self):
             return (open, (str(tmp_path / "marker"), "w"))
 
-    cut = []
-
-    def interrupt(progress):
-        cut.append(1)
-        if len(cut) == 1:
-            os.kill(os.getpid(), signal.SIGINT)
-
-    run = tmp_path / "run"
-    lunar_dqn.train(tiny, run, progress=interrupt)
+    run = _interrupted_run(tiny, tmp_path / "run")
     (run / rundir.CHECKPOINT).write_bytes(pickle.dumps(Payload()))
     with pytest.raises(ModelFileError, match="not a safetensors file"):
         lunar_dqn.resume(run)
