@@ -229,11 +229,9 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
 def _cmd_watch(args: argparse.Namespace) -> int:
     from lunar_dqn.policy import load
-    from lunar_dqn.render import has_display, watch
+    from lunar_dqn.render import require_display, watch
 
-    if not has_display():  # say so before loading anything
-        raise LunarDQNError("no display found (DISPLAY is not set), so no window can open; "
-                            "write a video instead: lunar-dqn record ... --out landing.gif")
+    require_display()  # say so before loading anything
     rewards = watch(load(_model(args), agent=args.agent), args.episodes, args.seed)
     print("episode rewards: " + ", ".join(f"{r:.1f}" for r in rewards))
     return 0

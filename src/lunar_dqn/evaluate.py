@@ -33,6 +33,14 @@ def eval_seeds(episodes: int) -> np.ndarray:
     return rng.EVAL_SEED_BASE + np.arange(episodes)
 
 
+def explore(greedy: int, seed: int, step: int, epsilon: float, n_actions: int) -> int:
+    """The action at ``step`` of an evaluation episode reset with ``seed``: ``greedy``, or with
+    probability ``epsilon`` a uniform one, both drawn from (episode seed, step) only."""
+    if epsilon > 0 and rng.uniform(seed, rng.EVAL_COIN, step)[()] < epsilon:
+        return int(rng.integers(n_actions, seed, rng.EVAL_ACTION, step)[()])
+    return greedy
+
+
 class Evaluator:
     """Runs episodes for K agents in lockstep, ``parallel`` envs per agent, reusing its envs."""
 
@@ -81,11 +89,8 @@ class Evaluator:
             q = q_fn(torch.as_tensor(obs, device=device))
             greedy = q.argmax(dim=2).cpu().numpy()
             for k, s in zip(*np.nonzero(episode >= 0), strict=True):
-                action = int(greedy[k, s])
-                if epsilon > 0:
-                    seed = int(seeds[episode[k, s]])
-                    if rng.uniform(seed, rng.EVAL_COIN, step[k, s])[()] < epsilon:
-                        action = int(rng.integers(self.n_actions, seed, rng.EVAL_ACTION, step[k, s])[()])
+                action = explore(int(greedy[k, s]), int(seeds[episode[k, s]]), int(step[k, s]), epsilon,
+                                 self.n_actions)
                 next_obs, reward, terminated, truncated, _ = self.envs[k][s].step(action)
                 obs[k, s] = next_obs
                 ret[k, s] += float(reward)

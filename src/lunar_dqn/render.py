@@ -16,10 +16,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from lunar_dqn import rng
 from lunar_dqn.envs import make_env
 from lunar_dqn.errors import LunarDQNError
-from lunar_dqn.evaluate import test_seeds
+from lunar_dqn.evaluate import explore, test_seeds
 from lunar_dqn.policy import Policy
 
 FORMATS = (".gif", ".mp4")
@@ -82,9 +81,7 @@ def episode_frames(policy: Policy, seed: int, epsilon: float, label: str) -> tup
         n_actions = int(env.action_space.n)
         frames, total, step, done = [], 0.0, 0, False
         while not done:
-            action = policy(obs)
-            if epsilon > 0 and rng.uniform(seed, rng.EVAL_COIN, step)[()] < epsilon:
-                action = int(rng.integers(n_actions, seed, rng.EVAL_ACTION, step)[()])
+            action = explore(policy(obs), seed, step, epsilon, n_actions)
             obs, reward, terminated, truncated, _ = env.step(action)
             total += float(reward)
             step += 1
@@ -145,11 +142,16 @@ def has_display() -> bool:
     return True
 
 
-def watch(policy: Policy, episodes: int = 3, seed: int = 0) -> list[float]:
-    """Play greedy episodes in a live window (``human`` render mode); returns their rewards."""
+def require_display() -> None:
+    """Raise a one-line error pointing at ``record`` where no window can open."""
     if not has_display():
         raise LunarDQNError("no display found (DISPLAY is not set), so no window can open; "
                             "write a video instead: lunar-dqn record ... --out landing.gif")
+
+
+def watch(policy: Policy, episodes: int = 3, seed: int = 0) -> list[float]:
+    """Play greedy episodes in a live window (``human`` render mode); returns their rewards."""
+    require_display()
     env = make_env(policy.config.env_id, policy.config.env_kwargs, render_mode="human")
     rewards = []
     try:
