@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 
 import torch
 
@@ -29,3 +30,20 @@ def resolve_device(requested: str, hidden_sizes: Sequence[int], num_agents: int)
                                      f"of {list(hidden_sizes)} are too small to gain from it "
                                      "(--device cuda to force it)")
     return torch.device("cuda"), f"device auto: using the GPU for {num_agents} agents of {list(hidden_sizes)}"
+
+
+@contextmanager
+def flush_denormals() -> Iterator[None]:
+    """Treat denormal floats as zero on the CPU while training (restored to IEEE afterwards).
+
+    A dead ReLU unit's weights get zero gradients, so their Adam moments decay geometrically into
+    the denormal range (below 1.2e-38), where each float operation costs ~40× a normal one: in a
+    trained LunarLander net about 40 % of the moments are denormal, and Adam's elementwise passes
+    then dominate a step. Flushing changes only values below 1e-38. The setting is per thread
+    (x86 MXCSR), so it applies to this process's single compute thread.
+    """
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)

@@ -52,6 +52,9 @@ def td_loss(prediction: torch.Tensor, target: torch.Tensor, kind: str) -> torch.
     return per.mean(dim=1)
 
 
+_TINY = torch.finfo(torch.float32).tiny
+
+
 class Learner:
     """Online and target parameters of K agents, their Adam state, and the gradient step."""
 
@@ -82,11 +85,14 @@ class Learner:
         self.max_norm = torch.tensor([c.max_grad_norm for c in configs], device=self.device)
         self.loss_limit = np.array([c.divergence_loss for c in configs])
         self.tau = column([c.target_tau for c in configs])
+        self._hard_sync = all(c.target_tau >= 1.0 for c in configs)
         self.target_period = np.array([c.target_update for c in configs], dtype=np.int64)
+        self._no_target = self.target_period == 0
         self.double = configs[0].double_dqn
         self.loss_kind = configs[0].loss
         self._one_minus_beta1 = column((1 - self.beta1).tolist())
         self._beta2 = column(self.beta2.tolist())
+        self._one_minus_beta2 = 1 - self._beta2
 
     def q_values(self, obs: torch.Tensor) -> torch.Tensor:
         """Online Q-values ``(K, B, A)`` for ``obs`` ``(K, B, obs_dim)``, without gradients."""
@@ -101,13 +107,16 @@ class Learner:
         :attr:`diverged` and left unchanged.
         """
         mask = mask & ~self.diverged
-        no_target = mask & (self.target_period == 0)
-        if no_target.any():  # no target network: bootstrap from the online weights
-            self.sync_target(no_target)
+        # no target network (target_update 0): bootstrap from the online weights
+        bootstrap_layers = self._target_layers
+        if self._no_target.all():
+            bootstrap_layers = self._online_layers
+        elif (mask & self._no_target).any():
+            self.sync_target(mask & self._no_target)
         q = self.layout.forward(self._online_layers, batch["obs"])
         q_taken = q.gather(2, batch["action"].unsqueeze(2)).squeeze(2)
         with torch.no_grad():
-            next_target = self.layout.forward(self._target_layers, batch["next_obs"])
+            next_target = self.layout.forward(bootstrap_layers, batch["next_obs"])
             next_online = self.layout.forward(self._online_layers, batch["next_obs"]) if self.double else None
             y = td_targets(batch["reward"], batch["done"], self.gamma, next_target, next_online)
         loss = td_loss(q_taken, y, self.loss_kind)
@@ -136,20 +145,25 @@ class Learner:
             bias2_sqrt = self._col(np.sqrt(1 - self.beta2 ** t))
             if mask.all():  # the common case: in place, no row selection
                 self.m.lerp_(grad, self._one_minus_beta1)
-                self.v.mul_(self._beta2).addcmul_(grad, grad * (1 - self._beta2))
-                denom = (self.v.sqrt() / bias2_sqrt).add_(self.eps)
-                self.theta.sub_(step_size * self.m / denom)
+                self.v.mul_(self._beta2).addcmul_(grad, grad * self._one_minus_beta2)
+                self.theta.sub_(step_size * self.m / self._denominator(self.v, bias2_sqrt))
                 return
             rows = torch.as_tensor(mask, device=self.device).view(-1, 1)
             grad = torch.where(rows, grad, 0.0)
             # the same expressions as the fast path above, so that an agent's arithmetic (and its
             # rounding) does not depend on whether other agents step with it
             m = torch.lerp(self.m, grad, self._one_minus_beta1)
-            v = torch.addcmul(self.v * self._beta2, grad, grad * (1 - self._beta2))
-            theta = self.theta - step_size * m / (v.sqrt() / bias2_sqrt).add_(self.eps)
+            v = torch.addcmul(self.v * self._beta2, grad, grad * self._one_minus_beta2)
+            theta = self.theta - step_size * m / self._denominator(v, bias2_sqrt)
             self.m.copy_(torch.where(rows, m, self.m))
             self.v.copy_(torch.where(rows, v, self.v))
             self.theta.copy_(torch.where(rows, theta, self.theta))
+
+    def _denominator(self, v: torch.Tensor, bias2_sqrt: torch.Tensor) -> torch.Tensor:
+        """Adam's √v̂ + ε, ``(K, P)``. ``v`` is raised to the smallest normal float first: the
+        same result wherever ε ≫ 1e-19 (√tiny is below half an ulp of ε), but the CPU's square
+        root of zero, which a dead unit's weights hold, is an order of magnitude slower."""
+        return (v.clamp_min(_TINY).sqrt_().div_(bias2_sqrt)).add_(self.eps)
 
     def _col(self, values: np.ndarray) -> torch.Tensor:
         return torch.as_tensor(values, dtype=torch.float32, device=self.device).view(-1, 1)
@@ -159,6 +173,9 @@ class Learner:
         if not mask.any():
             return
         with torch.no_grad():
+            if mask.all() and self._hard_sync:
+                self.target.copy_(self.theta)
+                return
             rows = torch.as_tensor(mask, device=self.device).view(-1, 1)
             online = self.theta
             blended = torch.where(self.tau >= 1.0, online, torch.lerp(self.target, online, self.tau))

@@ -24,7 +24,7 @@ import torch
 from lunar_dqn import rng, rundir
 from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint, save_model
 from lunar_dqn.config import Config, check_population
-from lunar_dqn.devices import resolve_device
+from lunar_dqn.devices import flush_denormals, resolve_device
 from lunar_dqn.envs import TrainEnvs, probe_env
 from lunar_dqn.errors import ConfigError, RunDirError
 from lunar_dqn.evaluate import Evaluator, eval_seeds, run_test
@@ -171,6 +171,11 @@ class Trainer:
 
     # ----------------------------------------------------------------------------------------
     def run(self, progress: ProgressFn | None) -> TrainResult:
+        """Train to the budget (or a signal), checkpointing as configured, then test."""
+        with flush_denormals():
+            return self._run(progress)
+
+    def _run(self, progress: ProgressFn | None) -> TrainResult:
         first = self.configs[0]
         if self.fresh:
             rundir.save_configs(self.run_dir, self.configs)

@@ -1,0 +1,104 @@
+"""Memory: replay-memory bytes per agent, peak resident memory of a K-agent population, and
+whether resident memory grows with steps once the replay memory is allocated (it should not:
+everything is preallocated). Appends the table, its command and the machine to
+docs/benchmarks.md.
+
+    python benchmarks/memory.py --k 60 --steps 2000 --long-steps 30000
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import resource
+import tempfile
+from datetime import date
+from pathlib import Path
+
+import numpy as np
+import torch
+from _report import command_line, publish
+
+import lunar_dqn
+from lunar_dqn.memory import ReplayMemory
+from lunar_dqn.train import Progress
+
+PAGE = os.sysconf("SC_PAGE_SIZE")
+
+
+def rss_bytes() -> int:
+    """This process's resident set size now (Linux /proc/self/statm)."""
+    return int(Path("/proc/self/statm").read_text().split()[1]) * PAGE
+
+
+def replay_bytes_per_agent(capacity: int, obs_dim: int = 8) -> int:
+    """Bytes of one agent's replay tensors, measured from the allocated tensors themselves."""
+    memory = ReplayMemory(1, capacity, obs_dim)
+    return sum(t.numel() * t.element_size() for t in (memory.obs, memory.next_obs, memory.action,
+                                                       memory.reward, memory.done))
+
+
+def run(k: int, steps: int, preset: str) -> tuple[list[tuple[int, int]], float]:
+    """Train K agents for ``steps`` env steps each; RSS samples (env steps, bytes) taken by the
+    progress callback, and the peak RSS of the process (bytes) afterwards."""
+    samples: list[tuple[int, int]] = []
+
+    def progress(p: Progress) -> None:
+        if p.phase == "train":
+            samples.append((p.env_steps, rss_bytes()))
+
+    config = lunar_dqn.make_config(preset).replace(env_steps=steps, episodes=None, eval_every=0,
+                                                   test_trials=1, test_episodes=1, checkpoint_every=0)
+    with tempfile.TemporaryDirectory() as tmp:
+        lunar_dqn.train(config, Path(tmp) / "run", seeds=k, progress=progress)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
+    return samples, peak
+
+
+def growth_per_100k(samples: list[tuple[int, int]]) -> float:
+    """Least-squares slope of RSS over the second half of the samples, in MiB per 100k env steps."""
+    half = samples[len(samples) // 2:]
+    if len(half) < 2:
+        return float("nan")
+    x = np.array([s for s, _ in half], dtype=float)
+    y = np.array([b for _, b in half], dtype=float)
+    return float(np.polyfit(x, y, 1)[0] * 100_000 / 2**20)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", default="default")
+    parser.add_argument("--k", type=int, default=60, help="population size for the peak-memory run")
+    parser.add_argument("--steps", type=int, default=2000, help="env steps per agent in the K-agent run")
+    parser.add_argument("--long-steps", type=int, default=30_000, help="env steps of the one-agent growth run")
+    parser.add_argument("--no-docs", action="store_true")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    config = lunar_dqn.make_config(args.preset)
+    per_agent = replay_bytes_per_agent(config.memory_size)
+    base = rss_bytes()
+    long_samples, _ = run(1, args.long_steps, args.preset)
+    pop_samples, peak = run(args.k, args.steps, args.preset)
+    mib = 2**20
+    lines = [
+        "| quantity | value |", "| --- | --- |",
+        f"| replay memory per agent ({config.memory_size:,} transitions of LunarLander-v3) | "
+        f"{per_agent / mib:.2f} MiB ({per_agent / config.memory_size:.0f} B per transition) |",
+        f"| resident memory before training (Python, torch, gymnasium imported) | {base / mib:.0f} MiB |",
+        f"| peak resident memory, K = {args.k} agents of `{args.preset}` | {peak / mib:.0f} MiB |",
+        f"| of which replay memory, K × per agent | {args.k * per_agent / mib:.0f} MiB |",
+        f"| resident memory growth, one agent, second half of {args.long_steps:,} steps | "
+        f"{growth_per_100k(long_samples):+.2f} MiB per 100k env steps |",
+        f"| resident memory at the end of that run | {long_samples[-1][1] / mib:.0f} MiB |"
+        if long_samples else "| resident memory at the end of that run | (no samples) |",
+    ]
+    print("\n".join(lines), flush=True)
+    block = "\n".join([f"## Memory ({date.today().isoformat()})", "", f"Command: `{command_line()}`  ",
+                       f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, 1 thread. "
+                       "RSS sampled by the progress callback about twice a second.", "", *lines, "", ""])
+    publish(block, not args.no_docs)
+
+
+if __name__ == "__main__":
+    main()
