@@ -1,46 +1,68 @@
 """Package one agent of a finished run as the pretrained lander shipped in lunar_dqn/pretrained/.
 
-The agent is chosen by its best periodic evaluation (on evaluation seeds), never by the final
-test, so the shipped test.json stays an honest, unseen-seed measurement of the chosen weights.
+Each agent of the run already holds the weights of its best periodic evaluation (keep_best). The
+shipped agent is the one with the best mean over fresh validation episodes (seeds disjoint from
+training, from the periodic evaluations and from the test), never the one with the best test,
+so the shipped test.json stays an honest, unseen-seed measurement of the chosen weights.
 
-    lunar-dqn train --preset default --seeds 4 --set env_steps=250000 --out runs/pretrained-train
-    python tools/package_pretrained.py runs/pretrained-train
+    python tools/train_pretrained.py runs/pretrained-candidates
+    python tools/package_pretrained.py runs/pretrained-candidates
 """
 
 from __future__ import annotations
 
-import csv
+import argparse
 import json
-import sys
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 import lunar_dqn
 from lunar_dqn import __version__, rundir
 from lunar_dqn.checkpoint import save_model
+from lunar_dqn.evaluate import Evaluator, validation_seeds
 
 DEST = Path(__file__).resolve().parent.parent / "src" / "lunar_dqn" / "pretrained"
 
 
-def main(run: Path) -> None:
-    with (run / rundir.EVALUATIONS).open() as handle:
-        rows = list(csv.DictReader(handle))
-    best = max(rows, key=lambda r: float(r["mean_reward"]))
-    k = int(best["agent"])
-    policy = lunar_dqn.load(run, agent=k)
-    test = json.loads((run / rundir.TEST).read_text())["agents"][k]
+def validate(policy: lunar_dqn.Policy, episodes: int) -> np.ndarray:
+    """Greedy mean reward ``(K,)`` of every agent over ``episodes`` validation episodes."""
+    config = policy.config
+    evaluator = Evaluator(config.env_id, config.env_kwargs, policy.num_agents, min(16, episodes))
+    try:
+        rewards, _ = evaluator.run(policy.batched_q, validation_seeds(episodes))
+    finally:
+        evaluator.close()
+    return rewards.mean(axis=1)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", type=Path, help="a finished run directory")
+    parser.add_argument("--episodes", type=int, default=500, help="validation episodes per agent")
+    args = parser.parse_args()
+    policy = lunar_dqn.load(args.run)
+    tests = json.loads((args.run / rundir.TEST).read_text())["agents"]
+    means = validate(policy, args.episodes)
+    for k, mean in enumerate(means):
+        print(f"agent {k} (seed {policy.configs[k].seed}): validation mean {mean:.1f}")
+    k = int(np.nanargmax(means))
+    chosen = policy.agent(k)
+    test = tests[k]
     DEST.mkdir(exist_ok=True)
-    save_model(DEST / rundir.MODEL, policy.theta, policy.layout.sizes, policy.configs)
-    config = {"lunar_dqn_version": __version__, "agents": [policy.config.to_dict()]}
+    save_model(DEST / rundir.MODEL, chosen.theta, chosen.layout.sizes, chosen.configs)
+    config = {"lunar_dqn_version": __version__, "agents": [chosen.config.to_dict()]}
     (DEST / rundir.CONFIG).write_text(yaml.safe_dump(config, sort_keys=False))
-    (DEST / rundir.TEST).write_text(json.dumps({"source_run": run.name, "source_agent": k,
-                                                "chosen_by": f"best evaluation mean {float(best['mean_reward']):.1f} "
-                                                             f"at env step {best['env_steps']}",
+    chosen_by = (f"best greedy mean over {args.episodes} validation episodes ({means[k]:.1f}) among the "
+                 f"{len(means)} agents of the run, each holding its best periodic evaluation's weights")
+    (DEST / rundir.TEST).write_text(json.dumps({"source_run": args.run.name, "source_agent": k,
+                                                "chosen_by": chosen_by,
+                                                "validation_means": [round(float(m), 2) for m in means],
                                                 "agents": [{**test, "agent": 0}]}, indent=1) + "\n")
-    print(f"packaged agent {k} (seed {policy.config.seed}): test mean {test['mean']:.1f} over "
+    print(f"packaged agent {k} (seed {chosen.config.seed}): test mean {test['mean']:.1f} over "
           f"{test['trials']} x {test['episodes_per_trial']} episodes")
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]))
+    main()

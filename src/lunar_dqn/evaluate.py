@@ -33,6 +33,13 @@ def eval_seeds(episodes: int) -> np.ndarray:
     return rng.EVAL_SEED_BASE + np.arange(episodes)
 
 
+def validation_seeds(episodes: int) -> np.ndarray:
+    """Reset seeds ``(episodes,)`` for choosing among trained agents (e.g. the pretrained one):
+    disjoint from training, from every periodic evaluation and from the test, so neither the
+    choice nor the test reuses an episode the other saw."""
+    return rng.EVAL_SEED_BASE + 2**27 + np.arange(episodes)
+
+
 def explore(greedy: int, seed: int, step: int, epsilon: float, n_actions: int) -> int:
     """The action at ``step`` of an evaluation episode reset with ``seed``: ``greedy``, or with
     probability ``epsilon`` a uniform one, both drawn from (episode seed, step) only."""
