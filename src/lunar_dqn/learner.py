@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import torch
+from torch.optim.adam import adam
 
 from lunar_dqn.config import Config
 from lunar_dqn.networks import Layout
@@ -52,9 +53,6 @@ def td_loss(prediction: torch.Tensor, target: torch.Tensor, kind: str) -> torch.
     return per.mean(dim=1)
 
 
-_TINY = torch.finfo(torch.float32).tiny
-
-
 class Learner:
     """Online and target parameters of K agents, their Adam state, and the gradient step."""
 
@@ -76,11 +74,15 @@ class Learner:
         self.m = torch.zeros_like(self.target)
         self.v = torch.zeros_like(self.target)
         self.steps = np.zeros(k, dtype=np.int64)  # Adam step count per agent
+        # the fused Adam kernel's per-row views and float step counters (kept equal to steps)
+        self._theta_rows = self.theta.detach().unbind(0)
+        self._m_rows, self._v_rows = self.m.unbind(0), self.v.unbind(0)
+        self._step_counts = [torch.zeros((), device=self.device) for _ in range(k)]
+        groups: dict[tuple[float, float, float, float], list[int]] = {}
+        for i, c in enumerate(configs):
+            groups.setdefault((c.learning_rate, *c.adam_betas, c.adam_eps), []).append(i)
+        self._adam_groups = list(groups.items())
         self.diverged = np.zeros(k, dtype=bool)
-        self.lr = np.array([c.learning_rate for c in configs])
-        self.beta1 = np.array([c.adam_betas[0] for c in configs])
-        self.beta2 = np.array([c.adam_betas[1] for c in configs])
-        self.eps = column([c.adam_eps for c in configs])
         self.gamma = column([c.gamma for c in configs])
         self.max_norm = torch.tensor([c.max_grad_norm for c in configs], device=self.device)
         self.loss_limit = np.array([c.divergence_loss for c in configs])
@@ -90,9 +92,6 @@ class Learner:
         self._no_target = self.target_period == 0
         self.double = configs[0].double_dqn
         self.loss_kind = configs[0].loss
-        self._one_minus_beta1 = column((1 - self.beta1).tolist())
-        self._beta2 = column(self.beta2.tolist())
-        self._one_minus_beta2 = 1 - self._beta2
 
     def q_values(self, obs: torch.Tensor) -> torch.Tensor:
         """Online Q-values ``(K, B, A)`` for ``obs`` ``(K, B, obs_dim)``, without gradients."""
@@ -134,39 +133,24 @@ class Learner:
         return loss_np
 
     def _adam(self, grad: torch.Tensor, norm: torch.Tensor, mask: np.ndarray) -> None:
-        """Per-agent gradient clipping and Adam (as ``torch.optim.Adam``) on the rows in
-        ``mask``; ``norm`` ``(K,)`` is each row's gradient norm."""
+        """Per-agent gradient clipping, then Adam (``torch.optim.Adam``'s fused kernel, the
+        same arithmetic) on the rows in ``mask``; ``norm`` ``(K,)`` is each row's gradient norm.
+
+        Agents with equal (lr, β1, β2, ε) share one kernel call over their rows; the kernel
+        treats each row on its own, so an agent's result never depends on its neighbours."""
         with torch.no_grad():
             scale = torch.where(self.max_norm > 0, (self.max_norm / (norm + 1e-6)).clamp(max=1.0), 1.0)
-            grad = grad * scale.view(-1, 1)
+            grad.mul_(scale.view(-1, 1))
             self.steps += mask
-            t = np.maximum(self.steps, 1)
-            step_size = self._col(self.lr / (1 - self.beta1 ** t))
-            bias2_sqrt = self._col(np.sqrt(1 - self.beta2 ** t))
-            if mask.all():  # the common case: in place, no row selection
-                self.m.lerp_(grad, self._one_minus_beta1)
-                self.v.mul_(self._beta2).addcmul_(grad, grad * self._one_minus_beta2)
-                self.theta.sub_(step_size * self.m / self._denominator(self.v, bias2_sqrt))
-                return
-            rows = torch.as_tensor(mask, device=self.device).view(-1, 1)
-            grad = torch.where(rows, grad, 0.0)
-            # the same expressions as the fast path above, so that an agent's arithmetic (and its
-            # rounding) does not depend on whether other agents step with it
-            m = torch.lerp(self.m, grad, self._one_minus_beta1)
-            v = torch.addcmul(self.v * self._beta2, grad, grad * self._one_minus_beta2)
-            theta = self.theta - step_size * m / self._denominator(v, bias2_sqrt)
-            self.m.copy_(torch.where(rows, m, self.m))
-            self.v.copy_(torch.where(rows, v, self.v))
-            self.theta.copy_(torch.where(rows, theta, self.theta))
-
-    def _denominator(self, v: torch.Tensor, bias2_sqrt: torch.Tensor) -> torch.Tensor:
-        """Adam's √v̂ + ε, ``(K, P)``. ``v`` is raised to the smallest normal float first: the
-        same result wherever ε ≫ 1e-19 (√tiny is below half an ulp of ε), but the CPU's square
-        root of zero, which a dead unit's weights hold, is an order of magnitude slower."""
-        return (v.clamp_min(_TINY).sqrt_().div_(bias2_sqrt)).add_(self.eps)
-
-    def _col(self, values: np.ndarray) -> torch.Tensor:
-        return torch.as_tensor(values, dtype=torch.float32, device=self.device).view(-1, 1)
+            grads = grad.unbind(0)
+            for (lr, beta1, beta2, eps), members in self._adam_groups:
+                rows = [k for k in members if mask[k]]
+                if not rows:
+                    continue
+                adam([self._theta_rows[k] for k in rows], [grads[k] for k in rows],
+                     [self._m_rows[k] for k in rows], [self._v_rows[k] for k in rows], [],
+                     [self._step_counts[k] for k in rows], fused=True, amsgrad=False, beta1=beta1,
+                     beta2=beta2, lr=lr, weight_decay=0.0, eps=eps, maximize=False)
 
     def sync_target(self, mask: np.ndarray) -> None:
         """target ← τ·θ + (1 − τ)·target for agents in ``mask`` (τ = 1: a hard copy)."""
@@ -199,4 +183,6 @@ class Learner:
             self.m.copy_(tensors["adam_m"])
             self.v.copy_(tensors["adam_v"])
         self.steps = np.asarray(counters["adam_steps"], dtype=np.int64)
+        for count, value in zip(self._step_counts, self.steps.tolist(), strict=True):
+            count.fill_(value)
         self.diverged = np.asarray(counters["diverged"], dtype=bool)
