@@ -36,10 +36,9 @@ def raw_env_steps_per_s(steps: int) -> float:
     return steps / (time.perf_counter() - began)
 
 
-def training_steps_per_s(preset: str, k: int, steps: int) -> float:
-    """Total agent-steps/s of K agents of ``preset`` over ``steps`` env steps each, learning from
-    the start (learning_starts = batch size), without evaluations; the final test is excluded."""
-    base = lunar_dqn.make_config(preset)
+def training_steps_per_s(base: lunar_dqn.Config, k: int, steps: int) -> float:
+    """Total agent-steps/s of K agents of config ``base`` over ``steps`` env steps each, learning
+    from the start (learning_starts = batch size), without evaluations; the final test is excluded."""
     config = base.replace(env_steps=steps, episodes=None, learning_starts=base.batch_size, eval_every=0,
                           test_trials=1, test_episodes=1, checkpoint_every=0)
     with tempfile.TemporaryDirectory() as tmp:
@@ -71,7 +70,7 @@ def main() -> None:
              "| preset | K | total agent-steps/s | per agent | total / raw env |", "| --- | --- | --- | --- | --- |"]
     for preset in args.presets:
         for k in args.k:
-            total = training_steps_per_s(preset, k, args.steps)
+            total = training_steps_per_s(lunar_dqn.make_config(preset), k, args.steps)
             lines.append(f"| {preset} | {k} | {total:,.0f} | {total / k:,.0f} | {total / ceiling:.2f} |")
             print(lines[-1], flush=True)
     cmd = command_line()

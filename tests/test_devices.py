@@ -6,7 +6,7 @@ import pytest
 import torch
 
 import lunar_dqn
-from lunar_dqn.devices import resolve_device
+from lunar_dqn.devices import flush_denormals, resolve_device
 from lunar_dqn.errors import ConfigError
 
 
@@ -33,3 +33,11 @@ def test_training_on_cuda_matches_the_cpu_closely(tiny, tmp_path):
     assert len(gpu.tests[0]["rewards"][0]) == len(cpu.tests[0]["rewards"][0])
     policy = lunar_dqn.load(tmp_path / "gpu")
     assert policy.q_values(torch.zeros(2, 8).numpy()).shape == (2, 4)
+
+
+def test_flush_denormals_zeroes_denormal_results_inside_and_restores_ieee_after():
+    tiny = torch.tensor([1e-30])
+    with flush_denormals():
+        assert (tiny * 1e-10).item() == 0.0  # 1e-40 is denormal: flushed
+        assert (tiny * 1e-5).item() > 0.0    # 1e-35 is a normal float: kept
+    assert (tiny * 1e-10).item() > 0.0

@@ -63,6 +63,16 @@ def test_agents_may_differ_in_numbers(tiny: Config, tmp_path: Path):
     assert torch.equal(mixed, alone)  # bit for bit, not just to the logs' 6 digits
 
 
+def test_an_agent_without_target_network_is_the_same_beside_one_with(tiny: Config, tmp_path: Path):
+    # alone it bootstraps from its online weights directly; beside a target-network agent, from
+    # a per-step copy of them: the two paths must give the same weights bit for bit
+    paper_like = tiny.replace(target_update=0)
+    lunar_dqn.train([paper_like, tiny.replace(seed=1)], tmp_path / "mixed")
+    lunar_dqn.train(paper_like, tmp_path / "alone")
+    assert rows(tmp_path / "mixed", agent=0) == rows(tmp_path / "alone", agent=0)
+    assert torch.equal(lunar_dqn.load(tmp_path / "mixed", agent=0).theta, lunar_dqn.load(tmp_path / "alone").theta)
+
+
 def test_ctrl_c_then_resume_equals_an_uninterrupted_run(tiny: Config, tmp_path: Path):
     lunar_dqn.train(tiny, tmp_path / "full", seeds=2)
     calls = []

@@ -1,0 +1,80 @@
+"""Tuning the default preset for time to solve: reads an experiment of variants run by the
+project's own runner (benchmarks/specs/tune_speed.yaml), and measures each variant's training
+cost per env step side by side in this invocation (one agent, one thread), giving steps and
+projected training seconds to a first greedy evaluation >= 200. Appends the table to
+docs/benchmarks.md.
+
+    lunar-dqn experiment run benchmarks/specs/tune_speed.yaml --out runs/tune-speed --workers 1
+    python benchmarks/tune_speed.py runs/tune-speed
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+from datetime import date
+from pathlib import Path
+
+import numpy as np
+import torch
+from _report import command_line, publish
+from throughput import training_steps_per_s
+
+from lunar_dqn import rundir
+from lunar_dqn.experiments.runner import RUNS, read_manifest
+from lunar_dqn.stats import iqm
+
+
+def first_solved(run: Path, threshold: float = 200.0) -> int | None:
+    """Env steps of the run's first periodic evaluation with mean >= threshold, or None."""
+    with (run / rundir.EVALUATIONS).open() as handle:
+        for row in csv.DictReader(handle):
+            if float(row["mean_reward"]) >= threshold:
+                return int(row["env_steps"])
+    return None
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("experiment", type=Path, help="the directory given to `lunar-dqn experiment run --out`")
+    parser.add_argument("--name", default="tune_speed", help="the experiment's name in that directory")
+    parser.add_argument("--steps", type=int, default=3000, help="env steps per cost measurement")
+    parser.add_argument("--no-docs", action="store_true")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    entry = read_manifest(args.experiment)["experiments"][args.name]
+    variants: dict[str, list[str]] = {}
+    for run in entry["runs"]:
+        variants.setdefault(run["variant"], []).append(run["id"])
+    lines = ["| variant | solved | env steps to first eval >= 200, per seed | median | agent-steps/s (K = 1) | "
+             "projected training s to solve (median) | test mean per seed | IQM |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for label, ids in variants.items():
+        runs = [args.experiment / RUNS / i for i in ids if (args.experiment / RUNS / i / rundir.TEST).is_file()]
+        if not runs:
+            continue
+        solved = [first_solved(r) for r in runs]
+        tests = [json.loads((r / rundir.TEST).read_text())["agents"][0]["mean"] for r in runs]
+        config = rundir.load_configs(runs[0])[0]
+        rate = training_steps_per_s(config, 1, args.steps)
+        hit = [s for s in solved if s is not None]
+        median = float(np.median(hit)) if hit else float("nan")
+        per_seed = ", ".join("never" if s is None else f"{s // 1000}k" for s in solved)
+        lines.append(f"| {label} | {len(hit)}/{len(runs)} | {per_seed}"
+                     f" | {median / 1000:.0f}k | {rate:,.0f} | {median / rate:.0f} s | "
+                     f"{', '.join(f'{t:.0f}' for t in tests)} | {iqm(np.array(tests)):.1f} |")
+        print(lines[-1], flush=True)
+    block = "\n".join([f"## Tuning the default for time to solve ({date.today().isoformat()})", "",
+                       f"Command: `{command_line()}`  ",
+                       f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, 1 thread. "
+                       "Runs: 100k env steps, a greedy 100-episode evaluation every 10k (unseen seeds); "
+                       "cost measured here over one agent's first steps; projected seconds = median steps "
+                       "to solve / agent-steps per second (evaluations excluded).", "", *lines, "", ""])
+    publish(block, not args.no_docs)
+
+
+if __name__ == "__main__":
+    main()
