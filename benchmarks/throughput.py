@@ -3,6 +3,7 @@ several population sizes K, beside the raw environment's steps/s measured in the
 ceiling). Appends the table, its command and the machine to docs/benchmarks.md.
 
     python benchmarks/throughput.py --presets paper default --k 1 6 24 --steps 3000
+    python benchmarks/throughput.py --device cuda --k 64 128 256 512 --steps 1000   # where a GPU is
 """
 
 from __future__ import annotations
@@ -62,21 +63,32 @@ def main() -> None:
     parser.add_argument("--k", nargs="+", type=int, default=[1, 6, 24])
     parser.add_argument("--steps", type=int, default=3000, help="env steps per agent per measurement")
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
     parser.add_argument("--no-docs", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    if args.device == "cuda" and not torch.cuda.is_available():
+        block = "\n".join([f"## Training throughput on a GPU ({date.today().isoformat()})", "",
+                           f"Command: `{command_line()}`  ",
+                           f"Not run: this machine ({platform.machine()}, {os.cpu_count()} cores, torch "
+                           f"{torch.__version__}) has no CUDA GPU.", "", ""])
+        publish(block, not args.no_docs)
+        return
     ceiling = raw_env_steps_per_s(20_000)
     lines = [f"Raw LunarLander-v3, random actions, one core: {ceiling:,.0f} steps/s (the ceiling).", "",
              "| preset | K | total agent-steps/s | per agent | total / raw env |", "| --- | --- | --- | --- | --- |"]
     for preset in args.presets:
         for k in args.k:
-            total = training_steps_per_s(lunar_dqn.make_config(preset), k, args.steps)
+            config = lunar_dqn.make_config(preset).replace(device=args.device)
+            total = training_steps_per_s(config, k, args.steps)
             lines.append(f"| {preset} | {k} | {total:,.0f} | {total / k:,.0f} | {total / ceiling:.2f} |")
             print(lines[-1], flush=True)
     cmd = command_line()
     block = "\n".join([f"## Training throughput ({date.today().isoformat()})", "", f"Command: `{cmd}`  ",
                        f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, "
-                       f"{args.threads} thread(s); {args.steps} env steps per agent, learning from the first batch.",
+                       f"{args.threads} thread(s), device {args.device}"
+                       f"{' (' + torch.cuda.get_device_name() + ')' if args.device == 'cuda' else ''}; "
+                       f"{args.steps} env steps per agent, learning from the first batch.",
                        "", *lines, "", ""])
     publish(block, not args.no_docs)
 
