@@ -125,8 +125,11 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     python = ensure_sb3()
-    ours = [run_ours(s, args.eval_every, args.trials) for s in range(args.seeds)]
-    theirs = [run_sb3(python, s, args.steps, args.eval_every, args.trials) for s in range(args.seeds)]
+    ours, theirs = [], []
+    for s in range(args.seeds):  # alternating, so a change in the machine's load hits both alike
+        ours.append(run_ours(s, args.eval_every, args.trials))
+        theirs.append(run_sb3(python, s, args.steps, args.eval_every, args.trials))
+        print(f"seed {s}: lunar-dqn {ours[-1]}, SB3 {theirs[-1]}", flush=True)
     lines = ["| seed | lunar-dqn: steps to >= 200 | training s | test mean | SB3: steps to >= 200 | training s | "
              "test mean |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for s, (a, b) in enumerate(zip(ours, theirs, strict=True)):
