@@ -22,9 +22,14 @@ def test_pretrained_loads_and_its_config_matches_the_files():
     assert policy.config == Config.from_dict(shipped)
     test = json.loads((FOLDER / "test.json").read_text())["agents"][0]
     assert test["trials"] == 10 and test["episodes_per_trial"] == 100 and test["epsilon"] == 0.0
-    # the issue asks for >= 270; the lander shipped now scores 254.6 (see the README), and this
-    # guards that no weaker model replaces it
-    assert test["mean"] >= 250, test["mean"]
+    assert test["mean"] >= 270, test["mean"]  # the issue's bar for the shipped lander (it scores 281.3)
+    assert test["env_steps"] == policy.config.env_steps
+
+
+def test_pretrained_training_recipe_gives_its_config():
+    # train.yaml is what `lunar-dqn train --config` needs to train the shipped agent again
+    recipe = lunar_dqn.make_config(config_file=str(FOLDER / "train.yaml"))
+    assert recipe == lunar_dqn.load("pretrained").config
 
 
 def test_pretrained_lands_on_fixed_unseen_seeds():

@@ -24,6 +24,7 @@ from lunar_dqn.checkpoint import save_model
 from lunar_dqn.evaluate import Evaluator, validation_seeds
 
 DEST = Path(__file__).resolve().parent.parent / "src" / "lunar_dqn" / "pretrained"
+TRAIN = "train.yaml"  # every config value of the shipped agent, for `lunar-dqn train --config`
 
 
 def validate(policy: lunar_dqn.Policy, episodes: int) -> np.ndarray:
@@ -54,6 +55,9 @@ def main() -> None:
     save_model(DEST / rundir.MODEL, chosen.theta, chosen.layout.sizes, chosen.configs)
     config = {"lunar_dqn_version": __version__, "agents": [chosen.config.to_dict()]}
     (DEST / rundir.CONFIG).write_text(yaml.safe_dump(config, sort_keys=False))
+    recipe = yaml.safe_dump(chosen.config.to_dict(), sort_keys=False)
+    (DEST / TRAIN).write_text("# Trains the shipped lander again, bit for bit on the same machine type:\n"
+                              f"#   lunar-dqn train --config src/lunar_dqn/pretrained/{TRAIN}\n" + recipe)
     chosen_by = (f"best greedy mean over {args.episodes} validation episodes ({means[k]:.1f}) among the "
                  f"{len(means)} agents of the run, each holding its best periodic evaluation's weights")
     (DEST / rundir.TEST).write_text(json.dumps({"source_run": args.run.name, "source_agent": k,

@@ -2,11 +2,11 @@ lunar_dqn_version: 0.1.0
 agents:
 - env_id: LunarLander-v3
   env_kwargs: {}
-  seed: 1
+  seed: 23
   hidden_sizes:
   - 256
   - 128
-  learning_rate: 0.001
+  learning_rate: 0.0005
   adam_betas:
   - 0.9
   - 0.999
@@ -14,7 +14,7 @@ agents:
   gamma: 0.99
   epsilon_schedule: linear
   epsilon_start: 1.0
-  epsilon_min: 0.1
+  epsilon_min: 0.05
   epsilon_decay: 0.998
   epsilon_fraction: 0.15
   memory_size: 50000
@@ -30,10 +30,10 @@ agents:
   max_grad_norm: 10.0
   truncation: bootstrap
   episodes: null
-  env_steps: 250000
+  env_steps: 400000
   stop_mean_reward: null
   eval_every: 10000
-  eval_episodes: 30
+  eval_episodes: 100
   keep_best: true
   eval_epsilon: 0.0
   test_trials: 10

@@ -1,0 +1,44 @@
+# Trains the shipped lander again, bit for bit on the same machine type:
+#   lunar-dqn train --config src/lunar_dqn/pretrained/train.yaml
+env_id: LunarLander-v3
+env_kwargs: {}
+seed: 23
+hidden_sizes:
+- 256
+- 128
+learning_rate: 0.0005
+adam_betas:
+- 0.9
+- 0.999
+adam_eps: 1.0e-08
+gamma: 0.99
+epsilon_schedule: linear
+epsilon_start: 1.0
+epsilon_min: 0.05
+epsilon_decay: 0.998
+epsilon_fraction: 0.15
+memory_size: 50000
+batch_size: 64
+learning_starts: 1000
+train_every: 4
+gradient_steps: 4
+target_update: 500
+target_tau: 1.0
+double_dqn: true
+loss: huber
+divergence_loss: 10000000000.0
+max_grad_norm: 10.0
+truncation: bootstrap
+episodes: null
+env_steps: 400000
+stop_mean_reward: null
+eval_every: 10000
+eval_episodes: 100
+keep_best: true
+eval_epsilon: 0.0
+test_trials: 10
+test_episodes: 100
+capture_video: false
+video_every: 1
+checkpoint_every: 50
+device: auto
