@@ -25,6 +25,7 @@ from lunar_dqn.memory import ReplayMemory
 from lunar_dqn.train import Progress
 
 PAGE = os.sysconf("SC_PAGE_SIZE")
+EVAL_ENVS = 16  # parallel episodes per agent in evaluations and the test (evaluate.Evaluator)
 
 
 def rss_bytes() -> int:
@@ -86,7 +87,10 @@ def main() -> None:
         f"| replay memory per agent ({config.memory_size:,} transitions of LunarLander-v3) | "
         f"{per_agent / mib:.2f} MiB ({per_agent / config.memory_size:.0f} B per transition) |",
         f"| resident memory before training (Python, torch, gymnasium imported) | {base / mib:.0f} MiB |",
-        f"| peak resident memory, K = {args.k} agents of `{args.preset}` | {peak / mib:.0f} MiB |",
+        f"| resident memory while training, K = {args.k} agents of `{args.preset}` (largest sample) | "
+        f"{max(b for _, b in pop_samples) / mib:.0f} MiB |" if pop_samples else "| (no samples) | |",
+        f"| peak resident memory of the process, K = {args.k}, final test included "
+        f"({args.k} x {EVAL_ENVS} evaluation envs) | {peak / mib:.0f} MiB |",
         f"| of which replay memory, K × per agent | {args.k * per_agent / mib:.0f} MiB |",
         f"| resident memory growth, one agent, second half of {args.long_steps:,} steps | "
         f"{growth_per_100k(long_samples):+.2f} MiB per 100k env steps |",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import pytest
 import torch
 
@@ -41,3 +43,12 @@ def test_flush_denormals_zeroes_denormal_results_inside_and_restores_ieee_after(
         assert (tiny * 1e-10).item() == 0.0  # 1e-40 is denormal: flushed
         assert (tiny * 1e-5).item() > 0.0    # 1e-35 is a normal float: kept
     assert (tiny * 1e-10).item() > 0.0
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="malloc_trim is glibc's (Linux)")
+def test_release_free_memory_finds_glibc_malloc_trim_and_runs():
+    # its effect (flat resident memory over a K = 60 run) is measured by benchmarks/memory.py
+    from lunar_dqn import devices
+
+    assert devices._TRIM is not None
+    devices.release_free_memory()

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+import ctypes
+import ctypes.util
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 
 import torch
@@ -47,3 +49,24 @@ def flush_denormals() -> Iterator[None]:
         yield
     finally:
         torch.set_flush_denormal(False)
+
+
+def _malloc_trim() -> Callable[[int], int] | None:
+    try:
+        return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
+    except (OSError, AttributeError):  # not glibc (macOS, Windows, musl): nothing to do
+        return None
+
+
+_TRIM = _malloc_trim()
+
+
+def release_free_memory() -> None:
+    """Hand the C heap's free pages back to the OS (glibc ``malloc_trim``; a no-op elsewhere).
+
+    A large population's training frees and reallocates megabyte-sized tensors every step, and
+    glibc then keeps the freed pages: at K = 60 the resident memory grew by about 2 MB per step
+    (0.5 GB to 2.3 GB in 1,500 steps) with no live data behind it. Trimming every 100 steps keeps it
+    flat at a cost too small to measure (docs/benchmarks.md, Memory)."""
+    if _TRIM is not None:
+        _TRIM(0)

@@ -24,7 +24,7 @@ import torch
 from lunar_dqn import rng, rundir
 from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint, save_model
 from lunar_dqn.config import Config, check_population
-from lunar_dqn.devices import flush_denormals, resolve_device
+from lunar_dqn.devices import flush_denormals, release_free_memory, resolve_device
 from lunar_dqn.envs import TrainEnvs, probe_env
 from lunar_dqn.errors import ConfigError, RunDirError
 from lunar_dqn.evaluate import Evaluator, eval_seeds, run_test
@@ -115,6 +115,9 @@ def _expand(config: Config | Sequence[Config], seeds: int | None) -> list[Config
     return configs
 
 
+TRIM_EVERY = 100  # ticks between returning the C heap's free pages to the OS
+
+
 class Trainer:
     """The state of one population's training and the loop that advances it."""
 
@@ -201,6 +204,8 @@ class Trainer:
                     break
                 self._tick(started)
                 ticks += 1
+                if ticks % TRIM_EVERY == 0:
+                    release_free_memory()
                 now = time.monotonic()
                 if ticks % 1000 == 0:
                     rate = (int(self.env_steps.sum()) - steps_at_start) / max(now - started, 1e-9)
