@@ -12,8 +12,7 @@ import sys
 
 import lunar_dqn
 
-# gradient_steps 4: the default's value when these were trained (it is 2 since)
-BUDGET = {"env_steps": 400_000, "eval_every": 10_000, "eval_episodes": 100, "gradient_steps": 4}
+BUDGET = {"env_steps": 400_000, "eval_every": 10_000, "eval_episodes": 100}
 CANDIDATES = [
     {"seed": 21},
     {"seed": 22, "learning_rate": 5e-4, "epsilon_min": 0.05},

@@ -74,7 +74,7 @@ class Config:
     batch_size: int = field(default=64, metadata={"help": "replay sample size per gradient step"})
     learning_starts: int = field(default=1_000, metadata={"help": "env steps (transitions stored) before learning starts"})
     train_every: int = field(default=4, metadata={"help": "environment steps between learning phases"})
-    gradient_steps: int = field(default=2, metadata={"help": "gradient steps per learning phase"})
+    gradient_steps: int = field(default=4, metadata={"help": "gradient steps per learning phase"})
     target_update: int = field(default=500, metadata={"help": "env steps between target syncs; 0 = no target network (bootstrap from the online net)"})
     target_tau: float = field(default=1.0, metadata={"help": "1.0 = hard copy; below 1 = Polyak averaging at each sync"})
     double_dqn: bool = field(default=True, metadata={"help": "choose a' with the online net, value it with the target net"})
