@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+import torch
 import yaml
 
 import lunar_dqn
@@ -82,18 +83,32 @@ def test_every_run_lands_in_its_own_directory(experiment: tuple[Path, Path, runn
         assert policy.num_agents == 1 and policy.config == run.config
 
 
-def test_a_run_split_from_its_population_equals_the_run_alone(experiment, tmp_path: Path):
-    spec, out, _ = experiment
-    run = load_spec(spec).expand()[3]
-    alone = lunar_dqn.train([run.config], tmp_path / "alone")
-    folder = out / runner.RUNS / run.id
-    assert rows(folder / rundir.EPISODES) == rows(tmp_path / "alone" / rundir.EPISODES)
+def _assert_split_equals_alone(folder: Path, config: lunar_dqn.Config, tmp: Path) -> None:
+    alone = lunar_dqn.train([config], tmp)
+    assert rows(folder / rundir.EPISODES) == rows(tmp / rundir.EPISODES)
     assert json.loads((folder / rundir.TEST).read_text())["agents"][0]["rewards"] == alone.tests[0]["rewards"]
-    # the weights agree to float rounding only: a batched matmul over K agents may round its last
-    # bit differently from K = 1 (about 1e-9 here), below what episodes.csv and test.json print
-    split, single = lunar_dqn.load(folder), lunar_dqn.load(tmp_path / "alone")
-    assert split.configs == single.configs and split.theta.shape == single.theta.shape
-    assert (split.theta - single.theta).abs().max() < 1e-6
+    split, single = lunar_dqn.load(folder), lunar_dqn.load(tmp)
+    assert split.configs == single.configs
+    # bit for bit: each agent's rows of the batched matmuls and its Adam row are computed on
+    # their own on the CPU, so neither K nor the neighbours change a single rounding
+    assert torch.equal(split.theta, single.theta)
+
+
+def test_every_run_split_from_its_population_equals_the_run_alone(experiment, tmp_path: Path):
+    # the paper preset, populations of 3 (the runner groups the 8 runs by shape: 3 + 1 with replay)
+    spec, out, _ = experiment
+    for i, run in enumerate(load_spec(spec).expand()):
+        _assert_split_equals_alone(out / runner.RUNS / run.id, run.config, tmp_path / f"alone{i}")
+
+
+def test_default_preset_runs_split_from_a_population_equal_the_run_alone(tmp_path: Path):
+    # the default preset's learner (target network, double DQN, Huber, clipping), populations of 4
+    spec = write_spec(tmp_path, "tiny_default", preset="default",
+                      overrides={**TINY, "learning_starts": 64, "target_update": 50, "episodes": 4})
+    out = tmp_path / "out"
+    runner.run_experiments([load_spec(spec)], out, workers=1, population_size=4)
+    for i, run in enumerate(load_spec(spec).expand()):
+        _assert_split_equals_alone(out / runner.RUNS / run.id, run.config, tmp_path / f"alone{i}")
 
 
 def test_rerun_skips_completed_runs_and_a_changed_spec_is_refused(experiment, tmp_path: Path):
@@ -179,4 +194,4 @@ def test_ray_backend_gives_the_local_backends_results(experiment, tmp_path: Path
         assert json.loads((mine / rundir.TEST).read_text())["agents"] == \
             json.loads((local / rundir.TEST).read_text())["agents"]
         # not the file's bytes: safetensors orders its metadata keys differently from process to process
-        assert (lunar_dqn.load(mine).theta - lunar_dqn.load(local).theta).abs().max() < 1e-6
+        assert torch.equal(lunar_dqn.load(mine).theta, lunar_dqn.load(local).theta)
