@@ -146,3 +146,135 @@ def test_double_dqn_changes_the_update():
         lb.target.mul_(-1.0)
     batch = _batch(1, 4)
     assert la.step(batch, np.ones(1, bool))[0] != pytest.approx(lb.step(batch, np.ones(1, bool))[0])
+
+
+def test_polyak_sync_with_tau_0_1_by_hand():
+    # target <- 0.1 * theta + 0.9 * target, for the agent in the mask only
+    configs = [Config(seed=0, target_update=5, target_tau=0.1), Config(seed=1, target_update=5, target_tau=0.1)]
+    learner = Learner(Layout((8, 4, 4)), configs)
+    with torch.no_grad():
+        learner.theta.fill_(2.0)
+        learner.target.fill_(1.0)
+    learner.sync_target(np.array([True, False]))
+    torch.testing.assert_close(learner.target[0], torch.full_like(learner.target[0], 1.1))  # 0.1 * 2 + 0.9 * 1
+    assert torch.all(learner.target[1] == 1.0)
+    learner.sync_target(np.array([True, False]))
+    torch.testing.assert_close(learner.target[0], torch.full_like(learner.target[0], 1.19))  # 0.2 + 0.9 * 1.1
+    assert torch.all(learner.target[1] == 1.0)
+
+
+def _linear_learner(double: bool) -> Learner:
+    """One agent, a linear Q-network (8 -> 4) whose Q-values are its biases when obs = 0: online
+    Q = (1, 2, 3, 4), target Q = (10, 20, 30, 5); Huber loss, no clipping, lr 0.01."""
+    config = Config(seed=0, hidden_sizes=(4,), batch_size=2, learning_starts=2, double_dqn=double,
+                    target_update=100, loss="huber", max_grad_norm=0.0, learning_rate=0.01, gamma=0.5)
+    layout = Layout((8, 4))
+    learner = Learner(layout, [config])
+    with torch.no_grad():
+        learner.theta.zero_()
+        learner.target.zero_()
+        learner.theta[0, -4:] = torch.tensor([1.0, 2.0, 3.0, 4.0])
+        learner.target[0, -4:] = torch.tensor([10.0, 20.0, 30.0, 5.0])
+    return learner
+
+
+@pytest.mark.parametrize("double", [True, False])
+def test_double_and_vanilla_dqn_step_by_hand(double: bool):
+    learner = _linear_learner(double)
+    batch = {"obs": torch.zeros(1, 2, 8), "next_obs": torch.zeros(1, 2, 8), "action": T([[0, 2]]),
+             "reward": T([[1.0, -1.0]]), "done": T([[0.0, 0.0]])}
+    # V(s'): double DQN takes a' = argmax online = 3 and values it by the target: 5; vanilla: max target = 30
+    value = 5.0 if double else 30.0
+    y = np.array([1.0 + 0.5 * value, -1.0 + 0.5 * value])
+    error = np.array([1.0, 3.0]) - y  # Q(s, a) = online biases of actions 0 and 2
+    huber = np.where(np.abs(error) < 1, 0.5 * error**2, np.abs(error) - 0.5)
+    loss = learner.step(batch, np.ones(1, bool))
+    assert loss[0] == pytest.approx(huber.mean(), rel=1e-6)
+    # obs = 0: only the biases of actions 0 and 2 get gradients; Adam's first step moves each by
+    # lr * sign(gradient) (m / sqrt(v) = g / |g|), and the rest not at all
+    grad = np.zeros(4)
+    for a, e in zip([0, 2], error, strict=True):
+        grad[a] += np.clip(e, -1, 1) / 2
+    expected = np.array([1.0, 2.0, 3.0, 4.0]) - 0.01 * np.sign(grad)
+    np.testing.assert_allclose(learner.theta[0, -4:].detach().numpy(), expected, rtol=1e-6)
+    assert torch.all(learner.theta[0, :-4] == 0)
+    assert torch.all(learner.target[0, -4:] == T([10.0, 20.0, 30.0, 5.0]))  # a step never moves the target
+
+
+def _reference_default_step(net, target, opt, batch, k, config) -> tuple[float, float]:
+    """The default preset's step for one agent, the textbook way: double DQN on a target network,
+    smooth L1 (Huber, beta 1), clip_grad_norm_, torch.optim.Adam. Returns (loss, gradient norm)."""
+    obs, nxt = batch["obs"][k], batch["next_obs"][k]
+    q = net(obs).gather(1, batch["action"][k].unsqueeze(1)).squeeze(1)
+    with torch.no_grad():
+        best = net(nxt).argmax(1, keepdim=True)
+        value = target(nxt).gather(1, best).squeeze(1)
+        y = batch["reward"][k] + config.gamma * (1 - batch["done"][k]) * value
+    loss = torch.nn.functional.smooth_l1_loss(q, y)
+    opt.zero_grad()
+    loss.backward()
+    norm = torch.nn.utils.clip_grad_norm_(net.parameters(), config.max_grad_norm)
+    opt.step()
+    return loss.item(), norm.item()
+
+
+def test_the_default_presets_whole_step_equals_a_reference_built_from_torch_nn():
+    from lunar_dqn.config import make_config
+
+    base = make_config("default", overrides={"hidden_sizes": [32, 16], "batch_size": 16})
+    assert base.loss == "huber" and base.double_dqn and base.target_update > 0 and base.max_grad_norm == 10
+    configs = [base.replace(seed=0), base.replace(seed=1, learning_rate=3e-3)]
+    layout = Layout((8, 32, 16, 4))
+    learner = Learner(layout, configs)
+    refs = []
+    for k, c in enumerate(configs):
+        net = _sequential(layout, learner.theta[k].detach().clone())
+        target = _sequential(layout, learner.target[k].detach().clone())
+        refs.append((net, target, torch.optim.Adam(net.parameters(), lr=c.learning_rate, betas=c.adam_betas,
+                                                   eps=c.adam_eps)))
+    norms = []
+    for step in range(1, 31):
+        batch = _batch(2, 16, seed=step)
+        if step % 2:  # large inputs on odd steps: gradient norms above 10, so the clip acts
+            batch["obs"], batch["next_obs"] = batch["obs"] * 100, batch["next_obs"] * 100
+        losses = learner.step(batch, np.ones(2, bool))
+        for k, c in enumerate(configs):
+            net, target, opt = refs[k]
+            ref_loss, norm = _reference_default_step(net, target, opt, batch, k, c)
+            norms.append(norm)
+            assert losses[k] == pytest.approx(ref_loss, rel=1e-4, abs=1e-6)
+        if step % 10 == 0:  # a hard target sync, as train does every target_update env steps
+            learner.sync_target(np.ones(2, bool))
+            for net, target, _ in refs:
+                target.load_state_dict(net.state_dict())
+    assert max(norms) > 10 and min(norms) < 10  # both sides of the clip were exercised
+    for k in range(2):
+        for p, q in zip(_sequential(layout, learner.theta[k].detach()).parameters(), refs[k][0].parameters(),
+                        strict=True):
+            torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-5)
+        for p, q in zip(_sequential(layout, learner.target[k].detach()).parameters(), refs[k][1].parameters(),
+                        strict=True):
+            torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-5)
+
+
+def test_a_non_finite_gradient_with_a_finite_loss_marks_only_that_agent_diverged():
+    # MSE with a TD error of 1.5e19: the loss (2.25e38) is a finite float32, but the last layer's
+    # gradient, hidden activation (~1e20) x 2 x error, overflows to inf
+    config = Config(seed=0, hidden_sizes=(8,), batch_size=1, learning_starts=1, loss="mse", max_grad_norm=0.0,
+                    target_update=0, double_dqn=False, divergence_loss=1e39)
+    learner = Learner(Layout((8, 8, 4)), [config, config.replace(seed=1)])
+    obs = torch.full((2, 1, 8), 1e20)
+    obs[1] = 0.5  # agent 1: an ordinary batch
+    q = learner.q_values(obs)[:, 0, 0]  # action 0 taken; done = 1, so the target is the reward
+    reward = torch.stack([q[0] - 1.5e19, q[1] + 1.0]).view(2, 1)
+    error = (q - reward[:, 0]).double()
+    assert torch.isfinite(q).all() and torch.isfinite((q - reward[:, 0]).square()).all()  # a finite loss
+    assert abs(error[0].item()) == pytest.approx(1.5e19, rel=1e-3)
+    before = learner.theta.detach().clone()
+    batch = {"obs": obs, "next_obs": obs, "action": torch.zeros(2, 1, dtype=torch.long), "reward": reward,
+             "done": torch.ones(2, 1)}
+    losses = learner.step(batch, np.ones(2, bool))
+    assert learner.diverged.tolist() == [True, False]
+    assert np.isnan(losses[0]) and losses[1] == pytest.approx(1.0, rel=1e-5)
+    assert torch.equal(learner.theta[0], before[0]) and not torch.equal(learner.theta[1], before[1])
+    assert learner.steps.tolist() == [0, 1]
