@@ -7,6 +7,7 @@ import subprocess
 import sys
 from importlib import resources
 
+import pytest
 import yaml
 
 import lunar_dqn
@@ -46,3 +47,12 @@ def test_pretrained_from_the_command_line(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "record", "--pretrained", "--out", str(out),
                            "--fps", "5"], capture_output=True, text=True)
     assert proc.returncode == 0 and out.stat().st_size > 10_000, proc.stderr
+
+
+def test_pretrained_weights_give_the_stored_test_rewards():
+    # recompute a fixed part of the shipped test from model.safetensors: the first 20 episodes of
+    # trial 0 (test seeds 0-19 of seed set 0) must give the rewards test.json stores (rounded to 4 decimals)
+    stored = json.loads((FOLDER / "test.json").read_text())["agents"][0]
+    assert stored["test_seed"] == 0 and stored["epsilon"] == 0.0
+    summary = lunar_dqn.evaluate(lunar_dqn.load("pretrained"), trials=1, episodes=20, seed=0)[0]
+    assert summary["rewards"][0] == pytest.approx(stored["rewards"][0][:20], abs=1e-3)
