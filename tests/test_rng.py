@@ -22,3 +22,23 @@ def test_ranges_and_uniformity():
     ints = rng.integers(4, 3, rng.EXPLORE_ACTION, np.arange(40_000))
     assert set(np.unique(ints)) == {0, 1, 2, 3}
     assert np.all(np.abs(np.bincount(ints) - 10_000) < 400)
+
+
+def test_training_evaluation_validation_and_test_seeds_are_disjoint():
+    from lunar_dqn.envs import train_episode_seed
+    from lunar_dqn.evaluate import eval_seeds, test_seeds, validation_seeds
+
+    training = np.array([train_episode_seed(agent, episode) for agent in (0, 1, 23, 1000, 2**31)
+                         for episode in range(0, 20_000, 7)])
+    evaluation = eval_seeds(10_000)
+    validation = validation_seeds(10_000)
+    tests = np.concatenate([test_seeds(10, 100, seed).ravel() for seed in range(20)])
+    ranges = [("training", training), ("evaluation", evaluation), ("validation", validation), ("test", tests)]
+    for i, (name_a, a) in enumerate(ranges):
+        for name_b, b in ranges[i + 1:]:
+            assert a.max() < b.min(), f"{name_a} seeds reach into {name_b} seeds"
+    assert len(np.unique(tests)) == len(tests)  # the 20 test seed sets do not overlap each other either
+    # where the ranges end: an evaluation or validation of up to 2**27 episodes stays in its range
+    assert training.max() < rng.TRAIN_SEED_LIMIT <= evaluation.min()
+    assert eval_seeds(1)[0] + 2**27 <= validation_seeds(1)[0]
+    assert validation_seeds(1)[0] + 2**27 <= test_seeds(1, 1, 0)[0, 0]

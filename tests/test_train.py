@@ -121,6 +121,30 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(tiny: Config, tmp_path:
     assert torch.equal(lunar_dqn.load(run).theta, lunar_dqn.load(tmp_path / "full").theta)
 
 
+def test_sigterm_checkpoints_exits_130_and_resume_equals_an_uninterrupted_run(tiny: Config, tmp_path: Path):
+    config = tiny.replace(env_steps=6000, checkpoint_every=0)  # no periodic checkpoint: SIGTERM must write one
+    lunar_dqn.train(config, tmp_path / "full")
+    (tmp_path / "c.yaml").write_text(json.dumps(config.to_dict()))
+    run = tmp_path / "term"
+    proc = subprocess.Popen([sys.executable, "-m", "lunar_dqn.cli", "train", "--config", str(tmp_path / "c.yaml"),
+                             "--out", str(run), "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None and \
+            len(rows(run) if (run / rundir.EPISODES).exists() else []) < 3:
+        time.sleep(0.05)  # training is under way (the handler is in place once episodes are logged)
+    assert not (run / rundir.CHECKPOINT).exists()
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted: checkpoint saved" in out
+    assert (run / rundir.CHECKPOINT).exists() and not (run / rundir.TEST).exists()
+    assert rows(run) != rows(tmp_path / "full")  # it stopped early
+    lunar_dqn.resume(run)
+    assert rows(run) == rows(tmp_path / "full")
+    assert torch.equal(lunar_dqn.load(run).theta, lunar_dqn.load(tmp_path / "full").theta)
+
+
 def test_a_diverging_agent_is_marked_and_the_others_go_on(tiny: Config, tmp_path: Path):
     tiny = tiny.replace(loss="mse", max_grad_norm=0, target_update=0)  # the paper's learner
     configs = [tiny, tiny.replace(seed=1, learning_rate=0.1)]
