@@ -174,3 +174,76 @@ def test_a_crafted_checkpoint_runs_nothing(tiny, tmp_path):
     with pytest.raises(ModelFileError, match="not a safetensors file"):
         lunar_dqn.resume(run)
     assert not (tmp_path / "marker").exists()
+
+
+class _HalfWriter:
+    """A file that writes half of what it is given, then fails as a full disk would."""
+
+    def __init__(self, handle):
+        self.handle = handle
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.handle.close()
+
+    def write(self, data):
+        self.handle.write(data[:len(data) // 2])
+        self.handle.flush()
+        raise OSError(28, "No space left on device")
+
+    def __getattr__(self, name):
+        return getattr(self.handle, name)
+
+
+def _writers(tiny):
+    """Every file another process or tool reads, each written once as "old" and once as "new"."""
+    import torch
+
+    from lunar_dqn.checkpoint import save_checkpoint, save_model
+
+    configs = [tiny, tiny.replace(seed=1)]
+    return {
+        rundir.TEST: lambda p, v: rundir.write_json(p, {"agents": [{"mean": v}]}),
+        rundir.MODEL: lambda p, v: save_model(p, torch.full((1, 8 * 4 + 4), float(v)), (8, 4), configs[:1]),
+        rundir.CHECKPOINT: lambda p, v: save_checkpoint(p, {"theta": torch.full((3, 5), float(v))}, {"v": v}),
+        rundir.CONFIG: lambda p, v: rundir.save_configs(p.parent, configs[v % 2:]),
+    }
+
+
+@pytest.mark.parametrize("name", [rundir.TEST, rundir.MODEL, rundir.CHECKPOINT, rundir.CONFIG])
+def test_a_write_that_fails_midway_leaves_the_old_file_whole_and_no_partial_file(tiny, tmp_path, monkeypatch,
+                                                                                name):
+    path = tmp_path / "run" / name
+    write = _writers(tiny)[name]
+    write(path, 1)
+    old = path.read_bytes()
+    real = os.fdopen
+    monkeypatch.setattr(os, "fdopen", lambda fd, *a, **k: _HalfWriter(real(fd, *a, **k)))
+    with pytest.raises(OSError, match="No space"):
+        write(path, 2)
+    monkeypatch.undo()
+    assert path.read_bytes() == old
+    assert sorted(p.name for p in path.parent.iterdir()) == [path.name]  # no temporary file left beside it
+    write(path, 2)
+    assert path.read_bytes() != old  # the same writer does replace the file when the disk lets it
+
+
+def test_a_run_whose_final_write_fails_leaves_no_partial_test_json(tiny, tmp_path, monkeypatch):
+    real = rundir.write_atomic
+
+    def failing(path, data):  # the model file writes, then test.json's write fails midway
+        if path.name == rundir.TEST:
+            monkeypatch.setattr(os, "fdopen", lambda fd, *a, **k: _HalfWriter(real_fdopen(fd, *a, **k)))
+        return real(path, data)
+
+    real_fdopen = os.fdopen
+    monkeypatch.setattr(rundir, "write_atomic", failing)
+    with pytest.raises(OSError, match="No space"):
+        lunar_dqn.train(tiny.replace(env_steps=600), tmp_path / "run")
+    monkeypatch.undo()
+    run = tmp_path / "run"
+    assert not (run / rundir.TEST).exists()
+    assert not [p.name for p in run.iterdir() if p.name.endswith(".tmp")]
+    assert lunar_dqn.load(run).num_agents == 1  # the model file written before it is whole
