@@ -1,6 +1,15 @@
-"""Shared fixtures: a tiny, fast config for end-to-end training tests."""
+"""Shared fixtures: a tiny, fast config for end-to-end training tests; and the rule that turns
+the skip of a test CI must run into a failure.
+
+A test marked ``@pytest.mark.ci_required("faults")`` may skip where it cannot run (no mount
+rights, no Chromium), but when ``LUNAR_DQN_CI_REQUIRE`` names its group (``.ci/run`` sets
+``faults,chromium``), its skip fails the run instead, with the skip's reason. CUDA and Ray tests
+carry no such mark: CI has neither.
+"""
 
 from __future__ import annotations
+
+import os
 
 import pytest
 import torch
@@ -13,8 +22,38 @@ TINY = dict(hidden_sizes=[32, 32], env_steps=2500, learning_starts=200, memory_s
             test_trials=1, test_episodes=3, eval_every=1000, eval_episodes=2, checkpoint_every=4,
             epsilon_fraction=0.3, target_update=100, gradient_steps=2, epsilon_min=0.05)
 
+REQUIRE = "LUNAR_DQN_CI_REQUIRE"
+GROUPS = ("faults", "chromium")  # the groups a ci_required mark may name
+
 
 @pytest.fixture
 def tiny() -> Config:
     """A LunarLander config that trains in a few seconds (it learns nothing useful)."""
     return make_config("default", overrides=dict(TINY))
+
+
+def _required() -> set[str]:
+    return {name.strip() for name in os.environ.get(REQUIRE, "").split(",") if name.strip()}
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", f"ci_required(group): where {REQUIRE} names the group, a skip of "
+                                       "this test fails the run")
+    unknown = _required() - set(GROUPS)
+    if unknown:
+        raise pytest.UsageError(f"{REQUIRE} names unknown groups {sorted(unknown)}; known: {', '.join(GROUPS)}")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo) -> object:
+    outcome = yield
+    report = outcome.get_result()
+    if not report.skipped:
+        return
+    groups = {m.args[0] for m in item.iter_markers("ci_required")} & _required()
+    if groups:
+        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+        reason = reason.removeprefix("Skipped: ")
+        report.outcome = "failed"
+        report.longrepr = (f"skipped, but {REQUIRE} requires the {'/'.join(sorted(groups))} tests to run "
+                           f"here: {reason}")

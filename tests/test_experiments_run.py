@@ -138,6 +138,7 @@ def test_report_has_tables_verdicts_and_every_figure(experiment):
     assert page.count("data:image/png;base64,") == 3 and "src=\"figures/" not in page
 
 
+@pytest.mark.ci_required("chromium")  # .ci/run installs Chromium: this must not skip there
 def test_report_opens_in_headless_chromium(experiment):
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
     if browser is None:

@@ -17,6 +17,8 @@ import lunar_dqn
 from lunar_dqn import rundir
 from lunar_dqn.checkpoint import load_checkpoint
 
+pytestmark = pytest.mark.ci_required("faults")  # CI runs as root: these must not skip there
+
 
 def _mount_tmpfs(where: Path, options: str) -> bool:
     where.mkdir(parents=True, exist_ok=True)
