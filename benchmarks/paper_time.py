@@ -30,6 +30,9 @@ from lunar_dqn.experiments import load_spec, plan, run_experiments, shipped_name
 from lunar_dqn.experiments.runner import _env_steps
 
 STEPS_PER_RUN = 112_000_000 / 132  # the paper's logs: mean env steps per 2000-episode training
+# The paper's own figure, not measured here: its 132 logged trainings took about 310 hours
+# (read from the logs of its published code; shared FACTS, "The paper's published code").
+PAPER_HOURS_FROM_ITS_LOGS = 310
 
 
 def _rate(hidden: tuple[int, ...], k: int, steps: int) -> float:
@@ -70,7 +73,9 @@ def main() -> None:
     lines += ["", f"Two processes at once (256/128, K = {args.k}): {together:,.0f} agent-steps/s in total against "
               f"{alone:,.0f} alone, efficiency {efficiency:.2f}.",
               f"Projected `lunar-dqn reproduce` (the paper's grids, {len(grid.runs)} runs x {STEPS_PER_RUN:,.0f} "
-              f"env steps, training only, both cores): **{seconds / 3600:.1f} h** (target 4 h; the paper: ~310 h)."]
+              f"env steps, training only, both cores at the measured two-process efficiency {efficiency:.2f}): "
+              f"**{seconds / 3600:.1f} h** (target 4 h; the paper's own logs, not measured here: about "
+              f"{PAPER_HOURS_FROM_ITS_LOGS} h)."]
     # the reduced grid, for real
     with tempfile.TemporaryDirectory() as tmp:
         spec = load_spec(args.reduced)

@@ -1,11 +1,34 @@
-"""Time to a solved lander, side by side: lunar-dqn's `default` preset and Stable-Baselines3's DQN
-with the RL Zoo's LunarLander hyperparameters, on the same seeds, measured the same way: a greedy
-evaluation every 10k env steps over 100 episodes on seeds no training uses; the training seconds
-(evaluations excluded) and env steps until the first evaluation mean >= 200; the final test over
-trials x 100 greedy episodes on the test seeds. SB3 is installed by this script into its own
-virtual environment (never a dependency of lunar-dqn). Appends the table to docs/benchmarks.md.
+"""Time to a solved lander, side by side and measured the same way for every side: lunar-dqn's
+`default` preset, Stable-Baselines3's DQN (PyTorch) and SBX's DQN (JAX, CPU), the peers with the
+RL Zoo's LunarLander hyperparameters.
 
-    python benchmarks/time_to_solve.py --seeds 5
+The protocol, the same for every side:
+
+* the same env-step budget (``--steps``, default the Zoo's 100k; ours through
+  ``env_steps``), one thread, one process at a time, the sides alternating seed by seed so that a
+  change in the machine's load hits all alike;
+* held-out seeds: agent seeds ``--seed-base`` + i (default 1000 + i); the default preset was tuned
+  on seeds 0-2 (``benchmarks/tune_speed.py``) and earlier runs of this benchmark used seeds 0-4,
+  so no choice ever saw these;
+* a greedy evaluation every ``--eval-every`` env steps over ``--eval-episodes`` episodes on the
+  evaluation seeds (``lunar_dqn.evaluate.eval_seeds``: no training draws them); the time to solve
+  is the training seconds (evaluations and best-model saves excluded) until the first evaluation
+  mean >= 200, and a seed that never gets there counts as its whole budget's training seconds
+  (censored, marked "never"), so the median is over all seeds;
+* the final test, ``--trials`` x 100 greedy episodes on the test seeds
+  (``lunar_dqn.evaluate.test_seeds``, never used by any choice), of both the last weights and
+  the weights of the best periodic evaluation (ours: ``keep_best``; the peers: a callback that
+  saves the best model on the same evaluation seeds, as SB3's ``EvalCallback`` does).
+
+The peers are installed by this script into their own virtual environments (``--venvs``), never
+dependencies of lunar-dqn. Every table carries the commit and the machine's load: the CPU that
+other processes used during each run (from /proc/stat, minus this process and its children).
+The table replaces this script's older one in docs/benchmarks.md (``--docs`` for another file).
+
+    python benchmarks/time_to_solve.py --seeds 5                      # lunar-dqn and SB3
+    python benchmarks/time_to_solve.py --seeds 5 --peers sb3,sbx      # and SBX
+    python benchmarks/time_to_solve.py --seeds 1 --steps 3000 --eval-every 1000 --eval-episodes 3 \
+        --trials 1 --peers sb3,sbx --docs /tmp/smoke.md               # a smoke test of every column
 """
 
 from __future__ import annotations
@@ -17,28 +40,43 @@ import platform
 import subprocess
 import sys
 import tempfile
+import time
+from dataclasses import dataclass
 from datetime import date
 from pathlib import Path
 
 import numpy as np
 import torch
-from _report import command_line, publish
+from _report import ROOT, Load, command_line, publish
 
 import lunar_dqn
-from lunar_dqn import rng
-from lunar_dqn.evaluate import test_seeds
+from lunar_dqn.checkpoint import load_checkpoint
+from lunar_dqn.evaluate import SOLVED_AT, eval_seeds, test_seeds
 from lunar_dqn.stats import bootstrap_ci, iqm
 
-SB3_VENV = Path(tempfile.gettempdir()) / "lunar-dqn-bench-sb3-venv"
+TORCH = "torch==2.13.0"  # as the Makefile pins it: any other torch request pulls a CUDA build
+GYM = "gymnasium[box2d]>=1.1,<2"
+PEERS = {
+    # name: (label, packages, module the worker imports DQN from)
+    "sb3": ("SB3 DQN", [TORCH, "stable-baselines3==2.*", GYM], "stable_baselines3"),
+    "sbx": ("SBX DQN", [TORCH, "sbx-rl", "jax[cpu]", GYM], "sbx"),
+}
+# one thread for every side (JAX's XLA CPU client reads XLA_FLAGS)
+ONE_THREAD = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "JAX_PLATFORMS": "cpu",
+              "XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"}
 
-# RL Zoo hyperparams/dqn.yml, LunarLander (see shared FACTS): 1e5 steps.
-SB3_WORKER = r'''
-import json, sys, time
-import numpy as np, torch, gymnasium as gym
-from stable_baselines3 import DQN
+# A peer's run: the RL Zoo's hyperparams/dqn.yml for LunarLander (see shared FACTS), the same
+# greedy evaluations and test as ours, the best evaluation's model saved as EvalCallback does.
+PEER_WORKER = r'''
+import importlib, json, os, sys, tempfile, time
+import numpy as np, gymnasium as gym
+module, seed, steps, eval_every, eval_seeds, test_seeds = json.loads(sys.argv[1])
+try:
+    import torch; torch.set_num_threads(1)
+except ImportError:
+    pass
 from stable_baselines3.common.callbacks import BaseCallback
-torch.set_num_threads(1)
-seed, steps, eval_every, eval_seeds, test_seeds = json.loads(sys.argv[1])
+DQN = importlib.import_module(module).DQN
 
 def greedy(model, seeds):
     env = gym.make("LunarLander-v3")
@@ -51,15 +89,23 @@ def greedy(model, seeds):
         out.append(total)
     return out
 
+best_path = os.path.join(tempfile.mkdtemp(), "best_model")
+
 class Eval(BaseCallback):
+    """Greedy evaluation every eval_every env steps on the fixed evaluation seeds; the best
+    model saved (its time counted with the evaluations, not the training)."""
     def __init__(self):
-        super().__init__(); self.eval_s = 0.0; self.first = None; self.start = time.monotonic(); self.curve = []
+        super().__init__(); self.eval_s = 0.0; self.first = None; self.curve = []; self.best = -np.inf
+        self.best_step = None; self.start = time.monotonic()
     def _on_step(self):
         if self.num_timesteps % eval_every == 0:
             t = time.monotonic()
             mean = float(np.mean(greedy(self.model, eval_seeds)))
+            if mean > self.best:
+                self.best, self.best_step = mean, self.num_timesteps
+                self.model.save(best_path)
             self.eval_s += time.monotonic() - t
-            self.curve.append((self.num_timesteps, mean))
+            self.curve.append((self.num_timesteps, round(mean, 1)))
             if mean >= 200 and self.first is None:
                 self.first = (self.num_timesteps, time.monotonic() - self.start - self.eval_s)
         return True
@@ -67,98 +113,226 @@ class Eval(BaseCallback):
 env = gym.make("LunarLander-v3")
 model = DQN("MlpPolicy", env, learning_rate=6.3e-4, batch_size=128, buffer_size=50_000, learning_starts=0,
             gamma=0.99, target_update_interval=250, train_freq=4, gradient_steps=-1, exploration_fraction=0.12,
-            exploration_final_eps=0.1, policy_kwargs=dict(net_arch=[256, 256]), seed=seed, device="cpu", verbose=0)
+            exploration_final_eps=0.1, policy_kwargs=dict(net_arch=[256, 256]), seed=seed, verbose=0)
 cb = Eval()
 model.learn(total_timesteps=steps, callback=cb)
 train_s = time.monotonic() - cb.start - cb.eval_s
-test = greedy(model, test_seeds)
-print(json.dumps({"first": cb.first, "train_s": train_s, "test_mean": float(np.mean(test)), "curve": cb.curve}))
+last = greedy(model, test_seeds)
+best = greedy(DQN.load(best_path), test_seeds) if cb.best_step is not None else last
+print(json.dumps({"first": cb.first, "train_s": train_s, "test_last": float(np.mean(last)),
+                  "test_best": float(np.mean(best)), "best_step": cb.best_step, "curve": cb.curve}))
 '''
 
 
-def ensure_sb3() -> Path:
-    """A virtual environment with SB3 (torch pinned as for the project), made once and reused."""
-    python = SB3_VENV / "bin" / "python"
-    if not python.exists():
-        subprocess.run([sys.executable, "-m", "venv", str(SB3_VENV)], check=True)
-        subprocess.run([str(python), "-m", "pip", "install", "--quiet", "torch==2.13.0", "stable-baselines3==2.*",
-                        "gymnasium[box2d]>=1.1,<2"], check=True)
+# the title of this script's tables before the protocol above (they are superseded by a new one)
+OLD_TITLES = ("Time to solve: lunar-dqn default vs SB3 DQN (RL Zoo hyperparameters)",)
+
+
+@dataclass
+class Run:
+    """One seed of one side."""
+
+    first: tuple[int, float] | None  # (env steps, training s) at the first evaluation mean >= 200
+    train_s: float                   # training seconds of the whole budget, evaluations excluded
+    test_last: float                 # test mean of the last weights
+    test_best: float                 # test mean of the best periodic evaluation's weights
+    best_step: int | None            # env step of that evaluation
+    others_cpu: float                # mean CPU cores other processes used during the run
+
+    @property
+    def solve_s(self) -> float:
+        """Training seconds to solve; the whole budget's when never solved (censored)."""
+        return self.first[1] if self.first else self.train_s
+
+
+def ensure_peer(name: str, venvs: Path) -> Path:
+    """The Python of a virtual environment holding the peer ``name``, made once and reused."""
+    _, packages, module = PEERS[name]
+    venv = venvs / name
+    python = venv / "bin" / "python"
+    if not python.exists() or subprocess.run([str(python), "-c", f"import {module}"],
+                                             capture_output=True).returncode != 0:
+        print(f"installing {name} into {venv} ...", flush=True)
+        subprocess.run([sys.executable, "-m", "venv", "--clear", str(venv)], check=True)
+        subprocess.run([str(python), "-m", "pip", "install", "--quiet", packages[0]], check=True)
+        subprocess.run([str(python), "-m", "pip", "install", "--quiet", *packages[1:]], check=True)
     return python
 
 
-def run_sb3(python: Path, seed: int, steps: int, eval_every: int, trials: int) -> dict:
-    eval_seeds = (rng.EVAL_SEED_BASE + np.arange(100)).tolist()
-    tests = test_seeds(trials, 100).reshape(-1).tolist()
+def peer_versions(python: Path, name: str) -> str:
+    module = PEERS[name][2]
+    code = (f"import importlib.metadata as m; print(', '.join(p + ' ' + m.version(p) for p in "
+            f"{['stable_baselines3', 'sbx-rl', 'jax'] if name == 'sbx' else ['stable_baselines3', 'torch']!r}))")
+    out = subprocess.run([str(python), "-c", code], capture_output=True, text=True)
+    return out.stdout.strip() or module
+
+
+def run_peer(python: Path, name: str, seed: int, args: argparse.Namespace, load: Load) -> Run:
+    module = PEERS[name][2]
+    job = [module, seed, args.steps, args.eval_every, eval_seeds(args.eval_episodes).tolist(),
+           test_seeds(args.trials, 100).reshape(-1).tolist()]
     with tempfile.NamedTemporaryFile("w", suffix=".py", delete=False) as handle:
-        handle.write(SB3_WORKER)
-    out = subprocess.run([str(python), handle.name, json.dumps([seed, steps, eval_every, eval_seeds, tests])],
-                         capture_output=True, text=True, check=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
-    os.unlink(handle.name)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+        handle.write(PEER_WORKER)
+    try:
+        load.start()
+        out = subprocess.run([str(python), handle.name, json.dumps(job)], capture_output=True, text=True,
+                             env={**os.environ, **ONE_THREAD})
+        others = load.others()
+    finally:
+        os.unlink(handle.name)
+    if out.returncode != 0:
+        sys.exit(f"{name} seed {seed} failed:\n{out.stderr[-3000:]}")
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    return Run(tuple(r["first"]) if r["first"] else None, r["train_s"], r["test_last"], r["test_best"],
+               r["best_step"], others)
 
 
-def run_ours(seed: int, eval_every: int, trials: int) -> dict:
-    """One agent alone (K = 1) with the default preset as shipped (its own budget), as a user
-    training one lander would."""
-    config = lunar_dqn.make_config("default", overrides={"eval_every": eval_every, "seed": seed,
-                                                         "eval_episodes": 100, "test_trials": trials})
+def run_ours(seed: int, args: argparse.Namespace, load: Load) -> Run:
+    """One agent alone (K = 1), the default preset with the common budget and evaluations."""
+    config = lunar_dqn.make_config("default", overrides={
+        "env_steps": args.steps, "eval_every": args.eval_every, "eval_episodes": args.eval_episodes,
+        "test_trials": args.trials, "test_episodes": 100, "seed": seed, "keep_best": True})
     with tempfile.TemporaryDirectory() as tmp:
-        result = lunar_dqn.train(config, Path(tmp) / "run")
-        rows = (Path(tmp) / "run" / "evaluations.csv").read_text().splitlines()[1:]
-    first = None
-    for row in rows:
-        _, env_steps, _, mean, _, _, wall, eval_s = row.split(",")
-        if float(mean) >= 200:
-            first = (int(env_steps), float(wall) - float(eval_s))
-            break
-    test = result.tests[0]
-    return {"first": first, "test_mean": test["mean"] if test else float("nan")}
+        run = Path(tmp) / "run"
+        load.start()
+        lunar_dqn.train(config, run)
+        others = load.others()
+        rows = [r.split(",") for r in (run / "evaluations.csv").read_text().splitlines()[1:]]
+        test = json.loads((run / "test.json").read_text())["agents"][0]
+        tensors, _ = load_checkpoint(run / "checkpoint" / "state.safetensors")  # theta: the last weights
+        shipped = lunar_dqn.load(run)  # the tested weights, with the layer sizes and config
+    first, train_s, best_step = None, float("nan"), None
+    best_mean = -np.inf
+    for _, env_steps, _, mean, _, _, wall, eval_s in rows:
+        train_s = float(wall) - float(eval_s)
+        if float(mean) >= SOLVED_AT and first is None:
+            first = (int(env_steps), train_s)
+        if float(mean) > best_mean:
+            best_mean, best_step = float(mean), int(env_steps)
+    policy = lunar_dqn.Policy(tensors["theta"], shipped.layout.sizes, shipped.configs)
+    last = lunar_dqn.evaluate(policy, trials=args.trials, episodes=100)[0]["mean"]
+    best = test["mean"] if test["tested_weights"] != "last" else last
+    return Run(first, train_s, last, best, best_step, others)
+
+
+def make_train_wall_s() -> float:
+    """Wall seconds of `make train` (install already done, so training and its test), from a
+    fresh output directory."""
+    with tempfile.TemporaryDirectory() as tmp:
+        began = time.monotonic()
+        subprocess.run(["make", "-C", str(ROOT), "train", f"ARGS=--out {tmp}/run --no-progress"], check=True,
+                       stdout=subprocess.DEVNULL, env={**os.environ, **ONE_THREAD})
+        return time.monotonic() - began
+
+
+def ratio_ci(theirs: np.ndarray, ours: np.ndarray) -> tuple[float, tuple[float, float]]:
+    """Median of their times over median of ours, and its 95% bootstrap interval, resampling the
+    seed pairs (a pair ran back to back, so under the same machine load)."""
+    def ratio(index: np.ndarray) -> float:
+        i = index.astype(int)
+        return float(np.median(theirs[i]) / np.median(ours[i]))
+
+    return ratio(np.arange(len(ours))), bootstrap_ci(np.arange(len(ours)), statistic=ratio)
+
+
+def _fmt_ci(ci: tuple[float, float], digits: int = 1) -> str:
+    return f"[{ci[0]:.{digits}f}, {ci[1]:.{digits}f}]"
+
+
+def table(sides: dict[str, list[Run]], seeds: list[int], args: argparse.Namespace) -> list[str]:
+    names = list(sides)
+    lines = ["| seed | side | env steps to >= 200 | training s to solve | test, last weights | "
+             "test, best evaluation's weights (its step) | other processes' CPU (cores) |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for i, s in enumerate(seeds):
+        for n in names:
+            r = sides[n][i]
+            step = f"{r.first[0]:,}" if r.first else "never"
+            solve = f"{r.solve_s:.0f}" if r.first else f"({r.solve_s:.0f})"
+            lines.append(f"| {s} | {n} | {step} | {solve} | {r.test_last:.1f} | {r.test_best:.1f} ({r.best_step}) | "
+                         f"{r.others_cpu:.2f} |")
+    ours = sides[names[0]]
+    ours_t = np.array([r.solve_s for r in ours])
+    out = ["", f"Budget: {args.steps:,} env steps for every side; a greedy {args.eval_episodes}-episode evaluation "
+           f"every {args.eval_every:,}. Training seconds in parentheses: never solved, the whole budget's "
+           "training seconds counted (censored), so medians are over all seeds.", ""]
+    rows = ["| side | seeds solved | median training s to solve [95% CI] | ratio to lunar-dqn [95% CI] | "
+            "env steps/s while training | test IQM, last [95% CI] | test IQM, best eval [95% CI] |",
+            "| --- | --- | --- | --- | --- | --- | --- |"]
+    for n in names:
+        runs = sides[n]
+        t = np.array([r.solve_s for r in runs])
+        last, best = np.array([r.test_last for r in runs]), np.array([r.test_best for r in runs])
+        solved = sum(r.first is not None for r in runs)
+        rate = np.median([args.steps / r.train_s for r in runs])
+        if n == names[0]:
+            ratio_cell = "1"
+        else:
+            ratio, ci = ratio_ci(t, ours_t)
+            ratio_cell = f"{ratio:.2f}x {_fmt_ci(ci, 2)}"
+        rows.append(f"| {n} | {solved}/{len(runs)} | {np.median(t):.0f} {_fmt_ci(bootstrap_ci(t, np.median), 0)} | "
+                    f"{ratio_cell} | {rate:,.0f} | {iqm(last):.1f} {_fmt_ci(bootstrap_ci(last))} | "
+                    f"{iqm(best):.1f} {_fmt_ci(bootstrap_ci(best))} |")
+    out += rows
+    others = np.array([r.others_cpu for runs in sides.values() for r in runs])
+    out += ["", f"Headline: training seconds to solve (median over all seeds, censored at the budget) and the "
+            f"test of the best periodic evaluation's weights, for every side alike (the default preset ships "
+            f"with `keep_best`); the last weights' test is beside it. Ratio: the side's median over lunar-dqn's, "
+            f"> 1 means lunar-dqn is faster; intervals are percentile bootstraps over the "
+            f"{len(seeds)} seed pairs (`lunar_dqn.stats.bootstrap_ci`). Test: {args.trials} x 100 greedy "
+            f"episodes, epsilon 0, on test seeds no choice used. Machine load: other processes used "
+            f"{others.mean():.2f} cores on average (max {others.max():.2f} over a run) of {os.cpu_count()}."]
+    return lines + out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=5)
-    parser.add_argument("--steps", type=int, default=100_000, help="SB3's budget (the RL Zoo's: 100k)")
-    parser.add_argument("--eval-every", type=int, default=10_000)
+    parser.add_argument("--seeds", type=int, default=5, help="seeds per side (default 5)")
+    parser.add_argument("--seed-base", type=int, default=1000,
+                        help="first agent seed (default 1000: no tuning used seeds 1000+; tuning used 0-2, "
+                             "earlier runs of this benchmark 0-4)")
+    parser.add_argument("--steps", type=int, default=100_000, help="env-step budget of every side (the Zoo's 100k)")
+    parser.add_argument("--eval-every", type=int, default=10_000, help="env steps between greedy evaluations")
+    parser.add_argument("--eval-episodes", type=int, default=100, help="episodes per greedy evaluation")
     parser.add_argument("--trials", type=int, default=10, help="test trials of 100 episodes (default 10)")
-    parser.add_argument("--no-docs", action="store_true")
+    parser.add_argument("--peers", default="sb3", help="comma-separated peers: sb3, sbx (default sb3)")
+    parser.add_argument("--venvs", type=Path, default=Path(tempfile.gettempdir()) / "lunar-dqn-bench-venvs",
+                        help="folder of the peers' virtual environments (made once, reused)")
+    parser.add_argument("--make-train", action="store_true",
+                        help="also time `make train` as a user runs it (one more default training)")
+    parser.add_argument("--docs", type=Path, default=None, help="write the table here instead of docs/benchmarks.md")
+    parser.add_argument("--no-docs", action="store_true", help="print only")
     args = parser.parse_args()
+    peers = [p.strip() for p in args.peers.split(",") if p.strip()]
+    bad = [p for p in peers if p not in PEERS]
+    if bad or args.seeds < 1 or args.steps < args.eval_every or args.eval_every < 1:
+        print(f"time_to_solve: bad arguments (unknown peers {bad} of {sorted(PEERS)}, or --seeds < 1, or "
+              "--steps < --eval-every); fix them and run again", file=sys.stderr)
+        sys.exit(2)
+    os.environ.update(ONE_THREAD)
     torch.set_num_threads(1)
-    python = ensure_sb3()
-    ours, theirs = [], []
-    for s in range(args.seeds):  # alternating, so a change in the machine's load hits both alike
-        ours.append(run_ours(s, args.eval_every, args.trials))
-        theirs.append(run_sb3(python, s, args.steps, args.eval_every, args.trials))
-        print(f"seed {s}: lunar-dqn {ours[-1]}, SB3 {theirs[-1]}", flush=True)
-    lines = ["| seed | lunar-dqn: steps to >= 200 | training s | test mean | SB3: steps to >= 200 | training s | "
-             "test mean |", "| --- | --- | --- | --- | --- | --- | --- |"]
-    for s, (a, b) in enumerate(zip(ours, theirs, strict=True)):
-        def cell(r: dict) -> str:
-            return f"{r['first'][0]} | {r['first'][1]:.0f}" if r["first"] else "never | -"
-        lines.append(f"| {s} | {cell(a)} | {a['test_mean']:.1f} | {cell(b)} | {b['test_mean']:.1f} |")
-    ours_t = [r["first"][1] for r in ours if r["first"]]
-    sb3_t = [r["first"][1] for r in theirs if r["first"]]
-    a_means, b_means = np.array([r["test_mean"] for r in ours]), np.array([r["test_mean"] for r in theirs])
-    summary = [
-        f"Seeds solved (an evaluation >= 200 within the budget: lunar-dqn's default "
-        f"{lunar_dqn.make_config('default').env_steps} steps, SB3's zoo {args.steps}): lunar-dqn "
-        f"{len(ours_t)}/{args.seeds}, SB3 {len(sb3_t)}/{args.seeds}.",
-        f"Median training seconds to solve, solved seeds only: lunar-dqn "
-        f"{np.median(ours_t) if ours_t else float('nan'):.0f} s, SB3 "
-        f"{np.median(sb3_t) if sb3_t else float('nan'):.0f} s (each seed trained alone, one at a time); "
-        f"ratio SB3 / lunar-dqn "
-        f"{(np.median(sb3_t) / np.median(ours_t)) if ours_t and sb3_t else float('nan'):.1f}x.",
-        f"Final test at the end of each budget ({args.trials} x 100 greedy episodes, epsilon 0, unseen seeds; "
-        f"lunar-dqn tests its best-evaluated weights, SB3 its last), IQM [95% bootstrap CI]: "
-        f"lunar-dqn {iqm(a_means):.1f} {[round(x, 1) for x in bootstrap_ci(a_means)]}, "
-        f"SB3 {iqm(b_means):.1f} {[round(x, 1) for x in bootstrap_ci(b_means)]}.",
-    ]
-    cmd = command_line()
-    block = "\n".join([f"## Time to solve: lunar-dqn default vs SB3 DQN (RL Zoo hyperparameters) "
-                       f"({date.today().isoformat()})", "", f"Command: `{cmd}`  ",
-                       f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, one thread "
-                       "each.", "", *lines, "", *summary, "", ""])
-    publish(block, not args.no_docs)
+    pythons = {p: ensure_peer(p, args.venvs) for p in peers}
+    seeds = [args.seed_base + i for i in range(args.seeds)]
+    sides: dict[str, list[Run]] = {"lunar-dqn": [], **{PEERS[p][0]: [] for p in peers}}
+    load = Load()
+    for s in seeds:  # alternating, so a change in the machine's load hits every side alike
+        sides["lunar-dqn"].append(run_ours(s, args, load))
+        for p in peers:
+            sides[PEERS[p][0]].append(run_peer(pythons[p], p, s, args, load))
+        print(f"seed {s}: " + "; ".join(f"{n} {runs[-1]}" for n, runs in sides.items()), flush=True)
+    lines = table(sides, seeds, args)
+    if args.make_train:
+        load.start()
+        wall = make_train_wall_s()
+        lines.append(f"`make train` (installed already; the default preset as shipped, training and its test): "
+                     f"{wall:.0f} s wall, other processes using {load.others():.2f} cores.")
+    versions = "; ".join(f"{PEERS[p][0]}: {peer_versions(pythons[p], p)}" for p in peers)
+    block = "\n".join([f"## Time to solve: lunar-dqn default vs the RL Zoo's DQN in SB3 and SBX "
+                       f"({date.today().isoformat()})", "", f"Command: `{command_line()}`  ",
+                       f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, one "
+                       f"thread each, one run at a time; {versions}. Seeds {seeds[0]}-{seeds[-1]}: held out "
+                       "(tuning used 0-2, earlier runs of this benchmark 0-4).", "", *lines, "", ""])
+    publish(block, not args.no_docs, args.docs, replaces=OLD_TITLES)
 
 
 if __name__ == "__main__":
