@@ -54,16 +54,24 @@ def main() -> None:
     DEST.mkdir(exist_ok=True)
     save_model(DEST / rundir.MODEL, chosen.theta, chosen.layout.sizes, chosen.configs)
     config = {"lunar_dqn_version": __version__, "agents": [chosen.config.to_dict()]}
-    (DEST / rundir.CONFIG).write_text(yaml.safe_dump(config, sort_keys=False))
+    rundir.write_atomic(DEST / rundir.CONFIG, yaml.safe_dump(config, sort_keys=False).encode())
     recipe = yaml.safe_dump(chosen.config.to_dict(), sort_keys=False)
-    (DEST / TRAIN).write_text("# Trains the shipped lander again, bit for bit on the same machine type:\n"
-                              f"#   lunar-dqn train --config src/lunar_dqn/pretrained/{TRAIN}\n" + recipe)
+    rundir.write_atomic(DEST / TRAIN, ("# Trains the shipped lander again, bit for bit on the same machine type:\n"
+                                       f"#   lunar-dqn train --config src/lunar_dqn/pretrained/{TRAIN}\n"
+                                       "# checked by: python tools/check_pretrained_retrain.py\n" + recipe).encode())
     chosen_by = (f"best greedy mean over {args.episodes} validation episodes ({means[k]:.1f}) among the "
                  f"{len(means)} agents of the run, each holding its best periodic evaluation's weights")
-    (DEST / rundir.TEST).write_text(json.dumps({"source_run": args.run.name, "source_agent": k,
-                                                "chosen_by": chosen_by,
-                                                "validation_means": [round(float(m), 2) for m in means],
-                                                "agents": [{**test, "agent": 0}]}, indent=1) + "\n")
+    # every candidate's test, recorded for the README but never used in the choice
+    candidates = [{"agent": i, "seed": c.seed, "learning_rate": c.learning_rate,
+                   "validation_mean": round(float(means[i]), 2),
+                   "test_mean": None if tests[i].get("mean") is None else round(float(tests[i]["mean"]), 2)}
+                  for i, c in enumerate(policy.configs)]
+    rundir.write_json(DEST / rundir.TEST, {"source_run": args.run.name, "source_agent": k, "chosen_by": chosen_by,
+                                           "validation_means": [round(float(m), 2) for m in means],
+                                           "candidates": candidates, "agents": [{**test, "agent": 0}]})
+    for c in candidates:
+        print(f"candidate {c['agent']} (seed {c['seed']}, lr {c['learning_rate']}): validation mean "
+              f"{c['validation_mean']}, test mean {c['test_mean']}")
     print(f"packaged agent {k} (seed {chosen.config.seed}): test mean {test['mean']:.1f} over "
           f"{test['trials']} x {test['episodes_per_trial']} episodes")
 
