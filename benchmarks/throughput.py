@@ -84,7 +84,8 @@ def main() -> None:
             lines.append(f"| {preset} | {k} | {total:,.0f} | {total / k:,.0f} | {total / ceiling:.2f} |")
             print(lines[-1], flush=True)
     cmd = command_line()
-    block = "\n".join([f"## Training throughput ({date.today().isoformat()})", "", f"Command: `{cmd}`  ",
+    title = "Training throughput" if args.device == "cpu" else "Training throughput on a GPU"  # one table each
+    block = "\n".join([f"## {title} ({date.today().isoformat()})", "", f"Command: `{cmd}`  ",
                        f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, "
                        f"{args.threads} thread(s), device {args.device}"
                        f"{' (' + torch.cuda.get_device_name() + ')' if args.device == 'cuda' else ''}; "
