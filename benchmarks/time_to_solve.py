@@ -113,7 +113,7 @@ class Eval(BaseCallback):
 env = gym.make("LunarLander-v3")
 model = DQN("MlpPolicy", env, learning_rate=6.3e-4, batch_size=128, buffer_size=50_000, learning_starts=0,
             gamma=0.99, target_update_interval=250, train_freq=4, gradient_steps=-1, exploration_fraction=0.12,
-            exploration_final_eps=0.1, policy_kwargs=dict(net_arch=[256, 256]), seed=seed, verbose=0)
+            exploration_final_eps=0.1, policy_kwargs=dict(net_arch=[256, 256]), seed=seed, device="cpu", verbose=0)
 cb = Eval()
 model.learn(total_timesteps=steps, callback=cb)
 train_s = time.monotonic() - cb.start - cb.eval_s
@@ -327,6 +327,9 @@ def main() -> None:
         lines.append(f"`make train` (installed already; the default preset as shipped, training and its test): "
                      f"{wall:.0f} s wall, other processes using {load.others():.2f} cores.")
     versions = "; ".join(f"{PEERS[p][0]}: {peer_versions(pythons[p], p)}" for p in peers)
+    if "sbx" in peers:
+        lines.append("SBX's DQN takes the same hyperparameters but has no gradient clipping (SB3 clips at 10). A "
+                     "peer's last weights come after its final gradient steps, which follow the last evaluation.")
     block = "\n".join([f"## Time to solve: lunar-dqn default vs the RL Zoo's DQN in SB3 and SBX "
                        f"({date.today().isoformat()})", "", f"Command: `{command_line()}`  ",
                        f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, one "
