@@ -324,18 +324,19 @@ def main() -> None:
     if args.make_train:
         load.start()
         wall = make_train_wall_s()
+        lines += [""]
         lines.append(f"`make train` (installed already; the default preset as shipped, training and its test): "
                      f"{wall:.0f} s wall, other processes using {load.others():.2f} cores.")
     versions = "; ".join(f"{PEERS[p][0]}: {peer_versions(pythons[p], p)}" for p in peers)
-    lines.append("A peer's last weights come after its final gradient steps, which follow its last evaluation "
+    lines += ["", "A peer's last weights come after its final gradient steps, which follow its last evaluation "
                  "(ours evaluate after the step's learning), so a best evaluation at the budget's last step can "
-                 "still test differently from the last weights.")
+                 "still test differently from the last weights."]
     if "sbx" in peers:
-        lines.append("SBX's DQN takes the same hyperparameters but has no gradient clipping (SB3 clips at 10).")
+        lines += ["", "SBX's DQN takes the same hyperparameters but has no gradient clipping (SB3 clips at 10)."]
     block = "\n".join([f"## Time to solve: lunar-dqn default vs the RL Zoo's DQN in SB3 and SBX "
                        f"({date.today().isoformat()})", "", f"Command: `{command_line()}`  ",
                        f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, one "
-                       f"thread each, one run at a time; {versions}. Seeds {seeds[0]}-{seeds[-1]}: held out "
+                       f"thread each, one run at a time; {versions}. Agent seeds {seeds[0]}-{seeds[-1]}: held out "
                        "(tuning used 0-2, earlier runs of this benchmark 0-4).", "", *lines, "", ""])
     publish(block, not args.no_docs, args.docs, replaces=OLD_TITLES)
 
