@@ -23,6 +23,7 @@ EPSILON_SCHEDULES = ("per_episode", "per_step", "linear")
 LOSSES = ("mse", "huber")
 TRUNCATIONS = ("bootstrap", "terminal")
 DEVICES = ("auto", "cpu", "cuda")
+COMPILE_MODES = ("auto", "on", "off")
 
 # Fields that fix tensor shapes or code paths: every agent of one population must share them.
 # Every other field is a number (or a seed) and may differ between agents.
@@ -46,6 +47,7 @@ SHARED_FIELDS = (
     "capture_video",
     "video_every",
     "device",
+    "compile",
 )
 
 
@@ -97,6 +99,7 @@ class Config:
     video_every: int = field(default=1, metadata={"help": "evaluations between videos (with capture_video)"})
     checkpoint_every: int = field(default=50, metadata={"help": "episodes between checkpoints (also at exit); 0 = at exit only"})
     device: str = field(default="auto", metadata={"help": "cpu, cuda or auto (CPU for small networks)"})
+    compile: str = field(default="auto", metadata={"help": "torch.compile the gradient step: on, off, or auto (on where it works and the budget repays the compile)"})
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Config:
@@ -179,6 +182,7 @@ class Config:
         for name in ("eval_episodes", "test_trials", "test_episodes", "video_every"):
             _check(getattr(c, name) >= 1, name, getattr(c, name), "at least 1")
         _check(c.device in DEVICES, "device", c.device, f"one of {', '.join(DEVICES)}")
+        _check(c.compile in COMPILE_MODES, "compile", c.compile, f"one of {', '.join(COMPILE_MODES)}")
         _check(c.seed >= 0, "seed", c.seed, "a non-negative integer")
 
 

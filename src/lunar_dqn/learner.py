@@ -5,11 +5,17 @@ Adam moments and step count, its own gradient-norm clip, its own γ and target p
 mask decides which agents take a step. An agent whose loss or gradient is not finite, or whose
 loss exceeds its ``divergence_loss``, is marked diverged and never steps again; the others are
 untouched by it.
+
+The gradient step is one function, :func:`gradient_step`, of (rules, state, hyperparameters,
+batch, mask): forward over s and s′, TD target, loss, backward, clipping, Adam and the divergence
+flags. :class:`Learner` runs it as it is (eager) or through ``torch.compile`` (one graph, the same
+body), G steps per call.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -44,19 +50,135 @@ def td_targets(reward: torch.Tensor, done: torch.Tensor, gamma: torch.Tensor,
 
 def td_loss(prediction: torch.Tensor, target: torch.Tensor, kind: str) -> torch.Tensor:
     """Mean over the batch of the squared (``mse``) or Huber (δ = 1) TD error: ``(K, B)`` → ``(K,)``."""
-    error = prediction - target
+    return _loss_and_slope(prediction - target, kind)[0]
+
+
+def _loss_and_slope(error: torch.Tensor, kind: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """The loss ``(K,)`` of TD errors ``(K, B)`` (batch mean) and its derivative ``(K, B)`` with
+    respect to each prediction."""
+    batch = error.shape[1]
     if kind == "mse":
-        per = error.square()
-    else:
-        absolute = error.abs()
-        per = torch.where(absolute < 1.0, 0.5 * error.square(), absolute - 0.5)
-    return per.mean(dim=1)
+        return error.square().mean(dim=1), error * (2.0 / batch)
+    absolute = error.abs()
+    per = torch.where(absolute < 1.0, 0.5 * error.square(), absolute - 0.5)
+    return per.mean(dim=1), error.clamp(-1.0, 1.0) / batch
+
+
+@dataclass(frozen=True)
+class Rules:
+    """What fixes a step's code path, shared by every agent of a population."""
+
+    layout: Layout
+    double_dqn: bool
+    loss: str                 # "mse" or "huber"
+    bootstrap: str            # "target", "online" (no agent has a target network) or "mixed"
+    # agents with equal (lr, β1, β2, ε) share one call of PyTorch's fused Adam kernel (eager)
+    adam_groups: tuple[tuple[tuple[float, float, float, float], tuple[int, ...]], ...]
+
+
+def gradient_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor],
+                  batch: dict[str, torch.Tensor], mask: torch.Tensor) -> torch.Tensor:
+    """One gradient step for the agents in ``mask`` ``(K,)`` that have not diverged, in place.
+
+    ``state``: ``theta``, ``target``, ``adam_m``, ``adam_v`` ``(K, P)``; ``adam_step`` ``(K,)``
+    float (Adam's step count, the one place it is kept); ``adam_beta1_power``,
+    ``adam_beta2_power`` ``(K,)`` (β1ᵗ, β2ᵗ); ``diverged`` ``(K,)`` bool.
+    ``hyper``: ``lr``, ``beta1``, ``beta2``, ``eps``, ``gamma`` ``(K, 1)``; ``max_norm``,
+    ``loss_limit`` ``(K,)``; ``no_target`` ``(K, 1)`` bool. ``batch``: ``obs``, ``next_obs``
+    ``(K, B, obs_dim)``; ``action`` ``(K, B)`` int64; ``reward``, ``done`` ``(K, B)``.
+
+    Returns the loss per agent ``(K,)``, NaN where the agent did not step. An agent whose loss or
+    gradient norm is not finite, or whose loss exceeds its limit, is flagged in ``diverged`` and
+    left unchanged. The same body runs eager or under ``torch.compile``: only Adam's kernel
+    differs (PyTorch's fused kernel eager; the same formula fused by inductor when compiled).
+    """
+    layout = rules.layout
+    theta = state["theta"]
+    online = layout.unpack(theta)
+    q, inputs = layout.forward_cached(online, batch["obs"])                    # (K, B, A)
+    with torch.no_grad():
+        if rules.bootstrap == "online":     # no target network: r + γ·max Q(s′) from θ itself
+            bootstrap = online
+        elif rules.bootstrap == "target":
+            bootstrap = layout.unpack(state["target"])
+        else:
+            bootstrap = layout.unpack(torch.where(hyper["no_target"], theta, state["target"]))
+        next_q = layout.forward(bootstrap, batch["next_obs"])
+        next_online = layout.forward(online, batch["next_obs"]) if rules.double_dqn else None
+        y = td_targets(batch["reward"], batch["done"], hyper["gamma"], next_q, next_online)
+    action = batch["action"].unsqueeze(2)
+    loss, slope = _loss_and_slope(q.gather(2, action).squeeze(2) - y, rules.loss)
+    grad = layout.backward(online, inputs, torch.zeros_like(q).scatter(2, action, slope.unsqueeze(2)))
+    norm = grad.norm(dim=1)                                                    # (K,)
+    finite = torch.isfinite(loss) & torch.isfinite(norm) & (loss <= hyper["loss_limit"])
+    asked = mask & ~state["diverged"]
+    state["diverged"].logical_or_(asked & ~finite)
+    stepping = asked & finite
+    max_norm = hyper["max_norm"]
+    clip = torch.where(max_norm > 0, (max_norm / (norm + 1e-6)).clamp(max=1.0), 1.0)
+    _adam(rules, state, hyper, grad * clip.unsqueeze(1), stepping)
+    return torch.where(stepping, loss, torch.nan)
+
+
+def _adam(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor], grad: torch.Tensor,
+          stepping: torch.Tensor) -> None:
+    """Adam on the rows of ``stepping`` ``(K,)``: m ← β1·m + (1−β1)·g, v ← β2·v + (1−β2)·g²,
+    θ ← θ − lr/(1−β1ᵗ) · m / (√v/√(1−β2ᵗ) + ε), per agent.
+
+    β1ᵗ and β2ᵗ are kept as running products (``adam_beta1_power``, ``adam_beta2_power``
+    ``(K,)``), as TensorFlow's Adam does: compiled, a power of a per-row scalar would be
+    recomputed for every element (inductor keeps libm's errno semantics, so the C++ compiler may
+    not hoist it), about 60 µs a step at one agent. Eager, PyTorch's fused kernel computes them
+    from the step count."""
+    theta, m, v, step = state["theta"], state["adam_m"], state["adam_v"], state["adam_step"]
+    beta1, beta2 = hyper["beta1"], hyper["beta2"]
+    row = stepping.unsqueeze(1)
+    power1 = torch.where(row, state["adam_beta1_power"].unsqueeze(1) * beta1, state["adam_beta1_power"].unsqueeze(1))
+    power2 = torch.where(row, state["adam_beta2_power"].unsqueeze(1) * beta2, state["adam_beta2_power"].unsqueeze(1))
+    state["adam_beta1_power"].copy_(power1.squeeze(1))
+    state["adam_beta2_power"].copy_(power2.squeeze(1))
+    if torch.compiler.is_compiling():
+        step.add_(stepping.to(step.dtype))
+        new_m = torch.lerp(m, grad, 1.0 - beta1)
+        new_v = v * beta2 + (1.0 - beta2) * grad * grad
+        denom = new_v.sqrt() / (1.0 - power2).sqrt() + hyper["eps"]
+        new_theta = theta - hyper["lr"] / (1.0 - power1) * new_m / denom
+        theta.copy_(torch.where(row, new_theta, theta))
+        m.copy_(torch.where(row, new_m, m))
+        v.copy_(torch.where(row, new_v, v))
+        return
+    on = stepping.cpu().numpy()
+    if not on.any():
+        return
+    rows = (theta.unbind(0), grad.unbind(0), m.unbind(0), v.unbind(0), step.unbind(0))
+    for (lr, b1, b2, eps), members in rules.adam_groups:
+        ks = [k for k in members if on[k]]
+        if ks:
+            params, grads, ms, vs, steps = ([part[k] for k in ks] for part in rows)
+            adam(params, grads, ms, vs, [], steps, fused=True, amsgrad=False, beta1=b1, beta2=b2, lr=lr,
+                 weight_decay=0.0, eps=eps, maximize=False)
+
+
+# the tensors of a checkpoint (the step count and divergence flags go as counters)
+CHECKPOINTED = ("theta", "target", "adam_m", "adam_v", "adam_beta1_power", "adam_beta2_power")
+
+StepFn = Callable[[Rules, dict[str, torch.Tensor], dict[str, torch.Tensor], dict[str, torch.Tensor], torch.Tensor],
+                  torch.Tensor]
 
 
 class Learner:
-    """Online and target parameters of K agents, their Adam state, and the gradient step."""
+    """Online and target parameters of K agents, their Adam state, and the gradient step.
 
-    def __init__(self, layout: Layout, configs: Sequence[Config], device: torch.device | str = "cpu"):
+    Args:
+        layout: the network's layout.
+        configs: one config per agent (they share :data:`lunar_dqn.config.SHARED_FIELDS`).
+        device: where the tensors live.
+        step_fn: :func:`gradient_step` itself (eager) or its compiled form
+            (:func:`lunar_dqn.runtime.compiled_step`).
+    """
+
+    def __init__(self, layout: Layout, configs: Sequence[Config], device: torch.device | str = "cpu",
+                 step_fn: StepFn = gradient_step):
         self.layout = layout
         self.device = torch.device(device)
         k = len(configs)
@@ -64,93 +186,92 @@ class Learner:
         def column(values: list[float]) -> torch.Tensor:
             return torch.tensor(values, dtype=torch.float32, device=self.device).view(k, 1)
 
-        self.theta = layout.init([c.seed for c in configs], self.device)
-        self.target = self.theta.clone()
-        # Per-layer views into theta and target: the online views are autograd leaves, so a
-        # backward pass writes one small gradient per layer, concatenated into (K, P) below.
-        self.params = [t.requires_grad_(True) for layer in layout.unpack(self.theta) for t in layer]
-        self._online_layers = list(zip(self.params[::2], self.params[1::2], strict=True))
-        self._target_layers = layout.unpack(self.target)
-        self.m = torch.zeros_like(self.target)
-        self.v = torch.zeros_like(self.target)
-        self.steps = np.zeros(k, dtype=np.int64)  # Adam step count per agent
-        # the fused Adam kernel's per-row views and float step counters (kept equal to steps)
-        self._theta_rows = self.theta.detach().unbind(0)
-        self._m_rows, self._v_rows = self.m.unbind(0), self.v.unbind(0)
-        self._step_counts = [torch.zeros((), device=self.device) for _ in range(k)]
+        theta = layout.init([c.seed for c in configs], self.device)
+        # Adam's step count is a float tensor: the fused kernel counts in it; exact to 2^24 steps
+        self.tensors = {"theta": theta, "target": theta.clone(), "adam_m": torch.zeros_like(theta),
+                      "adam_v": torch.zeros_like(theta), "adam_step": torch.zeros(k, device=self.device),
+                      "adam_beta1_power": torch.ones(k, device=self.device),
+                      "adam_beta2_power": torch.ones(k, device=self.device),
+                      "diverged": torch.zeros(k, dtype=torch.bool, device=self.device)}
+        self.target_period = np.array([c.target_update for c in configs], dtype=np.int64)
+        no_target = self.target_period == 0
         groups: dict[tuple[float, float, float, float], list[int]] = {}
         for i, c in enumerate(configs):
             groups.setdefault((c.learning_rate, *c.adam_betas, c.adam_eps), []).append(i)
-        self._adam_groups = list(groups.items())
-        self.diverged = np.zeros(k, dtype=bool)
-        self.gamma = column([c.gamma for c in configs])
-        self.max_norm = torch.tensor([c.max_grad_norm for c in configs], device=self.device)
-        self.loss_limit = np.array([c.divergence_loss for c in configs])
+        self.rules = Rules(layout, configs[0].double_dqn, configs[0].loss,
+                           "online" if no_target.all() else "target" if not no_target.any() else "mixed",
+                           tuple((key, tuple(rows)) for key, rows in groups.items()))
+        self.hyper = {
+            "lr": column([c.learning_rate for c in configs]),
+            "beta1": column([c.adam_betas[0] for c in configs]),
+            "beta2": column([c.adam_betas[1] for c in configs]),
+            "eps": column([c.adam_eps for c in configs]),
+            "gamma": column([c.gamma for c in configs]),
+            "max_norm": torch.tensor([c.max_grad_norm for c in configs], device=self.device),
+            "loss_limit": torch.tensor([c.divergence_loss for c in configs], device=self.device),
+            "no_target": torch.as_tensor(no_target, device=self.device).view(k, 1),
+        }
         self.tau = column([c.target_tau for c in configs])
         self._hard_sync = all(c.target_tau >= 1.0 for c in configs)
-        self.target_period = np.array([c.target_update for c in configs], dtype=np.int64)
-        self._no_target = self.target_period == 0
-        self.double = configs[0].double_dqn
-        self.loss_kind = configs[0].loss
+        self.step_fn = step_fn
+
+    @property
+    def theta(self) -> torch.Tensor:
+        """Online weights ``(K, P)``."""
+        return self.tensors["theta"]
+
+    @property
+    def target(self) -> torch.Tensor:
+        """Target weights ``(K, P)`` (unused by agents without a target network)."""
+        return self.tensors["target"]
+
+    @property
+    def steps(self) -> np.ndarray:
+        """Adam steps taken per agent ``(K,)``."""
+        return self.tensors["adam_step"].cpu().numpy().astype(np.int64)
+
+    @property
+    def diverged(self) -> np.ndarray:
+        """Agents marked diverged ``(K,)`` bool."""
+        return self.tensors["diverged"].cpu().numpy()
 
     def q_values(self, obs: torch.Tensor) -> torch.Tensor:
         """Online Q-values ``(K, B, A)`` for ``obs`` ``(K, B, obs_dim)``, without gradients."""
         with torch.no_grad():
-            return self.layout.forward(self._online_layers, obs)
+            return self.layout.forward(self.layout.unpack(self.theta), obs)
+
+    def learn(self, batches: dict[str, torch.Tensor], mask: np.ndarray) -> np.ndarray:
+        """G gradient steps in one call: step g trains the agents in ``mask[g]`` on batch g.
+
+        ``batches`` hold G batches stacked in front (``obs`` ``(G, K, B, obs_dim)``, ...);
+        ``mask`` is ``(G, K)``. Returns the losses ``(G, K)``, NaN where an agent did not step.
+        """
+        losses = np.full(mask.shape, np.nan)
+        with torch.no_grad():
+            for g in np.nonzero(mask.any(axis=1))[0]:
+                batch = {name: value[g] for name, value in batches.items()}
+                step_mask = torch.as_tensor(mask[g], device=self.device)
+                losses[g] = self.step_fn(self.rules, self.tensors, self.hyper, batch, step_mask).cpu().numpy()
+        return losses
+
+    def warm_up(self, batch_size: int) -> None:
+        """Run the step once on copies of the state and a batch of zeros, so that a compiled step
+        is built (or fails) now rather than at the first learning phase; changes nothing."""
+        k, obs_dim = self.theta.shape[0], self.layout.sizes[0]
+
+        def zeros(*shape: int, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+            return torch.zeros(k, batch_size, *shape, dtype=dtype, device=self.device)
+
+        # distinct tensors: the compiled graph is specialised to which inputs alias each other
+        batch = {"obs": zeros(obs_dim), "next_obs": zeros(obs_dim), "reward": zeros(), "done": zeros(),
+                 "action": zeros(dtype=torch.int64)}
+        scratch = {name: value.clone() for name, value in self.tensors.items()}
+        with torch.no_grad():
+            self.step_fn(self.rules, scratch, self.hyper, batch, torch.zeros(k, dtype=torch.bool, device=self.device))
 
     def step(self, batch: dict[str, torch.Tensor], mask: np.ndarray) -> np.ndarray:
-        """One gradient step for the agents where ``mask`` ``(K,)`` is true.
-
-        Returns the loss per agent ``(K,)`` (NaN where masked). Agents whose loss or
-        gradient is not finite, or whose loss exceeds ``divergence_loss``, are added to
-        :attr:`diverged` and left unchanged.
-        """
-        mask = mask & ~self.diverged
-        # no target network (target_update 0): bootstrap from the online weights
-        bootstrap_layers = self._target_layers
-        if self._no_target.all():
-            bootstrap_layers = self._online_layers
-        elif (mask & self._no_target).any():
-            self.sync_target(mask & self._no_target)
-        q = self.layout.forward(self._online_layers, batch["obs"])
-        q_taken = q.gather(2, batch["action"].unsqueeze(2)).squeeze(2)
-        with torch.no_grad():
-            next_target = self.layout.forward(bootstrap_layers, batch["next_obs"])
-            next_online = self.layout.forward(self._online_layers, batch["next_obs"]) if self.double else None
-            y = td_targets(batch["reward"], batch["done"], self.gamma, next_target, next_online)
-        loss = td_loss(q_taken, y, self.loss_kind)
-        weight = torch.as_tensor(mask, dtype=loss.dtype, device=self.device)
-        grads = torch.autograd.grad((loss * weight).sum(), self.params)
-        grad = torch.cat([g.flatten(1) for g in grads], dim=1)  # (K, P), theta's layout
-        norm = grad.norm(dim=1)  # (K,): not finite when any element is not
-        loss_np = loss.detach().cpu().numpy().astype(np.float64)
-        finite = np.isfinite(loss_np) & np.isfinite(norm.cpu().numpy()) & (loss_np <= self.loss_limit)
-        self.diverged |= mask & ~finite
-        mask = mask & finite
-        if mask.any():
-            self._adam(grad, norm, mask)
-        loss_np[~mask] = np.nan
-        return loss_np
-
-    def _adam(self, grad: torch.Tensor, norm: torch.Tensor, mask: np.ndarray) -> None:
-        """Per-agent gradient clipping, then Adam (``torch.optim.Adam``'s fused kernel, the
-        same arithmetic) on the rows in ``mask``; ``norm`` ``(K,)`` is each row's gradient norm.
-
-        Agents with equal (lr, β1, β2, ε) share one kernel call over their rows; the kernel
-        treats each row on its own, so an agent's result never depends on its neighbours."""
-        with torch.no_grad():
-            scale = torch.where(self.max_norm > 0, (self.max_norm / (norm + 1e-6)).clamp(max=1.0), 1.0)
-            grad.mul_(scale.view(-1, 1))
-            self.steps += mask
-            grads = grad.unbind(0)
-            for (lr, beta1, beta2, eps), members in self._adam_groups:
-                rows = [k for k in members if mask[k]]
-                if not rows:
-                    continue
-                adam([self._theta_rows[k] for k in rows], [grads[k] for k in rows],
-                     [self._m_rows[k] for k in rows], [self._v_rows[k] for k in rows], [],
-                     [self._step_counts[k] for k in rows], fused=True, amsgrad=False, beta1=beta1,
-                     beta2=beta2, lr=lr, weight_decay=0.0, eps=eps, maximize=False)
+        """One gradient step (:meth:`learn` with G = 1): ``batch`` ``(K, B, ...)``, ``mask`` ``(K,)``."""
+        return self.learn({name: value.unsqueeze(0) for name, value in batch.items()}, mask[None])[0]
 
     def sync_target(self, mask: np.ndarray) -> None:
         """target ← τ·θ + (1 − τ)·target for agents in ``mask`` (τ = 1: a hard copy)."""
@@ -161,8 +282,7 @@ class Learner:
                 self.target.copy_(self.theta)
                 return
             rows = torch.as_tensor(mask, device=self.device).view(-1, 1)
-            online = self.theta
-            blended = torch.where(self.tau >= 1.0, online, torch.lerp(self.target, online, self.tau))
+            blended = torch.where(self.tau >= 1.0, self.theta, torch.lerp(self.target, self.theta, self.tau))
             self.target.copy_(torch.where(rows, blended, self.target))
 
     def due_for_sync(self, env_steps: np.ndarray) -> np.ndarray:
@@ -172,17 +292,13 @@ class Learner:
 
     def state(self) -> tuple[dict[str, torch.Tensor], dict[str, list]]:
         """Tensors and counters for a checkpoint."""
-        tensors = {"theta": self.theta, "target": self.target, "adam_m": self.m, "adam_v": self.v}
+        tensors = {name: self.tensors[name] for name in CHECKPOINTED}
         return tensors, {"adam_steps": self.steps.tolist(), "diverged": self.diverged.tolist()}
 
     def load_state(self, tensors: dict[str, torch.Tensor], counters: dict[str, list]) -> None:
         """Restore what :meth:`state` returned."""
         with torch.no_grad():
-            self.theta.copy_(tensors["theta"])
-            self.target.copy_(tensors["target"])
-            self.m.copy_(tensors["adam_m"])
-            self.v.copy_(tensors["adam_v"])
-        self.steps = np.asarray(counters["adam_steps"], dtype=np.int64)
-        for count, value in zip(self._step_counts, self.steps.tolist(), strict=True):
-            count.fill_(value)
-        self.diverged = np.asarray(counters["diverged"], dtype=bool)
+            for name in CHECKPOINTED:
+                self.tensors[name].copy_(tensors[name])
+            self.tensors["adam_step"].copy_(torch.as_tensor(counters["adam_steps"], dtype=torch.float32))
+            self.tensors["diverged"].copy_(torch.as_tensor(counters["diverged"], dtype=torch.bool))

@@ -46,20 +46,22 @@ class ReplayMemory:
         self.count[agents] = np.minimum(self.count[agents] + 1, self.capacity)
 
     def sample_indices(self, batch_size: int, seeds: np.ndarray, counters: np.ndarray) -> np.ndarray:
-        """Indices ``(K, batch_size)``, uniform with replacement over each agent's filled slots,
-        drawn from (seed, counter) per agent. When an agent's memory holds exactly
-        ``batch_size`` transitions and is full (the paper's "no replay": the last 32
-        transitions), the batch is those transitions, each once."""
+        """Indices ``(*counters.shape, batch_size)``, uniform with replacement over each agent's
+        filled slots, drawn from (seed, counter) per agent; ``counters`` is ``(K,)``, or
+        ``(G, K)`` for G batches at once. When an agent's memory holds exactly ``batch_size``
+        transitions and is full (the paper's "no replay": the last 32 transitions), the batch is
+        those transitions, each once."""
         filled = np.maximum(self.count, 1)
-        idx = rng.integers(filled[:, None], seeds[:, None], rng.REPLAY, counters[:, None],
-                           np.arange(batch_size)[None, :])
+        idx = rng.integers(filled[:, None], seeds[:, None], rng.REPLAY, counters[..., None],
+                           np.arange(batch_size))
         if batch_size == self.capacity:
             whole = self.count == self.capacity
-            idx[whole] = np.arange(batch_size)
+            idx[..., whole, :] = np.arange(batch_size)
         return idx
 
     def sample(self, idx: np.ndarray) -> dict[str, torch.Tensor]:
-        """Gather a batch: obs/next_obs ``(K, B, obs_dim)``, action/reward/done ``(K, B)``."""
+        """Gather batches for indices ``(..., K, B)``: obs/next_obs ``(..., K, B, obs_dim)``,
+        action/reward/done ``(..., K, B)``."""
         cols = torch.as_tensor(idx, device=self._rows.device)
         rows = self._rows[:, None]
         return {name: getattr(self, name)[rows, cols] for name in BUFFERS}

@@ -60,6 +60,39 @@ class Layout:
                 x = torch.relu(x)
         return x
 
+    def forward_cached(self, layers: list[tuple[torch.Tensor, torch.Tensor]],
+                       x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """Like :meth:`forward`, also returning each layer's input ``[(K, B, in), ...]`` (the
+        observations, then each hidden layer's ReLU output), which :meth:`backward` needs."""
+        inputs = []
+        for i, (weight, bias) in enumerate(layers):
+            inputs.append(x)
+            x = torch.baddbmm(bias, x, weight)
+            if i < len(layers) - 1:
+                x = torch.relu(x)
+        return x, inputs
+
+    def backward(self, layers: list[tuple[torch.Tensor, torch.Tensor]], inputs: list[torch.Tensor],
+                 grad_out: torch.Tensor) -> torch.Tensor:
+        """Gradient ``(K, P)`` of a loss with respect to ``theta``, in theta's layout, given
+        ``grad_out`` ``(K, B, n_actions)`` = ∂loss/∂output and the layer inputs from
+        :meth:`forward_cached`: backpropagation through the stack, written out.
+
+        For layer i, z = x·W + b: ∂W = xᵀ·∂z (one ``bmm``), ∂b = Σ_B ∂z, and ∂x = ∂z·Wᵀ, which
+        through the ReLU that made x (x = relu(z′)) gives ∂z′ = ∂x where x > 0, else 0.
+        """
+        grads: list[torch.Tensor] = []
+        grad_z = grad_out
+        for i in range(len(layers) - 1, -1, -1):
+            weight, _ = layers[i]
+            x = inputs[i]
+            grads.append(grad_z.sum(dim=1))                              # ∂b (K, out)
+            grads.append(torch.bmm(x.transpose(1, 2), grad_z).flatten(1))  # ∂W (K, in·out)
+            if i > 0:
+                grad_z = torch.bmm(grad_z, weight.transpose(1, 2)) * (x > 0)
+        grads.reverse()  # W0, b0, W1, b1, ...: theta's order
+        return torch.cat(grads, dim=1)
+
     def from_linear(self, weights: Sequence[torch.Tensor], biases: Sequence[torch.Tensor]) -> torch.Tensor:
         """One row ``(P,)`` from ``nn.Linear`` weights ``(out, in)`` and biases ``(out,)``."""
         row = torch.empty(self.size)

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from lunar_dqn import rng, rundir
+from lunar_dqn import rng, rundir, runtime
 from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint, save_model
 from lunar_dqn.config import Config, check_population
 from lunar_dqn.devices import flush_denormals, release_free_memory, resolve_device
@@ -129,6 +129,8 @@ class Trainer:
         info = probe_env(first.env_id, first.env_kwargs)  # validates before anything is written
         self.n_actions = info.n_actions
         self.device, self.device_note = resolve_device(first.device, first.hidden_sizes, k)
+        runtime.apply_threads()
+        self.compiled, self.compile_note = runtime.resolve_compile(configs, self.device)
         self.fresh = fresh
         if fresh:
             rundir.prepare_new(run_dir)
@@ -140,7 +142,8 @@ class Trainer:
         if not fresh and not (run_dir / rundir.CHECKPOINT).exists():
             raise RunDirError(f"{run_dir} has no checkpoint to resume from; start it again with `lunar-dqn train`")
         self.layout = Layout((info.obs_dim, *first.hidden_sizes, info.n_actions))
-        self.learner = Learner(self.layout, configs, self.device)
+        self.learner = Learner(self.layout, configs, self.device, runtime.step_function(self.compiled))
+        self.compile_s = self._warm_up() if self.compiled else 0.0
         self.memory = ReplayMemory(k, first.memory_size, info.obs_dim, self.device)
         self.schedule = EpsilonSchedule(configs)
         self.seeds = np.array([c.seed for c in configs], dtype=np.int64)
@@ -171,6 +174,21 @@ class Trainer:
         self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs])
         self._evaluator: Evaluator | None = None
         self._stop_signal: int | None = None
+
+    def _warm_up(self) -> float:
+        """Build the compiled step now; seconds it took. Under ``compile: auto`` a build that fails
+        falls back to the eager step with a note; under ``on`` it is an error."""
+        began = time.monotonic()
+        try:
+            self.learner.warm_up(self.configs[0].batch_size)
+        except Exception as exc:  # the toolchain failed (compiler, headers, ...): eager is always there
+            reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
+            if self.configs[0].compile == "on":
+                raise ConfigError(f"compile=on but torch.compile failed ({reason}); use --set compile=off") from None
+            self.compiled = False
+            self.learner.step_fn = runtime.step_function(False)
+            self.compile_note = f"compile auto: running eager, since torch.compile failed ({reason})"
+        return time.monotonic() - began
 
     # ----------------------------------------------------------------------------------------
     def run(self, progress: ProgressFn | None) -> TrainResult:
@@ -232,7 +250,7 @@ class Trainer:
         if self._evaluator is not None:
             self._evaluator.close()
         self.lock.release()
-        notes = [self.device_note] if self.device_note else []
+        notes = [note for note in (self.device_note, self.compile_note) if note]
         return TrainResult(self.run_dir, self.configs, tests, self.learner.diverged.tolist(), interrupted,
                            self.env_steps.tolist(), self.episodes.tolist(),
                            self.wall_offset + time.monotonic() - started, notes)
@@ -276,14 +294,15 @@ class Trainer:
                & (self.env_steps % self.train_every == 0))
         if not due.any():
             return
-        for g in range(int(self.gradient_steps[due].max())):
-            mask = due & (self.gradient_steps > g)
-            idx = self.memory.sample_indices(self.memory_batch, self.seeds, self.updates)
-            self.updates += mask
-            loss = self.learner.step(self.memory.sample(idx), mask)
-            ok = mask & np.isfinite(loss)
-            self.loss_sum[ok] += loss[ok]
-            self.loss_n[ok] += 1
+        # all of this phase's batches at once: step g of agent k draws with counter updates[k] + g
+        steps = int(self.gradient_steps[due].max())
+        mask = due & (self.gradient_steps > np.arange(steps)[:, None])  # (G, K)
+        idx = self.memory.sample_indices(self.memory_batch, self.seeds, self.updates + np.arange(steps)[:, None])
+        self.updates += mask.sum(axis=0)
+        loss = self.learner.learn(self.memory.sample(idx), mask)  # (G, K)
+        ok = np.isfinite(loss)
+        self.loss_sum += np.where(ok, loss, 0.0).sum(axis=0)
+        self.loss_n += ok.sum(axis=0)
 
     def _end_episode(self, k: int, epsilon: float, started: float) -> None:
         reward, length = float(self.envs.ret[k]), int(self.envs.length[k])
@@ -405,6 +424,7 @@ class Trainer:
                    "best_theta": self.best_theta}
         state = {
             "learner": learner_counters,
+            "compiled": self.compiled,
             "memory": memory_counters,
             "env_steps": self.env_steps.tolist(),
             "episodes": self.episodes.tolist(),
@@ -435,6 +455,16 @@ class Trainer:
                 raise RunDirError(f"{self.run_dir}: the checkpoint's {name} has shape {found} but config.yaml "
                                   f"describes {tuple(shape)}; config.yaml was edited or comes from another run")
         self.learner.load_state(tensors, state["learner"])
+        if state.get("compiled", False) != self.compiled:  # resume exactly: the checkpoint's way of stepping
+            self.compiled = bool(state.get("compiled", False))
+            self.learner.step_fn = runtime.step_function(self.compiled)
+            self.compile_note = ""
+            problem = runtime.compile_works(self.device.type) if self.compiled else ""
+            if self.compiled and not problem:
+                self.compile_s = self._warm_up()
+            if problem or self.compiled != state["compiled"]:
+                raise RunDirError(f"{self.run_dir} was trained with a compiled gradient step, but "
+                                  f"{problem or self.compile_note}; resume it where torch.compile works")
         self.memory.load_state({n: tensors[f"memory_{n}"] for n in ("obs", "action", "reward", "next_obs", "done")},
                                state["memory"])
         self.env_steps = np.asarray(state["env_steps"], dtype=np.int64)

@@ -1,0 +1,111 @@
+"""Microseconds per gradient step, side by side in one run: the learner of a baseline commit (the
+eager step before the compiled learner), today's step eager, and today's step compiled
+(``torch.compile``). Cases: the ``default`` preset at K = 1 and the ``paper`` preset at K = 1, 6,
+12, 24 (K agents per population, 256/128). The three are measured in alternating rounds on the
+same batches, so the machine's load falls on all alike; each figure is the median over rounds.
+Appends the table to docs/benchmarks.md.
+
+    python benchmarks/learner_step.py --baseline e4f4e36
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import date
+from pathlib import Path
+
+import numpy as np
+import torch
+from _report import command_line, publish
+
+import lunar_dqn
+from lunar_dqn import runtime
+from lunar_dqn.devices import flush_denormals
+from lunar_dqn.learner import Learner
+from lunar_dqn.networks import Layout
+
+ROOT = Path(__file__).resolve().parent.parent
+CASES = [("default", 1), ("paper", 1), ("paper", 6), ("paper", 12), ("paper", 24)]
+
+
+def baseline_learner(commit: str) -> type:
+    """The ``Learner`` class of ``src/lunar_dqn/learner.py`` at ``commit``, imported from git."""
+    source = subprocess.run(["git", "show", f"{commit}:src/lunar_dqn/learner.py"], cwd=ROOT, check=True,
+                            capture_output=True, text=True).stdout
+    path = Path(tempfile.mkdtemp()) / "baseline_learner.py"
+    path.write_text(source)
+    spec = importlib.util.spec_from_file_location("baseline_learner", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.Learner
+
+
+def batches(k: int, size: int, count: int) -> list[dict[str, torch.Tensor]]:
+    """``count`` random LunarLander-shaped batches ``(K, B, ...)``."""
+    gen = torch.Generator().manual_seed(0)
+    return [{"obs": torch.randn(k, size, 8, generator=gen), "next_obs": torch.randn(k, size, 8, generator=gen),
+             "action": torch.randint(0, 4, (k, size), generator=gen), "reward": torch.randn(k, size, generator=gen),
+             "done": (torch.rand(k, size, generator=gen) < 0.05).float()} for _ in range(count)]
+
+
+def per_step_us(learner, data: list[dict[str, torch.Tensor]], steps: int) -> float:
+    """Mean µs of ``learner.step`` over ``steps`` calls (after 5 unmeasured ones)."""
+    mask = np.ones(data[0]["obs"].shape[0], dtype=bool)
+    for i in range(5):
+        learner.step(data[i % len(data)], mask)
+    began = time.perf_counter()
+    for i in range(steps):
+        learner.step(data[i % len(data)], mask)
+    return (time.perf_counter() - began) / steps * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--baseline", default="e4f4e36", help="git commit whose eager learner is the baseline")
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--steps", type=int, default=200, help="gradient steps per measurement")
+    parser.add_argument("--no-docs", action="store_true", help="print only")
+    args = parser.parse_args()
+    runtime.apply_threads()
+    old_learner = baseline_learner(args.baseline)
+    lines = []
+    with flush_denormals():
+        for preset, k in CASES:
+            config = lunar_dqn.make_config(preset)
+            configs = [config.replace(seed=i) for i in range(k)]
+            layout = Layout((8, *config.hidden_sizes, 4))
+            data = batches(k, config.batch_size, 8)
+            began = time.monotonic()
+            compiled = Learner(layout, configs, step_fn=runtime.step_function(True))
+            compiled.warm_up(config.batch_size)
+            build_s = time.monotonic() - began
+            learners = {"baseline": old_learner(layout, configs), "eager": Learner(layout, configs),
+                        "compiled": compiled}
+            times: dict[str, list[float]] = {name: [] for name in learners}
+            for _ in range(args.rounds):
+                for name, learner in learners.items():
+                    times[name].append(per_step_us(learner, data, max(args.steps // k, 20)))
+            med = {name: float(np.median(t)) for name, t in times.items()}
+            lines.append(f"| {preset} | {k} | {config.batch_size} | {med['baseline']:,.0f} | {med['eager']:,.0f} | "
+                         f"{med['compiled']:,.0f} | {med['baseline'] / med['compiled']:.2f}x | "
+                         f"{med['baseline'] / med['eager']:.2f}x | {build_s:.1f} s |")
+            print(lines[-1], flush=True)
+    block = (f"\n## Learner step, eager and compiled ({date.today().isoformat()})\n\n"
+             f"Command: `{command_line()}`  \n"
+             f"Machine: {platform.machine()}, {torch.get_num_threads()} thread, torch {torch.__version__}; "
+             f"baseline = `Learner.step` at commit {args.baseline}; median of {args.rounds} alternating rounds.\n\n"
+             "| preset | K | batch | baseline µs/step | eager µs/step | compiled µs/step | compiled speed-up | "
+             "eager speed-up | build (warm-up) |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n"
+             + "\n".join(lines) + "\n")
+    publish(block, write=not args.no_docs)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

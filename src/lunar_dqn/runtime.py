@@ -1,0 +1,124 @@
+"""Run-time settings the library owns, so that the Python API, the CLI and every worker process run
+alike: torch threads, denormal flushing (:mod:`lunar_dqn.devices`) and ``torch.compile``.
+
+- **Threads**: one torch thread per process unless told otherwise (:func:`set_threads`, or the
+  ``OMP_NUM_THREADS`` environment variable). A small MLP's operations are too short to split, and a
+  second thread only contends with the environment and other runs for the cores: two threads on two
+  busy cores once made a small training 35× slower.
+- **Compile**: the gradient step (:func:`lunar_dqn.learner.gradient_step`) runs through
+  ``torch.compile`` (inductor: C++ on the CPU, Triton on a GPU) when the config says ``compile: on``,
+  or ``auto`` where inductor works here and the budget is long enough to repay the compile. The
+  compiled kernels are cached on disk (``TORCHINDUCTOR_CACHE_DIR``, default
+  ``~/.cache/lunar-dqn/inductor``), so a second start skips the C++ build.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+import os
+import shutil
+import sysconfig
+from collections.abc import Sequence
+from pathlib import Path
+
+import torch
+
+from lunar_dqn.config import Config
+from lunar_dqn.errors import ConfigError
+from lunar_dqn.learner import StepFn, gradient_step
+
+_threads: int | None = None
+
+# `compile: auto` compiles when an agent's budget holds at least this many gradient steps: a cold
+# compile costs 10-30 s here and saves about 0.3-0.5 ms a step (docs/benchmarks.md, learner step)
+COMPILE_PAYS_AFTER = 30_000
+EPISODE_STEPS_GUESS = 300  # env steps per episode, to size an episode budget (LunarLander: 200-1000)
+
+
+def set_threads(count: int | None) -> None:
+    """Use ``count`` torch threads in this process from now on (``None``: back to the default,
+    ``OMP_NUM_THREADS`` or 1)."""
+    global _threads
+    if count is not None and count < 1:
+        raise ConfigError(f"threads={count} is invalid: expected at least 1")
+    _threads = count
+    apply_threads()
+
+
+def threads() -> int:
+    """The number of torch threads the library uses: :func:`set_threads`, else ``OMP_NUM_THREADS``, else 1."""
+    if _threads is not None:
+        return _threads
+    env = os.environ.get("OMP_NUM_THREADS", "")
+    return int(env) if env.isdigit() and int(env) >= 1 else 1
+
+
+def apply_threads() -> None:
+    """Set torch's intra-op threads to :func:`threads` (called when training or evaluating starts)."""
+    if torch.get_num_threads() != threads():
+        torch.set_num_threads(threads())
+
+
+def _prepare_compile() -> None:
+    import torch._inductor.config  # noqa: F401  (slow: only when compiling)
+
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "lunar-dqn" / "inductor"
+    os.environ.setdefault("TORCHINDUCTOR_CACHE_DIR", str(cache))
+    # one graph per population shape (K, network, batch): an experiment's worker meets many
+    torch._dynamo.config.recompile_limit = max(torch._dynamo.config.recompile_limit, 64)
+    # trust the CPU's reported vector ISA instead of test-building a module per ISA at every
+    # start (about 3 s of each warm start here); TORCHINDUCTOR_VEC_ISA_OK=0 restores the check
+    if "TORCHINDUCTOR_VEC_ISA_OK" not in os.environ:
+        torch._inductor.config.cpp.vec_isa_ok = True
+
+
+@functools.cache
+def compile_works(device: str = "cpu") -> str:
+    """``""`` where inductor has what it builds with (a C++ compiler and the Python headers; Triton
+    on a GPU), else why not, in one line. A build that still fails is caught when the step is
+    first compiled (:meth:`lunar_dqn.learner.Learner.warm_up`)."""
+    compiler = os.environ.get("CXX") or shutil.which("c++") or shutil.which("g++") or shutil.which("clang++")
+    if not compiler:
+        return "torch.compile needs a C++ compiler and none was found (install gcc)"
+    if not (Path(sysconfig.get_paths()["include"]) / "Python.h").exists():
+        return "torch.compile needs the Python headers (Python.h), which are not installed"
+    if device == "cuda" and importlib.util.find_spec("triton") is None:
+        return "torch.compile on a GPU needs Triton, which is not installed"
+    return ""
+
+
+def gradient_steps_in_budget(config: Config) -> int:
+    """About how many gradient steps one agent's budget holds."""
+    kind, amount = config.budget
+    env_steps = amount if kind == "env_steps" else amount * EPISODE_STEPS_GUESS
+    return max(env_steps - config.learning_starts, 0) // config.train_every * config.gradient_steps
+
+
+def resolve_compile(configs: Sequence[Config], device: torch.device) -> tuple[bool, str]:
+    """Whether to compile the gradient step for this population, and a one-line note when
+    ``auto`` runs eager although compiling would pay."""
+    requested = configs[0].compile
+    if requested == "off":
+        return False, ""
+    if requested == "auto" and max(gradient_steps_in_budget(c) for c in configs) < COMPILE_PAYS_AFTER:
+        return False, ""
+    problem = compile_works(device.type)
+    if problem and requested == "on":
+        raise ConfigError(f"compile=on but {problem}; or use --set compile=off")
+    if problem:
+        return False, f"compile auto: running eager, since {problem}"
+    return True, ""
+
+
+@functools.cache
+def compiled_step() -> StepFn:
+    """:func:`lunar_dqn.learner.gradient_step` through ``torch.compile`` (static shapes: one graph
+    per population shape, built once and cached on disk)."""
+    _prepare_compile()
+    return torch.compile(gradient_step, dynamic=False, fullgraph=True)
+
+
+def step_function(compiled: bool) -> StepFn:
+    """The gradient step to train with: compiled, or the plain function."""
+    return compiled_step() if compiled else gradient_step
