@@ -49,6 +49,8 @@ class Progress:
     steps_per_s: float       # environment steps per second, all agents, since (re)start
     unit: str                # the budget's unit: "episode" or "step"
     phase: str = "train"     # "train" or "test"
+    test_done: int = 0       # final test: episodes played so far, all tested agents
+    test_total: int = 0      # final test: episodes to play, all tested agents (0 while training)
 
 
 @dataclass
