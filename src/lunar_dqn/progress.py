@@ -1,0 +1,240 @@
+"""Progress on the terminal: one display for training, the final test, experiments and tuning.
+
+:class:`ProgressDisplay` shows ``done / total`` of one phase with the elapsed time, an estimate of
+the time left and a few caller-given numbers (the *postfix*). On a terminal it is a tqdm bar; when
+the stream is not a terminal (``| tee``, a log file, a CI job) it writes a plain line every
+``every`` seconds instead, so that a redirected run is not silent for minutes. The display never
+computes a rate of its own: a caller that wants one passes it in the postfix, so it shows once.
+
+:class:`TrainingProgress` feeds :class:`lunar_dqn.train.Progress` updates to it: a bar over the
+budget while training, then one over the final test's episodes.
+
+Only front ends (the CLI, the experiment runner) create displays; the library proper never prints.
+
+Example::
+
+    with ProgressDisplay(total=50, unit="trial", desc="tune") as bar:
+        for i in range(50):
+            ...
+            bar.update(i + 1, {"best": 231.4})
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Mapping
+from typing import IO, Any
+
+PLAIN_EVERY_S = 10.0  # seconds between plain lines when the stream is not a terminal
+
+
+def format_duration(seconds: float) -> str:
+    """``75`` → ``"1:15"``, ``3725`` → ``"1:02:05"``; ``"?"`` for an unknown duration."""
+    if seconds != seconds or seconds in (float("inf"), float("-inf")) or seconds < 0:
+        return "?"
+    s = int(round(seconds))
+    h, rest = divmod(s, 3600)
+    m, s = divmod(rest, 60)
+    return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
+
+
+def format_postfix(postfix: Mapping[str, Any] | None) -> str:
+    """``{"ep": 52, "mean100": -180.26}`` → ``"ep 52 mean100 -180.3"`` (ints with thousands
+    separators, floats to 4 significant digits, anything else as ``str``)."""
+    if not postfix:
+        return ""
+    parts = []
+    for key, value in postfix.items():
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            text = str(value)
+        elif isinstance(value, int):
+            text = f"{value:,}"
+        else:
+            text = f"{value:.4g}" if abs(value) < 1e4 else f"{value:,.0f}"
+        parts.append(f"{key} {text}")
+    return " ".join(parts)
+
+
+class ProgressDisplay:
+    """Progress of one phase on ``stream`` (stderr by default): a tqdm bar on a terminal, a plain
+    line every ``every`` seconds otherwise, nothing when ``enabled`` is false.
+
+    Args:
+        total: the whole phase in ``unit`` (e.g. 120_000 steps, 40 trials).
+        unit: what is counted, singular ("step", "episode", "run", "trial"); shown pluralised.
+        enabled: false → the display does nothing (``--no-progress``).
+        desc: a short name of the phase shown first ("train", "test").
+        decimals: decimals of ``done`` (1 where it is fractional, e.g. runs partly trained).
+        every: seconds between plain lines when ``stream`` is not a terminal.
+        stream: where to write; ``sys.stderr`` (looked up when first needed) by default.
+        clock: seconds, monotonic (for tests).
+
+    The estimate of the time left is (time since the first update) × (left / done since then).
+    """
+
+    def __init__(self, total: float, unit: str, enabled: bool = True, *, desc: str = "", decimals: int = 0,
+                 every: float = PLAIN_EVERY_S, stream: IO[str] | None = None,
+                 clock: Callable[[], float] = time.monotonic):
+        self.total, self.unit, self.enabled, self.desc = total, unit, enabled, desc
+        self.decimals, self.every, self.clock = decimals, every, clock
+        self._stream = stream
+        self._bar: Any = None
+        self._tty: bool | None = None
+        self._first: tuple[float, float] | None = None  # (time, done) at the first update
+        self._last_line = -float("inf")
+        self._pending = False      # an update not yet written as a plain line
+        self.done = 0.0
+        self.postfix: dict[str, Any] = {}
+
+    # -- public API ---------------------------------------------------------------------------
+    def update(self, done: float, postfix: Mapping[str, Any] | None = None) -> None:
+        """Set the progress to ``done`` (absolute, in ``unit``) and the numbers shown beside it."""
+        if not self.enabled:
+            return
+        now = self.clock()
+        if self._first is None:
+            self._first = (now, float(done))
+        self.done = float(done)
+        if postfix is not None:
+            self.postfix = dict(postfix)
+        if self.tty:
+            self._update_bar()
+        else:
+            self._pending = True
+            if now - self._last_line >= self.every:
+                self._write_line(now)
+
+    def close(self) -> None:
+        """End the phase: the bar stays on screen; a last plain line if there was news since."""
+        if not self.enabled:
+            return
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+        elif self._pending and self._tty is False:
+            self._write_line(self.clock())
+
+    def __enter__(self) -> ProgressDisplay:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def stream(self) -> IO[str]:
+        return self._stream if self._stream is not None else sys.stderr
+
+    @property
+    def tty(self) -> bool:
+        """Whether the stream is a terminal (decided once, at the first update)."""
+        if self._tty is None:
+            isatty = getattr(self.stream, "isatty", None)
+            try:
+                self._tty = bool(isatty()) if isatty is not None else False
+            except ValueError:  # a closed stream
+                self._tty = False
+        return self._tty
+
+    def eta_s(self, now: float | None = None) -> float:
+        """Seconds left at the pace since the first update (NaN before any progress)."""
+        if self._first is None:
+            return float("nan")
+        now = self.clock() if now is None else now
+        t0, d0 = self._first
+        moved, left = self.done - d0, max(self.total - self.done, 0.0)
+        if left == 0:
+            return 0.0
+        if moved <= 0 or now <= t0:
+            return float("nan")
+        return (now - t0) * left / moved
+
+    def line(self, now: float | None = None) -> str:
+        """The plain progress line, e.g. ``train: 12,000/120,000 steps (10%), 0:21 elapsed, about
+        3:09 left | ep 52 mean100 -180.3``."""
+        now = self.clock() if now is None else now
+        elapsed = now - self._first[0] if self._first is not None else 0.0
+        share = f" ({100 * self.done / self.total:.0f}%)" if self.total else ""
+        head = f"{self.desc}: " if self.desc else ""
+        text = (f"{head}{self._count(self.done)}/{self._count(self.total)} {self._units()}{share}, "
+                f"{format_duration(elapsed)} elapsed, about {format_duration(self.eta_s(now))} left")
+        post = format_postfix(self.postfix)
+        return f"{text} | {post}" if post else text
+
+    # -- internals ----------------------------------------------------------------------------
+    def _units(self) -> str:
+        return self.unit if self.total == 1 else f"{self.unit}s"
+
+    def _count(self, x: float) -> str:
+        return f"{x:,.{self.decimals}f}"
+
+    def _write_line(self, now: float) -> None:
+        self._last_line = now
+        self._pending = False
+        print(self.line(now), file=self.stream, flush=True)
+
+    def _update_bar(self) -> None:
+        if self._bar is None:
+            from tqdm import tqdm
+
+            n = f"{{n:,.{self.decimals}f}}/{{total:,.0f}}"
+            head = "{desc}: " if self.desc else ""
+            self._bar = tqdm(total=self.total, initial=self.done, unit=self.unit, desc=self.desc or None,
+                             file=self.stream, dynamic_ncols=True, smoothing=0.1,
+                             bar_format=f"{head}{{percentage:3.0f}}%|{{bar}}| {n} {self._units()} "
+                                        "[{elapsed}<{remaining}{postfix}]")
+        delta = self.done - self._bar.n
+        self._bar.set_postfix_str(format_postfix(self.postfix), refresh=False)
+        if delta >= 0:
+            self._bar.update(delta)  # tqdm refreshes at most every 0.1 s
+        else:
+            self._bar.n = self.done
+            self._bar.refresh()
+
+
+class TrainingProgress:
+    """A callback for ``train(..., progress=)`` / ``resume``: a bar over the budget while training,
+    then one over the final test's episodes (``Progress.phase == "test"``).
+
+    Args:
+        enabled: false → shows nothing.
+        stream, every, clock: as for :class:`ProgressDisplay`.
+    """
+
+    def __init__(self, enabled: bool = True, *, stream: IO[str] | None = None, every: float = PLAIN_EVERY_S,
+                 clock: Callable[[], float] = time.monotonic):
+        self.enabled, self.stream, self.every, self.clock = enabled, stream, every, clock
+        self.display: ProgressDisplay | None = None
+        self.phase: str | None = None
+
+    def __call__(self, p: Any) -> None:
+        """Show one :class:`lunar_dqn.train.Progress`."""
+        if not self.enabled:
+            return
+        if p.phase == "test":
+            total, done, unit = getattr(p, "test_total", 0), getattr(p, "test_done", 0), "test episode"
+            postfix: dict[str, Any] = {}
+        else:
+            total, done, unit = p.total_units, p.done_units, p.unit
+            postfix = {"ep": p.episodes} if p.unit == "step" else {"steps": p.env_steps}
+            postfix.update({"mean100": round(p.mean_reward, 1), "eps": round(p.epsilon, 3),
+                            "steps/s": round(p.steps_per_s)})
+        if p.phase != self.phase:
+            if self.display is not None:
+                self.display.close()
+            self.phase = p.phase
+            self.display = ProgressDisplay(max(total, 1), unit, desc=p.phase, every=self.every,
+                                           stream=self.stream, clock=self.clock)
+        assert self.display is not None
+        self.display.update(done, postfix)
+
+    def close(self) -> None:
+        if self.display is not None:
+            self.display.close()
+            self.display = None
+
+    def __enter__(self) -> TrainingProgress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,89 @@
+"""The one progress display: plain lines off a terminal, an ETA, the test phase, the rate once."""
+
+from __future__ import annotations
+
+import io
+
+from lunar_dqn.progress import ProgressDisplay, TrainingProgress, format_duration
+from lunar_dqn.train import Progress
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+class Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_plain_lines_every_few_seconds_when_not_a_terminal():
+    out, clock = io.StringIO(), Clock()
+    bar = ProgressDisplay(1000, "step", desc="train", every=5, stream=out, clock=clock)
+    bar.update(0, {"ep": 0})
+    for i in range(1, 20):          # 19 updates half a second apart: 9.5 s
+        clock.t += 0.5
+        bar.update(50 * i, {"ep": i})
+    bar.close()
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 3, lines   # at 0 s, at 5 s, and the last state at close
+    assert lines[0].startswith("train: 0/1,000 steps (0%)")
+    assert lines[1].startswith("train: 500/1,000 steps (50%), 0:05 elapsed, about 0:05 left | ep 10")
+    assert lines[-1].startswith("train: 950/1,000 steps (95%)")
+
+
+def test_eta_from_the_pace_since_the_first_update():
+    out, clock = io.StringIO(), Clock()
+    bar = ProgressDisplay(1000, "step", every=0, stream=out, clock=clock)
+    bar.update(200)
+    clock.t += 10
+    bar.update(400)                 # 200 steps in 10 s, 600 left: 30 s
+    assert bar.eta_s() == 30
+    assert "0:10 elapsed, about 0:30 left" in out.getvalue().splitlines()[-1]
+
+
+def test_disabled_writes_nothing():
+    out = io.StringIO()
+    with ProgressDisplay(10, "trial", enabled=False, stream=out, every=0) as bar:
+        bar.update(5, {"best": 1.0})
+    assert out.getvalue() == ""
+
+
+def test_terminal_bar_shows_eta_and_the_rate_once():
+    out = Tty()
+    with ProgressDisplay(1000, "step", desc="train", stream=out) as bar:
+        bar.update(500, {"steps/s": 250})
+    text = out.getvalue()
+    assert "500/1,000 steps" in text and "<" in text      # elapsed<remaining
+    assert text.count("/s") == text.count("steps/s 250") >= 1  # no tqdm rate beside ours
+
+
+def _progress(phase: str, **kw) -> Progress:
+    base = dict(episodes=3, env_steps=300, done_units=300, total_units=1000, mean_reward=-150.0,
+                epsilon=0.5, steps_per_s=120.0, unit="step", phase=phase)
+    base.update(kw)
+    return Progress(**base)
+
+
+def test_training_progress_shows_the_final_test_too():
+    out, clock = io.StringIO(), Clock()
+    with TrainingProgress(stream=out, every=0, clock=clock) as show:
+        show(_progress("train"))
+        clock.t += 1
+        show(_progress("test", test_done=0, test_total=200))
+        clock.t += 1
+        show(_progress("test", test_done=100, test_total=200))
+    lines = out.getvalue().splitlines()
+    assert lines[0].startswith("train: 300/1,000 steps")
+    assert lines[0].count("/s") == 1 and "steps/s 120" in lines[0]
+    assert any(line.startswith("test: 100/200 test episodes (50%)") for line in lines)
+
+
+def test_format_duration():
+    assert format_duration(75) == "1:15"
+    assert format_duration(3725) == "1:02:05"
+    assert format_duration(float("nan")) == "?"
