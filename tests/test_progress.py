@@ -87,3 +87,14 @@ def test_format_duration():
     assert format_duration(75) == "1:15"
     assert format_duration(3725) == "1:02:05"
     assert format_duration(float("nan")) == "?"
+
+
+def test_training_reports_the_final_tests_episodes(tiny, tmp_path):
+    import lunar_dqn
+
+    seen: list[Progress] = []
+    lunar_dqn.train(tiny.replace(env_steps=600, test_episodes=4), tmp_path / "run", seeds=2, progress=seen.append)
+    test = [p for p in seen if p.phase == "test"]
+    assert test and test[0].test_done == 0 and test[0].test_total == 2 * 4
+    assert test[-1].test_done == test[-1].test_total == 8
+    assert all(p.test_total == 0 for p in seen if p.phase == "train")

@@ -58,7 +58,8 @@ class Evaluator:
         self.n_actions = int(self.envs[0][0].action_space.n)
 
     def run(self, q_fn: QFunction, seeds: np.ndarray, epsilon: float = 0.0,
-            device: torch.device | str = "cpu", agents: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+            device: torch.device | str = "cpu", agents: np.ndarray | None = None,
+            on_episode: Callable[[int, int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Play one episode per seed for every agent.
 
         Args:
@@ -66,6 +67,7 @@ class Evaluator:
             seeds: reset seeds ``(N,)``; every agent plays all N.
             epsilon: probability of a uniformly random action at each step.
             agents: bool ``(K,)``, the agents to evaluate (others get NaN); all by default.
+            on_episode: called with (episodes finished, episodes in all) after each episode.
 
         Returns:
             rewards ``(K, N)`` (episode returns) and lengths ``(K, N)`` (steps).
@@ -79,6 +81,7 @@ class Evaluator:
         step = np.zeros((k_all, slots), dtype=np.int64)
         ret = np.zeros((k_all, slots))
         queue = np.zeros(k_all, dtype=np.int64)  # next episode to hand out, per agent
+        finished, in_all = 0, n * int(wanted.sum())
 
         def assign(k: int, s: int) -> None:
             if not wanted[k] or queue[k] >= n:
@@ -106,6 +109,9 @@ class Evaluator:
                     rewards[k, episode[k, s]] = ret[k, s]
                     lengths[k, episode[k, s]] = step[k, s]
                     assign(k, s)
+                    finished += 1
+                    if on_episode is not None:
+                        on_episode(finished, in_all)
         return rewards, lengths
 
     def close(self) -> None:
@@ -134,11 +140,13 @@ def summarize_test(rewards: np.ndarray, lengths: np.ndarray, epsilon: float, see
 
 def run_test(evaluator: Evaluator, q_fn: QFunction, trials: int, episodes: int, epsilon: float = 0.0,
              seed: int = 0, device: torch.device | str = "cpu",
-             agents: np.ndarray | None = None) -> list[dict[str, Any] | None]:
+             agents: np.ndarray | None = None,
+             on_episode: Callable[[int, int], None] | None = None) -> list[dict[str, Any] | None]:
     """The paper's test: ``trials`` × ``episodes`` episodes per agent on unseen fixed seeds.
-    Returns one summary per agent (None for agents not evaluated)."""
+    Returns one summary per agent (None for agents not evaluated); ``on_episode`` as for
+    :meth:`Evaluator.run`."""
     seeds = test_seeds(trials, episodes, seed)
-    rewards, lengths = evaluator.run(q_fn, seeds.reshape(-1), epsilon, device, agents)
+    rewards, lengths = evaluator.run(q_fn, seeds.reshape(-1), epsilon, device, agents, on_episode)
     out: list[dict[str, Any] | None] = []
     for k in range(evaluator.num_agents):
         if agents is not None and not agents[k]:

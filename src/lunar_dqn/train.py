@@ -8,6 +8,7 @@ per agent; an agent that is done simply stops stepping while the others go on.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import signal
 import time
@@ -242,9 +243,7 @@ class Trainer:
                 signal.signal(sig, handler)
         tests: list[dict[str, Any] | None] = [None] * self.k
         if not interrupted:
-            if progress is not None:
-                progress(self._progress(started, steps_at_start, phase="test"))
-            tests = self._final(started)
+            tests = self._final(started, self._test_progress(progress, started, steps_at_start))
         self.writer.close()
         self.episode_log.close()
         self.eval_log.close()
@@ -385,8 +384,27 @@ class Trainer:
                         (int(self.env_steps.sum()) - steps_at_start) / elapsed,
                         "episode" if self.budget_kind == "episodes" else "step", phase)
 
+    def _test_progress(self, progress: ProgressFn | None, started: float,
+                       steps_at_start: int) -> Callable[[int, int], None] | None:
+        """A callback for the final test's episodes that reports ``phase="test"`` about twice a second."""
+        if progress is None:
+            return None
+        base = self._progress(started, steps_at_start, phase="test")
+        last = [0.0]
+
+        def report(done: int, total: int) -> None:
+            now = time.monotonic()
+            if done == 0 or done == total or now - last[0] > 0.5:
+                last[0] = now
+                progress(dataclasses.replace(base, test_done=done, test_total=total))
+
+        first = self.configs[0]
+        report(0, first.test_trials * first.test_episodes * int((~self.learner.diverged).sum()))
+        return report
+
     # ----------------------------------------------------------------------------------------
-    def _final(self, started: float) -> list[dict[str, Any] | None]:
+    def _final(self, started: float, on_test_episode: Callable[[int, int], None] | None = None
+               ) -> list[dict[str, Any] | None]:
         """Model file, the paper's test for every agent that did not diverge, test.json, plot."""
         first = self.configs[0]
         use_best = (self.best_step >= 0) & first.keep_best
@@ -401,7 +419,7 @@ class Trainer:
 
         ok = ~self.learner.diverged
         tests = run_test(self.evaluator, q_fn, first.test_trials, first.test_episodes,
-                         first.eval_epsilon, 0, self.device, ok) if ok.any() else [None] * self.k
+                         first.eval_epsilon, 0, self.device, ok, on_test_episode) if ok.any() else [None] * self.k
         wall = self.wall_offset + time.monotonic() - started
         agents = []
         for k, test in enumerate(tests):
