@@ -80,7 +80,7 @@ def test_training_progress_shows_the_final_test_too():
     lines = out.getvalue().splitlines()
     assert lines[0].startswith("train: 300/1,000 steps")
     assert lines[0].count("/s") == 1 and "steps/s 120" in lines[0]
-    assert any(line.startswith("test: 100/200 test episodes (50%)") for line in lines)
+    assert any(line.startswith("test: 100/200 episodes (50%)") for line in lines)
 
 
 def test_format_duration():

@@ -14,6 +14,7 @@ import yaml
 
 from lunar_dqn import config as config_mod
 from lunar_dqn.errors import LunarDQNError
+from lunar_dqn.progress import TrainingProgress
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -148,16 +149,16 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if args.seeds is not None and args.seeds < 1:
         raise config_mod.ConfigError(f"--seeds {args.seeds} is invalid: expected at least 1")
     out = args.out or default_run_dir(args.preset or ("custom" if args.config else "default"))
-    with _ProgressBar(not args.no_progress) as bar:
-        result = train(config, out, seeds=args.seeds, progress=bar.update)
+    with TrainingProgress(not args.no_progress) as show:
+        result = train(config, out, seeds=args.seeds, progress=show)
     return _report(result)
 
 
 def _cmd_resume(args: argparse.Namespace) -> int:
     from lunar_dqn.train import resume
 
-    with _ProgressBar(not args.no_progress) as bar:
-        result = resume(args.run_dir, progress=bar.update)
+    with TrainingProgress(not args.no_progress) as show:
+        result = resume(args.run_dir, progress=show)
     return _report(result)
 
 
@@ -244,33 +245,6 @@ def _cmd_config(args: argparse.Namespace) -> int:
         return 0
     print(yaml.safe_dump(_resolve(args).to_dict(), sort_keys=False), end="")
     return 0
-
-
-class _ProgressBar:
-    """A tqdm bar fed by :class:`lunar_dqn.train.Progress` updates."""
-
-    def __init__(self, enabled: bool):
-        self.enabled = enabled and sys.stderr.isatty()
-        self.bar = None
-
-    def __enter__(self) -> _ProgressBar:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self.bar is not None:
-            self.bar.close()
-
-    def update(self, p: Any) -> None:
-        if not self.enabled:
-            return
-        if self.bar is None:
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=p.total_units, unit=p.unit,
-                            dynamic_ncols=True, smoothing=0.1)
-        self.bar.n = p.done_units
-        self.bar.set_postfix_str(f"{p.phase} ep {p.episodes} steps {p.env_steps} mean100 {p.mean_reward:.1f} "
-                                 f"eps {p.epsilon:.3f} {p.steps_per_s:.0f} steps/s", refresh=True)
 
 
 _COMMANDS = {"train": _cmd_train, "evaluate": _cmd_evaluate, "resume": _cmd_resume, "config": _cmd_config,

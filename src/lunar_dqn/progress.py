@@ -212,13 +212,14 @@ class TrainingProgress:
         if not self.enabled:
             return
         if p.phase == "test":
-            total, done, unit = getattr(p, "test_total", 0), getattr(p, "test_done", 0), "test episode"
+            total, done, unit = getattr(p, "test_total", 0), getattr(p, "test_done", 0), "episode"
             postfix: dict[str, Any] = {}
         else:
             total, done, unit = p.total_units, p.done_units, p.unit
             postfix = {"ep": p.episodes} if p.unit == "step" else {"steps": p.env_steps}
-            postfix.update({"mean100": round(p.mean_reward, 1), "eps": round(p.epsilon, 3),
-                            "steps/s": round(p.steps_per_s)})
+            if p.mean_reward == p.mean_reward:  # no NaN before the first episode ends
+                postfix["mean100"] = round(p.mean_reward, 1)
+            postfix.update({"eps": round(p.epsilon, 3), "steps/s": round(p.steps_per_s)})
         if p.phase != self.phase:
             if self.display is not None:
                 self.display.close()

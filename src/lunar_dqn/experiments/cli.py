@@ -149,7 +149,7 @@ def _run(specs: list[Spec], args: argparse.Namespace, report: bool) -> int:
     summary = runner.run_experiments(specs, args.out, seeds=args.seeds, overrides=_overrides(args),
                                      backend=args.backend, workers=args.workers, address=args.address,
                                      population_size=args.population_size,
-                                     progress=not args.no_progress and sys.stderr.isatty())
+                                     progress=not args.no_progress)
     print(f"{args.out}: {len(summary.trained)} runs trained, {len(summary.skipped)} already complete "
           f"({summary.wall_s:.0f} s)")
     if summary.interrupted:

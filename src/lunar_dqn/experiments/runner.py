@@ -35,6 +35,7 @@ from lunar_dqn import rundir
 from lunar_dqn.config import SHARED_FIELDS, Config
 from lunar_dqn.errors import LunarDQNError, RunDirError
 from lunar_dqn.experiments.specs import Run, Spec, SpecError
+from lunar_dqn.progress import ProgressDisplay
 
 MANIFEST = "experiment.yaml"
 RUNS = "runs"
@@ -380,18 +381,14 @@ class _Bar:
     """The whole experiment's progress: runs done (fractional while populations train), env steps."""
 
     def __init__(self, total: int, done: int, steps: int, enabled: bool):
-        self.bar = None
+        self.display = ProgressDisplay(total, "run", enabled, decimals=1)
+        self.enabled = enabled
         self.lock = threading.Lock()
         self.done = done
         self.steps = steps
         self.live: dict[int, tuple[float, int]] = {}   # population -> (runs-worth done, env steps)
         self.sizes: dict[int, int] = {}
-        if enabled:
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=total, initial=done, unit="run", dynamic_ncols=True, smoothing=0.05,
-                            bar_format="{l_bar}{bar}| {n:.1f}/{total} runs [{elapsed}<{remaining}{postfix}]")
-            self._refresh()
+        self._refresh()
 
     def progress(self, update: dict[str, Any]) -> None:
         with self.lock:
@@ -408,16 +405,13 @@ class _Bar:
             self._refresh()
 
     def _refresh(self) -> None:
-        if self.bar is None:
-            return
         live_runs = sum(v[0] for v in self.live.values())
         live_steps = sum(v[1] for v in self.live.values())
-        self.bar.n = min(self.done + live_runs, self.bar.total)
-        self.bar.set_postfix_str(f"env steps {self.steps + live_steps:,}", refresh=True)
+        self.display.update(min(self.done + live_runs, self.display.total),
+                            {"env steps": self.steps + live_steps})
 
     def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
+        self.display.close()
 
 
 def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = None,
@@ -465,7 +459,7 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
             if not tasks:
                 results: Iterator[dict[str, Any]] = iter(())
             elif backend == "local":
-                results = run_local(tasks, workers, bar.progress if bar.bar is not None else None)
+                results = run_local(tasks, workers, bar.progress if bar.enabled else None)
             else:
                 cuda = any(r.config.device == "cuda" for pop in the_plan.populations for r in pop)
                 results = run_ray(tasks, address, 1 if cuda else 0)
