@@ -10,8 +10,17 @@ import numpy as np
 import pytest
 
 from lunar_dqn.config import make_config
+from lunar_dqn.errors import RunDirError
 from lunar_dqn.experiments import runner
-from lunar_dqn.experiments.report import RunResult, VariantStats, check_finding, winner
+from lunar_dqn.experiments.report import (
+    RunResult,
+    VariantStats,
+    check_finding,
+    counts_line,
+    rank,
+    summary_paragraph,
+    winner,
+)
 from lunar_dqn.experiments.specs import SpecError, format_value, load_spec, shipped_names
 from lunar_dqn.stats import bootstrap_ci, iqm
 
@@ -170,22 +179,63 @@ def _variant(label: str, tests: list[float | None], solve: list[float] | None = 
 
 
 def test_findings_are_checked_from_the_numbers():
-    v = [_variant("a", [250.0, 260.0], [800, 900]), _variant("b", [100.0, 210.0], [1500, np.inf]),
-         _variant("c", [None, -100.0]), _variant("d", [255.0, 258.0])]
+    v = [_variant("a", [250.0, 260.0, 255.0], [800, 900, 850]),
+         _variant("b", [100.0, 120.0, 110.0], [1500, np.inf, 1600]),
+         _variant("c", [None, -100.0, -90.0, -95.0]), _variant("d", [300.0, 302.0, 305.0])]
     assert winner(v).label == "d"
     assert check_finding({"claim": "", "best": ["a", "d"]}, v)[0] == "holds"
+    assert check_finding({"claim": "", "best": ["b"]}, v)[0] == "does not hold"
     assert check_finding({"claim": "", "solved": ["a"]}, v)[0] == "holds"
     assert check_finding({"claim": "", "solved": ["a", "b"]}, v)[0] == "does not hold"
     assert check_finding({"claim": "", "never_solved": ["c"]}, v)[0] == "holds"
-    assert check_finding({"claim": "", "never_solved": ["b"]}, v)[0] == "does not hold"
+    assert check_finding({"claim": "", "never_solved": ["a"]}, v)[0] == "does not hold"
     assert check_finding({"claim": "", "better": [["a", "b"], ["b", "c"]]}, v)[0] == "holds"
     assert check_finding({"claim": "", "better": ["c", "b"]}, v)[0] == "does not hold"
     assert check_finding({"claim": "", "faster": ["a", "b"]}, v)[0] == "holds"
+    assert check_finding({"claim": "", "faster": ["b", "a"]}, v)[0] == "does not hold"
     assert check_finding({"claim": "", "faster": ["c", "d"]}, v)[0] == "cannot tell"   # neither reached 200
-    assert check_finding({"claim": "", "similar": ["a", "d"]}, v)[0] == "holds"
-    assert check_finding({"claim": "", "similar": ["c", "d"]}, v)[0] == "cannot tell"  # one seed left in c
+    assert check_finding({"claim": "", "similar": ["a", "b"]}, v)[0] == "does not hold"
     verdict, evidence = check_finding({"claim": "", "best": ["a"]}, [_variant("a", [])])
     assert verdict == "cannot tell" and "no completed runs" in evidence
+
+
+def test_no_verdict_without_enough_seeds_or_with_ties():
+    """The issue's case: six variants of one seed each, all tied at -953.6."""
+    labels = ["0.87", "0.93", "0.96", "0.99", "0.995", "0.999"]
+    v = [_variant(label, [-953.6]) for label in labels]
+    best, why = rank(v)
+    assert best is None and "2 seeds" in why
+    for finding in ({"solved": ["0.99", "0.995"]}, {"never_solved": ["0.87", "0.93", "0.96"]},
+                    {"best": ["0.99"]}, {"better": ["0.99", "0.87"]}, {"similar": ["0.99", "0.87"]}):
+        verdict, evidence = check_finding({"claim": "", **finding}, v)
+        assert verdict == "cannot tell" and "at least 3 seeds" in evidence, (finding, evidence)
+    tied = [_variant(label, [-953.6, -953.6, -953.6]) for label in labels]
+    best, why = rank(tied)
+    assert best is None and "tied" in why
+    assert check_finding({"claim": "", "better": ["0.99", "0.87"]}, tied)[0] == "cannot tell"
+    assert check_finding({"claim": "", "best": ["0.99"]}, tied)[0] == "cannot tell"
+    paragraph = summary_paragraph("gamma", {"paper": True, "findings": []}, v)
+    assert paragraph[0].startswith("Winner: **cannot tell**")
+
+
+def test_intervals_that_overlap_the_threshold_or_each_other_cannot_tell():
+    v = [_variant("a", [150.0, 250.0, 260.0]), _variant("b", [140.0, 230.0, 240.0]),
+         _variant("c", [-50.0, -40.0, 10.0])]
+    assert check_finding({"claim": "", "solved": ["a"]}, v)[0] == "cannot tell"      # interval straddles 200
+    assert check_finding({"claim": "", "better": ["a", "b"]}, v)[0] == "cannot tell"  # intervals overlap
+    assert check_finding({"claim": "", "better": ["a", "c"]}, v)[0] == "holds"
+    assert check_finding({"claim": "", "best": ["a"]}, v)[0] == "cannot tell"
+    assert winner(v) is None
+    assert check_finding({"claim": "", "similar": ["a", "b"]}, v)[0] == "holds"
+
+
+def test_the_header_counts_what_was_trained():
+    v = [_variant(label, [-953.6]) for label in ["0.87", "0.93", "0.96", "0.99", "0.995", "0.999"]]
+    for x in v:
+        x.expected = 2
+    assert counts_line(v) == "6 runs completed (of 12 planned): 6 variants × 1 seed."
+    assert counts_line([_variant("a", [1.0, 2.0]), _variant("b", [3.0, None])]) == \
+        "4 runs completed: 2 variants × 2 seeds, 1 diverged."
 
 
 # ---------------------------------------------------------------------------------------------
@@ -199,6 +249,8 @@ def cli(*args: str) -> subprocess.CompletedProcess[str]:
 def test_cli_list_and_plan():
     listed = cli("experiment", "list")
     assert listed.returncode == 0 and "netsize" in listed.stdout and " 60 runs" in listed.stdout
+    for line in listed.stdout.splitlines():
+        assert line.count("runs") == 1, line   # the count once, not again from the description
     planned = cli("experiment", "plan", "gamma", "--workers", "2", "--set", "episodes=20")
     assert planned.returncode == 0, planned.stderr
     lines = planned.stdout.strip().splitlines()
@@ -216,6 +268,15 @@ def test_cli_bad_input_is_one_line_and_exit_2(args: list[str], fragment: str):
     result = cli(*args)
     assert result.returncode == 2
     assert fragment in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_a_refused_rerun_says_which_options_changed(tmp_path: Path):
+    spec = load_spec("gamma")
+    runner.record(tmp_path, runner.plan([spec], seeds=2, overrides={"episodes": 5}).experiments)
+    with pytest.raises(RunDirError, match=r"--seeds 2 → 3; --set episodes: 5 → 10"):
+        runner.record(tmp_path, runner.plan([spec], seeds=3, overrides={"episodes": 10}).experiments)
+    with pytest.raises(RunDirError, match=r"--set episodes: 5 → unset"):
+        runner.record(tmp_path, runner.plan([spec], seeds=2).experiments)
 
 
 def test_ray_backend_without_ray_says_how_to_install(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):

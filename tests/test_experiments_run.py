@@ -133,7 +133,9 @@ def test_report_has_tables_verdicts_and_every_figure(experiment):
         assert f"]({path.relative_to(out).as_posix()})" in md
     assert "| replay, 0.99 | 2/2 |" in md and "test IQM [95% CI]" in md
     assert "Winner: **" in md and "replay beats no replay: **" in md
-    assert "0.9 never solves: **holds**" in md   # 3 episodes of training never reach 200
+    # two seeds per variant: too few for a claim (MIN_SEEDS_CLAIM), and the report says so
+    assert "0.9 never solves: **cannot tell** (a verdict needs at least 3 seeds per variant" in md
+    assert "8 runs completed: 4 variants × 2 seeds." in md
     page = (out / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 3 and "src=\"figures/" not in page
 

@@ -90,7 +90,8 @@ def cmd_list(args: argparse.Namespace) -> int:
         spec = load_spec(name)
         runs = len(spec.variants) * spec.seeds
         tag = "paper" if spec.paper else "ours "
-        print(f"{name:14s} {tag} {runs:3d} runs  {spec.description or spec.title}")
+        count = f"{len(spec.variants)} x {spec.seeds} seeds = {runs} runs"
+        print(f"{name:14s} {tag} {count:24s} {spec.description or spec.title}")
     return 0
 
 

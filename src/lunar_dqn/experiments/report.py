@@ -138,57 +138,151 @@ def collect(out: Path) -> dict[str, dict[str, Any]]:
 # numbers → words
 
 
-def winner(variants: list[VariantStats]) -> VariantStats | None:
-    ranked = [v for v in variants if len(v.test)]
-    if not ranked:
+# A verdict needs evidence. A claim about variants is judged only when each of them has at least
+# MIN_SEEDS_CLAIM completed (non-diverged) seeds, a winner is named only when every variant has at
+# least MIN_SEEDS_WINNER, and then only from 95% bootstrap intervals (over seeds) that lie wholly on
+# one side: of the 200 threshold ("solved", "never solved") or of each other ("better", "faster",
+# "best", the winner). Anything else, ties included, is "cannot tell", with the reason. With few
+# seeds a percentile interval spans about the seeds' range, so "holds" means every seed agrees.
+MIN_SEEDS_CLAIM = 3
+MIN_SEEDS_WINNER = 2
+CANNOT_TELL = "cannot tell"
+
+
+def _seeds(n: int) -> str:
+    return f"{n} seed{'s' if n != 1 else ''}"
+
+
+def _too_few(variants: list[VariantStats], need: int) -> str | None:
+    """Why ``variants`` cannot carry a verdict (None when each has ``need`` tested seeds)."""
+    short = [v for v in variants if len(v.test) < need]
+    if not short:
         return None
-    return max(ranked, key=lambda v: (v.iqm, -v.median_solve()))
+    listed = ", ".join(f"{v.label}: {len(v.test)}" for v in short)
+    return f"needs at least {_seeds(need)} per variant ({listed}); rerun with --seeds {need} or more"
+
+
+def _ci_text(v: VariantStats) -> str:
+    lo, hi = v.ci
+    return f"{v.label}: IQM {_num(v.iqm)} [{_num(lo)}, {_num(hi)}]"
+
+
+def rank(variants: list[VariantStats]) -> tuple[VariantStats | None, str]:
+    """(winner, why): the variant with the highest test IQM whose 95% interval lies above every other
+    variant's interval, or (None, the reason no winner can be named)."""
+    ranked = sorted((v for v in variants if len(v.test)), key=lambda v: (v.iqm, -v.median_solve()), reverse=True)
+    if not ranked:
+        return None, "no completed runs yet"
+    if len(ranked) == 1:
+        return None, f"only {ranked[0].label} has completed runs"
+    short = _too_few(ranked, MIN_SEEDS_WINNER)
+    if short:
+        return None, f"a winner {short}"
+    top, rest = ranked[0], ranked[1:]
+    if any(v.iqm == top.iqm for v in rest):
+        tied = ", ".join(v.label for v in ranked if v.iqm == top.iqm)
+        return None, f"{tied} are tied at a test IQM of {_num(top.iqm)}"
+    overlapping = [v for v in rest if v.ci[1] >= top.ci[0]]
+    if overlapping:
+        return None, (f"the highest, {_ci_text(top)}, overlaps "
+                      + ", ".join(_ci_text(v) for v in overlapping[:3])
+                      + (" and more" if len(overlapping) > 3 else ""))
+    return top, ""
+
+
+def winner(variants: list[VariantStats]) -> VariantStats | None:
+    """The variant clearly best on the test (see :func:`rank`), or None."""
+    return rank(variants)[0]
+
+
+def _above(a: tuple[float, float], b: tuple[float, float]) -> bool:
+    """Interval a lies wholly above interval b."""
+    return a[0] > b[1]
+
+
+def _solve_ci(v: VariantStats, by: str) -> tuple[float, float]:
+    """95% bootstrap interval of the median steps (or episodes) to solve; runs that never solved
+    count as never (inf)."""
+    big = 1e300
+    values = np.array([r.solve_episode if by == "episodes" else r.solve_steps for r in v.runs], dtype=float)
+    lo, hi = bootstrap_ci(np.where(np.isinf(values), big, values), statistic=np.median)
+    return tuple(math.inf if x >= big else x for x in (lo, hi))  # type: ignore[return-value]
 
 
 def check_finding(finding: dict[str, Any], variants: list[VariantStats]) -> tuple[str, str]:
-    """(verdict, evidence): verdict is "holds", "does not hold" or "cannot tell"."""
+    """(verdict, evidence): verdict is "holds", "does not hold" or "cannot tell" (see MIN_SEEDS_CLAIM)."""
     kind, items = finding_pairs(finding)
     by = {v.label: v for v in variants}
     names = [n for item in items for n in (item if isinstance(item, list) else [item])]
-    missing = [n for n in names if n not in by or not by[n].runs]
+    missing = [n for n in dict.fromkeys(names) if n not in by or not by[n].runs]
     if missing:
-        return "cannot tell", f"no completed runs of {', '.join(missing)}"
-    if kind == "solved":
-        ok = [by[n].iqm >= SOLVED for n in items]
-        return _verdict(all(ok)), "; ".join(f"{n}: test IQM {_num(by[n].iqm)}" for n in items)
-    if kind == "never_solved":
-        ok = [not by[n].ever_solved for n in items]
-        return _verdict(all(ok)), "; ".join(
-            f"{n}: best test mean {_num(by[n].test.max() if len(by[n].test) else -math.inf)}, "
-            f"{by[n].reached}/{len(by[n].runs)} reached 200 in training" for n in items)
+        return CANNOT_TELL, f"no completed runs of {', '.join(missing)}"
+    involved = [by[n] for n in dict.fromkeys(names)]
     if kind == "best":
-        best = winner(variants)
-        return _verdict(best is not None and best.label in items), \
-            f"best: {best.label if best else 'none'} (test IQM {_num(best.iqm) if best else '-'})"
+        involved = [v for v in variants if v.runs]
+    short = _too_few(involved, MIN_SEEDS_CLAIM)
+    if short:
+        return CANNOT_TELL, f"a verdict {short}"
+    if kind == "solved":
+        evidence = "; ".join(_ci_text(by[n]) for n in items)
+        if all(by[n].ci[0] >= SOLVED for n in items):
+            return "holds", evidence + " (every interval at or above 200)"
+        if any(by[n].ci[1] < SOLVED for n in items):
+            return "does not hold", evidence + " (an interval below 200)"
+        return CANNOT_TELL, evidence + " (an interval straddles 200)"
+    if kind == "never_solved":
+        evidence = "; ".join(
+            f"{_ci_text(by[n])}, best test mean {_num(by[n].test.max())}, "
+            f"{by[n].reached}/{len(by[n].runs)} reached 200 in training" for n in items)
+        if any(by[n].ever_solved for n in items):
+            return "does not hold", evidence
+        return "holds", evidence + " (no run reached 200)"
+    if kind == "best":
+        outside = [v for v in involved if v.label not in items]
+        inside = [by[n] for n in items]
+        evidence = "; ".join(_ci_text(v) for v in sorted(involved, key=lambda v: v.iqm, reverse=True)[:4])
+        if not outside:
+            return "holds", evidence + " (no other variant)"
+        if any(all(_above(v.ci, o.ci) for o in outside) for v in inside):
+            return "holds", evidence + " (an interval above every other variant's)"
+        if any(all(_above(o.ci, v.ci) for v in inside) for o in outside):
+            return "does not hold", evidence + " (another variant's interval lies above)"
+        return CANNOT_TELL, evidence + " (the intervals overlap)"
     if kind == "better":
-        ok = [by[a].iqm > by[b].iqm for a, b in items]
-        return _verdict(all(ok)), "; ".join(f"{a} {_num(by[a].iqm)} vs {b} {_num(by[b].iqm)}" for a, b in items)
+        evidence = "; ".join(f"{_ci_text(by[a])} vs {_ci_text(by[b])}" for a, b in items)
+        if all(_above(by[a].ci, by[b].ci) for a, b in items):
+            return "holds", evidence
+        if any(_above(by[b].ci, by[a].ci) for a, b in items):
+            return "does not hold", evidence + " (an interval of the second lies above the first's)"
+        return CANNOT_TELL, evidence + " (the intervals overlap or tie)"
     if kind == "faster":
         metric = finding.get("by", "episodes")
         unit = "episodes" if metric == "episodes" else "env steps"
-        parts, ok, tell = [], [], True
+        parts, verdicts = [], []
         for a, b in items:
+            ca, cb = _solve_ci(by[a], metric), _solve_ci(by[b], metric)
             sa, sb = by[a].median_solve(metric), by[b].median_solve(metric)
+            parts.append(f"{a} {_steps(sa)} [{_steps(ca[0])}, {_steps(ca[1])}] vs {b} {_steps(sb)} "
+                         f"[{_steps(cb[0])}, {_steps(cb[1])}] {unit}")
             if math.isinf(sa) and math.isinf(sb):
-                tell = False
-            ok.append(sa < sb)
-            parts.append(f"{a} {_steps(sa)} vs {b} {_steps(sb)} {unit} (median until the 100-episode mean reached 200)")
-        return ("cannot tell" if not tell else _verdict(all(ok))), "; ".join(parts)
+                verdicts.append(None)
+            elif ca[1] < cb[0]:
+                verdicts.append(True)
+            elif cb[1] < ca[0]:
+                verdicts.append(False)
+            else:
+                verdicts.append(None)
+        evidence = "; ".join(parts) + " (median until the 100-episode mean reached 200, 95% interval)"
+        if all(v is True for v in verdicts):
+            return "holds", evidence
+        if any(v is False for v in verdicts):
+            return "does not hold", evidence
+        return CANNOT_TELL, evidence + " (the intervals overlap, or neither reached 200)"
     if kind == "similar":
-        parts, ok, tell = [], [], True
-        for a, b in items:
-            (la, ha), (lb, hb) = by[a].ci, by[b].ci
-            if any(math.isnan(x) for x in (la, ha, lb, hb)):
-                tell = False
-            ok.append(la <= hb and lb <= ha)
-            parts.append(f"{a} CI {_num(la)}–{_num(ha)}, {b} CI {_num(lb)}–{_num(hb)}")
-        verdict = "cannot tell" if not tell else _verdict(all(ok))
-        return verdict, "; ".join(parts) + ("" if tell else " (an interval needs at least 2 seeds)")
+        evidence = "; ".join(f"{_ci_text(by[a])} vs {_ci_text(by[b])}" for a, b in items)
+        if all(not _above(by[a].ci, by[b].ci) and not _above(by[b].ci, by[a].ci) for a, b in items):
+            return "holds", evidence + " (the intervals overlap: no difference detected)"
+        return "does not hold", evidence + " (disjoint intervals)"
     raise AssertionError(kind)
 
 
@@ -211,16 +305,16 @@ def _steps(x: float) -> str:
 def summary_paragraph(name: str, spec: dict[str, Any], variants: list[VariantStats]) -> list[str]:
     """Sentences: the winner with its numbers, then each claim with its verdict."""
     lines = []
-    best = winner(variants)
+    best, why = rank(variants)
     if best is None:
-        lines.append("No completed runs yet.")
+        lines.append("No completed runs yet." if why == "no completed runs yet"
+                     else f"Winner: **cannot tell** ({why}).")
     else:
         lo, hi = best.ci
-        ci = f", 95% CI {_num(lo)} to {_num(hi)}" if not math.isnan(lo) else ""
         solved = int((best.test >= SOLVED).sum())
-        lines.append(f"Winner: **{best.label}** with a test IQM of {_num(best.iqm)}{ci} over {len(best.test)} "
-                     f"seed{'s' if len(best.test) != 1 else ''} ({solved}/{len(best.test)} runs solved, "
-                     f"test mean ≥ 200).")
+        lines.append(f"Winner: **{best.label}** with a test IQM of {_num(best.iqm)}, 95% CI {_num(lo)} to "
+                     f"{_num(hi)} over {_seeds(len(best.test))}, above every other variant's interval "
+                     f"({solved}/{len(best.test)} runs solved, test mean ≥ 200).")
     source = "The paper's findings" if spec.get("paper") else "Our expectations"
     findings = spec.get("findings") or []
     if findings:
@@ -347,6 +441,18 @@ HEADER = ("variant", "runs", "test IQM [95% CI]", "median", "min – max", "last
           "episodes to 200", "env steps to 200", "wall s")
 
 
+def counts_line(variants: list[VariantStats]) -> str:
+    """What was actually trained, e.g. "6 runs completed (of 12 planned): 6 variants × 1 seed"."""
+    done = sum(len(v.runs) for v in variants)
+    planned = sum(v.expected for v in variants)
+    per = sorted({len(v.runs) for v in variants})
+    seeds = _seeds(per[0]) if len(per) == 1 else f"{per[0]}–{per[-1]} seeds"
+    of = f" (of {planned} planned)" if planned != done else ""
+    diverged = sum(v.diverged for v in variants)
+    return (f"{done} run{'s' if done != 1 else ''} completed{of}: {len(variants)} variant"
+            f"{'s' if len(variants) != 1 else ''} × {seeds}" + (f", {diverged} diverged" if diverged else "") + ".")
+
+
 def table_rows(variants: list[VariantStats]) -> list[list[str]]:
     rows = []
     for v in variants:
@@ -397,7 +503,8 @@ def write_report(out: str | Path) -> dict[str, Any]:
             if made:
                 figures.append(path)
                 figs.append((path, caption))
-        sections.append((name, title, spec.get("description", ""), table_rows(variants),
+        description = ". ".join(x for x in (spec.get("description", "").rstrip(". "), counts_line(variants)) if x)
+        sections.append((name, title, description, table_rows(variants),
                          summary_paragraph(name, spec, variants), figs))
     protocol = _protocol(out, data)
     md = _markdown(out, sections, protocol)

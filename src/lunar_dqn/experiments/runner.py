@@ -165,11 +165,28 @@ def record(out: Path, expansions: list[Expansion]) -> None:
         if old is not None and [r["id"] for r in old.get("runs", [])] != [r["id"] for r in entry["runs"]]:
             raise RunDirError(
                 f"{out} already holds experiment {exp.spec.name} with other runs ({len(old.get('runs', []))} "
-                f"recorded, {len(entry['runs'])} now): its spec, --seeds or --set changed. "
-                "Use a new --out, or rerun with the same spec and options")
+                f"recorded, {len(entry['runs'])} now): its spec, --seeds or --set changed "
+                f"({_what_changed(old, entry)}). Use a new --out, or rerun with the same spec and options")
         known[exp.spec.name] = entry
     out.mkdir(parents=True, exist_ok=True)
     rundir.write_atomic(out / MANIFEST, yaml.safe_dump(manifest, sort_keys=False, allow_unicode=True).encode())
+
+
+def _what_changed(old: dict[str, Any], new: dict[str, Any]) -> str:
+    """Which options differ between a recorded manifest entry and a new one, e.g.
+    "--seeds 2 → 3; --set episodes: 5 → 10; spec key axes"."""
+    parts = []
+    if old.get("seeds") != new.get("seeds"):
+        parts.append(f"--seeds {old.get('seeds')} → {new.get('seeds')}")
+    before, after = old.get("set") or {}, new.get("set") or {}
+    for key in sorted(set(before) | set(after)):
+        if before.get(key, "unset") != after.get(key, "unset"):
+            parts.append(f"--set {key}: {before.get(key, 'unset')} → {after.get(key, 'unset')}")
+    spec_before, spec_after = old.get("spec") or {}, new.get("spec") or {}
+    keys = [k for k in dict.fromkeys([*spec_before, *spec_after]) if spec_before.get(k) != spec_after.get(k)]
+    if keys:
+        parts.append(f"spec {'keys' if len(keys) > 1 else 'key'} {', '.join(keys)}")
+    return "; ".join(parts) or "the runs' configs differ"
 
 
 @contextlib.contextmanager

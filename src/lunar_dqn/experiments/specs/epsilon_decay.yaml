@@ -1,7 +1,7 @@
 # Experiment 3 of the paper (Fig 6): the per-episode exploration decay, 2 trainings per value.
 name: epsilon_decay
 title: Exploration decay ε_decay (paper Fig 6)
-description: epsilon_decay in 0.9 .. 0.998 x 2 seeds (12 runs)
+description: epsilon_decay in 0.9 .. 0.998
 paper: true
 preset: paper
 seeds: 2

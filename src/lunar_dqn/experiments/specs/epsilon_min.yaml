@@ -1,7 +1,7 @@
 # Experiment 3 of the paper (Fig 7): the exploration floor, 2 trainings per value.
 name: epsilon_min
 title: Exploration floor ε_min (paper Fig 7)
-description: epsilon_min in 0 .. 0.2 x 2 seeds (12 runs)
+description: epsilon_min in 0 .. 0.2
 paper: true
 preset: paper
 seeds: 2

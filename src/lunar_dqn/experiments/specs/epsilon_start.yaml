@@ -1,7 +1,7 @@
 # Experiment 3 of the paper (Fig 5): the initial exploration rate, 2 trainings per value.
 name: epsilon_start
 title: Initial exploration ε_start (paper Fig 5)
-description: epsilon_start in 0.01 .. 1.0 x 2 seeds (12 runs)
+description: epsilon_start in 0.01 .. 1.0
 paper: true
 preset: paper
 seeds: 2

@@ -1,7 +1,7 @@
 # Experiment 2 of the paper (Fig 4): the discount factor, 2 trainings per value.
 name: gamma
 title: Discount factor γ (paper Fig 4)
-description: gamma in 0.87 .. 0.999 x 2 seeds (12 runs)
+description: gamma in 0.87 .. 0.999
 paper: true
 preset: paper
 seeds: 2

@@ -1,7 +1,7 @@
 # Experiment 4 of the paper (Fig 8): the learning rate, 2 trainings per value.
 name: learning_rate
 title: Learning rate α (paper Fig 8)
-description: learning_rate in 1e-2 .. 1e-5 x 2 seeds (12 runs)
+description: learning_rate in 1e-2 .. 1e-5
 paper: true
 preset: paper
 seeds: 2

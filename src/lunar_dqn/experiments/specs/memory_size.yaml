@@ -1,7 +1,7 @@
 # The paper's "future work" on replay memory size (results not shown in the paper), 2 trainings per value.
 name: memory_size
 title: Replay memory size
-description: memory_size in 100 .. 65536 x 2 seeds (12 runs)
+description: memory_size in 100 .. 65536
 paper: true
 preset: paper
 seeds: 2

@@ -1,7 +1,7 @@
 # Ours: from the paper's algorithm to our default preset, one change at a time.
 name: modern
 title: From the paper's algorithm to ours, one change at a time
-description: paper -> default adding target network, double DQN, Huber loss, bootstrapping, schedule (x 2 seeds)
+description: paper -> default adding target network, double DQN, Huber loss, bootstrapping, schedule
 paper: false
 preset: paper
 seeds: 2

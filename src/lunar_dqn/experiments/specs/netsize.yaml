@@ -1,7 +1,7 @@
 # Experiment 1 of the paper (Fig 3): ten network sizes, 6 trainings each.
 name: netsize
 title: Network size (paper Fig 3)
-description: ten hidden-layer shapes x 6 seeds, the paper's defaults otherwise (60 runs)
+description: ten hidden-layer shapes, the paper's defaults otherwise
 paper: true
 preset: paper
 seeds: 6

@@ -1,7 +1,7 @@
 # Experiment 1 of the paper (Figs 1 and 2): 256/128 with and without experience replay, 6 trainings each.
 name: replay
 title: Experience replay (paper Figs 1 and 2)
-description: 256/128 with replay (65536, batch 32) and without (the last 32 transitions) x 6 seeds
+description: 256/128 with replay (65536, batch 32) and without (the last 32 transitions)
 paper: true
 preset: paper
 seeds: 6

@@ -1,7 +1,7 @@
 # The paper's "future work" on replay sample size (results not shown in the paper), 2 trainings per value.
 name: sample_size
 title: Replay sample size (batch size)
-description: batch_size 32 and 64 x 2 seeds (4 runs)
+description: batch_size 32 and 64
 paper: true
 preset: paper
 seeds: 2
