@@ -102,3 +102,33 @@ def test_population_must_share_shapes():
     check_population([a, a.replace(seed=1, learning_rate=5e-4, gamma=0.9)])
     with pytest.raises(ConfigError, match="hidden_sizes"):
         check_population([a, a.replace(hidden_sizes=[64, 64])])
+
+
+def test_a_populations_run_config_gives_every_agent(tmp_path):
+    from lunar_dqn import rundir
+    from lunar_dqn.config import make_configs
+
+    agents = [make_config(overrides={"seed": s, "env_steps": 3000, "learning_rate": lr})
+              for s, lr in ((4, 1e-3), (5, 5e-4))]
+    rundir.save_configs(tmp_path, agents)
+    path = tmp_path / "config.yaml"
+    assert make_configs(config_file=path) == agents
+    assert make_configs(config_file=path, overrides={"env_steps": 100}) == [a.replace(env_steps=100) for a in agents]
+    with pytest.raises(ConfigError, match="population of 2 agents.*make_configs"):
+        make_config(config_file=path)
+    with pytest.raises(ConfigError, match="same one"):
+        make_configs(config_file=path, overrides={"seed": 1})
+    with pytest.raises(ConfigError, match=f"give {tmp_path / 'config.yaml'}"):
+        make_configs(config_file=tmp_path)
+    rundir.save_configs(tmp_path, agents[:1])
+    assert make_config(config_file=path) == agents[0]
+
+
+def test_a_yaml_error_names_the_line_it_is_on(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("gamma: 0.9\nhidden_sizes: [64, 64\n")      # the bracket opened on line 2 never closes
+    with pytest.raises(ConfigError, match="at line 2 "):
+        make_config(config_file=path)
+    path.write_text("gamma: 0.9\nseed: 1\nloss: : huber\n")
+    with pytest.raises(ConfigError, match="at line 3 "):
+        make_config(config_file=path)

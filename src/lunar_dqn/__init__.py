@@ -12,10 +12,10 @@ Python API::
 
 __version__ = "0.1.0"
 
-from lunar_dqn.config import Config, make_config  # noqa: E402
+from lunar_dqn.config import Config, make_config, make_configs  # noqa: E402
 from lunar_dqn.errors import LunarDQNError  # noqa: E402
 from lunar_dqn.policy import Policy, evaluate, load  # noqa: E402
 from lunar_dqn.train import TrainResult, resume, train  # noqa: E402
 
 __all__ = ["Config", "LunarDQNError", "Policy", "TrainResult", "evaluate", "load", "make_config",
-           "resume", "train", "__version__"]
+           "make_configs", "resume", "train", "__version__"]

@@ -281,14 +281,21 @@ def parse_yaml(text: str, where: str, error: type[ConfigError] = ConfigError) ->
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark is not None else ""
-        raise error(f"{where} is not valid YAML{at}; fix the file's syntax") from None
+        # an unclosed bracket or quote is found where the text ends: name the line it opened on
+        mark = getattr(exc, "context_mark", None) or getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None and "\n" in text.strip() else ""  # 0-based
+        what = "; ".join(str(x) for x in (getattr(exc, "context", None), getattr(exc, "problem", None)) if x)
+        detail = f" ({what})" if what else ""
+        raise error(f"{where} is not valid YAML{at}{detail}; fix its syntax") from None
 
 
-def read_config_file(path: str | Path) -> dict[str, Any]:
-    """Raw values from a YAML config file, or from a run's config.yaml (its first agent)."""
+def read_config_files(path: str | Path) -> list[dict[str, Any]]:
+    """Raw values per agent: one mapping from a YAML config file of key: value, or one per agent
+    from a run's config.yaml (``agents: [...]``, as ``lunar-dqn train`` writes it)."""
     path = Path(path)
+    if path.is_dir():
+        hint = f"; for a run directory give {path / 'config.yaml'}" if (path / "config.yaml").is_file() else ""
+        raise ConfigError(f"config file {path} is a directory{hint}")
     if not path.is_file():
         raise ConfigError(f"config file {path} does not exist; give the path to a YAML file")
     try:
@@ -297,12 +304,26 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"cannot read config file {path}: {exc}") from None
     data = parse_yaml(text, f"config file {path}")
     if data is None:
-        return {}
-    if isinstance(data, dict) and "agents" in data and isinstance(data["agents"], list):
-        data = data["agents"][0] if data["agents"] else {}
+        return [{}]
+    if isinstance(data, dict) and "agents" in data:
+        agents = data["agents"]
+        if not isinstance(agents, list) or not agents or not all(isinstance(a, dict) for a in agents):
+            raise ConfigError(f"config file {path} has no agents: a run's config.yaml lists every agent's "
+                              "config under agents:")
+        return [dict(a) for a in agents]
     if not isinstance(data, dict):
         raise ConfigError(f"config file {path} must hold a mapping of key: value")
-    return data
+    return [data]
+
+
+def read_config_file(path: str | Path) -> dict[str, Any]:
+    """Raw values from a YAML config file, or from a run's config.yaml of one agent (a population's
+    config.yaml is refused: see :func:`make_configs`)."""
+    agents = read_config_files(path)
+    if len(agents) > 1:
+        raise ConfigError(f"config file {path} holds a population of {len(agents)} agents; "
+                          "read it with lunar_dqn.make_configs (lunar-dqn train --config reruns all of them)")
+    return agents[0]
 
 
 def parse_overrides(items: list[str]) -> dict[str, Any]:
@@ -323,21 +344,42 @@ def make_config(preset: str | None = None, config_file: str | Path | None = None
     Args:
         preset: name of a shipped preset (``lunar-dqn config presets``); ``default`` if neither
             this nor ``config_file`` is given.
-        config_file: a YAML file of key: value (may name a ``preset:`` to start from).
+        config_file: a YAML file of key: value (may name a ``preset:`` to start from), or a run's
+            config.yaml of one agent (for a population's, use :func:`make_configs`).
         overrides: values that win over both, e.g. from ``--set``.
     """
+    configs = make_configs(preset, config_file, overrides)
+    if len(configs) > 1:
+        raise ConfigError(f"config file {config_file} holds a population of {len(configs)} agents; "
+                          "use lunar_dqn.make_configs, which returns one config per agent")
+    return configs[0]
+
+
+def make_configs(preset: str | None = None, config_file: str | Path | None = None,
+                 overrides: dict[str, Any] | None = None) -> list[Config]:
+    """Like :func:`make_config`, but one config per agent: a run's config.yaml gives its whole
+    population (every agent, seeds included), so ``train(make_configs(config_file=RUN/config.yaml))``
+    reruns that run; any other file or preset gives one. ``overrides`` apply to every agent."""
     if preset is not None and config_file is not None:
         raise ConfigError("give either --preset or --config, not both")
-    layers: list[dict[str, Any]] = []
-    if config_file is not None:
-        values = read_config_file(config_file)
+    overrides = dict(overrides or {})
+    if config_file is None:
+        return [_merge([_preset_values(preset or "default"), overrides])]
+    agents = read_config_files(config_file)
+    if len(agents) > 1 and "seed" in overrides:
+        raise ConfigError(f"config file {config_file} holds a population of {len(agents)} agents with their own "
+                          "seeds; setting seed would give them all the same one: drop --seed/--set seed")
+    configs = []
+    for values in agents:
+        values = dict(values)
         base = values.pop("preset", None)
-        if base is not None:
-            layers.append(_preset_values(str(base)))
-        layers.append(values)
-    else:
-        layers.append(_preset_values(preset or "default"))
-    layers.append(dict(overrides or {}))
+        layers = [_preset_values(str(base))] if base is not None else []
+        configs.append(_merge([*layers, values, overrides]))
+    check_population(configs)
+    return configs
+
+
+def _merge(layers: list[dict[str, Any]]) -> Config:
     merged: dict[str, Any] = {}
     for layer in layers:
         merged.update(layer)
