@@ -85,6 +85,54 @@ def test_train_bad_input(tmp_path: Path, case: str, args: list[str], files: dict
     assert not (tmp_path / "runs").exists()
 
 
+# The usual mistakes get a message that says the fix (not argparse's generic words).
+MISTAKES = [pytest.param(*case, id=case[0]) for case in [
+    ("option_for_a_key", ["train", "--episodes", "5"], "--set episodes=5"),
+    ("option_for_a_key_eq", ["train", "--gamma=0.9"], "--set gamma=0.9"),
+    ("set_with_a_space", ["train", "--set", "gamma", "0.9"], "--set gamma=0.9"),
+    ("set_unquoted", ["train", "--set", "env_kwargs={enable_wind:", "true}"],
+     "quote it: --set 'env_kwargs={enable_wind: true}'"),
+    ("command_typo", ["trian"], "did you mean 'train'?"),
+    ("config_command_typo", ["config", "shw"], "did you mean 'show'?"),
+    ("experiment_typo", ["experiment", "plan", "gama"], "did you mean 'gamma'?"),
+    ("continuous_kwarg", ["train", "--no-progress", "--set", "env_kwargs={continuous: true}"],
+     "drop continuous from env_kwargs"),
+]]
+
+
+@pytest.mark.parametrize(("case", "args", "fragment"), MISTAKES)
+def test_usual_mistakes_say_the_fix(tmp_path: Path, case: str, args: list[str], fragment: str) -> None:
+    line = assert_bad_input(run_cli(*args, cwd=tmp_path), fragment)
+    assert "unrecognized arguments" not in line and "invalid choice" not in line
+    if case == "continuous_kwarg":
+        assert "use LunarLander-v3" not in line   # the user is on v3 already
+    assert not (tmp_path / "runs").exists()
+
+
+def test_version(tmp_path: Path) -> None:
+    from lunar_dqn import __version__
+
+    proc = run_cli("--version", cwd=tmp_path)
+    assert proc.returncode == 0 and proc.stdout.strip() == f"lunar-dqn {__version__}", proc.stdout + proc.stderr
+
+
+def test_a_population_config_reruns_every_agent_or_refuses(tmp_path: Path) -> None:
+    from lunar_dqn import rundir
+    from lunar_dqn.config import make_config
+
+    run = tmp_path / "run"
+    run.mkdir()
+    rundir.save_configs(run, [make_config(overrides={"seed": s, "env_steps": 3000}) for s in (0, 1)])
+    shown = run_cli("config", "show", "--config", run / "config.yaml", cwd=tmp_path)
+    assert shown.returncode == 0, shown.stderr
+    assert [a["seed"] for a in yaml.safe_load(shown.stdout)["agents"]] == [0, 1]
+    assert_bad_input(run_cli("train", "--config", run / "config.yaml", "--seeds", "3", "--out", tmp_path / "b",
+                             cwd=tmp_path), "drop --seeds")
+    assert_bad_input(run_cli("train", "--config", run / "config.yaml", "--seed", "3", "--out", tmp_path / "b",
+                             cwd=tmp_path), "same one")
+    assert not (tmp_path / "b").exists()
+
+
 # ------------------------------------------------------------------------------------------
 # 2. an --out directory that is already in use
 
@@ -100,7 +148,8 @@ def test_train_refuses_used_out_dir(tmp_path: Path, holds: str) -> None:
         (out / name).write_bytes(data)
     before = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in out.iterdir()}
     proc = run_cli("train", "--no-progress", "--out", out, "--set", "env_steps=10", cwd=tmp_path)
-    assert_bad_input(proc, holds)
+    line = assert_bad_input(proc, holds)
+    assert ("resume" in line) == (holds == "another run"), line   # resume only continues a run
     after = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in out.iterdir()}
     assert after == before
 
@@ -188,8 +237,21 @@ def test_config_show_run_config(trained: tuple[Path, subprocess.CompletedProcess
     run_dir, _ = trained
     proc = run_cli("config", "show", "--config", run_dir / "config.yaml", cwd=run_dir.parent)
     assert proc.returncode == 0, proc.stderr
-    shown = yaml.safe_load(proc.stdout)
-    assert shown["hidden_sizes"] == [32, 32] and shown["env_steps"] == 2000
+    shown = yaml.safe_load(proc.stdout)["agents"]
+    assert [a["seed"] for a in shown] == [0, 1]
+    assert all(a["hidden_sizes"] == [32, 32] and a["env_steps"] == 2000 for a in shown)
+
+
+def test_rerunning_a_runs_config_trains_the_same_population(
+        trained: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
+    run_dir, _ = trained
+    again = run_dir.parent / "again"
+    proc = run_cli("train", "--no-progress", "--config", run_dir / "config.yaml", "--out", again,
+                   cwd=run_dir.parent, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert yaml.safe_load((again / "config.yaml").read_text())["agents"] == \
+        yaml.safe_load((run_dir / "config.yaml").read_text())["agents"]
+    assert (again / "episodes.csv").read_text().count("\n") > 10
 
 
 def test_config_presets(tmp_path: Path) -> None:

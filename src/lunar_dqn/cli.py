@@ -7,6 +7,7 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from dataclasses import fields as dataclasses_fields
 from typing import Any, NoReturn
 
 import numpy as np
@@ -20,11 +21,55 @@ EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 
 
+_ARGV: list[str] = []  # the arguments being parsed, for messages that name the fix
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse that reports a bad argument on one line (and exits 2)."""
+    """argparse that reports a bad argument on one line, with the fix where it knows it (exit 2)."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {explain_usage_error(message, _ARGV)} "
+                                  f"(see {self.prog} --help)\n")
+
+
+def explain_usage_error(message: str, argv: Sequence[str]) -> str:
+    """argparse's ``message`` about ``argv``, rewritten to say the fix for the usual mistakes: a
+    config key given as an option, ``--set key value``, an unquoted ``--set`` value that the shell
+    split at a space, a misspelt command or choice."""
+    import difflib
+    import re
+
+    choice = re.match(r"argument (\S+): invalid choice: '([^']*)' \(choose from (.*)\)$", message)
+    if choice:
+        name, given, options = choice[1], choice[2], re.findall(r"'([^']*)'", choice[3])
+        close = difflib.get_close_matches(given, options, n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        what = "command" if name in ("command", "config_command", "experiment_command") else name
+        return f"unknown {what} '{given}'{hint}; choose from {', '.join(options)}"
+    if not message.startswith("unrecognized arguments: "):
+        return message
+    argv = list(argv)
+    keys = {f.name for f in dataclasses_fields(config_mod.Config)}
+    for i, token in enumerate(argv):
+        prev = argv[i - 1] if i else ""
+        before = argv[i - 2] if i > 1 else ""
+        takes_set = bool(argv) and argv[0] in ("train", "config", "experiment", "reproduce")
+        if takes_set and token.startswith("--") and token[2:].split("=")[0].replace("-", "_") in keys:
+            key, _, value = token[2:].partition("=")
+            value = value or (argv[i + 1] if i + 1 < len(argv) and not argv[i + 1].startswith("-") else "VALUE")
+            return (f"{token.split('=')[0]} is not an option; {key.replace('-', '_')} is a config key: "
+                    f"--set {key.replace('-', '_')}={value}")
+        if before == "--set" and "=" not in prev and not token.startswith("-"):
+            return f"--set takes key=value in one word: --set {prev}={token}"
+        if before == "--set" and prev.count("{") + prev.count("[") > prev.count("}") + prev.count("]"):
+            words, depth = [prev], prev.count("{") + prev.count("[") - prev.count("}") - prev.count("]")
+            for word in argv[i:]:
+                if depth <= 0:
+                    break
+                words.append(word)
+                depth += word.count("{") + word.count("[") - word.count("}") - word.count("]")
+            return f"the shell split the --set value at a space; quote it: --set '{' '.join(words)}'"
+    return message
 
 
 def _config_args(p: argparse.ArgumentParser) -> None:
@@ -47,7 +92,10 @@ def _model(args: argparse.Namespace) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from lunar_dqn import __version__
+
     parser = _Parser(prog="lunar-dqn", description="Deep Q-Learning on Gymnasium's Lunar Lander.")
+    parser.add_argument("--version", action="version", version=f"lunar-dqn {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     t = sub.add_parser("train", help="train with a preset or config, then test the paper's way")
@@ -101,7 +149,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lunar-dqn`` console script; returns the exit code."""
-    args = build_parser().parse_args(argv)
+    _ARGV[:] = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser().parse_args(_ARGV)
     _set_threads()
     try:
         return _COMMANDS[args.command](args)
@@ -129,7 +178,8 @@ def _set_threads() -> None:
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
 
 
-def _resolve(args: argparse.Namespace) -> config_mod.Config:
+def _resolve(args: argparse.Namespace) -> list[config_mod.Config]:
+    """One config per agent: several where ``--config`` is a population's config.yaml."""
     overrides = config_mod.parse_overrides(args.overrides)
     if getattr(args, "seed", None) is not None:
         overrides["seed"] = args.seed
@@ -139,18 +189,22 @@ def _resolve(args: argparse.Namespace) -> config_mod.Config:
         overrides["capture_video"] = True
     if getattr(args, "video_every", None) is not None:
         overrides["video_every"] = args.video_every
-    return config_mod.make_config(args.preset, args.config, overrides)
+    return config_mod.make_configs(args.preset, args.config, overrides)
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
     from lunar_dqn.train import default_run_dir, train
 
-    config = _resolve(args)
     if args.seeds is not None and args.seeds < 1:
         raise config_mod.ConfigError(f"--seeds {args.seeds} is invalid: expected at least 1")
+    configs = _resolve(args)
+    if len(configs) > 1 and args.seeds is not None:
+        seeds = ", ".join(str(c.seed) for c in configs)
+        raise config_mod.ConfigError(f"--config {args.config} is a population of {len(configs)} agents (seeds "
+                                     f"{seeds}) and reruns as it is: drop --seeds")
     out = args.out or default_run_dir(args.preset or ("custom" if args.config else "default"))
     with TrainingProgress(not args.no_progress) as show:
-        result = train(config, out, seeds=args.seeds, progress=show)
+        result = train(configs if len(configs) > 1 else configs[0], out, seeds=args.seeds, progress=show)
     return _report(result)
 
 
@@ -243,7 +297,9 @@ def _cmd_config(args: argparse.Namespace) -> int:
         for name in config_mod.preset_names():
             print(f"{name:10s} {config_mod.preset_description(name)}")
         return 0
-    print(yaml.safe_dump(_resolve(args).to_dict(), sort_keys=False), end="")
+    configs = _resolve(args)
+    data = configs[0].to_dict() if len(configs) == 1 else {"agents": [c.to_dict() for c in configs]}
+    print(yaml.safe_dump(data, sort_keys=False), end="")
     return 0
 
 

@@ -49,6 +49,9 @@ def make_env(env_id: str, env_kwargs: dict[str, Any] | None = None, render_mode:
 def env_info(env: gym.Env, env_id: str) -> EnvInfo:
     """Check that DQN can drive ``env`` (discrete actions, flat vector observations)."""
     if not isinstance(env.action_space, gym.spaces.Discrete):
+        if getattr(env.unwrapped, "continuous", False):
+            raise ConfigError(f"env_kwargs continuous: true gives {env_id} continuous actions; DQN needs "
+                              "discrete ones: drop continuous from env_kwargs")
         raise ConfigError(f"{env_id} has a {type(env.action_space).__name__} action space; DQN needs "
                           "discrete actions (for Lunar Lander use LunarLander-v3, not LunarLanderContinuous-v3)")
     space = env.observation_space

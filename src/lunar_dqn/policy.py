@@ -78,7 +78,11 @@ def model_path(path: str | Path) -> Path:
     if str(path) == PRETRAINED:
         return Path(str(resources.files("lunar_dqn") / "pretrained" / rundir.MODEL))
     path = Path(path)
-    return path / rundir.MODEL if path.is_dir() else path
+    if path.is_dir():
+        return path / rundir.MODEL
+    if path.name == rundir.CONFIG and (path.parent / rundir.MODEL).is_file():
+        raise ModelFileError(f"{path} is a run's config, not a model; pass the run directory {path.parent}")
+    return path
 
 
 def load(path: str | Path, agent: int | None = None) -> Policy:

@@ -59,9 +59,11 @@ def write_json(path: Path, data: Any) -> None:
 def prepare_new(run_dir: Path) -> None:
     """Refuse a directory that already holds files; create it otherwise."""
     if run_dir.exists() and (not run_dir.is_dir() or any(p.name != LOCK for p in run_dir.iterdir())):
-        what = "another run" if (run_dir / CONFIG).exists() else "other files"
-        raise RunDirError(f"output directory {run_dir} already holds {what}; choose a new --out, "
-                          f"or `lunar-dqn resume {run_dir}` to continue it")
+        if (run_dir / CONFIG).exists():
+            raise RunDirError(f"output directory {run_dir} already holds another run; choose a new --out, "
+                              f"or `lunar-dqn resume {run_dir}` to continue it")
+        raise RunDirError(f"output directory {run_dir} already holds other files (not a run); choose a new "
+                          "--out, or an empty directory")
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
         probe = run_dir / ".write-test"

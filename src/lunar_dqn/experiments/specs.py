@@ -161,8 +161,12 @@ def load_spec(name_or_path: str | Path) -> Spec:
         text = (resources.files("lunar_dqn.experiments") / "specs" / f"{text_name}.yaml").read_text()
         return parse_spec(parse_yaml(text, f"spec {text_name}", SpecError), text_name, None)
     if not path.is_file():
-        raise SpecError(f"no experiment {text_name!r}: give a spec file or one of {', '.join(shipped_names())} "
-                        "(lunar-dqn experiment list)")
+        import difflib
+
+        close = difflib.get_close_matches(text_name, shipped_names(), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise SpecError(f"no experiment {text_name!r}{hint}: give a spec file or one of "
+                        f"{', '.join(shipped_names())} (lunar-dqn experiment list)")
     try:
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as exc:
