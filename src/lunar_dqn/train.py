@@ -427,7 +427,8 @@ class Trainer:
                      "episodes": int(self.episodes[k]), "env_steps": int(self.env_steps[k]),
                      "tested_weights": (f"best periodic evaluation (env step {self.best_step[k]}, "
                                         f"mean {self.best_mean[k]:.1f} on evaluation seeds)") if use_best[k]
-                     else "last"}
+                     else "last",
+                     "tested_env_step": int(self.best_step[k]) if use_best[k] else int(self.env_steps[k])}
             if test is not None:
                 entry.update(test)
             agents.append(entry)
