@@ -171,6 +171,7 @@ def test_train_writes_the_run_directory(trained: tuple[Path, subprocess.Complete
     run_dir, proc = trained
     assert "Traceback" not in proc.stdout + proc.stderr
     assert "solved" in proc.stdout and "IQM" in proc.stdout, proc.stdout
+    assert proc.stdout.count("tested weights: ") == 2, proc.stdout   # which weights each agent's test used
 
     config = yaml.safe_load((run_dir / "config.yaml").read_text())
     assert [a["seed"] for a in config["agents"]] == [0, 1]

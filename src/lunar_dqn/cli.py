@@ -224,13 +224,24 @@ def _report(result: Any) -> int:
               f"`lunar-dqn resume {result.run_dir}`")
         return EXIT_INTERRUPTED
     print(f"run directory: {result.run_dir}  ({result.wall_s:.0f} s)")
-    _print_tests(result.tests, result.diverged)
+    _print_tests(result.tests, result.diverged, _tested_weights(result.run_dir))
     print(f"learning curve: {result.run_dir}/learning_curve.png; "
           f"see it land: lunar-dqn record {result.run_dir} --out landing.gif")
     return 0
 
 
-def _print_tests(tests: list[dict[str, Any] | None], diverged: list[bool]) -> None:
+def _tested_weights(run_dir: Any) -> list[str]:
+    """Per agent, which weights the final test used (test.json's tested_weights)."""
+    from lunar_dqn import rundir
+
+    try:
+        agents = json.loads((run_dir / rundir.TEST).read_text())["agents"]
+        return [str(a.get("tested_weights", "")) for a in agents]
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+
+
+def _print_tests(tests: list[dict[str, Any] | None], diverged: list[bool], weights: list[str] | None = None) -> None:
     rows = [(k, t) for k, t in enumerate(tests) if t is not None]
     if rows:
         t0 = rows[0][1]
@@ -240,6 +251,8 @@ def _print_tests(tests: list[dict[str, Any] | None], diverged: list[bool]) -> No
         trials = " ".join(f"{m:7.1f}" for m in t["trial_means"])
         print(f"agent {k}: mean {t['mean']:7.1f} ± {t['std']:5.1f}   >=200: {100 * t['share_at_least_200']:5.1f}%   "
               f"solved: {'yes' if t['solved'] else 'no'}\n  trial means: {trials}")
+        if weights and k < len(weights) and weights[k]:
+            print(f"  tested weights: {weights[k]}")
     for k, d in enumerate(diverged):
         if d:
             print(f"agent {k}: diverged (loss not finite); not tested")
