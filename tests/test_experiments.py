@@ -286,3 +286,40 @@ def test_ray_backend_without_ray_says_how_to_install(tmp_path: Path, monkeypatch
     with pytest.raises(LunarDQNError, match=r"pip install 'lunar-dqn\[ray\]'"):
         runner.run_experiments([load_spec("gamma")], tmp_path / "x", backend="ray")
     assert not (tmp_path / "x").exists()
+
+
+def _curves_variant(label: str, seeds: int = 3, episodes: int = 7) -> VariantStats:
+    rng = np.random.default_rng(len(label))
+    runs = [RunResult(f"{label}{i}", i, float(rng.normal(100, 30)), [list(rng.normal(100, 30, 5))],
+                      rng.normal(-100, 50, episodes), np.arange(1, episodes + 1) * 100.0, -90.0, np.inf, np.inf,
+                      1.0, 700, False) for i in range(seeds)]
+    return VariantStats(label, runs, seeds)
+
+
+def test_report_figures_keep_legends_off_the_data_whole_ticks_and_no_repeated_title(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    from lunar_dqn.experiments import report
+
+    figures = []
+    monkeypatch.setattr(report, "_save", lambda fig, path: figures.append(fig))
+    variants = [_curves_variant(label) for label in ("no replay, 0.9", "no replay, 0.99", "replay, 0.9")]
+    caption = "Fig 1 — A tiny experiment: replay, 0.99, a run's training and test rewards"
+    assert report.fig_run_curve(variants[0], caption, tmp_path / "a.png")
+    assert report.fig_box(variants, [], caption, tmp_path / "b.png")
+    assert report.fig_mean_curves(variants, caption, tmp_path / "c.png")
+    for fig in figures:
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        texts = [t.get_text() for t in fig.findobj(lambda a: hasattr(a, "get_text") and not hasattr(a, "get_lines"))]
+        assert not any(caption in t for t in texts)   # the caption sits under the figure in the report, once
+        legends = fig.legends + [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+        for ax in fig.axes:
+            for legend in legends:
+                assert not ax.get_window_extent(renderer).overlaps(legend.get_window_extent(renderer))
+    for fig in (figures[0], figures[2]):   # episode axes (training and the test's top axis)
+        for ax in fig.axes:
+            assert all(float(t).is_integer() for t in ax.get_xticks()), ax.get_xticks()
+    import matplotlib.pyplot as plt
+
+    for fig in figures:
+        plt.close(fig)

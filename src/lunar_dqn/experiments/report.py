@@ -354,7 +354,9 @@ def fig_run_curve(variant: VariantStats, title: str, path: Path) -> bool:
         return False
     run = max(runs, key=lambda r: r.test_mean if r.test_mean is not None else -math.inf)
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    from matplotlib.ticker import MaxNLocator
+
+    fig, ax = plt.subplots(figsize=(8, 5), layout="constrained")
     x = np.arange(1, len(run.train_rewards) + 1)
     ax.plot(x, run.train_rewards, color="0.65", linewidth=0.6, label="training reward per episode")
     ax.plot(x, rolling_mean(run.train_rewards, WINDOW), color="tab:red", linewidth=1.5,
@@ -370,12 +372,15 @@ def fig_run_curve(variant: VariantStats, title: str, path: Path) -> bool:
                  label="test reward per episode (one trial, greedy)")
         top.set_xlabel("test episode (top axis)", color="tab:blue")
         top.tick_params(axis="x", colors="tab:blue")
+        top.xaxis.set_major_locator(MaxNLocator(integer=True))
         h2, l2 = top.get_legend_handles_labels()
         handles, labels = handles + h2, labels + l2
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     test = f"test mean {run.test_mean:.1f}" if run.test_mean is not None else "diverged"
-    ax.set_title(f"{title}\nbest of {len(variant.runs)} run(s): seed {run.seed}, {test}", fontsize=10)
-    ax.legend(handles, labels, loc="lower right", fontsize=8)
-    fig.tight_layout()
+    # the caption (``title``) goes under the figure in the report; the figure says what it adds
+    ax.set_title(f"{variant.label}: the best of {len(variant.runs)} run{'s' if len(variant.runs) != 1 else ''} "
+                 f"(seed {run.seed}, {test})", fontsize=10)
+    fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=8, frameon=False)
     _save(fig, path)
     return True
 
@@ -386,15 +391,16 @@ def fig_box(variants: list[VariantStats], extras: list[VariantStats], title: str
     if not shown:
         return False
     plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(max(8, 0.9 * len(shown) + 4), 4.8), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(max(8, 0.9 * len(shown) + 4), 4.8), sharey=True, layout="constrained")
     labels = [v.label for v in shown]
+    slanted = len(labels) > 4 or sum(len(label) for label in labels) > 40
     panels = (("mean reward of the last 100 training episodes", [[r.last100 for r in v.runs] for v in shown]),
               ("test mean reward (greedy, every test episode)", [list(v.test) for v in shown]))
     for ax, (ylabel, data) in zip(axes, panels, strict=True):
         safe = [d if len(d) else [np.nan] for d in data]
         box = ax.boxplot(safe, patch_artist=True)
-        ax.set_xticks(range(1, len(labels) + 1), labels, rotation=45 if len(labels) > 4 else 0, ha="right"
-                      if len(labels) > 4 else "center", fontsize=8)
+        ax.set_xticks(range(1, len(labels) + 1), labels, rotation=45 if slanted else 0,
+                      ha="right" if slanted else "center", fontsize=8)
         for i, patch in enumerate(box["boxes"]):
             patch.set_facecolor("tab:orange" if i >= len(variants) else "tab:blue")
             patch.set_alpha(0.45)
@@ -402,9 +408,7 @@ def fig_box(variants: list[VariantStats], extras: list[VariantStats], title: str
         ax.set_title(ylabel, fontsize=9)
         ax.set_xlabel("variant" + (" (orange: from another experiment)" if extras else ""), fontsize=8)
     axes[0].set_ylabel("reward (one value per run)")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    _save(fig, path)
+    _save(fig, path)   # no suptitle: the caption (``title``) is under the figure in the report
     return True
 
 
@@ -414,7 +418,9 @@ def fig_mean_curves(variants: list[VariantStats], title: str, path: Path) -> boo
     if not shown:
         return False
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    from matplotlib.ticker import MaxNLocator
+
+    fig, ax = plt.subplots(figsize=(8, 5), layout="constrained")
     colors = plt.get_cmap("viridis")(np.linspace(0, 0.9, len(shown)))
     for v, color in zip(shown, colors, strict=True):
         curves = [rolling_mean(r.train_rewards, WINDOW) for r in v.runs if len(r.train_rewards)]
@@ -426,10 +432,9 @@ def fig_mean_curves(variants: list[VariantStats], title: str, path: Path) -> boo
     ax.axhline(SOLVED, color="tab:green", linestyle="--", linewidth=0.8, label="solved (200)")
     ax.set_xlabel("training episode")
     ax.set_ylabel("100-episode mean training reward\n(median over seeds)")
-    ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=7, ncol=2, loc="lower right")
-    fig.tight_layout()
-    _save(fig, path)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    fig.legend(fontsize=7, ncol=min(4, len(shown) + 1), loc="outside lower center", frameon=False)
+    _save(fig, path)   # no title: the caption (``title``) is under the figure in the report
     return True
 
 
