@@ -78,3 +78,25 @@ def test_capture_video_during_training(tiny, tmp_path):
     lunar_dqn.train(tiny.replace(capture_video=True, video_every=2, env_steps=2000, eval_every=500), tmp_path / "run")
     videos = sorted(p.name for p in (tmp_path / "run" / "videos").iterdir())
     assert videos == ["agent0-step00001000.mp4", "agent0-step00002000.mp4"]
+
+
+def test_record_refuses_an_existing_file_unless_forced(policy, tmp_path):
+    out = tmp_path / "a.gif"
+    out.write_bytes(b"keep me")
+    with pytest.raises(LunarDQNError, match="exists already.*--force"):
+        record(policy, out, episodes=1, fps=2)
+    assert out.read_bytes() == b"keep me"
+    record(policy, out, episodes=1, fps=2, overwrite=True)
+    assert out.read_bytes()[:3] == b"GIF"
+
+
+def test_cli_record_refuses_an_existing_file_with_one_line(tmp_path):
+    out = tmp_path / "landing.gif"
+    out.write_bytes(b"keep me")
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = _cli("record", "--pretrained", "--out", str(out), env=env)
+    assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1 and "--force" in proc.stderr, proc.stderr
+    assert out.read_bytes() == b"keep me"
+    proc = _cli("record", "--pretrained", "--out", str(out), "--fps", "2", "--force", env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert out.read_bytes()[:3] == b"GIF"

@@ -125,6 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--epsilon", type=float, default=0.0, help="exploration (default 0)")
     rec.add_argument("--fps", type=int, default=30, help="frames per second (default 30)")
     rec.add_argument("--agent", type=int, default=0, help="which agent of a population (default 0)")
+    rec.add_argument("--force", action="store_true", help="overwrite the --out file if it exists")
 
     w = sub.add_parser("watch", help="play greedy episodes in a live window")
     _model_args(w)
@@ -288,8 +289,9 @@ def _cmd_record(args: argparse.Namespace) -> int:
     from lunar_dqn.policy import load
     from lunar_dqn.render import check_output, record
 
-    check_output(args.out)  # before loading: a bad file name fails fast
-    done = record(load(_model(args), agent=args.agent), args.out, args.episodes, args.seed, args.epsilon, args.fps)
+    check_output(args.out, args.force)  # before loading: a bad or used file name fails fast
+    done = record(load(_model(args), agent=args.agent), args.out, args.episodes, args.seed, args.epsilon, args.fps,
+                  overwrite=args.force)
     rewards = ", ".join(f"{r:.1f}" for r in done.rewards)
     print(f"wrote {done.path}: {done.frames} frames of {done.size[1]}x{done.size[0]}, episode rewards {rewards}")
     return 0

@@ -35,8 +35,9 @@ class Recording:
     size: tuple[int, int]  # (height, width) of every frame
 
 
-def check_output(path: str | Path) -> Path:
-    """The output path, or a clear error when its format is unknown or its folder unwritable."""
+def check_output(path: str | Path, overwrite: bool = False) -> Path:
+    """The output path, or a clear error when its format is unknown, its folder unwritable, or it
+    exists already (unless ``overwrite``)."""
     path = Path(path)
     if path.suffix.lower() not in FORMATS:
         raise LunarDQNError(f"cannot write {path.name}: unknown video format {path.suffix or '(none)'!r}; "
@@ -46,6 +47,8 @@ def check_output(path: str | Path) -> Path:
         raise LunarDQNError(f"cannot write {path}: folder {folder} does not exist")
     if not os.access(folder, os.W_OK):
         raise LunarDQNError(f"cannot write {path}: folder {folder} is not writable")
+    if path.exists() and not overwrite:
+        raise LunarDQNError(f"{path} exists already; choose another --out, or add --force to overwrite it")
     return path
 
 
@@ -94,13 +97,14 @@ def episode_frames(policy: Policy, seed: int, epsilon: float, label: str) -> tup
 
 
 def record(policy: Policy, out: str | Path, episodes: int = 1, seed: int = 0, epsilon: float = 0.0,
-           fps: int = 30) -> Recording:
+           fps: int = 30, overwrite: bool = False) -> Recording:
     """Write ``episodes`` greedy (ε = ``epsilon``) episodes of a one-agent policy to a GIF or MP4.
 
     Episodes use the test protocol's fixed seeds (``seed`` picks the set), unseen in training.
-    Each episode is preceded by ``fps`` title frames (one second) naming its total reward.
+    Each episode is preceded by ``fps`` title frames (one second) naming its total reward. An
+    existing ``out`` is refused unless ``overwrite``.
     """
-    path = check_output(out)
+    path = check_output(out, overwrite)
     if episodes < 1 or fps < 1 or not 0 <= epsilon <= 1:
         raise LunarDQNError(f"episodes ({episodes}) and fps ({fps}) must be at least 1 and epsilon "
                             f"({epsilon}) in [0, 1]")
