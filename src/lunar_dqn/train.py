@@ -363,7 +363,7 @@ class Trainer:
         folder = self.run_dir / rundir.VIDEOS
         folder.mkdir(exist_ok=True)
         policy = Policy(self.learner.theta[k:k + 1].detach().cpu().clone(), self.layout.sizes, [self.configs[k]])
-        record(policy, folder / f"agent{k}-step{int(self.env_steps[k]):08d}.mp4", episodes=1)
+        record(policy, folder / f"agent{k}-step{int(self.env_steps[k]):08d}.mp4", episodes=1, overwrite=True)
 
     @property
     def evaluator(self) -> Evaluator:
