@@ -109,6 +109,22 @@ def test_usual_mistakes_say_the_fix(tmp_path: Path, case: str, args: list[str], 
     assert not (tmp_path / "runs").exists()
 
 
+@pytest.mark.parametrize("command", [["train"], ["resume"], ["experiment", "report"], ["evaluate"], ["config", "show"]])
+def test_every_command_explains_itself(tmp_path: Path, command: list[str]) -> None:
+    proc = run_cli(*command, "--help", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    paragraphs = proc.stdout.split("\n\n")
+    assert not paragraphs[1].startswith(("positional arguments", "options")), proc.stdout   # a description
+
+
+def test_help_does_not_break_names_across_lines(tmp_path: Path) -> None:
+    env = {**os.environ, "COLUMNS": "80"}
+    proc = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "reproduce", "--help"], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=60)
+    words = proc.stdout.split()
+    assert "epsilon_start," in words and "learning_rate," in words, proc.stdout
+
+
 def test_version(tmp_path: Path) -> None:
     from lunar_dqn import __version__
 

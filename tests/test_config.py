@@ -132,3 +132,14 @@ def test_a_yaml_error_names_the_line_it_is_on(tmp_path):
     path.write_text("gamma: 0.9\nseed: 1\nloss: : huber\n")
     with pytest.raises(ConfigError, match="at line 3 "):
         make_config(config_file=path)
+
+
+def test_preset_descriptions_make_no_unmeasured_time_claims():
+    import re
+
+    from lunar_dqn.config import preset_description
+
+    for name in preset_names():
+        text = preset_description(name)
+        claims = re.findall(r"\b(?:about|in|under|within)\s+(?:a|an|one|\d+)\s*(?:s|sec\w*|min\w*|hours?|h)\b", text)
+        assert not claims, f"{name}: {claims}: point to docs/benchmarks.md instead"

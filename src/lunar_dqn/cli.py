@@ -75,7 +75,8 @@ def explain_usage_error(message: str, argv: Sequence[str]) -> str:
 def _config_args(p: argparse.ArgumentParser) -> None:
     source = p.add_mutually_exclusive_group()
     source.add_argument("--preset", help="a shipped preset (lunar-dqn config presets); default: default")
-    source.add_argument("--config", metavar="FILE.yaml", help="a YAML file of key: value")
+    source.add_argument("--config", metavar="FILE.yaml",
+                        help="a YAML file of key: value, or a run's config.yaml (all of its agents)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override one config key (repeatable), e.g. --set gamma=0.99")
 
@@ -98,7 +99,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"lunar-dqn {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    t = sub.add_parser("train", help="train with a preset or config, then test the paper's way")
+    t = sub.add_parser("train", help="train with a preset or config, then test the paper's way",
+                       description="Train one agent, or --seeds N agents as one batched population, from a preset "
+                                   "or a config file with --set overrides; then test each agent the paper's way "
+                                   "(trials x greedy episodes on seeds training never used) and write the run "
+                                   "directory (config.yaml, episodes.csv, evaluations.csv, test.json, "
+                                   "model.safetensors, checkpoint/, learning_curve.png). Rerun a run with "
+                                   "--config RUN_DIR/config.yaml; continue an interrupted one with resume.")
     _config_args(t)
     t.add_argument("--seeds", type=int, metavar="N", help="train N agents (seeds S..S+N-1) as one batched population")
     t.add_argument("--seed", type=int, metavar="S", help="seed of the first agent (config key seed)")
@@ -133,8 +140,11 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--seed", type=int, default=0, help="which fixed set of unseen seeds (default 0)")
     w.add_argument("--agent", type=int, default=0, help="which agent of a population (default 0)")
 
-    r = sub.add_parser("resume", help="continue an interrupted run from its last checkpoint")
-    r.add_argument("run_dir", metavar="RUN_DIR")
+    r = sub.add_parser("resume", help="continue an interrupted run from its last checkpoint",
+                       description="Continue a run stopped by Ctrl-C, SIGTERM or a crash from its last checkpoint, "
+                                   "exactly as if it had never stopped (the same episodes.csv, wall time aside), "
+                                   "then test it. A finished run is refused.")
+    r.add_argument("run_dir", metavar="RUN_DIR", help="the run directory given to train --out")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     c = sub.add_parser("config", help="show the resolved config, or list the presets")
@@ -145,7 +155,19 @@ def build_parser() -> argparse.ArgumentParser:
     from lunar_dqn.experiments.cli import add_commands
 
     add_commands(sub)
+    _describe(sub)
     return parser
+
+
+def _describe(sub: Any) -> None:
+    """Give every subcommand without a description its one-line help as one (``CMD --help``)."""
+    for action in sub._choices_actions:
+        parser = sub.choices[action.dest]
+        if not parser.description:
+            parser.description = action.help[:1].upper() + action.help[1:] + "."
+        for nested in parser._actions:
+            if isinstance(nested, argparse._SubParsersAction):
+                _describe(nested)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -31,12 +31,19 @@ def add_commands(subparsers: Any) -> None:
     _spec_args(r)
     r.add_argument("--out", metavar="DIR", required=True, help="the experiment directory")
     _backend_args(r)
-    rep = esub.add_parser("report", help="write DIR/report.md and DIR/report.html from the finished runs")
-    rep.add_argument("out", metavar="DIR")
+    rep = esub.add_parser("report", help="write DIR/report.md and DIR/report.html from the finished runs",
+                          description="Write DIR/report.md, a self-contained DIR/report.html and DIR/figures/ from "
+                                      "the runs finished so far: per experiment a table (test IQM with a 95% "
+                                      "bootstrap interval over seeds, ...), the paper's figures, the winner and a "
+                                      "verdict on each claim (holds, does not hold, or cannot tell with the reason: "
+                                      "a claim needs at least 3 seeds per variant and intervals clear of each "
+                                      "other or of 200).")
+    rep.add_argument("out", metavar="DIR", help="the experiment directory given to experiment run or reproduce --out")
 
     rp = subparsers.add_parser("reproduce", help="run every paper experiment, then write the report")
     rp.add_argument("--out", metavar="DIR", required=True, help="the experiment directory")
-    rp.add_argument("--experiments", metavar="A,B", help=f"only these (default: {','.join(_paper_names())})")
+    rp.add_argument("--experiments", metavar="A,B",
+                    help=f"only these, comma-separated (default: {', '.join(_paper_names())})")
     rp.add_argument("--seeds", type=int, metavar="N", help="repeats per variant instead of the paper's")
     rp.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                     help="override a config key in every run (repeatable), e.g. --set episodes=500")
