@@ -125,6 +125,15 @@ def test_help_does_not_break_names_across_lines(tmp_path: Path) -> None:
     assert "epsilon_start," in words and "learning_rate," in words, proc.stdout
 
 
+def test_evaluate_a_runs_config_says_pass_the_directory(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text("agents: []\n")
+    (run / "model.safetensors").write_bytes(b"not read")
+    line = assert_bad_input(run_cli("evaluate", run / "config.yaml", cwd=tmp_path), "pass the run directory")
+    assert "retrain" not in line and str(run) in line
+
+
 def test_version(tmp_path: Path) -> None:
     from lunar_dqn import __version__
 

@@ -323,3 +323,18 @@ def test_report_figures_keep_legends_off_the_data_whole_ticks_and_no_repeated_ti
 
     for fig in figures:
         plt.close(fig)
+
+
+def test_the_experiment_progress_writes_plain_lines_off_a_terminal(capsys: pytest.CaptureFixture[str]):
+    bar = runner._Bar(total=4, done=1, steps=3000, enabled=True)
+    bar.sizes[0] = 2
+    bar.progress({"population": 0, "done": 50, "total": 100, "env_steps": 500})
+    bar.finished(0, 2, 1000)
+    bar.close()
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0].startswith("1.0/4 runs (25%)") and lines[0].endswith("| env steps 3,000")
+    assert lines[-1].startswith("3.0/4 runs (75%)") and "env steps 4,000" in lines[-1]
+    off = runner._Bar(total=4, done=0, steps=0, enabled=False)
+    off.progress({"population": 0, "done": 1, "total": 2, "env_steps": 5})
+    off.close()
+    assert capsys.readouterr().err == ""

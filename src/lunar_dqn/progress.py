@@ -156,7 +156,8 @@ class ProgressDisplay:
         elapsed = now - self._first[0] if self._first is not None else 0.0
         share = f" ({100 * self.done / self.total:.0f}%)" if self.total else ""
         head = f"{self.desc}: " if self.desc else ""
-        text = (f"{head}{self._count(self.done)}/{self._count(self.total)} {self._units()}{share}, "
+        total = f"{self.total:,.0f}" if float(self.total).is_integer() else self._count(self.total)
+        text = (f"{head}{self._count(self.done)}/{total} {self._units()}{share}, "
                 f"{format_duration(elapsed)} elapsed, about {format_duration(self.eta_s(now))} left")
         post = format_postfix(self.postfix)
         return f"{text} | {post}" if post else text
