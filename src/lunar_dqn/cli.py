@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
 import os
+import re
 import sys
 from collections.abc import Sequence
 from dataclasses import fields as dataclasses_fields
@@ -36,9 +38,6 @@ def explain_usage_error(message: str, argv: Sequence[str]) -> str:
     """argparse's ``message`` about ``argv``, rewritten to say the fix for the usual mistakes: a
     config key given as an option, ``--set key value``, an unquoted ``--set`` value that the shell
     split at a space, a misspelt command or choice."""
-    import difflib
-    import re
-
     choice = re.match(r"argument (\S+): invalid choice: '([^']*)' \(choose from (.*)\)$", message)
     if choice:
         name, given, options = choice[1], choice[2], re.findall(r"'([^']*)'", choice[3])
@@ -50,10 +49,10 @@ def explain_usage_error(message: str, argv: Sequence[str]) -> str:
         return message
     argv = list(argv)
     keys = {f.name for f in dataclasses_fields(config_mod.Config)}
+    takes_set = bool(argv) and argv[0] in ("train", "config", "experiment", "reproduce")  # commands with --set
     for i, token in enumerate(argv):
         prev = argv[i - 1] if i else ""
         before = argv[i - 2] if i > 1 else ""
-        takes_set = bool(argv) and argv[0] in ("train", "config", "experiment", "reproduce")
         if takes_set and token.startswith("--") and token[2:].split("=")[0].replace("-", "_") in keys:
             key, _, value = token[2:].partition("=")
             value = value or (argv[i + 1] if i + 1 < len(argv) and not argv[i + 1].startswith("-") else "VALUE")
