@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import difflib
 import json
-import os
 import re
 import sys
 from collections.abc import Sequence
@@ -173,7 +172,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lunar-dqn`` console script; returns the exit code."""
     _ARGV[:] = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(_ARGV)
-    _set_threads()
     try:
         return _COMMANDS[args.command](args)
     except LunarDQNError as exc:
@@ -190,14 +188,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"lunar-dqn {args.command}: error: cannot write{where}: {exc.strerror or exc}; fix that, then "
               "`lunar-dqn resume RUN_DIR` continues from the last checkpoint", file=sys.stderr)
         return EXIT_BAD_INPUT
-
-
-def _set_threads() -> None:
-    """One torch thread unless OMP_NUM_THREADS says otherwise: a small MLP's ops are too short to
-    split, and a second thread only contends with the environment and other runs for the cores."""
-    import torch
-
-    torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
 
 
 def _resolve(args: argparse.Namespace) -> list[config_mod.Config]:

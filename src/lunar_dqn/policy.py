@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from lunar_dqn import rundir
+from lunar_dqn import rundir, runtime
 from lunar_dqn.checkpoint import load_model
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ModelFileError
@@ -99,6 +99,7 @@ def evaluate(policy: Policy, trials: int = 10, episodes: int = 100, epsilon: flo
     """The paper's test for every agent of ``policy``: ``trials`` × ``episodes`` episodes on
     fixed seeds no training ever draws, at exploration ``epsilon``. Returns one summary per agent
     (mean, std, trial_means, share_at_least_200, solved, rewards, ...)."""
+    runtime.apply_threads()
     first = policy.config
     evaluator = Evaluator(first.env_id, first.env_kwargs, policy.num_agents, min(16, episodes))
     try:

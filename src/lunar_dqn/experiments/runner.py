@@ -238,11 +238,7 @@ def train_population(task: dict[str, Any], progress: Callable[[dict[str, Any]], 
     Returns:
         ``{"population", "interrupted", "runs": [{"id", "env_steps", "files": {name: bytes}}]}``.
     """
-    import torch
-
     from lunar_dqn.train import train
-
-    torch.set_num_threads(1)
     configs = [Config.from_dict(c) for c in task["configs"]]
     workdir = task.get("workdir")
     if workdir:
@@ -298,9 +294,9 @@ def split_agent(population_dir: Path, k: int, dest: Path) -> dict[str, bytes]:
 
 
 def _local_worker_init() -> None:
-    import torch
+    from lunar_dqn import runtime
 
-    torch.set_num_threads(1)
+    runtime.apply_threads()  # one torch thread per worker process (the library's choice)
 
 
 def _local_task(task: dict[str, Any], queue: Any) -> dict[str, Any]:

@@ -1,0 +1,151 @@
+"""The library's run-time settings: threads, and the compiled gradient step (compile: auto|on|off)
+with the guarantees the eager step has: same seed, same run; exact resume; an agent's weights
+bit-identical alone or in any population."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import lunar_dqn
+from lunar_dqn import rundir, runtime
+from lunar_dqn.checkpoint import load_checkpoint
+from lunar_dqn.config import Config
+from lunar_dqn.errors import ConfigError
+from lunar_dqn.learner import Learner, gradient_step
+from lunar_dqn.networks import Layout
+from lunar_dqn.train import Trainer
+
+LAYOUT = Layout((8, 32, 32, 4))  # the tiny fixture's network: one compiled graph per K for the whole file
+
+
+def _batches(k: int, steps: int, b: int = 32) -> list[dict[str, torch.Tensor]]:
+    g = torch.Generator().manual_seed(7)
+    return [{"obs": torch.randn(k, b, 8, generator=g), "next_obs": torch.randn(k, b, 8, generator=g),
+             "action": torch.randint(0, 4, (k, b), generator=g), "reward": 10 * torch.randn(k, b, generator=g),
+             "done": (torch.rand(k, b, generator=g) < 0.2).float()} for _ in range(steps)]
+
+
+def _train(learner: Learner, batches: list[dict[str, torch.Tensor]], agents: slice) -> None:
+    for batch in batches:
+        learner.step({name: value[agents] for name, value in batch.items()}, np.ones(learner.theta.shape[0], bool))
+
+
+def _population(tiny: Config) -> list[Config]:
+    return [tiny.replace(seed=0, learning_rate=3e-3, max_grad_norm=1.0),
+            tiny.replace(seed=1, learning_rate=1e-3, gamma=0.9, target_update=0, adam_betas=[0.8, 0.99])]
+
+
+def test_the_library_chooses_one_thread_and_can_be_told_otherwise(tiny: Config, tmp_path: Path, monkeypatch):
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    torch.set_num_threads(2)
+    try:
+        lunar_dqn.train(tiny.replace(env_steps=300, test_episodes=1), tmp_path / "a")
+        assert torch.get_num_threads() == 1  # the API, not only the CLI, runs on one thread
+        runtime.set_threads(2)
+        assert runtime.threads() == 2 and torch.get_num_threads() == 2
+        runtime.set_threads(None)
+        monkeypatch.setenv("OMP_NUM_THREADS", "3")
+        assert runtime.threads() == 3
+        with pytest.raises(ConfigError, match="threads=0"):
+            runtime.set_threads(0)
+    finally:
+        runtime.set_threads(None)
+        torch.set_num_threads(1)
+
+
+def test_compile_auto_compiles_only_where_the_budget_repays_it(tiny: Config, monkeypatch):
+    assert runtime.resolve_compile([tiny], torch.device("cpu")) == (False, "")  # 2,500 steps: eager
+    long = tiny.replace(env_steps=500_000)
+    assert runtime.resolve_compile([long.replace(compile="off")], torch.device("cpu")) == (False, "")
+    monkeypatch.setattr(runtime, "compile_works", lambda device="cpu": "")
+    assert runtime.resolve_compile([long], torch.device("cpu")) == (True, "")
+    monkeypatch.setattr(runtime, "compile_works", lambda device="cpu": "torch.compile needs a C++ compiler")
+    compiled, note = runtime.resolve_compile([long], torch.device("cpu"))
+    assert not compiled and note == "compile auto: running eager, since torch.compile needs a C++ compiler"
+    with pytest.raises(ConfigError, match="compile=on but torch.compile needs a C\\+\\+ compiler"):
+        runtime.resolve_compile([long.replace(compile="on")], torch.device("cpu"))
+    with pytest.raises(ConfigError, match="compile='fast' is invalid"):
+        tiny.replace(compile="fast")
+
+
+def test_a_failing_build_falls_back_to_eager_with_a_note(tiny: Config, tmp_path: Path, monkeypatch):
+    def broken(*args):
+        raise RuntimeError("CppCompileError: g++ exploded\nmore lines")
+
+    monkeypatch.setattr(runtime, "compile_works", lambda device="cpu": "")
+    monkeypatch.setattr(runtime, "step_function", lambda compiled: broken if compiled else gradient_step)
+    config = tiny.replace(env_steps=400_000)
+    trainer = Trainer([config], tmp_path / "run", fresh=True)
+    assert not trainer.compiled and trainer.learner.step_fn is gradient_step
+    assert trainer.compile_note == ("compile auto: running eager, since torch.compile failed "
+                                    "(CppCompileError: g++ exploded)")
+    trainer.lock.release()
+    with pytest.raises(ConfigError, match="compile=on but torch.compile failed"):
+        Trainer([config.replace(compile="on")], tmp_path / "other", fresh=True)
+
+
+def test_the_compiled_step_computes_what_the_eager_step_does(tiny: Config):
+    configs = _population(tiny)
+    eager = Learner(LAYOUT, configs)
+    compiled = Learner(LAYOUT, configs, step_fn=runtime.step_function(True))
+    batches = _batches(2, 25)
+    for batch in batches:
+        mask = np.array([True, bool(batch["done"][0, 0] < 0.5)])  # agent 1 skips some steps
+        loss_e, loss_c = eager.step(batch, mask), compiled.step(batch, mask)
+        np.testing.assert_allclose(loss_c, loss_e, rtol=1e-4, atol=1e-6)
+    torch.testing.assert_close(compiled.theta, eager.theta, rtol=1e-4, atol=1e-5)
+    assert compiled.steps.tolist() == eager.steps.tolist() and 0 < eager.steps[1] < 25
+    assert not torch.equal(compiled.theta, Learner(LAYOUT, configs).theta)  # it did learn
+
+
+def test_compiled_an_agents_weights_do_not_depend_on_its_population(tiny: Config):
+    configs = _population(tiny)
+    batches = _batches(2, 30)
+    together = Learner(LAYOUT, configs, step_fn=runtime.step_function(True))
+    _train(together, batches, slice(0, 2))
+    for k in range(2):
+        alone = Learner(LAYOUT, configs[k:k + 1], step_fn=runtime.step_function(True))
+        _train(alone, batches, slice(k, k + 1))
+        assert torch.equal(alone.theta[0], together.theta[k])
+        assert torch.equal(alone.tensors["adam_v"][0], together.tensors["adam_v"][k])
+
+
+def test_compiled_training_is_deterministic_and_resumes_exactly(tiny: Config, tmp_path: Path):
+    config = tiny.replace(compile="on")
+    full = lunar_dqn.train(config, tmp_path / "full", seeds=2)
+    again = lunar_dqn.train(config, tmp_path / "again", seeds=2)
+    assert [t["rewards"] for t in full.tests] == [t["rewards"] for t in again.tests]
+    assert torch.equal(lunar_dqn.load(tmp_path / "full").theta, lunar_dqn.load(tmp_path / "again").theta)
+    calls = []
+
+    def interrupt_once(progress):  # a real SIGINT, delivered mid-training
+        calls.append(progress)
+        if len(calls) == 3:
+            import os
+            import signal
+            os.kill(os.getpid(), signal.SIGINT)
+
+    cut = lunar_dqn.train(config, tmp_path / "cut", seeds=2, progress=interrupt_once)
+    assert cut.interrupted and 0 < cut.env_steps[0] < config.env_steps
+    assert load_checkpoint(tmp_path / "cut" / rundir.CHECKPOINT)[1]["compiled"] is True
+    lunar_dqn.resume(tmp_path / "cut")
+    assert torch.equal(lunar_dqn.load(tmp_path / "cut").theta, lunar_dqn.load(tmp_path / "full").theta)
+    cut_rows = (tmp_path / "cut" / rundir.EPISODES).read_text().splitlines()
+    full_rows = (tmp_path / "full" / rundir.EPISODES).read_text().splitlines()
+    assert [r.rsplit(",", 1)[0] for r in cut_rows] == [r.rsplit(",", 1)[0] for r in full_rows]  # wall time aside
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA GPU here (the compiled CUDA path runs where one is)")
+def test_the_compiled_step_on_cuda_matches_the_cpu(tiny: Config):
+    configs = _population(tiny)
+    cpu = Learner(LAYOUT, configs)
+    gpu = Learner(LAYOUT, configs, device="cuda", step_fn=runtime.step_function(True))
+    for batch in _batches(2, 10):
+        loss_cpu = cpu.step(batch, np.ones(2, bool))
+        loss_gpu = gpu.step({n: v.cuda() for n, v in batch.items()}, np.ones(2, bool))
+        np.testing.assert_allclose(loss_gpu, loss_cpu, rtol=1e-3, atol=1e-5)
+    torch.testing.assert_close(gpu.theta.cpu(), cpu.theta, rtol=1e-3, atol=1e-4)
