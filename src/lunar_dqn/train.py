@@ -209,6 +209,7 @@ class Trainer:
                 self.envs.start(k, 0)
         else:
             self._restore()
+        self.wall_offset += self.compile_s  # building the compiled step is part of the wall time (wall_s)
         from torch.utils.tensorboard import SummaryWriter  # slow import: only when training
 
         self.writer = SummaryWriter(str(self.run_dir), purge_step=int(self.env_steps.max()) or None)
