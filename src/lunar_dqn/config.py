@@ -37,6 +37,7 @@ SHARED_FIELDS = (
     "double_dqn",
     "loss",
     "truncation",
+    "n_step",
     "eval_every",
     "eval_episodes",
     "eval_epsilon",
@@ -77,6 +78,7 @@ class Config:
     learning_starts: int = field(default=1_000, metadata={"help": "env steps (transitions stored) before learning starts"})
     train_every: int = field(default=4, metadata={"help": "environment steps between learning phases"})
     gradient_steps: int = field(default=4, metadata={"help": "gradient steps per learning phase"})
+    n_step: int = field(default=1, metadata={"help": "n-step returns: the target sums n discounted rewards, then bootstraps with γⁿ; 1 = the paper's one-step target"})
     target_update: int = field(default=500, metadata={"help": "env steps between target syncs; 0 = no target network (bootstrap from the online net)"})
     target_tau: float = field(default=1.0, metadata={"help": "1.0 = hard copy; below 1 = Polyak averaging at each sync"})
     double_dqn: bool = field(default=True, metadata={"help": "choose a' with the online net, value it with the target net"})
@@ -162,6 +164,7 @@ class Config:
                f"at least batch_size ({c.batch_size})")
         _check(c.train_every >= 1, "train_every", c.train_every, "at least 1")
         _check(c.gradient_steps >= 1, "gradient_steps", c.gradient_steps, "at least 1")
+        _check(1 <= c.n_step <= 100, "n_step", c.n_step, "an integer from 1 (one-step targets) to 100")
         _check(c.target_update >= 0, "target_update", c.target_update,
                "0 (no target network) or a period in env steps")
         _check(0 < c.target_tau <= 1, "target_tau", c.target_tau, "in (0, 1]")

@@ -33,19 +33,23 @@ def done_flags(terminated: np.ndarray, truncated: np.ndarray, truncation: str) -
 
 
 def td_targets(reward: torch.Tensor, done: torch.Tensor, gamma: torch.Tensor,
-               next_q_target: torch.Tensor, next_q_online: torch.Tensor | None = None) -> torch.Tensor:
+               next_q_target: torch.Tensor, next_q_online: torch.Tensor | None = None,
+               horizon: torch.Tensor | None = None) -> torch.Tensor:
     """y = r + γ (1 − done) · V(s′), all ``(K, B)``; ``gamma`` ``(K, 1)``.
 
     ``next_q_target`` ``(K, B, A)`` are Q(s′, ·) from the target network (the online one when
     there is none). With ``next_q_online`` given (double DQN), a′ = argmax of the online
-    Q-values and V(s′) = Q_target(s′, a′); otherwise V(s′) = max Q_target(s′, ·).
+    Q-values and V(s′) = Q_target(s′, a′); otherwise V(s′) = max Q_target(s′, ·). With
+    ``horizon`` m ``(K, B)`` (n-step returns: r is then a discounted sum of m rewards and s′ the
+    state m steps on), the bootstrap is discounted by γᵐ instead of γ.
     """
     if next_q_online is None:
         value = next_q_target.max(dim=2).values
     else:
         best = next_q_online.argmax(dim=2, keepdim=True)
         value = next_q_target.gather(2, best).squeeze(2)
-    return reward + gamma * (1.0 - done) * value
+    discount = gamma if horizon is None else gamma ** horizon
+    return reward + discount * (1.0 - done) * value
 
 
 def td_loss(prediction: torch.Tensor, target: torch.Tensor, kind: str) -> torch.Tensor:
@@ -85,7 +89,8 @@ def gradient_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str,
     ``adam_beta2_power`` ``(K,)`` (β1ᵗ, β2ᵗ); ``diverged`` ``(K,)`` bool.
     ``hyper``: ``lr``, ``beta1``, ``beta2``, ``eps``, ``gamma`` ``(K, 1)``; ``max_norm``,
     ``loss_limit`` ``(K,)``; ``no_target`` ``(K, 1)`` bool. ``batch``: ``obs``, ``next_obs``
-    ``(K, B, obs_dim)``; ``action`` ``(K, B)`` int64; ``reward``, ``done`` ``(K, B)``.
+    ``(K, B, obs_dim)``; ``action`` ``(K, B)`` int64; ``reward``, ``done`` ``(K, B)``; with n-step
+    returns also ``horizon`` ``(K, B)``.
 
     Returns the loss per agent ``(K,)``, NaN where the agent did not step. An agent whose loss or
     gradient norm is not finite, or whose loss exceeds its limit, is flagged in ``diverged`` and
@@ -105,7 +110,7 @@ def gradient_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str,
             bootstrap = layout.unpack(torch.where(hyper["no_target"], theta, state["target"]))
         next_q = layout.forward(bootstrap, batch["next_obs"])
         next_online = layout.forward(online, batch["next_obs"]) if rules.double_dqn else None
-        y = td_targets(batch["reward"], batch["done"], hyper["gamma"], next_q, next_online)
+        y = td_targets(batch["reward"], batch["done"], hyper["gamma"], next_q, next_online, batch.get("horizon"))
     action = batch["action"].unsqueeze(2)
     loss, slope = _loss_and_slope(q.gather(2, action).squeeze(2) - y, rules.loss)
     grad = layout.backward(online, inputs, torch.zeros_like(q).scatter(2, action, slope.unsqueeze(2)))
@@ -211,6 +216,7 @@ class Learner:
             "loss_limit": torch.tensor([c.divergence_loss for c in configs], device=self.device),
             "no_target": torch.as_tensor(no_target, device=self.device).view(k, 1),
         }
+        self.n_step = configs[0].n_step
         self.tau = column([c.target_tau for c in configs])
         self._hard_sync = all(c.target_tau >= 1.0 for c in configs)
         self.step_fn = step_fn
@@ -265,6 +271,8 @@ class Learner:
         # distinct tensors: the compiled graph is specialised to which inputs alias each other
         batch = {"obs": zeros(obs_dim), "next_obs": zeros(obs_dim), "reward": zeros(), "done": zeros(),
                  "action": zeros(dtype=torch.int64)}
+        if self.n_step > 1:
+            batch["horizon"] = zeros()
         scratch = {name: value.clone() for name, value in self.tensors.items()}
         with torch.no_grad():
             self.step_fn(self.rules, scratch, self.hyper, batch, torch.zeros(k, dtype=torch.bool, device=self.device))

@@ -67,6 +67,7 @@ class TrainResult:
     episodes: list[int]
     wall_s: float
     notes: list[str] = field(default_factory=list)
+    compile_s: float = 0.0   # seconds spent building the compiled step (part of wall_s)
 
 
 ProgressFn = Callable[[Progress], None]
@@ -147,7 +148,9 @@ class Trainer:
         self.layout = Layout((info.obs_dim, *first.hidden_sizes, info.n_actions))
         self.learner = Learner(self.layout, configs, self.device, runtime.step_function(self.compiled))
         self.compile_s = self._warm_up() if self.compiled else 0.0
-        self.memory = ReplayMemory(k, first.memory_size, info.obs_dim, self.device)
+        self.memory = ReplayMemory(k, first.memory_size, info.obs_dim, self.device, first.n_step)
+        # n-step returns: each agent's last steps not yet stored, [(obs, action, reward), ...]
+        self.pending: list[deque[tuple[np.ndarray, int, float]]] = [deque() for _ in range(k)]
         self.schedule = EpsilonSchedule(configs)
         self.seeds = np.array([c.seed for c in configs], dtype=np.int64)
         self.budget_kind = first.budget[0]
@@ -255,7 +258,7 @@ class Trainer:
         notes = [note for note in (self.device_note, self.compile_note) if note]
         return TrainResult(self.run_dir, self.configs, tests, self.learner.diverged.tolist(), interrupted,
                            self.env_steps.tolist(), self.episodes.tolist(),
-                           self.wall_offset + time.monotonic() - started, notes)
+                           self.wall_offset + time.monotonic() - started, notes, self.compile_s)
 
     def _tick(self, started: float) -> None:
         """One environment step for every active agent, then learning, syncs and bookkeeping."""
@@ -274,8 +277,11 @@ class Trainer:
         for j, k in enumerate(live):
             next_obs[j], rewards[j], terminated[j], truncated[j] = self.envs.step(k, int(actions[k]))
         dones = done_flags(terminated, truncated, self.configs[0].truncation)
-        as_t = lambda a: torch.as_tensor(a, device=self.device)  # noqa: E731
-        self.memory.add(live, obs[live], as_t(actions[live]), as_t(rewards), as_t(next_obs), as_t(dones))
+        if self.configs[0].n_step == 1:
+            as_t = lambda a: torch.as_tensor(a, device=self.device)  # noqa: E731
+            self.memory.add(live, obs[live], as_t(actions[live]), as_t(rewards), as_t(next_obs), as_t(dones))
+        else:
+            self._store_n_step(live, obs.cpu().numpy(), actions, rewards, next_obs, dones, terminated | truncated)
         self.env_steps[live] += 1
         self._learn()
         self.learner.sync_target(self.active & self.learner.due_for_sync(self.env_steps))
@@ -288,6 +294,40 @@ class Trainer:
         self._maybe_evaluate(started)
         if self.budget_kind == "env_steps":
             self.active &= self.env_steps < self.budget
+
+    def _store_n_step(self, live: np.ndarray, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
+                      next_obs: np.ndarray, dones: np.ndarray, ended: np.ndarray) -> None:
+        """Store n-step transitions: (s_t, a_t, Σᵢ γⁱ r_{t+i} over m steps, s_{t+m}, done, m).
+
+        Each agent holds its last steps in ``pending``; once it holds n, the oldest becomes a
+        transition of horizon n. When an episode ends every pending step is stored, each with the
+        rewards left to the end (m < n) and the episode's ``done`` (a termination, or a truncation
+        under ``truncation: terminal``, does not bootstrap). ``obs`` is ``(K, obs_dim)``,
+        ``actions`` ``(K,)``, the rest ``(J,)`` or ``(J, obs_dim)`` for the live agents ``live``."""
+        n = self.configs[0].n_step
+        ready: list[list[tuple[int, np.ndarray, int, float, np.ndarray, float, int]]] = []
+        for j, k in enumerate(live):
+            window = self.pending[k]
+            window.append((obs[k], int(actions[k]), float(rewards[j])))
+            gamma = self.configs[k].gamma
+            rows = []
+            while len(window) == n or (ended[j] and window):
+                ret = sum(gamma ** i * r for i, (_, _, r) in enumerate(window))
+                first_obs, first_action, _ = window.popleft()
+                rows.append((k, first_obs, first_action, ret, next_obs[j], float(dones[j]), len(window) + 1))
+            ready.append(rows)
+        depth = 0  # store in rounds, each holding at most one transition per agent
+        while any(len(rows) > depth for rows in ready):
+            batch = [rows[depth] for rows in ready if len(rows) > depth]
+            columns = list(zip(*batch, strict=True))
+
+            def as_t(values: tuple, dtype: torch.dtype) -> torch.Tensor:
+                return torch.as_tensor(np.array(values), dtype=dtype, device=self.device)
+
+            self.memory.add(np.array(columns[0]), as_t(columns[1], torch.float32), as_t(columns[2], torch.int64),
+                            as_t(columns[3], torch.float32), as_t(columns[4], torch.float32),
+                            as_t(columns[5], torch.float32), as_t(columns[6], torch.float32))
+            depth += 1
 
     def _learn(self) -> None:
         # learning starts after `learning_starts` env steps (the paper: once 64 transitions were
@@ -456,6 +496,7 @@ class Trainer:
             "loss_sum": self.loss_sum.tolist(),
             "loss_n": self.loss_n.tolist(),
             "actions": [list(a) if self.active[k] else [] for k, a in enumerate(self.envs.actions)],
+            "pending": [[[o.tolist(), a, r] for o, a, r in window] for window in self.pending],
             "wall_s": self.wall_offset + time.monotonic() - started,
             "eval_s": self.eval_s,
             "eval_count": self.eval_count,
@@ -487,13 +528,15 @@ class Trainer:
             if problem or self.compiled != state["compiled"]:
                 raise RunDirError(f"{self.run_dir} was trained with a compiled gradient step, but "
                                   f"{problem or self.compile_note}; resume it where torch.compile works")
-        self.memory.load_state({n: tensors[f"memory_{n}"] for n in ("obs", "action", "reward", "next_obs", "done")},
+        self.memory.load_state({n: tensors[f"memory_{n}"] for n in self.memory.buffers},
                                state["memory"])
         self.env_steps = np.asarray(state["env_steps"], dtype=np.int64)
         self.episodes = np.asarray(state["episodes"], dtype=np.int64)
         self.updates = np.asarray(state["updates"], dtype=np.int64)
         self.active = np.asarray(state["active"], dtype=bool)
         self.recent = [deque(r, maxlen=WINDOW) for r in state["recent"]]
+        self.pending = [deque((np.array(o, dtype=np.float32), int(a), float(r)) for o, a, r in window)
+                        for window in state.get("pending", [[] for _ in range(self.k)])]
         self.loss_sum = np.asarray(state["loss_sum"], dtype=np.float64)
         self.loss_n = np.asarray(state["loss_n"], dtype=np.int64)
         self.wall_offset = float(state["wall_s"])

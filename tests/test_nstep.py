@@ -1,0 +1,68 @@
+"""n-step returns against a hand computation: the stored transitions, the TD target, and the
+guarantees (exact resume, one agent alone = in a population) with n_step > 1."""
+
+from __future__ import annotations
+
+import os
+import signal
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import lunar_dqn
+from lunar_dqn.config import Config
+from lunar_dqn.learner import td_targets
+from lunar_dqn.train import Trainer
+
+
+def test_n_step_target_discounts_the_bootstrap_by_gamma_to_the_horizon():
+    reward, done, gamma = torch.tensor([[5.0, 1.0, 2.0]]), torch.tensor([[0.0, 0.0, 1.0]]), torch.tensor([[0.9]])
+    next_q = torch.tensor([[[1.0, 4.0], [2.0, 0.0], [3.0, 3.0]]])
+    horizon = torch.tensor([[3.0, 1.0, 2.0]])
+    y = td_targets(reward, done, gamma, next_q, horizon=horizon)
+    torch.testing.assert_close(y, torch.tensor([[5.0 + 0.9 ** 3 * 4.0, 1.0 + 0.9 * 2.0, 2.0]]))
+
+
+def test_stored_transitions_sum_n_discounted_rewards_and_flush_at_the_episode_end(tiny: Config, tmp_path: Path):
+    trainer = Trainer([tiny.replace(n_step=3, gamma=0.5)], tmp_path / "run", fresh=True)
+    obs = [np.full((1, 8), float(t), dtype=np.float32) for t in range(6)]  # s_t = t everywhere
+    rewards = [1.0, 2.0, 4.0, 8.0, 16.0]
+    live = np.array([0])
+    for t, r in enumerate(rewards):
+        last = t == len(rewards) - 1  # the episode terminates on its 5th step
+        trainer._store_n_step(live, obs[t], np.array([t % 4]), np.array([r], dtype=np.float32), obs[t + 1],
+                              np.array([1.0 if last else 0.0]), np.array([last]))
+    count = int(trainer.memory.count[0])
+    assert count == 5
+    m = trainer.memory
+    # by hand, γ = 0.5: from s_0: 1 + 0.5·2 + 0.25·4 = 3 (3 steps, then s_3); s_1: 2 + 2 + 2 = 6 (to s_4);
+    # at the end, s_2: 4 + 4 + 4 = 12 to s_5 (done), s_3: 8 + 8 = 16 (2 steps), s_4: 16 (1 step)
+    assert m.reward[0, :count].tolist() == [3.0, 6.0, 12.0, 16.0, 16.0]
+    assert m.horizon[0, :count].tolist() == [3.0, 3.0, 3.0, 2.0, 1.0]
+    assert m.obs[0, :count, 0].tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert m.next_obs[0, :count, 0].tolist() == [3.0, 4.0, 5.0, 5.0, 5.0]
+    assert m.done[0, :count].tolist() == [0.0, 0.0, 1.0, 1.0, 1.0]
+    assert m.action[0, :count].tolist() == [0, 1, 2, 3, 0]
+    assert not trainer.pending[0]
+    trainer.lock.release()
+
+
+def test_n_step_training_resumes_exactly_and_does_not_depend_on_the_population(tiny: Config, tmp_path: Path):
+    config = tiny.replace(n_step=3)
+    lunar_dqn.train(config, tmp_path / "full", seeds=2)
+    lunar_dqn.train(config.replace(seed=1), tmp_path / "alone")
+    assert torch.equal(lunar_dqn.load(tmp_path / "alone").theta, lunar_dqn.load(tmp_path / "full", agent=1).theta)
+    assert not torch.equal(lunar_dqn.load(tmp_path / "full").theta,
+                           lunar_dqn.load(lunar_dqn.train(tiny, tmp_path / "one-step", seeds=2).run_dir).theta)
+    calls = []
+
+    def interrupt_once(progress):
+        calls.append(progress)
+        if len(calls) == 3:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    cut = lunar_dqn.train(config, tmp_path / "cut", seeds=2, progress=interrupt_once)
+    assert cut.interrupted
+    lunar_dqn.resume(tmp_path / "cut")
+    assert torch.equal(lunar_dqn.load(tmp_path / "cut").theta, lunar_dqn.load(tmp_path / "full").theta)
