@@ -17,7 +17,6 @@ import multiprocessing
 import os
 import platform
 import tempfile
-import time
 from datetime import date
 from pathlib import Path
 
@@ -37,7 +36,8 @@ PAPER_HOURS_FROM_ITS_LOGS = 310
 
 def _rate(hidden: tuple[int, ...], k: int, steps: int) -> float:
     torch.set_num_threads(1)
-    config = lunar_dqn.make_config("paper").replace(hidden_sizes=hidden)
+    # compiled, as the paper's 2000-episode runs are under `compile: auto`
+    config = lunar_dqn.make_config("paper").replace(hidden_sizes=hidden, compile="on")
     return training_steps_per_s(config, k, steps)
 
 
@@ -45,9 +45,7 @@ def two_process_efficiency(k: int, steps: int) -> tuple[float, float]:
     """(one process alone, two processes at once in total) agent-steps/s for 256/128 at K = k."""
     alone = _rate((256, 128), k, steps)
     with multiprocessing.get_context("spawn").Pool(2) as pool:
-        began = time.perf_counter()
-        pool.starmap(_rate, [((256, 128), k, steps)] * 2)
-        together = 2 * k * steps / (time.perf_counter() - began)
+        together = sum(pool.starmap(_rate, [((256, 128), k, steps)] * 2))  # each over its own training
     return alone, together
 
 

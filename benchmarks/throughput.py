@@ -41,19 +41,20 @@ def training_steps_per_s(base: lunar_dqn.Config, k: int, steps: int) -> float:
     """Total agent-steps/s of K agents of config ``base`` over ``steps`` env steps each, learning
     from the start (learning_starts = batch size), without evaluations; the final test is excluded."""
     config = base.replace(env_steps=steps, episodes=None, learning_starts=base.batch_size, eval_every=0,
-                          test_trials=1, test_episodes=1, checkpoint_every=0)
+                          test_trials=1, test_episodes=1, checkpoint_every=0)  # base.compile as given
     with tempfile.TemporaryDirectory() as tmp:
         result = lunar_dqn.train(config, Path(tmp) / "run", seeds=k)
         rows = (Path(tmp) / "run" / "episodes.csv").read_text().splitlines()[1:]
-    # wall of the last finished episode / its env steps, per agent: excludes the test and setup
+    # wall of the last finished episode / its env steps, per agent: excludes the test and setup,
+    # and the compiled step's build (a one-off cost, cached on disk after the first run)
     last = {}
     for row in rows:
         agent, _, env_steps, *_, wall = row.split(",")
         last[int(agent)] = (int(env_steps), float(wall))
     if not last:
-        return k * steps / result.wall_s
+        return k * steps / (result.wall_s - result.compile_s)
     env_steps = sum(s for s, _ in last.values())
-    wall = max(w for _, w in last.values())
+    wall = max(w for _, w in last.values()) - result.compile_s
     return env_steps / wall
 
 
@@ -64,6 +65,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000, help="env steps per agent per measurement")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
+    parser.add_argument("--compile", nargs="+", choices=["off", "on"], default=["off", "on"],
+                        help="the gradient step eager, compiled, or both side by side (default)")
     parser.add_argument("--no-docs", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -76,20 +79,23 @@ def main() -> None:
         return
     ceiling = raw_env_steps_per_s(20_000)
     lines = [f"Raw LunarLander-v3, random actions, one core: {ceiling:,.0f} steps/s (the ceiling).", "",
-             "| preset | K | total agent-steps/s | per agent | total / raw env |", "| --- | --- | --- | --- | --- |"]
+             "| preset | K | compile | total agent-steps/s | per agent | total / raw env |",
+             "| --- | --- | --- | --- | --- | --- |"]
     for preset in args.presets:
         for k in args.k:
-            config = lunar_dqn.make_config(preset).replace(device=args.device)
-            total = training_steps_per_s(config, k, args.steps)
-            lines.append(f"| {preset} | {k} | {total:,.0f} | {total / k:,.0f} | {total / ceiling:.2f} |")
-            print(lines[-1], flush=True)
+            for mode in args.compile:
+                config = lunar_dqn.make_config(preset).replace(device=args.device, compile=mode)
+                total = training_steps_per_s(config, k, args.steps)
+                lines.append(f"| {preset} | {k} | {mode} | {total:,.0f} | {total / k:,.0f} | {total / ceiling:.2f} |")
+                print(lines[-1], flush=True)
     cmd = command_line()
     title = "Training throughput" if args.device == "cpu" else "Training throughput on a GPU"  # one table each
     block = "\n".join([f"## {title} ({date.today().isoformat()})", "", f"Command: `{cmd}`  ",
                        f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, "
                        f"{args.threads} thread(s), device {args.device}"
                        f"{' (' + torch.cuda.get_device_name() + ')' if args.device == 'cuda' else ''}; "
-                       f"{args.steps} env steps per agent, learning from the first batch.",
+                       f"{args.steps} env steps per agent, learning from the first batch; a compiled "
+                       "run's build (warm-up) is excluded.",
                        "", *lines, "", ""])
     publish(block, not args.no_docs)
 
