@@ -15,7 +15,7 @@ from lunar_dqn import rundir, runtime
 from lunar_dqn.checkpoint import load_checkpoint
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.learner import Learner, gradient_step
+from lunar_dqn.learner import Learner, gradient_steps
 from lunar_dqn.networks import Layout
 from lunar_dqn.train import Trainer
 
@@ -77,10 +77,10 @@ def test_a_failing_build_falls_back_to_eager_with_a_note(tiny: Config, tmp_path:
         raise RuntimeError("CppCompileError: g++ exploded\nmore lines")
 
     monkeypatch.setattr(runtime, "compile_works", lambda device="cpu": "")
-    monkeypatch.setattr(runtime, "step_function", lambda compiled: broken if compiled else gradient_step)
+    monkeypatch.setattr(runtime, "step_function", lambda compiled: broken if compiled else gradient_steps)
     config = tiny.replace(env_steps=400_000)
     trainer = Trainer([config], tmp_path / "run", fresh=True)
-    assert not trainer.compiled and trainer.learner.step_fn is gradient_step
+    assert not trainer.compiled and trainer.learner.step_fn is gradient_steps
     assert trainer.compile_note == ("compile auto: running eager, since torch.compile failed "
                                     "(CppCompileError: g++ exploded)")
     trainer.lock.release()

@@ -8,8 +8,8 @@ untouched by it.
 
 The gradient step is one function, :func:`gradient_step`, of (rules, state, hyperparameters,
 batch, mask): forward over s and s′, TD target, loss, backward, clipping, Adam and the divergence
-flags. :class:`Learner` runs it as it is (eager) or through ``torch.compile`` (one graph, the same
-body), G steps per call.
+flags. :func:`gradient_steps` runs G of them in a row, and :class:`Learner` calls that as it is
+(eager) or through ``torch.compile`` (one graph of the same body).
 """
 
 from __future__ import annotations
@@ -164,6 +164,16 @@ def _adam(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.T
                  weight_decay=0.0, eps=eps, maximize=False)
 
 
+def gradient_steps(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor],
+                   batches: dict[str, torch.Tensor], mask: torch.Tensor) -> torch.Tensor:
+    """G gradient steps in a row (:func:`gradient_step` on batch g with ``mask[g]``): ``batches``
+    hold G batches stacked in front (``obs`` ``(G, K, B, obs_dim)``, ...), ``mask`` is ``(G, K)``.
+    Returns the losses ``(G, K)``. Compiled, the G steps are one graph: one call's overhead
+    (about 50 µs here) instead of G."""
+    return torch.stack([gradient_step(rules, state, hyper, {name: value[g] for name, value in batches.items()},
+                                      mask[g]) for g in range(mask.shape[0])])
+
+
 # the tensors of a checkpoint (the step count and divergence flags go as counters)
 CHECKPOINTED = ("theta", "target", "adam_m", "adam_v", "adam_beta1_power", "adam_beta2_power")
 
@@ -178,12 +188,12 @@ class Learner:
         layout: the network's layout.
         configs: one config per agent (they share :data:`lunar_dqn.config.SHARED_FIELDS`).
         device: where the tensors live.
-        step_fn: :func:`gradient_step` itself (eager) or its compiled form
+        step_fn: :func:`gradient_steps` itself (eager) or its compiled form
             (:func:`lunar_dqn.runtime.compiled_step`).
     """
 
     def __init__(self, layout: Layout, configs: Sequence[Config], device: torch.device | str = "cpu",
-                 step_fn: StepFn = gradient_step):
+                 step_fn: StepFn = gradient_steps):
         self.layout = layout
         self.device = torch.device(device)
         k = len(configs)
@@ -253,20 +263,24 @@ class Learner:
         ``mask`` is ``(G, K)``. Returns the losses ``(G, K)``, NaN where an agent did not step.
         """
         losses = np.full(mask.shape, np.nan)
+        taken = mask.any(axis=1)  # steps no agent takes are left out
+        if not taken.any():
+            return losses
+        if not taken.all():
+            batches, mask = {name: value[taken] for name, value in batches.items()}, mask[taken]
         with torch.no_grad():
-            for g in np.nonzero(mask.any(axis=1))[0]:
-                batch = {name: value[g] for name, value in batches.items()}
-                step_mask = torch.as_tensor(mask[g], device=self.device)
-                losses[g] = self.step_fn(self.rules, self.tensors, self.hyper, batch, step_mask).cpu().numpy()
+            losses[taken] = self.step_fn(self.rules, self.tensors, self.hyper, batches,
+                                         torch.as_tensor(mask, device=self.device)).cpu().numpy()
         return losses
 
-    def warm_up(self, batch_size: int) -> None:
-        """Run the step once on copies of the state and a batch of zeros, so that a compiled step
-        is built (or fails) now rather than at the first learning phase; changes nothing."""
+    def warm_up(self, batch_size: int, steps: int = 1) -> None:
+        """Run ``steps`` gradient steps once on copies of the state and batches of zeros, so that a
+        compiled step is built (or fails) now rather than at the first learning phase; changes
+        nothing."""
         k, obs_dim = self.theta.shape[0], self.layout.sizes[0]
 
         def zeros(*shape: int, dtype: torch.dtype = torch.float32) -> torch.Tensor:
-            return torch.zeros(k, batch_size, *shape, dtype=dtype, device=self.device)
+            return torch.zeros(steps, k, batch_size, *shape, dtype=dtype, device=self.device)
 
         # distinct tensors: the compiled graph is specialised to which inputs alias each other
         batch = {"obs": zeros(obs_dim), "next_obs": zeros(obs_dim), "reward": zeros(), "done": zeros(),
@@ -275,7 +289,8 @@ class Learner:
             batch["horizon"] = zeros()
         scratch = {name: value.clone() for name, value in self.tensors.items()}
         with torch.no_grad():
-            self.step_fn(self.rules, scratch, self.hyper, batch, torch.zeros(k, dtype=torch.bool, device=self.device))
+            self.step_fn(self.rules, scratch, self.hyper, batch,
+                         torch.zeros(steps, k, dtype=torch.bool, device=self.device))
 
     def step(self, batch: dict[str, torch.Tensor], mask: np.ndarray) -> np.ndarray:
         """One gradient step (:meth:`learn` with G = 1): ``batch`` ``(K, B, ...)``, ``mask`` ``(K,)``."""

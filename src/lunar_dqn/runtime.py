@@ -5,7 +5,7 @@ alike: torch threads, denormal flushing (:mod:`lunar_dqn.devices`) and ``torch.c
   ``OMP_NUM_THREADS`` environment variable). A small MLP's operations are too short to split, and a
   second thread only contends with the environment and other runs for the cores: two threads on two
   busy cores once made a small training 35× slower.
-- **Compile**: the gradient step (:func:`lunar_dqn.learner.gradient_step`) runs through
+- **Compile**: the gradient step (:func:`lunar_dqn.learner.gradient_steps`) runs through
   ``torch.compile`` (inductor: C++ on the CPU, Triton on a GPU) when the config says ``compile: on``,
   or ``auto`` where inductor works here and the budget is long enough to repay the compile. The
   compiled kernels are cached on disk (``TORCHINDUCTOR_CACHE_DIR``, default
@@ -26,7 +26,7 @@ import torch
 
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.learner import StepFn, gradient_step
+from lunar_dqn.learner import StepFn, gradient_steps
 
 _threads: int | None = None
 
@@ -113,12 +113,12 @@ def resolve_compile(configs: Sequence[Config], device: torch.device) -> tuple[bo
 
 @functools.cache
 def compiled_step() -> StepFn:
-    """:func:`lunar_dqn.learner.gradient_step` through ``torch.compile`` (static shapes: one graph
-    per population shape, built once and cached on disk)."""
+    """:func:`lunar_dqn.learner.gradient_steps` through ``torch.compile`` (static shapes: one graph
+    per population shape and number of steps per call, built once and cached on disk)."""
     _prepare_compile()
-    return torch.compile(gradient_step, dynamic=False, fullgraph=True)
+    return torch.compile(gradient_steps, dynamic=False, fullgraph=True)
 
 
 def step_function(compiled: bool) -> StepFn:
     """The gradient step to train with: compiled, or the plain function."""
-    return compiled_step() if compiled else gradient_step
+    return compiled_step() if compiled else gradient_steps

@@ -186,7 +186,7 @@ class Trainer:
         falls back to the eager step with a note; under ``on`` it is an error."""
         began = time.monotonic()
         try:
-            self.learner.warm_up(self.configs[0].batch_size)
+            self.learner.warm_up(self.configs[0].batch_size, max(c.gradient_steps for c in self.configs))
         except Exception as exc:  # the toolchain failed (compiler, headers, ...): eager is always there
             reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
             if self.configs[0].compile == "on":
