@@ -74,13 +74,16 @@ def commit_stamp() -> str:
     return f"{head} + uncommitted changes" if changed else head
 
 
+_COMMIT_AT_START = commit_stamp()  # the code that ran, even if HEAD moves during a long benchmark
+
+
 def stamp(block: str) -> str:
     """``block`` with the commit and the machine's load since the benchmark began (other
     processes' mean CPU) after its heading (its first line)."""
     heading, _, rest = block.partition("\n")
     load = (f"other processes used {WHOLE_RUN.others():.2f} of {os.cpu_count()} cores on average while it "
             "ran (/proc/stat)")
-    return f"{heading}\n\nCommit: `{commit_stamp()}`; machine load: {load}.  \n{rest.lstrip()}"
+    return f"{heading}\n\nCommit: `{_COMMIT_AT_START}`; machine load: {load}.  \n{rest.lstrip()}"
 
 
 def _title(heading: str) -> str:
