@@ -55,15 +55,32 @@ def batches(k: int, size: int, count: int) -> list[dict[str, torch.Tensor]]:
              "done": (torch.rand(k, size, generator=gen) < 0.05).float()} for _ in range(count)]
 
 
-def per_step_us(learner, data: list[dict[str, torch.Tensor]], steps: int) -> float:
-    """Mean µs of ``learner.step`` over ``steps`` calls (after 5 unmeasured ones)."""
-    mask = np.ones(data[0]["obs"].shape[0], dtype=bool)
-    for i in range(5):
-        learner.step(data[i % len(data)], mask)
+def per_step_us(learner, data: list[dict[str, torch.Tensor]], steps: int, per_call: int) -> float:
+    """Mean µs per gradient step over ``steps`` steps (after a few unmeasured ones), taken as the
+    training loop takes them: ``per_call`` steps (the preset's ``gradient_steps``) per
+    ``Learner.learn`` call, or one ``Learner.step`` after another where the learner has no
+    ``learn`` (the baseline)."""
+    k = data[0]["obs"].shape[0]
+    calls = []
+    for i in range(0, len(data), per_call):
+        group = data[i:i + per_call]
+        calls.append({name: torch.stack([b[name] for b in group]) for name in group[0]})
+    mask = np.ones((per_call, k), dtype=bool)
+
+    def run(count: int) -> None:
+        for i in range(count):
+            batches = calls[i % len(calls)]
+            if hasattr(learner, "learn"):
+                learner.learn(batches, mask)
+            else:
+                for g in range(per_call):
+                    learner.step({name: value[g] for name, value in batches.items()}, mask[0])
+
+    run(3)
+    count = max(steps // per_call, 5)
     began = time.perf_counter()
-    for i in range(steps):
-        learner.step(data[i % len(data)], mask)
-    return (time.perf_counter() - began) / steps * 1e6
+    run(count)
+    return (time.perf_counter() - began) / (count * per_call) * 1e6
 
 
 def main() -> None:
@@ -82,26 +99,31 @@ def main() -> None:
             configs = [config.replace(seed=i) for i in range(k)]
             layout = Layout((8, *config.hidden_sizes, 4))
             data = batches(k, config.batch_size, 8)
+            per_call = config.gradient_steps
             began = time.monotonic()
             compiled = Learner(layout, configs, step_fn=runtime.step_function(True))
-            compiled.warm_up(config.batch_size)
+            compiled.warm_up(config.batch_size, per_call)
             build_s = time.monotonic() - began
             learners = {"baseline": old_learner(layout, configs), "eager": Learner(layout, configs),
                         "compiled": compiled}
             times: dict[str, list[float]] = {name: [] for name in learners}
             for _ in range(args.rounds):
                 for name, learner in learners.items():
-                    times[name].append(per_step_us(learner, data, max(args.steps // k, 20)))
+                    times[name].append(per_step_us(learner, data, max(args.steps // k, 20), per_call))
             med = {name: float(np.median(t)) for name, t in times.items()}
-            lines.append(f"| {preset} | {k} | {config.batch_size} | {med['baseline']:,.0f} | {med['eager']:,.0f} | "
+            lines.append(f"| {preset} | {k} | {config.batch_size} × {per_call} | {med['baseline']:,.0f} | "
+                         f"{med['eager']:,.0f} | "
                          f"{med['compiled']:,.0f} | {med['baseline'] / med['compiled']:.2f}x | "
                          f"{med['baseline'] / med['eager']:.2f}x | {build_s:.1f} s |")
             print(lines[-1], flush=True)
     block = (f"\n## Learner step, eager and compiled ({date.today().isoformat()})\n\n"
              f"Command: `{command_line()}`  \n"
              f"Machine: {platform.machine()}, {torch.get_num_threads()} thread, torch {torch.__version__}; "
-             f"baseline = `Learner.step` at commit {args.baseline}; median of {args.rounds} alternating rounds.\n\n"
-             "| preset | K | batch | baseline µs/step | eager µs/step | compiled µs/step | compiled speed-up | "
+             f"baseline = `Learner.step` at commit {args.baseline}, called once per gradient step; eager and "
+             f"compiled = today's `Learner.learn`, one call per learning phase (the preset's gradient_steps); "
+             f"µs per gradient step, median of {args.rounds} alternating rounds.\n\n"
+             "| preset | K | batch × steps per call | baseline µs/step | eager µs/step | compiled µs/step | "
+             "compiled speed-up | "
              "eager speed-up | build (warm-up) |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n"
              + "\n".join(lines) + "\n")
     publish(block, write=not args.no_docs)
