@@ -23,7 +23,7 @@ import torch
 from _report import command_line, publish
 from throughput import training_steps_per_s
 
-from lunar_dqn import rundir
+from lunar_dqn import rundir, runtime
 from lunar_dqn.experiments.runner import RUNS, read_manifest
 from lunar_dqn.stats import iqm
 
@@ -59,7 +59,9 @@ def main() -> None:
         solved = [first_solved(r) for r in runs]
         tests = [json.loads((r / rundir.TEST).read_text())["agents"][0]["mean"] for r in runs]
         config = rundir.load_configs(runs[0])[0]
-        rate = training_steps_per_s(config, 1, args.steps)
+        # the cost per step the real budget trains at: compiled where `compile: auto` compiles it
+        compiled, _ = runtime.resolve_compile([config], torch.device("cpu"))
+        rate = training_steps_per_s(config.replace(compile="on" if compiled else "off"), 1, args.steps)
         hit = [s for s in solved if s is not None]
         median = float(np.median(hit)) if hit else float("nan")
         per_seed = ", ".join("never" if s is None else f"{s // 1000}k" for s in solved)
@@ -67,12 +69,14 @@ def main() -> None:
                      f" | {median / 1000:.0f}k | {rate:,.0f} | {median / rate:.0f} s | "
                      f"{', '.join(f'{t:.0f}' for t in tests)} | {iqm(np.array(tests)):.1f} |")
         print(lines[-1], flush=True)
-    block = "\n".join([f"## Tuning the default for time to solve ({date.today().isoformat()})", "",
+    title = "Tuning the default for time to solve" + ("" if args.name == "tune_speed" else f": {args.name}")
+    block = "\n".join([f"## {title} ({date.today().isoformat()})", "",
                        f"Command: `{command_line()}`  ",
                        f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, 1 thread. "
                        "Runs: 100k env steps, a greedy 100-episode evaluation every 10k (unseen seeds); "
-                       "cost measured here over one agent's first steps; projected seconds = median steps "
-                       "to solve / agent-steps per second (evaluations excluded).", "", *lines, "", ""])
+                       "cost measured here over one agent's first steps, eager or compiled as the run's "
+                       "budget trains under `compile: auto`; projected seconds = median steps to solve "
+                       "/ agent-steps per second (evaluations excluded).", "", *lines, "", ""])
     publish(block, not args.no_docs)
 
 
