@@ -60,7 +60,7 @@ class TrainResult:
 
     run_dir: Path
     configs: list[Config]
-    tests: list[dict[str, Any] | None]   # test summary per agent (None: diverged or interrupted)
+    tests: list[dict[str, Any] | None]  # per agent (None: diverged, stopped by on_evaluation, interrupted)
     diverged: list[bool]
     interrupted: bool
     env_steps: list[int]
@@ -71,6 +71,11 @@ class TrainResult:
 
 
 ProgressFn = Callable[[Progress], None]
+# on_evaluation(agents (n,), env_steps (n,), means (n,)) -> agents to stop, or None. Called after
+# each periodic evaluation with the agents just evaluated and their greedy mean returns; a stopped
+# agent takes no more steps and is not tested (its test entry is None), while the others go on
+# exactly as if it were still there (pruning, e.g. by lunar_dqn.tune).
+EvaluationFn = Callable[[np.ndarray, np.ndarray, np.ndarray], "Sequence[int] | np.ndarray | None"]
 
 
 def default_run_dir(preset: str | None) -> Path:
@@ -79,7 +84,7 @@ def default_run_dir(preset: str | None) -> Path:
 
 
 def train(config: Config | Sequence[Config], out: str | Path | None = None, *, seeds: int | None = None,
-          progress: ProgressFn | None = None) -> TrainResult:
+          progress: ProgressFn | None = None, on_evaluation: EvaluationFn | None = None) -> TrainResult:
     """Train one agent, or a population, and test it the paper's way.
 
     Args:
@@ -88,6 +93,8 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
         out: the run directory to create (must be new or empty); default ``runs/custom-<time>``.
         seeds: with one config, train this many agents with seeds ``seed, seed+1, ...``.
         progress: called with a :class:`Progress` about twice a second.
+        on_evaluation: called after each periodic evaluation; returns the agents to stop
+            (see :data:`EvaluationFn`).
 
     Returns:
         A :class:`TrainResult`; the run directory holds config.yaml, episodes.csv,
@@ -96,7 +103,7 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
     """
     configs = _expand(config, seeds)
     run_dir = Path(out) if out is not None else default_run_dir(None)
-    trainer = Trainer(configs, run_dir, fresh=True)
+    trainer = Trainer(configs, run_dir, fresh=True, on_evaluation=on_evaluation)
     return trainer.run(progress)
 
 
@@ -125,8 +132,10 @@ TRIM_EVERY = 100  # ticks between returning the C heap's free pages to the OS
 class Trainer:
     """The state of one population's training and the loop that advances it."""
 
-    def __init__(self, configs: list[Config], run_dir: Path, fresh: bool):
+    def __init__(self, configs: list[Config], run_dir: Path, fresh: bool,
+                 on_evaluation: EvaluationFn | None = None):
         self.configs = configs
+        self.on_evaluation = on_evaluation
         self.run_dir = run_dir
         first = configs[0]
         k = self.k = len(configs)
@@ -166,6 +175,7 @@ class Trainer:
         self.episodes = np.zeros(k, dtype=np.int64)
         self.updates = np.zeros(k, dtype=np.int64)
         self.active = np.ones(k, dtype=bool)
+        self.stopped = np.zeros(k, dtype=bool)  # stopped by on_evaluation: not tested
         self.recent: list[deque[float]] = [deque(maxlen=WINDOW) for _ in range(k)]
         self.loss_sum = np.zeros(k)
         self.loss_n = np.zeros(k, dtype=np.int64)
@@ -395,6 +405,12 @@ class Trainer:
             if mean > self.best_mean[k]:
                 self.best_mean[k], self.best_step[k] = mean, int(self.env_steps[k])
                 self.best_theta[k] = self.learner.theta[k].detach()
+        if self.on_evaluation is not None:
+            agents = np.nonzero(due)[0]
+            stop = self.on_evaluation(agents, self.env_steps[agents].copy(), rewards[agents].mean(axis=1))
+            for k in [] if stop is None else stop:
+                self.active[k] = False
+                self.stopped[k] = True
 
     def _video(self, k: int) -> None:
         """A greedy episode of agent ``k`` as it is now, to videos/agent<k>-step<env_steps>.mp4."""
@@ -458,7 +474,7 @@ class Trainer:
             with torch.no_grad():
                 return self.layout.forward(layers, obs)
 
-        ok = ~self.learner.diverged
+        ok = ~self.learner.diverged & ~self.stopped
         tests = run_test(self.evaluator, q_fn, first.test_trials, first.test_episodes,
                          first.eval_epsilon, 0, self.device, ok, on_test_episode) if ok.any() else [None] * self.k
         wall = self.wall_offset + time.monotonic() - started
@@ -472,6 +488,8 @@ class Trainer:
                      "tested_env_step": int(self.best_step[k]) if use_best[k] else int(self.env_steps[k])}
             if test is not None:
                 entry.update(test)
+            if self.stopped[k]:
+                entry["stopped"] = True
             agents.append(entry)
         rundir.write_json(self.run_dir / rundir.TEST, {"wall_s": round(wall, 3), "agents": agents})
         from lunar_dqn.plots import learning_curve
@@ -492,6 +510,7 @@ class Trainer:
             "episodes": self.episodes.tolist(),
             "updates": self.updates.tolist(),
             "active": self.active.tolist(),
+            "stopped": self.stopped.tolist(),
             "recent": [list(r) for r in self.recent],
             "loss_sum": self.loss_sum.tolist(),
             "loss_n": self.loss_n.tolist(),
@@ -534,6 +553,7 @@ class Trainer:
         self.episodes = np.asarray(state["episodes"], dtype=np.int64)
         self.updates = np.asarray(state["updates"], dtype=np.int64)
         self.active = np.asarray(state["active"], dtype=bool)
+        self.stopped = np.asarray(state.get("stopped", [False] * self.k), dtype=bool)
         self.recent = [deque(r, maxlen=WINDOW) for r in state["recent"]]
         self.pending = [deque((np.array(o, dtype=np.float32), int(a), float(r)) for o, a, r in window)
                         for window in state.get("pending", [[] for _ in range(self.k)])]
