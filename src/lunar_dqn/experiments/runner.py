@@ -299,7 +299,10 @@ def _local_worker_init() -> None:
     runtime.apply_threads()  # one torch thread per worker process (the library's choice)
 
 
-def _local_task(task: dict[str, Any], queue: Any) -> dict[str, Any]:
+Work = Callable[..., dict[str, Any]]  # work(task, progress=None) -> result; train_population by default
+
+
+def _local_task(task: dict[str, Any], queue: Any, work: Work | None = None) -> dict[str, Any]:
     last = [0.0]
 
     def progress(update: dict[str, Any]) -> None:
@@ -309,12 +312,13 @@ def _local_task(task: dict[str, Any], queue: Any) -> dict[str, Any]:
             with contextlib.suppress(Exception):
                 queue.put_nowait(update)
 
-    return train_population(task, progress if queue is not None else None)
+    return (work or train_population)(task, progress if queue is not None else None)
 
 
-def run_local(tasks: list[dict[str, Any]], workers: int, on_progress: Callable[[dict[str, Any]], None] | None
-              ) -> Iterator[dict[str, Any]]:
-    """A process pool of ``workers`` processes (spawned, one torch thread each)."""
+def run_local(tasks: list[dict[str, Any]], workers: int, on_progress: Callable[[dict[str, Any]], None] | None,
+              work: Work | None = None) -> Iterator[dict[str, Any]]:
+    """A process pool of ``workers`` processes (spawned, one torch thread each) running
+    ``work(task, progress)`` (a module-level function; :func:`train_population` by default)."""
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
@@ -337,7 +341,7 @@ def run_local(tasks: list[dict[str, Any]], workers: int, on_progress: Callable[[
     pool = ProcessPoolExecutor(max_workers=max(1, min(workers, len(tasks))), mp_context=ctx,
                                initializer=_local_worker_init)
     try:
-        pending = {pool.submit(_local_task, task, queue) for task in tasks}
+        pending = {pool.submit(_local_task, task, queue, work) for task in tasks}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
@@ -351,9 +355,11 @@ def run_local(tasks: list[dict[str, Any]], workers: int, on_progress: Callable[[
             manager.shutdown()
 
 
-def run_ray(tasks: list[dict[str, Any]], address: str | None, gpus_per_task: float) -> Iterator[dict[str, Any]]:
-    """Ray tasks with ``num_cpus=1`` (and ``num_gpus`` for CUDA runs), on the cluster at ``address``
-    or on a local Ray started here (and stopped at the end)."""
+def run_ray(tasks: list[dict[str, Any]], address: str | None, gpus_per_task: float,
+            work: Work | None = None) -> Iterator[dict[str, Any]]:
+    """Ray tasks with ``num_cpus=1`` (and ``num_gpus`` for CUDA runs) running ``work(task)``
+    (:func:`train_population` by default), on the cluster at ``address`` or on a local Ray started
+    here (and stopped at the end)."""
     ray = import_ray()
     started_here = not ray.is_initialized()
     if started_here:
@@ -364,7 +370,7 @@ def run_ray(tasks: list[dict[str, Any]], address: str | None, gpus_per_task: flo
             raise LunarDQNError(f"cannot connect to Ray at {address or 'a new local Ray'}: "
                                 f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
     try:
-        remote = ray.remote(num_cpus=1, num_gpus=gpus_per_task, max_retries=1)(train_population)
+        remote = ray.remote(num_cpus=1, num_gpus=gpus_per_task, max_retries=1)(work or train_population)
         refs = [remote.remote(task) for task in tasks]
         while refs:
             done, refs = ray.wait(refs, num_returns=1)
