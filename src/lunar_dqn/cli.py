@@ -153,6 +153,9 @@ def build_parser() -> argparse.ArgumentParser:
     from lunar_dqn.experiments.cli import add_commands
 
     add_commands(sub)
+    from lunar_dqn.tune.cli import add_command as add_tune_command
+
+    add_tune_command(sub)
     _describe(sub)
     return parser
 
@@ -335,6 +338,9 @@ _COMMANDS = {"train": _cmd_train, "evaluate": _cmd_evaluate, "resume": _cmd_resu
 from lunar_dqn.experiments.cli import COMMANDS as _EXPERIMENT_COMMANDS  # noqa: E402  (experiment, reproduce)
 
 _COMMANDS.update(_EXPERIMENT_COMMANDS)
+from lunar_dqn.tune.cli import COMMANDS as _TUNE_COMMANDS  # noqa: E402  (tune)
+
+_COMMANDS.update(_TUNE_COMMANDS)
 
 if __name__ == "__main__":
     sys.exit(main())

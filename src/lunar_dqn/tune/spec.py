@@ -1,0 +1,355 @@
+"""Tuning specs: a base config, a search space, the objective(s), seeds, sampler and pruner.
+
+A spec is a YAML file with the experiment specs' base keys plus ``space`` and ``objective``::
+
+    preset: default                     # or config: FILE.yaml (relative to the spec)
+    overrides: {env_id: CartPole-v1, env_steps: 6000, eval_every: 2000}
+    space:                              # config key -> one distribution
+      learning_rate: {log_uniform: [1.0e-4, 3.0e-3]}
+      gamma: {uniform: [0.95, 0.999]}
+      target_update: {int: [100, 1000], step: 100}      # step and log: optional
+      hidden_sizes: {choice: [[32, 32], [64, 64]]}      # shapes too: trials are grouped by shape
+    objective: final_eval               # or steps_to_solve, seconds_to_solve, or a list of two
+    solved_at: 200                      # the greedy mean that counts as solved (*_to_solve)
+    seeds: 1                            # seeds per trial (its value: the IQM over them)
+    trials: 20                          # default for --trials
+    sampler: tpe                        # or {name: tpe, seed: 0, n_startup_trials: 5}; random, nsgaii
+    pruner: none                        # or median, percentile, successive_halving, hyperband,
+                                        # threshold, with keyword arguments: {name: median, ...}
+    enqueue: [{learning_rate: 1.0e-3}]  # trials to run first (e.g. the current default)
+
+A trial's config is: base ← overrides ← ``--set`` ← its sampled values, then its seed
+(``seed, seed + 1, ...`` for its S seeds, the same seeds for every trial).
+
+Objectives (one or two; two give a Pareto front):
+
+- ``final_eval`` (maximised): the mean return of the last periodic greedy evaluation (evaluation
+  seeds, never the test's).
+- ``steps_to_solve`` (minimised): env steps to the first periodic evaluation whose mean reaches
+  ``solved_at``; never: 2 × the env-step budget.
+- ``seconds_to_solve`` (minimised): the population's wall clock (seconds since it started, its
+  evaluations included) at that evaluation; never: 2 × its training time. Trials trained in
+  populations of different sizes are not comparable on it.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from lunar_dqn.config import Config, make_config, parse_yaml
+from lunar_dqn.errors import ConfigError
+from lunar_dqn.experiments.specs import SpecError, _layer
+
+SPEC_KEYS = ("name", "title", "description", "preset", "config", "overrides", "space", "objective", "solved_at",
+             "seeds", "trials", "sampler", "pruner", "enqueue")
+DISTRIBUTIONS = ("log_uniform", "uniform", "int", "choice")
+# objective -> optimisation direction
+OBJECTIVES = {"final_eval": "maximize", "steps_to_solve": "minimize", "seconds_to_solve": "minimize"}
+SAMPLERS = ("tpe", "random", "nsgaii")
+PRUNERS = ("none", "median", "percentile", "successive_halving", "hyperband", "threshold")
+DEFAULT_TRIALS = 20
+DEFAULT_SOLVED_AT = 200.0
+NEVER_SOLVED_FACTOR = 2.0  # the *_to_solve penalty, in budgets (env steps) or training times (seconds)
+DEFAULT_SAMPLER_SEED = 0
+
+
+class TuneSpecError(SpecError):
+    """A tuning spec (or an option given with it) is missing, malformed or inconsistent."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """One searched config key and its distribution."""
+
+    name: str
+    kind: str                          # one of DISTRIBUTIONS
+    low: float = 0.0                   # log_uniform, uniform, int
+    high: float = 0.0
+    step: int | None = None            # int only
+    log: bool = False                  # int only (log_uniform is always log)
+    choices: tuple[Any, ...] = ()      # choice: the config values
+
+    def distribution(self) -> Any:
+        """The Optuna distribution (choices of lists or mappings are encoded as JSON strings)."""
+        from optuna.distributions import CategoricalDistribution, FloatDistribution, IntDistribution
+
+        if self.kind == "log_uniform":
+            return FloatDistribution(self.low, self.high, log=True)
+        if self.kind == "uniform":
+            return FloatDistribution(self.low, self.high)
+        if self.kind == "int":
+            return IntDistribution(int(self.low), int(self.high), log=self.log, step=self.step or 1)
+        return CategoricalDistribution([encode(c) for c in self.choices])
+
+    def decode(self, value: Any) -> Any:
+        """An Optuna parameter value → the config value."""
+        if self.kind == "choice":
+            for choice in self.choices:
+                if encode(choice) == value:
+                    return choice
+            raise TuneSpecError(f"{self.name}={value!r} is not one of the choices of the space")
+        return int(value) if self.kind == "int" else float(value)
+
+    def encode_value(self, value: Any) -> Any:
+        """A config value → the Optuna parameter value; refuses one outside the distribution."""
+        if self.kind == "choice":
+            if encode(value) not in [encode(c) for c in self.choices]:
+                raise TuneSpecError(f"enqueue: {self.name}={value!r} is not one of the choices "
+                                    f"{list(self.choices)}")
+            return encode(value)
+        if isinstance(value, bool) or not isinstance(value, int | float) or not self.low <= value <= self.high:
+            raise TuneSpecError(f"enqueue: {self.name}={value!r} is outside the space [{self.low}, {self.high}]")
+        return int(value) if self.kind == "int" else float(value)
+
+    def values_to_check(self) -> list[Any]:
+        """Values whose configs must be valid: the ends of a range, every choice."""
+        if self.kind == "choice":
+            return list(self.choices)
+        return [int(self.low), int(self.high)] if self.kind == "int" else [self.low, self.high]
+
+
+def encode(value: Any) -> Any:
+    """Optuna's categorical choices are None, bool, int, float or str: lists and mappings as JSON."""
+    return json.dumps(value) if isinstance(value, list | tuple | dict) else value
+
+
+@dataclass(frozen=True)
+class TuneSpec:
+    """A validated tuning spec."""
+
+    name: str
+    title: str
+    description: str
+    preset: str | None
+    config_file: Path | None
+    overrides: dict[str, Any]
+    space: tuple[Param, ...]
+    objectives: tuple[str, ...]
+    solved_at: float
+    seeds: int
+    trials: int
+    sampler: dict[str, Any]            # {"name": ..., keyword arguments}
+    pruner: dict[str, Any]
+    enqueue: tuple[dict[str, Any], ...]
+    raw: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def directions(self) -> list[str]:
+        return [OBJECTIVES[o] for o in self.objectives]
+
+    @property
+    def keys(self) -> list[str]:
+        return [p.name for p in self.space]
+
+    def base(self, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+        """The overrides every trial shares: the spec's, then ``--set``'s."""
+        return _layer(dict(self.overrides), dict(overrides or {}))
+
+    def config(self, values: dict[str, Any], overrides: dict[str, Any] | None = None, seed_index: int = 0) -> Config:
+        """The config of a trial with config ``values`` (decoded), for its ``seed_index``-th seed."""
+        config = make_config(self.preset, self.config_file, _layer(self.base(overrides), values))
+        return config.replace(seed=config.seed + seed_index) if seed_index else config
+
+    def decode(self, params: dict[str, Any]) -> dict[str, Any]:
+        """Optuna params → config values."""
+        by_name = {p.name: p for p in self.space}
+        return {name: by_name[name].decode(value) for name, value in params.items() if name in by_name}
+
+    def check(self, overrides: dict[str, Any] | None = None, seeds: int | None = None) -> None:
+        """Raise :class:`TuneSpecError` if the base, ``--set``, a value of the space or ``seeds``
+        gives an invalid config, or an objective cannot be measured with it."""
+        overrides = dict(overrides or {})
+        for key in overrides:
+            if key in self.keys:
+                raise TuneSpecError(f"--set {key}=... conflicts with the space of {self.name}, which searches {key}; "
+                                    "drop the --set or the key from the space")
+        if seeds is not None and seeds < 1:
+            raise TuneSpecError(f"--seeds {seeds} is invalid: expected at least 1")
+        try:
+            base = self.config({}, overrides)
+        except ConfigError as exc:
+            raise TuneSpecError(f"spec {self.name}: {exc}") from None
+        configs = [base]
+        for p in self.space:
+            for value in p.values_to_check():
+                try:
+                    configs.append(self.config({p.name: value}, overrides))
+                except ConfigError as exc:
+                    raise TuneSpecError(f"spec {self.name}: space.{p.name}: {exc}") from None
+        for config in configs:
+            if not config.eval_every:
+                raise TuneSpecError(f"spec {self.name}: the objective needs periodic evaluations, but eval_every is 0; "
+                                    "set eval_every to a positive number of env steps")
+            if any(o == "steps_to_solve" for o in self.objectives) and config.budget[0] != "env_steps":
+                raise TuneSpecError(f"spec {self.name}: steps_to_solve needs a budget in env_steps "
+                                    "(its penalty is 2 x the budget); set env_steps instead of episodes")
+
+
+def load_tune_spec(path: str | Path) -> TuneSpec:
+    """Read and validate a tuning spec file (see the module docstring)."""
+    path = Path(path)
+    if not path.is_file():
+        raise TuneSpecError(f"tuning spec {path} does not exist; give the path to a YAML file")
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TuneSpecError(f"cannot read tuning spec {path}: {exc}") from None
+    return parse_tune_spec(parse_yaml(text, f"tuning spec {path}", TuneSpecError), path.stem, path.parent)
+
+
+def parse_tune_spec(data: Any, default_name: str, folder: Path | None = None) -> TuneSpec:
+    """Validate a spec mapping; every range's ends and every choice are checked as configs."""
+    if not isinstance(data, dict):
+        raise TuneSpecError(f"tuning spec {default_name} must be a mapping of key: value")
+    for key in data:
+        if key not in SPEC_KEYS:
+            raise TuneSpecError(f"tuning spec {default_name}: unknown key {key!r}; valid keys: {', '.join(SPEC_KEYS)}")
+    name = str(data.get("name") or default_name)
+    where = f"tuning spec {name}"
+    if data.get("preset") is not None and data.get("config") is not None:
+        raise TuneSpecError(f"{where}: give either preset or config, not both")
+    config_file = None
+    if data.get("config") is not None:
+        config_file = Path(str(data["config"]))
+        if folder is not None and not config_file.is_absolute():
+            config_file = folder / config_file
+    preset = None if config_file is not None else str(data.get("preset") or "default")
+    overrides = data.get("overrides") or {}
+    if not isinstance(overrides, dict):
+        raise TuneSpecError(f"{where}: overrides must be a mapping of key: value")
+    space = _space(data.get("space"), where)
+    for key in overrides:
+        if key in {p.name for p in space}:
+            raise TuneSpecError(f"{where}: {key} is both in overrides and in the space; keep one")
+    objectives = _objectives(data.get("objective", "final_eval"), where)
+    solved_at = data.get("solved_at", DEFAULT_SOLVED_AT)
+    if isinstance(solved_at, bool) or not isinstance(solved_at, int | float) or not math.isfinite(solved_at):
+        raise TuneSpecError(f"{where}: solved_at={solved_at!r} is invalid: expected a number (a greedy mean return)")
+    seeds = _positive(data.get("seeds", 1), "seeds", where)
+    trials = _positive(data.get("trials", DEFAULT_TRIALS), "trials", where)
+    sampler = _named(data.get("sampler", "tpe"), "sampler", SAMPLERS, where)
+    sampler.setdefault("seed", DEFAULT_SAMPLER_SEED)
+    pruner = _named(data.get("pruner", "none"), "pruner", PRUNERS, where)
+    if pruner["name"] != "none" and objectives != ("final_eval",):
+        raise TuneSpecError(f"{where}: a pruner needs the single objective final_eval (it compares evaluation "
+                            f"means), got {', '.join(objectives)}; set pruner: none")
+    enqueue_raw = data.get("enqueue") or []
+    if not isinstance(enqueue_raw, list) or not all(isinstance(e, dict) for e in enqueue_raw):
+        raise TuneSpecError(f"{where}: enqueue must be a list of {{key: value}} mappings of keys in the space")
+    by_name = {p.name: p for p in space}
+    for item in enqueue_raw:
+        for key, value in item.items():
+            if key not in by_name:
+                raise TuneSpecError(f"{where}: enqueue names {key!r}, which is not in the space; "
+                                    f"the space searches {', '.join(by_name)}")
+            by_name[key].encode_value(value)
+    spec = TuneSpec(name, str(data.get("title") or name), str(data.get("description") or ""), preset, config_file,
+                    dict(overrides), space, objectives, float(solved_at), seeds, trials, sampler, pruner,
+                    tuple(dict(e) for e in enqueue_raw), data)
+    spec.check()
+    return spec
+
+
+def _positive(value: Any, key: str, where: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise TuneSpecError(f"{where}: {key}={value!r} is invalid: expected a positive integer")
+    return value
+
+
+def _space(raw: Any, where: str) -> tuple[Param, ...]:
+    if not isinstance(raw, dict) or not raw:
+        raise TuneSpecError(f"{where}: space must be a non-empty mapping of config key: distribution, "
+                            "e.g. learning_rate: {log_uniform: [1.0e-4, 3.0e-3]}")
+    known = [f.name for f in fields(Config) if f.name != "seed"]
+    out = []
+    for key, dist in raw.items():
+        if key == "seed":
+            raise TuneSpecError(f"{where}: seed cannot be searched; use seeds: N for seeds per trial")
+        if key not in known:
+            close = difflib.get_close_matches(str(key), known, n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise TuneSpecError(f"{where}: space has unknown config key {key!r}{hint}; "
+                                "run `lunar-dqn config show` for the valid keys")
+        out.append(_param(str(key), dist, f"{where}: space.{key}"))
+    return tuple(out)
+
+
+def _param(name: str, dist: Any, where: str) -> Param:
+    kinds = [k for k in (dist if isinstance(dist, dict) else {}) if k in DISTRIBUTIONS]
+    if not isinstance(dist, dict) or len(kinds) != 1:
+        raise TuneSpecError(f"{where} must name one distribution, one of {', '.join(DISTRIBUTIONS)}, "
+                            f"e.g. {{log_uniform: [1.0e-4, 3.0e-3]}}; got {dist!r}")
+    kind = kinds[0]
+    extra = set(dist) - {kind} - ({"step", "log"} if kind == "int" else set())
+    if extra:
+        raise TuneSpecError(f"{where}: unknown option {sorted(extra)[0]!r} for {kind}"
+                            + ("; int takes step and log" if kind == "int" else ""))
+    value = dist[kind]
+    if kind == "choice":
+        if not isinstance(value, list) or not value:
+            raise TuneSpecError(f"{where}: choice needs a non-empty list of values")
+        encoded = [encode(v) for v in value]
+        if len(set(map(str, encoded))) != len(encoded):
+            raise TuneSpecError(f"{where}: choice lists a value twice")
+        return Param(name, kind, choices=tuple(value))
+    if not isinstance(value, list) or len(value) != 2:
+        raise TuneSpecError(f"{where}: {kind} needs [low, high], got {value!r}")
+    low, high = (_number(v, where, integer=kind == "int") for v in value)
+    if low > high:
+        raise TuneSpecError(f"{where}: low {low} > high {high}; write [low, high]")
+    if kind == "log_uniform" and low <= 0:
+        raise TuneSpecError(f"{where}: log_uniform needs low > 0, got {low}")
+    step = dist.get("step")
+    log = dist.get("log", False)
+    if kind == "int":
+        if step is not None and (isinstance(step, bool) or not isinstance(step, int) or step < 1):
+            raise TuneSpecError(f"{where}: step={step!r} is invalid: expected a positive integer")
+        if not isinstance(log, bool):
+            raise TuneSpecError(f"{where}: log={log!r} is invalid: expected true or false")
+        if log and (low < 1 or (step or 1) != 1):
+            raise TuneSpecError(f"{where}: log needs low >= 1 and no step")
+    return Param(name, kind, float(low) if kind != "int" else int(low), float(high) if kind != "int" else int(high),
+                 step, bool(log))
+
+
+def _number(value: Any, where: str, integer: bool) -> float:
+    number: Any = value
+    if isinstance(value, str):  # YAML 1.1 leaves 1e-4 (no dot) a string
+        try:
+            number = float(value)
+        except ValueError:
+            number = None
+    if isinstance(number, bool) or not isinstance(number, int | float) or not math.isfinite(number):
+        raise TuneSpecError(f"{where}: {value!r} is not a finite number")
+    if integer and not float(number).is_integer():
+        raise TuneSpecError(f"{where}: int needs integer bounds, got {value!r}")
+    return int(number) if integer else float(number)
+
+
+def _objectives(raw: Any, where: str) -> tuple[str, ...]:
+    items = raw if isinstance(raw, list) else [raw]
+    if not items or len(items) > 2:
+        raise TuneSpecError(f"{where}: objective must be one or two of {', '.join(OBJECTIVES)}")
+    for item in items:
+        if item not in OBJECTIVES:
+            raise TuneSpecError(f"{where}: unknown objective {item!r}; choose one or two of {', '.join(OBJECTIVES)}")
+    if len(set(items)) != len(items):
+        raise TuneSpecError(f"{where}: objective lists {items[0]} twice")
+    return tuple(str(i) for i in items)
+
+
+def _named(raw: Any, key: str, names: tuple[str, ...], where: str) -> dict[str, Any]:
+    """``tpe`` or ``{name: tpe, seed: 0}`` → ``{"name": "tpe", "seed": 0}``."""
+    if raw is None:
+        raw = "none" if key == "pruner" else "tpe"
+    value = {"name": raw} if isinstance(raw, str) else dict(raw) if isinstance(raw, dict) else None
+    if value is None or value.get("name") not in names:
+        got = value.get("name") if isinstance(value, dict) else raw
+        raise TuneSpecError(f"{where}: unknown {key} {got!r}; choose one of {', '.join(names)} "
+                            f"(or {{name: NAME, keyword: value}})")
+    return value

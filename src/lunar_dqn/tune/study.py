@@ -1,0 +1,467 @@
+"""Run a study: ask Optuna for a batch of trials, train them as populations, tell the values.
+
+Layout of a tuning directory::
+
+    DIR/tune.yaml        the spec, --seeds, --set, the study's name and storage (written once)
+    DIR/study.db         the Optuna study (SQLite), unless --storage names another database
+    DIR/best.yaml        the best trial's config, for `lunar-dqn train --config DIR/best.yaml`
+    DIR/tmp/             populations in training (removed at the next start)
+
+Each batch asks for ``population_size × workers`` trials (fewer near the end), groups them by
+shape (:func:`lunar_dqn.experiments.runner.shape_key`) into populations of at most
+``population_size`` trials, each trial with its S seeds side by side (S agents), and trains the
+populations on the experiment runner's backends: in this process for the local backend with one
+worker, else its process pool or Ray. A trial's value is the IQM over its seeds of each
+objective (:mod:`lunar_dqn.tune.spec`).
+
+Pruning: after each periodic evaluation the trainer's ``on_evaluation`` hook reports the IQM of a
+trial's evaluation means to its Optuna trial (step: env steps) and asks the pruner; a pruned
+trial's agents stop stepping while the rest of the population goes on. Workers reach the trial
+through the storage (the study loaded by name, ``optuna.trial.Trial(study, trial_id)``): SQLite
+works for local workers and a local Ray; a Ray cluster needs a database every node can reach
+(``--storage postgresql://...``).
+
+Kill and rerun: told trials are kept; a trial left RUNNING by a killed (or Ctrl-C'd) run is marked
+FAIL (user attribute ``interrupted``) and enqueued again once with the same parameters (``retry_of``
+names it); a retry left RUNNING is not retried again. Interrupted trials never count towards
+``--trials``; so no trial is counted twice.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from lunar_dqn import rundir
+from lunar_dqn.config import Config
+from lunar_dqn.errors import ConfigError, LunarDQNError, RunDirError
+from lunar_dqn.experiments import runner
+from lunar_dqn.experiments.specs import Run
+from lunar_dqn.stats import iqm
+from lunar_dqn.tune.spec import NEVER_SOLVED_FACTOR, TuneSpec, TuneSpecError, load_tune_spec, parse_tune_spec
+
+META = "tune.yaml"
+DATABASE = "study.db"
+BEST = "best.yaml"
+TMP = "tmp"
+DEFAULT_POPULATION = runner.DEFAULT_POPULATION  # trials per population (each with its S seeds)
+SQLITE_TIMEOUT_S = 60  # workers of one study write to one SQLite file: wait for its lock this long
+
+
+@dataclass
+class StudySummary:
+    """What :func:`run_study` did."""
+
+    out: Path
+    study_name: str
+    storage: str
+    trials: int                                          # the study's trials that count (see counted)
+    told: list[int] = field(default_factory=list)        # trial numbers finished by this call
+    retried: list[int] = field(default_factory=list)     # numbers of interrupted trials enqueued again
+    best: dict[str, Any] | None = None                   # {"number", "values", "params"} (first of a front)
+    interrupted: bool = False
+    wall_s: float = 0.0
+
+
+def import_optuna() -> Any:
+    try:
+        import optuna
+    except ImportError:
+        raise LunarDQNError("tuning needs Optuna, which is not installed: pip install 'lunar-dqn[tune]'") from None
+    optuna.logging.set_verbosity(optuna.logging.WARNING)  # the library does not print; Optuna logs at INFO
+    return optuna
+
+
+def default_storage(out: Path) -> str:
+    return f"sqlite:///{(out / DATABASE).resolve()}"
+
+
+def open_storage(url: str) -> Any:
+    """Optuna's RDB storage at a SQLAlchemy ``url`` (SQLite waits for its lock when workers write)."""
+    optuna = import_optuna()
+    kwargs = {"connect_args": {"timeout": SQLITE_TIMEOUT_S}} if url.startswith("sqlite") else {}
+    try:
+        return optuna.storages.RDBStorage(url, engine_kwargs=kwargs)
+    except Exception as exc:  # noqa: BLE001  (SQLAlchemy: bad URL, missing driver, unreachable server)
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise LunarDQNError(f"cannot open the study storage {url}: {first}; give a SQLAlchemy URL such as "
+                            "sqlite:///study.db or postgresql://user@host/db") from None
+
+
+def make_sampler(settings: dict[str, Any]) -> Any:
+    optuna = import_optuna()
+    kwargs = {k: v for k, v in settings.items() if k != "name"}
+    cls = {"tpe": optuna.samplers.TPESampler, "random": optuna.samplers.RandomSampler,
+           "nsgaii": optuna.samplers.NSGAIISampler}[settings["name"]]
+    return _construct(cls, kwargs, f"sampler {settings['name']}")
+
+
+def make_pruner(settings: dict[str, Any]) -> Any:
+    optuna = import_optuna()
+    kwargs = {k: v for k, v in settings.items() if k != "name"}
+    cls = {"none": optuna.pruners.NopPruner, "median": optuna.pruners.MedianPruner,
+           "percentile": optuna.pruners.PercentilePruner,
+           "successive_halving": optuna.pruners.SuccessiveHalvingPruner,
+           "hyperband": optuna.pruners.HyperbandPruner, "threshold": optuna.pruners.ThresholdPruner,
+           }[settings["name"]]
+    return _construct(cls, kwargs, f"pruner {settings['name']}")
+
+
+def _construct(cls: Any, kwargs: dict[str, Any], what: str) -> Any:
+    import warnings
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # ExperimentalWarning and the like
+            return cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise TuneSpecError(f"{what}: {str(exc).splitlines()[0]}; see Optuna's documentation of {cls.__name__} "
+                            "for its keyword arguments") from None
+
+
+# ---------------------------------------------------------------------------------------------
+# objectives
+
+
+def seed_value(seed: dict[str, Any], objective: str, solved_at: float, population_wall_s: float) -> float | None:
+    """One seed's objective from its periodic evaluations ``[[env_steps, mean, wall_s], ...]``
+    (None: no evaluation to measure it on)."""
+    evals = seed["evaluations"]
+    if objective == "final_eval":
+        return float(evals[-1][1]) if evals else None
+    first = next((e for e in evals if e[1] >= solved_at), None)
+    if objective == "steps_to_solve":
+        return float(first[0]) if first is not None else NEVER_SOLVED_FACTOR * float(seed["budget"])
+    if objective == "seconds_to_solve":
+        return float(first[2]) if first is not None else NEVER_SOLVED_FACTOR * float(population_wall_s)
+    raise AssertionError(objective)
+
+
+def trial_values(result: dict[str, Any], spec: TuneSpec, population_wall_s: float) -> tuple[list[float] | None,
+                                                                                             dict[str, list]]:
+    """(the IQM over seeds of each objective, or None if a seed could not be measured; per-seed values)."""
+    per_seed = {o: [seed_value(s, o, spec.solved_at, population_wall_s) for s in result["seeds"]]
+                for o in spec.objectives}
+    if any(v is None for values in per_seed.values() for v in values):
+        return None, per_seed
+    return [iqm(per_seed[o]) for o in spec.objectives], per_seed
+
+
+# ---------------------------------------------------------------------------------------------
+# the work of one population (in this process, a worker process or a Ray task)
+
+
+def train_trials(task: dict[str, Any], progress: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+    """Train the trials of one population (S agents per trial) and return their evaluations.
+
+    Args:
+        task: ``{"population", "trials": [{"id", "number", "configs": [S config dicts]}], "storage",
+            "study", "pruner": {...}, "objectives": [...], "solved_at", "workdir": str | None}``.
+        progress: called with ``{"population", "done", "total", "env_steps"}`` about twice a second.
+
+    Returns:
+        ``{"population", "interrupted", "wall_s", "trials": [{"id", "number", "pruned_at",
+        "seeds": [{"seed", "evaluations": [[env_steps, mean, wall_s], ...], "test_mean",
+        "diverged", "env_steps", "budget"}]}]}``.
+    """
+    from lunar_dqn.train import train
+
+    configs = [Config.from_dict(c) for t in task["trials"] for c in t["configs"]]
+    owner = [i for i, t in enumerate(task["trials"]) for _ in t["configs"]]  # agent -> trial index
+    pruning = task["pruner"]["name"] != "none"
+    handles: list[Any] = []
+    if pruning:
+        optuna = import_optuna()
+        study = optuna.load_study(study_name=task["study"], storage=open_storage(task["storage"]),
+                                  pruner=make_pruner(task["pruner"]))
+        handles = [optuna.trial.Trial(study, t["id"]) for t in task["trials"]]
+    stop_on_solve = all(o.endswith("_to_solve") for o in task["objectives"])
+    pruned_at: dict[int, int] = {}
+
+    def on_evaluation(agents: Any, env_steps: Any, means: Any) -> list[int]:
+        stop = [int(k) for k, m in zip(agents, means, strict=True) if stop_on_solve and m >= task["solved_at"]]
+        if not pruning:
+            return stop
+        by_trial: dict[int, list[tuple[int, float]]] = {}
+        for k, s, m in zip(agents, env_steps, means, strict=True):
+            by_trial.setdefault(owner[int(k)], []).append((int(s), float(m)))
+        for i, items in by_trial.items():
+            step = max(s for s, _ in items)
+            handles[i].report(iqm([m for _, m in items]), step)
+            if handles[i].should_prune():
+                pruned_at[i] = step
+                stop.extend(k for k in range(len(owner)) if owner[k] == i)
+        return stop
+
+    def report(p: Any) -> None:
+        if progress is not None:
+            progress({"population": task["population"], "done": p.done_units, "total": p.total_units,
+                      "env_steps": p.env_steps})
+
+    workdir = task.get("workdir")
+    if workdir:
+        Path(workdir).mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=workdir, prefix=f"population-{task['population']}."))
+    try:
+        result = train(configs, tmp / "population", progress=report, on_evaluation=on_evaluation)
+        evaluations: list[list[list[float]]] = [[] for _ in configs]
+        if (tmp / "population" / rundir.EVALUATIONS).exists():
+            import csv
+
+            with (tmp / "population" / rundir.EVALUATIONS).open() as handle:
+                for row in csv.DictReader(handle):
+                    evaluations[int(row["agent"])].append([int(row["env_steps"]), float(row["mean_reward"]),
+                                                           float(row["wall_s"])])
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    trials = []
+    for i, t in enumerate(task["trials"]):
+        seeds = []
+        for k in (k for k in range(len(owner)) if owner[k] == i):
+            test = result.tests[k]
+            seeds.append({"seed": configs[k].seed, "evaluations": evaluations[k],
+                          "test_mean": None if test is None else float(test["mean"]),
+                          "diverged": bool(result.diverged[k]), "env_steps": int(result.env_steps[k]),
+                          "budget": configs[k].budget[1]})
+        trials.append({"id": t["id"], "number": t["number"], "pruned_at": pruned_at.get(i), "seeds": seeds})
+    return {"population": task["population"], "interrupted": result.interrupted, "wall_s": result.wall_s,
+            "trials": trials}
+
+
+# ---------------------------------------------------------------------------------------------
+# the study
+
+
+def counted(study: Any) -> int:
+    """Trials that count towards ``--trials``: finished ones, less those interrupted by a kill."""
+    from optuna.trial import TrialState
+
+    return sum(1 for t in study.get_trials(deepcopy=False)
+               if t.state in (TrialState.COMPLETE, TrialState.PRUNED)
+               or (t.state == TrialState.FAIL and not t.user_attrs.get("interrupted")))
+
+
+def recover(study: Any) -> list[int]:
+    """Mark the trials a killed run left RUNNING as FAIL (``interrupted``) and enqueue each again,
+    once, with the same parameters; return the numbers enqueued again."""
+    from optuna.trial import TrialState
+
+    retried = []
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        study._storage.set_trial_user_attr(t._trial_id, "interrupted", True)
+        study.tell(t.number, state=TrialState.FAIL)
+        if t.user_attrs.get("retry_of") is None:
+            study.enqueue_trial(dict(t.params), user_attrs={"retry_of": t.number})
+            retried.append(t.number)
+    return retried
+
+
+def _identity(spec: TuneSpec, seeds: int, overrides: dict[str, Any]) -> dict[str, Any]:
+    """What a rerun must repeat to continue the same study (--trials may change)."""
+    raw = {k: v for k, v in spec.raw.items() if k != "trials"}
+    return json.loads(json.dumps({"spec": raw, "seeds": seeds, "set": overrides}, default=str))
+
+
+def read_meta(out: Path) -> dict[str, Any]:
+    """DIR/tune.yaml, or a one-line error if DIR is no tuning directory."""
+    path = out / META
+    if not path.is_file():
+        raise RunDirError(f"{out} is not a tuning directory (no {META}); give the --out of a `lunar-dqn tune` run")
+    try:
+        data = yaml.safe_load(path.read_text())
+        if not isinstance(data, dict) or not isinstance(data.get("spec"), dict):
+            raise ValueError
+        return data
+    except (yaml.YAMLError, ValueError, UnicodeDecodeError):
+        raise RunDirError(f"{path} is corrupt; use a new --out") from None
+
+
+def spec_of(meta: dict[str, Any]) -> TuneSpec:
+    folder = meta.get("spec_folder")
+    return parse_tune_spec(meta["spec"], str(meta.get("study") or "tune"), Path(folder) if folder else None)
+
+
+def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | None = None,
+              population_size: int = DEFAULT_POPULATION, workers: int = 1, backend: str = "local",
+              seeds: int | None = None, overrides: dict[str, Any] | None = None, storage: str | None = None,
+              address: str | None = None, progress: Callable[[dict[str, Any]], None] | None = None
+              ) -> StudySummary:
+    """Run (or continue) a study until ``trials`` trials count; resumable, one runner per ``out``.
+
+    Args:
+        spec: a :class:`TuneSpec` or the path of a spec YAML file.
+        out: the tuning directory (created; a rerun continues the study in it).
+        trials: trials the study should hold when done (default: the spec's ``trials``).
+        population_size: the most trials trained together as one population (each with S seeds).
+        workers: populations trained at once (local: processes; 1 = in this process).
+        backend: ``local`` or ``ray``.
+        seeds: seeds per trial instead of the spec's.
+        overrides: config values for every trial (``--set``); may not set a key of the space.
+        storage: a SQLAlchemy URL for the study (default ``sqlite:///DIR/study.db``).
+        address: a Ray cluster's address (default: start a local Ray).
+        progress: called after each told trial with ``{"done", "total", "number", "state", "values"}``.
+
+    Bad input raises :class:`~lunar_dqn.errors.LunarDQNError` before anything is written.
+    """
+    spec_path = None
+    if not isinstance(spec, TuneSpec):
+        spec_path = Path(spec)
+        spec = load_tune_spec(spec_path)
+    overrides = dict(overrides or {})
+    seeds = spec.seeds if seeds is None else seeds
+    total = spec.trials if trials is None else trials
+    for name, value in (("--trials", total), ("--population-size", population_size), ("--workers", workers)):
+        if value < 1:
+            raise TuneSpecError(f"{name} {value} is invalid: expected at least 1")
+    if backend not in runner.BACKENDS:
+        raise TuneSpecError(f"--backend {backend!r} is invalid: expected one of {', '.join(runner.BACKENDS)}")
+    spec.check(overrides, seeds)
+    optuna = import_optuna()
+    sampler, pruner = make_sampler(spec.sampler), make_pruner(spec.pruner)
+    if backend == "ray":
+        runner.import_ray()
+    out = Path(out)
+    identity = _identity(spec, seeds, overrides)
+    meta_path = out / META
+    if meta_path.exists():
+        meta = read_meta(out)
+        if _identity(spec_of(meta), int(meta["seeds"]), dict(meta.get("set") or {})) != identity:
+            raise RunDirError(f"{out} holds a study made with another spec, --seeds or --set; use a new --out, "
+                              "or rerun with the same spec and options")
+        storage = storage or meta.get("storage")
+    elif out.exists() and (not out.is_dir() or any(p.name != rundir.LOCK for p in out.iterdir())):
+        raise RunDirError(f"{out} holds other files; give a new or empty --out")
+    url = storage or default_storage(out)
+    if storage is not None:
+        open_storage(url)  # a bad URL fails before DIR is made
+    began = time.monotonic()
+    with runner._locked(out):
+        if not meta_path.exists():
+            folder = spec_path.parent.resolve() if spec_path is not None else (
+                spec.config_file.parent.resolve() if spec.config_file is not None else None)
+            meta = {"study": spec.name, "storage": storage, "seeds": seeds, "set": overrides,
+                    "spec_folder": str(folder) if folder else None, "spec": spec.raw}
+            rundir.write_atomic(meta_path, yaml.safe_dump(json.loads(json.dumps(meta, default=str)),
+                                                          sort_keys=False).encode())
+        study = optuna.create_study(storage=open_storage(url), study_name=spec.name, directions=spec.directions,
+                                    sampler=sampler, pruner=pruner, load_if_exists=True)
+        if study.user_attrs.get("lunar_dqn") is None:
+            study.set_user_attr("lunar_dqn", identity)
+            study.set_user_attr("objectives", list(spec.objectives))
+        elif study.user_attrs["lunar_dqn"] != identity:
+            raise RunDirError(f"the storage {url} already holds a study {spec.name!r} made with another spec; "
+                              "use another --storage or rename the spec (name: ...)")
+        summary = StudySummary(out, spec.name, url, 0)
+        summary.retried = recover(study)
+        if not study.get_trials(deepcopy=False):
+            for item in spec.enqueue:
+                by_name = {p.name: p for p in spec.space}
+                study.enqueue_trial({k: by_name[k].encode_value(v) for k, v in item.items()})
+        shutil.rmtree(out / TMP, ignore_errors=True)
+        try:
+            _loop(study, spec, out, url, total, population_size, workers, backend, seeds, overrides, address,
+                  progress, summary)
+        except KeyboardInterrupt:
+            summary.interrupted = True
+        finally:
+            shutil.rmtree(out / TMP, ignore_errors=True)
+        summary.trials = counted(study)
+        from lunar_dqn.tune.reporting import best_trial, write_best
+
+        best = best_trial(study)
+        if best is not None:
+            summary.best = {"number": best.number, "values": list(best.values), "params": spec.decode(best.params)}
+            write_best(out, spec, overrides, best)
+    summary.wall_s = time.monotonic() - began
+    return summary
+
+
+def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, population_size: int, workers: int,
+          backend: str, seeds: int, overrides: dict[str, Any], address: str | None,
+          progress: Callable[[dict[str, Any]], None] | None, summary: StudySummary) -> None:
+    from optuna.trial import TrialState
+
+    distributions = {p.name: p.distribution() for p in spec.space}
+    local_workers = workers if backend == "local" else 1
+    batch = 0
+    while (done := counted(study)) < total:
+        asked = [study.ask(distributions) for _ in range(min(total - done, population_size * local_workers))]
+        by_number = {t.number: t for t in asked}
+        runs: list[Run] = []
+        for trial in asked:
+            values = spec.decode(trial.params)
+            try:
+                config = spec.config(values, overrides)
+            except ConfigError as exc:  # a combination of values no config allows
+                trial.set_user_attr("error", str(exc))
+                study.tell(trial, state=TrialState.FAIL)
+                summary.told.append(trial.number)
+                continue
+            runs.append(Run(str(trial.number), spec.name, json.dumps(values, default=str), config.seed, config))
+        populations = runner.group_runs(runs, population_size, local_workers)
+        tasks = []
+        for i, pop in enumerate(populations):
+            trials = []
+            for run in pop:
+                trial = by_number[int(run.id)]
+                configs = [run.config.replace(seed=run.config.seed + s).to_dict() for s in range(seeds)]
+                trials.append({"id": trial._trial_id, "number": trial.number, "configs": configs})
+                trial.set_user_attr("population", f"{batch}.{i}")
+            tasks.append({"population": i, "trials": trials, "storage": url, "study": spec.name,
+                          "pruner": spec.pruner, "objectives": list(spec.objectives), "solved_at": spec.solved_at,
+                          "workdir": str(out / TMP) if backend == "local" else None})
+        for result in _results(tasks, backend, workers, address):
+            if result["interrupted"]:
+                summary.interrupted = True
+                continue
+            for t in result["trials"]:
+                _tell(study, spec, by_number[t["number"]], t, result["wall_s"])
+                summary.told.append(t["number"])
+                if progress is not None:
+                    frozen = study._storage.get_trial(by_number[t["number"]]._trial_id)
+                    progress({"done": counted(study), "total": total, "number": t["number"],
+                              "state": frozen.state.name, "values": frozen.values})
+        if summary.interrupted:
+            return
+        batch += 1
+
+
+def _results(tasks: list[dict[str, Any]], backend: str, workers: int, address: str | None) -> Iterator[dict[str, Any]]:
+    if not tasks:
+        return iter(())
+    if backend == "ray":
+        cuda = any(c["device"] == "cuda" for task in tasks for t in task["trials"] for c in t["configs"])
+        return runner.run_ray(tasks, address, 1 if cuda else 0, work=train_trials)
+    if workers == 1:
+        return (train_trials(task) for task in tasks)
+    return runner.run_local(tasks, workers, None, work=train_trials)
+
+
+def _tell(study: Any, spec: TuneSpec, trial: Any, result: dict[str, Any], population_wall_s: float) -> None:
+    from optuna.trial import TrialState
+
+    values, per_seed = trial_values(result, spec, population_wall_s)
+    tests = [s["test_mean"] for s in result["seeds"] if s["test_mean"] is not None]
+    trial.set_user_attr("seed_values", per_seed)
+    trial.set_user_attr("seeds", [s["seed"] for s in result["seeds"]])
+    trial.set_user_attr("env_steps", sum(s["env_steps"] for s in result["seeds"]))
+    trial.set_user_attr("diverged", sum(s["diverged"] for s in result["seeds"]))
+    if tests:
+        trial.set_user_attr("test_iqm", iqm(tests))
+    if result["pruned_at"] is not None:
+        trial.set_user_attr("pruned_at", result["pruned_at"])
+        study.tell(trial, state=TrialState.PRUNED)
+    elif values is None:
+        trial.set_user_attr("error", "a seed had no periodic evaluation (diverged before the first?)")
+        study.tell(trial, state=TrialState.FAIL)
+    else:
+        study.tell(trial, values)
+
