@@ -154,12 +154,12 @@ def _figures(study: Any, spec: TuneSpec, folder: Path) -> list[tuple[Path, str]]
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 axes = draw()
+                fig = np.ravel(axes)[0].figure
+                fig.set_size_inches(*size)
+                fig.tight_layout()
         except (ValueError, RuntimeError, ZeroDivisionError, IndexError):
             plt.close("all")
             return
-        fig = np.ravel(axes)[0].figure
-        fig.set_size_inches(*size)
-        fig.tight_layout()
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / f"{name}.png"
         tmp = path.with_name(f".{path.name}.tmp.png")

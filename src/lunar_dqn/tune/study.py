@@ -414,7 +414,7 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 trial = by_number[int(run.id)]
                 configs = [run.config.replace(seed=run.config.seed + s).to_dict() for s in range(seeds)]
                 trials.append({"id": trial._trial_id, "number": trial.number, "configs": configs})
-                trial.set_user_attr("population", f"{batch}.{i}")
+                trial.set_user_attr("population", f"{batch}-{i}")
             tasks.append({"population": i, "trials": trials, "storage": url, "study": spec.name,
                           "pruner": spec.pruner, "objectives": list(spec.objectives), "solved_at": spec.solved_at,
                           "workdir": str(out / TMP) if backend == "local" else None})
