@@ -5,14 +5,52 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import pytest
 import torch
+import yaml
 
 import lunar_dqn
 from lunar_dqn import rundir
-from lunar_dqn.config import Config
+from lunar_dqn.cli import main
+from lunar_dqn.config import Config, make_config
+
+optuna = pytest.importorskip("optuna")
+
+from lunar_dqn.tune import parse_tune_spec, report, run_study  # noqa: E402
+from lunar_dqn.tune.study import counted, recover  # noqa: E402
+
+# CartPole trains in seconds; a spec made of these learns something by 3000 env steps
+CARTPOLE = dict(env_id="CartPole-v1", hidden_sizes=[32, 32], eval_episodes=3, test_trials=1, test_episodes=3,
+                checkpoint_every=0)
+ISSUE_SPEC = """\
+preset: default
+overrides: {env_id: CartPole-v1, env_steps: 6000, eval_every: 2000, eval_episodes: 5,
+            test_trials: 1, test_episodes: 5}
+space:
+  learning_rate: {log_uniform: [1.0e-4, 3.0e-3]}
+  hidden_sizes: {choice: [[32, 32], [64, 64]]}
+objective: final_eval
+seeds: 1
+"""
+
+
+def _spec(**data: Any) -> Any:
+    data.setdefault("preset", "default")
+    return parse_tune_spec(data, "t")
+
+
+def _trials(out: Path, name: str = "t") -> list[Any]:
+    return optuna.load_study(study_name=name, storage=f"sqlite:///{out / 'study.db'}").get_trials()
 
 
 def _rows(run: Path, agent: int) -> list[list[str]]:
@@ -42,3 +80,159 @@ def test_an_agent_stopped_at_an_evaluation_leaves_the_others_bit_identical(tiny:
                            lunar_dqn.load(tmp_path / "pruned", agent=k).theta)
         assert plain.tests[k]["rewards"] == pruned.tests[k]["rewards"]
     assert _rows(tmp_path / "plain", 1) != _rows(tmp_path / "pruned", 1)
+
+
+def test_the_issues_tiny_spec_runs_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    spec = tmp_path / "tiny.yaml"
+    spec.write_text(ISSUE_SPEC)
+    out = tmp_path / "study"
+    assert main(["tune", str(spec), "--out", str(out), "--trials", "2"]) == 0
+    assert (out / "study.db").is_file() and (out / "best.yaml").is_file()
+    trials = _trials(out, "tiny")
+    assert [t.state.name for t in trials] == ["COMPLETE", "COMPLETE"]
+    best = max(trials, key=lambda t: t.value)
+    config = make_config(config_file=out / "best.yaml")  # what `train --config DIR/best.yaml` reads
+    assert config.env_id == "CartPole-v1" and config.env_steps == 6000
+    assert config.learning_rate == best.params["learning_rate"]
+    assert list(config.hidden_sizes) == json.loads(best.params["hidden_sizes"])
+    assert main(["tune", "report", str(out)]) == 0
+    assert (out / "report.md").is_file() and (out / "report.html").is_file() and (out / "figures/history.png").is_file()
+    assert "best trial" in capsys.readouterr().out
+
+
+def test_a_tiny_study_finds_a_better_learning_rate_than_the_bad_one_it_starts_from(tmp_path: Path):
+    bad = 1e-6
+    spec = _spec(overrides=dict(CARTPOLE, env_steps=2000, eval_every=1000, learning_starts=200, target_update=100,
+                                epsilon_fraction=0.2, train_every=1, gradient_steps=1),
+                 space={"learning_rate": {"uniform": [bad, 1e-2]}}, enqueue=[{"learning_rate": bad}],
+                 sampler={"name": "random", "seed": 0})
+    summary = run_study(spec, tmp_path / "lr", trials=4, population_size=4)
+    trials = _trials(tmp_path / "lr")
+    assert len(trials) == 4 and all(t.state.name == "COMPLETE" for t in trials)
+    assert trials[0].params["learning_rate"] == bad  # the enqueued one ran first
+    best = max(trials, key=lambda t: t.value)
+    assert best.number != 0 and best.value > trials[0].value + 20
+    assert summary.best["number"] == best.number
+    assert make_config(config_file=tmp_path / "lr/best.yaml").learning_rate == best.params["learning_rate"]
+    assert len({t.user_attrs["population"] for t in trials}) == 1  # one shape: one population of 4
+
+
+def test_trials_are_grouped_by_shape_and_a_trials_seeds_train_together(tmp_path: Path):
+    shapes = [[8], [16], [8], [16]]
+    base = {k: v for k, v in CARTPOLE.items() if k != "hidden_sizes"}
+    spec = _spec(overrides=dict(base, env_steps=300, eval_every=300, eval_episodes=1, learning_starts=64),
+                 space={"hidden_sizes": {"choice": [[8], [16]]}}, enqueue=[{"hidden_sizes": h} for h in shapes],
+                 seeds=2)
+    run_study(spec, tmp_path / "g", trials=4, population_size=4)
+    trials = _trials(tmp_path / "g")
+    assert [json.loads(t.params["hidden_sizes"]) for t in trials] == shapes
+    labels = [t.user_attrs["population"] for t in trials]
+    assert labels[0] == labels[2] and labels[1] == labels[3] and labels[0] != labels[1]
+    assert all(t.user_attrs["seeds"] == [0, 1] and t.user_attrs["env_steps"] == 600 for t in trials)
+    assert all(len(t.user_attrs["seed_values"]["final_eval"]) == 2 for t in trials)
+
+
+def test_a_pruned_trial_stops_and_the_database_equals_the_reports_table(tmp_path: Path):
+    # every CartPole episode lasts at least 8 steps, so upper: 0 prunes each trial at its first report
+    spec = _spec(overrides=dict(CARTPOLE, env_steps=600, eval_every=200, eval_episodes=1, learning_starts=64),
+                 space={"learning_rate": {"log_uniform": [1e-4, 1e-2]}, "gamma": {"uniform": [0.9, 0.99]}},
+                 pruner={"name": "threshold", "upper": 0.0}, seeds=2)
+    out = tmp_path / "p"
+    run_study(spec, out, trials=3, population_size=3)
+    trials = _trials(out)
+    assert [t.state.name for t in trials] == ["PRUNED"] * 3
+    assert all(t.user_attrs["pruned_at"] == 200 and t.user_attrs["env_steps"] == 2 * 200 for t in trials)
+    assert all(list(t.intermediate_values) == [200] for t in trials)
+    written = report(out)
+    with written["trials_csv"].open() as handle:
+        table = list(csv.DictReader(handle))
+    assert len(table) == len(trials)
+    for row, t in zip(table, trials, strict=True):
+        assert int(row["number"]) == t.number and row["state"] == t.state.name
+        assert float(row["learning_rate"]) == t.params["learning_rate"] and float(row["gamma"]) == t.params["gamma"]
+        assert int(row["pruned_at"]) == t.user_attrs["pruned_at"] and int(row["env_steps"]) == t.user_attrs["env_steps"]
+        assert row["final_eval"] == ("" if t.value is None else str(t.value))
+    assert "| PRUNED |" in written["markdown"].read_text()
+
+
+def test_a_retry_that_was_interrupted_is_not_retried_again(tmp_path: Path):
+    study = optuna.create_study(storage=f"sqlite:///{tmp_path / 's.db'}", study_name="r")
+    dist = {"x": optuna.distributions.FloatDistribution(0, 1)}
+    first = study.ask(dist)  # left RUNNING, as by a killed run
+    assert recover(study) == [first.number]
+    retry = study.ask(dist)
+    assert retry.params == first.params and retry.user_attrs["retry_of"] == first.number
+    assert recover(study) == []  # the retry was interrupted too: FAIL, not enqueued again
+    study.ask()  # killed while being asked: no parameters drawn, it never trained
+    assert recover(study, ["x"]) == []
+    states = [t.state.name for t in study.get_trials()]
+    assert states == ["FAIL", "FAIL", "FAIL"] and counted(study) == 0
+
+
+def _states(db: Path) -> list[str]:
+    """Each trial's state, RUNNING only once its parameters are drawn (it trains)."""
+    query = ("select t.state, count(p.param_id) from trials t left join trial_params p on p.trial_id = t.trial_id "
+             "group by t.trial_id order by t.number")
+    try:
+        with sqlite3.connect(db, timeout=1) as con:
+            return [state if state != "RUNNING" or n else "ASKING" for state, n in con.execute(query)]
+    except sqlite3.Error:
+        return []
+
+
+def test_sigkill_mid_study_then_rerun_keeps_finished_trials_and_retries_running_ones_once(tmp_path: Path):
+    spec = tmp_path / "k.yaml"
+    spec.write_text(yaml.safe_dump({"overrides": dict(CARTPOLE, env_steps=1000, eval_every=500, eval_episodes=2,
+                                                      learning_starts=64),
+                                    "space": {"learning_rate": {"log_uniform": [1e-4, 1e-2]}}}))
+    out = tmp_path / "k"
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    proc = subprocess.Popen([sys.executable, "-m", "lunar_dqn.cli", "tune", str(spec), "--out", str(out),
+                             "--trials", "3", "--population-size", "1"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        states = _states(out / "study.db")
+        if "COMPLETE" in states and "RUNNING" in states:
+            break
+        time.sleep(0.1)
+    assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    before = _trials(out, "k")
+    done = {t.number: t.params for t in before if t.state.name == "COMPLETE"}
+    running = {t.number: t.params for t in before if t.state.name == "RUNNING"}
+    assert done and len(running) == 1
+    summary = run_study(spec, out, trials=3, population_size=1)
+    after = _trials(out, "k")
+    assert summary.retried == list(running)
+    assert sum(t.state.name == "COMPLETE" for t in after) == 3 == counted(optuna.load_study(
+        study_name="k", storage=f"sqlite:///{out / 'study.db'}"))
+    for number, params in done.items():  # finished trials kept as they were
+        assert after[number].state.name == "COMPLETE" and after[number].params == params
+    (killed,) = running
+    assert after[killed].state.name == "FAIL" and after[killed].user_attrs["interrupted"] is True
+    retries = [t for t in after if t.user_attrs.get("retry_of") == killed]
+    assert len(retries) == 1 and retries[0].params == running[killed] and retries[0].state.name == "COMPLETE"
+
+
+BAD_SPECS = {
+    "unknown key in the space": ({"space": {"learnin_rate": {"uniform": [0.1, 0.2]}}}, "learnin_rate"),
+    "low > high": ({"space": {"gamma": {"uniform": [0.99, 0.9]}}}, "low 0.99 > high 0.9"),
+    "negative learning rate": ({"space": {"learning_rate": {"uniform": [-1e-3, 1e-3]}}}, "learning_rate=-0.001"),
+    "unknown objective": ({"space": {"gamma": {"uniform": [0.9, 0.99]}}, "objective": "fastest"}, "fastest"),
+    "unknown distribution": ({"space": {"gamma": {"normal": [0.9, 0.01]}}}, "normal"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_SPECS))
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(case: str, tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture[str]):
+    data, expected = BAD_SPECS[case]
+    spec = tmp_path / "bad.yaml"
+    spec.write_text(yaml.safe_dump({"preset": "default", **data}))
+    out = tmp_path / "out"
+    assert main(["tune", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and expected in err and "Traceback" not in err
+    assert not out.exists()

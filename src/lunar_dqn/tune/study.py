@@ -249,16 +249,17 @@ def counted(study: Any) -> int:
                or (t.state == TrialState.FAIL and not t.user_attrs.get("interrupted")))
 
 
-def recover(study: Any) -> list[int]:
+def recover(study: Any, space: list[str] | None = None) -> list[int]:
     """Mark the trials a killed run left RUNNING as FAIL (``interrupted``) and enqueue each again,
-    once, with the same parameters; return the numbers enqueued again."""
+    once, with the same parameters; return the numbers enqueued again. A trial killed while it was
+    being asked (some of ``space``'s parameters not yet drawn) never trained: it is not retried."""
     from optuna.trial import TrialState
 
     retried = []
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         study._storage.set_trial_user_attr(t._trial_id, "interrupted", True)
         study.tell(t.number, state=TrialState.FAIL)
-        if t.user_attrs.get("retry_of") is None:
+        if t.user_attrs.get("retry_of") is None and set(space or t.params) <= set(t.params):
             study.enqueue_trial(dict(t.params), user_attrs={"retry_of": t.number})
             retried.append(t.number)
     return retried
@@ -360,7 +361,7 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
             raise RunDirError(f"the storage {url} already holds a study {spec.name!r} made with another spec; "
                               "use another --storage or rename the spec (name: ...)")
         summary = StudySummary(out, spec.name, url, 0)
-        summary.retried = recover(study)
+        summary.retried = recover(study, spec.keys)
         if not study.get_trials(deepcopy=False):
             for item in spec.enqueue:
                 by_name = {p.name: p for p in spec.space}
