@@ -236,3 +236,26 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(case: str, tmp_path:
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and expected in err and "Traceback" not in err
     assert not out.exists()
+
+
+def test_a_rerun_continues_the_study_and_a_changed_spec_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                                   capsys: pytest.CaptureFixture[str]):
+    folder = tmp_path / "specs"
+    folder.mkdir()
+    (folder / "base.yaml").write_text(yaml.safe_dump(dict(CARTPOLE, env_steps=300, eval_every=300, eval_episodes=1,
+                                                          learning_starts=64)))
+    spec = folder / "c.yaml"
+    spec.write_text(yaml.safe_dump({"config": "base.yaml", "space": {"gamma": {"uniform": [0.9, 0.99]}}}))
+    out = tmp_path / "c"
+    monkeypatch.chdir(folder)
+    assert main(["tune", "c.yaml", "--out", str(out), "--trials", "1"]) == 0
+    monkeypatch.chdir(tmp_path)  # the config file is found from anywhere
+    assert main(["tune", str(spec), "--out", str(out), "--trials", "2"]) == 0
+    assert [t.state.name for t in _trials(out, "c")] == ["COMPLETE", "COMPLETE"]
+    report(out)  # reads the recorded spec and its config file from another folder
+    capsys.readouterr()
+    spec.write_text(yaml.safe_dump({"config": "base.yaml", "space": {"gamma": {"uniform": [0.9, 0.999]}}}))
+    assert main(["tune", str(spec), "--out", str(out), "--trials", "3"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "another spec" in err
+    assert len(_trials(out, "c")) == 2

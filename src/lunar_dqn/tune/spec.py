@@ -28,7 +28,7 @@ Objectives (one or two; two give a Pareto front):
 - ``steps_to_solve`` (minimised): env steps to the first periodic evaluation whose mean reaches
   ``solved_at``; never: 2 × the env-step budget.
 - ``seconds_to_solve`` (minimised): the population's wall clock (seconds since it started, its
-  evaluations included) at that evaluation; never: 2 × its training time. Trials trained in
+  evaluations included) at that evaluation; never: 2 × its wall time (the final test included). Trials trained in
   populations of different sizes are not comparable on it.
 """
 

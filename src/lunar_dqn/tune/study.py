@@ -265,9 +265,17 @@ def recover(study: Any, space: list[str] | None = None) -> list[int]:
     return retried
 
 
+def _portable(spec: TuneSpec) -> dict[str, Any]:
+    """The spec's mapping with its config file as an absolute path (readable from anywhere)."""
+    raw = dict(spec.raw)
+    if spec.config_file is not None:
+        raw["config"] = str(spec.config_file.resolve())
+    return json.loads(json.dumps(raw, default=str))
+
+
 def _identity(spec: TuneSpec, seeds: int, overrides: dict[str, Any]) -> dict[str, Any]:
     """What a rerun must repeat to continue the same study (--trials may change)."""
-    raw = {k: v for k, v in spec.raw.items() if k != "trials"}
+    raw = {k: v for k, v in _portable(spec).items() if k != "trials"}
     return json.loads(json.dumps({"spec": raw, "seeds": seeds, "set": overrides}, default=str))
 
 
@@ -286,8 +294,8 @@ def read_meta(out: Path) -> dict[str, Any]:
 
 
 def spec_of(meta: dict[str, Any]) -> TuneSpec:
-    folder = meta.get("spec_folder")
-    return parse_tune_spec(meta["spec"], str(meta.get("study") or "tune"), Path(folder) if folder else None)
+    """The spec recorded in DIR/tune.yaml."""
+    return parse_tune_spec(meta["spec"], str(meta.get("study") or "tune"))
 
 
 def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | None = None,
@@ -312,10 +320,8 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
 
     Bad input raises :class:`~lunar_dqn.errors.LunarDQNError` before anything is written.
     """
-    spec_path = None
     if not isinstance(spec, TuneSpec):
-        spec_path = Path(spec)
-        spec = load_tune_spec(spec_path)
+        spec = load_tune_spec(spec)
     overrides = dict(overrides or {})
     seeds = spec.seeds if seeds is None else seeds
     total = spec.trials if trials is None else trials
@@ -346,10 +352,8 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
     began = time.monotonic()
     with runner._locked(out):
         if not meta_path.exists():
-            folder = spec_path.parent.resolve() if spec_path is not None else (
-                spec.config_file.parent.resolve() if spec.config_file is not None else None)
             meta = {"study": spec.name, "storage": storage, "seeds": seeds, "set": overrides,
-                    "spec_folder": str(folder) if folder else None, "spec": spec.raw}
+                    "spec": _portable(spec)}
             rundir.write_atomic(meta_path, yaml.safe_dump(json.loads(json.dumps(meta, default=str)),
                                                           sort_keys=False).encode())
         study = optuna.create_study(storage=open_storage(url), study_name=spec.name, directions=spec.directions,
