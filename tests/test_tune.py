@@ -106,13 +106,17 @@ def test_a_tiny_study_finds_a_better_learning_rate_than_the_bad_one_it_starts_fr
                                 epsilon_fraction=0.2, train_every=1, gradient_steps=1),
                  space={"learning_rate": {"uniform": [bad, 1e-2]}}, enqueue=[{"learning_rate": bad}],
                  sampler={"name": "random", "seed": 0})
-    summary = run_study(spec, tmp_path / "lr", trials=4, population_size=4)
+    updates: list[dict[str, Any]] = []
+    summary = run_study(spec, tmp_path / "lr", trials=4, population_size=4, progress=updates.append)
     trials = _trials(tmp_path / "lr")
     assert len(trials) == 4 and all(t.state.name == "COMPLETE" for t in trials)
     assert trials[0].params["learning_rate"] == bad  # the enqueued one ran first
     best = max(trials, key=lambda t: t.value)
     assert best.number != 0 and best.value > trials[0].value + 20
     assert summary.best["number"] == best.number
+    done = [u["done"] for u in updates]
+    assert done == sorted(done) and any(0 < d < 4 for d in done) and updates[-1] == {
+        "done": 4, "total": 4, "best": best.value}
     assert make_config(config_file=tmp_path / "lr/best.yaml").learning_rate == best.params["learning_rate"]
     assert len({t.user_attrs["population"] for t in trials}) == 1  # one shape: one population of 4
 

@@ -32,6 +32,7 @@ from __future__ import annotations
 import json
 import shutil
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -316,7 +317,9 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
         overrides: config values for every trial (``--set``); may not set a key of the space.
         storage: a SQLAlchemy URL for the study (default ``sqlite:///DIR/study.db``).
         address: a Ray cluster's address (default: start a local Ray).
-        progress: called after each told trial with ``{"done", "total", "number", "state", "values"}``.
+        progress: called with ``{"done", "total", "best"}`` about twice a second while populations
+            train and after each told trial: ``done`` counts trials (fractional while they train),
+            ``best`` is the best value so far (None before one, and with two objectives).
 
     Bad input raises :class:`~lunar_dqn.errors.LunarDQNError` before anything is written.
     """
@@ -396,6 +399,7 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
 
     distributions = {p.name: p.distribution() for p in spec.space}
     local_workers = workers if backend == "local" else 1
+    tally = _Tally(progress, total, counted(study), _best_value(study))
     batch = 0
     while (done := counted(study)) < total:
         asked = [study.ask(distributions) for _ in range(min(total - done, population_size * local_workers))]
@@ -412,6 +416,7 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 continue
             runs.append(Run(str(trial.number), spec.name, json.dumps(values, default=str), config.seed, config))
         populations = runner.group_runs(runs, population_size, local_workers)
+        tally.new_batch()
         tasks = []
         for i, pop in enumerate(populations):
             trials = []
@@ -420,34 +425,78 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 configs = [run.config.replace(seed=run.config.seed + s).to_dict() for s in range(seeds)]
                 trials.append({"id": trial._trial_id, "number": trial.number, "configs": configs})
                 trial.set_user_attr("population", f"{batch}-{i}")
+            tally.sizes[i] = len(trials)
             tasks.append({"population": i, "trials": trials, "storage": url, "study": spec.name,
                           "pruner": spec.pruner, "objectives": list(spec.objectives), "solved_at": spec.solved_at,
                           "workdir": str(out / TMP) if backend == "local" else None})
-        for result in _results(tasks, backend, workers, address):
+        for result in _results(tasks, backend, workers, address, tally.training if progress else None):
             if result["interrupted"]:
                 summary.interrupted = True
                 continue
             for t in result["trials"]:
                 _tell(study, spec, by_number[t["number"]], t, result["wall_s"])
                 summary.told.append(t["number"])
-                if progress is not None:
-                    frozen = study._storage.get_trial(by_number[t["number"]]._trial_id)
-                    progress({"done": counted(study), "total": total, "number": t["number"],
-                              "state": frozen.state.name, "values": frozen.values})
+            if progress is not None:
+                tally.told(result["population"], counted(study), _best_value(study))
         if summary.interrupted:
             return
         batch += 1
 
 
-def _results(tasks: list[dict[str, Any]], backend: str, workers: int, address: str | None) -> Iterator[dict[str, Any]]:
+def _results(tasks: list[dict[str, Any]], backend: str, workers: int, address: str | None,
+             on_progress: Callable[[dict[str, Any]], None] | None) -> Iterator[dict[str, Any]]:
     if not tasks:
         return iter(())
     if backend == "ray":
         cuda = any(c["device"] == "cuda" for task in tasks for t in task["trials"] for c in t["configs"])
         return runner.run_ray(tasks, address, 1 if cuda else 0, work=train_trials)
     if workers == 1:
-        return (train_trials(task) for task in tasks)
-    return runner.run_local(tasks, workers, None, work=train_trials)
+        return (train_trials(task, on_progress) for task in tasks)
+    return runner.run_local(tasks, workers, on_progress, work=train_trials)
+
+
+def _best_value(study: Any) -> float | None:
+    from lunar_dqn.tune.reporting import best_trial
+
+    best = best_trial(study) if len(study.directions) == 1 else None
+    return None if best is None else float(best.value)
+
+
+class _Tally:
+    """Trials done, fractional while their populations train, for run_study's ``progress``."""
+
+    def __init__(self, progress: Callable[[dict[str, Any]], None] | None, total: int, done: int,
+                 best: float | None):
+        self.progress, self.total, self.done, self.best = progress, total, done, best
+        self.sizes: dict[int, int] = {}     # population -> trials in it (this batch)
+        self.live: dict[int, float] = {}    # population -> trials' worth trained so far
+        self.finished: set[int] = set()
+        self.lock = threading.Lock()
+
+    def new_batch(self) -> None:
+        self.sizes.clear()
+        self.live.clear()
+        self.finished.clear()
+
+    def training(self, update: dict[str, Any]) -> None:
+        with self.lock:
+            if update["population"] in self.finished:  # a late update from a worker
+                return
+            fraction = update["done"] / max(update["total"], 1)
+            self.live[update["population"]] = fraction * self.sizes.get(update["population"], 1)
+            self._send()
+
+    def told(self, population: int, done: int, best: float | None) -> None:
+        with self.lock:
+            self.live.pop(population, None)
+            self.finished.add(population)
+            self.done, self.best = done, best
+            self._send()
+
+    def _send(self) -> None:
+        if self.progress is not None:
+            self.progress({"done": min(self.done + sum(self.live.values()), self.total), "total": self.total,
+                           "best": self.best})
 
 
 def _tell(study: Any, spec: TuneSpec, trial: Any, result: dict[str, Any], population_wall_s: float) -> None:
