@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import optuna  # in the dev extra: CI must run these tests, not skip them
 import pytest
 import torch
 import yaml
@@ -23,11 +24,8 @@ import lunar_dqn
 from lunar_dqn import rundir
 from lunar_dqn.cli import main
 from lunar_dqn.config import Config, make_config
-
-optuna = pytest.importorskip("optuna")
-
-from lunar_dqn.tune import parse_tune_spec, report, run_study  # noqa: E402
-from lunar_dqn.tune.study import counted, recover  # noqa: E402
+from lunar_dqn.tune import parse_tune_spec, report, run_study
+from lunar_dqn.tune.study import counted, recover
 
 # CartPole trains in seconds; a spec made of these learns something by 3000 env steps
 CARTPOLE = dict(env_id="CartPole-v1", hidden_sizes=[32, 32], eval_episodes=3, test_trials=1, test_episodes=3,
