@@ -31,7 +31,7 @@ def add_command(subparsers: Any) -> None:
                    help=f"the most trials trained together as one population, S seeds each (default "
                         f"{DEFAULT_POPULATION})")
     t.add_argument("--workers", type=int, default=1, metavar="W",
-                   help="populations trained at once (default 1: in this process)")
+                   help="populations trained at once: local processes or Ray tasks (default 1: in this process)")
     t.add_argument("--backend", choices=BACKENDS, default="local",
                    help="local: this machine; ray: Ray tasks (pip install 'lunar-dqn[ray]')")
     t.add_argument("--address", metavar="RAY_ADDRESS", help="a Ray cluster to use (default: start a local Ray)")

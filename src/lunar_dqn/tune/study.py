@@ -311,7 +311,8 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
         out: the tuning directory (created; a rerun continues the study in it).
         trials: trials the study should hold when done (default: the spec's ``trials``).
         population_size: the most trials trained together as one population (each with S seeds).
-        workers: populations trained at once (local: processes; 1 = in this process).
+        workers: populations trained at once: local processes (1: in this process) or Ray tasks;
+            each batch asks for ``population_size × workers`` trials.
         backend: ``local`` or ``ray``.
         seeds: seeds per trial instead of the spec's.
         overrides: config values for every trial (``--set``); may not set a key of the space.
@@ -398,11 +399,10 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
     from optuna.trial import TrialState
 
     distributions = {p.name: p.distribution() for p in spec.space}
-    local_workers = workers if backend == "local" else 1
     tally = _Tally(progress, total, counted(study), _best_value(study))
     batch = 0
     while (done := counted(study)) < total:
-        asked = [study.ask(distributions) for _ in range(min(total - done, population_size * local_workers))]
+        asked = [study.ask(distributions) for _ in range(min(total - done, population_size * workers))]
         by_number = {t.number: t for t in asked}
         runs: list[Run] = []
         for trial in asked:
@@ -415,7 +415,7 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 summary.told.append(trial.number)
                 continue
             runs.append(Run(str(trial.number), spec.name, json.dumps(values, default=str), config.seed, config))
-        populations = runner.group_runs(runs, population_size, local_workers)
+        populations = runner.group_runs(runs, population_size, workers)
         tally.new_batch()
         tasks = []
         for i, pop in enumerate(populations):
