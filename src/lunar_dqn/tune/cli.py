@@ -40,6 +40,7 @@ def add_command(subparsers: Any) -> None:
                    help="override a config key in every trial (repeatable), e.g. --set env_steps=50000")
     t.add_argument("--device", choices=DEVICES, help="cpu, cuda or auto for every trial (config key device)")
     t.add_argument("--storage", metavar="URL", help="the study's SQLAlchemy URL (default sqlite:///DIR/study.db)")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
@@ -61,10 +62,22 @@ def cmd_tune(args: argparse.Namespace) -> int:
     overrides = parse_overrides(args.overrides)
     if args.device is not None:
         overrides["device"] = args.device
-    # TODO(issue 12): a progress bar over trials with lunar_dqn.progress once it is on main
-    summary = run_study(args.spec, args.out, trials=args.trials, population_size=args.population_size,
-                        workers=args.workers, backend=args.backend, seeds=args.seeds, overrides=overrides,
-                        storage=args.storage, address=args.address)
+    from lunar_dqn.progress import ProgressDisplay
+
+    display: list[ProgressDisplay] = []  # made at the first update, when the study's total is known
+
+    def show(update: dict[str, Any]) -> None:
+        if not display:
+            display.append(ProgressDisplay(update["total"], "trial", not args.no_progress, desc="tune", decimals=1))
+        display[0].update(update["done"], {"best": update["best"]} if update["best"] is not None else None)
+
+    try:
+        summary = run_study(args.spec, args.out, trials=args.trials, population_size=args.population_size,
+                            workers=args.workers, backend=args.backend, seeds=args.seeds, overrides=overrides,
+                            storage=args.storage, address=args.address, progress=show)
+    finally:
+        if display:
+            display[0].close()
     retried = f"; retried {len(summary.retried)} interrupted" if summary.retried else ""
     print(f"{args.out}: {len(summary.told)} trials run now, {summary.trials} in the study{retried} "
           f"({summary.wall_s:.0f} s); storage {summary.storage}")
