@@ -102,7 +102,7 @@ def main() -> None:
             per_call = config.gradient_steps
             began = time.monotonic()
             compiled = Learner(layout, configs, step_fn=runtime.step_function(True))
-            compiled.warm_up(config.batch_size, per_call)
+            compiled.warm_up({name: torch.stack([b[name] for b in data[:per_call]]) for name in data[0]})
             build_s = time.monotonic() - began
             learners = {"baseline": old_learner(layout, configs), "eager": Learner(layout, configs),
                         "compiled": compiled}

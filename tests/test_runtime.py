@@ -114,6 +114,16 @@ def test_compiled_an_agents_weights_do_not_depend_on_its_population(tiny: Config
         assert torch.equal(alone.tensors["adam_v"][0], together.tensors["adam_v"][k])
 
 
+def test_compiled_training_builds_its_graph_once_and_never_again(tiny: Config, tmp_path: Path):
+    from torch._dynamo.utils import counters
+
+    torch._dynamo.reset()  # forget graphs of earlier tests (the disk cache keeps this cheap)
+    before = counters["stats"]["unique_graphs"]
+    result = lunar_dqn.train(tiny.replace(compile="on", gradient_steps=3), tmp_path / "run", workers=1)
+    assert counters["stats"]["unique_graphs"] - before == 1  # the warm-up's graph is the one training used
+    assert 0 < result.compile_s < result.wall_s
+
+
 def test_compiled_training_is_deterministic_and_resumes_exactly(tiny: Config, tmp_path: Path):
     config = tiny.replace(compile="on")
     full = lunar_dqn.train(config, tmp_path / "full", seeds=2)

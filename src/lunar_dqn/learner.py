@@ -273,23 +273,15 @@ class Learner:
                                          torch.as_tensor(mask, device=self.device)).cpu().numpy()
         return losses
 
-    def warm_up(self, batch_size: int, steps: int = 1) -> None:
-        """Run ``steps`` gradient steps once on copies of the state and batches of zeros, so that a
-        compiled step is built (or fails) now rather than at the first learning phase; changes
-        nothing."""
-        k, obs_dim = self.theta.shape[0], self.layout.sizes[0]
-
-        def zeros(*shape: int, dtype: torch.dtype = torch.float32) -> torch.Tensor:
-            return torch.zeros(steps, k, batch_size, *shape, dtype=dtype, device=self.device)
-
-        # distinct tensors: the compiled graph is specialised to which inputs alias each other
-        batch = {"obs": zeros(obs_dim), "next_obs": zeros(obs_dim), "reward": zeros(), "done": zeros(),
-                 "action": zeros(dtype=torch.int64)}
-        if self.n_step > 1:
-            batch["horizon"] = zeros()
+    def warm_up(self, batches: dict[str, torch.Tensor]) -> None:
+        """Run :meth:`learn`'s step once on copies of the state, so that a compiled step is built
+        (or fails) now rather than at the first learning phase; changes nothing. ``batches`` must
+        look like the real ones (shapes, dtypes and key order: the compiled graph is specialised
+        to them), e.g. a sample of the still empty replay memory."""
+        steps, k = batches["obs"].shape[:2]
         scratch = {name: value.clone() for name, value in self.tensors.items()}
         with torch.no_grad():
-            self.step_fn(self.rules, scratch, self.hyper, batch,
+            self.step_fn(self.rules, scratch, self.hyper, batches,
                          torch.zeros(steps, k, dtype=torch.bool, device=self.device))
 
     def step(self, batch: dict[str, torch.Tensor], mask: np.ndarray) -> np.ndarray:

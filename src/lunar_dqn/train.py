@@ -156,8 +156,8 @@ class Trainer:
             raise RunDirError(f"{run_dir} has no checkpoint to resume from; start it again with `lunar-dqn train`")
         self.layout = Layout((info.obs_dim, *first.hidden_sizes, info.n_actions))
         self.learner = Learner(self.layout, configs, self.device, runtime.step_function(self.compiled))
-        self.compile_s = self._warm_up() if self.compiled else 0.0
         self.memory = ReplayMemory(k, first.memory_size, info.obs_dim, self.device, first.n_step)
+        self.compile_s = self._warm_up() if self.compiled else 0.0
         # n-step returns: each agent's last steps not yet stored, [(obs, action, reward), ...]
         self.pending: list[deque[tuple[np.ndarray, int, float]]] = [deque() for _ in range(k)]
         self.schedule = EpsilonSchedule(configs)
@@ -196,7 +196,8 @@ class Trainer:
         falls back to the eager step with a note; under ``on`` it is an error."""
         began = time.monotonic()
         try:
-            self.learner.warm_up(self.configs[0].batch_size, max(c.gradient_steps for c in self.configs))
+            steps = max(c.gradient_steps for c in self.configs)
+            self.learner.warm_up(self.memory.sample(np.zeros((steps, self.k, self.configs[0].batch_size), np.int64)))
         except Exception as exc:  # the toolchain failed (compiler, headers, ...): eager is always there
             reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
             if self.configs[0].compile == "on":
