@@ -1,0 +1,386 @@
+"""One population over several worker processes: each trains a contiguous share of the agents.
+
+A run of N agents with W workers is W ordinary runs side by side while it trains::
+
+    RUN/config.yaml                every agent's config (as a one-process run writes it)
+    RUN/workers/shards.json        {"shards": [[start, stop], ...]}: agents start..stop-1 per worker
+    RUN/workers/<w>/               worker w's own run directory (its checkpoint, logs, events)
+
+Each worker is a spawned process with one torch thread that trains its agents as one population
+(:class:`lunar_dqn.train.Trainer`). An agent's run depends only on its own config and seed, so its
+rows, weights and test are those of training it alone. When every worker is done, their files are
+merged into RUN/ (agent columns shifted by each worker's first agent, rows ordered as one process
+writes them: by env step, then agent), test.json is written last, and RUN/workers/ is removed.
+Ctrl-C or SIGTERM reaches every worker (the parent passes it on), each checkpoints its share, and
+``resume`` continues every unfinished share in parallel, then merges.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+import queue as queue_mod
+import re
+import shutil
+import signal
+import time
+import traceback
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from lunar_dqn import rundir
+from lunar_dqn.config import Config
+from lunar_dqn.errors import ConfigError, LunarDQNError, RunDirError
+from lunar_dqn.train import Progress, ProgressFn, TrainResult
+
+WORKERS = "workers"
+SHARDS = "workers/shards.json"
+# test.json keys that are bookkeeping, not the test summary that TrainResult.tests holds
+_ENTRY_KEYS = ("agent", "seed", "diverged", "episodes", "env_steps", "tested_weights", "tested_env_step")
+DEAD_GRACE_S = 2.0   # seconds a dead worker's last message may still take to arrive
+RESEND_S = 1.0       # seconds between passing a stop signal on again (a worker may still be starting)
+
+
+def resolve_workers(workers: int | None, agents: int) -> int:
+    """Worker processes for ``agents`` agents: ``workers`` (default: all cores), never more than agents."""
+    if workers is not None and workers < 1:
+        raise ConfigError(f"--workers {workers} is invalid: expected at least 1 (1: one process)")
+    wanted = (os.cpu_count() or 1) if workers is None else workers
+    return max(1, min(wanted, agents))
+
+
+def shards(agents: int, workers: int) -> list[tuple[int, int]]:
+    """Contiguous ``(start, stop)`` shares of ``agents`` over ``workers``, sizes differing by at most one."""
+    size, extra = divmod(agents, workers)
+    out, start = [], 0
+    for w in range(workers):
+        stop = start + size + (1 if w < extra else 0)
+        out.append((start, stop))
+        start = stop
+    return out
+
+
+def is_sharded(run_dir: Path) -> bool:
+    """Whether ``run_dir`` is a run trained by several workers and not yet merged."""
+    return (run_dir / SHARDS).is_file()
+
+
+def train_sharded(configs: list[Config], run_dir: Path, workers: int, progress: ProgressFn | None) -> TrainResult:
+    """Train ``configs`` (a checked population) into the new ``run_dir`` over ``workers`` processes."""
+    from lunar_dqn.devices import resolve_device
+    from lunar_dqn.envs import probe_env
+
+    first = configs[0]
+    probe_env(first.env_id, first.env_kwargs)  # validate before anything is written
+    resolve_device(first.device, first.hidden_sizes, len(configs))
+    rundir.prepare_new(run_dir)
+    lock = rundir.RunLock(run_dir)
+    try:
+        rundir.save_configs(run_dir, configs)
+        bounds = shards(len(configs), workers)
+        rundir.write_json(run_dir / SHARDS, {"shards": [list(b) for b in bounds]})
+        return _run(configs, run_dir, bounds, progress)
+    finally:
+        lock.release()
+
+
+def resume_sharded(run_dir: Path, progress: ProgressFn | None) -> TrainResult:
+    """Continue every unfinished worker of a sharded run from its checkpoint, then merge."""
+    import json
+
+    configs = rundir.load_configs(run_dir)
+    lock = rundir.RunLock(run_dir)
+    try:
+        if (run_dir / rundir.TEST).exists():
+            raise RunDirError(f"{run_dir} is already complete ({rundir.TEST} exists); nothing to resume")
+        try:
+            bounds = [(int(a), int(b)) for a, b in json.loads((run_dir / SHARDS).read_text())["shards"]]
+        except (ValueError, KeyError, TypeError):
+            raise RunDirError(f"{run_dir / SHARDS} is corrupt; train the run again") from None
+        if not bounds or bounds[0][0] != 0 or bounds[-1][1] != len(configs) or \
+                any(a >= b for a, b in bounds) or any(x[1] != y[0] for x, y in zip(bounds, bounds[1:], strict=False)):
+            raise RunDirError(f"{run_dir / SHARDS} does not cover the {len(configs)} agents of config.yaml; "
+                              "train the run again")
+        return _run(configs, run_dir, bounds, progress)
+    finally:
+        lock.release()
+
+
+# ---------------------------------------------------------------------------------------------
+# the workers
+
+
+def _shard_dir(run_dir: Path, w: int) -> Path:
+    return run_dir / WORKERS / str(w)
+
+
+def _worker(w: int, shard: str, config_dicts: list[dict[str, Any]], messages: Any, report: bool) -> None:
+    """Train (or resume) one share in its own run directory; tell the parent how it ended."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # until the Trainer's handler is in place (the parent resends)
+    try:
+        from lunar_dqn.train import Trainer
+
+        configs = [Config.from_dict(c) for c in config_dicts]
+        where = Path(shard)
+        fresh = not (where / rundir.CHECKPOINT).exists()
+        if fresh and where.exists():  # killed before its first checkpoint: start the share again
+            shutil.rmtree(where)
+        parent = os.getppid()
+
+        def progress(p: Progress) -> None:
+            if os.getppid() != parent:  # the parent died (SIGKILL): checkpoint and stop
+                os.kill(os.getpid(), signal.SIGINT)
+            if report:
+                messages.put(("progress", w, p))
+
+        result = Trainer(configs, where, fresh=fresh).run(progress)
+        messages.put(("done", w, {"interrupted": result.interrupted, "env_steps": result.env_steps,
+                                  "episodes": result.episodes, "diverged": result.diverged, "notes": result.notes}))
+    except LunarDQNError as exc:
+        messages.put(("error", w, str(exc)))
+    except BaseException:  # noqa: BLE001  (a bug: hand the parent the traceback)
+        messages.put(("crash", w, traceback.format_exc()))
+
+
+def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
+         progress: ProgressFn | None) -> TrainResult:
+    """Start a worker per unfinished share, pass signals on, sum their progress, merge at the end."""
+    began = time.monotonic()
+    ctx = mp.get_context("spawn")
+    messages = ctx.Queue()
+    procs: dict[int, Any] = {}
+    results: dict[int, dict[str, Any]] = {}
+    latest: dict[int, Progress] = {}
+    failures: list[str] = []
+    for w, (a, b) in enumerate(bounds):
+        shard = _shard_dir(run_dir, w)
+        if (shard / rundir.TEST).exists():
+            results[w] = _finished_share(shard)
+            latest[w] = _finished_progress(configs[a:b], results[w])
+            continue
+        proc = ctx.Process(target=_worker, name=f"lunar-dqn-worker-{w}",
+                           args=(w, str(shard), [c.to_dict() for c in configs[a:b]], messages, progress is not None))
+        proc.start()
+        procs[w] = proc
+    stopping: list[int] = []
+    last_sent = [0.0]
+
+    def pass_on() -> None:
+        last_sent[0] = time.monotonic()
+        for w, proc in procs.items():
+            if w not in results and proc.is_alive():
+                try:
+                    os.kill(proc.pid, signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+
+    def handler(signum: int, _frame: Any) -> None:
+        stopping.append(signum)
+        pass_on()
+
+    old = {}
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old[sig] = signal.signal(sig, handler)
+    except ValueError:  # not the main thread: leave signals alone
+        pass
+    dead_since: dict[int, float] = {}
+    last_report = 0.0
+    try:
+        while len(results) < len(bounds):
+            try:
+                kind, w, payload = messages.get(timeout=0.2)
+            except queue_mod.Empty:
+                kind = ""
+            if kind == "progress":
+                latest[w] = payload
+            elif kind == "done":
+                results[w] = payload
+            elif kind in ("error", "crash"):
+                results[w] = {"interrupted": True, "failed": True}
+                failures.append(payload if kind == "error" else f"worker {w} failed:\n{payload}")
+                if not stopping:
+                    stopping.append(signal.SIGINT)  # the others checkpoint and stop
+                    pass_on()
+            now = time.monotonic()
+            for w, proc in procs.items():
+                if w in results or proc.is_alive():
+                    continue
+                dead_since.setdefault(w, now)
+                if now - dead_since[w] > DEAD_GRACE_S:
+                    results[w] = {"interrupted": True, "failed": True}
+                    if not stopping:
+                        failures.append(f"worker {w} stopped (exit code {proc.exitcode}); "
+                                        f"`lunar-dqn resume {run_dir}` continues from its last checkpoint")
+                        stopping.append(signal.SIGTERM)
+                        pass_on()
+            if stopping and now - last_sent[0] > RESEND_S:
+                pass_on()
+            if progress is not None and latest and now - last_report > 0.5:
+                last_report = now
+                progress(_sum_progress(latest, bounds, configs))
+    finally:
+        for sig, previous in old.items():
+            signal.signal(sig, previous)
+        for proc in procs.values():
+            proc.join()
+    if failures:
+        raise LunarDQNError(failures[0])
+    notes = list(dict.fromkeys(n for r in results.values() for n in r.get("notes", [])))
+    per_agent = {key: [v for w in range(len(bounds)) for v in results[w][key]]
+                 for key in ("env_steps", "episodes", "diverged")}
+    if any(r["interrupted"] for r in results.values()):
+        return TrainResult(run_dir, configs, [None] * len(configs), per_agent["diverged"], True,
+                           per_agent["env_steps"], per_agent["episodes"], time.monotonic() - began, notes)
+    if progress is not None:
+        progress(_sum_progress(latest, bounds, configs))
+    test = merge(run_dir, bounds, configs)
+    tests = [None if "rewards" not in e else {k: v for k, v in e.items() if k not in _ENTRY_KEYS}
+             for e in test["agents"]]
+    return TrainResult(run_dir, configs, tests, per_agent["diverged"], False, per_agent["env_steps"],
+                       per_agent["episodes"], float(test["wall_s"]), notes)
+
+
+def _finished_share(shard: Path) -> dict[str, Any]:
+    import json
+
+    agents = json.loads((shard / rundir.TEST).read_text())["agents"]
+    return {"interrupted": False, "env_steps": [a["env_steps"] for a in agents],
+            "episodes": [a["episodes"] for a in agents], "diverged": [a["diverged"] for a in agents], "notes": []}
+
+
+def _finished_progress(configs: Sequence[Config], result: dict[str, Any]) -> Progress:
+    """What a share finished before this resume contributes to the progress display."""
+    units = result["episodes"] if configs[0].budget[0] == "episodes" else result["env_steps"]
+    budget = [c.budget[1] for c in configs]
+    done = sum(min(u, b) for u, b in zip(units, budget, strict=True))
+    unit = "episode" if configs[0].budget[0] == "episodes" else "step"
+    return Progress(sum(result["episodes"]), sum(result["env_steps"]), done, sum(budget), math.nan, 0.0, 0.0, unit,
+                    "test", 0, 0)
+
+
+def _sum_progress(latest: dict[int, Progress], bounds: list[tuple[int, int]], configs: list[Config]) -> Progress:
+    """One :class:`Progress` for the whole population from each worker's latest (shares not yet
+    heard from count as not started); ``phase`` is "test" once every share is testing."""
+    first = configs[0]
+    total = sum(c.budget[1] for c in configs)
+    parts = list(latest.values())
+    sizes = [bounds[w][1] - bounds[w][0] for w in latest]
+    testing = len(latest) == len(bounds) and all(p.phase == "test" for p in parts)
+    means = [(p.mean_reward, n) for p, n in zip(parts, sizes, strict=True) if p.mean_reward == p.mean_reward]
+    training = [(p, n) for p, n in zip(parts, sizes, strict=True) if p.phase == "train"]
+    return Progress(
+        sum(p.episodes for p in parts), sum(p.env_steps for p in parts),
+        sum(p.total_units if p.phase == "test" else p.done_units for p in parts), total,
+        sum(m * n for m, n in means) / sum(n for _, n in means) if means else math.nan,
+        sum(p.epsilon * n for p, n in training) / sum(n for _, n in training) if training else 0.0,
+        sum(p.steps_per_s for p, _ in training),
+        "episode" if first.budget[0] == "episodes" else "step", "test" if testing else "train",
+        sum(p.test_done for p in parts) if testing else 0, sum(p.test_total for p in parts) if testing else 0)
+
+
+# ---------------------------------------------------------------------------------------------
+# merging the shares into the run directory
+
+
+def merge(run_dir: Path, bounds: list[tuple[int, int]], configs: list[Config]) -> dict[str, Any]:
+    """Write RUN/'s files from the finished shares (test.json last, then RUN/workers/ goes); the test."""
+    import json
+
+    from lunar_dqn.checkpoint import load_checkpoint, load_model, save_checkpoint, save_model
+    from lunar_dqn.plots import learning_curve
+
+    dirs = [_shard_dir(run_dir, w) for w in range(len(bounds))]
+    offsets = [a for a, _ in bounds]
+    sizes = {rundir.EPISODES: _merge_csv(run_dir / rundir.EPISODES, dirs, offsets, rundir.EPISODE_COLUMNS),
+             rundir.EVALUATIONS: _merge_csv(run_dir / rundir.EVALUATIONS, dirs, offsets, rundir.EVALUATION_COLUMNS)}
+    models = [load_model(d / rundir.MODEL) for d in dirs]
+    save_model(run_dir / rundir.MODEL, torch.cat([m[0] for m in models]), models[0][1], configs)
+    checkpoints = [load_checkpoint(d / rundir.CHECKPOINT) for d in dirs]
+    tensors = {name: torch.cat([c[0][name] for c in checkpoints]) if t.dim() else t
+               for name, t in checkpoints[0][0].items()}
+    state = _merge_state([c[1] for c in checkpoints])
+    state["episodes_csv_bytes"], state["evaluations_csv_bytes"] = sizes[rundir.EPISODES], sizes[rundir.EVALUATIONS]
+    save_checkpoint(run_dir / rundir.CHECKPOINT, tensors, state)
+    _merge_events(run_dir, dirs, offsets, bounds)
+    _merge_videos(run_dir, dirs, offsets)
+    learning_curve(run_dir / rundir.EPISODES, run_dir / rundir.CURVE)
+    tests = [json.loads((d / rundir.TEST).read_text()) for d in dirs]
+    agents = [dict(entry, agent=offset + entry["agent"])
+              for t, offset in zip(tests, offsets, strict=True) for entry in t["agents"]]
+    test = {"wall_s": max(t["wall_s"] for t in tests), "agents": agents}
+    rundir.write_json(run_dir / rundir.TEST, test)  # last: the run is complete once it exists
+    shutil.rmtree(run_dir / WORKERS, ignore_errors=True)
+    return test
+
+
+def _merge_csv(path: Path, dirs: list[Path], offsets: list[int], columns: Sequence[str]) -> int:
+    """The shares' rows with the agent column shifted, in a one-process run's order (env step,
+    then agent: all agents step in lockstep and each tick writes its rows in agent order); bytes."""
+    step = list(columns).index("env_steps")
+    header = ""
+    rows: list[tuple[tuple[int, int], str]] = []
+    for where, offset in zip(dirs, offsets, strict=True):
+        lines = (where / path.name).read_text().splitlines(keepends=True)
+        header = lines[0]
+        for line in lines[1:]:
+            agent, _, rest = line.partition(",")
+            k = offset + int(agent)
+            rows.append(((int(line.split(",")[step]), k), f"{k},{rest}"))
+    rows.sort(key=lambda r: r[0])
+    data = (header + "".join(text for _, text in rows)).encode()
+    rundir.write_atomic(path, data)
+    return len(data)
+
+
+def _merge_state(states: list[Any]) -> Any:
+    """Per-agent lists joined in agent order, dicts merged key by key, other values the shares'
+    common value (or the largest, for counters such as wall_s)."""
+    head = states[0]
+    if isinstance(head, dict):
+        return {key: _merge_state([s[key] for s in states]) for key in head}
+    if isinstance(head, list):
+        return [v for s in states for v in s]
+    if all(s == head for s in states):
+        return head
+    return max(states)
+
+
+def _merge_events(run_dir: Path, dirs: list[Path], offsets: list[int], bounds: list[tuple[int, int]]) -> None:
+    """The shares' TensorBoard scalars under the whole population's tags (``agent<k>/...``; each
+    worker's steps/s as ``worker<w>/steps_per_second``), in one events file in RUN/."""
+    from tensorboard.backend.event_processing.event_accumulator import SCALARS, EventAccumulator
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(str(run_dir))
+    try:
+        for w, (where, offset) in enumerate(zip(dirs, offsets, strict=True)):
+            alone = bounds[w][1] - bounds[w][0] == 1
+            events = EventAccumulator(str(where), size_guidance={SCALARS: 0})  # all of them, purges applied
+            events.Reload()
+            for tag in events.Tags()[SCALARS]:
+                group, _, name = tag.partition("/")
+                if name == "steps_per_second":
+                    new = f"worker{w}/{name}"
+                elif alone:
+                    new = f"agent{offset}/{name}"
+                else:
+                    new = f"agent{offset + int(group.removeprefix('agent'))}/{name}"
+                for event in events.Scalars(tag):
+                    writer.add_scalar(new, event.value, event.step, walltime=event.wall_time)
+    finally:
+        writer.close()
+
+
+def _merge_videos(run_dir: Path, dirs: list[Path], offsets: list[int]) -> None:
+    """videos/agent<k>-step<n>.mp4 of each share, renamed to the agent's index in the population."""
+    for where, offset in zip(dirs, offsets, strict=True):
+        for video in sorted((where / rundir.VIDEOS).glob("agent*-step*.mp4")):
+            match = re.fullmatch(r"agent(\d+)(-step\d+\.mp4)", video.name)
+            if match:
+                (run_dir / rundir.VIDEOS).mkdir(exist_ok=True)
+                os.replace(video, run_dir / rundir.VIDEOS / f"agent{offset + int(match[1])}{match[2]}")
