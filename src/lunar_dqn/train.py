@@ -84,7 +84,8 @@ def default_run_dir(preset: str | None) -> Path:
 
 
 def train(config: Config | Sequence[Config], out: str | Path | None = None, *, seeds: int | None = None,
-          progress: ProgressFn | None = None, on_evaluation: EvaluationFn | None = None) -> TrainResult:
+          progress: ProgressFn | None = None, on_evaluation: EvaluationFn | None = None,
+          workers: int | None = None) -> TrainResult:
     """Train one agent, or a population, and test it the paper's way.
 
     Args:
@@ -94,22 +95,33 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
         seeds: with one config, train this many agents with seeds ``seed, seed+1, ...``.
         progress: called with a :class:`Progress` about twice a second.
         on_evaluation: called after each periodic evaluation; returns the agents to stop
-            (see :data:`EvaluationFn`).
+            (see :data:`EvaluationFn`). With it, training runs in this process.
+        workers: processes to split the agents over (default: all cores, never more than the
+            agents; 1: this process), see :mod:`lunar_dqn.parallel`. The files are the same.
 
     Returns:
         A :class:`TrainResult`; the run directory holds config.yaml, episodes.csv,
         evaluations.csv, test.json, model.safetensors, checkpoint/, TensorBoard events and
         learning_curve.png.
     """
+    from lunar_dqn import parallel
+
     configs = _expand(config, seeds)
+    count = parallel.resolve_workers(workers, len(configs))
     run_dir = Path(out) if out is not None else default_run_dir(None)
+    if count > 1 and on_evaluation is None:  # the hook is called in this process
+        return parallel.train_sharded(configs, run_dir, count, progress)
     trainer = Trainer(configs, run_dir, fresh=True, on_evaluation=on_evaluation)
     return trainer.run(progress)
 
 
 def resume(run_dir: str | Path, progress: ProgressFn | None = None) -> TrainResult:
     """Continue an interrupted run from its last checkpoint, exactly as if never stopped."""
+    from lunar_dqn import parallel
+
     run_dir = Path(run_dir)
+    if parallel.is_sharded(run_dir):
+        return parallel.resume_sharded(run_dir, progress)
     configs = rundir.load_configs(run_dir)
     return Trainer(configs, run_dir, fresh=False).run(progress)
 
