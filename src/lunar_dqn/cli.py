@@ -106,6 +106,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "--config RUN_DIR/config.yaml; continue an interrupted one with resume.")
     _config_args(t)
     t.add_argument("--seeds", type=int, metavar="N", help="train N agents (seeds S..S+N-1) as one batched population")
+    t.add_argument("--workers", type=int, metavar="W",
+                   help="processes to split the agents over (default: all cores, at most N; 1: one process)")
     t.add_argument("--seed", type=int, metavar="S", help="seed of the first agent (config key seed)")
     t.add_argument("--out", metavar="DIR", help="the run directory (default runs/<preset>-<date>-<time>)")
     t.add_argument("--device", choices=config_mod.DEVICES, help="cpu, cuda or auto (config key device)")
@@ -219,7 +221,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
                                      f"{seeds}) and reruns as it is: drop --seeds")
     out = args.out or default_run_dir(args.preset or ("custom" if args.config else "default"))
     with TrainingProgress(not args.no_progress) as show:
-        result = train(configs if len(configs) > 1 else configs[0], out, seeds=args.seeds, progress=show)
+        result = train(configs if len(configs) > 1 else configs[0], out, seeds=args.seeds, progress=show,
+                       workers=args.workers)
     return _report(result)
 
 
