@@ -52,7 +52,7 @@ def run(k: int, steps: int, preset: str) -> tuple[list[tuple[int, int]], float]:
     config = lunar_dqn.make_config(preset).replace(env_steps=steps, episodes=None, eval_every=0,
                                                    test_trials=1, test_episodes=1, checkpoint_every=0)
     with tempfile.TemporaryDirectory() as tmp:
-        lunar_dqn.train(config, Path(tmp) / "run", seeds=k, progress=progress)
+        lunar_dqn.train(config, Path(tmp) / "run", seeds=k, progress=progress, workers=1)  # this RSS only
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
     return samples, peak
 

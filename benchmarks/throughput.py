@@ -43,7 +43,7 @@ def training_steps_per_s(base: lunar_dqn.Config, k: int, steps: int) -> float:
     config = base.replace(env_steps=steps, episodes=None, learning_starts=base.batch_size, eval_every=0,
                           test_trials=1, test_episodes=1, checkpoint_every=0)  # base.compile as given
     with tempfile.TemporaryDirectory() as tmp:
-        result = lunar_dqn.train(config, Path(tmp) / "run", seeds=k)
+        result = lunar_dqn.train(config, Path(tmp) / "run", seeds=k, workers=1)  # one process: its rate
         rows = (Path(tmp) / "run" / "episodes.csv").read_text().splitlines()[1:]
     # wall of the last finished episode / its env steps, per agent: excludes the test and setup,
     # and the compiled step's build (a one-off cost, cached on disk after the first run)

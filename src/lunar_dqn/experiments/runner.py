@@ -251,7 +251,7 @@ def train_population(task: dict[str, Any], progress: Callable[[dict[str, Any]], 
             progress({"population": pid, "done": p.done_units, "total": p.total_units, "env_steps": p.env_steps})
 
     try:
-        result = train(configs, tmp / "population", progress=report)
+        result = train(configs, tmp / "population", progress=report, workers=1)  # this is a worker already
         if result.interrupted:
             return {"population": pid, "interrupted": True, "runs": []}
         runs = []
