@@ -1,0 +1,134 @@
+"""One population over several worker processes (``--workers``): the same run directory and the
+same files, agent for agent, as one process; Ctrl-C then resume; bad input."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from conftest import TINY
+
+import lunar_dqn
+from lunar_dqn import parallel, rundir
+from lunar_dqn.checkpoint import load_checkpoint
+from lunar_dqn.config import Config, make_config
+from lunar_dqn.errors import ConfigError
+
+ENV = {**os.environ, "OMP_NUM_THREADS": "1"}
+
+
+def lines(run: Path, name: str, drop: int) -> list[str]:
+    """A CSV's rows (header included) with the last ``drop`` columns (wall times) removed."""
+    with (run / name).open() as handle:
+        return [",".join(row[:-drop]) for row in csv.reader(handle)]
+
+
+def test_agents_to_workers():
+    assert parallel.shards(5, 2) == [(0, 3), (3, 5)]
+    assert parallel.shards(3, 3) == [(0, 1), (1, 2), (2, 3)]
+    assert parallel.resolve_workers(8, 3) == 3  # never more workers than agents
+    assert parallel.resolve_workers(None, 1) == 1
+    assert parallel.resolve_workers(None, 64) == min(os.cpu_count() or 1, 64)
+    with pytest.raises(ConfigError, match="--workers 0 is invalid"):
+        parallel.resolve_workers(0, 3)
+
+
+@pytest.fixture(scope="module")
+def config() -> Config:
+    return make_config("default", overrides=dict(TINY))
+
+
+@pytest.fixture(scope="module")
+def one_process(config: Config, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, lunar_dqn.TrainResult]:
+    run = tmp_path_factory.mktemp("parallel") / "one"
+    return run, lunar_dqn.train(config, run, seeds=3, workers=1)
+
+
+def assert_same_run(run: Path, reference: Path) -> None:
+    """Every agent's rows (in the same order), evaluations, weights and test as in ``reference``."""
+    assert lines(run, rundir.EPISODES, 1) == lines(reference, rundir.EPISODES, 1)
+    assert lines(run, rundir.EVALUATIONS, 2) == lines(reference, rundir.EVALUATIONS, 2)
+    for k in range(3):
+        assert torch.equal(lunar_dqn.load(run, agent=k).theta, lunar_dqn.load(reference, agent=k).theta), k
+    test = json.loads((run / rundir.TEST).read_text())["agents"]
+    assert test == json.loads((reference / rundir.TEST).read_text())["agents"]
+    assert [a["agent"] for a in test] == [0, 1, 2] and [a["seed"] for a in test] == [0, 1, 2]
+
+
+def test_two_workers_write_the_run_of_one_process(config: Config, one_process: tuple[Path, lunar_dqn.TrainResult],
+                                                  tmp_path: Path):
+    reference, alone = one_process
+    seen = []
+    result = lunar_dqn.train(config, tmp_path / "two", seeds=3, workers=2, progress=seen.append)
+    run = tmp_path / "two"
+    assert len(lines(run, rundir.EPISODES, 1)) > 10
+    assert_same_run(run, reference)
+    assert result.tests == alone.tests and result.env_steps == alone.env_steps == [2500] * 3
+    assert result.episodes == alone.episodes and result.diverged == [False] * 3 and not result.interrupted
+    for name in (rundir.CONFIG, rundir.EPISODES, rundir.EVALUATIONS, rundir.TEST, rundir.MODEL, rundir.CHECKPOINT,
+                 rundir.CURVE):
+        assert (run / name).is_file(), name
+    assert not (run / parallel.WORKERS).exists()
+    assert rundir.load_configs(run) == rundir.load_configs(reference)
+    tensors, state = load_checkpoint(run / rundir.CHECKPOINT)
+    assert tensors["theta"].shape[0] == 3 and state["env_steps"] == [2500] * 3
+    assert state["episodes_csv_bytes"] == (run / rundir.EPISODES).stat().st_size
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    (events,) = run.glob("events.out.tfevents.*")
+    tb = EventAccumulator(str(events))
+    tb.Reload()
+    tags = set(tb.Tags()["scalars"])
+    assert {f"agent{k}/episodic_return" for k in range(3)} <= tags and "worker1/steps_per_second" in tags
+    returns = [e.value for e in tb.Scalars("agent2/episodic_return")]
+    rewards = [float(r[3]) for r in csv.reader((run / rundir.EPISODES).open()) if r[0] == "2"]
+    assert returns == pytest.approx(rewards, rel=1e-5)
+    # one summed progress: the whole budget, ending with the test of all agents
+    assert seen and seen[-1].total_units == 3 * 2500 and seen[-1].phase == "test"
+    assert seen[-1].test_done == seen[-1].test_total == 3 * config.test_episodes
+    assert max(p.done_units for p in seen if p.phase == "train") <= 3 * 2500
+    with pytest.raises(lunar_dqn.LunarDQNError, match="already complete"):
+        lunar_dqn.resume(run)
+
+
+def test_ctrl_c_then_resume_equals_an_uninterrupted_run(config: Config, one_process: tuple[Path, lunar_dqn.TrainResult],
+                                                        tmp_path: Path):
+    (tmp_path / "c.yaml").write_text(json.dumps(config.to_dict()))
+    run = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "-m", "lunar_dqn.cli", "train", "--config", str(tmp_path / "c.yaml"),
+                             "--seeds", "3", "--workers", "2", "--out", str(run), "--no-progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    log = run / parallel.WORKERS / "1" / rundir.EPISODES
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None and \
+            len(log.read_text().splitlines() if log.exists() else []) < 4:
+        time.sleep(0.05)  # the second worker is training (its handler is in place once episodes are logged)
+    proc.send_signal(signal.SIGINT)  # to the parent only: it passes the signal on to its workers
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted: checkpoint saved" in out and "Traceback" not in err
+    assert not (run / rundir.TEST).exists() and (run / parallel.SHARDS).is_file()
+    assert (run / parallel.WORKERS / "1" / rundir.CHECKPOINT).is_file()
+    done = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "resume", str(run), "--no-progress"],
+                          capture_output=True, text=True, env=ENV, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert_same_run(run, one_process[0])
+    assert not (run / parallel.WORKERS).exists()
+
+
+def test_bad_workers_is_one_line_and_writes_nothing(tmp_path: Path):
+    proc = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "train", "--seeds", "3", "--workers", "0",
+                           "--out", str(tmp_path / "run"), "--no-progress"], capture_output=True, text=True, env=ENV,
+                          timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == ["lunar-dqn train: error: --workers 0 is invalid: expected at least 1 "
+                                                "(1: one process)"]
+    assert not (tmp_path / "run").exists()
