@@ -4,6 +4,7 @@ same files, agent for agent, as one process; Ctrl-C then resume; bad input."""
 from __future__ import annotations
 
 import csv
+import fcntl
 import json
 import os
 import signal
@@ -132,3 +133,34 @@ def test_bad_workers_is_one_line_and_writes_nothing(tmp_path: Path):
     assert proc.stderr.strip().splitlines() == ["lunar-dqn train: error: --workers 0 is invalid: expected at least 1 "
                                                 "(1: one process)"]
     assert not (tmp_path / "run").exists()
+
+
+def test_sigkill_of_the_parent_stops_its_workers_and_resume_equals_an_uninterrupted_run(
+        config: Config, one_process: tuple[Path, lunar_dqn.TrainResult], tmp_path: Path):
+    (tmp_path / "c.yaml").write_text(json.dumps(config.to_dict()))
+    run = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "lunar_dqn.cli", "train", "--config", str(tmp_path / "c.yaml"),
+                             "--seeds", "3", "--workers", "2", "--out", str(run), "--no-progress"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=ENV)
+    log = run / parallel.WORKERS / "1" / rundir.EPISODES
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None and \
+            len(log.read_text().splitlines() if log.exists() else []) < 4:
+        time.sleep(0.05)
+    proc.kill()  # the workers notice that their parent is gone, checkpoint and stop
+    proc.wait()
+    deadline = time.monotonic() + 60
+    for w in (0, 1):  # wait for the orphaned workers to exit (the kernel drops their locks)
+        with (run / parallel.WORKERS / str(w) / rundir.LOCK).open() as lock:
+            while True:
+                try:
+                    fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    assert time.monotonic() < deadline, f"worker {w} still runs a minute after its parent died"
+                    time.sleep(0.1)
+    assert not (run / parallel.WORKERS / "1" / rundir.TEST).exists(), "worker 1 finished before it stopped"
+    done = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "resume", str(run), "--no-progress"],
+                          capture_output=True, text=True, env=ENV, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert_same_run(run, one_process[0])
