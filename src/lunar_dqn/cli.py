@@ -105,7 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "model.safetensors, checkpoint/, learning_curve.png). Rerun a run with "
                                    "--config RUN_DIR/config.yaml; continue an interrupted one with resume.")
     _config_args(t)
-    t.add_argument("--seeds", type=int, metavar="N", help="train N agents (seeds S..S+N-1) as one batched population")
+    t.add_argument("--seeds", type=int, metavar="N",
+                   help="train N agents (seeds S..S+N-1), batched, over --workers processes")
     t.add_argument("--workers", type=int, metavar="W",
                    help="processes to split the agents over (default: all cores, at most N; 1: one process)")
     t.add_argument("--seed", type=int, metavar="S", help="seed of the first agent (config key seed)")
