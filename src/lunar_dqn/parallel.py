@@ -224,15 +224,19 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
                 last_report = now
                 progress(_sum_progress(latest, bounds, configs))
     finally:
-        for sig, previous in old.items():
-            signal.signal(sig, previous)
+        if len(results) < len(bounds):  # the loop failed (e.g. in the progress callback): stop them too
+            pass_on()
         for proc in procs.values():
             proc.join()
+        for sig, previous in old.items():
+            signal.signal(sig, previous)
     if failures:
         raise LunarDQNError(failures[0])
     notes = list(dict.fromkeys(n for r in results.values() for n in r.get("notes", [])))
-    per_agent = {key: [v for w in range(len(bounds)) for v in results[w][key]]
-                 for key in ("env_steps", "episodes", "diverged")}
+    # a worker that died before it could report (a signal while it started) trained nothing yet
+    blank = {"env_steps": 0, "episodes": 0, "diverged": False}
+    per_agent = {key: [v for w, (a, b) in enumerate(bounds) for v in results[w].get(key, [blank[key]] * (b - a))]
+                 for key in blank}
     if any(r["interrupted"] for r in results.values()):
         return TrainResult(run_dir, configs, [None] * len(configs), per_agent["diverged"], True,
                            per_agent["env_steps"], per_agent["episodes"], time.monotonic() - began, notes)
