@@ -20,7 +20,7 @@ def test_cartpole_learns_within_10k_steps(tmp_path):
         learning_starts=1000, train_every=2, gradient_steps=1, target_update=250, env_steps=10_000,
         epsilon_fraction=0.5, epsilon_min=0.02, eval_every=0, test_trials=1, test_episodes=10))
     untrained = lunar_dqn.evaluate(_untrained(config, tmp_path), trials=1, episodes=10)[0]["mean"]
-    result = lunar_dqn.train(config, tmp_path / "run", seeds=3)
+    result = lunar_dqn.train(config, tmp_path / "run", seeds=3, workers=1)
     means = np.array([t["mean"] for t in result.tests])
     assert untrained < 60, untrained
     assert means.min() > 100, means

@@ -50,11 +50,11 @@ def test_stored_transitions_sum_n_discounted_rewards_and_flush_at_the_episode_en
 
 def test_n_step_training_resumes_exactly_and_does_not_depend_on_the_population(tiny: Config, tmp_path: Path):
     config = tiny.replace(n_step=3)
-    lunar_dqn.train(config, tmp_path / "full", seeds=2)
+    lunar_dqn.train(config, tmp_path / "full", seeds=2, workers=1)
     lunar_dqn.train(config.replace(seed=1), tmp_path / "alone")
     assert torch.equal(lunar_dqn.load(tmp_path / "alone").theta, lunar_dqn.load(tmp_path / "full", agent=1).theta)
-    assert not torch.equal(lunar_dqn.load(tmp_path / "full").theta,
-                           lunar_dqn.load(lunar_dqn.train(tiny, tmp_path / "one-step", seeds=2).run_dir).theta)
+    one_step = lunar_dqn.train(tiny.replace(n_step=1), tmp_path / "one-step", seeds=2, workers=1)
+    assert not torch.equal(lunar_dqn.load(tmp_path / "full").theta, lunar_dqn.load(one_step.run_dir).theta)
     calls = []
 
     def interrupt_once(progress):
@@ -62,7 +62,7 @@ def test_n_step_training_resumes_exactly_and_does_not_depend_on_the_population(t
         if len(calls) == 3:
             os.kill(os.getpid(), signal.SIGINT)
 
-    cut = lunar_dqn.train(config, tmp_path / "cut", seeds=2, progress=interrupt_once)
+    cut = lunar_dqn.train(config, tmp_path / "cut", seeds=2, workers=1, progress=interrupt_once)
     assert cut.interrupted
     lunar_dqn.resume(tmp_path / "cut")
     assert torch.equal(lunar_dqn.load(tmp_path / "cut").theta, lunar_dqn.load(tmp_path / "full").theta)

@@ -126,8 +126,8 @@ def test_compiled_training_builds_its_graph_once_and_never_again(tiny: Config, t
 
 def test_compiled_training_is_deterministic_and_resumes_exactly(tiny: Config, tmp_path: Path):
     config = tiny.replace(compile="on")
-    full = lunar_dqn.train(config, tmp_path / "full", seeds=2)
-    again = lunar_dqn.train(config, tmp_path / "again", seeds=2)
+    full = lunar_dqn.train(config, tmp_path / "full", seeds=2, workers=1)
+    again = lunar_dqn.train(config, tmp_path / "again", seeds=2, workers=1)
     assert [t["rewards"] for t in full.tests] == [t["rewards"] for t in again.tests]
     assert torch.equal(lunar_dqn.load(tmp_path / "full").theta, lunar_dqn.load(tmp_path / "again").theta)
     calls = []
@@ -139,7 +139,7 @@ def test_compiled_training_is_deterministic_and_resumes_exactly(tiny: Config, tm
             import signal
             os.kill(os.getpid(), signal.SIGINT)
 
-    cut = lunar_dqn.train(config, tmp_path / "cut", seeds=2, progress=interrupt_once)
+    cut = lunar_dqn.train(config, tmp_path / "cut", seeds=2, workers=1, progress=interrupt_once)
     assert cut.interrupted and 0 < cut.env_steps[0] < config.env_steps
     assert load_checkpoint(tmp_path / "cut" / rundir.CHECKPOINT)[1]["compiled"] is True
     lunar_dqn.resume(tmp_path / "cut")

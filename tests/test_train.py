@@ -42,7 +42,7 @@ def test_an_agents_run_does_not_depend_on_its_population(tiny: Config, tmp_path:
     # rows of the batched matmuls are computed independently, so on the CPU the episode log of
     # seed 1 alone equals seed 1's log inside a population of 3, bit for bit.
     alone = lunar_dqn.train(tiny.replace(seed=1), tmp_path / "alone")
-    together = lunar_dqn.train(tiny, tmp_path / "pop", seeds=3)
+    together = lunar_dqn.train(tiny, tmp_path / "pop", seeds=3, workers=1)
     assert rows(tmp_path / "alone", agent=0) == rows(tmp_path / "pop", agent=1)
     assert torch.equal(lunar_dqn.load(tmp_path / "alone").theta, lunar_dqn.load(tmp_path / "pop", agent=1).theta)
     assert alone.tests[0]["rewards"] == together.tests[1]["rewards"]
@@ -74,7 +74,7 @@ def test_an_agent_without_target_network_is_the_same_beside_one_with(tiny: Confi
 
 
 def test_ctrl_c_then_resume_equals_an_uninterrupted_run(tiny: Config, tmp_path: Path):
-    lunar_dqn.train(tiny, tmp_path / "full", seeds=2)
+    lunar_dqn.train(tiny, tmp_path / "full", seeds=2, workers=1)
     calls = []
 
     def interrupt_once(progress):  # a real SIGINT, delivered mid-training
@@ -82,7 +82,7 @@ def test_ctrl_c_then_resume_equals_an_uninterrupted_run(tiny: Config, tmp_path: 
         if len(calls) == 2:
             os.kill(os.getpid(), signal.SIGINT)
 
-    first = lunar_dqn.train(tiny, tmp_path / "cut", seeds=2, progress=interrupt_once)
+    first = lunar_dqn.train(tiny, tmp_path / "cut", seeds=2, workers=1, progress=interrupt_once)
     assert first.interrupted and 0 < first.env_steps[0] < tiny.env_steps
     assert not (tmp_path / "cut" / rundir.TEST).exists()
     lunar_dqn.resume(tmp_path / "cut")
@@ -168,7 +168,7 @@ def test_budget_in_episodes_and_the_stop_rule(tiny: Config, tmp_path: Path):
 
 
 def test_run_directory_files(tiny: Config, tmp_path: Path):
-    lunar_dqn.train(tiny, tmp_path / "run", seeds=2)
+    lunar_dqn.train(tiny, tmp_path / "run", seeds=2, workers=1)
     run = tmp_path / "run"
     for name in (rundir.CONFIG, rundir.EPISODES, rundir.EVALUATIONS, rundir.TEST, rundir.MODEL, rundir.CHECKPOINT,
                  rundir.CURVE):
@@ -202,7 +202,7 @@ def test_keep_best_tests_and_saves_the_weights_of_the_best_evaluation(tiny: Conf
     from lunar_dqn.evaluate import Evaluator, eval_seeds
 
     config = tiny.replace(env_steps=3000, eval_every=500, eval_episodes=3)
-    lunar_dqn.train(config, tmp_path / "run", seeds=2)
+    lunar_dqn.train(config, tmp_path / "run", seeds=2, workers=1)
     evaluations = list(csv.DictReader((tmp_path / "run" / rundir.EVALUATIONS).open()))
     policy = lunar_dqn.load(tmp_path / "run")
     evaluator = Evaluator(config.env_id, config.env_kwargs, 2, 3)

@@ -65,7 +65,7 @@ def load_model(path: Path) -> tuple[torch.Tensor, tuple[int, ...], list[Config]]
     tensors, meta = _read(path, MODEL_FORMAT, "model file")
     try:
         sizes = tuple(int(s) for s in meta["sizes"])
-        configs = [Config.from_dict(c) for c in meta["configs"]]
+        configs = [Config.from_saved(c) for c in meta["configs"]]
         theta = tensors["theta"]
     except (KeyError, TypeError, ValueError, ConfigError):
         raise ModelFileError(f"model file {path} has corrupt metadata") from None

@@ -52,6 +52,11 @@ SHARED_FIELDS = (
 )
 
 
+# Keys added after runs were first saved, and the value those runs trained with: a saved config
+# without one of them means this, whatever today's default is (see Config.from_saved).
+SAVED_BEFORE: dict[str, Any] = {"n_step": 1, "compile": "off"}
+
+
 @dataclass(frozen=True)
 class Config:
     """Every hyperparameter of one agent. Built only through :func:`make_config` or
@@ -78,7 +83,7 @@ class Config:
     learning_starts: int = field(default=1_000, metadata={"help": "env steps (transitions stored) before learning starts"})
     train_every: int = field(default=4, metadata={"help": "environment steps between learning phases"})
     gradient_steps: int = field(default=4, metadata={"help": "gradient steps per learning phase"})
-    n_step: int = field(default=1, metadata={"help": "n-step returns: the target sums n discounted rewards, then bootstraps with γⁿ; 1 = the paper's one-step target"})
+    n_step: int = field(default=3, metadata={"help": "n-step returns: the target sums n discounted rewards, then bootstraps with γⁿ; 1 = the paper's one-step target"})
     target_update: int = field(default=500, metadata={"help": "env steps between target syncs; 0 = no target network (bootstrap from the online net)"})
     target_tau: float = field(default=1.0, metadata={"help": "1.0 = hard copy; below 1 = Polyak averaging at each sync"})
     double_dqn: bool = field(default=True, metadata={"help": "choose a' with the online net, value it with the target net"})
@@ -118,6 +123,13 @@ class Config:
         config = cls(**values)
         config.validate()
         return config
+
+    @classmethod
+    def from_saved(cls, data: dict[str, Any]) -> Config:
+        """A config a run saved (its config.yaml, a model file's metadata): a key added to the
+        package after the run was written takes the value the run trained with, not today's
+        default (:data:`SAVED_BEFORE`)."""
+        return cls.from_dict({**SAVED_BEFORE, **data})
 
     def to_dict(self) -> dict[str, Any]:
         """Plain types only (lists, not tuples), ready for YAML or JSON."""
@@ -313,7 +325,7 @@ def read_config_files(path: str | Path) -> list[dict[str, Any]]:
         if not isinstance(agents, list) or not agents or not all(isinstance(a, dict) for a in agents):
             raise ConfigError(f"config file {path} has no agents: a run's config.yaml lists every agent's "
                               "config under agents:")
-        return [dict(a) for a in agents]
+        return [{**SAVED_BEFORE, **a} for a in agents]  # a saved run: its keys mean what they meant
     if not isinstance(data, dict):
         raise ConfigError(f"config file {path} must hold a mapping of key: value")
     return [data]

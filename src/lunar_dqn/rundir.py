@@ -120,7 +120,7 @@ def load_configs(run_dir: Path) -> list[Config]:
     try:
         data = yaml.safe_load(path.read_text())
         agents = data["agents"]
-        configs = [Config.from_dict(a) for a in agents]
+        configs = [Config.from_saved(a) for a in agents]
     except ConfigError as exc:
         raise RunDirError(f"{path} is invalid: {exc}") from None
     except (yaml.YAMLError, KeyError, TypeError, UnicodeDecodeError):

@@ -18,6 +18,7 @@ batch_size: 32
 learning_starts: 64
 train_every: 1
 gradient_steps: 1
+n_step: 1                 # one-step TD targets
 target_update: 0          # no target network: r + γ·max Q(s') from the online network
 double_dqn: false
 loss: mse

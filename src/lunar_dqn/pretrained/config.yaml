@@ -42,3 +42,5 @@ agents:
   video_every: 1
   checkpoint_every: 50
   device: auto
+  n_step: 1
+  compile: "off"

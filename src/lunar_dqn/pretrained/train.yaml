@@ -42,3 +42,5 @@ capture_video: false
 video_every: 1
 checkpoint_every: 50
 device: auto
+n_step: 1
+compile: "off"        # it was trained eager: the compiled step differs in float rounding

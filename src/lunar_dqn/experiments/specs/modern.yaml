@@ -1,7 +1,7 @@
 # Ours: from the paper's algorithm to our default preset, one change at a time.
 name: modern
 title: From the paper's algorithm to ours, one change at a time
-description: paper -> default adding target network, double DQN, Huber loss, bootstrapping, schedule
+description: paper -> default adding target network, double DQN, Huber loss, bootstrapping, 3-step returns, schedule
 paper: false
 preset: paper
 seeds: 2
@@ -12,6 +12,7 @@ variants:
   - {label: + double DQN, set: {double_dqn: true}}
   - {label: + Huber loss, set: {loss: huber, max_grad_norm: 10.0}}
   - {label: + bootstrap at time limit, set: {truncation: bootstrap}}
+  - {label: + 3-step returns, set: {n_step: 3}}
   # the rest of the default preset (its optimizer, ε schedule, replay, cadence, budget): all its values
   - {label: + default schedule (= default), set: {preset: default}}
 findings:
