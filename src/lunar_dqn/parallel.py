@@ -35,7 +35,7 @@ import torch
 from lunar_dqn import rundir
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError, LunarDQNError, RunDirError
-from lunar_dqn.train import Progress, ProgressFn, TrainResult
+from lunar_dqn.train import Progress, ProgressFn, TrainResult, catch_signals
 
 WORKERS = "workers"
 SHARDS = "workers/shards.json"
@@ -182,12 +182,7 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
         stopping.append(signum)
         pass_on()
 
-    old = {}
-    try:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            old[sig] = signal.signal(sig, handler)
-    except ValueError:  # not the main thread: leave signals alone
-        pass
+    old = catch_signals(handler)
     dead_since: dict[int, float] = {}
     last_report = 0.0
     try:

@@ -592,10 +592,16 @@ class Trainer:
         def handler(signum: int, _frame: Any) -> None:
             self._stop_signal = signum
 
-        old = {}
-        try:
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                old[sig] = signal.signal(sig, handler)
-        except ValueError:  # not the main thread: leave signals alone
-            pass
-        return old
+        return catch_signals(handler)
+
+
+def catch_signals(handler: Callable[[int, Any], None]) -> dict[int, Any]:
+    """Install ``handler`` for SIGINT and SIGTERM; returns the handlers it replaced (none outside
+    the main thread, where signals are left alone)."""
+    old = {}
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old[sig] = signal.signal(sig, handler)
+    except ValueError:  # not the main thread
+        pass
+    return old

@@ -174,6 +174,20 @@ def load_spec(name_or_path: str | Path) -> Spec:
     return parse_spec(parse_yaml(text, f"spec file {path}", SpecError), path.stem, path.parent)
 
 
+def parse_base(data: dict[str, Any], where: str, folder: Path | None,
+               error: type[SpecError] = SpecError) -> tuple[str | None, Path | None]:
+    """A spec's base: (preset name, None) or (None, config file), a relative file taken from
+    ``folder`` (the spec's own); ``default`` when the spec names neither."""
+    if data.get("preset") is not None and data.get("config") is not None:
+        raise error(f"{where}: give either preset or config, not both")
+    if data.get("config") is None:
+        return str(data.get("preset") or "default"), None
+    config_file = Path(str(data["config"]))
+    if folder is not None and not config_file.is_absolute():
+        config_file = folder / config_file
+    return None, config_file
+
+
 def parse_spec(data: Any, default_name: str, folder: Path | None) -> Spec:
     """Validate a spec mapping and expand its grid of variants (not yet its seeds)."""
     if not isinstance(data, dict):
@@ -183,14 +197,7 @@ def parse_spec(data: Any, default_name: str, folder: Path | None) -> Spec:
             raise SpecError(f"spec {default_name}: unknown key {key!r}; valid keys: {', '.join(SPEC_KEYS)}")
     name = str(data.get("name") or default_name)
     where = f"spec {name}"
-    if data.get("preset") is not None and data.get("config") is not None:
-        raise SpecError(f"{where}: give either preset or config, not both")
-    config_file = None
-    if data.get("config") is not None:
-        config_file = Path(str(data["config"]))
-        if folder is not None and not config_file.is_absolute():
-            config_file = folder / config_file
-    preset = None if config_file is not None else str(data.get("preset") or "default")
+    preset, config_file = parse_base(data, where, folder)
     overrides = _mapping(data.get("overrides"), f"{where}: overrides")
     seeds = data.get("seeds", 1)
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:

@@ -43,7 +43,7 @@ from typing import Any
 
 from lunar_dqn.config import Config, make_config, parse_yaml
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.experiments.specs import SpecError, _layer
+from lunar_dqn.experiments.specs import SpecError, _layer, parse_base
 
 SPEC_KEYS = ("name", "title", "description", "preset", "config", "overrides", "space", "objective", "solved_at",
              "seeds", "trials", "sampler", "pruner", "enqueue")
@@ -211,14 +211,7 @@ def parse_tune_spec(data: Any, default_name: str, folder: Path | None = None) ->
             raise TuneSpecError(f"tuning spec {default_name}: unknown key {key!r}; valid keys: {', '.join(SPEC_KEYS)}")
     name = str(data.get("name") or default_name)
     where = f"tuning spec {name}"
-    if data.get("preset") is not None and data.get("config") is not None:
-        raise TuneSpecError(f"{where}: give either preset or config, not both")
-    config_file = None
-    if data.get("config") is not None:
-        config_file = Path(str(data["config"]))
-        if folder is not None and not config_file.is_absolute():
-            config_file = folder / config_file
-    preset = None if config_file is not None else str(data.get("preset") or "default")
+    preset, config_file = parse_base(data, where, folder, TuneSpecError)
     overrides = data.get("overrides") or {}
     if not isinstance(overrides, dict):
         raise TuneSpecError(f"{where}: overrides must be a mapping of key: value")
