@@ -20,7 +20,8 @@ torch.set_num_threads(1)
 
 TINY = dict(hidden_sizes=[32, 32], env_steps=2500, learning_starts=200, memory_size=2000, batch_size=32,
             test_trials=1, test_episodes=3, eval_every=1000, eval_episodes=2, checkpoint_every=4,
-            epsilon_fraction=0.3, target_update=100, gradient_steps=2, epsilon_min=0.05)
+            epsilon_fraction=0.3, target_update=100, gradient_steps=2, epsilon_min=0.05,
+            n_step=1)  # one-step targets: the tests' setups were sized on them; test_nstep.py covers n > 1
 
 REQUIRE = "LUNAR_DQN_CI_REQUIRE"
 GROUPS = ("faults", "chromium")  # the groups a ci_required mark may name

@@ -93,7 +93,8 @@ def test_training_reports_the_final_tests_episodes(tiny, tmp_path):
     import lunar_dqn
 
     seen: list[Progress] = []
-    lunar_dqn.train(tiny.replace(env_steps=600, test_episodes=4), tmp_path / "run", seeds=2, progress=seen.append)
+    lunar_dqn.train(tiny.replace(env_steps=600, test_episodes=4), tmp_path / "run", seeds=2, workers=1,
+                    progress=seen.append)
     test = [p for p in seen if p.phase == "test"]
     assert test and test[0].test_done == 0 and test[0].test_total == 2 * 4
     assert test[-1].test_done == test[-1].test_total == 8
