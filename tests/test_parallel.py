@@ -173,19 +173,20 @@ def test_a_worker_killed_is_one_line_and_resume_equals_an_uninterrupted_run(
     proc = subprocess.Popen([sys.executable, "-m", "lunar_dqn.cli", "train", "--config", str(tmp_path / "c.yaml"),
                              "--seeds", "3", "--workers", "2", "--out", str(run), "--no-progress"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
-    log = run / parallel.WORKERS / "0" / rundir.EPISODES
+    # kill worker 1, whose share (1 agent of 3) steps fastest: worker 0 (2 agents) is then still training
+    log = run / parallel.WORKERS / "1" / rundir.EPISODES
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None and \
             len(log.read_text().splitlines() if log.exists() else []) < 4:
         time.sleep(0.05)
-    worker = int((run / parallel.WORKERS / "0" / rundir.LOCK).read_text())  # the PID of worker 0
+    worker = int((run / parallel.WORKERS / "1" / rundir.LOCK).read_text())  # the PID of worker 1
     assert worker != proc.pid
     os.kill(worker, signal.SIGKILL)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 2, err
-    assert err.strip().splitlines() == [f"lunar-dqn train: error: worker 0 stopped (exit code -9); "
+    assert err.strip().splitlines() == [f"lunar-dqn train: error: worker 1 stopped (exit code -9); "
                                         f"`lunar-dqn resume {run}` continues from its last checkpoint"]
-    assert not (run / parallel.WORKERS / "1" / rundir.TEST).exists()  # the other worker checkpointed and stopped
+    assert not (run / parallel.WORKERS / "0" / rundir.TEST).exists()  # the other worker checkpointed and stopped
     done = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "resume", str(run), "--no-progress"],
                           capture_output=True, text=True, env=ENV, timeout=300)
     assert done.returncode == 0, done.stderr
