@@ -116,7 +116,7 @@ def main() -> None:
                          f"{med['compiled']:,.0f} | {med['baseline'] / med['compiled']:.2f}x | "
                          f"{med['baseline'] / med['eager']:.2f}x | {build_s:.1f} s |")
             print(lines[-1], flush=True)
-    block = (f"\n## Learner step, eager and compiled ({date.today().isoformat()})\n\n"
+    block = (f"## Learner step, eager and compiled ({date.today().isoformat()})\n\n"
              f"Command: `{command_line()}`  \n"
              f"Machine: {platform.machine()}, {torch.get_num_threads()} thread, torch {torch.__version__}; "
              f"baseline = `Learner.step` at commit {args.baseline}, called once per gradient step; eager and "

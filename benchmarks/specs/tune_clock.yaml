@@ -11,8 +11,8 @@ preset: default
 seeds: 5
 overrides: {seed: 100, env_steps: 100000, eval_every: 10000, eval_episodes: 100, test_trials: 2, test_episodes: 100}
 variants:
-  - {label: default, set: {}}
+  - {label: default, set: {n_step: 1}}       # the default when this ran: one-step targets
   - {label: n_step 3, set: {n_step: 3}}
-  - {label: 128/64 net, set: {hidden_sizes: [128, 64]}}
+  - {label: 128/64 net, set: {hidden_sizes: [128, 64], n_step: 1}}
   - {label: 128/64 net + n_step 3, set: {hidden_sizes: [128, 64], n_step: 3}}
   - {label: 64/64 net + n_step 3, set: {hidden_sizes: [64, 64], n_step: 3}}
