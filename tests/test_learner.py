@@ -278,3 +278,18 @@ def test_a_non_finite_gradient_with_a_finite_loss_marks_only_that_agent_diverged
     assert np.isnan(losses[0]) and losses[1] == pytest.approx(1.0, rel=1e-5)
     assert torch.equal(learner.theta[0], before[0]) and not torch.equal(learner.theta[1], before[1])
     assert learner.steps.tolist() == [0, 1]
+
+
+def test_a_checkpoint_without_beta_powers_gets_them_from_the_step_count():
+    configs = [Config(seed=0, hidden_sizes=(8,), batch_size=4, learning_starts=4, adam_betas=(0.9, 0.99))]
+    learner = Learner(Layout((8, 8, 4)), configs)
+    for step in range(3):
+        learner.step(_batch(1, 4, seed=step), np.ones(1, bool))
+    tensors, counters = learner.state()
+    old = {name: t for name, t in tensors.items() if "power" not in name}  # written before they existed
+    restored = Learner(Layout((8, 8, 4)), configs)
+    restored.load_state(old, counters)
+    assert torch.equal(restored.theta, learner.theta) and restored.steps.tolist() == [3]
+    torch.testing.assert_close(restored.tensors["adam_beta1_power"], torch.tensor([0.9 ** 3]))
+    torch.testing.assert_close(restored.tensors["adam_beta2_power"], torch.tensor([0.99 ** 3]))
+    torch.testing.assert_close(learner.tensors["adam_beta2_power"], torch.tensor([0.99 ** 3]))

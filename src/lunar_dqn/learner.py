@@ -311,9 +311,14 @@ class Learner:
         return tensors, {"adam_steps": self.steps.tolist(), "diverged": self.diverged.tolist()}
 
     def load_state(self, tensors: dict[str, torch.Tensor], counters: dict[str, list]) -> None:
-        """Restore what :meth:`state` returned."""
+        """Restore what :meth:`state` returned. A checkpoint from before β1ᵗ and β2ᵗ were kept
+        (an eager run, whose fused kernel never reads them) gets them from the step count."""
         with torch.no_grad():
-            for name in CHECKPOINTED:
-                self.tensors[name].copy_(tensors[name])
             self.tensors["adam_step"].copy_(torch.as_tensor(counters["adam_steps"], dtype=torch.float32))
+            for name in CHECKPOINTED:
+                if name in tensors:
+                    self.tensors[name].copy_(tensors[name])
+                else:
+                    beta = self.hyper["beta1" if name == "adam_beta1_power" else "beta2"].squeeze(1)
+                    self.tensors[name].copy_(beta ** self.tensors["adam_step"])
             self.tensors["diverged"].copy_(torch.as_tensor(counters["diverged"], dtype=torch.bool))
