@@ -58,3 +58,19 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo) -> objec
         report.outcome = "failed"
         report.longrepr = (f"skipped, but {REQUIRE} requires the {'/'.join(sorted(groups))} tests to run "
                            f"here: {reason}")
+
+
+def sigint_at(report: int):
+    """A ``progress`` callback that sends this process a real SIGINT at its ``report``-th call
+    (mid-training: the loop then checkpoints and returns interrupted)."""
+    import os
+    import signal
+
+    calls = []
+
+    def progress(_progress) -> None:
+        calls.append(_progress)
+        if len(calls) == report:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    return progress

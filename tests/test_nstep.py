@@ -3,12 +3,11 @@ guarantees (exact resume, one agent alone = in a population) with n_step > 1."""
 
 from __future__ import annotations
 
-import os
-import signal
 from pathlib import Path
 
 import numpy as np
 import torch
+from conftest import sigint_at
 
 import lunar_dqn
 from lunar_dqn.config import Config
@@ -55,14 +54,7 @@ def test_n_step_training_resumes_exactly_and_does_not_depend_on_the_population(t
     assert torch.equal(lunar_dqn.load(tmp_path / "alone").theta, lunar_dqn.load(tmp_path / "full", agent=1).theta)
     one_step = lunar_dqn.train(tiny.replace(n_step=1), tmp_path / "one-step", seeds=2, workers=1)
     assert not torch.equal(lunar_dqn.load(tmp_path / "full").theta, lunar_dqn.load(one_step.run_dir).theta)
-    calls = []
-
-    def interrupt_once(progress):
-        calls.append(progress)
-        if len(calls) == 3:
-            os.kill(os.getpid(), signal.SIGINT)
-
-    cut = lunar_dqn.train(config, tmp_path / "cut", seeds=2, workers=1, progress=interrupt_once)
+    cut = lunar_dqn.train(config, tmp_path / "cut", seeds=2, workers=1, progress=sigint_at(3))
     assert cut.interrupted
     lunar_dqn.resume(tmp_path / "cut")
     assert torch.equal(lunar_dqn.load(tmp_path / "cut").theta, lunar_dqn.load(tmp_path / "full").theta)

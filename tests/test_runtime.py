@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import sigint_at
 
 import lunar_dqn
 from lunar_dqn import rundir, runtime
@@ -130,16 +131,7 @@ def test_compiled_training_is_deterministic_and_resumes_exactly(tiny: Config, tm
     again = lunar_dqn.train(config, tmp_path / "again", seeds=2, workers=1)
     assert [t["rewards"] for t in full.tests] == [t["rewards"] for t in again.tests]
     assert torch.equal(lunar_dqn.load(tmp_path / "full").theta, lunar_dqn.load(tmp_path / "again").theta)
-    calls = []
-
-    def interrupt_once(progress):  # a real SIGINT, delivered mid-training
-        calls.append(progress)
-        if len(calls) == 3:
-            import os
-            import signal
-            os.kill(os.getpid(), signal.SIGINT)
-
-    cut = lunar_dqn.train(config, tmp_path / "cut", seeds=2, workers=1, progress=interrupt_once)
+    cut = lunar_dqn.train(config, tmp_path / "cut", seeds=2, workers=1, progress=sigint_at(3))
     assert cut.interrupted and 0 < cut.env_steps[0] < config.env_steps
     assert load_checkpoint(tmp_path / "cut" / rundir.CHECKPOINT)[1]["compiled"] is True
     lunar_dqn.resume(tmp_path / "cut")

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import sigint_at
 
 import lunar_dqn
 from lunar_dqn import rundir
@@ -75,14 +76,7 @@ def test_an_agent_without_target_network_is_the_same_beside_one_with(tiny: Confi
 
 def test_ctrl_c_then_resume_equals_an_uninterrupted_run(tiny: Config, tmp_path: Path):
     lunar_dqn.train(tiny, tmp_path / "full", seeds=2, workers=1)
-    calls = []
-
-    def interrupt_once(progress):  # a real SIGINT, delivered mid-training
-        calls.append(progress)
-        if len(calls) == 2:
-            os.kill(os.getpid(), signal.SIGINT)
-
-    first = lunar_dqn.train(tiny, tmp_path / "cut", seeds=2, workers=1, progress=interrupt_once)
+    first = lunar_dqn.train(tiny, tmp_path / "cut", seeds=2, workers=1, progress=sigint_at(2))
     assert first.interrupted and 0 < first.env_steps[0] < tiny.env_steps
     assert not (tmp_path / "cut" / rundir.TEST).exists()
     lunar_dqn.resume(tmp_path / "cut")
