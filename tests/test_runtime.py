@@ -151,3 +151,16 @@ def test_the_compiled_step_on_cuda_matches_the_cpu(tiny: Config):
         loss_gpu = gpu.step({n: v.cuda() for n, v in batch.items()}, np.ones(2, bool))
         np.testing.assert_allclose(loss_gpu, loss_cpu, rtol=1e-3, atol=1e-5)
     torch.testing.assert_close(gpu.theta.cpu(), cpu.theta, rtol=1e-3, atol=1e-4)
+
+
+def test_compiled_kernels_are_cached_in_the_users_cache_folder(tmp_path: Path):
+    import os
+    import subprocess
+    import sys
+
+    code = ("from lunar_dqn import runtime; runtime.compiled_step(); "
+            "from torch._inductor.runtime.cache_dir_utils import cache_dir; print(cache_dir())")
+    env = {k: v for k, v in os.environ.items() if k != "TORCHINDUCTOR_CACHE_DIR"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**env, "XDG_CACHE_HOME": str(tmp_path)}).stdout.strip()
+    assert out == str(tmp_path / "lunar-dqn" / "inductor")

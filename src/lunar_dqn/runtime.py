@@ -61,10 +61,11 @@ def apply_threads() -> None:
 
 
 def _prepare_compile() -> None:
-    import torch._inductor.config  # noqa: F401  (slow: only when compiling)
-
+    # before inductor is imported: importing it fixes its cache folder for the process
     cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "lunar-dqn" / "inductor"
     os.environ.setdefault("TORCHINDUCTOR_CACHE_DIR", str(cache))
+    import torch._inductor.config  # noqa: F401  (slow: only when compiling)
+
     # one graph per population shape (K, network, batch): an experiment's worker meets many
     torch._dynamo.config.recompile_limit = max(torch._dynamo.config.recompile_limit, 64)
     # trust the CPU's reported vector ISA instead of test-building a module per ISA at every
