@@ -186,7 +186,9 @@ def test_a_worker_killed_is_one_line_and_resume_equals_an_uninterrupted_run(
     assert proc.returncode == 2, err
     assert err.strip().splitlines() == [f"lunar-dqn train: error: worker 1 stopped (exit code -9); "
                                         f"`lunar-dqn resume {run}` continues from its last checkpoint"]
-    assert not (run / parallel.WORKERS / "0" / rundir.TEST).exists()  # the other worker checkpointed and stopped
+    # worker 0 was told to stop DEAD_GRACE_S after worker 1 died: it checkpointed and stopped, or on a
+    # fast machine finished its share first; either way nothing is merged until resume
+    assert not (run / rundir.TEST).exists()
     done = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "resume", str(run), "--no-progress"],
                           capture_output=True, text=True, env=ENV, timeout=300)
     assert done.returncode == 0, done.stderr
