@@ -120,7 +120,7 @@ def test_compiled_training_builds_its_graph_once_and_never_again(tiny: Config, t
 
     torch._dynamo.reset()  # forget graphs of earlier tests (the disk cache keeps this cheap)
     before = counters["stats"]["unique_graphs"]
-    result = lunar_dqn.train(tiny.replace(compile="on", gradient_steps=3), tmp_path / "run", workers=1)
+    result = lunar_dqn.train(tiny.replace(compile="on"), tmp_path / "run", seeds=2, workers=1)  # the shapes below
     assert counters["stats"]["unique_graphs"] - before == 1  # the warm-up's graph is the one training used
     assert 0 < result.compile_s < result.wall_s
 
