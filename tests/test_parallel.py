@@ -100,10 +100,11 @@ def test_two_workers_write_the_run_of_one_process(config: Config, one_process: t
         lunar_dqn.resume(run)
 
 
-def test_ctrl_c_then_resume_equals_an_uninterrupted_run(config: Config, one_process: tuple[Path, lunar_dqn.TrainResult],
-                                                        tmp_path: Path):
+def _start_split_run(config: Config, tmp_path: Path, name: str) -> tuple[subprocess.Popen, Path]:
+    """`lunar-dqn train --seeds 3 --workers 2` of ``config`` in a subprocess, returned once worker 1
+    (one agent) has logged 3 episodes: both workers are training, their signal handlers in place."""
     (tmp_path / "c.yaml").write_text(json.dumps(config.to_dict()))
-    run = tmp_path / "cut"
+    run = tmp_path / name
     proc = subprocess.Popen([sys.executable, "-m", "lunar_dqn.cli", "train", "--config", str(tmp_path / "c.yaml"),
                              "--seeds", "3", "--workers", "2", "--out", str(run), "--no-progress"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
@@ -111,7 +112,13 @@ def test_ctrl_c_then_resume_equals_an_uninterrupted_run(config: Config, one_proc
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None and \
             len(log.read_text().splitlines() if log.exists() else []) < 4:
-        time.sleep(0.05)  # the second worker is training (its handler is in place once episodes are logged)
+        time.sleep(0.05)
+    return proc, run
+
+
+def test_ctrl_c_then_resume_equals_an_uninterrupted_run(config: Config, one_process: tuple[Path, lunar_dqn.TrainResult],
+                                                        tmp_path: Path):
+    proc, run = _start_split_run(config, tmp_path, "cut")
     proc.send_signal(signal.SIGINT)  # to the parent only: it passes the signal on to its workers
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
@@ -168,17 +175,8 @@ def test_sigkill_of_the_parent_stops_its_workers_and_resume_equals_an_uninterrup
 
 def test_a_worker_killed_is_one_line_and_resume_equals_an_uninterrupted_run(
         config: Config, one_process: tuple[Path, lunar_dqn.TrainResult], tmp_path: Path):
-    (tmp_path / "c.yaml").write_text(json.dumps(config.to_dict()))
-    run = tmp_path / "lost"
-    proc = subprocess.Popen([sys.executable, "-m", "lunar_dqn.cli", "train", "--config", str(tmp_path / "c.yaml"),
-                             "--seeds", "3", "--workers", "2", "--out", str(run), "--no-progress"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    proc, run = _start_split_run(config, tmp_path, "lost")
     # kill worker 1, whose share (1 agent of 3) steps fastest: worker 0 (2 agents) is then still training
-    log = run / parallel.WORKERS / "1" / rundir.EPISODES
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None and \
-            len(log.read_text().splitlines() if log.exists() else []) < 4:
-        time.sleep(0.05)
     worker = int((run / parallel.WORKERS / "1" / rundir.LOCK).read_text())  # the PID of worker 1
     assert worker != proc.pid
     os.kill(worker, signal.SIGKILL)
