@@ -20,8 +20,9 @@ install: $(BIN)/lunar-dqn
 train: install
 	$(BIN)/lunar-dqn train --preset default $(ARGS)
 
+# one pytest worker per core (at most 4), a test file's tests on one worker (they share fixtures)
 test: install
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto --maxprocesses 4 --dist loadfile
 
 lint: install
 	$(BIN)/ruff check src tests benchmarks tools
