@@ -33,11 +33,10 @@ def rss_bytes() -> int:
     return int(Path("/proc/self/statm").read_text().split()[1]) * PAGE
 
 
-def replay_bytes_per_agent(capacity: int, obs_dim: int = 8) -> int:
+def replay_bytes_per_agent(capacity: int, n_step: int, obs_dim: int = 8) -> int:
     """Bytes of one agent's replay tensors, measured from the allocated tensors themselves."""
-    memory = ReplayMemory(1, capacity, obs_dim)
-    return sum(t.numel() * t.element_size() for t in (memory.obs, memory.next_obs, memory.action,
-                                                       memory.reward, memory.done))
+    memory = ReplayMemory(1, capacity, obs_dim, n_step=n_step)
+    return sum(getattr(memory, name).numel() * getattr(memory, name).element_size() for name in memory.buffers)
 
 
 def run(k: int, steps: int, preset: str) -> tuple[list[tuple[int, int]], float]:
@@ -57,13 +56,14 @@ def run(k: int, steps: int, preset: str) -> tuple[list[tuple[int, int]], float]:
     return samples, peak
 
 
-def growth_per_100k(samples: list[tuple[int, int]]) -> float:
-    """Least-squares slope of RSS over the second half of the samples, in MiB per 100k env steps."""
-    half = samples[len(samples) // 2:]
-    if len(half) < 2:
+def growth_per_100k(samples: list[tuple[int, int]], start: int, stop: int | None = None) -> float:
+    """Least-squares slope of RSS over the samples at env steps in [start, stop), in MiB per 100k
+    env steps (nan with fewer than two samples there)."""
+    window = [(s, b) for s, b in samples if s >= start and (stop is None or s < stop)]
+    if len(window) < 2:
         return float("nan")
-    x = np.array([s for s, _ in half], dtype=float)
-    y = np.array([b for _, b in half], dtype=float)
+    x = np.array([s for s, _ in window], dtype=float)
+    y = np.array([b for _, b in window], dtype=float)
     return float(np.polyfit(x, y, 1)[0] * 100_000 / 2**20)
 
 
@@ -72,16 +72,20 @@ def main() -> None:
     parser.add_argument("--preset", default="default")
     parser.add_argument("--k", type=int, default=60, help="population size for the peak-memory run")
     parser.add_argument("--steps", type=int, default=2000, help="env steps per agent in the K-agent run")
-    parser.add_argument("--long-steps", type=int, default=30_000, help="env steps of the one-agent growth run")
+    parser.add_argument("--long-steps", type=int, default=90_000,
+                        help="env steps of the one-agent growth run (longer than the replay memory, so that "
+                             "the growth is measured both while the memory fills and once it is full)")
     parser.add_argument("--no-docs", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(1)
     config = lunar_dqn.make_config(args.preset)
-    per_agent = replay_bytes_per_agent(config.memory_size)
+    per_agent = replay_bytes_per_agent(config.memory_size, config.n_step)
     base = rss_bytes()
     long_samples, _ = run(1, args.long_steps, args.preset)
     pop_samples, peak = run(args.k, args.steps, args.preset)
     mib = 2**20
+    capacity = config.memory_size
+    fill_from = min(capacity // 2, 10 * config.learning_starts)  # learning (and the compiled step) under way
     lines = [
         "| quantity | value |", "| --- | --- |",
         f"| replay memory per agent ({config.memory_size:,} transitions of LunarLander-v3) | "
@@ -92,8 +96,11 @@ def main() -> None:
         f"| peak resident memory of the process, K = {args.k}, final test included "
         f"({args.k} x {EVAL_ENVS} evaluation envs) | {peak / mib:.0f} MiB |",
         f"| of which replay memory, K × per agent | {args.k * per_agent / mib:.0f} MiB |",
-        f"| resident memory growth, one agent, second half of {args.long_steps:,} steps | "
-        f"{growth_per_100k(long_samples):+.2f} MiB per 100k env steps |",
+        f"| resident memory growth, one agent, while its replay memory fills (env steps "
+        f"{fill_from:,}–{capacity:,}) | {growth_per_100k(long_samples, fill_from, capacity):+.2f} MiB per 100k "
+        f"env steps (the replay writes {per_agent / capacity * 100_000 / mib:.2f} MiB per 100k) |",
+        f"| resident memory growth, one agent, once its replay memory is full (env steps {capacity:,}–"
+        f"{args.long_steps:,}) | {growth_per_100k(long_samples, capacity):+.2f} MiB per 100k env steps |",
         f"| resident memory at the end of that run | {long_samples[-1][1] / mib:.0f} MiB |"
         if long_samples else "| resident memory at the end of that run | (no samples) |",
     ]

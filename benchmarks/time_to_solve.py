@@ -78,15 +78,26 @@ except ImportError:
 from stable_baselines3.common.callbacks import BaseCallback
 DQN = importlib.import_module(module).DQN
 
+ENVS = [gym.make("LunarLander-v3") for _ in range(16)]
+
 def greedy(model, seeds):
-    env = gym.make("LunarLander-v3")
-    out = []
-    for s in seeds:
-        obs, _ = env.reset(seed=int(s)); done, total = False, 0.0
-        while not done:
-            action, _ = model.predict(obs, deterministic=True)
-            obs, r, term, trunc, _ = env.step(int(action)); total += float(r); done = term or trunc
-        out.append(total)
+    """Greedy return of one episode per seed, 16 episodes at a time through one batched predict
+    (as lunar-dqn's Evaluator plays them): an episode depends only on its seed and the weights."""
+    out, queue, live = [0.0] * len(seeds), list(enumerate(seeds)), {}
+    def start(env):
+        i, s = queue.pop(0); obs, _ = env.reset(seed=int(s)); live[env] = [i, obs, 0.0]
+    for env in ENVS[:len(seeds)]:
+        start(env)
+    while live:
+        envs = list(live)
+        actions, _ = model.predict(np.stack([live[e][1] for e in envs]), deterministic=True)
+        for env, action in zip(envs, actions):
+            obs, r, term, trunc, _ = env.step(int(action)); live[env][1] = obs; live[env][2] += float(r)
+            if term or trunc:
+                i, _, total = live.pop(env)
+                out[i] = total
+                if queue:
+                    start(env)
     return out
 
 best_path = os.path.join(tempfile.mkdtemp(), "best_model")

@@ -9,7 +9,14 @@ from lunar_dqn.errors import ConfigError
 
 
 def test_presets_ship_default_and_paper():
-    assert {"default", "paper"} <= set(preset_names())
+    assert {"default", "paper", "strong"} <= set(preset_names())
+
+
+def test_strong_is_the_default_with_the_changes_its_file_names():
+    strong, default = make_config("strong").to_dict(), make_config("default").to_dict()
+    changed = {key for key in strong if strong[key] != default[key]}
+    assert changed == {"env_steps", "learning_rate", "epsilon_min", "memory_size", "eval_every", "eval_episodes"}
+    assert strong["env_steps"] == 4 * default["env_steps"] and strong["learning_rate"] == default["learning_rate"] / 2
 
 
 def test_paper_preset_follows_the_papers_code():

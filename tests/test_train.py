@@ -154,10 +154,12 @@ def test_a_diverging_agent_is_marked_and_the_others_go_on(tiny: Config, tmp_path
 
 
 def test_budget_in_episodes_and_the_stop_rule(tiny: Config, tmp_path: Path):
-    result = lunar_dqn.train(tiny.replace(episodes=7, env_steps=None), tmp_path / "ep", seeds=2)
+    result = lunar_dqn.train(tiny.replace(episodes=7, env_steps=None), tmp_path / "ep", seeds=2, workers=1)
     assert result.episodes == [7, 7]
     assert [r[0] for r in rows(tmp_path / "ep", agent=1)] == [str(i) for i in range(7)]
-    stop = lunar_dqn.train(tiny.replace(episodes=300, env_steps=None, stop_mean_reward=-1e9), tmp_path / "stop")
+    # the stop rule needs episodes, not learning: no gradient step within its ~10k env steps
+    quiet = dict(learning_starts=10**6, eval_every=0)
+    stop = lunar_dqn.train(tiny.replace(episodes=300, env_steps=None, stop_mean_reward=-1e9, **quiet), tmp_path / "stop")
     assert stop.episodes == [100]  # the 100-episode mean is first defined after 100 episodes
 
 
