@@ -159,7 +159,8 @@ def test_budget_in_episodes_and_the_stop_rule(tiny: Config, tmp_path: Path):
     assert [r[0] for r in rows(tmp_path / "ep", agent=1)] == [str(i) for i in range(7)]
     # the stop rule needs episodes, not learning: no gradient step within its ~10k env steps
     quiet = dict(learning_starts=10**6, eval_every=0)
-    stop = lunar_dqn.train(tiny.replace(episodes=300, env_steps=None, stop_mean_reward=-1e9, **quiet), tmp_path / "stop")
+    rule = tiny.replace(episodes=300, env_steps=None, stop_mean_reward=-1e9, **quiet)
+    stop = lunar_dqn.train(rule, tmp_path / "stop")
     assert stop.episodes == [100]  # the 100-episode mean is first defined after 100 episodes
 
 
