@@ -42,6 +42,7 @@ def main() -> None:
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     parser.add_argument("--out", default=None, help="run directory (default: a fresh one under /tmp)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument("--workers", type=int, default=None, help="worker processes (default: every core)")
     parser.add_argument("--no-docs", action="store_true", help="print only, do not append to docs/benchmarks.md")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -49,7 +50,7 @@ def main() -> None:
     config = lunar_dqn.make_config(args.preset, overrides=overrides)
     out = Path(args.out or f"/tmp/lunar-dqn-bench/{args.preset}-{int(time.time())}")
     started = time.monotonic()
-    result = lunar_dqn.train(config, out, seeds=args.seeds)
+    result = lunar_dqn.train(config, out, seeds=args.seeds, workers=args.workers)
     wall = time.monotonic() - started
     lines = ["| seed | first eval >= 200: env steps | training s (population) | final test mean | >= 200 share |",
              "| --- | --- | --- | --- | --- |"]

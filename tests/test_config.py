@@ -16,7 +16,7 @@ def test_strong_is_the_default_with_the_changes_its_file_names():
     strong, default = make_config("strong").to_dict(), make_config("default").to_dict()
     changed = {key for key in strong if strong[key] != default[key]}
     assert changed == {"env_steps", "learning_rate", "epsilon_min", "memory_size", "eval_every", "eval_episodes"}
-    assert strong["env_steps"] == 4 * default["env_steps"] and strong["learning_rate"] == default["learning_rate"] / 2
+    assert strong["env_steps"] == 400_000 and strong["learning_rate"] == default["learning_rate"] / 2
 
 
 def test_paper_preset_follows_the_papers_code():
