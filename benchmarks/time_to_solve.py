@@ -25,6 +25,12 @@ dependencies of lunar-dqn. Every table carries the commit and the machine's load
 other processes used during each run (from /proc/stat, minus this process and its children).
 The table replaces this script's older one in docs/benchmarks.md (``--docs`` for another file).
 
+A whole run takes hours (every side trains 100k steps, then plays 2,000 test episodes, per seed),
+so each finished seed is kept in a state file (``--state``; by default one per set of arguments
+and package code under runs/time_to_solve/). Run the same command again after a stop and it goes
+on with the next seed; the table, published once every seed is in, says which day and commit
+each seed ran at and how fast the machine was at its start. ``--fresh`` starts over.
+
     python benchmarks/time_to_solve.py --seeds 5                      # lunar-dqn and SB3
     python benchmarks/time_to_solve.py --seeds 5 --peers sb3,sbx      # and SBX
     python benchmarks/time_to_solve.py --seeds 1 --steps 3000 --eval-every 1000 --eval-episodes 3 \
@@ -34,6 +40,7 @@ The table replaces this script's older one in docs/benchmarks.md (``--docs`` for
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import platform
@@ -41,13 +48,13 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from datetime import date
 from pathlib import Path
 
 import numpy as np
 import torch
-from _report import ROOT, Load, command_line, publish
+from _report import _COMMIT_AT_START, ROOT, Load, command_line, publish
 
 import lunar_dqn
 from lunar_dqn.checkpoint import load_checkpoint
@@ -246,6 +253,78 @@ def ratio_ci(theirs: np.ndarray, ours: np.ndarray) -> tuple[float, tuple[float, 
     return ratio(np.arange(len(ours))), bootstrap_ci(np.arange(len(ours)), statistic=ratio)
 
 
+def raw_env_rate(seconds: float = 3.0) -> float:
+    """LunarLander-v3 steps per second with random actions on this core now: the machine's speed
+    at a seed's start (a shared machine's speed varies from day to day, so seeds that ran on
+    different days say so)."""
+    import gymnasium as gym
+
+    env, rng = gym.make("LunarLander-v3"), np.random.default_rng(0)
+    env.reset(seed=0)
+    began, steps = time.perf_counter(), 0
+    while time.perf_counter() - began < seconds:
+        _, _, term, trunc, _ = env.step(int(rng.integers(4)))
+        steps += 1
+        if term or trunc:
+            env.reset()
+    env.close()
+    return steps / (time.perf_counter() - began)
+
+
+def code_key() -> str:
+    """Git tree hashes of the code a seed's result depends on: the package and this script. A
+    commit elsewhere (docs, tests) leaves them, so a run may go on across commits."""
+    paths = ["src", "benchmarks/time_to_solve.py"]
+    git = ["git", "-C", str(ROOT)]
+    out = subprocess.run([*git, "rev-parse", *(f"HEAD:{p}" for p in paths)], capture_output=True, text=True)
+    if out.returncode != 0:
+        return "unknown (not a git checkout)"
+    dirty = subprocess.run([*git, "status", "--porcelain", "--", *paths], capture_output=True, text=True).stdout
+    return " ".join(out.stdout.split()) + (" + uncommitted changes" if dirty.strip() else "")
+
+
+def load_state(path: Path, key: dict, fresh: bool) -> dict:
+    """The seeds finished so far under ``key`` (this run's arguments and code), from ``path``;
+    an empty state if there is none or ``fresh``. Finished seeds of other arguments or code are
+    refused (exit 2), so that one table never mixes two configurations."""
+    if fresh or not path.exists():
+        return {"key": key, "seeds": {}}
+    try:
+        state = json.loads(path.read_text())
+        stored = state["key"]
+        state["seeds"] = {int(seed): v for seed, v in state["seeds"].items()}
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        print(f"time_to_solve: {path} is not a state file of this script ({err}); remove it or pass --fresh",
+              file=sys.stderr)
+        sys.exit(2)
+    if stored != key:
+        diff = ", ".join(f"{k}: {stored.get(k)!r} there, {v!r} now" for k, v in key.items() if stored.get(k) != v)
+        print(f"time_to_solve: {path} holds {len(state['seeds'])} seeds of another run ({diff}); "
+              "rerun with its arguments, or pass --fresh to start over", file=sys.stderr)
+        sys.exit(2)
+    return state
+
+
+def save_state(path: Path, state: dict) -> None:
+    """Write the state atomically (a kill mid-write leaves the previous one)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps({"key": state["key"], "seeds": {str(k): v for k, v in state["seeds"].items()}},
+                              indent=1))
+    os.replace(tmp, path)
+
+
+def provenance(state: dict, seeds: list[int], code: str) -> str:
+    """Which day and commit each seed ran at, and the machine's speed at its start."""
+    when: dict[tuple[str, str], list[str]] = {}
+    for s in seeds:
+        when.setdefault((state["seeds"][s]["date"], state["seeds"][s]["commit"]), []).append(str(s))
+    ran = "; ".join(f"{d} at commit `{c}` (seeds {', '.join(ss)})" for (d, c), ss in sorted(when.items()))
+    speed = ", ".join(f"{s}: {state['seeds'][s]['raw_env_steps_s']:,.0f}" for s in seeds)
+    return (f"Seeds ran on {ran}; package code `{code}`. The machine's speed at each seed's start "
+            f"(LunarLander-v3 steps/s, random actions, one core): {speed}.")
+
+
 def _fmt_ci(ci: tuple[float, float], digits: int = 1) -> str:
     return f"[{ci[0]:.{digits}f}, {ci[1]:.{digits}f}]"
 
@@ -313,6 +392,10 @@ def main() -> None:
                         help="also time `make train` as a user runs it (one more default training)")
     parser.add_argument("--docs", type=Path, default=None, help="write the table here instead of docs/benchmarks.md")
     parser.add_argument("--no-docs", action="store_true", help="print only")
+    parser.add_argument("--state", type=Path, default=None,
+                        help="finished seeds are kept here, so that a stopped run goes on where it stopped "
+                             "(same arguments and code); default runs/time_to_solve/<hash of both>.json")
+    parser.add_argument("--fresh", action="store_true", help="discard the finished seeds in --state")
     args = parser.parse_args()
     peers = [p.strip() for p in args.peers.split(",") if p.strip()]
     bad = [p for p in peers if p not in PEERS]
@@ -324,14 +407,29 @@ def main() -> None:
     torch.set_num_threads(1)
     pythons = {p: ensure_peer(p, args.venvs) for p in peers}
     seeds = [args.seed_base + i for i in range(args.seeds)]
-    sides: dict[str, list[Run]] = {"lunar-dqn": [], **{PEERS[p][0]: [] for p in peers}}
+    names = ["lunar-dqn", *(PEERS[p][0] for p in peers)]
+    key = {"steps": args.steps, "eval_every": args.eval_every, "eval_episodes": args.eval_episodes,
+           "trials": args.trials, "peers": peers, "code": code_key()}
+    digest = hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:12]
+    state_path = args.state or ROOT / "runs" / "time_to_solve" / f"{digest}.json"
+    state = load_state(state_path, key, args.fresh)
     load = Load()
     for s in seeds:  # alternating, so a change in the machine's load hits every side alike
-        sides["lunar-dqn"].append(run_ours(s, args, load))
+        if s in state["seeds"]:
+            print(f"seed {s}: finished before ({state['seeds'][s]['date']}, commit {state['seeds'][s]['commit']})",
+                  flush=True)
+            continue
+        done = {"date": date.today().isoformat(), "commit": _COMMIT_AT_START, "raw_env_steps_s": raw_env_rate()}
+        done["lunar-dqn"] = asdict(run_ours(s, args, load))
         for p in peers:
-            sides[PEERS[p][0]].append(run_peer(pythons[p], p, s, args, load))
-        print(f"seed {s}: " + "; ".join(f"{n} {runs[-1]}" for n, runs in sides.items()), flush=True)
+            done[PEERS[p][0]] = asdict(run_peer(pythons[p], p, s, args, load))
+        state["seeds"][s] = done
+        save_state(state_path, state)
+        print(f"seed {s}: " + "; ".join(f"{n} {done[n]}" for n in names), flush=True)
+    sides = {n: [Run(**{**state["seeds"][s][n], "first": tuple(state["seeds"][s][n]["first"] or ()) or None})
+                 for s in seeds] for n in names}
     lines = table(sides, seeds, args)
+    lines += ["", provenance(state, seeds, key["code"])]
     if args.make_train:
         load.start()
         wall = make_train_wall_s()

@@ -54,3 +54,38 @@ def test_publish_without_writing_leaves_the_file_alone(tmp_path: Path, capsys):
     docs.write_text(DOCS)
     report.publish("## Memory (2026-12-15)\n\nnew\n", write=False, path=docs)
     assert docs.read_text() == DOCS and "Commit: `" in capsys.readouterr().out
+
+
+def _time_to_solve():
+    import sys
+
+    folder = str(_PATH.parent)
+    if folder not in sys.path:
+        sys.path.insert(0, folder)  # the script imports _report by name
+    spec = importlib.util.spec_from_file_location("bench_time_to_solve", _PATH.with_name("time_to_solve.py"))
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_time_to_solve_keeps_finished_seeds_and_refuses_another_runs_state(tmp_path: Path, capsys):
+    import pytest
+
+    tts = _time_to_solve()
+    key = {"steps": 100_000, "eval_every": 10_000, "eval_episodes": 100, "trials": 10, "peers": ["sb3"], "code": "abc"}
+    path = tmp_path / "state.json"
+    assert tts.load_state(path, key, fresh=False) == {"key": key, "seeds": {}}  # nothing yet
+    run = tts.Run((50_000, 80.5), 150.0, 240.0, 250.0, 90_000, 0.01)
+    seed = {"date": "2026-12-15", "commit": "deadbeef", "raw_env_steps_s": 13_000.0, "lunar-dqn": run.__dict__}
+    tts.save_state(path, {"key": key, "seeds": {1000: seed}})
+    state = tts.load_state(path, key, fresh=False)
+    assert list(state["seeds"]) == [1000] and state["seeds"][1000]["lunar-dqn"]["first"] == [50_000, 80.5]
+    assert tts.load_state(path, key, fresh=True)["seeds"] == {}
+    with pytest.raises(SystemExit) as stop:
+        tts.load_state(path, {**key, "steps": 3000}, fresh=False)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "steps: 100000 there, 3000 now" in err and "--fresh" in err
+    line = tts.provenance(state, [1000], "abc")
+    assert "2026-12-15 at commit `deadbeef` (seeds 1000)" in line and "1000: 13,000" in line
