@@ -261,3 +261,10 @@ def test_a_rerun_continues_the_study_and_a_changed_spec_is_refused(tmp_path: Pat
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "another spec" in err
     assert len(_trials(out, "c")) == 2
+
+
+def test_report_numbers_read_as_numbers():
+    from lunar_dqn.tune.reporting import _num
+
+    assert [_num(40_000.0), _num(200_000.0), _num(0.0004778263), _num(205.66826), _num(float("nan"))] == \
+        ["40,000", "200,000", "0.0004778", "205.7", ""]

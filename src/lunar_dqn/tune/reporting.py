@@ -51,10 +51,12 @@ def write_best(out: Path, spec: TuneSpec, overrides: dict[str, Any], trial: Any)
 
 
 def _num(x: Any) -> str:
+    """A number for the report: whole numbers with thousands separators (40,000, not 4e+04),
+    others to 4 significant digits."""
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return ""
     if isinstance(x, float):
-        return f"{x:.4g}" if abs(x) < 1e5 else f"{x:,.0f}"
+        return f"{x:,.0f}" if x.is_integer() and abs(x) >= 1000 else f"{x:.4g}"
     return str(x)
 
 
