@@ -55,6 +55,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from _report import _COMMIT_AT_START, ROOT, Load, command_line, publish
+from throughput import raw_env_steps_per_s
 
 import lunar_dqn
 from lunar_dqn.checkpoint import load_checkpoint
@@ -253,24 +254,6 @@ def ratio_ci(theirs: np.ndarray, ours: np.ndarray) -> tuple[float, tuple[float, 
     return ratio(np.arange(len(ours))), bootstrap_ci(np.arange(len(ours)), statistic=ratio)
 
 
-def raw_env_rate(seconds: float = 3.0) -> float:
-    """LunarLander-v3 steps per second with random actions on this core now: the machine's speed
-    at a seed's start (a shared machine's speed varies from day to day, so seeds that ran on
-    different days say so)."""
-    import gymnasium as gym
-
-    env, rng = gym.make("LunarLander-v3"), np.random.default_rng(0)
-    env.reset(seed=0)
-    began, steps = time.perf_counter(), 0
-    while time.perf_counter() - began < seconds:
-        _, _, term, trunc, _ = env.step(int(rng.integers(4)))
-        steps += 1
-        if term or trunc:
-            env.reset()
-    env.close()
-    return steps / (time.perf_counter() - began)
-
-
 def code_key() -> str:
     """Git tree hashes of the code a seed's result depends on: the package and this script. A
     commit elsewhere (docs, tests) leaves them, so a run may go on across commits."""
@@ -419,7 +402,8 @@ def main() -> None:
             print(f"seed {s}: finished before ({state['seeds'][s]['date']}, commit {state['seeds'][s]['commit']})",
                   flush=True)
             continue
-        done = {"date": date.today().isoformat(), "commit": _COMMIT_AT_START, "raw_env_steps_s": raw_env_rate()}
+        done = {"date": date.today().isoformat(), "commit": _COMMIT_AT_START,
+                "raw_env_steps_s": raw_env_steps_per_s(40_000)}  # the machine's speed at the seed's start
         done["lunar-dqn"] = asdict(run_ours(s, args, load))
         for p in peers:
             done[PEERS[p][0]] = asdict(run_peer(pythons[p], p, s, args, load))
