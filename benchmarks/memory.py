@@ -35,8 +35,8 @@ def rss_bytes() -> int:
 
 def replay_bytes_per_agent(capacity: int, n_step: int, obs_dim: int = 8) -> int:
     """Bytes of one agent's replay tensors, measured from the allocated tensors themselves."""
-    memory = ReplayMemory(1, capacity, obs_dim, n_step=n_step)
-    return sum(getattr(memory, name).numel() * getattr(memory, name).element_size() for name in memory.buffers)
+    tensors, _ = ReplayMemory(1, capacity, obs_dim, n_step=n_step).state()
+    return sum(t.numel() * t.element_size() for t in tensors.values())
 
 
 def run(k: int, steps: int, preset: str) -> tuple[list[tuple[int, int]], float]:

@@ -58,6 +58,7 @@ from _report import _COMMIT_AT_START, ROOT, Load, command_line, publish
 from throughput import raw_env_steps_per_s
 
 import lunar_dqn
+from lunar_dqn import rundir
 from lunar_dqn.checkpoint import load_checkpoint
 from lunar_dqn.evaluate import SOLVED_AT, eval_seeds, test_seeds
 from lunar_dqn.stats import bootstrap_ci, iqm
@@ -157,6 +158,12 @@ class Run:
     test_best: float                 # test mean of the best periodic evaluation's weights
     best_step: int | None            # env step of that evaluation
     others_cpu: float                # mean CPU cores other processes used during the run
+
+    @classmethod
+    def from_dict(cls, values: dict) -> Run:
+        """A run as :func:`dataclasses.asdict` stored it in the state file (JSON: ``first`` a list)."""
+        first = values["first"]
+        return cls(**{**values, "first": tuple(first) if first else None})
 
     @property
     def solve_s(self) -> float:
@@ -290,11 +297,8 @@ def load_state(path: Path, key: dict, fresh: bool) -> dict:
 
 def save_state(path: Path, state: dict) -> None:
     """Write the state atomically (a kill mid-write leaves the previous one)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps({"key": state["key"], "seeds": {str(k): v for k, v in state["seeds"].items()}},
-                              indent=1))
-    os.replace(tmp, path)
+    seeds = {str(k): v for k, v in state["seeds"].items()}
+    rundir.write_atomic(path, json.dumps({"key": state["key"], "seeds": seeds}, indent=1).encode())
 
 
 def provenance(state: dict, seeds: list[int], code: str) -> str:
@@ -410,8 +414,7 @@ def main() -> None:
         state["seeds"][s] = done
         save_state(state_path, state)
         print(f"seed {s}: " + "; ".join(f"{n} {done[n]}" for n in names), flush=True)
-    sides = {n: [Run(**{**state["seeds"][s][n], "first": tuple(state["seeds"][s][n]["first"] or ()) or None})
-                 for s in seeds] for n in names}
+    sides = {n: [Run.from_dict(state["seeds"][s][n]) for s in seeds] for n in names}
     lines = table(sides, seeds, args)
     lines += ["", provenance(state, seeds, key["code"])]
     if args.make_train:

@@ -81,6 +81,7 @@ def test_time_to_solve_keeps_finished_seeds_and_refuses_another_runs_state(tmp_p
     tts.save_state(path, {"key": key, "seeds": {1000: seed}})
     state = tts.load_state(path, key, fresh=False)
     assert list(state["seeds"]) == [1000] and state["seeds"][1000]["lunar-dqn"]["first"] == [50_000, 80.5]
+    assert tts.Run.from_dict(state["seeds"][1000]["lunar-dqn"]) == run  # the stored run comes back whole
     assert tts.load_state(path, key, fresh=True)["seeds"] == {}
     with pytest.raises(SystemExit) as stop:
         tts.load_state(path, {**key, "steps": 3000}, fresh=False)
