@@ -7,7 +7,8 @@ projection is checked, not assumed). Appends the table to docs/benchmarks.md.
 Workload: the paper's grids as shipped (every spec with ``paper: true``), each run the paper's
 logged mean of 850k env steps (112 million steps over 132 trainings, shared FACTS), each a
 gradient step. Throughput: the `paper` preset at K = 12 (the runner's population size) for each
-network size in the grid, one process, then the two-process efficiency measured on 256/128.
+network size in the grid, each in a fresh process alone, then the two-process efficiency measured
+on 256/128 (two fresh processes at once against one alone, before and after the pair).
 """
 
 from __future__ import annotations
@@ -41,12 +42,22 @@ def _rate(hidden: tuple[int, ...], k: int, steps: int) -> float:
     return training_steps_per_s(config, k, steps)
 
 
+def _fresh_rates(jobs: list[tuple[tuple[int, ...], int, int]], processes: int = 1) -> list[float]:
+    """``_rate`` of each job, each in a fresh spawned process (``processes`` of them at once), so
+    that no measurement inherits another's process state (compiled graphs, allocator heap)."""
+    with multiprocessing.get_context("spawn").Pool(processes, maxtasksperchild=1) as pool:
+        return pool.starmap(_rate, jobs)
+
+
 def two_process_efficiency(k: int, steps: int) -> tuple[float, float]:
-    """(one process alone, two processes at once in total) agent-steps/s for 256/128 at K = k."""
-    alone = _rate((256, 128), k, steps)
-    with multiprocessing.get_context("spawn").Pool(2) as pool:
-        together = sum(pool.starmap(_rate, [((256, 128), k, steps)] * 2))  # each over its own training
-    return alone, together
+    """(one process alone, two processes at once in total) agent-steps/s for 256/128 at K = k.
+    The lone rate is the mean of one run before and one after the pair, each a fresh process like
+    the pair's, so that a drift in the machine's speed hits both sides alike."""
+    job = ((256, 128), k, steps)
+    before = _fresh_rates([job])[0]
+    together = sum(_fresh_rates([job, job], processes=2))  # each over its own training
+    after = _fresh_rates([job])[0]
+    return (before + after) / 2, together
 
 
 def main() -> None:
@@ -60,7 +71,7 @@ def main() -> None:
     specs = [load_spec(n) for n in shipped_names() if load_spec(n).paper]
     grid = plan(specs)
     sizes = sorted({r.config.hidden_sizes for r in grid.runs}, key=lambda h: (len(h), h))
-    rates = {h: _rate(h, args.k, args.steps) for h in sizes}
+    rates = dict(zip(sizes, _fresh_rates([(h, args.k, args.steps) for h in sizes]), strict=True))
     alone, together = two_process_efficiency(args.k, args.steps)
     efficiency = together / (2 * alone)
     seconds = sum(STEPS_PER_RUN / (rates[r.config.hidden_sizes] * 2 * efficiency) for r in grid.runs)
