@@ -1,11 +1,14 @@
 """benchmarks/_report.py, which rewrites docs/benchmarks.md: it replaces only its own script's
-older table, keeps every other section, and stamps the commit and the machine load."""
+older table, keeps every other section, and stamps the commit and the machine load; and the parts
+of benchmark scripts that decide what their tables say (time_to_solve's state, memory's slopes)."""
 
 from __future__ import annotations
 
 import importlib.util
 import re
 from pathlib import Path
+
+import pytest
 
 _PATH = Path(__file__).resolve().parent.parent / "benchmarks" / "_report.py"
 _spec = importlib.util.spec_from_file_location("bench_report", _PATH)
@@ -56,22 +59,25 @@ def test_publish_without_writing_leaves_the_file_alone(tmp_path: Path, capsys):
     assert docs.read_text() == DOCS and "Commit: `" in capsys.readouterr().out
 
 
-def _time_to_solve():
+def _script(name: str):
+    """Import benchmarks/<name>.py as a module (the scripts import _report by name)."""
     import sys
 
     folder = str(_PATH.parent)
     if folder not in sys.path:
-        sys.path.insert(0, folder)  # the script imports _report by name
-    spec = importlib.util.spec_from_file_location("bench_time_to_solve", _PATH.with_name("time_to_solve.py"))
+        sys.path.insert(0, folder)
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", _PATH.with_name(f"{name}.py"))
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # dataclasses look their module up there
     spec.loader.exec_module(module)
     return module
 
 
-def test_time_to_solve_keeps_finished_seeds_and_refuses_another_runs_state(tmp_path: Path, capsys):
-    import pytest
+def _time_to_solve():
+    return _script("time_to_solve")
 
+
+def test_time_to_solve_keeps_finished_seeds_and_refuses_another_runs_state(tmp_path: Path, capsys):
     tts = _time_to_solve()
     key = {"steps": 100_000, "eval_every": 10_000, "eval_episodes": 100, "trials": 10, "peers": ["sb3"], "code": "abc"}
     path = tmp_path / "state.json"
@@ -90,3 +96,21 @@ def test_time_to_solve_keeps_finished_seeds_and_refuses_another_runs_state(tmp_p
     assert len(err.strip().splitlines()) == 1 and "steps: 100000 there, 3000 now" in err and "--fresh" in err
     line = tts.provenance(state, [1000], "abc")
     assert "2026-12-15 at commit `deadbeef` (seeds 1000)" in line and "1000: 13,000" in line
+
+
+def test_memory_growth_is_a_slope_per_quantity_and_unmeasured_ones_are_nan():
+    import math
+
+    memory = _script("memory")
+    now = memory.memory_sample()
+    assert now["rss"] > 0 and now["py_blocks"] > 0
+    assert (now["heap_used"] >= 0) == (memory.MALLINFO2 is not None)  # glibc: measured; else -1
+    mib = 2**20
+    # rss grows 3 MiB per 100k steps, the heap stays put, py_blocks grows 500 per 100k
+    samples = [(s, {"rss": 100 * mib + 3 * mib * s // 100_000, "heap_used": 7 * mib, "heap_held": -1,
+                    "py_blocks": 1000 + 5 * s // 1000}) for s in range(0, 200_001, 10_000)]
+    assert memory.growth_per_100k(samples, 50_000) == pytest.approx(3.0)
+    assert memory.growth_per_100k(samples, 0, 50_000, key="heap_used") == pytest.approx(0.0, abs=1e-9)
+    assert memory.growth_per_100k(samples, 0, key="py_blocks", unit=1) == pytest.approx(500.0)
+    assert math.isnan(memory.growth_per_100k(samples, 0, key="heap_held"))  # not measured
+    assert math.isnan(memory.growth_per_100k(samples, 190_001))  # fewer than two samples
