@@ -5,7 +5,9 @@ of benchmark scripts that decide what their tables say (time_to_solve's state, m
 from __future__ import annotations
 
 import importlib.util
+import math
 import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -61,8 +63,6 @@ def test_publish_without_writing_leaves_the_file_alone(tmp_path: Path, capsys):
 
 def _script(name: str):
     """Import benchmarks/<name>.py as a module (the scripts import _report by name)."""
-    import sys
-
     folder = str(_PATH.parent)
     if folder not in sys.path:
         sys.path.insert(0, folder)
@@ -73,12 +73,8 @@ def _script(name: str):
     return module
 
 
-def _time_to_solve():
-    return _script("time_to_solve")
-
-
 def test_time_to_solve_keeps_finished_seeds_and_refuses_another_runs_state(tmp_path: Path, capsys):
-    tts = _time_to_solve()
+    tts = _script("time_to_solve")
     key = {"steps": 100_000, "eval_every": 10_000, "eval_episodes": 100, "trials": 10, "peers": ["sb3"], "code": "abc"}
     path = tmp_path / "state.json"
     assert tts.load_state(path, key, fresh=False) == {"key": key, "seeds": {}}  # nothing yet
@@ -99,8 +95,6 @@ def test_time_to_solve_keeps_finished_seeds_and_refuses_another_runs_state(tmp_p
 
 
 def test_memory_growth_is_a_slope_per_quantity_and_unmeasured_ones_are_nan():
-    import math
-
     memory = _script("memory")
     now = memory.memory_sample()
     assert now["rss"] > 0 and now["py_blocks"] > 0
