@@ -34,19 +34,22 @@ def test_init_matches_nn_linear_ranges_and_depends_on_the_seed_only():
 
 
 def _add(mem: ReplayMemory, agents: np.ndarray, value: float) -> None:
+    """One step per agent in ``agents``: obs = reward = value, next obs value + 1, no episode end."""
     j = len(agents)
-    mem.add(agents, torch.full((j, 2), value), torch.full((j,), int(value) % 4), torch.full((j,), value),
-            torch.full((j, 2), value + 0.5), torch.zeros(j))
+    mem.add(agents, np.full((j, 2), value, np.float32), np.full(j, int(value) % 4), np.full(j, value, np.float32),
+            np.full((j, 2), value + 1, np.float32), np.zeros(j, np.float32), np.zeros(j, bool))
 
 
 def test_ring_buffer_wraps_around_per_agent():
     mem = ReplayMemory(2, capacity=3, obs_dim=2)
     for v in range(5):
         _add(mem, np.array([0, 1]) if v < 2 else np.array([0]), float(v))
-    assert mem.count.tolist() == [3, 2] and mem.pos.tolist() == [2, 2]
-    assert mem.reward[0].tolist() == [3.0, 4.0, 2.0]   # oldest two overwritten
-    assert mem.reward[1].tolist() == [0.0, 1.0, 0.0]   # agent 1 untouched by agent 0's writes
-    assert mem.next_obs[0, 1].tolist() == [4.5, 4.5]
+    assert mem.count.tolist() == [3, 2] and mem.steps.tolist() == [5, 2]
+    batch = mem.sample(np.array([[0, 1, 2], [0, 1, 0]]))
+    assert batch["reward"][0].tolist() == [3.0, 4.0, 2.0]   # slot u: the newest step ≡ u (mod 3)
+    assert batch["reward"][1].tolist() == [0.0, 1.0, 0.0]   # agent 1 untouched by agent 0's writes
+    assert batch["next_obs"][0, 1].tolist() == [5.0, 5.0]
+    assert mem.obs.shape == (2, 4, 2)  # capacity + n_step rows: each observation stored once
 
 
 def test_sampling_is_uniform_over_filled_slots_and_per_agent():
@@ -83,4 +86,32 @@ def test_no_replay_memory_trains_on_exactly_the_last_transitions():
     for v in range(6):
         _add(mem, np.array([0]), float(v))
     idx = mem.sample_indices(4, np.array([0]), np.array([0]))
-    assert sorted(mem.reward[0, idx[0]].tolist()) == [2.0, 3.0, 4.0, 5.0]
+    assert sorted(mem.sample(idx)["reward"][0].tolist()) == [2.0, 3.0, 4.0, 5.0]
+
+
+def test_training_steps_the_base_env_with_the_same_episodes_as_gymnasium_make():
+    """TrainEnvs skips gymnasium.make's wrappers and applies the time limit itself: rewards,
+    observations, lengths and truncations are those of the wrapped env."""
+    import gymnasium as gym
+
+    from lunar_dqn.envs import TrainEnvs, base_and_limit, make_env, train_episode_seed
+
+    envs = TrainEnvs("LunarLander-v3", {"max_episode_steps": 80}, [3])
+    assert envs.limit == 80 and not isinstance(envs.envs[0], gym.Wrapper)
+    wrapped = make_env("LunarLander-v3", {"max_episode_steps": 80})
+    ends = {"terminated": 0, "truncated": 0}
+    episode = 0
+    envs.start(0, episode)
+    obs, _ = wrapped.reset(seed=train_episode_seed(3, episode))
+    for action in np.random.default_rng(0).integers(0, 4, 1500):
+        assert np.array_equal(obs, envs.obs[0])
+        obs, reward, terminated, truncated, _ = wrapped.step(int(action))
+        _, ours, our_terminated, our_truncated = envs.step(np.array([0]), np.array([action]))
+        assert (ours[0], our_terminated[0], our_truncated[0]) == (np.float32(reward), terminated, truncated)
+        if terminated or truncated:
+            ends["terminated" if terminated else "truncated"] += 1
+            episode += 1
+            envs.start(0, episode)
+            obs, _ = wrapped.reset(seed=train_episode_seed(3, episode))
+    assert ends["truncated"] >= 2 and ends["terminated"] >= 1
+    assert base_and_limit(gym.wrappers.RecordEpisodeStatistics(wrapped))[1] is None  # other wrappers: as made

@@ -42,3 +42,19 @@ def test_training_evaluation_validation_and_test_seeds_are_disjoint():
     assert training.max() < rng.TRAIN_SEED_LIMIT <= evaluation.min()
     assert eval_seeds(1)[0] + 2**27 <= validation_seeds(1)[0]
     assert validation_seeds(1)[0] + 2**27 <= test_seeds(1, 1, 0)[0, 0]
+
+
+def test_a_block_equals_the_values_one_at_a_time():
+    seeds = np.array([3, 7, 2**31 + 5])
+    coin = rng.Block(seeds, rng.EXPLORE_COIN, length=16, convert=rng.to_uniform)
+    action = rng.Block(seeds, rng.EXPLORE_ACTION, length=16, convert=lambda raw: rng.to_integers(raw, 4))
+    replay = rng.Block(seeds, rng.REPLAY, length=16, index=np.arange(5))
+    counters = np.array([0, 9, 1001])  # agents' counters differ (and start at an odd one, as after a resume)
+    for _ in range(40):  # across block boundaries
+        assert np.array_equal(coin(counters), rng.uniform(seeds, rng.EXPLORE_COIN, counters))
+        assert np.array_equal(action(counters), rng.integers(4, seeds, rng.EXPLORE_ACTION, counters))
+        counters = counters + np.array([1, 1, 3])
+    for start in (0, 13, 15, 40):  # G = 3 counters per agent at once, spanning a block's end
+        g = start + np.arange(3)[:, None] + np.array([0, 2, 7])  # (G, K)
+        assert np.array_equal(replay(g), rng.bits(seeds[:, None], rng.REPLAY, g[..., None], np.arange(5)))
+    assert np.array_equal(replay(np.array([0, 0, 0])), rng.bits(seeds[:, None], rng.REPLAY, 0, np.arange(5)))

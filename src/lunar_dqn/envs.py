@@ -14,6 +14,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
 
 from lunar_dqn import rng
 from lunar_dqn.errors import ConfigError
@@ -75,14 +76,36 @@ def train_episode_seed(agent_seed: int, episode: int) -> int:
     return int(rng.integers(rng.TRAIN_SEED_LIMIT, agent_seed, rng.EPISODE_SEED, episode)[()])
 
 
+def base_and_limit(env: gym.Env) -> tuple[gym.Env, int | None]:
+    """The env to step in training and the time limit to apply ourselves.
+
+    ``gymnasium.make`` wraps an env in ``TimeLimit``, ``OrderEnforcing`` and ``PassiveEnvChecker``,
+    three Python calls a step (about 8% of an env step here, docs/benchmarks.md); where that is the
+    whole chain, training steps the base env and truncates at the same step count as
+    ``TimeLimit`` would (the same episodes: tests/test_networks_memory.py). Any other wrapper:
+    the env as made, and no limit of ours."""
+    chain, inner = [], env
+    while isinstance(inner, gym.Wrapper):
+        chain.append(type(inner))
+        inner = inner.env
+    if chain == [TimeLimit, OrderEnforcing, PassiveEnvChecker]:
+        return inner, int(env._max_episode_steps)
+    if chain == [OrderEnforcing, PassiveEnvChecker]:
+        return inner, None
+    return env, None
+
+
 class TrainEnvs:
-    """K training envs; per agent the current episode's index, seed, actions, return and length."""
+    """K training envs; per agent the current episode's index, seed, actions, return and length,
+    and the observation to act on, ``obs`` ``(K, obs_dim)`` float32."""
 
     def __init__(self, env_id: str, env_kwargs: dict[str, Any], agent_seeds: list[int]):
-        self.envs = [make_env(env_id, env_kwargs) for _ in agent_seeds]
+        self.made = [make_env(env_id, env_kwargs) for _ in agent_seeds]
+        self.envs, limits = zip(*(base_and_limit(env) for env in self.made), strict=True)
+        self.limit = limits[0]
         self.agent_seeds = list(agent_seeds)
         k = len(agent_seeds)
-        self.obs: list[np.ndarray] = [np.zeros(0, np.float32)] * k
+        self.obs = np.zeros((k, env_info(self.made[0], env_id).obs_dim), np.float32)
         self.episode = np.zeros(k, dtype=np.int64)   # index of the episode in progress
         self.actions: list[list[int]] = [[] for _ in range(k)]
         self.ret = np.zeros(k)
@@ -94,25 +117,32 @@ class TrainEnvs:
         obs, _ = self.envs[k].reset(seed=train_episode_seed(self.agent_seeds[k], episode))
         self.episode[k], self.actions[k], self.ret[k], self.length[k] = episode, [], 0.0, 0
         for action in replay or []:
-            obs, reward, terminated, truncated, _ = self.envs[k].step(action)
-            self._record(k, action, float(reward))
+            obs, _, terminated, truncated = self._step(k, action)
             if terminated or truncated:
                 raise RuntimeError("replayed episode ended early: the environment is not deterministic")
-        self.obs[k] = np.asarray(obs, dtype=np.float32)
+        self.obs[k] = obs
 
-    def step(self, k: int, action: int) -> tuple[np.ndarray, float, bool, bool]:
-        """Step agent ``k``'s env; returns (next_obs, reward, terminated, truncated)."""
+    def _step(self, k: int, action: int) -> tuple[np.ndarray, float, bool, bool]:
         obs, reward, terminated, truncated, _ = self.envs[k].step(action)
-        self._record(k, action, float(reward))
-        next_obs = np.asarray(obs, dtype=np.float32)
-        self.obs[k] = next_obs
-        return next_obs, float(reward), bool(terminated), bool(truncated)
-
-    def _record(self, k: int, action: int, reward: float) -> None:
-        self.actions[k].append(int(action))
+        self.actions[k].append(action)
         self.ret[k] += reward
         self.length[k] += 1
+        if self.limit is not None and self.length[k] >= self.limit:
+            truncated = True
+        return obs, reward, terminated, truncated
+
+    def step(self, agents: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Step the envs of ``agents`` ``(J,)`` with ``actions`` ``(J,)``; returns next_obs
+        ``(J, obs_dim)`` float32, rewards ``(J,)`` float32, terminated and truncated ``(J,)``
+        bool. ``obs`` holds the new observations afterwards."""
+        j = len(agents)
+        rewards = np.empty(j, np.float32)
+        terminated = np.empty(j, np.bool_)
+        truncated = np.empty(j, np.bool_)
+        for i, (k, action) in enumerate(zip(agents.tolist(), actions.tolist(), strict=True)):
+            self.obs[k], rewards[i], terminated[i], truncated[i] = self._step(k, action)
+        return self.obs[agents], rewards, terminated, truncated
 
     def close(self) -> None:
-        for env in self.envs:
+        for env in self.made:
             env.close()

@@ -1,90 +1,216 @@
-"""K replay memories (ring buffers) stacked into preallocated tensors.
+"""K replay memories (ring buffers of env steps) with n-step returns computed at sample time.
 
-Storage per agent: ``capacity`` transitions of (obs, action, reward, next_obs, done), where
-``done`` is 1.0 when the target must not bootstrap (termination, or truncation under
-``truncation: terminal``). With n-step returns (``n_step`` > 1) a transition also records its
-``horizon`` m ≤ n: ``reward`` is then the discounted sum of m rewards and ``next_obs`` the
-observation m steps later (m < n only where an episode ended). Each agent has its own write
-position and fill count, and samples with its own counter-based random stream
-(:mod:`lunar_dqn.rng`).
+Each agent's memory stores every env step once, as plain NumPy writes into preallocated arrays
+(host memory; a sampled batch goes to the learner's device in one copy per field). Transition t
+(the agent's t-th env step, counted over its whole run) lives in row ``t mod R``, ``R =
+capacity + n_step``: its observation, action, reward (float32), ``done`` (1 where the TD target
+must not bootstrap: termination, or truncation under ``truncation: terminal``) and ``ended``
+(its episode ended at this step). The observation the agent acts on next goes into row
+``t + 1``, so a window that does not reach an episode end finds its bootstrap observation in the
+rows; an episode's final observation (row ``t + 1`` receives the next episode's first one)
+goes into a small side ring, ``final_obs``, that grows if ever too few of its slots are free.
+
+What a memory "holds" are the *completed* transitions: those whose n-step window is complete
+(n steps later, or their episode ended). The last n − 1 steps of a running episode are not
+yet transitions, so a memory holds ``min(completed, capacity)`` of them, and slot u of
+``[0, count)`` means the newest completed transition t with t ≡ u (mod capacity), exactly the
+slot a ring of ``capacity`` completed transitions would have put it in. A sampled window from t
+has horizon m ≤ n (m < n only where its episode ended): return Σ_{i<m} γⁱ r_{t+i} (summed in
+float64 with Python's ``gamma ** i``, then float32), ``done`` of its last step, bootstrap
+observation row ``t + m`` or the episode's final observation.
+
+Memory per agent: 50 B a row (obs 4·obs_dim = 32, action 8, reward 4, done 1, ended 1, the
+final-observation slot 4) over ``capacity + n_step`` rows, plus 40 B per slot of the side ring
+(final observation and its step), a few hundred slots for a 50k memory of Lunar Lander.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 import torch
 
 from lunar_dqn import rng
 
-BUFFERS = ("obs", "action", "reward", "next_obs", "done")
-HORIZON = "horizon"  # the extra buffer of n-step memories
+BUFFERS = ("obs", "action", "reward", "next_obs", "done")  # a sampled batch's fields, in order
+HORIZON = "horizon"  # the extra field of n-step batches
+ARRAYS = ("obs", "action", "reward", "done", "ended", "end_slot", "final_obs", "final_step")
+FORMAT = 2  # 1: transitions stored as (obs, action, n-step return, next_obs, done, horizon)
+FIRST_SLOTS = 16  # side-ring slots to start with (doubled whenever one still in use would be overwritten)
+RING = ("final_obs", "final_step")  # the arrays whose slot axis (1) differs between memories
+
+
+def widen_rings(parts: Sequence[dict[str, torch.Tensor]], prefix: str = "") -> list[dict[str, torch.Tensor]]:
+    """Several memories' :meth:`ReplayMemory.state` tensors (names with ``prefix``) with their
+    side rings padded to the widest one's slots (free slots), so that they join along the agent
+    axis: each agent's samples are unchanged (rows point at their slots, which stay put)."""
+    slots = max(int(p[prefix + "final_step"].shape[1]) for p in parts)
+    out = []
+    for p in parts:
+        p = dict(p)
+        final_obs, final_step = p[prefix + "final_obs"], p[prefix + "final_step"]
+        k, have = final_step.shape
+        if have < slots:
+            free = -p[prefix + "obs"].shape[1] - 1  # the step a free slot records: -R - 1
+            pad_obs = torch.zeros(k, slots - have, final_obs.shape[2], dtype=final_obs.dtype)
+            p[prefix + "final_obs"] = torch.cat([final_obs, pad_obs], dim=1)
+            p[prefix + "final_step"] = torch.cat([final_step, torch.full((k, slots - have), free)], dim=1)
+        out.append(p)
+    return out
 
 
 class ReplayMemory:
-    """Ring buffers for K agents: tensors ``(K, capacity, ...)``."""
+    """Ring buffers of env steps for K agents: arrays ``(K, capacity + n_step, ...)``.
+
+    Args:
+        num_agents: K.
+        capacity: completed transitions each agent holds (``memory_size``).
+        obs_dim: the observation's length.
+        device: where sampled batches go.
+        n_step: the return's horizon n.
+        gammas: each agent's γ ``(K,)`` (n-step returns only).
+    """
 
     def __init__(self, num_agents: int, capacity: int, obs_dim: int, device: torch.device | str = "cpu",
-                 n_step: int = 1):
-        k, n = num_agents, capacity
-        self.buffers = BUFFERS + ((HORIZON,) if n_step > 1 else ())
-        self.capacity = capacity
-        self.obs = torch.zeros(k, n, obs_dim, device=device)
-        self.next_obs = torch.zeros(k, n, obs_dim, device=device)
-        self.action = torch.zeros(k, n, dtype=torch.int64, device=device)
-        self.reward = torch.zeros(k, n, device=device)
-        self.done = torch.zeros(k, n, device=device)
-        if n_step > 1:
-            self.horizon = torch.zeros(k, n, device=device)
-        self.pos = np.zeros(k, dtype=np.int64)    # next write index per agent
-        self.count = np.zeros(k, dtype=np.int64)  # filled slots per agent
-        self._rows = torch.arange(k, device=device)
+                 n_step: int = 1, gammas: Sequence[float] | None = None):
+        k = num_agents
+        self.capacity, self.n_step, self.rows = capacity, n_step, capacity + n_step
+        self.device = torch.device(device)
+        self.fields = BUFFERS + ((HORIZON,) if n_step > 1 else ())
+        r = self.rows
+        self.obs = np.zeros((k, r, obs_dim), np.float32)
+        self.action = np.zeros((k, r), np.int64)
+        self.reward = np.zeros((k, r), np.float32)
+        self.done = np.zeros((k, r), np.bool_)
+        self.ended = np.zeros((k, r), np.bool_)
+        self.end_slot = np.zeros((k, r), np.int32)
+        self._ring(FIRST_SLOTS, obs_dim)
+        self.steps = np.zeros(k, np.int64)      # env steps stored per agent
+        self.ep_start = np.zeros(k, np.int64)   # the step at which each agent's running episode began
+        self.next_slot = np.zeros(k, np.int64)  # side-ring slot the next episode end writes
+        # Python's gamma ** i, the factors today's float64 sums used: (K, n)
+        gammas = [1.0] * k if gammas is None else list(gammas)
+        self.discounts = np.array([[g ** i for i in range(n_step)] for g in gammas], np.float64)
+        self._agents = np.arange(k)
 
-    def add(self, agents: np.ndarray, obs: torch.Tensor, action: torch.Tensor, reward: torch.Tensor,
-            next_obs: torch.Tensor, done: torch.Tensor, horizon: torch.Tensor | None = None) -> None:
-        """Append one transition for each agent index in ``agents`` (shape ``(J,)``, no agent
-        twice); the other arguments are ``(J, obs_dim)`` or ``(J,)``, on this memory's device
-        (``horizon``: n-step memories only)."""
-        rows = self._rows[torch.as_tensor(agents, device=self._rows.device)]
-        cols = torch.as_tensor(self.pos[agents], device=self._rows.device)
-        self.obs[rows, cols] = obs
-        self.action[rows, cols] = action
-        self.reward[rows, cols] = reward
-        self.next_obs[rows, cols] = next_obs
-        self.done[rows, cols] = done
-        if horizon is not None:
-            self.horizon[rows, cols] = horizon
-        self.pos[agents] = (self.pos[agents] + 1) % self.capacity
-        self.count[agents] = np.minimum(self.count[agents] + 1, self.capacity)
+    def _ring(self, slots: int, obs_dim: int) -> None:
+        k = self.obs.shape[0]
+        self.final_obs = np.zeros((k, slots, obs_dim), np.float32)
+        self.final_step = np.full((k, slots), -self.rows - 1, np.int64)  # step of the end held there (free: -R - 1)
 
-    def sample_indices(self, batch_size: int, seeds: np.ndarray, counters: np.ndarray) -> np.ndarray:
-        """Indices ``(*counters.shape, batch_size)``, uniform with replacement over each agent's
-        filled slots, drawn from (seed, counter) per agent; ``counters`` is ``(K,)``, or
-        ``(G, K)`` for G batches at once. When an agent's memory holds exactly ``batch_size``
-        transitions and is full (the paper's "no replay": the last 32 transitions), the batch is
-        those transitions, each once."""
-        filled = np.maximum(self.count, 1)
-        idx = rng.integers(filled[:, None], seeds[:, None], rng.REPLAY, counters[..., None],
-                           np.arange(batch_size))
+    @property
+    def count(self) -> np.ndarray:
+        """Completed transitions held per agent ``(K,)``, at most ``capacity``."""
+        return np.minimum(self.completed, self.capacity)
+
+    @property
+    def completed(self) -> np.ndarray:
+        """Completed transitions per agent ``(K,)`` since the start: all steps but the running
+        episode's last n − 1."""
+        return self.steps - np.minimum(self.steps - self.ep_start, self.n_step - 1)
+
+    def add(self, agents: np.ndarray, obs: np.ndarray, action: np.ndarray, reward: np.ndarray,
+            next_obs: np.ndarray, done: np.ndarray, ended: np.ndarray) -> None:
+        """Store one env step for each agent index in ``agents`` ``(J,)`` (no agent twice):
+        ``obs``, ``next_obs`` ``(J, obs_dim)`` float32 (the observation acted on, and the one
+        the step returned), ``action`` ``(J,)`` int, ``reward`` ``(J,)`` float32, ``done``
+        ``(J,)`` (no bootstrap), ``ended`` ``(J,)`` bool (termination or truncation)."""
+        t = self.steps[agents]
+        row = t % self.rows
+        self.obs[agents, row] = obs
+        self.obs[agents, (t + 1) % self.rows] = next_obs
+        self.action[agents, row] = action
+        self.reward[agents, row] = reward
+        self.done[agents, row] = done
+        self.ended[agents, row] = ended
+        self.steps[agents] = t + 1
+        if ended.any():
+            self._store_final(agents[ended], t[ended], row[ended], next_obs[ended])
+
+    def _store_final(self, agents: np.ndarray, t: np.ndarray, row: np.ndarray, final: np.ndarray) -> None:
+        slot = self.next_slot[agents]
+        # a slot may be overwritten once its end is older than every row: else grow the ring
+        while np.any(t - self.final_step[agents, slot] < self.rows):
+            old_obs, old_step = self.final_obs, self.final_step
+            self._ring(2 * old_step.shape[1], old_obs.shape[2])
+            self.final_obs[:, :old_step.shape[1]], self.final_step[:, :old_step.shape[1]] = old_obs, old_step
+            slot = np.where(t - old_step[agents, slot] < self.rows, old_step.shape[1], slot)
+        self.final_obs[agents, slot] = final
+        self.final_step[agents, slot] = t
+        self.end_slot[agents, row] = slot
+        self.next_slot[agents] = (slot + 1) % self.final_step.shape[1]
+        self.ep_start[agents] = t + 1
+
+    def indices(self, bits: np.ndarray) -> np.ndarray:
+        """Slots ``(..., K, B)`` in ``[0, count)`` from random bits ``(..., K, B)`` uint64 (the
+        REPLAY stream, :func:`lunar_dqn.rng.integers`'s modulo). When an agent's memory is full
+        and holds exactly B transitions (the paper's "no replay": the last 32 transitions), the
+        batch is those transitions, each once."""
+        filled = np.maximum(self.count, 1).astype(np.uint64)
+        idx = (bits % filled[:, None]).astype(np.int64)
+        batch_size = bits.shape[-1]
         if batch_size == self.capacity:
             whole = self.count == self.capacity
             idx[..., whole, :] = np.arange(batch_size)
         return idx
 
+    def sample_indices(self, batch_size: int, seeds: np.ndarray, counters: np.ndarray) -> np.ndarray:
+        """Slots ``(*counters.shape, batch_size)``, uniform with replacement over each agent's
+        held transitions, drawn from (seed, counter) per agent; ``counters`` is ``(K,)``, or
+        ``(G, K)`` for G batches at once (see :meth:`indices`)."""
+        return self.indices(rng.bits(seeds[:, None], rng.REPLAY, counters[..., None], np.arange(batch_size)))
+
     def sample(self, idx: np.ndarray) -> dict[str, torch.Tensor]:
-        """Gather batches for indices ``(..., K, B)``: obs/next_obs ``(..., K, B, obs_dim)``,
-        action/reward/done ``(..., K, B)``."""
-        cols = torch.as_tensor(idx, device=self._rows.device)
-        rows = self._rows[:, None]
-        return {name: getattr(self, name)[rows, cols] for name in self.buffers}
+        """Batches for slots ``(..., K, B)``: ``obs``/``next_obs`` ``(..., K, B, obs_dim)``,
+        ``action`` (int64), ``reward``, ``done`` (float32) and, with n > 1, ``horizon`` m
+        (float32) ``(..., K, B)``, on this memory's device."""
+        k = self._agents[:, None]                          # (K, 1)
+        newest = (self.completed - 1)[:, None]             # (K, 1)
+        t = newest - (newest - idx) % self.capacity        # transition of each slot (..., K, B)
+        row = t % self.rows
+        if self.n_step == 1:
+            ended = self.ended[k, row]
+            reward, done, last = self.reward[k, row], self.done[k, row], row
+            bootstrap = np.where(ended[..., None], self.final_obs[k, self.end_slot[k, row]],
+                                 self.obs[k, (t + 1) % self.rows])
+        else:
+            reward, done, last, bootstrap, horizon = self._windows(k, t)
+        batch = {"obs": self.obs[k, row], "action": self.action[k, row], "reward": reward,
+                 "next_obs": bootstrap, "done": done.astype(np.float32)}
+        if self.n_step > 1:
+            batch[HORIZON] = horizon
+        return {name: torch.from_numpy(np.ascontiguousarray(batch[name])).to(self.device) for name in self.fields}
 
-    def state(self) -> tuple[dict[str, torch.Tensor], dict[str, list[int]]]:
+    def _windows(self, k: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, ...]:
+        """n-step windows from transitions ``t`` ``(..., K, B)``: return (float32), done, the
+        last row, bootstrap observation and horizon m (float32)."""
+        n = self.n_step
+        rows = (t[..., None] + np.arange(n)) % self.rows                     # (..., K, B, n)
+        ends = self.ended[k[..., None], rows]
+        stop = ends.any(axis=-1)
+        m = np.where(stop, ends.argmax(axis=-1) + 1, n)                       # (..., K, B)
+        terms = self.discounts[:, None, :] * self.reward[k[..., None], rows]  # float64 (..., K, B, n)
+        total = np.zeros(t.shape, np.float64)
+        for i in range(n):  # in order, as a Python sum of the same terms would
+            total = np.where(i < m, total + terms[..., i], total)
+        last = (t + m - 1) % self.rows
+        done = np.where(stop, self.done[k, last], False)
+        bootstrap = np.where(stop[..., None], self.final_obs[k, self.end_slot[k, last]],
+                             self.obs[k, (t + m) % self.rows])
+        return total.astype(np.float32), done, last, bootstrap, m.astype(np.float32)
+
+    def state(self) -> tuple[dict[str, torch.Tensor], dict[str, object]]:
         """Tensors and counters for a checkpoint."""
-        return ({name: getattr(self, name) for name in self.buffers},
-                {"pos": self.pos.tolist(), "count": self.count.tolist()})
+        return ({name: torch.from_numpy(getattr(self, name)) for name in ARRAYS},
+                {"format": FORMAT, "steps": self.steps.tolist(), "ep_start": self.ep_start.tolist(),
+                 "next_slot": self.next_slot.tolist()})
 
-    def load_state(self, tensors: dict[str, torch.Tensor], counters: dict[str, list[int]]) -> None:
+    def load_state(self, tensors: dict[str, torch.Tensor], counters: dict[str, object]) -> None:
         """Restore what :meth:`state` returned."""
-        for name in self.buffers:
-            getattr(self, name).copy_(tensors[name])
-        self.pos = np.asarray(counters["pos"], dtype=np.int64)
-        self.count = np.asarray(counters["count"], dtype=np.int64)
+        self._ring(tensors["final_step"].shape[1], self.obs.shape[2])
+        for name in ARRAYS:
+            getattr(self, name)[...] = tensors[name].numpy()
+        self.steps = np.asarray(counters["steps"], np.int64)
+        self.ep_start = np.asarray(counters["ep_start"], np.int64)
+        self.next_slot = np.asarray(counters["next_slot"], np.int64)

@@ -291,6 +291,7 @@ def merge(run_dir: Path, bounds: list[tuple[int, int]], configs: list[Config]) -
     import json
 
     from lunar_dqn.checkpoint import load_checkpoint, load_model, save_checkpoint, save_model
+    from lunar_dqn.memory import widen_rings
     from lunar_dqn.plots import learning_curve
 
     dirs = [_shard_dir(run_dir, w) for w in range(len(bounds))]
@@ -300,8 +301,9 @@ def merge(run_dir: Path, bounds: list[tuple[int, int]], configs: list[Config]) -
     models = [load_model(d / rundir.MODEL) for d in dirs]
     save_model(run_dir / rundir.MODEL, torch.cat([m[0] for m in models]), models[0][1], configs)
     checkpoints = [load_checkpoint(d / rundir.CHECKPOINT) for d in dirs]
-    tensors = {name: torch.cat([c[0][name] for c in checkpoints]) if t.dim() else t
-               for name, t in checkpoints[0][0].items()}
+    shares = widen_rings([c[0] for c in checkpoints], "memory_")  # side rings of differing widths
+    tensors = {name: torch.cat([share[name] for share in shares]) if t.dim() else t
+               for name, t in shares[0].items()}
     state = _merge_state([c[1] for c in checkpoints])
     state["episodes_csv_bytes"], state["evaluations_csv_bytes"] = sizes[rundir.EPISODES], sizes[rundir.EVALUATIONS]
     save_checkpoint(run_dir / rundir.CHECKPOINT, tensors, state)

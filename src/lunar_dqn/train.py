@@ -31,7 +31,8 @@ from lunar_dqn.errors import ConfigError, RunDirError
 from lunar_dqn.evaluate import Evaluator, eval_seeds, run_test
 from lunar_dqn.exploration import EpsilonSchedule
 from lunar_dqn.learner import Learner, done_flags
-from lunar_dqn.memory import ReplayMemory
+from lunar_dqn.memory import ARRAYS, ReplayMemory
+from lunar_dqn.memory import FORMAT as MEMORY_FORMAT
 from lunar_dqn.networks import Layout
 
 WINDOW = 100  # episodes in the training mean the paper reports
@@ -168,12 +169,19 @@ class Trainer:
             raise RunDirError(f"{run_dir} has no checkpoint to resume from; start it again with `lunar-dqn train`")
         self.layout = Layout((info.obs_dim, *first.hidden_sizes, info.n_actions))
         self.learner = Learner(self.layout, configs, self.device, runtime.step_function(self.compiled))
-        self.memory = ReplayMemory(k, first.memory_size, info.obs_dim, self.device, first.n_step)
+        self.memory = ReplayMemory(k, first.memory_size, info.obs_dim, self.device, first.n_step,
+                                   [c.gamma for c in configs])
         self.compile_s = self._warm_up() if self.compiled else 0.0
-        # n-step returns: each agent's last steps not yet stored, [(obs, action, reward), ...]
-        self.pending: list[deque[tuple[np.ndarray, int, float]]] = [deque() for _ in range(k)]
         self.schedule = EpsilonSchedule(configs)
         self.seeds = np.array([c.seed for c in configs], dtype=np.int64)
+        # the random streams, read in blocks of counters (the same numbers as rng's functions)
+        self.coin = rng.Block(self.seeds, rng.EXPLORE_COIN, convert=rng.to_uniform)
+        self.random_action = rng.Block(self.seeds, rng.EXPLORE_ACTION,
+                                       convert=lambda raw: rng.to_integers(raw, self.n_actions))
+        self.replay = rng.Block(self.seeds, rng.REPLAY, max(64, 2**16 // first.batch_size),
+                                np.arange(first.batch_size))
+        self.truncation = first.truncation
+        self._acting: tuple[torch.Tensor, list] | None = None  # theta and its layer views
         self.budget_kind = first.budget[0]
         self.budget = np.array([c.budget[1] for c in configs], dtype=np.int64)
         self.learning_starts = np.array([c.learning_starts for c in configs])
@@ -284,90 +292,58 @@ class Trainer:
                            self.wall_offset + time.monotonic() - started, notes, self.compile_s)
 
     def _tick(self, started: float) -> None:
-        """One environment step for every active agent, then learning, syncs and bookkeeping."""
+        """One environment step for every active agent, then learning, syncs and bookkeeping:
+        array operations but for the env steps themselves and the episodes that ended."""
         live = np.nonzero(self.active)[0]
-        obs = torch.as_tensor(np.stack(self.envs.obs), device=self.device)  # (K, obs_dim)
-        greedy = self.learner.q_values(obs.unsqueeze(1)).argmax(dim=2).squeeze(1).cpu().numpy()
+        obs = self.envs.obs.copy()  # (K, obs_dim)
+        greedy = self._greedy(obs)
         epsilon = self.schedule(self.episodes, self.env_steps)
-        coin = rng.uniform(self.seeds, rng.EXPLORE_COIN, self.env_steps)
-        random_action = rng.integers(self.n_actions, self.seeds, rng.EXPLORE_ACTION, self.env_steps)
-        actions = np.where(coin < epsilon, random_action, greedy)
-        k_live = len(live)
-        next_obs = np.empty((k_live, obs.shape[1]), dtype=np.float32)
-        rewards = np.empty(k_live, dtype=np.float32)
-        terminated = np.empty(k_live, dtype=bool)
-        truncated = np.empty(k_live, dtype=bool)
-        for j, k in enumerate(live):
-            next_obs[j], rewards[j], terminated[j], truncated[j] = self.envs.step(k, int(actions[k]))
-        dones = done_flags(terminated, truncated, self.configs[0].truncation)
-        if self.configs[0].n_step == 1:
-            as_t = lambda a: torch.as_tensor(a, device=self.device)  # noqa: E731
-            self.memory.add(live, obs[live], as_t(actions[live]), as_t(rewards), as_t(next_obs), as_t(dones))
-        else:
-            self._store_n_step(live, obs.cpu().numpy(), actions, rewards, next_obs, dones, terminated | truncated)
-        self.env_steps[live] += 1
-        self._learn()
-        self.learner.sync_target(self.active & self.learner.due_for_sync(self.env_steps))
-        newly_diverged = self.active & self.learner.diverged
-        self.active &= ~newly_diverged
+        explore = self.coin(self.env_steps) < epsilon
+        actions = np.where(explore, self.random_action(self.env_steps), greedy)[live]
+        next_obs, rewards, terminated, truncated = self.envs.step(live, actions)
         ended = terminated | truncated
-        for j, k in enumerate(live):
-            if ended[j] and self.active[k]:
+        self.memory.add(live, obs[live], actions, rewards, next_obs, done_flags(terminated, truncated, self.truncation),
+                        ended)
+        self.env_steps[live] += 1
+        learned = self._learn()
+        self.learner.sync_target(self.active & self.learner.due_for_sync(self.env_steps))
+        if learned:  # only a gradient step can mark an agent diverged
+            self.active &= ~self.learner.diverged
+        for k in live[ended].tolist():
+            if self.active[k]:
                 self._end_episode(k, float(epsilon[k]), started)
         self._maybe_evaluate(started)
         if self.budget_kind == "env_steps":
             self.active &= self.env_steps < self.budget
 
-    def _store_n_step(self, live: np.ndarray, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
-                      next_obs: np.ndarray, dones: np.ndarray, ended: np.ndarray) -> None:
-        """Store n-step transitions: (s_t, a_t, Σᵢ γⁱ r_{t+i} over m steps, s_{t+m}, done, m).
+    def _greedy(self, obs: np.ndarray) -> np.ndarray:
+        """Greedy actions ``(K,)`` for one observation per agent ``(K, obs_dim)``: the online
+        network's forward (:meth:`Learner.q_values`'s ops) on layer views kept between ticks."""
+        theta = self.learner.theta
+        if self._acting is None or self._acting[0] is not theta:
+            self._acting = (theta, self.layout.unpack(theta))
+        with torch.no_grad():
+            q = self.layout.forward(self._acting[1], torch.from_numpy(obs).to(self.device).unsqueeze(1))
+            return q.argmax(dim=2).squeeze(1).cpu().numpy()
 
-        Each agent holds its last steps in ``pending``; once it holds n, the oldest becomes a
-        transition of horizon n. When an episode ends every pending step is stored, each with the
-        rewards left to the end (m < n) and the episode's ``done`` (a termination, or a truncation
-        under ``truncation: terminal``, does not bootstrap). ``obs`` is ``(K, obs_dim)``,
-        ``actions`` ``(K,)``, the rest ``(J,)`` or ``(J, obs_dim)`` for the live agents ``live``."""
-        n = self.configs[0].n_step
-        ready: list[list[tuple[int, np.ndarray, int, float, np.ndarray, float, int]]] = []
-        for j, k in enumerate(live):
-            window = self.pending[k]
-            window.append((obs[k], int(actions[k]), float(rewards[j])))
-            gamma = self.configs[k].gamma
-            rows = []
-            while len(window) == n or (ended[j] and window):
-                ret = sum(gamma ** i * r for i, (_, _, r) in enumerate(window))
-                first_obs, first_action, _ = window.popleft()
-                rows.append((k, first_obs, first_action, ret, next_obs[j], float(dones[j]), len(window) + 1))
-            ready.append(rows)
-        depth = 0  # store in rounds, each holding at most one transition per agent
-        while any(len(rows) > depth for rows in ready):
-            batch = [rows[depth] for rows in ready if len(rows) > depth]
-            columns = list(zip(*batch, strict=True))
-
-            def as_t(values: tuple, dtype: torch.dtype) -> torch.Tensor:
-                return torch.as_tensor(np.array(values), dtype=dtype, device=self.device)
-
-            self.memory.add(np.array(columns[0]), as_t(columns[1], torch.float32), as_t(columns[2], torch.int64),
-                            as_t(columns[3], torch.float32), as_t(columns[4], torch.float32),
-                            as_t(columns[5], torch.float32), as_t(columns[6], torch.float32))
-            depth += 1
-
-    def _learn(self) -> None:
+    def _learn(self) -> bool:
+        """The due agents' gradient steps; whether any agent learned (only then can one diverge)."""
         # learning starts after `learning_starts` env steps (the paper: once 64 transitions were
         # stored), and never before the memory holds one batch (its "no replay" keeps only 32)
         due = (self.active & (self.env_steps >= self.learning_starts) & (self.memory.count >= self.memory_batch)
                & (self.env_steps % self.train_every == 0))
         if not due.any():
-            return
+            return False
         # all of this phase's batches at once: step g of agent k draws with counter updates[k] + g
         steps = int(self.gradient_steps[due].max())
         mask = due & (self.gradient_steps > np.arange(steps)[:, None])  # (G, K)
-        idx = self.memory.sample_indices(self.memory_batch, self.seeds, self.updates + np.arange(steps)[:, None])
+        idx = self.memory.indices(self.replay(self.updates + np.arange(steps)[:, None]))
         self.updates += mask.sum(axis=0)
         loss = self.learner.learn(self.memory.sample(idx), mask)  # (G, K)
         ok = np.isfinite(loss)
         self.loss_sum += np.where(ok, loss, 0.0).sum(axis=0)
         self.loss_n += ok.sum(axis=0)
+        return True
 
     def _end_episode(self, k: int, epsilon: float, started: float) -> None:
         reward, length = float(self.envs.ret[k]), int(self.envs.length[k])
@@ -398,8 +374,11 @@ class Trainer:
         first = self.configs[0]
         if not first.eval_every:
             return
-        due = (self.env_steps % first.eval_every == 0) & (self.env_steps > 0) & ~self.learner.diverged
+        due = (self.env_steps % first.eval_every == 0) & (self.env_steps > 0)
         due &= self.active  # agents that stopped this tick are tested at the end instead
+        if not due.any():
+            return
+        due &= ~self.learner.diverged
         if not due.any():
             return
         began = time.monotonic()
@@ -528,7 +507,6 @@ class Trainer:
             "loss_sum": self.loss_sum.tolist(),
             "loss_n": self.loss_n.tolist(),
             "actions": [list(a) if self.active[k] else [] for k, a in enumerate(self.envs.actions)],
-            "pending": [[[o.tolist(), a, r] for o, a, r in window] for window in self.pending],
             "wall_s": self.wall_offset + time.monotonic() - started,
             "eval_s": self.eval_s,
             "eval_count": self.eval_count,
@@ -543,6 +521,11 @@ class Trainer:
 
     def _restore(self) -> None:
         tensors, state = load_checkpoint(self.run_dir / rundir.CHECKPOINT)
+        found_format = state.get("memory", {}).get("format", 1)  # format 1 had no "format" key
+        if found_format != MEMORY_FORMAT:
+            raise RunDirError(f"{self.run_dir}: its checkpoint holds a replay memory of format {found_format} "
+                              f"(an older lunar-dqn), which this version (format {MEMORY_FORMAT}) cannot resume; "
+                              "train it again")
         expected = {"theta": self.learner.theta.shape, "memory_obs": self.memory.obs.shape}
         for name, shape in expected.items():
             found = tuple(tensors[name].shape) if name in tensors else None
@@ -560,16 +543,13 @@ class Trainer:
             if problem or self.compiled != state["compiled"]:
                 raise RunDirError(f"{self.run_dir} was trained with a compiled gradient step, but "
                                   f"{problem or self.compile_note}; resume it where torch.compile works")
-        self.memory.load_state({n: tensors[f"memory_{n}"] for n in self.memory.buffers},
-                               state["memory"])
+        self.memory.load_state({n: tensors[f"memory_{n}"] for n in ARRAYS}, state["memory"])
         self.env_steps = np.asarray(state["env_steps"], dtype=np.int64)
         self.episodes = np.asarray(state["episodes"], dtype=np.int64)
         self.updates = np.asarray(state["updates"], dtype=np.int64)
         self.active = np.asarray(state["active"], dtype=bool)
         self.stopped = np.asarray(state.get("stopped", [False] * self.k), dtype=bool)
         self.recent = [deque(r, maxlen=WINDOW) for r in state["recent"]]
-        self.pending = [deque((np.array(o, dtype=np.float32), int(a), float(r)) for o, a, r in window)
-                        for window in state.get("pending", [[] for _ in range(self.k)])]
         self.loss_sum = np.asarray(state["loss_sum"], dtype=np.float64)
         self.loss_n = np.asarray(state["loss_n"], dtype=np.int64)
         self.wall_offset = float(state["wall_s"])

@@ -1,0 +1,116 @@
+"""Check that this tree trains bit for bit as a base commit does: the same episodes.csv and
+evaluations.csv rows (wall-clock columns aside), the same test rewards, and the same final
+weights and optimizer state (``torch.equal``), over short runs that cover the presets and the
+paths a change to the tick can touch: ``default`` and ``paper``, n_step 1 and 3, the paper's "no
+replay", truncation bootstrap and terminal, one agent alone and a population, eager and
+compiled, a memory that wraps around.
+
+    git worktree add --detach /tmp/tick-base b6924f2
+    OMP_NUM_THREADS=1 python tools/compare_to_base.py --base /tmp/tick-base [--only paper-3]
+
+Each run trains in a fresh process with that tree's ``src`` first on the path. Prints one line
+per case and exits 0 when every case is identical, 1 otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).resolve().parent.parent
+SHORT = {"test_trials": 1, "test_episodes": 2, "eval_episodes": 2, "compile": "off"}
+# name: (preset, overrides, seeds); budgets of a few thousand env steps, time limits short
+# enough that episodes truncate
+CASES: dict[str, tuple[str, dict, int]] = {
+    "default-n3-population-wraps": ("default", {"env_steps": 4000, "learning_starts": 500, "memory_size": 1000,
+                                                "eval_every": 1000, "env_kwargs": {"max_episode_steps": 150}}, 3),
+    "default-n3-terminal": ("default", {"env_steps": 3000, "learning_starts": 300, "truncation": "terminal",
+                                        "eval_every": 1500, "env_kwargs": {"max_episode_steps": 120}}, 1),
+    "default-n1-bootstrap": ("default", {"env_steps": 3000, "learning_starts": 300, "n_step": 1, "eval_every": 1500,
+                                         "env_kwargs": {"max_episode_steps": 120}}, 2),
+    "default-n1-terminal": ("default", {"env_steps": 3000, "learning_starts": 300, "n_step": 1,
+                                        "truncation": "terminal", "eval_every": 0,
+                                        "env_kwargs": {"max_episode_steps": 120}}, 1),
+    "paper": ("paper", {"episodes": 16, "env_kwargs": {"max_episode_steps": 200}}, 2),
+    "paper-n3": ("paper", {"episodes": 12, "n_step": 3, "env_kwargs": {"max_episode_steps": 200}}, 1),
+    "paper-no-replay": ("paper", {"episodes": 12, "memory_size": 32, "batch_size": 32, "learning_starts": 32,
+                                  "env_kwargs": {"max_episode_steps": 200}}, 2),
+    "default-compiled": ("default", {"env_steps": 2500, "learning_starts": 300, "compile": "on", "eval_every": 1000,
+                                     "env_kwargs": {"max_episode_steps": 150}}, 2),
+}
+
+CHILD = """
+import sys, lunar_dqn
+from lunar_dqn.config import make_config
+preset, overrides, seeds, out = sys.argv[1], __import__("json").loads(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+lunar_dqn.train(make_config(preset, overrides=overrides), out, seeds=seeds, workers=1)
+"""
+
+
+def train(tree: Path, case: tuple[str, dict, int], out: Path) -> None:
+    """Train ``case`` with ``tree``'s code into ``out``, in a fresh process."""
+    preset, overrides, seeds = case
+    env = {**os.environ, "PYTHONPATH": str(tree / "src"), "OMP_NUM_THREADS": "1"}
+    subprocess.run([sys.executable, "-c", CHILD, preset, json.dumps({**SHORT, **overrides}), str(seeds), str(out)],
+                   env=env, check=True, stdout=subprocess.DEVNULL)
+
+
+def rows(path: Path, drop: tuple[str, ...]) -> list[list[str]]:
+    """A CSV's rows without the columns ``drop`` (wall-clock times)."""
+    with path.open() as handle:
+        table = list(csv.reader(handle))
+    keep = [i for i, name in enumerate(table[0]) if name not in drop]
+    return [[row[i] for i in keep] for row in table]
+
+
+def differences(a: Path, b: Path) -> list[str]:
+    """What differs between two runs' files (empty when the runs are the same)."""
+    from lunar_dqn import rundir
+    from lunar_dqn.checkpoint import load_checkpoint, load_model
+
+    found = []
+    for name in ("episodes.csv", "evaluations.csv"):
+        if rows(a / name, ("wall_s", "eval_s")) != rows(b / name, ("wall_s", "eval_s")):
+            found.append(name)
+    tests = [[agent["rewards"] if "rewards" in agent else agent
+              for agent in json.loads((run / "test.json").read_text())["agents"]] for run in (a, b)]
+    if tests[0] != tests[1]:
+        found.append("test.json")
+    if not torch.equal(load_model(a / "model.safetensors")[0], load_model(b / "model.safetensors")[0]):
+        found.append("model.safetensors")
+    learner = [{n: t for n, t in load_checkpoint(run / rundir.CHECKPOINT)[0].items()
+                if not n.startswith("memory_")} for run in (a, b)]
+    if learner[0].keys() != learner[1].keys() or any(not torch.equal(t, learner[1][n]) for n, t in learner[0].items()):
+        found.append("checkpoint (weights, optimizer)")
+    return found
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--base", type=Path, required=True, help="a worktree of the base commit")
+    parser.add_argument("--only", nargs="*", choices=sorted(CASES), help="these cases only")
+    args = parser.parse_args()
+    failed = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in args.only or CASES:
+            runs = Path(tmp) / f"{name}-base", Path(tmp) / f"{name}-this"
+            train(args.base, CASES[name], runs[0])
+            train(ROOT, CASES[name], runs[1])
+            episodes = len(rows(runs[1] / "episodes.csv", ())) - 1
+            found = differences(*runs)
+            failed += bool(found)
+            print(f"{name}: {episodes} episodes, " + (f"DIFFER in {', '.join(found)}" if found else "identical"),
+                  flush=True)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
