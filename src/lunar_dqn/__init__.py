@@ -8,14 +8,59 @@ Python API::
     policy = lunar_dqn.load("runs/demo", agent=0)
     action = policy(obs)                      # obs: np.ndarray (8,) -> int
     summary = lunar_dqn.evaluate(policy)[0]   # 10 trials x 100 greedy episodes
+
+The names below load their module on first use, so that ``import lunar_dqn`` (and the command
+line's ``--help``, ``--version``, ``config show`` and its refusals) never pays for importing torch.
 """
+
+from __future__ import annotations
+
+import importlib
+import sys
+import types
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
-from lunar_dqn.config import Config, make_config, make_configs  # noqa: E402
-from lunar_dqn.errors import LunarDQNError  # noqa: E402
-from lunar_dqn.policy import Policy, evaluate, load  # noqa: E402
-from lunar_dqn.train import TrainResult, resume, train  # noqa: E402
+_LAZY = {  # public name -> the module that defines it
+    "Config": "lunar_dqn.config", "make_config": "lunar_dqn.config", "make_configs": "lunar_dqn.config",
+    "LunarDQNError": "lunar_dqn.errors",
+    "Policy": "lunar_dqn.policy", "evaluate": "lunar_dqn.policy", "load": "lunar_dqn.policy",
+    "TrainResult": "lunar_dqn.train", "resume": "lunar_dqn.train", "train": "lunar_dqn.train",
+}
 
 __all__ = ["Config", "LunarDQNError", "Policy", "TrainResult", "evaluate", "load", "make_config",
            "make_configs", "resume", "train", "__version__"]
+
+if TYPE_CHECKING:
+    from lunar_dqn.config import Config, make_config, make_configs
+    from lunar_dqn.errors import LunarDQNError
+    from lunar_dqn.policy import Policy, evaluate, load
+    from lunar_dqn.train import TrainResult, resume, train
+
+
+def __getattr__(name: str) -> Any:
+    """``lunar_dqn.train`` etc.: import the defining module on first use (PEP 562)."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'lunar_dqn' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(types.ModuleType):
+    """The package's module type: importing the submodule ``lunar_dqn.train`` (or ``.evaluate``)
+    binds it on the package, which would hide the function of the same name; keep the function."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in _LAZY and isinstance(value, types.ModuleType):
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

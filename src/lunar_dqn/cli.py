@@ -11,7 +11,6 @@ from collections.abc import Sequence
 from dataclasses import fields as dataclasses_fields
 from typing import Any, NoReturn
 
-import numpy as np
 import yaml
 
 from lunar_dqn import config as config_mod
@@ -276,6 +275,8 @@ def _print_tests(tests: list[dict[str, Any] | None], diverged: list[bool], weigh
         if d:
             print(f"agent {k}: diverged (loss not finite); not tested")
     if len(rows) > 1:
+        import numpy as np
+
         from lunar_dqn.stats import bootstrap_ci, iqm
 
         means = np.array([t["mean"] for _, t in rows])

@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
-import numpy as np
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # numpy loads on use: the command line's --help imports this module (via tune)
+    import numpy as np
 
 
 def iqm(values: np.ndarray) -> float:
     """Interquartile mean: the mean of the middle 50% of the sorted values, where the quartile
     boundaries cut values fractionally (rliable's definition: trim 25% from each end, weighting
     the boundary samples by the fraction that lies inside)."""
+    import numpy as np
+
     x = np.sort(np.asarray(values, dtype=np.float64).ravel())
     n = len(x)
     if n == 0:
@@ -23,6 +28,8 @@ def iqm(values: np.ndarray) -> float:
 def bootstrap_ci(values: np.ndarray, statistic=iqm, confidence: float = 0.95, resamples: int = 2000,
                  seed: int = 0) -> tuple[float, float]:
     """Percentile bootstrap interval of ``statistic`` over ``values`` (one value per seed)."""
+    import numpy as np
+
     x = np.asarray(values, dtype=np.float64).ravel()
     if len(x) < 2:
         return (float("nan"), float("nan"))

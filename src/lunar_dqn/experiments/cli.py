@@ -10,7 +10,10 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from importlib import resources
 from typing import Any
+
+import yaml
 
 from lunar_dqn.config import DEVICES, parse_overrides
 from lunar_dqn.experiments import runner
@@ -74,7 +77,10 @@ def _backend_args(p: argparse.ArgumentParser) -> None:
 
 
 def _paper_names() -> list[str]:
-    return [n for n in shipped_names() if load_spec(n).paper]
+    """The shipped specs marked ``paper: true``, read from their files' top-level keys only (no
+    preset parsing or grid expansion: the parser lists them in ``reproduce --help``)."""
+    folder, loader = resources.files("lunar_dqn.experiments") / "specs", getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    return [n for n in shipped_names() if (yaml.load((folder / f"{n}.yaml").read_text(), loader) or {}).get("paper")]
 
 
 def _overrides(args: argparse.Namespace) -> dict[str, Any]:

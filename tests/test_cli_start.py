@@ -1,0 +1,75 @@
+"""The command line starts at once: ``import lunar_dqn``, building the parser and ``--help``,
+``--version``, ``config show`` and refusals import neither torch nor gymnasium (both load only in
+the commands that train, evaluate or render). Speed itself is measured by benchmarks/cli_start.py."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+HEAVY = ("torch", "gymnasium")
+
+_PROBE = """
+import contextlib, io, json, sys
+import lunar_dqn
+from lunar_dqn.cli import build_parser, main
+build_parser()
+out = io.StringIO()
+codes = []
+for argv in {argvs!r}:
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(out):
+        try:
+            codes.append(main(argv))
+        except SystemExit as exc:
+            codes.append(exc.code)
+print(json.dumps({{"codes": codes, "loaded": [m for m in {heavy!r} if m in sys.modules]}}))
+"""
+
+
+def _probe(argvs: list[list[str]]) -> dict:
+    """Run ``argvs`` through ``cli.main`` in a fresh interpreter; what it loaded and returned."""
+    done = subprocess.run([sys.executable, "-c", _PROBE.format(argvs=argvs, heavy=HEAVY)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def test_import_and_help_load_neither_torch_nor_gymnasium():
+    result = _probe([["--help"], ["train", "--help"], ["reproduce", "--help"]])
+    assert result["codes"] == [0, 0, 0]
+    assert result["loaded"] == []
+
+
+def test_version_config_show_and_refusals_load_neither_torch_nor_gymnasium():
+    result = _probe([["--version"], ["config", "show", "--preset", "paper"], ["train", "--gamma", "2"],
+                     ["config", "show", "--set", "gamma=2"], ["trian"]])
+    assert result["codes"] == [0, 0, 2, 2, 2]
+    assert result["loaded"] == []
+
+
+def test_the_lazy_package_attributes_are_the_api():
+    import lunar_dqn
+    import lunar_dqn.evaluate  # noqa: F401  (binding the submodules must not hide the functions)
+    import lunar_dqn.train  # noqa: F401
+    from lunar_dqn import config, errors, policy
+    from lunar_dqn import train as train_mod
+
+    assert lunar_dqn.train is sys.modules["lunar_dqn.train"].train
+    assert lunar_dqn.evaluate is policy.evaluate and lunar_dqn.load is policy.load
+    assert train_mod is lunar_dqn.train  # `from lunar_dqn import train` is the function, as before
+    assert lunar_dqn.make_config is config.make_config and lunar_dqn.LunarDQNError is errors.LunarDQNError
+    for name in lunar_dqn.__all__:
+        assert getattr(lunar_dqn, name) is not None
+        assert name in dir(lunar_dqn)
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        lunar_dqn.nope  # noqa: B018
+
+
+def test_reproduce_names_the_paper_specs_without_expanding_them():
+    from lunar_dqn.experiments.cli import _paper_names
+    from lunar_dqn.experiments.specs import load_spec, shipped_names
+
+    assert _paper_names() == [n for n in shipped_names() if load_spec(n).paper]
