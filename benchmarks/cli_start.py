@@ -22,12 +22,7 @@ from pathlib import Path
 
 from _report import ROOT, command_line, publish
 
-COMMANDS = {  # label -> arguments of lunar-dqn
-    "--help": ["--help"],
-    "--version": ["--version"],
-    "config show": ["config", "show"],
-    "refusal: train --gamma 2": ["train", "--gamma", "2"],
-}
+COMMANDS = (["--help"], ["--version"], ["config", "show"], ["train", "--gamma", "2"])  # the last: a refusal
 
 
 def cpu_name() -> str:
@@ -60,9 +55,9 @@ def main() -> None:
     base_commit = subprocess.run(["git", "-C", str(args.base), "rev-parse", "--short=10", "HEAD"],
                                  capture_output=True, text=True).stdout.strip() or str(args.base)
     rows = []
-    for label, cli_args in COMMANDS.items():
+    for cli_args in COMMANDS:
         times: dict[str, list[float]] = {name: [] for name in checkouts}
-        for name, src in checkouts.items():  # one untimed warm-up each: the file cache
+        for src in checkouts.values():  # one untimed warm-up each: the file cache
             time_once(src, cli_args)
         for _ in range(args.repeats):
             for name, src in checkouts.items():
