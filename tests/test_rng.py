@@ -42,3 +42,26 @@ def test_training_evaluation_validation_and_test_seeds_are_disjoint():
     assert training.max() < rng.TRAIN_SEED_LIMIT <= evaluation.min()
     assert eval_seeds(1)[0] + 2**27 <= validation_seeds(1)[0]
     assert validation_seeds(1)[0] + 2**27 <= test_seeds(1, 1, 0)[0, 0]
+
+
+def test_training_episode_seeds_stay_below_the_limit_by_construction(monkeypatch):
+    # The bound is arithmetic, not sampled: a training episode's seed is the agent's 64 random bits
+    # for that episode reduced modulo TRAIN_SEED_LIMIT, so it lies in [0, TRAIN_SEED_LIMIT) whatever
+    # the bits are. Check that identity on real draws, then feed the reduction the bits that give
+    # its largest results (every residue's top: L - 1, 2**64 - 1, k*L - 1) and the smallest.
+    from lunar_dqn import envs
+
+    limit = rng.TRAIN_SEED_LIMIT
+    assert limit & (limit - 1) == 0 and limit <= rng.EVAL_SEED_BASE < rng.TEST_SEED_BASE  # a power of 2
+    for agent in (0, 1, 2**31, 2**62):
+        episodes = np.arange(0, 5000, 37)
+        drawn = np.array([envs.train_episode_seed(agent, int(e)) for e in episodes])
+        assert np.array_equal(drawn, (rng.bits(agent, rng.EPISODE_SEED, episodes) % np.uint64(limit)).astype(np.int64))
+    extremes = np.array([0, 1, limit - 1, limit, limit + 1, 2 * limit - 1, 2**63 - 1, 2**63, 2**64 - 1],
+                        dtype=np.uint64)
+    for bits in extremes:
+        monkeypatch.setattr(rng, "bits", lambda *args, _b=bits: np.asarray(_b, dtype=np.uint64))
+        seed = envs.train_episode_seed(0, 0)
+        assert 0 <= seed < limit, f"bits {int(bits)} give seed {seed}"
+    monkeypatch.setattr(rng, "bits", lambda *args: np.asarray(2**64 - 1, dtype=np.uint64))
+    assert envs.train_episode_seed(0, 0) == limit - 1  # the bound is reached, not just respected
