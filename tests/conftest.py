@@ -61,16 +61,41 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo) -> objec
 
 
 def sigint_at(report: int):
-    """A ``progress`` callback that sends this process a real SIGINT at its ``report``-th call
-    (mid-training: the loop then checkpoints and returns interrupted)."""
+    """A ``progress`` callback that sends this process a real SIGINT at its ``report``-th call of
+    the training phase (the loop then checkpoints and returns interrupted). Only training-phase
+    calls count: they come from inside the loop, where the loop's own SIGINT handler is installed;
+    calls of the final test come after the handlers are restored, where a SIGINT would abort
+    pytest. A run that ends before the ``report``-th call is simply not interrupted (and the test
+    says so). Where the cut must be at a known step, use :func:`stop_at_evaluation`."""
     import os
     import signal
 
     calls = []
 
     def progress(_progress) -> None:
+        if _progress.phase != "train":
+            return
         calls.append(_progress)
         if len(calls) == report:
             os.kill(os.getpid(), signal.SIGINT)
 
     return progress
+
+
+def stop_at_evaluation(n: int, sig: int | None = None):
+    """An ``on_evaluation`` hook (see :func:`lunar_dqn.train`) that sends this process ``sig``
+    (default SIGINT) at the run's ``n``-th periodic evaluation: a cut at a known env step
+    (``n * eval_every``), usually mid-episode. The hook runs inside the training loop, where
+    SIGINT/SIGTERM reach the loop's own handler (the run finishes that tick, checkpoints and
+    returns interrupted) and SIGKILL kills the process there."""
+    import os
+    import signal
+
+    calls: list[int] = []
+
+    def on_evaluation(agents, env_steps, means) -> None:
+        calls.append(int(env_steps[0]))
+        if len(calls) == n:
+            os.kill(os.getpid(), signal.SIGINT if sig is None else sig)
+
+    return on_evaluation

@@ -49,6 +49,27 @@ def _cli(*args: str) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+def _wait_for(ready, proc: subprocess.Popen, what: str, timeout: float = 120) -> None:
+    """Poll until ``ready()``; fail at once, with the child's stderr, if the child ends first or
+    the deadline passes (never return silently)."""
+    deadline = time.monotonic() + timeout
+    while not ready():
+        if proc.poll() is not None:
+            pytest.fail(f"the child ended (exit {proc.returncode}) before {what}: {proc.communicate()[1][-2000:]}")
+        if time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"no {what} within {timeout:.0f} s: {proc.communicate()[1][-2000:]}")
+        time.sleep(0.05)
+
+
+def _one_error_line(err: str) -> str:
+    """The message of a one-line refusal: exactly one ``error:`` line and no traceback (other lines,
+    e.g. a library's warning, may come beside it)."""
+    lines = [line for line in err.splitlines() if "error:" in line]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
 def _rows(run: Path) -> list[list[str]]:
     with (run / rundir.EPISODES).open() as handle:
         return [r[:-1] for r in list(csv.reader(handle))[1:]]
@@ -61,16 +82,14 @@ def test_a_full_disk_gives_one_line_and_the_run_resumes_once_space_is_back(tiny,
     disk = tmpfs("disk", "size=4m")
     run = disk / "run"
     proc = _cli("train", "--config", str(tmp_path / "c.yaml"), "--out", str(run))
-    deadline = time.monotonic() + 120
-    while not (run / rundir.CHECKPOINT).exists() and time.monotonic() < deadline:
-        time.sleep(0.05)
+    _wait_for((run / rundir.CHECKPOINT).exists, proc, "checkpoint")
     filler = disk / "filler"
     subprocess.run(["dd", "if=/dev/zero", f"of={filler}", "bs=64k"], capture_output=True)  # until ENOSPC
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and "No space left" in lines[0] and "resume" in lines[0], err
-    assert "Traceback" not in err + out
+    line = _one_error_line(err)
+    assert "No space left" in line and "resume" in line, err
+    assert "Traceback" not in out
     load_checkpoint(run / rundir.CHECKPOINT)  # the last checkpoint is intact
     filler.unlink()
     done = _cli("resume", str(run))
@@ -83,33 +102,46 @@ def test_a_read_only_output_folder_is_refused_in_one_line(tmpfs):
     folder = tmpfs("ro", "ro,size=1m")
     proc = _cli("train", "--out", str(folder / "run"), "--set", "env_steps=100")
     out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 2 and len(err.strip().splitlines()) == 1 and "cannot write" in err, err
-    assert "Traceback" not in err + out
+    assert proc.returncode == 2 and "cannot write" in _one_error_line(err), err
+    assert "Traceback" not in out
 
 
 WRITER = """
-import sys, torch
+import os, sys, torch
 from pathlib import Path
 from lunar_dqn.checkpoint import save_checkpoint
+real_fsync = os.fsync
+def fsync(fd):  # say so once the temporary file holds the data, before it is synced and renamed
+    print("writing", flush=True)
+    real_fsync(fd)
+os.fsync = fsync
 path = Path(sys.argv[1])
 i = 0
 while True:
     save_checkpoint(path, {"x": torch.full((2_000_000,), float(i))}, {"i": i})
-    print(i, flush=True)
     i += 1
 """
 
 
 def test_sigkill_during_a_checkpoint_write_leaves_the_previous_one_loadable(tmp_path):
+    # The writer says when each 8 MB write is in its temporary file, not yet synced or renamed; the
+    # kill follows that line at once, and the temporary file left beside the checkpoint proves
+    # that it landed mid-write.
     path = tmp_path / "checkpoint" / "state.safetensors"
-    for delay in (0.9, 1.3, 1.7):
+    mid_write = 0
+    for attempt in range(3):
+        for leftover in path.parent.glob(f".{path.name}.*.tmp") if path.parent.exists() else []:
+            leftover.unlink()
         proc = subprocess.Popen([sys.executable, "-c", WRITER, str(path)], stdout=subprocess.PIPE, text=True)
-        assert proc.stdout.readline()  # one complete checkpoint exists
-        time.sleep(delay)  # each write takes tens of ms: the kill lands mid-write most of the time
+        for _ in range(2 + attempt):  # checkpoint 0 (1, ...) is complete once the next write is under way
+            assert proc.stdout.readline().startswith("writing"), "the writer died"
         proc.kill()
         proc.wait()
+        mid_write += bool(list(path.parent.glob(f".{path.name}.*.tmp")))
         tensors, state = load_checkpoint(path)
         assert float(tensors["x"][0]) == state["i"] and float(tensors["x"][-1]) == state["i"]
+        assert state["i"] >= attempt  # the previous checkpoint, whole
+    assert mid_write >= 1, "no kill landed mid-write (no temporary file left): the test proved nothing"
 
 
 def _interrupted_run(config, run: Path) -> Path:
@@ -215,24 +247,26 @@ def _writers(tiny):
 
 
 @pytest.mark.parametrize("name", [rundir.TEST, rundir.MODEL, rundir.CHECKPOINT, rundir.CONFIG])
-def test_a_write_that_fails_midway_leaves_the_old_file_whole_and_no_partial_file(tiny, tmp_path, monkeypatch,
-                                                                                name):
-    path = tmp_path / "run" / name
+def test_a_write_that_fails_midway_leaves_the_old_file_whole_and_no_partial_file(tiny, tmpfs, name):
+    disk = tmpfs("disk", "size=1m")  # a real full disk: the write's temporary file gets no data page
+    path = disk / "run" / name
     write = _writers(tiny)[name]
     write(path, 1)
     old = path.read_bytes()
-    real = os.fdopen
-    monkeypatch.setattr(os, "fdopen", lambda fd, *a, **k: _HalfWriter(real(fd, *a, **k)))
+    filler = disk / "filler"
+    subprocess.run(["dd", "if=/dev/zero", f"of={filler}", "bs=4k"], capture_output=True)  # until ENOSPC
     with pytest.raises(OSError, match="No space"):
         write(path, 2)
-    monkeypatch.undo()
     assert path.read_bytes() == old
     assert sorted(p.name for p in path.parent.iterdir()) == [path.name]  # no temporary file left beside it
+    filler.unlink()
     write(path, 2)
     assert path.read_bytes() != old  # the same writer does replace the file when the disk lets it
 
 
 def test_a_run_whose_final_write_fails_leaves_no_partial_test_json(tiny, tmp_path, monkeypatch):
+    # simulated, not real (the real full disk is the test above): test.json's write alone fails,
+    # after the model file was written, as a disk that fills at that moment would make it
     real = rundir.write_atomic
 
     def failing(path, data):  # the model file writes, then test.json's write fails midway

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from conftest import TINY
+from conftest import TINY, stop_at_evaluation
 
 import lunar_dqn
 from lunar_dqn import rundir
@@ -77,20 +77,6 @@ def _best(evaluations: list[tuple[int, float]]) -> tuple[int, int]:
     return i, evaluations[i][0]
 
 
-def stop_at_evaluation(n: int, sig: int = signal.SIGINT):
-    """An ``on_evaluation`` hook that sends this process ``sig`` at the run's ``n``-th periodic
-    evaluation. It runs inside the training loop, where SIGINT/SIGTERM are the loop's own
-    handlers (so the run stops after that tick and checkpoints) and SIGKILL kills it there."""
-    calls: list[int] = []
-
-    def on_evaluation(agents: np.ndarray, env_steps: np.ndarray, means: np.ndarray) -> None:
-        calls.append(int(env_steps[0]))
-        if len(calls) == n:
-            os.kill(os.getpid(), sig)
-
-    return on_evaluation
-
-
 def test_ctrl_c_right_after_the_best_evaluation_resumes_to_the_same_tested_weights(reference: Path, tmp_path: Path):
     evaluations = _evaluations(reference)
     agent = next(k for k in (0, 1) if _best(evaluations[k])[0] < len(evaluations[k]) - 1)
@@ -115,7 +101,7 @@ import sys
 import lunar_dqn
 from lunar_dqn.config import make_configs
 sys.path.insert(0, sys.argv[4])
-from test_resume_cuts import stop_at_evaluation
+from conftest import stop_at_evaluation
 import signal
 lunar_dqn.train(make_configs(None, sys.argv[1]), sys.argv[2], on_evaluation=stop_at_evaluation(int(sys.argv[3]),
                 signal.SIGKILL))

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from conftest import sigint_at
+from conftest import stop_at_evaluation
 
 import lunar_dqn
 from lunar_dqn import rundir, runtime
@@ -125,20 +125,45 @@ def test_compiled_training_builds_its_graph_once_and_never_again(tiny: Config, t
     assert 0 < result.compile_s < result.wall_s
 
 
-def test_compiled_training_is_deterministic_and_resumes_exactly(tiny: Config, tmp_path: Path):
+def test_compiled_training_is_deterministic_and_resumes_exactly(tiny: Config, tmp_path: Path, monkeypatch,
+                                                               capsys):
     config = tiny.replace(compile="on")
     full = lunar_dqn.train(config, tmp_path / "full", seeds=2, workers=1)
     again = lunar_dqn.train(config, tmp_path / "again", seeds=2, workers=1)
     assert [t["rewards"] for t in full.tests] == [t["rewards"] for t in again.tests]
     assert torch.equal(lunar_dqn.load(tmp_path / "full").theta, lunar_dqn.load(tmp_path / "again").theta)
-    cut = lunar_dqn.train(config, tmp_path / "cut", seeds=2, workers=1, progress=sigint_at(3))
-    assert cut.interrupted and 0 < cut.env_steps[0] < config.env_steps
+    cut = lunar_dqn.train(config, tmp_path / "cut", seeds=2, workers=1, on_evaluation=stop_at_evaluation(1))
+    assert cut.interrupted and cut.env_steps == [config.eval_every] * 2
     assert load_checkpoint(tmp_path / "cut" / rundir.CHECKPOINT)[1]["compiled"] is True
+    # resumed where this config resolves to eager (compile: auto on a machine without a compiler):
+    # the checkpoint's compiled step cannot be rebuilt there, so resume refuses in one line
+    with monkeypatch.context() as m:
+        m.setattr(runtime, "resolve_compile", lambda configs, device: (False, "compile auto: running eager"))
+        m.setattr(runtime, "compile_works", lambda device="cpu": "torch.compile needs a C++ compiler (test)")
+        from lunar_dqn.cli import main
+
+        assert main(["resume", str(tmp_path / "cut"), "--no-progress"]) == 2
+        err = capsys.readouterr().err
+        assert "was trained with a compiled gradient step, but torch.compile needs a C++ compiler (test)" in err
+        assert "Traceback" not in err and err.count("error:") == 1
     lunar_dqn.resume(tmp_path / "cut")
     assert torch.equal(lunar_dqn.load(tmp_path / "cut").theta, lunar_dqn.load(tmp_path / "full").theta)
     cut_rows = (tmp_path / "cut" / rundir.EPISODES).read_text().splitlines()
     full_rows = (tmp_path / "full" / rundir.EPISODES).read_text().splitlines()
     assert [r.rsplit(",", 1)[0] for r in cut_rows] == [r.rsplit(",", 1)[0] for r in full_rows]  # wall time aside
+
+
+def test_an_eager_checkpoint_resumes_eager_where_the_config_would_compile(tiny: Config, tmp_path: Path, monkeypatch):
+    config = tiny.replace(compile="off", env_steps=1500)
+    lunar_dqn.train(config, tmp_path / "full", seeds=2, workers=1)
+    lunar_dqn.train(config, tmp_path / "cut", seeds=2, workers=1, on_evaluation=stop_at_evaluation(1))
+    steps_with = []
+    real = runtime.step_function
+    monkeypatch.setattr(runtime, "resolve_compile", lambda configs, device: (True, ""))  # e.g. compile: auto here
+    monkeypatch.setattr(runtime, "step_function", lambda compiled: steps_with.append(compiled) or real(compiled))
+    lunar_dqn.resume(tmp_path / "cut")
+    assert steps_with[-1] is False  # it steps the way the checkpoint was trained: eager
+    assert torch.equal(lunar_dqn.load(tmp_path / "cut").theta, lunar_dqn.load(tmp_path / "full").theta)
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA GPU here (the compiled CUDA path runs where one is)")

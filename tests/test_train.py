@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from conftest import sigint_at
 
 import lunar_dqn
 from lunar_dqn import rundir
@@ -74,47 +73,6 @@ def test_an_agent_without_target_network_is_the_same_beside_one_with(tiny: Confi
     assert torch.equal(lunar_dqn.load(tmp_path / "mixed", agent=0).theta, lunar_dqn.load(tmp_path / "alone").theta)
 
 
-def test_ctrl_c_then_resume_equals_an_uninterrupted_run(tiny: Config, tmp_path: Path):
-    lunar_dqn.train(tiny, tmp_path / "full", seeds=2, workers=1)
-    first = lunar_dqn.train(tiny, tmp_path / "cut", seeds=2, workers=1, progress=sigint_at(2))
-    assert first.interrupted and 0 < first.env_steps[0] < tiny.env_steps
-    assert not (tmp_path / "cut" / rundir.TEST).exists()
-    lunar_dqn.resume(tmp_path / "cut")
-    assert rows(tmp_path / "cut") == rows(tmp_path / "full")
-    full = json.loads((tmp_path / "full" / rundir.TEST).read_text())["agents"]
-    cut = json.loads((tmp_path / "cut" / rundir.TEST).read_text())["agents"]
-    assert [a["rewards"] for a in full] == [a["rewards"] for a in cut]
-
-
-def test_sigkill_then_resume_equals_an_uninterrupted_run(tiny: Config, tmp_path: Path):
-    config = tiny.replace(env_steps=6000, checkpoint_every=3)
-    lunar_dqn.train(config, tmp_path / "full")
-    (tmp_path / "c.yaml").write_text(json.dumps(config.to_dict()))
-    run = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "lunar_dqn.cli", "train", "--config", str(tmp_path / "c.yaml"), "--out", str(run),
-           "--no-progress"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    checkpoint = run / rundir.CHECKPOINT
-    deadline = time.monotonic() + 120
-    while not checkpoint.exists() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    first = checkpoint.stat().st_mtime_ns
-    while checkpoint.stat().st_mtime_ns == first and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.02)  # wait for a second checkpoint, then kill between checkpoints
-    time.sleep(0.3)
-    busy = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "resume", str(run), "--no-progress"],
-                          capture_output=True, text=True)
-    assert busy.returncode == 2 and f"in use by process {proc.pid}" in busy.stderr, busy.stderr
-    proc.kill()
-    proc.wait()
-    assert not (run / rundir.TEST).exists(), "the run finished before it could be killed"
-    done = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "resume", str(run), "--no-progress"],
-                          capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr  # the dead process's lock was taken over
-    assert rows(run) == rows(tmp_path / "full")
-    assert torch.equal(lunar_dqn.load(run).theta, lunar_dqn.load(tmp_path / "full").theta)
-
-
 def test_sigterm_checkpoints_exits_130_and_resume_equals_an_uninterrupted_run(tiny: Config, tmp_path: Path):
     config = tiny.replace(env_steps=6000, checkpoint_every=0)  # no periodic checkpoint: SIGTERM must write one
     lunar_dqn.train(config, tmp_path / "full")
@@ -127,6 +85,10 @@ def test_sigterm_checkpoints_exits_130_and_resume_equals_an_uninterrupted_run(ti
     while time.monotonic() < deadline and proc.poll() is None and \
             len(rows(run) if (run / rundir.EPISODES).exists() else []) < 3:
         time.sleep(0.05)  # training is under way (the handler is in place once episodes are logged)
+    if proc.poll() is not None or time.monotonic() >= deadline:
+        proc.kill()
+        pytest.fail(f"the run {'ended' if proc.poll() is not None else 'logged no 3 episodes in 120 s'} before "
+                    f"SIGTERM could be sent: {proc.communicate()[1][-2000:]}")
     assert not (run / rundir.CHECKPOINT).exists()
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=120)
@@ -191,26 +153,26 @@ def test_the_papers_no_replay_variant_learns_from_the_last_32_transitions(tiny: 
     config = tiny.replace(memory_size=32, batch_size=32, learning_starts=64, env_steps=600, train_every=1,
                           gradient_steps=1)
     lunar_dqn.train(config, tmp_path / "noreplay")
-    losses = [r[6] for r in rows(tmp_path / "noreplay")]
-    assert any(loss != "" for loss in losses)
+    from lunar_dqn.checkpoint import load_checkpoint
+
+    tensors, state = load_checkpoint(tmp_path / "noreplay" / rundir.CHECKPOINT)
+    assert state["env_steps"] == [600]
+    assert state["learner"]["adam_steps"] == [600 - 64 + 1]  # one gradient step per env step from step 64
+    assert state["memory"]["count"] == [32]  # the memory never held more than the last 32 transitions
+    for row in rows(tmp_path / "noreplay"):  # episode, env_steps at its end, reward, length, epsilon, loss
+        started_learning = int(row[2]) >= 64
+        assert (row[6] != "") == started_learning, row
+        if started_learning:
+            assert np.isfinite(float(row[6])) and float(row[6]) >= 0
 
 
-def test_keep_best_tests_and_saves_the_weights_of_the_best_evaluation(tiny: Config, tmp_path: Path):
-    from lunar_dqn.evaluate import Evaluator, eval_seeds
+def test_keep_best_off_tests_and_saves_the_last_weights(tiny: Config, tmp_path: Path):
+    # keep_best on (each agent's own best evaluation) is tests/test_resume_cuts.py's
+    from lunar_dqn.checkpoint import load_checkpoint
 
-    config = tiny.replace(env_steps=3000, eval_every=500, eval_episodes=3)
-    lunar_dqn.train(config, tmp_path / "run", seeds=2, workers=1)
-    evaluations = list(csv.DictReader((tmp_path / "run" / rundir.EVALUATIONS).open()))
-    policy = lunar_dqn.load(tmp_path / "run")
-    evaluator = Evaluator(config.env_id, config.env_kwargs, 2, 3)
-    rewards, _ = evaluator.run(policy.batched_q, eval_seeds(3))
-    test = json.loads((tmp_path / "run" / rundir.TEST).read_text())
-    means = {k: [float(r["mean_reward"]) for r in evaluations if r["agent"] == str(k)] for k in range(2)}
-    assert any(max(m) > m[-1] for m in means.values()), "the best evaluation must not be the last, for this test"
-    for k in range(2):
-        best = max(means[k])
-        assert rewards[k].mean() == pytest.approx(best, abs=1e-3)  # the saved weights are the best evaluated
-        assert test["agents"][k]["tested_weights"].startswith("best periodic evaluation")
-    last = lunar_dqn.train(config.replace(keep_best=False), tmp_path / "last")
-    assert json.loads((tmp_path / "last" / rundir.TEST).read_text())["agents"][0]["tested_weights"] == "last"
+    last = lunar_dqn.train(tiny.replace(keep_best=False), tmp_path / "last")
+    agent = json.loads((tmp_path / "last" / rundir.TEST).read_text())["agents"][0]
+    assert agent["tested_weights"] == "last" and agent["tested_env_step"] == tiny.env_steps
     assert last.tests[0] is not None
+    final = load_checkpoint(tmp_path / "last" / rundir.CHECKPOINT)[0]["theta"]
+    assert torch.equal(lunar_dqn.load(tmp_path / "last").theta, final)
