@@ -110,8 +110,12 @@ def _start_split_run(config: Config, tmp_path: Path, name: str) -> tuple[subproc
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
     log = run / parallel.WORKERS / "1" / rundir.EPISODES
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None and \
-            len(log.read_text().splitlines() if log.exists() else []) < 4:
+    while len(log.read_text().splitlines() if log.exists() else []) < 4:
+        ended = proc.poll() is not None
+        if ended or time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"worker 1 logged no 3 episodes ({'the run ended first' if ended else 'in 120 s'}): "
+                        f"{proc.communicate()[1][-2000:]}")
         time.sleep(0.05)
     return proc, run
 
