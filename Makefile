@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 TORCH := torch==2.13.0
 ARGS ?=
 
-.PHONY: install train test lint clean
+.PHONY: install train test lint mutants clean
 
 $(BIN)/lunar-dqn: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,6 +26,10 @@ test: install
 
 lint: install
 	$(BIN)/ruff check src tests benchmarks tools
+
+# named mutations of the core against the tests that should catch them; lists survivors (not CI)
+mutants: install
+	$(BIN)/python tools/mutants.py $(ARGS)
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info

@@ -1,0 +1,163 @@
+"""Named mutations of the core, each run against the tests that should catch it; lists survivors.
+
+Each mutation is (name, file, old text, new text, test files): the old text must occur exactly
+once in the file (a mutation whose text is gone, e.g. after a rewrite, is reported as STALE, to be
+updated, never silently skipped). The tool copies ``src/`` and ``tests/`` to a temporary folder,
+applies one mutation there, runs its tests with that copy first on the path, and restores the
+file before the next, so the working tree is never touched. A mutation is KILLED when its tests
+fail, SURVIVED when they pass (a gap in the suite: write the test that catches it).
+Not part of CI: run it by hand after changing the core or its tests (``make mutants``).
+
+    python tools/mutants.py                  # every mutation
+    python tools/mutants.py --list           # their names
+    python tools/mutants.py keep_best epsilon_floor   # names (or name prefixes) to run
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@dataclass(frozen=True)
+class Mutation:
+    name: str
+    file: str              # relative to src/lunar_dqn
+    old: str               # exact text, once in the file
+    new: str
+    tests: tuple[str, ...]  # test files (relative to tests/) that should fail
+    select: str = ""       # optional pytest -k expression, to run only the tests that should catch it
+
+
+MUTATIONS = (
+    # learner.py: TD targets, losses, clipping, Adam, divergence
+    Mutation("td_no_discount", "learner.py", "return reward + discount * (1.0 - done) * value",
+             "return reward + (1.0 - done) * value", ("test_learner.py",)),
+    Mutation("td_done_ignored", "learner.py", "return reward + discount * (1.0 - done) * value",
+             "return reward + discount * value", ("test_learner.py",)),
+    Mutation("double_dqn_picks_target_argmax", "learner.py", "best = next_q_online.argmax(dim=2, keepdim=True)",
+             "best = next_q_target.argmax(dim=2, keepdim=True)", ("test_learner.py",)),
+    Mutation("nstep_bootstrap_gamma_not_powered", "learner.py",
+             "discount = gamma if horizon is None else gamma ** horizon", "discount = gamma",
+             ("test_learner.py", "test_nstep.py")),
+    Mutation("huber_slope_unclipped", "learner.py", "return per.mean(dim=1), error.clamp(-1.0, 1.0) / batch",
+             "return per.mean(dim=1), error / batch", ("test_learner.py",)),
+    Mutation("mse_slope_halved", "learner.py", "return error.square().mean(dim=1), error * (2.0 / batch)",
+             "return error.square().mean(dim=1), error * (1.0 / batch)", ("test_learner.py",)),
+    Mutation("no_gradient_clip", "learner.py",
+             "clip = torch.where(max_norm > 0, (max_norm / (norm + 1e-6)).clamp(max=1.0), 1.0)",
+             "clip = torch.ones_like(norm)", ("test_learner.py",)),
+    Mutation("loss_limit_ignored", "learner.py",
+             "finite = torch.isfinite(loss) & torch.isfinite(norm) & (loss <= hyper[\"loss_limit\"])",
+             "finite = torch.isfinite(loss) & torch.isfinite(norm)", ("test_learner.py",)),
+    Mutation("diverged_agents_step_again", "learner.py", "asked = mask & ~state[\"diverged\"]", "asked = mask",
+             ("test_learner.py",)),
+    Mutation("done_truncation_always_terminal", "learner.py",
+             "stop = terminated | (truncated & (truncation == \"terminal\"))", "stop = terminated | truncated",
+             ("test_learner.py",)),
+    # exploration.py: the three ε schedules
+    Mutation("epsilon_floor_dropped", "exploration.py",
+             "return np.maximum(self.min, self.start * self.decay ** episodes)",
+             "return self.start * self.decay ** episodes", ("test_exploration.py",)),
+    Mutation("per_step_decays_per_episode", "exploration.py",
+             "return np.maximum(self.min, self.start * self.decay ** steps)",
+             "return np.maximum(self.min, self.start * self.decay ** episodes)", ("test_exploration.py",)),
+    Mutation("linear_never_floors", "exploration.py",
+             "return self.start + (self.min - self.start) * np.minimum(progress, 1.0)",
+             "return self.start + (self.min - self.start) * progress", ("test_exploration.py",)),
+    # memory.py: the ring buffer and its sampling
+    Mutation("ring_does_not_wrap", "memory.py", "self.pos[agents] = (self.pos[agents] + 1) % self.capacity",
+             "self.pos[agents] = np.minimum(self.pos[agents] + 1, self.capacity - 1)", ("test_networks_memory.py",)),
+    Mutation("count_not_capped", "memory.py",
+             "self.count[agents] = np.minimum(self.count[agents] + 1, self.capacity)",
+             "self.count[agents] = self.count[agents] + 1", ("test_networks_memory.py",)),
+    # rng.py and envs.py: counter-based streams, the training seed range
+    Mutation("streams_share_numbers", "rng.py", "x = _mix(s * _GOLDEN + np.uint64(stream))",
+             "x = _mix(s * _GOLDEN)", ("test_rng.py",)),
+    Mutation("train_seeds_past_the_limit", "envs.py", "rng.integers(rng.TRAIN_SEED_LIMIT, agent_seed",
+             "rng.integers(rng.TRAIN_SEED_LIMIT + 64, agent_seed", ("test_rng.py",)),
+    # train.py and rundir.py: the resume paths
+    Mutation("resume_forgets_best_theta", "train.py", "self.best_theta.copy_(tensors[\"best_theta\"])", "pass",
+             ("test_resume_cuts.py",), "ctrl_c"),
+    Mutation("resume_keeps_csv_rows_past_the_checkpoint", "rundir.py", "handle.truncate(rewind_to)", "pass",
+             ("test_resume_cuts.py",), "sigkill"),
+    Mutation("keep_best_against_the_population", "train.py", "if mean > self.best_mean[k]:",
+             "if mean > self.best_mean.max():", ("test_resume_cuts.py",), "keep_best"),
+    Mutation("resume_ignores_how_the_checkpoint_stepped", "train.py",
+             "if state.get(\"compiled\", False) != self.compiled:", "if False:",
+             ("test_runtime.py",), "resumes"),
+    Mutation("resume_forgets_the_episode_in_flight", "train.py",
+             "self.envs.start(k, int(self.episodes[k]), state[\"actions\"][k])",
+             "self.envs.start(k, int(self.episodes[k]))", ("test_resume_cuts.py",), "ctrl_c"),
+    Mutation("write_not_atomic", "rundir.py", "os.replace(tmp, path)",
+             "os.replace(tmp, path) if False else None; path.write_bytes(data); Path(tmp).unlink()",
+             ("test_faults.py",), "midway"),
+)
+
+
+def run(mutation: Mutation, work: Path, timeout: float) -> tuple[str, float]:
+    """Apply ``mutation`` in the copy ``work``, run its tests, restore; (verdict, seconds)."""
+    path = work / "src" / "lunar_dqn" / mutation.file
+    original = path.read_text()
+    if original.count(mutation.old) != 1:
+        return f"STALE (its text occurs {original.count(mutation.old)} times in {mutation.file})", 0.0
+    path.write_text(original.replace(mutation.old, mutation.new))
+    began = time.monotonic()
+    try:
+        cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
+               *[str(work / "tests" / t) for t in mutation.tests]]
+        if mutation.select:
+            cmd += ["-k", mutation.select]
+        env = {**os.environ, "PYTHONPATH": str(work / "src"), "OMP_NUM_THREADS": "1"}
+        try:
+            done = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True, timeout=timeout)
+            verdict = "SURVIVED" if done.returncode == 0 else (
+                "KILLED" if done.returncode == 1 else f"ERROR (pytest exit {done.returncode})")
+        except subprocess.TimeoutExpired:
+            verdict = "KILLED (timeout)"
+    finally:
+        path.write_text(original)
+    return verdict, time.monotonic() - began
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("names", nargs="*", help="mutations to run (names or prefixes; default: all)")
+    parser.add_argument("--list", action="store_true", help="list the mutations and exit")
+    parser.add_argument("--timeout", type=float, default=900, help="seconds per mutation (default 900)")
+    args = parser.parse_args()
+    chosen = [m for m in MUTATIONS if not args.names or any(m.name.startswith(n) for n in args.names)]
+    if args.list:
+        for m in MUTATIONS:
+            print(f"{m.name:44s} {m.file:14s} {' '.join(m.tests)}" + (f" -k {m.select}" if m.select else ""))
+        return 0
+    if not chosen:
+        print(f"mutants: no mutation named {' '.join(args.names)} (see --list)", file=sys.stderr)
+        return 2
+    survivors = []
+    with tempfile.TemporaryDirectory(prefix="lunar-dqn-mutants-") as tmp:
+        work = Path(tmp)
+        for part in ("src", "tests", "pyproject.toml"):
+            copy = shutil.copytree if (ROOT / part).is_dir() else shutil.copy2
+            copy(ROOT / part, work / part)
+        for m in chosen:
+            verdict, seconds = run(m, work, args.timeout)
+            print(f"{verdict:10s} {m.name:44s} ({seconds:.0f} s: {' '.join(m.tests)})", flush=True)
+            if not verdict.startswith("KILLED"):
+                survivors.append(f"{m.name}: {verdict}")
+    print(f"{len(chosen) - len(survivors)} of {len(chosen)} mutations killed"
+          + (f"; not killed: {', '.join(survivors)}" if survivors else ""))
+    return 1 if survivors else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
