@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import json
+import os
 import re
 import sys
 from collections.abc import Sequence
@@ -223,7 +224,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     out = args.out or default_run_dir(args.preset or ("custom" if args.config else "default"))
     with TrainingProgress(not args.no_progress) as show:
         result = train(configs if len(configs) > 1 else configs[0], out, seeds=args.seeds, progress=show,
-                       workers=args.workers)
+                       workers=(os.cpu_count() or 1) if args.workers is None else args.workers)  # all cores
     return _report(result)
 
 

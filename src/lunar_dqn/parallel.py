@@ -45,6 +45,32 @@ DEAD_GRACE_S = 2.0   # seconds a dead worker's last message may still take to ar
 RESEND_S = 1.0       # seconds between passing a stop signal on again (a worker may still be starting)
 
 
+# the exit code of a worker whose start re-ran the calling script's lunar_dqn.train (no
+# ``if __name__ == "__main__":`` guard): the worker stops there, and the parent says why
+REIMPORTED_EXIT = 3
+NO_GUARD = ("the script that called lunar_dqn.train ran again in each worker process, which re-imports it; "
+            "put the call under `if __name__ == \"__main__\":`, or leave out workers= to train in this process")
+
+
+def stop_if_reimported() -> None:
+    """In a worker process that is still re-importing the caller's script (multiprocessing's
+    spawn start), exit with :data:`REIMPORTED_EXIT` instead of training a second run."""
+    if getattr(mp.current_process(), "_inheriting", False):
+        raise SystemExit(REIMPORTED_EXIT)
+
+
+def check_spawnable() -> None:
+    """Refuse, before anything is written, to start workers that could not re-import the caller's
+    main module: a script read from standard input (``python - < file``) has no file to re-read."""
+    import sys
+
+    main_file = getattr(sys.modules.get("__main__"), "__file__", None)
+    if main_file is not None and not Path(main_file).exists():
+        raise ConfigError(f"worker processes cannot start from a script read from {main_file} (each re-reads the "
+                          "script from its file); save it to a file and run that, or leave out workers= "
+                          "(or pass workers=1) to train in this process")
+
+
 def resolve_workers(workers: int | None, agents: int) -> int:
     """Worker processes for ``agents`` agents: ``workers`` (default: all cores), never more than agents."""
     if workers is not None and workers < 1:
@@ -75,17 +101,36 @@ def train_sharded(configs: list[Config], run_dir: Path, workers: int, progress: 
     from lunar_dqn.envs import probe_env
 
     first = configs[0]
+    check_spawnable()
     probe_env(first.env_id, first.env_kwargs)  # validate before anything is written
     resolve_device(first.device, first.hidden_sizes, len(configs))
+    existed = run_dir.exists()
     rundir.prepare_new(run_dir)
     lock = rundir.RunLock(run_dir)
+    bounds = shards(len(configs), workers)
     try:
         rundir.save_configs(run_dir, configs)
-        bounds = shards(len(configs), workers)
         rundir.write_json(run_dir / SHARDS, {"shards": [list(b) for b in bounds]})
         return _run(configs, run_dir, bounds, progress)
+    except LunarDQNError:
+        if not any((_shard_dir(run_dir, w) / rundir.CHECKPOINT).exists() for w in range(len(bounds))):
+            _remove_unstarted(run_dir, existed)  # nothing to resume: leave the directory as it was
+        raise
     finally:
         lock.release()
+
+
+def _remove_unstarted(run_dir: Path, keep_dir: bool) -> None:
+    """Remove what :func:`train_sharded` wrote before any worker checkpointed (config.yaml,
+    workers/, the lock): a failed start leaves nothing to resume, and the same --out works again."""
+    shutil.rmtree(run_dir / WORKERS, ignore_errors=True)
+    for name in (rundir.CONFIG, rundir.LOCK):
+        (run_dir / name).unlink(missing_ok=True)
+    if not keep_dir:
+        try:
+            run_dir.rmdir()
+        except OSError:  # something else appeared in it: leave it
+            pass
 
 
 def resume_sharded(run_dir: Path, progress: ProgressFn | None) -> TrainResult:
@@ -197,7 +242,7 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
                 results[w] = payload
             elif kind in ("error", "crash"):
                 results[w] = {"interrupted": True, "failed": True}
-                failures.append(payload if kind == "error" else f"worker {w} failed:\n{payload}")
+                failures.append(payload if kind == "error" else f"worker {w} failed: {_last_line(payload)}")
                 if not stopping:
                     stopping.append(signal.SIGINT)  # the others checkpoint and stop
                     pass_on()
@@ -209,8 +254,7 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
                 if now - dead_since[w] > DEAD_GRACE_S:
                     results[w] = {"interrupted": True, "failed": True}
                     if not stopping:
-                        failures.append(f"worker {w} stopped (exit code {proc.exitcode}); "
-                                        f"`lunar-dqn resume {run_dir}` continues from its last checkpoint")
+                        failures.append(_death(w, proc.exitcode, run_dir))
                         stopping.append(signal.SIGTERM)
                         pass_on()
             if stopping and now - last_sent[0] > RESEND_S:
@@ -242,6 +286,29 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
              for e in test["agents"]]
     return TrainResult(run_dir, configs, tests, per_agent["diverged"], False, per_agent["env_steps"],
                        per_agent["episodes"], float(test["wall_s"]), notes)
+
+
+def _last_line(trace: str) -> str:
+    """A worker's traceback in one line: the exception, and where it was raised."""
+    lines = [line.strip() for line in trace.strip().splitlines() if line.strip()]
+    where = [line for line in lines if line.startswith("File ")]
+    at = re.match(r'File "([^"]+)", line (\d+)', where[-1]) if where else None
+    return lines[-1] + (f" (at {Path(at[1]).name}:{at[2]})" if at else "") if lines else "no traceback"
+
+
+def _death(w: int, exitcode: int | None, run_dir: Path) -> str:
+    """One line for a worker that ended without a word: why, where it can be told, and what to do."""
+    if exitcode == REIMPORTED_EXIT:
+        return f"worker {w} could not start: {NO_GUARD}"
+    if exitcode is not None and exitcode < 0:
+        name = signal.Signals(-exitcode).name if -exitcode in signal.valid_signals() else str(-exitcode)
+        why = f"was killed by {name}" + (" (out of memory?)" if exitcode == -signal.SIGKILL else "")
+    else:
+        why = f"stopped (exit code {exitcode})"
+    checkpointed = (_shard_dir(run_dir, w) / rundir.CHECKPOINT).exists()
+    then = (f"`lunar-dqn resume {run_dir}` continues from its last checkpoint" if checkpointed
+            else "it had not checkpointed yet, so train again")
+    return f"worker {w} {why}; {then}"
 
 
 def _finished_share(shard: Path) -> dict[str, Any]:

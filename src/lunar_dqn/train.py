@@ -96,8 +96,10 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
         progress: called with a :class:`Progress` about twice a second.
         on_evaluation: called after each periodic evaluation; returns the agents to stop
             (see :data:`EvaluationFn`). With it, training runs in this process.
-        workers: processes to split the agents over (default: all cores, never more than the
-            agents; 1: this process), see :mod:`lunar_dqn.parallel`. The files are the same.
+        workers: processes to split the agents over (never more than the agents), see
+            :mod:`lunar_dqn.parallel`; default: this process only, so that a script needs no
+            ``if __name__ == "__main__":`` guard (worker processes re-import the calling script).
+            The files are the same either way. The CLI's ``train --seeds N`` uses all cores.
 
     Returns:
         A :class:`TrainResult`; the run directory holds config.yaml, episodes.csv,
@@ -106,8 +108,9 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
     """
     from lunar_dqn import parallel
 
+    parallel.stop_if_reimported()
     configs = _expand(config, seeds)
-    count = parallel.resolve_workers(workers, len(configs))
+    count = parallel.resolve_workers(1 if workers is None else workers, len(configs))
     run_dir = Path(out) if out is not None else default_run_dir(None)
     if count > 1 and on_evaluation is None:  # the hook is called in this process
         return parallel.train_sharded(configs, run_dir, count, progress)
