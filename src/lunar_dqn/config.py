@@ -211,12 +211,23 @@ def _suggest(key: str, known: dict[str, Any]) -> str:
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
-def _coerce(key: str, annotation: Any, raw: Any) -> Any:
-    """Check one raw YAML value against its field's annotation; return it in the field's type."""
+# how a user may write a compile mode (YAML 1.1 reads on/off/yes/no unquoted as booleans)
+COMPILE_WORDS = {"on": "on", "true": "on", "yes": "on", "off": "off", "false": "off", "no": "off", "auto": "auto"}
+
+
+def _coerce(key: str, annotation: Any, raw: Any, typed: str | None = None) -> Any:
+    """Check one raw YAML value against its field's annotation; return it in the field's type.
+    ``typed``: the text the user wrote (a ``--set`` value), quoted in the error instead of the
+    YAML-parsed value, and taken as it is for a string field YAML read as a number or boolean."""
     kind = str(annotation)
 
     def fail(expected: str) -> ConfigError:
-        return ConfigError(f"{key}={raw!r} has the wrong type: expected {expected}")
+        shown = f"--set {key}={typed}" if typed is not None else f"{key}={raw!r}"
+        return ConfigError(f"{shown} has the wrong type: expected {expected}")
+
+    if key == "compile" and (isinstance(raw, bool) or str(raw).strip().lower() in COMPILE_WORDS):
+        word = ("on" if raw else "off") if isinstance(raw, bool) else str(raw).strip().lower()
+        return COMPILE_WORDS[word]
 
     if "None" in kind and raw is None:
         return None
@@ -235,6 +246,8 @@ def _coerce(key: str, annotation: Any, raw: Any) -> Any:
             raise fail("true or false")
         return raw
     if kind == "str":
+        if typed is not None and isinstance(raw, bool | int | float):  # e.g. --set env_id=yes
+            return typed.strip()
         if not isinstance(raw, str):
             raise fail("a string")
         return raw
@@ -248,7 +261,7 @@ def _coerce(key: str, annotation: Any, raw: Any) -> Any:
         item = float if "float" in kind else int
         if not isinstance(raw, list | tuple) or not raw:
             raise fail(f"a list of {item.__name__}s")
-        items = [_coerce(key, item.__name__, v) for v in raw]
+        items = [_coerce(key, item.__name__, v, typed) for v in raw]
         return tuple(items)
     raise AssertionError(f"unhandled annotation {kind} for {key}")
 
@@ -342,13 +355,21 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
 
 
 def parse_overrides(items: list[str]) -> dict[str, Any]:
-    """``["gamma=0.99", "hidden_sizes=[64,64]"]`` → mapping; values are parsed as YAML."""
+    """``["gamma=0.99", "hidden_sizes=[64,64]"]`` → mapping; values are parsed as YAML, then
+    checked against their key's type here, so that an error quotes the text as typed
+    (``--set seed=abc has the wrong type``) and a string key takes ``on``/``yes``/``1`` as written."""
+    known = {f.name: f for f in fields(Config)}
     out: dict[str, Any] = {}
     for item in items:
         key, sep, text = item.partition("=")
-        if not sep or not key.strip():
+        key = key.strip()
+        if not sep or not key:
             raise ConfigError(f"--set {item!r} is malformed: write key=value, e.g. --set gamma=0.99")
-        out[key.strip()] = parse_yaml(text, f"--set {item!r}") if text.strip() else None
+        value = parse_yaml(text, f"--set {item!r}") if text.strip() else None
+        if key in known:  # an unknown key is for from_dict to name
+            coerced = _coerce(key, known[key].type, value, text)
+            value = coerced if isinstance(coerced, str) else value  # YAML's own types otherwise (lists, not tuples)
+        out[key] = value
     return out
 
 
