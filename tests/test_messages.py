@@ -62,3 +62,135 @@ def test_a_string_key_takes_what_yaml_would_read_as_a_boolean():
 def test_config_show_with_compile_on(capsys: pytest.CaptureFixture[str]):
     assert main(["config", "show", "--set", "compile=on"]) == 0
     assert "compile: 'on'" in capsys.readouterr().out
+
+
+# --- hints that work as printed in a fresh shell ---------------------------------------------
+
+def _script(where: Path) -> Path:
+    script = where / ".venv" / "bin" / "lunar-dqn"
+    script.parent.mkdir(parents=True)
+    script.write_text("#!/bin/sh\n")
+    script.chmod(0o755)
+    return script
+
+
+def test_hints_name_the_venv_path_when_lunar_dqn_is_not_on_path(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    from lunar_dqn import cli
+
+    script = _script(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr("sys.argv", [str(script), "train"])
+    monkeypatch.setenv("PATH", "/usr/bin:/bin")
+    monkeypatch.delenv("VIRTUAL_ENV", raising=False)
+    assert cli.command() == ".venv/bin/lunar-dqn"  # as `make train` runs it: the venv is not active
+    monkeypatch.setenv("PATH", f"{script.parent}:/usr/bin:/bin")
+    assert cli.command() == "lunar-dqn"            # installed on PATH (pipx, a user install)
+    monkeypatch.setenv("VIRTUAL_ENV", str(tmp_path / ".venv"))
+    assert cli.command() == ".venv/bin/lunar-dqn"  # on PATH only because this shell activated the venv
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    assert cli.command() == str(script)            # outside the checkout: the absolute path
+    monkeypatch.setattr("sys.argv", ["/somewhere/lunar_dqn/cli.py"])
+    assert cli.command() == "python -m lunar_dqn.cli"
+
+
+def test_a_library_hint_is_rewritten_to_the_form_that_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                           capsys: pytest.CaptureFixture[str]):
+    script = _script(tmp_path)
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "config.yaml").write_text("agents: []\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr("sys.argv", [str(script)])
+    monkeypatch.setenv("PATH", "/usr/bin:/bin")
+    assert main(["train", "--out", "run", "--no-progress", "--set", "env_steps=100"]) == 2
+    err = capsys.readouterr().err
+    assert "`.venv/bin/lunar-dqn resume run`" in err and "`lunar-dqn " not in err
+
+
+def test_watch_without_a_display_names_the_model_it_was_given(monkeypatch: pytest.MonkeyPatch,
+                                                              capsys: pytest.CaptureFixture[str]):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr("sys.platform", "linux")
+    assert main(["watch", "runs/my-run"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("write a video instead: lunar-dqn record runs/my-run --out landing.gif")
+    assert main(["watch", "--pretrained"]) == 2
+    assert capsys.readouterr().err.strip().endswith("record --pretrained --out landing.gif")
+
+
+# --- messages that name what the user set ----------------------------------------------------
+
+def test_a_continuous_env_id_is_told_to_use_the_discrete_one():
+    from lunar_dqn.envs import probe_env
+
+    with pytest.raises(ConfigError) as caught:
+        probe_env("LunarLanderContinuous-v3", {})
+    message = str(caught.value)
+    assert "env_kwargs" not in message and "drop continuous" not in message  # the user set no env_kwargs
+    assert message.endswith("DQN needs discrete actions: use LunarLander-v3")
+
+
+def test_continuous_in_env_kwargs_is_told_to_drop_it():
+    from lunar_dqn.envs import probe_env
+
+    with pytest.raises(ConfigError, match="drop continuous from env_kwargs"):
+        probe_env("LunarLander-v3", {"continuous": True})
+
+
+# --- "solved": the env's own threshold, and a warning from a small test -----------------------
+
+def test_the_threshold_is_the_envs_own():
+    from lunar_dqn.stats import SOLVED_AT, solved_threshold
+
+    assert solved_threshold("LunarLander-v3") == 200.0
+    assert solved_threshold("CartPole-v1") == 475.0
+    assert solved_threshold("Pendulum-v1") == SOLVED_AT == 200.0  # no reward_threshold: the fallback
+    assert solved_threshold("NoSuchEnv-v0") == SOLVED_AT
+
+
+def test_a_cartpole_test_is_judged_at_475():
+    import torch
+
+    from lunar_dqn.evaluate import Evaluator, run_test
+
+    evaluator = Evaluator("CartPole-v1", {}, 1, parallel=2)
+    try:
+        test = run_test(evaluator, lambda obs: torch.zeros(*obs.shape[:2], 2), 1, 2)[0]
+    finally:
+        evaluator.close()
+    assert test is not None and test["solved_at"] == 475.0 and not test["solved"]
+
+
+@pytest.mark.parametrize(("trials", "episodes", "text"), [
+    (10, 100, "yes"), (20, 100, "yes"),
+    (1, 5, "yes (from 5 episodes only; the paper's test is 10 x 100)"),
+    (1, 1, "yes (from 1 episode only; the paper's test is 10 x 100)"),
+])
+def test_solved_warns_below_the_papers_test_size(trials: int, episodes: int, text: str):
+    from lunar_dqn.stats import solved_text
+
+    assert solved_text({"solved": True, "trials": trials, "episodes_per_trial": episodes}) == text
+    assert solved_text({"solved": False, "trials": trials, "episodes_per_trial": episodes}).startswith("no")
+
+
+def test_evaluate_of_a_few_episodes_says_so(capsys: pytest.CaptureFixture[str]):
+    assert main(["evaluate", "--pretrained", "--trials", "1", "--episodes", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "solved: yes (from 2 episodes only; the paper's test is 10 x 100)" in out
+
+
+def test_the_summary_shows_the_last_weights_beside_the_tested_best(tmp_path: Path):
+    import json
+
+    from lunar_dqn import cli, rundir
+
+    (tmp_path / rundir.EVALUATIONS).write_text(
+        ",".join(rundir.EVALUATION_COLUMNS) + "\n"
+        "0,90000,200,247.6,10,0,1,1\n1,90000,200,100,10,0,1,1\n0,120000,260,42.9,10,0,1,1\n1,120000,260,180,10,0,1,1\n")
+    (tmp_path / rundir.TEST).write_text(json.dumps({"agents": [
+        {"tested_weights": "best periodic evaluation (...)", "tested_env_step": 90000, "env_steps": 120000},
+        {"tested_weights": "last", "tested_env_step": 120000, "env_steps": 120000}]}))
+    assert cli._tested_weights(tmp_path) == [
+        "best evaluation at step 90,000 (mean 247.6 on evaluation seeds); last weights: 42.9 at step 120,000",
+        "last weights (step 120,000)"]

@@ -175,6 +175,33 @@ def _describe(sub: Any) -> None:
                 _describe(nested)
 
 
+def command() -> str:
+    """How to run this command again, as printed in hints: ``lunar-dqn`` where a fresh shell finds
+    this very script on PATH, else its path (``.venv/bin/lunar-dqn`` after ``make install``: the venv
+    is not active in a fresh shell), or ``python -m lunar_dqn.cli`` when run that way."""
+    import shutil
+    from pathlib import Path
+
+    script = Path(sys.argv[0]) if sys.argv and sys.argv[0] else None
+    if script is None or script.suffix == ".py" or not script.is_file():
+        return "python -m lunar_dqn.cli" if script is not None and script.name == "cli.py" else "lunar-dqn"
+    script = script.absolute()
+    found = shutil.which("lunar-dqn")
+    venv = os.environ.get("VIRTUAL_ENV")
+    activated = venv is not None and script.parent == Path(venv).absolute() / "bin"  # PATH that a fresh shell lacks
+    if found is not None and Path(found).resolve() == script.resolve() and not activated:
+        return "lunar-dqn"
+    try:
+        return str(script.relative_to(Path.cwd()))
+    except ValueError:
+        return str(script)
+
+
+def _hints(message: str) -> str:
+    """A library message with its `lunar-dqn ...` hints in the form that runs (:func:`command`)."""
+    return message.replace("`lunar-dqn ", f"`{command()} ")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lunar-dqn`` console script; returns the exit code."""
     _ARGV[:] = sys.argv[1:] if argv is None else list(argv)
@@ -182,7 +209,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _COMMANDS[args.command](args)
     except LunarDQNError as exc:
-        print(f"lunar-dqn {args.command}: error: {exc}", file=sys.stderr)
+        print(f"lunar-dqn {args.command}: error: {_hints(str(exc))}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:  # outside the training loop (which checkpoints and returns on Ctrl-C)
         print(f"lunar-dqn {args.command}: interrupted", file=sys.stderr)
@@ -193,7 +220,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:  # a full disk, a folder made read-only mid-run: checkpoints stay loadable
         where = f" ({exc.filename})" if exc.filename else ""
         print(f"lunar-dqn {args.command}: error: cannot write{where}: {exc.strerror or exc}; fix that, then "
-              "`lunar-dqn resume RUN_DIR` continues from the last checkpoint", file=sys.stderr)
+              f"`{command()} resume RUN_DIR` continues from the last checkpoint", file=sys.stderr)
         return EXIT_BAD_INPUT
 
 
@@ -238,30 +265,51 @@ def _cmd_resume(args: argparse.Namespace) -> int:
 
 def _report(result: Any) -> int:
     for note in result.notes:
-        print(note)
+        print(_hints(note))
     if result.interrupted:
         print(f"interrupted: checkpoint saved in {result.run_dir}; continue with "
-              f"`lunar-dqn resume {result.run_dir}`")
+              f"`{command()} resume {result.run_dir}`")
         return EXIT_INTERRUPTED
     print(f"run directory: {result.run_dir}  ({result.wall_s:.0f} s)")
     _print_tests(result.tests, result.diverged, _tested_weights(result.run_dir))
     print(f"learning curve: {result.run_dir}/learning_curve.png; "
-          f"see it land: lunar-dqn record {result.run_dir} --out landing.gif")
+          f"see it land: {command()} record {result.run_dir} --out landing.gif")
     return 0
 
 
 def _tested_weights(run_dir: Any) -> list[str]:
-    """Per agent, which weights the final test used (test.json's tested_weights)."""
+    """Per agent, which weights the final test used and, beside them, the last weights' periodic
+    evaluation (from test.json and evaluations.csv), e.g. ``best evaluation at step 90,000 (mean
+    247.6 on evaluation seeds); last weights: 42.9 at step 120,000``."""
     from lunar_dqn import rundir
 
     try:
         agents = json.loads((run_dir / rundir.TEST).read_text())["agents"]
-        return [str(a.get("tested_weights", "")) for a in agents]
     except (OSError, ValueError, KeyError, TypeError):
         return []
+    evaluations = rundir.read_evaluations(run_dir)
+    out = []
+    for k, entry in enumerate(agents):
+        evals = evaluations.get(k, [])
+        step, last_step = int(entry.get("tested_env_step", -1)), int(entry.get("env_steps", -1))
+        if entry.get("tested_weights", "last") == "last":
+            out.append(f"last weights (step {last_step:,})")
+            continue
+        best = next((m for s, m in evals if s == step), None)
+        text = f"best evaluation at step {step:,}" + (f" (mean {best:.1f} on evaluation seeds)" if best is not None
+                                                       else "")
+        if evals and evals[-1][0] == last_step:
+            text += f"; last weights: {evals[-1][1]:.1f} at step {last_step:,}"
+        elif evals:
+            text += (f"; last weights (step {last_step:,}) not evaluated, the last evaluation: {evals[-1][1]:.1f} "
+                     f"at step {evals[-1][0]:,}")
+        out.append(text)
+    return out
 
 
 def _print_tests(tests: list[dict[str, Any] | None], diverged: list[bool], weights: list[str] | None = None) -> None:
+    from lunar_dqn.stats import solved_text
+
     rows = [(k, t) for k, t in enumerate(tests) if t is not None]
     if rows:
         t0 = rows[0][1]
@@ -270,7 +318,7 @@ def _print_tests(tests: list[dict[str, Any] | None], diverged: list[bool], weigh
     for k, t in rows:
         trials = " ".join(f"{m:7.1f}" for m in t["trial_means"])
         print(f"agent {k}: mean {t['mean']:7.1f} ± {t['std']:5.1f}   >=200: {100 * t['share_at_least_200']:5.1f}%   "
-              f"solved: {'yes' if t['solved'] else 'no'}\n  trial means: {trials}")
+              f"solved: {solved_text(t)}\n  trial means: {trials}")
         if weights and k < len(weights) and weights[k]:
             print(f"  tested weights: {weights[k]}")
     for k, d in enumerate(diverged):
@@ -320,7 +368,8 @@ def _cmd_watch(args: argparse.Namespace) -> int:
     from lunar_dqn.policy import load
     from lunar_dqn.render import require_display, watch
 
-    require_display()  # say so before loading anything
+    source = "--pretrained" if args.pretrained else args.model
+    require_display(f"{command()} record {source} --out landing.gif")  # say so before loading anything
     rewards = watch(load(_model(args), agent=args.agent), args.episodes, args.seed)
     print("episode rewards: " + ", ".join(f"{r:.1f}" for r in rewards))
     return 0

@@ -46,14 +46,18 @@ def make_env(env_id: str, env_kwargs: dict[str, Any] | None = None, render_mode:
         raise ConfigError(f"{env_id} needs an extra: {exc}; pip install 'gymnasium[box2d]'") from None
 
 
-def env_info(env: gym.Env, env_id: str) -> EnvInfo:
-    """Check that DQN can drive ``env`` (discrete actions, flat vector observations)."""
+def env_info(env: gym.Env, env_id: str, env_kwargs: dict[str, Any] | None = None) -> EnvInfo:
+    """Check that DQN can drive ``env`` (discrete actions, flat vector observations); the message
+    names what the user set (``env_kwargs``' continuous, or a continuous env id)."""
     if not isinstance(env.action_space, gym.spaces.Discrete):
-        if getattr(env.unwrapped, "continuous", False):
+        if (env_kwargs or {}).get("continuous"):
             raise ConfigError(f"env_kwargs continuous: true gives {env_id} continuous actions; DQN needs "
                               "discrete ones: drop continuous from env_kwargs")
-        raise ConfigError(f"{env_id} has a {type(env.action_space).__name__} action space; DQN needs "
-                          "discrete actions (for Lunar Lander use LunarLander-v3, not LunarLanderContinuous-v3)")
+        fix = (f"use {env_id.replace('Continuous', '')}" if "LunarLanderContinuous" in env_id
+               else "choose an env with discrete actions")
+        kind = type(env.action_space).__name__ + (" (continuous)" if isinstance(env.action_space, gym.spaces.Box)
+                                                  else "")
+        raise ConfigError(f"{env_id} has a {kind} action space; DQN needs discrete actions: {fix}")
     space = env.observation_space
     if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
         raise ConfigError(f"{env_id} has observations of shape {getattr(space, 'shape', None)}; "
@@ -65,7 +69,7 @@ def probe_env(env_id: str, env_kwargs: dict[str, Any]) -> EnvInfo:
     """Make the env once to validate it; returns its sizes."""
     env = make_env(env_id, env_kwargs)
     try:
-        return env_info(env, env_id)
+        return env_info(env, env_id, env_kwargs)
     finally:
         env.close()
 

@@ -16,10 +16,9 @@ import torch
 
 from lunar_dqn import rng
 from lunar_dqn.envs import make_env
+from lunar_dqn.stats import SOLVED_AT, solved_threshold
 
 QFunction = Callable[[torch.Tensor], torch.Tensor]  # obs (K, B, obs_dim) -> Q (K, B, A)
-
-SOLVED_AT = 200.0
 
 
 def test_seeds(trials: int, episodes: int, seed: int = 0) -> np.ndarray:
@@ -52,6 +51,7 @@ class Evaluator:
     """Runs episodes for K agents in lockstep, ``parallel`` envs per agent, reusing its envs."""
 
     def __init__(self, env_id: str, env_kwargs: dict[str, Any], num_agents: int, parallel: int = 16):
+        self.env_id = env_id
         self.envs = [[make_env(env_id, env_kwargs) for _ in range(parallel)] for _ in range(num_agents)]
         self.num_agents, self.parallel = num_agents, parallel
         self.obs_dim = int(self.envs[0][0].observation_space.shape[0])
@@ -120,8 +120,11 @@ class Evaluator:
                 env.close()
 
 
-def summarize_test(rewards: np.ndarray, lengths: np.ndarray, epsilon: float, seed: int) -> dict[str, Any]:
-    """The paper's test numbers for one agent from rewards and lengths ``(trials, episodes)``."""
+def summarize_test(rewards: np.ndarray, lengths: np.ndarray, epsilon: float, seed: int,
+                   solved_at: float = SOLVED_AT) -> dict[str, Any]:
+    """The paper's test numbers for one agent from rewards and lengths ``(trials, episodes)``;
+    ``solved``: the mean reaches ``solved_at`` (the env's reward threshold, see
+    :func:`lunar_dqn.stats.solved_threshold`)."""
     mean = float(rewards.mean())
     return {
         "trials": int(rewards.shape[0]),
@@ -133,7 +136,8 @@ def summarize_test(rewards: np.ndarray, lengths: np.ndarray, epsilon: float, see
         "trial_means": [float(x) for x in rewards.mean(axis=1)],
         "share_at_least_200": float((rewards >= SOLVED_AT).mean()),
         "mean_length": float(lengths.mean()),
-        "solved": bool(mean >= SOLVED_AT),
+        "solved": bool(mean >= solved_at),
+        "solved_at": float(solved_at),
         "rewards": [[round(float(x), 4) for x in row] for row in rewards],
     }
 
@@ -146,6 +150,7 @@ def run_test(evaluator: Evaluator, q_fn: QFunction, trials: int, episodes: int, 
     Returns one summary per agent (None for agents not evaluated); ``on_episode`` as for
     :meth:`Evaluator.run`."""
     seeds = test_seeds(trials, episodes, seed)
+    solved_at = solved_threshold(evaluator.env_id)
     rewards, lengths = evaluator.run(q_fn, seeds.reshape(-1), epsilon, device, agents, on_episode)
     out: list[dict[str, Any] | None] = []
     for k in range(evaluator.num_agents):
@@ -153,5 +158,5 @@ def run_test(evaluator: Evaluator, q_fn: QFunction, trials: int, episodes: int, 
             out.append(None)
             continue
         out.append(summarize_test(rewards[k].reshape(trials, episodes),
-                                  lengths[k].reshape(trials, episodes), epsilon, seed))
+                                  lengths[k].reshape(trials, episodes), epsilon, seed, solved_at))
     return out

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-SOLVED = 200.0
+from lunar_dqn.stats import SOLVED_AT as SOLVED  # the one threshold (LunarLander's)
 
 
 def read_episodes(path: Path) -> dict[int, dict[str, np.ndarray]]:

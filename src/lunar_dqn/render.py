@@ -146,11 +146,12 @@ def has_display() -> bool:
     return True
 
 
-def require_display() -> None:
-    """Raise a one-line error pointing at ``record`` where no window can open."""
+def require_display(instead: str = "lunar_dqn.render.record(policy, 'landing.gif')") -> None:
+    """Raise a one-line error pointing at ``instead`` (how to write a video of the same policy)
+    where no window can open."""
     if not has_display():
-        raise LunarDQNError("no display found (DISPLAY is not set), so no window can open; "
-                            "write a video instead: lunar-dqn record ... --out landing.gif")
+        raise LunarDQNError(f"no display found (DISPLAY is not set), so no window can open; "
+                            f"write a video instead: {instead}")
 
 
 def watch(policy: Policy, episodes: int = 3, seed: int = 0) -> list[float]:

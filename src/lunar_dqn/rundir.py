@@ -162,3 +162,16 @@ def _fmt(value: Any) -> Any:
     if isinstance(value, float):
         return "" if value != value else f"{value:.6g}"
     return value
+
+
+def read_evaluations(run_dir: Path) -> dict[int, list[tuple[int, float]]]:
+    """Per agent, its periodic evaluations as (env_steps, mean_reward), in the order of
+    evaluations.csv (empty where the run has none)."""
+    out: dict[int, list[tuple[int, float]]] = {}
+    try:
+        with (run_dir / EVALUATIONS).open(newline="") as handle:
+            for row in csv.DictReader(handle):
+                out.setdefault(int(row["agent"]), []).append((int(row["env_steps"]), float(row["mean_reward"])))
+    except (OSError, KeyError, ValueError):
+        return {}
+    return out

@@ -31,3 +31,34 @@ def bootstrap_ci(values: np.ndarray, statistic=iqm, confidence: float = 0.95, re
     stats = np.array([statistic(x[row]) for row in picks])
     alpha = (1 - confidence) / 2
     return float(np.quantile(stats, alpha)), float(np.quantile(stats, 1 - alpha))
+
+
+# ---------------------------------------------------------------------------------------------
+# "solved": one threshold and one verdict for every place that decides it
+
+SOLVED_AT = 200.0         # LunarLander's reward_threshold; the threshold of an env that has none
+PAPER_TEST = (10, 100)    # the paper's test: trials x greedy episodes
+
+
+def solved_threshold(env_id: str) -> float:
+    """The mean test reward at which ``env_id`` counts as solved: its Gymnasium spec's
+    ``reward_threshold`` (200 for LunarLander-v3, 475 for CartPole-v1), else :data:`SOLVED_AT`."""
+    import gymnasium as gym
+
+    try:
+        threshold = gym.spec(env_id).reward_threshold
+    except gym.error.Error:
+        threshold = None
+    return SOLVED_AT if threshold is None else float(threshold)
+
+
+def solved_text(test: dict) -> str:
+    """``yes`` / ``no`` for a test summary (``solved``, ``trials``, ``episodes_per_trial``), with a
+    warning when the test was smaller than the paper's, e.g. ``yes (from 5 episodes only; the
+    paper's test is 10 x 100)``."""
+    verdict = "yes" if test["solved"] else "no"
+    trials, episodes = int(test["trials"]), int(test["episodes_per_trial"])
+    if trials * episodes >= PAPER_TEST[0] * PAPER_TEST[1]:
+        return verdict
+    return (f"{verdict} (from {trials * episodes:,} episode{'s' if trials * episodes != 1 else ''} only; the "
+            f"paper's test is {PAPER_TEST[0]} x {PAPER_TEST[1]})")

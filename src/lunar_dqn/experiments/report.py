@@ -24,9 +24,9 @@ from lunar_dqn.errors import RunDirError
 from lunar_dqn.experiments.runner import MANIFEST, RUNS, read_manifest
 from lunar_dqn.experiments.specs import finding_pairs
 from lunar_dqn.plots import read_episodes, rolling_mean
+from lunar_dqn.stats import SOLVED_AT as SOLVED  # the one threshold (LunarLander's)
 from lunar_dqn.stats import bootstrap_ci, iqm
 
-SOLVED = 200.0
 WINDOW = 100
 FIGURES = "figures"
 

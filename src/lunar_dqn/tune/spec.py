@@ -44,6 +44,7 @@ from typing import Any
 from lunar_dqn.config import Config, make_config, parse_yaml
 from lunar_dqn.errors import ConfigError
 from lunar_dqn.experiments.specs import SpecError, _layer, parse_base
+from lunar_dqn.stats import SOLVED_AT
 
 SPEC_KEYS = ("name", "title", "description", "preset", "config", "overrides", "space", "objective", "solved_at",
              "seeds", "trials", "sampler", "pruner", "enqueue")
@@ -53,7 +54,7 @@ OBJECTIVES = {"final_eval": "maximize", "steps_to_solve": "minimize", "seconds_t
 SAMPLERS = ("tpe", "random", "nsgaii")
 PRUNERS = ("none", "median", "percentile", "successive_halving", "hyperband", "threshold")
 DEFAULT_TRIALS = 20
-DEFAULT_SOLVED_AT = 200.0
+DEFAULT_SOLVED_AT = SOLVED_AT  # the one threshold (LunarLander's), from lunar_dqn.stats
 NEVER_SOLVED_FACTOR = 2.0  # the *_to_solve penalty, in budgets (env steps) or training times (seconds)
 DEFAULT_SAMPLER_SEED = 0
 
