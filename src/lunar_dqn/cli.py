@@ -115,6 +115,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--device", choices=config_mod.DEVICES, help="cpu, cuda or auto (config key device)")
     t.add_argument("--capture-video", action="store_true", help="videos of greedy episodes in videos/")
     t.add_argument("--video-every", type=int, metavar="N", help="evaluations between videos (default 1)")
+    t.add_argument("--test-trials", type=int, metavar="N",
+                   help="trials of the final test (config key test_trials; default 10, the paper's)")
+    t.add_argument("--test-episodes", type=int, metavar="N",
+                   help="episodes per trial of the final test (config key test_episodes; default 100). For a "
+                        "quick try: --test-trials 1 --test-episodes 10 (an untrained lander hovers to the "
+                        "1,000-step limit, so the paper's 1,000 test episodes take minutes)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     e = sub.add_parser("evaluate", help="test a trained model: trials x greedy episodes on unseen seeds")
@@ -125,6 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=int, default=0, help="which fixed set of test seeds (default 0)")
     e.add_argument("--agent", type=int, help="evaluate only this agent of a population")
     e.add_argument("--json", action="store_true", help="print the results as JSON")
+    e.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     rec = sub.add_parser("record", help="write greedy episodes to a GIF or MP4 (headless)")
     _model_args(rec)
@@ -135,6 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--fps", type=int, default=30, help="frames per second (default 30)")
     rec.add_argument("--agent", type=int, default=0, help="which agent of a population (default 0)")
     rec.add_argument("--force", action="store_true", help="overwrite the --out file if it exists")
+    rec.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     w = sub.add_parser("watch", help="play greedy episodes in a live window")
     _model_args(w)
@@ -235,6 +243,9 @@ def _resolve(args: argparse.Namespace) -> list[config_mod.Config]:
         overrides["capture_video"] = True
     if getattr(args, "video_every", None) is not None:
         overrides["video_every"] = args.video_every
+    for key in ("test_trials", "test_episodes"):
+        if getattr(args, key, None) is not None:
+            overrides[key] = getattr(args, key)
     return config_mod.make_configs(args.preset, args.config, overrides)
 
 
@@ -343,8 +354,14 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         raise config_mod.ConfigError(f"--epsilon {args.epsilon} is invalid: expected a value in [0, 1]")
     if args.seed < 0:
         raise config_mod.ConfigError(f"--seed {args.seed} is invalid: expected a non-negative integer")
+    from lunar_dqn.progress import ProgressDisplay
+
     policy = load(_model(args), agent=args.agent)
-    results = evaluate(policy, args.trials, args.episodes, args.epsilon, args.seed)
+    total = args.trials * args.episodes * policy.num_agents
+    with ProgressDisplay(total, "episode", not args.no_progress, desc="evaluate") as bar:
+        bar.update(0)
+        results = evaluate(policy, args.trials, args.episodes, args.epsilon, args.seed,
+                           on_episode=lambda done, _total: bar.update(done))
     if args.json:
         print(json.dumps({"agents": results}))
     else:
@@ -354,11 +371,24 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 def _cmd_record(args: argparse.Namespace) -> int:
     from lunar_dqn.policy import load
+    from lunar_dqn.progress import ProgressDisplay
     from lunar_dqn.render import check_output, record
 
     check_output(args.out, args.force)  # before loading: a bad or used file name fails fast
-    done = record(load(_model(args), agent=args.agent), args.out, args.episodes, args.seed, args.epsilon, args.fps,
-                  overwrite=args.force)
+    bar = ProgressDisplay(args.episodes, "episode", not args.no_progress, desc="record", decimals=1)
+
+    def show(episodes: float, note: str) -> None:
+        if note:  # the rendering is done: the file is written next
+            bar.close()
+            if not args.no_progress:
+                print(note, file=sys.stderr, flush=True)
+        else:
+            bar.update(episodes)
+
+    with bar:
+        bar.update(0)
+        done = record(load(_model(args), agent=args.agent), args.out, args.episodes, args.seed, args.epsilon,
+                      args.fps, overwrite=args.force, on_progress=show)
     rewards = ", ".join(f"{r:.1f}" for r in done.rewards)
     print(f"wrote {done.path}: {done.frames} frames of {done.size[1]}x{done.size[0]}, episode rewards {rewards}")
     return 0

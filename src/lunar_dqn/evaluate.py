@@ -20,6 +20,17 @@ from lunar_dqn.stats import SOLVED_AT, solved_threshold
 
 QFunction = Callable[[torch.Tensor], torch.Tensor]  # obs (K, B, obs_dim) -> Q (K, B, A)
 
+# Episodes in flight per agent (one batched forward per step across them). The env step is the
+# floor (a hovering lander's 1,000 test episodes are a million steps); 64 rather than 16 took the
+# loop around it down by 15-25% (benchmarks/test_episodes.py), at about 135 KB per env. Never a
+# function of the population size, so an agent's evaluations are the same in any population.
+IN_FLIGHT = 64
+
+
+def in_flight(episodes: int) -> int:
+    """Episodes played at once per agent for evaluations of up to ``episodes`` episodes."""
+    return max(1, min(IN_FLIGHT, episodes))
+
 
 def test_seeds(trials: int, episodes: int, seed: int = 0) -> np.ndarray:
     """Reset seeds ``(trials, episodes)`` of the final test; ``seed`` picks another fixed set."""
@@ -50,7 +61,7 @@ def explore(greedy: int, seed: int, step: int, epsilon: float, n_actions: int) -
 class Evaluator:
     """Runs episodes for K agents in lockstep, ``parallel`` envs per agent, reusing its envs."""
 
-    def __init__(self, env_id: str, env_kwargs: dict[str, Any], num_agents: int, parallel: int = 16):
+    def __init__(self, env_id: str, env_kwargs: dict[str, Any], num_agents: int, parallel: int = IN_FLIGHT):
         self.env_id = env_id
         self.envs = [[make_env(env_id, env_kwargs) for _ in range(parallel)] for _ in range(num_agents)]
         self.num_agents, self.parallel = num_agents, parallel

@@ -182,7 +182,7 @@ def _worker(w: int, shard: str, config_dicts: list[dict[str, Any]], messages: An
             if report:
                 messages.put(("progress", w, p))
 
-        result = Trainer(configs, where, fresh=fresh).run(progress)
+        result = Trainer(configs, where, fresh=fresh, progress=progress).run(progress)
         messages.put(("done", w, {"interrupted": result.interrupted, "env_steps": result.env_steps,
                                   "episodes": result.episodes, "diverged": result.diverged, "notes": result.notes}))
     except LunarDQNError as exc:
@@ -229,6 +229,7 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
 
     old = catch_signals(handler)
     dead_since: dict[int, float] = {}
+    said: list[str] = []  # the compile note, once passed on
     last_report = 0.0
     try:
         while len(results) < len(bounds):
@@ -236,7 +237,11 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
                 kind, w, payload = messages.get(timeout=0.2)
             except queue_mod.Empty:
                 kind = ""
-            if kind == "progress":
+            if kind == "progress" and payload.phase == "compile":  # each worker builds: say it once
+                if progress is not None and not said:
+                    said.append(payload.note)
+                    progress(payload)
+            elif kind == "progress":
                 latest[w] = payload
             elif kind == "done":
                 results[w] = payload

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -13,7 +14,7 @@ from lunar_dqn import rundir, runtime
 from lunar_dqn.checkpoint import load_model
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ModelFileError
-from lunar_dqn.evaluate import Evaluator, run_test
+from lunar_dqn.evaluate import Evaluator, in_flight, run_test
 from lunar_dqn.networks import Layout
 
 
@@ -95,15 +96,16 @@ def load(path: str | Path, agent: int | None = None) -> Policy:
 
 
 def evaluate(policy: Policy, trials: int = 10, episodes: int = 100, epsilon: float = 0.0,
-             seed: int = 0) -> list[dict[str, Any]]:
+             seed: int = 0, on_episode: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
     """The paper's test for every agent of ``policy``: ``trials`` × ``episodes`` episodes on
     fixed seeds no training ever draws, at exploration ``epsilon``. Returns one summary per agent
-    (mean, std, trial_means, share_at_least_200, solved, rewards, ...)."""
+    (mean, std, trial_means, share_at_least_200, solved, solved_at, rewards, ...). ``on_episode``
+    is called with (episodes finished, episodes in all, all agents) after each episode."""
     runtime.apply_threads()
     first = policy.config
-    evaluator = Evaluator(first.env_id, first.env_kwargs, policy.num_agents, min(16, episodes))
+    evaluator = Evaluator(first.env_id, first.env_kwargs, policy.num_agents, in_flight(episodes))
     try:
-        results = run_test(evaluator, policy.batched_q, trials, episodes, epsilon, seed)
+        results = run_test(evaluator, policy.batched_q, trials, episodes, epsilon, seed, on_episode=on_episode)
     finally:
         evaluator.close()
     return [r for r in results if r is not None]

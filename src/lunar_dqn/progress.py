@@ -21,6 +21,7 @@ Example::
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from collections.abc import Callable, Mapping
@@ -37,6 +38,15 @@ def format_duration(seconds: float) -> str:
     h, rest = divmod(s, 3600)
     m, s = divmod(rest, 60)
     return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
+
+
+def has_size(stream: IO[str]) -> bool:
+    """Whether the terminal behind ``stream`` reports a width (some ``docker exec -t`` and CI
+    terminals report 0 x 0, where a bar draws nothing); true where it cannot be asked."""
+    try:
+        return os.get_terminal_size(stream.fileno()).columns > 0
+    except (AttributeError, OSError, ValueError):
+        return True
 
 
 def format_postfix(postfix: Mapping[str, Any] | None) -> str:
@@ -69,14 +79,17 @@ class ProgressDisplay:
         every: seconds between plain lines when ``stream`` is not a terminal.
         stream: where to write; ``sys.stderr`` (looked up when first needed) by default.
         clock: seconds, monotonic (for tests).
+        started: when the phase's wait began (``clock``'s time), if before the first update (e.g. a
+            compile before the first step): the elapsed time counts from it.
 
     The estimate of the time left is (time since the first update) × (left / done since then).
     """
 
     def __init__(self, total: float, unit: str, enabled: bool = True, *, desc: str = "", decimals: int = 0,
                  every: float = PLAIN_EVERY_S, stream: IO[str] | None = None,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic, started: float | None = None):
         self.total, self.unit, self.enabled, self.desc = total, unit, enabled, desc
+        self.started = started
         self.decimals, self.every, self.clock = decimals, every, clock
         self._stream = stream
         self._bar: Any = None
@@ -127,11 +140,12 @@ class ProgressDisplay:
 
     @property
     def tty(self) -> bool:
-        """Whether the stream is a terminal (decided once, at the first update)."""
+        """Whether the stream is a terminal with a size (decided once, at the first update): a
+        terminal of size 0 x 0 gets the plain lines."""
         if self._tty is None:
             isatty = getattr(self.stream, "isatty", None)
             try:
-                self._tty = bool(isatty()) if isatty is not None else False
+                self._tty = bool(isatty()) and has_size(self.stream) if isatty is not None else False
             except ValueError:  # a closed stream
                 self._tty = False
         return self._tty
@@ -153,7 +167,8 @@ class ProgressDisplay:
         """The plain progress line, e.g. ``train: 12,000/120,000 steps (10%), 0:21 elapsed, about
         3:09 left | ep 52 mean100 -180.3``."""
         now = self.clock() if now is None else now
-        elapsed = now - self._first[0] if self._first is not None else 0.0
+        began = self.started if self.started is not None else self._first[0] if self._first is not None else now
+        elapsed = now - began
         share = f" ({100 * self.done / self.total:.0f}%)" if self.total else ""
         head = f"{self.desc}: " if self.desc else ""
         total = f"{self.total:,.0f}" if float(self.total).is_integer() else self._count(self.total)
@@ -184,6 +199,8 @@ class ProgressDisplay:
                              file=self.stream, dynamic_ncols=True, smoothing=0.1,
                              bar_format=f"{head}{{percentage:3.0f}}%|{{bar}}| {n} {self._units()} "
                                         "[{elapsed}<{remaining}{postfix}]")
+            if self.started is not None:  # tqdm's elapsed counts from its start_t (its own clock)
+                self._bar.start_t = self._bar._time() - (self.clock() - self.started)
         delta = self.done - self._bar.n
         self._bar.set_postfix_str(format_postfix(self.postfix), refresh=False)
         if delta >= 0:
@@ -207,10 +224,18 @@ class TrainingProgress:
         self.enabled, self.stream, self.every, self.clock = enabled, stream, every, clock
         self.display: ProgressDisplay | None = None
         self.phase: str | None = None
+        self.started = clock()  # the training bar's elapsed counts from here (a compile comes first)
+        self.said: list[str] = []
 
     def __call__(self, p: Any) -> None:
         """Show one :class:`lunar_dqn.train.Progress`."""
         if not self.enabled:
+            return
+        if p.phase == "compile":  # a wait before the first step: say what it is, once
+            note = getattr(p, "note", "")
+            if note and note not in self.said:
+                self.said.append(note)
+                print(note, file=self.stream if self.stream is not None else sys.stderr, flush=True)
             return
         if p.phase == "test":
             total, done, unit = getattr(p, "test_total", 0), getattr(p, "test_done", 0), "episode"
@@ -224,9 +249,11 @@ class TrainingProgress:
         if p.phase != self.phase:
             if self.display is not None:
                 self.display.close()
+            first = self.phase is None
             self.phase = p.phase
             self.display = ProgressDisplay(max(total, 1), unit, desc=p.phase, every=self.every,
-                                           stream=self.stream, clock=self.clock)
+                                           stream=self.stream, clock=self.clock,
+                                           started=self.started if first and p.phase == "train" else None)
         assert self.display is not None
         self.display.update(done, postfix)
 

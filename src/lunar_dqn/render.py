@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,9 +77,16 @@ def _titles(shape: tuple[int, ...], text: str, count: int) -> list[np.ndarray]:
     return frames
 
 
-def episode_frames(policy: Policy, seed: int, epsilon: float, label: str) -> tuple[list[np.ndarray], float]:
-    """Render one episode of a one-agent ``policy`` reset with ``seed``; returns frames and return."""
+# on_progress(episodes done, a fraction while rendering; note): a note before the video is written
+RecordProgress = Callable[[float, str], None]
+
+
+def episode_frames(policy: Policy, seed: int, epsilon: float, label: str,
+                   on_step: Callable[[float], None] | None = None) -> tuple[list[np.ndarray], float]:
+    """Render one episode of a one-agent ``policy`` reset with ``seed``; returns frames and return.
+    ``on_step`` gets the share of the episode's step limit played so far, after each step."""
     env = make_env(policy.config.env_id, policy.config.env_kwargs, render_mode="rgb_array")
+    limit = getattr(env.spec, "max_episode_steps", None) or 1000
     try:
         obs, _ = env.reset(seed=seed)
         n_actions = int(env.action_space.n)
@@ -91,18 +99,22 @@ def episode_frames(policy: Policy, seed: int, epsilon: float, label: str) -> tup
             done = terminated or truncated
             frames.append(_overlay(env.render(), [label, f"step {step}", f"reward {total:8.1f}",
                                                   f"action {ACTION_NAMES.get(action, action)}"]))
+            if on_step is not None:
+                on_step(min(step / limit, 0.99))
         return frames, total
     finally:
         env.close()
 
 
 def record(policy: Policy, out: str | Path, episodes: int = 1, seed: int = 0, epsilon: float = 0.0,
-           fps: int = 30, overwrite: bool = False) -> Recording:
+           fps: int = 30, overwrite: bool = False, on_progress: RecordProgress | None = None) -> Recording:
     """Write ``episodes`` greedy (ε = ``epsilon``) episodes of a one-agent policy to a GIF or MP4.
 
     Episodes use the test protocol's fixed seeds (``seed`` picks the set), unseen in training.
     Each episode is preceded by ``fps`` title frames (one second) naming its total reward. An
-    existing ``out`` is refused unless ``overwrite``.
+    existing ``out`` is refused unless ``overwrite``. ``on_progress(episodes, note)``: episodes
+    rendered so far (fractional within one), and a note before the file is written (a GIF of
+    thousands of frames takes a while).
     """
     path = check_output(out, overwrite)
     if episodes < 1 or fps < 1 or not 0 <= epsilon <= 1:
@@ -112,10 +124,15 @@ def record(policy: Policy, out: str | Path, episodes: int = 1, seed: int = 0, ep
     frames: list[np.ndarray] = []
     rewards: list[float] = []
     for i, s in enumerate(seeds):
-        shown, total = episode_frames(policy, int(s), epsilon, f"episode {i + 1}/{episodes}")
+        on_step = None if on_progress is None else (lambda share, i=i: on_progress(i + share, ""))
+        shown, total = episode_frames(policy, int(s), epsilon, f"episode {i + 1}/{episodes}", on_step)
         frames.extend(_titles(shown[0].shape, f"episode {i + 1}: reward {total:.1f}", fps))
         frames.extend(shown)
         rewards.append(total)
+        if on_progress is not None:
+            on_progress(i + 1, "")
+    if on_progress is not None:
+        on_progress(episodes, f"writing {path} ({len(frames):,} frames)")
     write_video(path, frames, fps)
     return Recording(path, len(frames), rewards, (frames[0].shape[0], frames[0].shape[1]))
 

@@ -28,7 +28,7 @@ from lunar_dqn.config import Config, check_population
 from lunar_dqn.devices import flush_denormals, release_free_memory, resolve_device
 from lunar_dqn.envs import TrainEnvs, probe_env
 from lunar_dqn.errors import ConfigError, RunDirError
-from lunar_dqn.evaluate import Evaluator, eval_seeds, run_test
+from lunar_dqn.evaluate import Evaluator, eval_seeds, in_flight, run_test
 from lunar_dqn.exploration import EpsilonSchedule
 from lunar_dqn.learner import Learner, done_flags
 from lunar_dqn.memory import ReplayMemory
@@ -52,6 +52,10 @@ class Progress:
     phase: str = "train"     # "train" or "test"
     test_done: int = 0       # final test: episodes played so far, all tested agents
     test_total: int = 0      # final test: episodes to play, all tested agents (0 while training)
+    note: str = ""           # phase "compile": a line for the user before a wait (the library never prints)
+
+
+BUILDING_NOTE = "building the compiled step (first time 10–60 s, cached after)"
 
 
 @dataclass
@@ -114,7 +118,7 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
     run_dir = Path(out) if out is not None else default_run_dir(None)
     if count > 1 and on_evaluation is None:  # the hook is called in this process
         return parallel.train_sharded(configs, run_dir, count, progress)
-    trainer = Trainer(configs, run_dir, fresh=True, on_evaluation=on_evaluation)
+    trainer = Trainer(configs, run_dir, fresh=True, on_evaluation=on_evaluation, progress=progress)
     return trainer.run(progress)
 
 
@@ -126,7 +130,7 @@ def resume(run_dir: str | Path, progress: ProgressFn | None = None) -> TrainResu
     if parallel.is_sharded(run_dir):
         return parallel.resume_sharded(run_dir, progress)
     configs = rundir.load_configs(run_dir)
-    return Trainer(configs, run_dir, fresh=False).run(progress)
+    return Trainer(configs, run_dir, fresh=False, progress=progress).run(progress)
 
 
 def _expand(config: Config | Sequence[Config], seeds: int | None) -> list[Config]:
@@ -148,7 +152,9 @@ class Trainer:
     """The state of one population's training and the loop that advances it."""
 
     def __init__(self, configs: list[Config], run_dir: Path, fresh: bool,
-                 on_evaluation: EvaluationFn | None = None):
+                 on_evaluation: EvaluationFn | None = None, progress: ProgressFn | None = None):
+        """``progress`` hears of the compiled step's build (phase "compile") before it starts;
+        the same callback goes to :meth:`run`."""
         self.configs = configs
         self.on_evaluation = on_evaluation
         self.run_dir = run_dir
@@ -172,7 +178,7 @@ class Trainer:
         self.layout = Layout((info.obs_dim, *first.hidden_sizes, info.n_actions))
         self.learner = Learner(self.layout, configs, self.device, runtime.step_function(self.compiled))
         self.memory = ReplayMemory(k, first.memory_size, info.obs_dim, self.device, first.n_step)
-        self.compile_s = self._warm_up() if self.compiled else 0.0
+        self.compile_s = self._build(progress) if self.compiled else 0.0
         # n-step returns: each agent's last steps not yet stored, [(obs, action, reward), ...]
         self.pending: list[deque[tuple[np.ndarray, int, float]]] = [deque() for _ in range(k)]
         self.schedule = EpsilonSchedule(configs)
@@ -205,6 +211,14 @@ class Trainer:
         self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs])
         self._evaluator: Evaluator | None = None
         self._stop_signal: int | None = None
+
+    def _build(self, progress: ProgressFn | None) -> float:
+        """:meth:`_warm_up`, said first through ``progress`` (a wait of 10-60 s on a cold cache)."""
+        if progress is not None:
+            kind, budget = self.configs[0].budget
+            progress(Progress(0, 0, 0, budget * self.k, math.nan, 0.0, 0.0,
+                              "episode" if kind == "episodes" else "step", "compile", note=BUILDING_NOTE))
+        return self._warm_up()
 
     def _warm_up(self) -> float:
         """Build the compiled step now; seconds it took. Under ``compile: auto`` a build that fails
@@ -442,7 +456,7 @@ class Trainer:
     def evaluator(self) -> Evaluator:
         if self._evaluator is None:
             first = self.configs[0]
-            parallel = min(16, max(first.eval_episodes, first.test_episodes))
+            parallel = in_flight(max(first.eval_episodes, first.test_episodes))
             self._evaluator = Evaluator(first.env_id, first.env_kwargs, self.k, parallel)
         return self._evaluator
 
