@@ -190,19 +190,23 @@ def command() -> str:
     import shutil
     from pathlib import Path
 
+    def shown(path: Path) -> str:  # relative to here where it lies below, else absolute
+        try:
+            return str(path.absolute().relative_to(Path.cwd()))
+        except ValueError:
+            return str(path.absolute())
+
     script = Path(sys.argv[0]) if sys.argv and sys.argv[0] else None
+    if script is not None and script.name == "cli.py":
+        return f"{shown(Path(sys.executable))} -m lunar_dqn.cli"
     if script is None or script.suffix == ".py" or not script.is_file():
-        return "python -m lunar_dqn.cli" if script is not None and script.name == "cli.py" else "lunar-dqn"
-    script = script.absolute()
+        return "lunar-dqn"  # called from Python (tests, a notebook): the installed name
     found = shutil.which("lunar-dqn")
     venv = os.environ.get("VIRTUAL_ENV")
-    activated = venv is not None and script.parent == Path(venv).absolute() / "bin"  # PATH that a fresh shell lacks
+    activated = venv is not None and script.absolute().parent == Path(venv).absolute() / "bin"  # a fresh shell lacks it
     if found is not None and Path(found).resolve() == script.resolve() and not activated:
         return "lunar-dqn"
-    try:
-        return str(script.relative_to(Path.cwd()))
-    except ValueError:
-        return str(script)
+    return shown(script)
 
 
 def _hints(message: str) -> str:
