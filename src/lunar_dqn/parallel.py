@@ -137,6 +137,7 @@ def resume_sharded(run_dir: Path, progress: ProgressFn | None) -> TrainResult:
     """Continue every unfinished worker of a sharded run from its checkpoint, then merge."""
     import json
 
+    check_spawnable()
     configs = rundir.load_configs(run_dir)
     lock = rundir.RunLock(run_dir)
     try:
