@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import json
+import os
 import re
 import sys
 from collections.abc import Sequence
@@ -113,6 +114,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--device", choices=config_mod.DEVICES, help="cpu, cuda or auto (config key device)")
     t.add_argument("--capture-video", action="store_true", help="videos of greedy episodes in videos/")
     t.add_argument("--video-every", type=int, metavar="N", help="evaluations between videos (default 1)")
+    t.add_argument("--test-trials", type=int, metavar="N",
+                   help="trials of the final test (config key test_trials; default 10, the paper's)")
+    t.add_argument("--test-episodes", type=int, metavar="N",
+                   help="episodes per trial of the final test (config key test_episodes; default 100). For a "
+                        "quick try: --test-trials 1 --test-episodes 10 (an untrained lander hovers to the "
+                        "1,000-step limit, so the paper's 1,000 test episodes take minutes)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     e = sub.add_parser("evaluate", help="test a trained model: trials x greedy episodes on unseen seeds")
@@ -123,6 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=int, default=0, help="which fixed set of test seeds (default 0)")
     e.add_argument("--agent", type=int, help="evaluate only this agent of a population")
     e.add_argument("--json", action="store_true", help="print the results as JSON")
+    e.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     rec = sub.add_parser("record", help="write greedy episodes to a GIF or MP4 (headless)")
     _model_args(rec)
@@ -133,6 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--fps", type=int, default=30, help="frames per second (default 30)")
     rec.add_argument("--agent", type=int, default=0, help="which agent of a population (default 0)")
     rec.add_argument("--force", action="store_true", help="overwrite the --out file if it exists")
+    rec.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     w = sub.add_parser("watch", help="play greedy episodes in a live window")
     _model_args(w)
@@ -173,6 +182,37 @@ def _describe(sub: Any) -> None:
                 _describe(nested)
 
 
+def command() -> str:
+    """How to run this command again, as printed in hints: ``lunar-dqn`` where a fresh shell finds
+    this very script on PATH, else its path (``.venv/bin/lunar-dqn`` after ``make install``: the venv
+    is not active in a fresh shell), or ``python -m lunar_dqn.cli`` when run that way."""
+    import shutil
+    from pathlib import Path
+
+    def shown(path: Path) -> str:  # relative to here where it lies below, else absolute
+        try:
+            return str(path.absolute().relative_to(Path.cwd()))
+        except ValueError:
+            return str(path.absolute())
+
+    script = Path(sys.argv[0]) if sys.argv and sys.argv[0] else None
+    if script is not None and script.name == "cli.py":
+        return f"{shown(Path(sys.executable))} -m lunar_dqn.cli"
+    if script is None or script.suffix == ".py" or not script.is_file():
+        return "lunar-dqn"  # called from Python (tests, a notebook): the installed name
+    found = shutil.which("lunar-dqn")
+    venv = os.environ.get("VIRTUAL_ENV")
+    activated = venv is not None and script.absolute().parent == Path(venv).absolute() / "bin"  # a fresh shell lacks it
+    if found is not None and Path(found).resolve() == script.resolve() and not activated:
+        return "lunar-dqn"
+    return shown(script)
+
+
+def _hints(message: str) -> str:
+    """A library message with its `lunar-dqn ...` hints in the form that runs (:func:`command`)."""
+    return message.replace("`lunar-dqn ", f"`{command()} ")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lunar-dqn`` console script; returns the exit code."""
     _ARGV[:] = sys.argv[1:] if argv is None else list(argv)
@@ -180,7 +220,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _COMMANDS[args.command](args)
     except LunarDQNError as exc:
-        print(f"lunar-dqn {args.command}: error: {exc}", file=sys.stderr)
+        print(f"lunar-dqn {args.command}: error: {_hints(str(exc))}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:  # outside the training loop (which checkpoints and returns on Ctrl-C)
         print(f"lunar-dqn {args.command}: interrupted", file=sys.stderr)
@@ -191,7 +231,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:  # a full disk, a folder made read-only mid-run: checkpoints stay loadable
         where = f" ({exc.filename})" if exc.filename else ""
         print(f"lunar-dqn {args.command}: error: cannot write{where}: {exc.strerror or exc}; fix that, then "
-              "`lunar-dqn resume RUN_DIR` continues from the last checkpoint", file=sys.stderr)
+              f"`{command()} resume RUN_DIR` continues from the last checkpoint", file=sys.stderr)
         return EXIT_BAD_INPUT
 
 
@@ -206,6 +246,9 @@ def _resolve(args: argparse.Namespace) -> list[config_mod.Config]:
         overrides["capture_video"] = True
     if getattr(args, "video_every", None) is not None:
         overrides["video_every"] = args.video_every
+    for key in ("test_trials", "test_episodes"):
+        if getattr(args, key, None) is not None:
+            overrides[key] = getattr(args, key)
     return config_mod.make_configs(args.preset, args.config, overrides)
 
 
@@ -222,7 +265,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     out = args.out or default_run_dir(args.preset or ("custom" if args.config else "default"))
     with TrainingProgress(not args.no_progress) as show:
         result = train(configs if len(configs) > 1 else configs[0], out, seeds=args.seeds, progress=show,
-                       workers=args.workers)
+                       workers=(os.cpu_count() or 1) if args.workers is None else args.workers)  # all cores
     return _report(result)
 
 
@@ -236,30 +279,51 @@ def _cmd_resume(args: argparse.Namespace) -> int:
 
 def _report(result: Any) -> int:
     for note in result.notes:
-        print(note)
+        print(_hints(note))
     if result.interrupted:
         print(f"interrupted: checkpoint saved in {result.run_dir}; continue with "
-              f"`lunar-dqn resume {result.run_dir}`")
+              f"`{command()} resume {result.run_dir}`")
         return EXIT_INTERRUPTED
     print(f"run directory: {result.run_dir}  ({result.wall_s:.0f} s)")
     _print_tests(result.tests, result.diverged, _tested_weights(result.run_dir))
     print(f"learning curve: {result.run_dir}/learning_curve.png; "
-          f"see it land: lunar-dqn record {result.run_dir} --out landing.gif")
+          f"see it land: {command()} record {result.run_dir} --out landing.gif")
     return 0
 
 
 def _tested_weights(run_dir: Any) -> list[str]:
-    """Per agent, which weights the final test used (test.json's tested_weights)."""
+    """Per agent, which weights the final test used and, beside them, the last weights' periodic
+    evaluation (from test.json and evaluations.csv), e.g. ``best evaluation at step 90,000 (mean
+    247.6 on evaluation seeds); last weights: 42.9 at step 120,000``."""
     from lunar_dqn import rundir
 
     try:
         agents = json.loads((run_dir / rundir.TEST).read_text())["agents"]
-        return [str(a.get("tested_weights", "")) for a in agents]
     except (OSError, ValueError, KeyError, TypeError):
         return []
+    evaluations = rundir.read_evaluations(run_dir)
+    out = []
+    for k, entry in enumerate(agents):
+        evals = evaluations.get(k, [])
+        step, last_step = int(entry.get("tested_env_step", -1)), int(entry.get("env_steps", -1))
+        if entry.get("tested_weights", "last") == "last":
+            out.append(f"last weights (step {last_step:,})")
+            continue
+        best = next((m for s, m in evals if s == step), None)
+        text = f"best evaluation at step {step:,}" + (f" (mean {best:.1f} on evaluation seeds)" if best is not None
+                                                       else "")
+        if evals and evals[-1][0] == last_step:
+            text += f"; last weights: {evals[-1][1]:.1f} at step {last_step:,}"
+        elif evals:
+            text += (f"; last weights (step {last_step:,}) not evaluated, the last evaluation: {evals[-1][1]:.1f} "
+                     f"at step {evals[-1][0]:,}")
+        out.append(text)
+    return out
 
 
 def _print_tests(tests: list[dict[str, Any] | None], diverged: list[bool], weights: list[str] | None = None) -> None:
+    from lunar_dqn.stats import solved_text
+
     rows = [(k, t) for k, t in enumerate(tests) if t is not None]
     if rows:
         t0 = rows[0][1]
@@ -268,7 +332,7 @@ def _print_tests(tests: list[dict[str, Any] | None], diverged: list[bool], weigh
     for k, t in rows:
         trials = " ".join(f"{m:7.1f}" for m in t["trial_means"])
         print(f"agent {k}: mean {t['mean']:7.1f} ± {t['std']:5.1f}   >=200: {100 * t['share_at_least_200']:5.1f}%   "
-              f"solved: {'yes' if t['solved'] else 'no'}\n  trial means: {trials}")
+              f"solved: {solved_text(t)}\n  trial means: {trials}")
         if weights and k < len(weights) and weights[k]:
             print(f"  tested weights: {weights[k]}")
     for k, d in enumerate(diverged):
@@ -295,8 +359,14 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         raise config_mod.ConfigError(f"--epsilon {args.epsilon} is invalid: expected a value in [0, 1]")
     if args.seed < 0:
         raise config_mod.ConfigError(f"--seed {args.seed} is invalid: expected a non-negative integer")
+    from lunar_dqn.progress import ProgressDisplay
+
     policy = load(_model(args), agent=args.agent)
-    results = evaluate(policy, args.trials, args.episodes, args.epsilon, args.seed)
+    total = args.trials * args.episodes * policy.num_agents
+    with ProgressDisplay(total, "episode", not args.no_progress, desc="evaluate") as bar:
+        bar.update(0)
+        results = evaluate(policy, args.trials, args.episodes, args.epsilon, args.seed,
+                           on_episode=lambda done, _total: bar.update(done))
     if args.json:
         print(json.dumps({"agents": results}))
     else:
@@ -306,11 +376,24 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 def _cmd_record(args: argparse.Namespace) -> int:
     from lunar_dqn.policy import load
+    from lunar_dqn.progress import ProgressDisplay
     from lunar_dqn.render import check_output, record
 
     check_output(args.out, args.force)  # before loading: a bad or used file name fails fast
-    done = record(load(_model(args), agent=args.agent), args.out, args.episodes, args.seed, args.epsilon, args.fps,
-                  overwrite=args.force)
+    bar = ProgressDisplay(args.episodes, "episode", not args.no_progress, desc="record", decimals=1)
+
+    def show(episodes: float, note: str) -> None:
+        if note:  # the rendering is done: the file is written next
+            bar.close()
+            if not args.no_progress:
+                print(note, file=sys.stderr, flush=True)
+        else:
+            bar.update(episodes)
+
+    with bar:
+        bar.update(0)
+        done = record(load(_model(args), agent=args.agent), args.out, args.episodes, args.seed, args.epsilon,
+                      args.fps, overwrite=args.force, on_progress=show)
     rewards = ", ".join(f"{r:.1f}" for r in done.rewards)
     print(f"wrote {done.path}: {done.frames} frames of {done.size[1]}x{done.size[0]}, episode rewards {rewards}")
     return 0
@@ -320,7 +403,8 @@ def _cmd_watch(args: argparse.Namespace) -> int:
     from lunar_dqn.policy import load
     from lunar_dqn.render import require_display, watch
 
-    require_display()  # say so before loading anything
+    source = "--pretrained" if args.pretrained else args.model
+    require_display(f"{command()} record {source} --out landing.gif")  # say so before loading anything
     rewards = watch(load(_model(args), agent=args.agent), args.episodes, args.seed)
     print("episode rewards: " + ", ".join(f"{r:.1f}" for r in rewards))
     return 0
