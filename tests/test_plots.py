@@ -65,3 +65,64 @@ def test_learning_curve_writes_a_png(tmp_path: Path):
     episodes = _run(tmp_path / "run")
     learning_curve(episodes, tmp_path / "run" / rundir.CURVE)
     assert (tmp_path / "run" / rundir.CURVE).read_bytes()[:4] == b"\x89PNG"
+
+
+def _population(folder: Path, agents: int = 3, episodes: int = 40) -> Path:
+    """A fake run of several agents, each evaluated every 10 episodes; agent k's tested weights
+    are its evaluation after episode 20, except the last agent's, which are its last."""
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(1)
+    lines, evals, entries = [",".join(rundir.EPISODE_COLUMNS)], [",".join(rundir.EVALUATION_COLUMNS)], []
+    for e in range(episodes):
+        for k in range(agents):
+            lines.append(f"{k},{e},{100 * (e + 1)},{-200 + (5 + k) * e + rng.normal(0, 20):.2f},100,0.5,0.1,{e / 10}")
+    for e in range(10, episodes + 1, 10):
+        for k in range(agents):
+            evals.append(f"{k},{100 * e},{e},{e * (3 + k)},10.0,0.0,{e / 10},0.1")
+    for k in range(agents):
+        step = 2000 if k < agents - 1 else 100 * episodes + 37   # not at an evaluation
+        entries.append({"agent": k, "seed": 10 + k, "mean": 100.0 + k, "tested_env_step": step})
+    (folder / rundir.EPISODES).write_text("\n".join(lines) + "\n")
+    (folder / rundir.EVALUATIONS).write_text("\n".join(evals) + "\n")
+    (folder / rundir.TEST).write_text(json.dumps({"agents": entries}))
+    return folder / rundir.EPISODES
+
+
+def test_several_agents_each_have_their_colour_legend_entry_and_tested_mark(tmp_path: Path):
+    from matplotlib.colors import to_hex
+
+    fig = curve_figure(_population(tmp_path / "run"))
+    lines = fig.axes[0].get_lines()
+    means = {line.get_label(): to_hex(line.get_color()) for line in lines if line.get_label().startswith("agent ")}
+    assert list(means) == ["agent 0, seed 10, test 100.0", "agent 1, seed 11, test 101.0",
+                           "agent 2, seed 12, test 102.0"]
+    assert len(set(means.values())) == 3                        # one colour per agent
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert all(name in legend for name in means)                # a legend entry per agent
+    assert {"tested weights (best evaluation)", "tested weights (last)"} <= set(legend)
+    stars = [line for line in lines if line.get_marker() == "*"]
+    assert sorted(to_hex(s.get_color()) for s in stars) == sorted(list(means.values())[:2])
+    assert [list(s.get_xdata()) for s in stars] == [[19], [19]]
+    last = [line for line in lines if line.get_linestyle() == ":" and list(line.get_xdata()) == [39, 39]]
+    assert [to_hex(line.get_color()) for line in last] == [list(means.values())[2]]
+    for line in lines:                                           # every agent's lines in that agent's colour
+        if line.get_label().startswith("agent "):
+            continue
+        colour = to_hex(line.get_color())
+        assert colour in means.values() or colour == to_hex("tab:green"), line.get_label()
+
+
+def test_a_run_of_several_workers_marks_the_tested_weights(tmp_path: Path):
+    """The merged run of --workers draws its curve before test.json is written: the marks come
+    from the test it is given."""
+    episodes = _population(tmp_path / "run")
+    test = json.loads((tmp_path / "run" / rundir.TEST).read_text())
+    (tmp_path / "run" / rundir.TEST).unlink()
+    fig = curve_figure(episodes, test)
+    assert len([line for line in fig.axes[0].get_lines() if line.get_marker() == "*"]) == 2
+
+
+def test_many_agents_share_one_legend_entry(tmp_path: Path):
+    fig = curve_figure(_population(tmp_path / "run", agents=14, episodes=12))
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "agents 0-13, one colour each" in legend and not any(t.startswith("agent 0,") for t in legend)

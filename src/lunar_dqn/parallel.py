@@ -307,11 +307,11 @@ def merge(run_dir: Path, bounds: list[tuple[int, int]], configs: list[Config]) -
     save_checkpoint(run_dir / rundir.CHECKPOINT, tensors, state)
     _merge_events(run_dir, dirs, offsets, bounds)
     _merge_videos(run_dir, dirs, offsets)
-    learning_curve(run_dir / rundir.EPISODES, run_dir / rundir.CURVE)
     tests = [json.loads((d / rundir.TEST).read_text()) for d in dirs]
     agents = [dict(entry, agent=offset + entry["agent"])
               for t, offset in zip(tests, offsets, strict=True) for entry in t["agents"]]
     test = {"wall_s": max(t["wall_s"] for t in tests), "agents": agents}
+    learning_curve(run_dir / rundir.EPISODES, run_dir / rundir.CURVE, test)  # test.json is not written yet
     rundir.write_json(run_dir / rundir.TEST, test)  # last: the run is complete once it exists
     shutil.rmtree(run_dir / WORKERS, ignore_errors=True)
     return test

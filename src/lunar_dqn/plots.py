@@ -65,61 +65,116 @@ def tested_points(episodes: dict[int, dict[str, np.ndarray]], evaluations: dict[
     return out
 
 
-def learning_curve(episodes_csv: Path, out: Path) -> None:
+def learning_curve(episodes_csv: Path, out: Path, test: dict[str, Any] | None = None) -> None:
     """Write :func:`curve_figure` of the run whose episodes.csv is ``episodes_csv`` to ``out``
-    (atomically)."""
+    (atomically); ``test`` is the run's test.json content if it is not written yet."""
     import matplotlib.pyplot as plt
 
-    fig = curve_figure(episodes_csv)
+    fig = curve_figure(episodes_csv, test)
     tmp = out.with_name(f".{out.name}.tmp.png")
     fig.savefig(tmp)
     plt.close(fig)
     tmp.replace(out)
 
 
-def curve_figure(episodes_csv: Path) -> Any:
-    """The run's learning curve (a matplotlib Figure): per-episode training reward (grey), its
-    100-episode mean (red), the periodic greedy evaluations (blue, from evaluations.csv beside it)
-    and where the tested weights were taken (purple: a star on the best evaluation, or a line at
-    the last episode; from test.json beside it), one set of lines per agent; the legend sits below
-    the axes, off the data."""
+TAB10_NOT_GREEN = (0, 1, 3, 4, 5, 6, 8, 9, 7)
+MAX_LEGEND_AGENTS = 12  # more agents than this share one legend entry
+ONE_AGENT = {"reward": "0.7", "mean": "tab:red", "evaluation": "tab:blue", "tested": "tab:purple"}
+
+
+def agent_colours(agents: list[int]) -> dict[int, Any]:
+    """One colour per agent: matplotlib's tab10 without its green (the solved line's) for up to 9,
+    then a continuous map."""
+    import matplotlib
+
+    agents = sorted(agents)
+    if len(agents) <= len(TAB10_NOT_GREEN):
+        tab10 = matplotlib.colormaps["tab10"]
+        return {k: tab10(TAB10_NOT_GREEN[i]) for i, k in enumerate(agents)}
+    cmap = matplotlib.colormaps["viridis"]
+    return {k: cmap(i / (len(agents) - 1)) for i, k in enumerate(agents)}
+
+
+def curve_figure(episodes_csv: Path, test: dict[str, Any] | None = None) -> Any:
+    """The run's learning curve (a matplotlib Figure): per-episode training reward (thin), its
+    100-episode mean (thick), the periodic greedy evaluations (dots, from evaluations.csv beside
+    it) and where the tested weights were taken (a star on the best evaluation, or a dotted line
+    at the last episode; from ``test`` or test.json beside it). One agent is drawn in grey, red,
+    blue and purple; several agents each in their own colour, with a legend entry per agent
+    (seed and test mean where known) and one for each kind of line. The legend sits below the
+    axes, off the data."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
     from matplotlib.ticker import MaxNLocator
 
     folder = episodes_csv.parent
     data = read_episodes(episodes_csv)
     evaluations = read_evaluations(folder / "evaluations.csv")
     test_path = folder / "test.json"
-    test = json.loads(test_path.read_text()) if test_path.is_file() else None
+    if test is None and test_path.is_file():
+        test = json.loads(test_path.read_text())
     tested = tested_points(data, evaluations, test)
+    entries = {e.get("agent"): e for e in (test or {}).get("agents", [])}
     fig, ax = plt.subplots(figsize=(8, 5), dpi=100, layout="constrained")
-    first = min(data) if data else 0
+    many = len(data) > 1
+    colours = agent_colours(list(data))
+
+    def colour(agent: int, kind: str) -> Any:
+        return colours[agent] if many else ONE_AGENT[kind]
+
+    def label(text: str, first: bool) -> str | None:  # one agent: the legend names each kind of line once
+        return None if many else (text if first else None)
+
+    handles: list[Any] = []
     for agent, cols in sorted(data.items()):
-        once = agent == first
-        ax.plot(cols["episode"], cols["reward"], color="0.7", linewidth=0.5, alpha=0.6,
-                label="training reward per episode" if once else None)
-        ax.plot(cols["episode"], rolling_mean(cols["reward"]), color="tab:red", linewidth=1.2,
-                label="100-episode mean" if once else None)
+        ax.plot(cols["episode"], cols["reward"], color=colour(agent, "reward"), linewidth=0.5,
+                alpha=0.35 if many else 0.6, label=label("training reward per episode", True))
+        entry = entries.get(agent, {})
+        name = f"agent {agent}" + (f", seed {entry['seed']}" if "seed" in entry else "") + (
+            f", test {entry['mean']:.1f}" if isinstance(entry.get("mean"), int | float) else "")
+        (line,) = ax.plot(cols["episode"], rolling_mean(cols["reward"]), color=colour(agent, "mean"),
+                          linewidth=1.4, label=name if many else "100-episode mean")
+        handles.append(line)
     for agent, ev in sorted(evaluations.items()):
+        if agent not in data:
+            continue
         # an evaluation after n finished episodes sits at the last of them (episodes count from 0)
-        ax.plot(ev["episodes"] - 1, ev["mean_reward"], color="tab:blue", linewidth=0.8, marker="o", markersize=3.5,
-                label="greedy evaluation (mean)" if agent == min(evaluations) else None)
-    labelled = set()
-    for _, (x, y) in sorted(tested.items()):
+        ax.plot(ev["episodes"] - 1, ev["mean_reward"], color=colour(agent, "evaluation"), linewidth=0.8,
+                marker="o", markersize=3.5, linestyle="--" if many else "-",
+                label=label("greedy evaluation (mean)", True))
+    kinds: list[str] = []
+    for agent, (x, y) in sorted(tested.items()):
         kind = "best evaluation" if y is not None else "last"
-        ax.axvline(x, color="tab:purple", linestyle=":", linewidth=0.9,
-                   label=f"tested weights ({kind})" if kind not in labelled else None)
-        labelled.add(kind)
+        ax.axvline(x, color=colour(agent, "tested"), linestyle=":", linewidth=0.9,
+                   label=label(f"tested weights ({kind})", kind not in kinds))
+        kinds.append(kind)
         if y is not None:
-            ax.plot([x], [y], marker="*", markersize=13, color="tab:purple", markeredgecolor="black",
+            ax.plot([x], [y], marker="*", markersize=13, color=colour(agent, "tested"), markeredgecolor="black",
                     linestyle="none")
-    ax.axhline(SOLVED, color="tab:green", linestyle="--", linewidth=0.8, label="solved (200)")
+    ax.axhline(SOLVED, color="tab:green", linestyle="--", linewidth=0.8, label=label("solved (200)", True))
+    if many:  # a key to the kinds of line, in grey, then one entry per agent in its colour
+        grey = "0.35"
+        style = [Line2D([], [], color=grey, linewidth=0.5, label="training reward per episode"),
+                 Line2D([], [], color=grey, linewidth=1.4, label="100-episode mean")]
+        if evaluations:
+            style.append(Line2D([], [], color=grey, linewidth=0.8, marker="o", markersize=3.5, linestyle="--",
+                                label="greedy evaluation (mean)"))
+        for kind in dict.fromkeys(kinds):
+            style.append(Line2D([], [], color=grey, linestyle=":", linewidth=0.9,
+                                marker="*" if kind == "best evaluation" else None, markersize=10,
+                                markeredgecolor="black", label=f"tested weights ({kind})"))
+        style.append(Line2D([], [], color="tab:green", linestyle="--", linewidth=0.8, label="solved (200)"))
+        if len(handles) > MAX_LEGEND_AGENTS:
+            handles = [Line2D([], [], color=colours[min(data)], linewidth=1.4,
+                              label=f"agents {min(data)}-{max(data)}, one colour each")]
+        fig.legend(handles=[*style, *handles], loc="outside lower center", ncol=3, fontsize=8, frameon=False)
+    else:
+        fig.legend(loc="outside lower center", ncol=3, fontsize=8, frameon=False)
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("training episode")
     ax.set_ylabel("reward per episode")
     ax.set_title(f"Learning curve, {len(data)} agent{'s' if len(data) != 1 else ''}", fontsize=10)
-    fig.legend(loc="outside lower center", ncol=3, fontsize=8, frameon=False)
     return fig
