@@ -11,6 +11,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -266,5 +267,47 @@ def test_a_rerun_continues_the_study_and_a_changed_spec_is_refused(tmp_path: Pat
 def test_report_numbers_read_as_numbers():
     from lunar_dqn.tune.reporting import _num
 
-    assert [_num(40_000.0), _num(200_000.0), _num(0.0004778263), _num(205.66826), _num(float("nan"))] == \
-        ["40,000", "200,000", "0.0004778", "205.7", ""]
+    assert [_num(40_000.0), _num(200_000.0), _num(0.0004778263), _num(205.66826), _num(float("nan")),
+            _num(0.00207614104200153), _num(0.98604)] == \
+        ["40,000", "200,000", "4.78e-4", "205.7", "", "2.08e-3", "0.986"]
+
+
+def test_the_slice_figure_keeps_its_colour_bar_off_the_panels_and_its_log_labels_apart():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    import optuna
+    from optuna.visualization import matplotlib as ovm
+
+    from lunar_dqn.tune.reporting import tidy_slice
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    study.optimize(lambda t: t.suggest_float("learning_rate", 2e-4, 2e-3, log=True) * 1e5
+                   + t.suggest_float("gamma", 0.98, 0.995) + t.suggest_int("target_update", 100, 2000, step=100)
+                   + t.suggest_float("epsilon_fraction", 0.05, 0.3), n_trials=16)
+    with matplotlib.rc_context():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            axes = ovm.plot_slice(study)
+            fig = np.ravel(axes)[0].figure
+            fig.set_size_inches(16, 4)
+            fig.tight_layout()
+            tidy_slice(axes)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    panels = list(np.ravel(axes))
+    bars = [ax for ax in fig.axes if ax not in panels]
+    assert len(bars) == 1 and bars[0].get_ylabel() == "Trial"
+    for panel in panels:
+        assert not bars[0].get_window_extent(renderer).overlaps(panel.get_window_extent(renderer)), panel.get_xlabel()
+    log = next(ax for ax in panels if ax.get_xscale() == "log")
+    labels = [t for t in log.get_xticklabels(which="both") if t.get_text() and t.get_visible()
+              and log.get_xlim()[0] <= t.get_position()[0] <= log.get_xlim()[1]]
+    assert 2 <= len(labels) <= 6, [t.get_text() for t in labels]
+    boxes = sorted((t.get_window_extent(renderer) for t in labels), key=lambda b: b.x0)
+    assert all(a.x1 < b.x0 for a, b in zip(boxes, boxes[1:], strict=False)), [t.get_text() for t in labels]
+    assert {t.get_text() for t in labels} <= {"2e-4", "5e-4", "1e-3", "2e-3"}
+    plt.close(fig)

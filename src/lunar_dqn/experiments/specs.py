@@ -122,16 +122,18 @@ def _layer(merged: dict[str, Any], layer: dict[str, Any]) -> dict[str, Any]:
 
 
 def format_value(value: Any) -> str:
-    """A value as a short label: ``[256, 128]`` → ``256/128``, ``0.0001`` → ``1e-4``."""
+    """A value as a short label: ``[256, 128]`` → ``256/128``, ``0.0001`` → ``1e-4``; floats
+    rounded to 3 significant digits below 0.01 (``0.00207614104200153`` → ``2.08e-3``) and to 4
+    above (``0.98604`` → ``0.986``)."""
     if isinstance(value, bool):
         return str(value).lower()
     if isinstance(value, list | tuple):
         return "/".join(format_value(v) for v in value)
     if isinstance(value, float):
         if value != 0 and abs(value) < 0.01:
-            mantissa, exponent = f"{value:e}".split("e")
+            mantissa, exponent = f"{value:.2e}".split("e")
             return f"{mantissa.rstrip('0').rstrip('.')}e{int(exponent)}"
-        return f"{value:g}"
+        return str(int(value)) if value.is_integer() else f"{value:.4g}"
     if isinstance(value, dict):
         return ",".join(f"{k}={format_value(v)}" for k, v in value.items())
     return str(value)

@@ -11,6 +11,7 @@ from typing import Any
 
 from lunar_dqn.config import DEVICES, parse_overrides
 from lunar_dqn.experiments.runner import BACKENDS
+from lunar_dqn.experiments.specs import format_value
 from lunar_dqn.tune.spec import TuneSpecError
 from lunar_dqn.tune.study import DEFAULT_POPULATION
 
@@ -83,7 +84,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
           f"({summary.wall_s:.0f} s); storage {summary.storage}")
     if summary.best is not None:
         values = ", ".join(f"{v:.4g}" for v in summary.best["values"])
-        params = ", ".join(f"{k}={v}" for k, v in summary.best["params"].items())
+        params = ", ".join(f"{k}={format_value(v)}" for k, v in summary.best["params"].items())
         print(f"best trial {summary.best['number']}: {values}  ({params}); config: {args.out}/best.yaml")
     if summary.interrupted:
         print("interrupted: finished trials are kept; rerun the same command to go on (the trials that were "

@@ -52,11 +52,11 @@ def write_best(out: Path, spec: TuneSpec, overrides: dict[str, Any], trial: Any)
 
 def _num(x: Any) -> str:
     """A number for the report: whole numbers with thousands separators (40,000, not 4e+04),
-    others to 4 significant digits."""
+    others rounded by :func:`format_value` (``2.08e-3``, ``0.986``)."""
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return ""
     if isinstance(x, float):
-        return f"{x:,.0f}" if x.is_integer() and abs(x) >= 1000 else f"{x:.4g}"
+        return f"{x:,.0f}" if x.is_integer() and abs(x) >= 1000 else format_value(x)
     return str(x)
 
 
@@ -151,14 +151,17 @@ def _figures(study: Any, spec: TuneSpec, folder: Path) -> list[tuple[Path, str]]
 
     out: list[tuple[Path, str]] = []
 
-    def save(name: str, caption: str, draw: Callable[[], Any], size: tuple[float, float] = (7, 4.5)) -> None:
+    def save(name: str, caption: str, draw: Callable[[], Any], size: tuple[float, float] = (7, 4.5),
+             tidy: Callable[[Any], None] | None = None) -> None:
         try:
-            with warnings.catch_warnings():
+            with warnings.catch_warnings(), matplotlib.rc_context():  # optuna sets a global style
                 warnings.simplefilter("ignore")
                 axes = draw()
                 fig = np.ravel(axes)[0].figure
                 fig.set_size_inches(*size)
                 fig.tight_layout()
+                if tidy is not None:
+                    tidy(axes)
         except (ValueError, RuntimeError, ZeroDivisionError, IndexError):
             plt.close("all")
             return
@@ -188,7 +191,7 @@ def _figures(study: Any, spec: TuneSpec, folder: Path) -> list[tuple[Path, str]]
             save(f"slice{suffix}", f"Slices: {objective} against each searched value",
                  lambda target=target, objective=objective: ovm.plot_slice(study, target=target,
                                                                             target_name=objective),
-                 (max(4.0 * len(spec.keys), 5.0), 4.0))
+                 (max(4.0 * len(spec.keys), 5.0), 4.0), tidy_slice)
     if multi:
         save("pareto", "Pareto front of the two objectives",
              lambda: ovm.plot_pareto_front(study, target_names=list(spec.objectives)))
@@ -196,6 +199,30 @@ def _figures(study: Any, spec: TuneSpec, folder: Path) -> list[tuple[Path, str]]
         save("intermediate", "Evaluation means reported to the pruner, per trial",
              lambda: ovm.plot_intermediate_values(study))
     return out
+
+
+def tidy_slice(axes: Any) -> None:
+    """Optuna's slice plot made readable: its colour bar moved from over the last panel to a strip
+    of its own at the right, and a log axis (a learning rate) ticked at 1, 2 and 5 × 10ⁿ with
+    short labels (``2e-4``) and no minor labels, so the labels do not overlap."""
+    import numpy as np
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    panels = list(np.ravel(axes))
+    fig = panels[0].figure
+    for ax in list(fig.axes):
+        if ax not in panels:
+            ax.remove()  # optuna's colour bar, which tight_layout laid over the last panel
+    for ax in panels:
+        if ax.get_xscale() == "log":
+            ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+            ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: format_value(float(x))))
+            ax.xaxis.set_minor_formatter(NullFormatter())
+    fig.tight_layout(rect=(0, 0, 0.93, 1))
+    coloured = [c for ax in panels for c in ax.collections if c.get_array() is not None]
+    if coloured:
+        right = max(ax.get_position().x1 for ax in panels)
+        fig.colorbar(coloured[-1], cax=fig.add_axes((right + 0.015, 0.2, 0.012, 0.6)), label="Trial")
 
 
 def _display(header: list[str], rows: list[list[Any]]) -> list[list[str]]:
