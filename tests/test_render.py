@@ -100,3 +100,41 @@ def test_cli_record_refuses_an_existing_file_with_one_line(tmp_path):
     proc = _cli("record", "--pretrained", "--out", str(out), "--fps", "2", "--force", env=env)
     assert proc.returncode == 0, proc.stderr
     assert out.read_bytes()[:3] == b"GIF"
+
+
+@pytest.mark.parametrize("fps", [30, 25, 7])
+def test_gif_frames_last_one_over_fps_on_average(policy, tmp_path, fps):
+    """GIF delays are whole centiseconds: at 30 fps the frames alternate 30 and 40 ms so that 30
+    of them last a second (one delay of 1000 / 30 ms was written as 30 ms: 10% fast)."""
+    from PIL import Image
+
+    done = record(policy, tmp_path / "a.gif", episodes=1, fps=fps)
+    with Image.open(tmp_path / "a.gif") as gif:
+        durations = []
+        for i in range(gif.n_frames):
+            gif.seek(i)
+            durations.append(gif.info["duration"])
+    assert len(durations) == done.frames
+    elapsed = np.cumsum(durations)
+    ideal = 1000 * np.arange(1, done.frames + 1) / fps
+    assert np.abs(elapsed - ideal).max() <= 5.01, (durations[:6], fps)
+    assert min(durations) >= 20
+
+
+def test_gif_fps_too_fast_for_browsers_is_refused(policy, tmp_path):
+    with pytest.raises(LunarDQNError, match="--fps 60 is too fast for a GIF"):
+        record(policy, tmp_path / "a.gif", fps=60)
+    assert not (tmp_path / "a.gif").exists()
+
+
+def test_the_overlay_text_is_large_enough_to_read():
+    from lunar_dqn.render import _overlay
+
+    frame = np.full((400, 600, 3), 128, dtype=np.uint8)
+    shown = _overlay(frame, ["episode 1/1", "step 12", "reward   -12.3", "action main engine"])
+    box = np.all(shown == 0, axis=2)                       # the black panel behind the text
+    rows, cols = np.nonzero(box)
+    assert rows.max() - rows.min() >= 80 and cols.max() - cols.min() >= 150
+    text = np.all(shown == 255, axis=2)
+    first_line = np.nonzero(text[:30].any(axis=1))[0]      # the rows the first line's glyphs cover
+    assert first_line.max() - first_line.min() >= 11       # Pillow's bitmap default was 8 px high

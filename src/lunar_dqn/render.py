@@ -1,20 +1,21 @@
 """Watching the agent: GIF/MP4 of greedy episodes (headless) and a live window.
 
-Frames come from Gymnasium's ``rgb_array`` rendering (400 × 600 × 3 for the lander), get a
-small overlay (episode, step, reward so far, action), and are written with imageio: GIF
+Frames come from Gymnasium's ``rgb_array`` rendering (400 × 600 × 3 for the lander), get an
+overlay (episode, step, reward so far, action), and are written with imageio: GIF
 through Pillow, MP4 through imageio-ffmpeg's bundled ffmpeg. Each episode is preceded by a
 title frame (shown for a second) with that episode's total reward.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from PIL import Image, ImageDraw
+from PIL import Image, ImageDraw, ImageFont
 
 from lunar_dqn.envs import make_env
 from lunar_dqn.errors import LunarDQNError
@@ -52,13 +53,38 @@ def check_output(path: str | Path, overwrite: bool = False) -> Path:
     return path
 
 
+OVERLAY_FONT_PX = 16   # the overlay's text height on a 400 x 600 frame
+TITLE_FONT_PX = 28
+GIF_MAX_FPS = 50       # GIF delays are whole centiseconds, and browsers slow delays under 20 ms to 100 ms
+
+
+@functools.cache
+def font(size: int) -> ImageFont.ImageFont | ImageFont.FreeTypeFont:
+    """Pillow's own font at ``size`` pixels (its small bitmap font where FreeType is missing)."""
+    try:
+        return ImageFont.load_default(size=size)
+    except (TypeError, ImportError, OSError):
+        return ImageFont.load_default()
+
+
 def _overlay(frame: np.ndarray, lines: list[str]) -> np.ndarray:
     image = Image.fromarray(frame)
     draw = ImageDraw.Draw(image)
-    draw.rectangle((4, 4, 190, 8 + 13 * len(lines)), fill=(0, 0, 0))
+    face = font(OVERLAY_FONT_PX)
+    step = OVERLAY_FONT_PX + 4
+    width = max(draw.textlength(line, font=face) for line in lines)
+    draw.rectangle((4, 4, 16 + width, 10 + step * len(lines)), fill=(0, 0, 0))
     for i, line in enumerate(lines):
-        draw.text((8, 6 + 13 * i), line, fill=(255, 255, 255))
+        draw.text((10, 7 + step * i), line, fill=(255, 255, 255), font=face)
     return np.asarray(image)
+
+
+def gif_durations(frames: int, fps: int) -> list[int]:
+    """Per-frame GIF delays in ms, whole centiseconds (GIF's unit) whose running sum stays within
+    5 ms of ``frames / fps`` seconds: at 30 fps 30, 40, 30, 30, 40, 30, ... (33.3 ms on average),
+    where one delay for all would be 30 ms."""
+    ends = [round(100 * (i + 1) / fps) * 10 for i in range(frames)]
+    return [b - a for a, b in zip([0, *ends[:-1]], ends, strict=True)]
 
 
 def _titles(shape: tuple[int, ...], text: str, count: int) -> list[np.ndarray]:
@@ -69,8 +95,9 @@ def _titles(shape: tuple[int, ...], text: str, count: int) -> list[np.ndarray]:
     for i in range(count):
         image = Image.new("RGB", (width, height), (12, 12, 40))
         draw = ImageDraw.Draw(image)
-        box = draw.textbbox((0, 0), text)
-        draw.text(((width - box[2]) / 2, (height - box[3]) / 2), text, fill=(255, 255, 255))
+        face = font(TITLE_FONT_PX)
+        box = draw.textbbox((0, 0), text, font=face)
+        draw.text(((width - box[2]) / 2, (height - box[3]) / 2), text, fill=(255, 255, 255), font=face)
         draw.rectangle((0, height - 6, int(width * (i + 1) / count), height), fill=(120, 120, 200))
         frames.append(np.asarray(image))
     return frames
@@ -108,6 +135,9 @@ def record(policy: Policy, out: str | Path, episodes: int = 1, seed: int = 0, ep
     if episodes < 1 or fps < 1 or not 0 <= epsilon <= 1:
         raise LunarDQNError(f"episodes ({episodes}) and fps ({fps}) must be at least 1 and epsilon "
                             f"({epsilon}) in [0, 1]")
+    if path.suffix.lower() == ".gif" and fps > GIF_MAX_FPS:
+        raise LunarDQNError(f"--fps {fps} is too fast for a GIF (browsers show frames under 20 ms for 100 ms): "
+                            f"use --fps {GIF_MAX_FPS} or less, or write an .mp4")
     seeds = test_seeds(1, episodes, seed)[0]
     frames: list[np.ndarray] = []
     rewards: list[float] = []
@@ -127,7 +157,7 @@ def write_video(path: Path, frames: list[np.ndarray], fps: int) -> None:
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     try:
         if path.suffix.lower() == ".gif":
-            imageio.mimsave(tmp, frames, format="GIF", duration=1000 / fps, loop=0)
+            imageio.mimsave(tmp, frames, format="GIF", duration=gif_durations(len(frames), fps), loop=0)
         else:
             with imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=7,
                                     macro_block_size=8) as writer:
