@@ -26,6 +26,7 @@ from lunar_dqn import rundir
 from lunar_dqn.cli import main
 from lunar_dqn.config import Config, make_config
 from lunar_dqn.tune import parse_tune_spec, report, run_study
+from lunar_dqn.tune.cli import OLD_FORM_NOTE
 from lunar_dqn.tune.study import counted, recover
 
 # CartPole trains in seconds; a spec made of these learns something by 3000 env steps
@@ -85,7 +86,7 @@ def test_the_issues_tiny_spec_runs_end_to_end(tmp_path: Path, capsys: pytest.Cap
     spec = tmp_path / "tiny.yaml"
     spec.write_text(ISSUE_SPEC)
     out = tmp_path / "study"
-    assert main(["tune", str(spec), "--out", str(out), "--trials", "2"]) == 0
+    assert main(["tune", "run", str(spec), "--out", str(out), "--trials", "2", "--workers", "1"]) == 0
     assert (out / "study.db").is_file() and (out / "best.yaml").is_file()
     trials = _trials(out, "tiny")
     assert [t.state.name for t in trials] == ["COMPLETE", "COMPLETE"]
@@ -190,8 +191,8 @@ def test_sigkill_mid_study_then_rerun_keeps_finished_trials_and_retries_running_
                                     "space": {"learning_rate": {"log_uniform": [1e-4, 1e-2]}}}))
     out = tmp_path / "k"
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    proc = subprocess.Popen([sys.executable, "-m", "lunar_dqn.cli", "tune", str(spec), "--out", str(out),
-                             "--trials", "3", "--population-size", "1"], env=env,
+    proc = subprocess.Popen([sys.executable, "-m", "lunar_dqn.cli", "tune", "run", str(spec), "--out",
+                             str(out), "--trials", "3", "--population-size", "1", "--workers", "1"], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
@@ -235,7 +236,7 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(case: str, tmp_path:
     spec = tmp_path / "bad.yaml"
     spec.write_text(yaml.safe_dump({"preset": "default", **data}))
     out = tmp_path / "out"
-    assert main(["tune", str(spec), "--out", str(out)]) == 2
+    assert main(["tune", "run", str(spec), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and expected in err and "Traceback" not in err
     assert not out.exists()
@@ -251,16 +252,20 @@ def test_a_rerun_continues_the_study_and_a_changed_spec_is_refused(tmp_path: Pat
     spec.write_text(yaml.safe_dump({"config": "base.yaml", "space": {"gamma": {"uniform": [0.9, 0.99]}}}))
     out = tmp_path / "c"
     monkeypatch.chdir(folder)
-    assert main(["tune", "c.yaml", "--out", str(out), "--trials", "1"]) == 0
+    assert main(["tune", "c.yaml", "--out", str(out), "--trials", "1", "--workers", "1"]) == 0  # the old form
+    assert capsys.readouterr().err.splitlines()[0] == OLD_FORM_NOTE
     monkeypatch.chdir(tmp_path)  # the config file is found from anywhere
-    assert main(["tune", str(spec), "--out", str(out), "--trials", "2"]) == 0
+    assert main(["tune", "run", str(spec), "--out", str(out), "--trials", "2", "--workers", "1"]) == 0
     assert [t.state.name for t in _trials(out, "c")] == ["COMPLETE", "COMPLETE"]
     report(out)  # reads the recorded spec and its config file from another folder
     capsys.readouterr()
     spec.write_text(yaml.safe_dump({"config": "base.yaml", "space": {"gamma": {"uniform": [0.9, 0.999]}}}))
-    assert main(["tune", str(spec), "--out", str(out), "--trials", "3"]) == 2
+    assert main(["tune", "run", str(spec), "--out", str(out), "--trials", "3", "--workers", "1"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "another spec" in err
+    assert err.count("\n") == 1 and "another spec" in err and "(spec key space)" in err
+    assert main(["tune", "run", str(spec), "--out", str(out), "--seeds", "2", "--set", "batch_size=16"]) == 2
+    err = capsys.readouterr().err
+    assert "--seeds 1 → 2" in err and "--set batch_size: unset → 16" in err and "spec key space" in err
     assert len(_trials(out, "c")) == 2
 
 
@@ -311,3 +316,34 @@ def test_the_slice_figure_keeps_its_colour_bar_off_the_panels_and_its_log_labels
     assert all(a.x1 < b.x0 for a, b in zip(boxes, boxes[1:], strict=False)), [t.get_text() for t in labels]
     assert {t.get_text() for t in labels} <= {"2e-4", "5e-4", "1e-3", "2e-3"}
     plt.close(fig)
+
+
+def test_tune_run_and_report_are_shaped_like_experiment_run_and_report(capsys: pytest.CaptureFixture[str]):
+    from lunar_dqn.cli import build_parser
+
+    parser = build_parser()
+    for command in (["tune", "report", "--help"], ["tune", "run", "--help"]):
+        with pytest.raises(SystemExit) as stop:
+            parser.parse_args(command)
+        assert stop.value.code == 0
+        usage = capsys.readouterr().out
+        assert usage.startswith(f"usage: lunar-dqn {command[0]} {command[1]} ")
+    assert "best.yaml" in main_help(parser, ["tune", "report"]) and "--trials" in main_help(parser, ["tune", "run"])
+    tune_run = parser.parse_args(["tune", "run", "s.yaml", "--out", "d"])
+    experiment_run = parser.parse_args(["experiment", "run", "gamma", "--out", "d"])
+    assert tune_run.workers is None and experiment_run.workers is None   # one default: all cores
+    from lunar_dqn.experiments.cli import WORKERS_HELP, all_cores_unless
+
+    assert all_cores_unless(None) == (os.cpu_count() or 1) and all_cores_unless(1) == 1
+    assert WORKERS_HELP in main_help(parser, ["experiment", "run"])
+    assert "all cores" in main_help(parser, ["tune", "run"])
+
+
+def main_help(parser: Any, words: list[str]) -> str:
+    """The help text of the subcommand ``words``."""
+    import argparse
+
+    for word in words:
+        action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        parser = action.choices[word]
+    return parser.format_help()

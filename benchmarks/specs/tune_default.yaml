@@ -2,7 +2,7 @@
 # env steps to the first greedy evaluation >= 200, over the numbers a population may vary (so each
 # batch of asked trials trains as one population), the current default enqueued first. Seeds
 # 200+ are this study's own: the time-to-solve benchmark uses 1000+, no test seed takes part.
-#   lunar-dqn tune benchmarks/specs/tune_default.yaml --out runs/tune-default --population-size 8 --workers 2
+#   lunar-dqn tune run benchmarks/specs/tune_default.yaml --out runs/tune-default --population-size 8 --workers 2
 #   lunar-dqn tune report runs/tune-default
 name: tune_default
 preset: default

@@ -42,13 +42,13 @@ def explain_usage_error(message: str, argv: Sequence[str]) -> str:
         name, given, options = choice[1], choice[2], re.findall(r"'([^']*)'", choice[3])
         close = difflib.get_close_matches(given, options, n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
-        what = "command" if name in ("command", "config_command", "experiment_command") else name
+        what = "command" if name in ("command", "config_command", "experiment_command", "tune_command") else name
         return f"unknown {what} '{given}'{hint}; choose from {', '.join(options)}"
     if not message.startswith("unrecognized arguments: "):
         return message
     argv = list(argv)
     keys = {f.name for f in dataclasses_fields(config_mod.Config)}
-    takes_set = bool(argv) and argv[0] in ("train", "config", "experiment", "reproduce")  # commands with --set
+    takes_set = bool(argv) and argv[0] in ("train", "config", "experiment", "reproduce", "tune")  # commands with --set
     for i, token in enumerate(argv):
         prev = argv[i - 1] if i else ""
         before = argv[i - 2] if i > 1 else ""
@@ -176,7 +176,9 @@ def _describe(sub: Any) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lunar-dqn`` console script; returns the exit code."""
-    _ARGV[:] = sys.argv[1:] if argv is None else list(argv)
+    from lunar_dqn.tune.cli import upgrade_argv
+
+    _ARGV[:] = upgrade_argv(sys.argv[1:] if argv is None else list(argv))
     args = build_parser().parse_args(_ARGV)
     try:
         return _COMMANDS[args.command](args)

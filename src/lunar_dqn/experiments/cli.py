@@ -59,7 +59,7 @@ def _spec_args(p: argparse.ArgumentParser) -> None:
                    help="override a config key of the base (repeatable), e.g. --set episodes=500")
     p.add_argument("--population-size", type=int, default=runner.DEFAULT_POPULATION, metavar="K",
                    help=f"the most runs trained together as one population (default {runner.DEFAULT_POPULATION})")
-    p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: all cores)")
+    p.add_argument("--workers", type=int, metavar="N", help=WORKERS_HELP)
     p.add_argument("--device", choices=DEVICES, help="cpu, cuda or auto for every run (config key device)")
 
 
@@ -67,7 +67,7 @@ def _backend_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", choices=runner.BACKENDS, default="local",
                    help="local: a process pool on this machine; ray: Ray tasks (pip install 'lunar-dqn[ray]')")
     if not any(a.dest == "workers" for a in p._actions):
-        p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: all cores)")
+        p.add_argument("--workers", type=int, metavar="N", help=WORKERS_HELP)
         p.add_argument("--device", choices=DEVICES, help="cpu, cuda or auto for every run (config key device)")
     p.add_argument("--address", metavar="RAY_ADDRESS", help="a Ray cluster to use (default: start a local Ray)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -84,8 +84,17 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     return overrides
 
 
+WORKERS_HELP = "worker processes (default: all cores, as for train)"
+
+
+def all_cores_unless(workers: int | None) -> int:
+    """``--workers`` as given, or every core of this machine: the one default of experiment, reproduce
+    and tune (train's is the same, at most one per agent)."""
+    return workers if workers is not None else (os.cpu_count() or 1)
+
+
 def _workers(args: argparse.Namespace) -> int:
-    return args.workers if args.workers is not None else (os.cpu_count() or 1)
+    return all_cores_unless(args.workers)
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
@@ -155,7 +164,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _run(specs: list[Spec], args: argparse.Namespace, report: bool) -> int:
     summary = runner.run_experiments(specs, args.out, seeds=args.seeds, overrides=_overrides(args),
-                                     backend=args.backend, workers=args.workers, address=args.address,
+                                     backend=args.backend, workers=_workers(args), address=args.address,
                                      population_size=args.population_size,
                                      progress=not args.no_progress)
     print(f"{args.out}: {len(summary.trained)} runs trained, {len(summary.skipped)} already complete "

@@ -166,13 +166,13 @@ def record(out: Path, expansions: list[Expansion]) -> None:
             raise RunDirError(
                 f"{out} already holds experiment {exp.spec.name} with other runs ({len(old.get('runs', []))} "
                 f"recorded, {len(entry['runs'])} now): its spec, --seeds or --set changed "
-                f"({_what_changed(old, entry)}). Use a new --out, or rerun with the same spec and options")
+                f"({what_changed(old, entry)}). Use a new --out, or rerun with the same spec and options")
         known[exp.spec.name] = entry
     out.mkdir(parents=True, exist_ok=True)
     rundir.write_atomic(out / MANIFEST, yaml.safe_dump(manifest, sort_keys=False, allow_unicode=True).encode())
 
 
-def _what_changed(old: dict[str, Any], new: dict[str, Any]) -> str:
+def what_changed(old: dict[str, Any], new: dict[str, Any]) -> str:
     """Which options differ between a recorded manifest entry and a new one, e.g.
     "--seeds 2 → 3; --set episodes: 5 → 10; spec key axes"."""
     parts = []

@@ -1,4 +1,4 @@
-"""`lunar-dqn tune SPEC --out DIR ...` and `lunar-dqn tune report DIR`: parse, call, print.
+"""`lunar-dqn tune run SPEC --out DIR ...` and `lunar-dqn tune report DIR`: parse, call, print.
 
 :func:`add_command` registers ``tune`` on the main parser; :data:`COMMANDS` maps it to its function
 (errors are LunarDQNError, which the main CLI prints on one line with exit code 2).
@@ -7,57 +7,74 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from lunar_dqn.config import DEVICES, parse_overrides
+from lunar_dqn.experiments.cli import WORKERS_HELP, all_cores_unless
 from lunar_dqn.experiments.runner import BACKENDS
 from lunar_dqn.experiments.specs import format_value
-from lunar_dqn.tune.spec import TuneSpecError
 from lunar_dqn.tune.study import DEFAULT_POPULATION
 
 EXIT_INTERRUPTED = 130
 
 
+OLD_FORM_NOTE = "note: `lunar-dqn tune SPEC` is now `lunar-dqn tune run SPEC` (the old form still works)"
+
+
 def add_command(subparsers: Any) -> None:
-    """Register ``tune`` on the main parser's subparsers."""
-    t = subparsers.add_parser(
-        "tune", help="hyperparameter search with Optuna, trials trained as populations; `tune report DIR`",
-        description="lunar-dqn tune SPEC --out DIR [options] runs (or continues) a study; "
-                    "lunar-dqn tune report DIR writes its report.")
-    t.add_argument("spec", metavar="SPEC|report", help="a tuning spec YAML file, or the word report")
-    t.add_argument("dir", nargs="?", metavar="DIR", help="after report: the tuning directory")
-    t.add_argument("--out", metavar="DIR", help="the tuning directory (a rerun continues the study in it)")
-    t.add_argument("--trials", type=int, metavar="N", help="trials the study should hold (default: the spec's)")
-    t.add_argument("--population-size", type=int, default=DEFAULT_POPULATION, metavar="K",
+    """Register ``tune run`` and ``tune report`` on the main parser's subparsers."""
+    t = subparsers.add_parser("tune", help="hyperparameter search with Optuna, trials trained as populations: run, "
+                                           "report")
+    tsub = t.add_subparsers(dest="tune_command", required=True, parser_class=type(t))
+    r = tsub.add_parser("run", help="run (or continue) a study: rerun the same command to go on after a stop",
+                        description="Run a tuning study from SPEC into DIR, or continue the one in DIR: finished "
+                                    "trials are kept, the trials that were running are retried once. A changed "
+                                    "spec, --seeds or --set on the same DIR is refused, naming what changed.")
+    r.add_argument("spec", metavar="SPEC", help="a tuning spec YAML file")
+    r.add_argument("--out", metavar="DIR", required=True,
+                   help="the tuning directory (a rerun continues the study in it)")
+    r.add_argument("--trials", type=int, metavar="N", help="trials the study should hold (default: the spec's)")
+    r.add_argument("--population-size", type=int, default=DEFAULT_POPULATION, metavar="K",
                    help=f"the most trials trained together as one population, S seeds each (default "
                         f"{DEFAULT_POPULATION})")
-    t.add_argument("--workers", type=int, default=1, metavar="W",
-                   help="populations trained at once: local processes or Ray tasks (default 1: in this process)")
-    t.add_argument("--backend", choices=BACKENDS, default="local",
+    r.add_argument("--workers", type=int, metavar="W",
+                   help=f"populations trained at once, as local {WORKERS_HELP[:1].lower() + WORKERS_HELP[1:]} or Ray "
+                        "tasks; 1: in this process")
+    r.add_argument("--backend", choices=BACKENDS, default="local",
                    help="local: this machine; ray: Ray tasks (pip install 'lunar-dqn[ray]')")
-    t.add_argument("--address", metavar="RAY_ADDRESS", help="a Ray cluster to use (default: start a local Ray)")
-    t.add_argument("--seeds", type=int, metavar="S", help="seeds per trial instead of the spec's")
-    t.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+    r.add_argument("--address", metavar="RAY_ADDRESS", help="a Ray cluster to use (default: start a local Ray)")
+    r.add_argument("--seeds", type=int, metavar="S", help="seeds per trial instead of the spec's")
+    r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config key in every trial (repeatable), e.g. --set env_steps=50000")
-    t.add_argument("--device", choices=DEVICES, help="cpu, cuda or auto for every trial (config key device)")
-    t.add_argument("--storage", metavar="URL", help="the study's SQLAlchemy URL (default sqlite:///DIR/study.db)")
-    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--device", choices=DEVICES, help="cpu, cuda or auto for every trial (config key device)")
+    r.add_argument("--storage", metavar="URL", help="the study's SQLAlchemy URL (default sqlite:///DIR/study.db)")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    rep = tsub.add_parser("report", help="write DIR's report from the study's trials so far",
+                          description="Write DIR/best.yaml (the best trial's config, for train --config), "
+                                      "DIR/trials.csv, DIR/report.md, a self-contained DIR/report.html and "
+                                      "DIR/figures/ (history, importances, slices) from the trials finished so far.")
+    rep.add_argument("out", metavar="DIR", help="the tuning directory given to tune run --out")
+    rep.add_argument("--storage", metavar="URL", help="the study's SQLAlchemy URL if not the one DIR records")
+
+
+def upgrade_argv(argv: list[str]) -> list[str]:
+    """``tune SPEC --out DIR ...`` (the old form) as ``tune run SPEC --out DIR ...``, with a note
+    on stderr; any other arguments unchanged."""
+    if len(argv) > 1 and argv[0] == "tune" and argv[1] not in ("run", "report") and not argv[1].startswith("-"):
+        print(OLD_FORM_NOTE, file=sys.stderr)
+        return [argv[0], "run", *argv[1:]]
+    return argv
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    if args.spec == "report":
-        if args.dir is None:
-            raise TuneSpecError("give the tuning directory: lunar-dqn tune report DIR")
+    if args.tune_command == "report":
         from lunar_dqn.tune import report
 
-        written = report(args.dir, args.storage)
+        written = report(args.out, args.storage)
         print(f"wrote {written['markdown']}, {written['html']} and {written['trials_csv']} "
               f"({len(written['figures'])} figures)" + (f"; best config: {written['best']}" if written["best"] else ""))
         return 0
-    if args.dir is not None:
-        raise TuneSpecError(f"unexpected argument {args.dir!r}: write lunar-dqn tune SPEC --out DIR")
-    if args.out is None:
-        raise TuneSpecError("give the tuning directory: lunar-dqn tune SPEC --out DIR")
     from lunar_dqn.tune import run_study
 
     overrides = parse_overrides(args.overrides)
@@ -74,8 +91,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     try:
         summary = run_study(args.spec, args.out, trials=args.trials, population_size=args.population_size,
-                            workers=args.workers, backend=args.backend, seeds=args.seeds, overrides=overrides,
-                            storage=args.storage, address=args.address, progress=show)
+                            workers=all_cores_unless(args.workers), backend=args.backend, seeds=args.seeds,
+                            overrides=overrides, storage=args.storage, address=args.address, progress=show)
     finally:
         if display:
             display[0].close()

@@ -106,7 +106,8 @@ def report(out: str | Path, storage: str | None = None) -> dict[str, Any]:
     except KeyError:
         from lunar_dqn.errors import RunDirError
 
-        raise RunDirError(f"the storage {url} holds no study {spec.name!r}; run `lunar-dqn tune` first") from None
+        raise RunDirError(f"the storage {url} holds no study {spec.name!r}; run `lunar-dqn tune run SPEC --out DIR` "
+                          "first") from None
     header, rows = trial_table(study, spec)
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")

@@ -284,7 +284,7 @@ def read_meta(out: Path) -> dict[str, Any]:
     """DIR/tune.yaml, or a one-line error if DIR is no tuning directory."""
     path = out / META
     if not path.is_file():
-        raise RunDirError(f"{out} is not a tuning directory (no {META}); give the --out of a `lunar-dqn tune` run")
+        raise RunDirError(f"{out} is not a tuning directory (no {META}); give the --out of a `lunar-dqn tune run`")
     try:
         data = yaml.safe_load(path.read_text())
         if not isinstance(data, dict) or not isinstance(data.get("spec"), dict):
@@ -344,8 +344,10 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
     meta_path = out / META
     if meta_path.exists():
         meta = read_meta(out)
-        if _identity(spec_of(meta), int(meta["seeds"]), dict(meta.get("set") or {})) != identity:
-            raise RunDirError(f"{out} holds a study made with another spec, --seeds or --set; use a new --out, "
+        recorded = _identity(spec_of(meta), int(meta["seeds"]), dict(meta.get("set") or {}))
+        if recorded != identity:
+            raise RunDirError(f"{out} holds a study made with another spec, --seeds or --set "
+                              f"({runner.what_changed(recorded, identity)}); use a new --out, "
                               "or rerun with the same spec and options")
         storage = storage or meta.get("storage")
     elif out.exists() and (not out.is_dir() or any(p.name != rundir.LOCK for p in out.iterdir())):
