@@ -338,3 +338,35 @@ def test_the_experiment_progress_writes_plain_lines_off_a_terminal(capsys: pytes
     off.progress({"population": 0, "done": 1, "total": 2, "env_steps": 5})
     off.close()
     assert capsys.readouterr().err == ""
+
+
+def test_a_report_of_a_short_run_names_its_overrides_and_the_episodes_its_mean_covers(tmp_path: Path):
+    """An experiment run with --set episodes=30 is not the paper's: its title says so, and its
+    training mean is over the last 30 episodes, not 100."""
+    import json
+
+    import yaml
+
+    from lunar_dqn import rundir
+    from lunar_dqn.experiments.report import write_report
+
+    out = tmp_path / "exp"
+    runs = []
+    for variant in ("0.9", "0.99"):
+        for seed in (0, 1):
+            run_id = f"{variant}-{seed}"
+            folder = out / "runs" / run_id
+            folder.mkdir(parents=True)
+            rows = [",".join(rundir.EPISODE_COLUMNS)] + [f"0,{e},{50 * (e + 1)},{-100 + e},50,0.5,0.1,{e}"
+                                                         for e in range(30)]
+            (folder / rundir.EPISODES).write_text("\n".join(rows) + "\n")
+            (folder / rundir.TEST).write_text(json.dumps({"agents": [{
+                "agent": 0, "mean": -50.0 + seed, "rewards": [[-50.0]], "env_steps": 1500, "trials": 1,
+                "episodes_per_trial": 1, "epsilon": 0.0}]}))
+            runs.append({"id": run_id, "variant": variant, "seed": seed})
+    (out / "experiment.yaml").write_text(yaml.safe_dump({"experiments": {"gamma": {
+        "title": "Discount factor (gamma)", "seeds": 2, "set": {"episodes": 30}, "spec": {}, "runs": runs}}}))
+    report = write_report(out)["markdown"].read_text()
+    assert "## Discount factor (gamma) (with --set episodes=30)" in report
+    assert "last 30 train (IQM)" in report and "last 30 training mean" in report
+    assert "last 100" not in report and "last-100" not in report

@@ -22,7 +22,7 @@ import numpy as np
 from lunar_dqn import rundir
 from lunar_dqn.errors import RunDirError
 from lunar_dqn.experiments.runner import MANIFEST, RUNS, read_manifest
-from lunar_dqn.experiments.specs import finding_pairs
+from lunar_dqn.experiments.specs import finding_pairs, format_value
 from lunar_dqn.plots import read_episodes, rolling_mean
 from lunar_dqn.stats import bootstrap_ci, iqm
 
@@ -45,6 +45,7 @@ class RunResult:
     wall_s: float                    # when its training ended, within its population
     env_steps: int
     diverged: bool
+    window: int = WINDOW             # training episodes that ``last100`` averages (fewer where the run had fewer)
 
 
 @dataclass
@@ -104,7 +105,21 @@ def load_run(run_dir: Path, seed: int) -> RunResult:
                      test.get("rewards", []), rewards, steps,
                      float(np.mean(rewards[-WINDOW:])) if len(rewards) else math.nan,
                      solve_episode, solve_steps, walls[-1] if walls else math.nan, int(test.get("env_steps", 0)),
-                     diverged)
+                     diverged, min(WINDOW, len(rewards)))
+
+
+def last_label(variants: list[VariantStats]) -> str:
+    """What the "last-100" training mean covers here: "last 100", or "last 30" (or "last 30–45")
+    where runs had fewer episodes."""
+    windows = sorted({r.window for v in variants for r in v.runs}) or [WINDOW]
+    return f"last {windows[0]}" if len(windows) == 1 else f"last {windows[0]}–{windows[-1]}"
+
+
+def section_title(entry: dict[str, Any], name: str) -> str:
+    """An experiment's title, with the --set overrides it ran under (they change what it measures)."""
+    title = entry.get("title", name)
+    overrides = entry.get("set") or {}
+    return f"{title} (with --set {format_value(overrides)})" if overrides else title
 
 
 def _column(path: Path, name: str) -> list[float]:
@@ -394,7 +409,8 @@ def fig_box(variants: list[VariantStats], extras: list[VariantStats], title: str
     fig, axes = plt.subplots(1, 2, figsize=(max(8, 0.9 * len(shown) + 4), 4.8), sharey=True, layout="constrained")
     labels = [v.label for v in shown]
     slanted = len(labels) > 4 or sum(len(label) for label in labels) > 40
-    panels = (("mean reward of the last 100 training episodes", [[r.last100 for r in v.runs] for v in shown]),
+    panels = ((f"mean reward of the {last_label(shown)} training episodes",
+               [[r.last100 for r in v.runs] for v in shown]),
               ("test mean reward (greedy, every test episode)", [list(v.test) for v in shown]))
     for ax, (ylabel, data) in zip(axes, panels, strict=True):
         safe = [d if len(d) else [np.nan] for d in data]
@@ -442,8 +458,10 @@ def fig_mean_curves(variants: list[VariantStats], title: str, path: Path) -> boo
 # the report
 
 
-HEADER = ("variant", "runs", "test IQM [95% CI]", "median", "min – max", "last-100 train (IQM)",
-          "episodes to 200", "env steps to 200", "wall s")
+def header(variants: list[VariantStats]) -> tuple[str, ...]:
+    """The columns of an experiment's table; the training mean's says how many episodes it covers."""
+    return ("variant", "runs", "test IQM [95% CI]", "median", "min – max", f"{last_label(variants)} train (IQM)",
+            "episodes to 200", "env steps to 200", "wall s")
 
 
 def counts_line(variants: list[VariantStats]) -> str:
@@ -485,7 +503,7 @@ def write_report(out: str | Path) -> dict[str, Any]:
     for name, item in data.items():
         entry, variants = item["entry"], item["variants"]
         spec = entry.get("spec", {})
-        title = entry.get("title", name)
+        title = section_title(entry, name)
         figs = []
         for i, fig in enumerate(spec.get("figures") or [{"kind": "box"}, {"kind": "mean_curves"}]):
             kind = fig["kind"]
@@ -500,7 +518,7 @@ def write_report(out: str | Path) -> dict[str, Any]:
                 for extra in fig.get("extra") or []:
                     other = data.get(extra.get("experiment"), {}).get("variants", [])
                     extras += [v for v in other if v.label == extra.get("variant") and v.runs]
-                caption = f"{prefix}{title}: last-100 training mean and test mean per run"
+                caption = f"{prefix}{title}: {last_label(variants)} training mean and test mean per run"
                 made = fig_box(variants, extras, caption, path)
             else:
                 caption = f"{title}: learning speed per variant"
@@ -509,7 +527,7 @@ def write_report(out: str | Path) -> dict[str, Any]:
                 figures.append(path)
                 figs.append((path, caption))
         description = ". ".join(x for x in (spec.get("description", "").rstrip(". "), counts_line(variants)) if x)
-        sections.append((name, title, description, table_rows(variants),
+        sections.append((name, title, description, [header(variants), *table_rows(variants)],
                          summary_paragraph(name, spec, variants), figs))
     protocol = _protocol(out, data)
     md = _markdown(out, sections, protocol)
@@ -540,8 +558,9 @@ def _markdown(out: Path, sections: list[Any], protocol: str) -> str:
              protocol, ""]
     for name, title, description, rows, paragraph, figs in sections:
         lines += [f"## {title}", "", f"`{name}`: {description}" if description else f"`{name}`", ""]
-        lines.append("| " + " | ".join(HEADER) + " |")
-        lines.append("|" + "|".join(" --- " for _ in HEADER) + "|")
+        head, *rows = rows
+        lines.append("| " + " | ".join(head) + " |")
+        lines.append("|" + "|".join(" --- " for _ in head) + "|")
         lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows]
         lines += [""] + paragraph + [""]
         for path, caption in figs:
@@ -561,7 +580,8 @@ def _html(sections: list[Any], protocol: str) -> str:
         body.append(f'<section id="{html.escape(name)}"><h2>{html.escape(title)}</h2>')
         if description:
             body.append(f"<p><code>{html.escape(name)}</code>: {html.escape(description)}</p>")
-        head = "".join(f"<th>{html.escape(h)}</th>" for h in HEADER)
+        columns, *rows = rows
+        head = "".join(f"<th>{html.escape(h)}</th>" for h in columns)
         body.append(f"<table><thead><tr>{head}</tr></thead><tbody>")
         for row in rows:
             body.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>")
