@@ -150,3 +150,30 @@ def test_preset_descriptions_make_no_unmeasured_time_claims():
         text = preset_description(name)
         claims = re.findall(r"\b(?:about|in|under|within)\s+(?:a|an|one|\d+)\s*(?:s|sec\w*|min\w*|hours?|h)\b", text)
         assert not claims, f"{name}: {claims}: point to docs/benchmarks.md instead"
+
+
+def test_config_explain_prints_each_keys_help_and_what_the_preset_does_not_use(
+        capsys: pytest.CaptureFixture[str]):
+    from dataclasses import fields
+
+    from lunar_dqn.cli import main
+    from lunar_dqn.config import Config, explain, make_config
+
+    assert main(["config", "explain", "--preset", "default"]) == 0
+    out = capsys.readouterr().out
+    for f in fields(Config):
+        assert f"\n{f.name}: " in f"\n{out}" and f"    {f.metadata['help']}\n" in out
+    assert "epsilon_decay: 0.998  (not used: epsilon_schedule is linear)" in out
+    assert "epsilon_fraction: 0.15\n" in out                                # used by the linear schedule
+    assert main(["config", "explain", "epsilon_fraction", "--preset", "paper"]) == 0
+    assert capsys.readouterr().out.splitlines() == [
+        "epsilon_fraction: 0.15  (not used: epsilon_schedule is per_episode, not linear)",
+        "    linear schedule: fraction of the budget over which ε falls to ε_min"]
+    paper = {key: why for key, _, _, why in explain(make_config("paper")) if why}
+    assert {"target_tau", "double_dqn", "env_steps", "epsilon_fraction"} <= set(paper)
+    assert "epsilon_decay" not in paper and "episodes" not in paper
+    linear = {key for key, _, _, why in explain(make_config("paper", overrides={"epsilon_schedule": "linear"})) if why}
+    assert "epsilon_decay" in linear and "epsilon_fraction" not in linear
+    assert main(["config", "explain", "epsilon_decy"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "did you mean epsilon_decay?" in err

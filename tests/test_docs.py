@@ -119,7 +119,7 @@ def test_every_option_of_a_synopsis_exists(page: str, line: str):
 
 
 @pytest.mark.parametrize("command", ["train", "evaluate", "resume", "record", "watch", "config show",
-                                     "experiment run", "tune run"])
+                                     "config explain", "experiment run", "tune run"])
 def test_the_synopses_list_every_option(command: str):
     lines = [line for p in PAGES for line in command_lines(_text(p)) if is_synopsis(line)]
     mine = [line for line in lines if line.startswith(f"lunar-dqn {command} ")]

@@ -370,3 +370,22 @@ def test_a_report_of_a_short_run_names_its_overrides_and_the_episodes_its_mean_c
     assert "## Discount factor (gamma) (with --set episodes=30)" in report
     assert "last 30 train (IQM)" in report and "last 30 training mean" in report
     assert "last 100" not in report and "last-100" not in report
+
+
+def test_the_plan_estimate_comes_from_the_measured_rates():
+    from lunar_dqn.config import make_config
+    from lunar_dqn.experiments import estimate
+
+    twelve = [make_config("paper", overrides={"env_steps": 22_070, "episodes": None, "seed": s}) for s in range(12)]
+    assert estimate.population_seconds(twelve) == pytest.approx(22_070 * 12 / 2207)   # 120 s at 2,207 agent-steps/s
+    one = twelve[:1]
+    assert estimate.population_seconds(one) == pytest.approx(22_070 / 804)            # one agent alone: 804 /s
+    assert estimate.plan_seconds([twelve, twelve], 2) == pytest.approx(120 / 0.99)
+    assert estimate.plan_seconds([twelve, twelve], 1) == pytest.approx(240)
+    odd = make_config("paper", overrides={"hidden_sizes": [250, 130]})               # nearest measured: 256/128
+    assert estimate.rate(odd.hidden_sizes, 12) == 2207
+    assert estimate.env_steps(make_config("paper")) == pytest.approx(2000 * 424.24, rel=1e-3)
+    assert [estimate.describe(s) for s in (45, 720, 27_000)] == ["about 45 s", "about 12 min", "about 7.5 h"]
+    listed = cli("experiment", "plan", "gamma", "--workers", "2")
+    assert listed.returncode == 0
+    assert listed.stdout.splitlines()[-1].startswith("estimate: about 39 min of training on 2 workers, from the rates")

@@ -153,6 +153,12 @@ def build_parser() -> argparse.ArgumentParser:
     show = csub.add_parser("show", help="print the resolved config as YAML")
     _config_args(show)
     csub.add_parser("presets", help="list the shipped presets")
+    explain = csub.add_parser("explain", help="each key's value, its one-line help, and whether the config uses it",
+                              description="Print every config key (or KEY only) of the resolved config: its value, "
+                                          "its one-line help, and, where the value does nothing under this config, "
+                                          "why (e.g. epsilon_decay under the linear schedule).")
+    explain.add_argument("key", nargs="?", metavar="KEY", help="one config key (default: all of them)")
+    _config_args(explain)
     from lunar_dqn.experiments.cli import add_commands
 
     add_commands(sub)
@@ -333,6 +339,14 @@ def _cmd_config(args: argparse.Namespace) -> int:
             print(f"{name:10s} {config_mod.preset_description(name)}")
         return 0
     configs = _resolve(args)
+    if args.config_command == "explain":
+        if len(configs) > 1:
+            print(f"# agent 0 of the {len(configs)} agents in {args.config}")
+        for key, value, text, unused in config_mod.explain(configs[0], args.key):
+            shown = yaml.safe_dump({key: value}, default_flow_style=True, allow_unicode=True).strip()[1:-1]
+            print(shown + (f"  (not used: {unused})" if unused else ""))
+            print(f"    {text}")
+        return 0
     data = configs[0].to_dict() if len(configs) == 1 else {"agents": [c.to_dict() for c in configs]}
     print(yaml.safe_dump(data, sort_keys=False), end="")
     return 0

@@ -422,3 +422,46 @@ def check_population(configs: list[Config]) -> None:
 def field_help() -> list[tuple[str, str]]:
     """(name, help) for every config key, in declaration order."""
     return [(f.name, f.metadata.get("help", "")) for f in fields(Config)]
+
+
+# ---------------------------------------------------------------------------------------------
+# what a key means (lunar-dqn config explain)
+
+
+def key_help() -> dict[str, str]:
+    """Each config key's one-line help: the ``help`` of its field in :class:`Config`."""
+    return {f.name: str(f.metadata.get("help", "")) for f in fields(Config)}
+
+
+def unused_keys(config: Config) -> dict[str, str]:
+    """The keys whose value does nothing under ``config``, each with the reason, e.g.
+    ``{"epsilon_decay": "epsilon_schedule is linear"}``."""
+    unused: dict[str, str] = {}
+    if config.epsilon_schedule == "linear":
+        unused["epsilon_decay"] = "epsilon_schedule is linear"
+    else:
+        unused["epsilon_fraction"] = f"epsilon_schedule is {config.epsilon_schedule}, not linear"
+    if config.target_update == 0:
+        no_target = "target_update is 0 (no target network: the online net bootstraps)"
+        unused["target_tau"] = no_target
+        unused["double_dqn"] = no_target
+    unused["env_steps" if config.episodes is not None else "episodes"] = (
+        "the budget is " + ("episodes" if config.episodes is not None else "env_steps"))
+    if config.eval_every == 0:
+        for key in ("eval_episodes", "keep_best", "capture_video"):
+            unused[key] = "eval_every is 0 (no periodic evaluations)"
+    if not config.capture_video:
+        unused["video_every"] = "capture_video is false"
+    return unused
+
+
+def explain(config: Config, key: str | None = None) -> list[tuple[str, Any, str, str | None]]:
+    """``(key, value, help, why unused or None)`` for every key of ``config``, or for ``key`` only
+    (a :class:`ConfigError` naming the closest key if it is none)."""
+    helps, unused, values = key_help(), unused_keys(config), config.to_dict()
+    if key is not None and key not in helps:
+        close = difflib.get_close_matches(key, list(helps), n=1)
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        raise ConfigError(f"unknown config key {key!r}{hint}; lunar-dqn config explain lists them all")
+    keys = [key] if key is not None else list(helps)
+    return [(k, values.get(k), helps[k], unused.get(k)) for k in keys]

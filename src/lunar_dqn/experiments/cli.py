@@ -115,7 +115,17 @@ def cmd_plan(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
     the_plan = runner.plan([spec], args.out, args.seeds, _overrides(args), args.population_size, _workers(args))
     _print_plan(the_plan)
+    _print_estimate(the_plan, _workers(args))
     return 0
+
+
+def _print_estimate(the_plan: runner.Plan, workers: int) -> None:
+    from lunar_dqn.experiments import estimate
+
+    populations = [[r.config for r in pop] for pop in the_plan.populations]
+    seconds = estimate.plan_seconds(populations, workers)
+    print(f"estimate: {estimate.describe(seconds)} of training on {workers} worker{'s' if workers != 1 else ''}, "
+          f"from the {estimate.SOURCE}; a slower machine takes longer, and each run's test comes on top")
 
 
 def _print_plan(the_plan: runner.Plan) -> None:
