@@ -42,13 +42,13 @@ def explain_usage_error(message: str, argv: Sequence[str]) -> str:
         name, given, options = choice[1], choice[2], re.findall(r"'([^']*)'", choice[3])
         close = difflib.get_close_matches(given, options, n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
-        what = "command" if name in ("command", "config_command", "experiment_command") else name
+        what = "command" if name in ("command", "config_command", "experiment_command", "tune_command") else name
         return f"unknown {what} '{given}'{hint}; choose from {', '.join(options)}"
     if not message.startswith("unrecognized arguments: "):
         return message
     argv = list(argv)
     keys = {f.name for f in dataclasses_fields(config_mod.Config)}
-    takes_set = bool(argv) and argv[0] in ("train", "config", "experiment", "reproduce")  # commands with --set
+    takes_set = bool(argv) and argv[0] in ("train", "config", "experiment", "reproduce", "tune")  # commands with --set
     for i, token in enumerate(argv):
         prev = argv[i - 1] if i else ""
         before = argv[i - 2] if i > 1 else ""
@@ -161,6 +161,12 @@ def build_parser() -> argparse.ArgumentParser:
     show = csub.add_parser("show", help="print the resolved config as YAML")
     _config_args(show)
     csub.add_parser("presets", help="list the shipped presets")
+    explain = csub.add_parser("explain", help="each key's value, its one-line help, and whether the config uses it",
+                              description="Print every config key (or KEY only) of the resolved config: its value, "
+                                          "its one-line help, and, where the value does nothing under this config, "
+                                          "why (e.g. epsilon_decay under the linear schedule).")
+    explain.add_argument("key", nargs="?", metavar="KEY", help="one config key (default: all of them)")
+    _config_args(explain)
     from lunar_dqn.experiments.cli import add_commands
 
     add_commands(sub)
@@ -215,7 +221,9 @@ def _hints(message: str) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lunar-dqn`` console script; returns the exit code."""
-    _ARGV[:] = sys.argv[1:] if argv is None else list(argv)
+    from lunar_dqn.tune.cli import upgrade_argv
+
+    _ARGV[:] = upgrade_argv(sys.argv[1:] if argv is None else list(argv))
     args = build_parser().parse_args(_ARGV)
     try:
         return _COMMANDS[args.command](args)
@@ -416,6 +424,14 @@ def _cmd_config(args: argparse.Namespace) -> int:
             print(f"{name:10s} {config_mod.preset_description(name)}")
         return 0
     configs = _resolve(args)
+    if args.config_command == "explain":
+        if len(configs) > 1:
+            print(f"# agent 0 of the {len(configs)} agents in {args.config}")
+        for key, value, text, unused in config_mod.explain(configs[0], args.key):
+            shown = yaml.safe_dump({key: value}, default_flow_style=True, allow_unicode=True).strip()[1:-1]
+            print(shown + (f"  (not used: {unused})" if unused else ""))
+            print(f"    {text}")
+        return 0
     data = configs[0].to_dict() if len(configs) == 1 else {"agents": [c.to_dict() for c in configs]}
     print(yaml.safe_dump(data, sort_keys=False), end="")
     return 0
