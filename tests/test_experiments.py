@@ -254,7 +254,7 @@ def test_cli_list_and_plan():
     planned = cli("experiment", "plan", "gamma", "--workers", "2", "--set", "episodes=20")
     assert planned.returncode == 0, planned.stderr
     lines = planned.stdout.strip().splitlines()
-    assert lines[-1] == "12 runs in 2 populations"
+    assert lines[-2] == "12 runs in 2 populations" and lines[-1].startswith("estimate: about ")
     assert sum(" seed " in line for line in lines) == 12 and "0.999" in planned.stdout
 
 
