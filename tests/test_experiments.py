@@ -254,7 +254,7 @@ def test_cli_list_and_plan():
     planned = cli("experiment", "plan", "gamma", "--workers", "2", "--set", "episodes=20")
     assert planned.returncode == 0, planned.stderr
     lines = planned.stdout.strip().splitlines()
-    assert lines[-1] == "12 runs in 2 populations"
+    assert lines[-2] == "12 runs in 2 populations" and lines[-1].startswith("estimate: about ")
     assert sum(" seed " in line for line in lines) == 12 and "0.999" in planned.stdout
 
 
@@ -338,3 +338,54 @@ def test_the_experiment_progress_writes_plain_lines_off_a_terminal(capsys: pytes
     off.progress({"population": 0, "done": 1, "total": 2, "env_steps": 5})
     off.close()
     assert capsys.readouterr().err == ""
+
+
+def test_a_report_of_a_short_run_names_its_overrides_and_the_episodes_its_mean_covers(tmp_path: Path):
+    """An experiment run with --set episodes=30 is not the paper's: its title says so, and its
+    training mean is over the last 30 episodes, not 100."""
+    import json
+
+    import yaml
+
+    from lunar_dqn import rundir
+    from lunar_dqn.experiments.report import write_report
+
+    out = tmp_path / "exp"
+    runs = []
+    for variant in ("0.9", "0.99"):
+        for seed in (0, 1):
+            run_id = f"{variant}-{seed}"
+            folder = out / "runs" / run_id
+            folder.mkdir(parents=True)
+            rows = [",".join(rundir.EPISODE_COLUMNS)] + [f"0,{e},{50 * (e + 1)},{-100 + e},50,0.5,0.1,{e}"
+                                                         for e in range(30)]
+            (folder / rundir.EPISODES).write_text("\n".join(rows) + "\n")
+            (folder / rundir.TEST).write_text(json.dumps({"agents": [{
+                "agent": 0, "mean": -50.0 + seed, "rewards": [[-50.0]], "env_steps": 1500, "trials": 1,
+                "episodes_per_trial": 1, "epsilon": 0.0}]}))
+            runs.append({"id": run_id, "variant": variant, "seed": seed})
+    (out / "experiment.yaml").write_text(yaml.safe_dump({"experiments": {"gamma": {
+        "title": "Discount factor (gamma)", "seeds": 2, "set": {"episodes": 30}, "spec": {}, "runs": runs}}}))
+    report = write_report(out)["markdown"].read_text()
+    assert "## Discount factor (gamma) (with --set episodes=30)" in report
+    assert "last 30 train (IQM)" in report and "last 30 training mean" in report
+    assert "last 100" not in report and "last-100" not in report
+
+
+def test_the_plan_estimate_comes_from_the_measured_rates():
+    from lunar_dqn.config import make_config
+    from lunar_dqn.experiments import estimate
+
+    twelve = [make_config("paper", overrides={"env_steps": 22_070, "episodes": None, "seed": s}) for s in range(12)]
+    assert estimate.population_seconds(twelve) == pytest.approx(22_070 * 12 / 2207)   # 120 s at 2,207 agent-steps/s
+    one = twelve[:1]
+    assert estimate.population_seconds(one) == pytest.approx(22_070 / 804)            # one agent alone: 804 /s
+    assert estimate.plan_seconds([twelve, twelve], 2) == pytest.approx(120 / 0.99)
+    assert estimate.plan_seconds([twelve, twelve], 1) == pytest.approx(240)
+    odd = make_config("paper", overrides={"hidden_sizes": [250, 130]})               # nearest measured: 256/128
+    assert estimate.rate(odd.hidden_sizes, 12) == 2207
+    assert estimate.env_steps(make_config("paper")) == pytest.approx(2000 * 424.24, rel=1e-3)
+    assert [estimate.describe(s) for s in (45, 720, 27_000)] == ["about 45 s", "about 12 min", "about 7.5 h"]
+    listed = cli("experiment", "plan", "gamma", "--workers", "2")
+    assert listed.returncode == 0
+    assert listed.stdout.splitlines()[-1].startswith("estimate: about 39 min of training on 2 workers, from the rates")

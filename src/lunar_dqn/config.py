@@ -211,12 +211,23 @@ def _suggest(key: str, known: dict[str, Any]) -> str:
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
-def _coerce(key: str, annotation: Any, raw: Any) -> Any:
-    """Check one raw YAML value against its field's annotation; return it in the field's type."""
+# how a user may write a compile mode (YAML 1.1 reads on/off/yes/no unquoted as booleans)
+COMPILE_WORDS = {"on": "on", "true": "on", "yes": "on", "off": "off", "false": "off", "no": "off", "auto": "auto"}
+
+
+def _coerce(key: str, annotation: Any, raw: Any, typed: str | None = None) -> Any:
+    """Check one raw YAML value against its field's annotation; return it in the field's type.
+    ``typed``: the text the user wrote (a ``--set`` value), quoted in the error instead of the
+    YAML-parsed value, and taken as it is for a string field YAML read as a number or boolean."""
     kind = str(annotation)
 
     def fail(expected: str) -> ConfigError:
-        return ConfigError(f"{key}={raw!r} has the wrong type: expected {expected}")
+        shown = f"--set {key}={typed}" if typed is not None else f"{key}={raw!r}"
+        return ConfigError(f"{shown} has the wrong type: expected {expected}")
+
+    if key == "compile" and (isinstance(raw, bool) or str(raw).strip().lower() in COMPILE_WORDS):
+        word = ("on" if raw else "off") if isinstance(raw, bool) else str(raw).strip().lower()
+        return COMPILE_WORDS[word]
 
     if "None" in kind and raw is None:
         return None
@@ -235,6 +246,8 @@ def _coerce(key: str, annotation: Any, raw: Any) -> Any:
             raise fail("true or false")
         return raw
     if kind == "str":
+        if typed is not None and isinstance(raw, bool | int | float):  # e.g. --set env_id=yes
+            return typed.strip()
         if not isinstance(raw, str):
             raise fail("a string")
         return raw
@@ -248,7 +261,7 @@ def _coerce(key: str, annotation: Any, raw: Any) -> Any:
         item = float if "float" in kind else int
         if not isinstance(raw, list | tuple) or not raw:
             raise fail(f"a list of {item.__name__}s")
-        items = [_coerce(key, item.__name__, v) for v in raw]
+        items = [_coerce(key, item.__name__, v, typed) for v in raw]
         return tuple(items)
     raise AssertionError(f"unhandled annotation {kind} for {key}")
 
@@ -342,13 +355,21 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
 
 
 def parse_overrides(items: list[str]) -> dict[str, Any]:
-    """``["gamma=0.99", "hidden_sizes=[64,64]"]`` → mapping; values are parsed as YAML."""
+    """``["gamma=0.99", "hidden_sizes=[64,64]"]`` → mapping; values are parsed as YAML, then
+    checked against their key's type here, so that an error quotes the text as typed
+    (``--set seed=abc has the wrong type``) and a string key takes ``on``/``yes``/``1`` as written."""
+    known = {f.name: f for f in fields(Config)}
     out: dict[str, Any] = {}
     for item in items:
         key, sep, text = item.partition("=")
-        if not sep or not key.strip():
+        key = key.strip()
+        if not sep or not key:
             raise ConfigError(f"--set {item!r} is malformed: write key=value, e.g. --set gamma=0.99")
-        out[key.strip()] = parse_yaml(text, f"--set {item!r}") if text.strip() else None
+        value = parse_yaml(text, f"--set {item!r}") if text.strip() else None
+        if key in known:  # an unknown key is for from_dict to name
+            coerced = _coerce(key, known[key].type, value, text)
+            value = coerced if isinstance(coerced, str) else value  # YAML's own types otherwise (lists, not tuples)
+        out[key] = value
     return out
 
 
@@ -422,3 +443,46 @@ def check_population(configs: list[Config]) -> None:
 def field_help() -> list[tuple[str, str]]:
     """(name, help) for every config key, in declaration order."""
     return [(f.name, f.metadata.get("help", "")) for f in fields(Config)]
+
+
+# ---------------------------------------------------------------------------------------------
+# what a key means (lunar-dqn config explain)
+
+
+def key_help() -> dict[str, str]:
+    """Each config key's one-line help: the ``help`` of its field in :class:`Config`."""
+    return {f.name: str(f.metadata.get("help", "")) for f in fields(Config)}
+
+
+def unused_keys(config: Config) -> dict[str, str]:
+    """The keys whose value does nothing under ``config``, each with the reason, e.g.
+    ``{"epsilon_decay": "epsilon_schedule is linear"}``."""
+    unused: dict[str, str] = {}
+    if config.epsilon_schedule == "linear":
+        unused["epsilon_decay"] = "epsilon_schedule is linear"
+    else:
+        unused["epsilon_fraction"] = f"epsilon_schedule is {config.epsilon_schedule}, not linear"
+    if config.target_update == 0:
+        no_target = "target_update is 0 (no target network: the online net bootstraps)"
+        unused["target_tau"] = no_target
+        unused["double_dqn"] = no_target
+    unused["env_steps" if config.episodes is not None else "episodes"] = (
+        "the budget is " + ("episodes" if config.episodes is not None else "env_steps"))
+    if config.eval_every == 0:
+        for key in ("eval_episodes", "keep_best", "capture_video"):
+            unused[key] = "eval_every is 0 (no periodic evaluations)"
+    if not config.capture_video:
+        unused["video_every"] = "capture_video is false"
+    return unused
+
+
+def explain(config: Config, key: str | None = None) -> list[tuple[str, Any, str, str | None]]:
+    """``(key, value, help, why unused or None)`` for every key of ``config``, or for ``key`` only
+    (a :class:`ConfigError` naming the closest key if it is none)."""
+    helps, unused, values = key_help(), unused_keys(config), config.to_dict()
+    if key is not None and key not in helps:
+        close = difflib.get_close_matches(key, list(helps), n=1)
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        raise ConfigError(f"unknown config key {key!r}{hint}; lunar-dqn config explain lists them all")
+    keys = [key] if key is not None else list(helps)
+    return [(k, values.get(k), helps[k], unused.get(k)) for k in keys]

@@ -9,6 +9,7 @@ per agent; an agent that is done simply stops stepping while the others go on.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import signal
 import time
@@ -28,7 +29,7 @@ from lunar_dqn.config import Config, check_population
 from lunar_dqn.devices import flush_denormals, release_free_memory, resolve_device
 from lunar_dqn.envs import TrainEnvs, probe_env
 from lunar_dqn.errors import ConfigError, RunDirError
-from lunar_dqn.evaluate import Evaluator, eval_seeds, run_test
+from lunar_dqn.evaluate import Evaluator, eval_seeds, in_flight, run_test
 from lunar_dqn.exploration import EpsilonSchedule
 from lunar_dqn.learner import Learner, done_flags
 from lunar_dqn.memory import ARRAYS, ReplayMemory
@@ -53,6 +54,10 @@ class Progress:
     phase: str = "train"     # "train" or "test"
     test_done: int = 0       # final test: episodes played so far, all tested agents
     test_total: int = 0      # final test: episodes to play, all tested agents (0 while training)
+    note: str = ""           # phase "compile": a line for the user before a wait (the library never prints)
+
+
+BUILDING_NOTE = "building the compiled step (first time 10–60 s, cached after)"
 
 
 @dataclass
@@ -97,8 +102,10 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
         progress: called with a :class:`Progress` about twice a second.
         on_evaluation: called after each periodic evaluation; returns the agents to stop
             (see :data:`EvaluationFn`). With it, training runs in this process.
-        workers: processes to split the agents over (default: all cores, never more than the
-            agents; 1: this process), see :mod:`lunar_dqn.parallel`. The files are the same.
+        workers: processes to split the agents over (never more than the agents), see
+            :mod:`lunar_dqn.parallel`; default: this process only, so that a script needs no
+            ``if __name__ == "__main__":`` guard (worker processes re-import the calling script).
+            The files are the same either way. The CLI's ``train --seeds N`` uses all cores.
 
     Returns:
         A :class:`TrainResult`; the run directory holds config.yaml, episodes.csv,
@@ -107,12 +114,13 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
     """
     from lunar_dqn import parallel
 
+    parallel.stop_if_reimported()
     configs = _expand(config, seeds)
-    count = parallel.resolve_workers(workers, len(configs))
+    count = parallel.resolve_workers(1 if workers is None else workers, len(configs))
     run_dir = Path(out) if out is not None else default_run_dir(None)
     if count > 1 and on_evaluation is None:  # the hook is called in this process
         return parallel.train_sharded(configs, run_dir, count, progress)
-    trainer = Trainer(configs, run_dir, fresh=True, on_evaluation=on_evaluation)
+    trainer = Trainer(configs, run_dir, fresh=True, on_evaluation=on_evaluation, progress=progress)
     return trainer.run(progress)
 
 
@@ -124,7 +132,7 @@ def resume(run_dir: str | Path, progress: ProgressFn | None = None) -> TrainResu
     if parallel.is_sharded(run_dir):
         return parallel.resume_sharded(run_dir, progress)
     configs = rundir.load_configs(run_dir)
-    return Trainer(configs, run_dir, fresh=False).run(progress)
+    return Trainer(configs, run_dir, fresh=False, progress=progress).run(progress)
 
 
 def _expand(config: Config | Sequence[Config], seeds: int | None) -> list[Config]:
@@ -146,7 +154,9 @@ class Trainer:
     """The state of one population's training and the loop that advances it."""
 
     def __init__(self, configs: list[Config], run_dir: Path, fresh: bool,
-                 on_evaluation: EvaluationFn | None = None):
+                 on_evaluation: EvaluationFn | None = None, progress: ProgressFn | None = None):
+        """``progress`` hears of the compiled step's build (phase "compile") before it starts;
+        the same callback goes to :meth:`run`."""
         self.configs = configs
         self.on_evaluation = on_evaluation
         self.run_dir = run_dir
@@ -171,13 +181,15 @@ class Trainer:
         self.learner = Learner(self.layout, configs, self.device, runtime.step_function(self.compiled))
         self.memory = ReplayMemory(k, first.memory_size, info.obs_dim, self.device, first.n_step,
                                    [c.gamma for c in configs])
-        self.compile_s = self._warm_up() if self.compiled else 0.0
+        self.compile_s = self._build(progress) if self.compiled else 0.0
         self.schedule = EpsilonSchedule(configs)
         self.seeds = np.array([c.seed for c in configs], dtype=np.int64)
         # the random streams, read in blocks of counters (the same numbers as rng's functions)
         self.coin = rng.Block(self.seeds, rng.EXPLORE_COIN, convert=rng.to_uniform)
+        # (convert refers to no self: a Trainer in a reference cycle would keep its run's lock
+        # until the garbage collector ran, after a refused resume too)
         self.random_action = rng.Block(self.seeds, rng.EXPLORE_ACTION,
-                                       convert=lambda raw: rng.to_integers(raw, self.n_actions))
+                                       convert=functools.partial(rng.to_integers, high=info.n_actions))
         self.replay = rng.Block(self.seeds, rng.REPLAY, max(64, 2**16 // first.batch_size),
                                 np.arange(first.batch_size))
         self.truncation = first.truncation
@@ -210,6 +222,14 @@ class Trainer:
         self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs])
         self._evaluator: Evaluator | None = None
         self._stop_signal: int | None = None
+
+    def _build(self, progress: ProgressFn | None) -> float:
+        """:meth:`_warm_up`, said first through ``progress`` (a wait of 10-60 s on a cold cache)."""
+        if progress is not None:
+            kind, budget = self.configs[0].budget
+            progress(Progress(0, 0, 0, budget * self.k, math.nan, 0.0, 0.0,
+                              "episode" if kind == "episodes" else "step", "compile", note=BUILDING_NOTE))
+        return self._warm_up()
 
     def _warm_up(self) -> float:
         """Build the compiled step now; seconds it took. Under ``compile: auto`` a build that fails
@@ -418,7 +438,7 @@ class Trainer:
     def evaluator(self) -> Evaluator:
         if self._evaluator is None:
             first = self.configs[0]
-            parallel = min(16, max(first.eval_episodes, first.test_episodes))
+            parallel = in_flight(max(first.eval_episodes, first.test_episodes))
             self._evaluator = Evaluator(first.env_id, first.env_kwargs, self.k, parallel)
         return self._evaluator
 
