@@ -186,8 +186,12 @@ def test_a_worker_killed_is_one_line_and_resume_equals_an_uninterrupted_run(
     os.kill(worker, signal.SIGKILL)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 2, err
-    assert err.strip().splitlines() == [f"lunar-dqn train: error: worker 1 stopped (exit code -9); "
-                                        f"`lunar-dqn resume {run}` continues from its last checkpoint"]
+    # worker 1 had not checkpointed yet (checkpoint_every=4 episodes, killed after 3), but worker 0
+    # checkpoints as it stops: resume continues it and starts worker 1's share again
+    # (the hint names the command as this process ran it: `<python> -m lunar_dqn.cli`)
+    [line] = err.strip().splitlines()
+    assert line.startswith("lunar-dqn train: error: worker 1 was killed by SIGKILL (out of memory?); `"), line
+    assert line.endswith(f" -m lunar_dqn.cli resume {run}` continues from the last checkpoints"), line
     # worker 0 was told to stop DEAD_GRACE_S after worker 1 died: it checkpointed and stopped, or on a
     # fast machine finished its share first; either way nothing is merged until resume
     assert not (run / rundir.TEST).exists()

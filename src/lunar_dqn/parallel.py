@@ -231,6 +231,7 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
     old = catch_signals(handler)
     dead_since: dict[int, float] = {}
     said: list[str] = []  # the compile note, once passed on
+    hint: list[int] = []  # failures that a worker's death wrote: they get what to do next
     last_report = 0.0
     try:
         while len(results) < len(bounds):
@@ -260,7 +261,9 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
                 if now - dead_since[w] > DEAD_GRACE_S:
                     results[w] = {"interrupted": True, "failed": True}
                     if not stopping:
-                        failures.append(_death(w, proc.exitcode, run_dir))
+                        failures.append(_death(w, proc.exitcode))
+                        if proc.exitcode != REIMPORTED_EXIT:
+                            hint.append(len(failures) - 1)
                         stopping.append(signal.SIGTERM)
                         pass_on()
             if stopping and now - last_sent[0] > RESEND_S:
@@ -276,7 +279,7 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
         for sig, previous in old.items():
             signal.signal(sig, previous)
     if failures:
-        raise LunarDQNError(failures[0])
+        raise LunarDQNError(failures[0] + (f"; {_what_next(run_dir, len(bounds))}" if 0 in hint else ""))
     notes = list(dict.fromkeys(n for r in results.values() for n in r.get("notes", [])))
     # a worker that died before it could report (a signal while it started) trained nothing yet
     blank = {"env_steps": 0, "episodes": 0, "diverged": False}
@@ -302,19 +305,22 @@ def _last_line(trace: str) -> str:
     return lines[-1] + (f" (at {Path(at[1]).name}:{at[2]})" if at else "") if lines else "no traceback"
 
 
-def _death(w: int, exitcode: int | None, run_dir: Path) -> str:
-    """One line for a worker that ended without a word: why, where it can be told, and what to do."""
+def _death(w: int, exitcode: int | None) -> str:
+    """One line for a worker that ended without a word: why, and where it can be told."""
     if exitcode == REIMPORTED_EXIT:
         return f"worker {w} could not start: {NO_GUARD}"
     if exitcode is not None and exitcode < 0:
         name = signal.Signals(-exitcode).name if -exitcode in signal.valid_signals() else str(-exitcode)
-        why = f"was killed by {name}" + (" (out of memory?)" if exitcode == -signal.SIGKILL else "")
-    else:
-        why = f"stopped (exit code {exitcode})"
-    checkpointed = (_shard_dir(run_dir, w) / rundir.CHECKPOINT).exists()
-    then = (f"`lunar-dqn resume {run_dir}` continues from its last checkpoint" if checkpointed
-            else "it had not checkpointed yet, so train again")
-    return f"worker {w} {why}; {then}"
+        return f"worker {w} was killed by {name}" + (" (out of memory?)" if exitcode == -signal.SIGKILL else "")
+    return f"worker {w} stopped (exit code {exitcode})"
+
+
+def _what_next(run_dir: Path, shares: int) -> str:
+    """What to do after a worker died, decided once every worker has stopped: resume where any
+    share checkpointed (a share without a checkpoint starts again there), else train again."""
+    if any((_shard_dir(run_dir, w) / rundir.CHECKPOINT).exists() for w in range(shares)):
+        return f"`lunar-dqn resume {run_dir}` continues from the last checkpoints"
+    return "nothing was checkpointed yet, so train again"
 
 
 def _finished_share(shard: Path) -> dict[str, Any]:
