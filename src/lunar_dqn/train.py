@@ -338,20 +338,27 @@ class Trainer:
 
     def _greedy(self, obs: np.ndarray) -> np.ndarray:
         """Greedy actions ``(K,)`` for one observation per agent ``(K, obs_dim)``: the online
-        network's forward (:meth:`Learner.q_values`'s ops) on layer views kept between ticks."""
+        network's forward (:meth:`Learner.q_values`'s ``baddbmm`` and ``relu``, so the same
+        Q-values) on layer views kept between ticks, then NumPy's argmax (the first maximum, as
+        torch's). Fewer torch calls than ``q_values(...).argmax(...)``: 30 against 50 µs at
+        K = 1 (docs/benchmarks.md, tick). The weights carry no autograd graph (the backward is
+        written out), so no ``no_grad`` is needed."""
         theta = self.learner.theta
         if self._acting is None or self._acting[0] is not theta:
             self._acting = (theta, self.layout.unpack(theta))
-        with torch.no_grad():
-            q = self.layout.forward(self._acting[1], torch.from_numpy(obs).to(self.device).unsqueeze(1))
-            return q.argmax(dim=2).squeeze(1).cpu().numpy()
+        x = torch.from_numpy(obs[:, None])  # (K, 1, obs_dim)
+        if self.device.type == "cpu":
+            return self.layout.forward(self._acting[1], x).numpy().argmax(axis=2)[:, 0]
+        return self.layout.forward(self._acting[1], x.to(self.device)).cpu().numpy().argmax(axis=2)[:, 0]
 
     def _learn(self) -> bool:
         """The due agents' gradient steps; whether any agent learned (only then can one diverge)."""
         # learning starts after `learning_starts` env steps (the paper: once 64 transitions were
         # stored), and never before the memory holds one batch (its "no replay" keeps only 32)
-        due = (self.active & (self.env_steps >= self.learning_starts) & (self.memory.count >= self.memory_batch)
-               & (self.env_steps % self.train_every == 0))
+        due = self.active & (self.env_steps % self.train_every == 0)
+        if not due.any():  # the cheap tests first: most ticks end here when train_every > 1
+            return False
+        due &= (self.env_steps >= self.learning_starts) & (self.memory.count >= self.memory_batch)
         if not due.any():
             return False
         # all of this phase's batches at once: step g of agent k draws with counter updates[k] + g
