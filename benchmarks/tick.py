@@ -5,6 +5,7 @@ run. Appends the table, its command, commit, CPU and load to docs/benchmarks.md.
 
     python benchmarks/tick.py                  # before = b6924f2, 2,000 timed ticks each
     python benchmarks/tick.py --quick          # 400 timed ticks each: noisy, for a loaded machine
+    python benchmarks/tick.py --base-tree /tmp/tick-base   # a checkout of the base to use as is
 
 Each measurement runs in a fresh process with that tree's ``src`` first on the path: a Trainer
 is built as ``train`` builds it (the preset's compile setting; its build is not timed), ticks
@@ -143,6 +144,8 @@ def measure(tree: Path, preset: str, k: int, warm: int, ticks: int) -> dict[str,
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--base", default=BASE, help="the commit measured as 'before'")
+    parser.add_argument("--base-tree", type=Path, default=None,
+                        help="a checkout of --base to use as is (default: a temporary git worktree)")
     parser.add_argument("--presets", nargs="+", default=["default", "paper"])
     parser.add_argument("--k", nargs="+", type=int, default=[1, 12])
     parser.add_argument("--ticks", type=int, default=2000, help="timed ticks per measurement")
@@ -156,10 +159,12 @@ def main() -> None:
         return
     ticks = 400 if args.quick else args.ticks
     warm = 300  # past learning_starts (one batch), so every tick measured can learn
+    load_before = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
-        before = Path(tmp) / "before"
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(before), args.base],
-                       check=True, capture_output=True)
+        before = args.base_tree or Path(tmp) / "before"
+        if args.base_tree is None:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(before), args.base],
+                           check=True, capture_output=True)
         try:
             lines = ["| preset | K | code | step | tick µs | env | acting | storing | sampling | gradient step | "
                      "bookkeeping | outside the step |", "| --- | --- | --- | --- | " + "--- | " * 8]
@@ -174,8 +179,10 @@ def main() -> None:
                                      + f" | {r['total'] - r.get('gradient step', 0.0):,.0f} |")
                         print(lines[-1], flush=True)
         finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(before)],
-                           check=False, capture_output=True)
+            if args.base_tree is None:
+                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(before)],
+                               check=False, capture_output=True)
+    load_after = os.getloadavg()
     import torch
 
     block = "\n".join([
@@ -185,7 +192,8 @@ def main() -> None:
         f"'before' is commit `{args.base}`, 'after' this tree; {ticks} ticks timed per row after {warm}, "
         "each in a fresh process; µs per tick (one env step per agent), the gradient step as the "
         "preset has it (default: 4 gradient steps every 4 ticks; paper: 1 a tick), compiled or eager as "
-        "the preset's `compile` resolved here.",
+        "the preset's `compile` resolved here. Load average (1, 5, 15 min) before: "
+        f"{', '.join(f'{x:.2f}' for x in load_before)}; after: {', '.join(f'{x:.2f}' for x in load_after)}.",
         "", *lines, "", ""])
     publish(block, not args.no_docs)
 
