@@ -1,8 +1,10 @@
-"""The ``lunar-dqn`` command end to end, through a real subprocess.
+"""The ``lunar-dqn`` command end to end.
 
 Bad input must give exit code 2, one line on stderr, no traceback and no run directory; the
-happy path trains a tiny two-agent population once (module fixture) and checks every file and
-command that reads it.
+happy path trains a tiny two-agent population once (module fixture, through the real entry point
+in a subprocess) and checks every file and command that reads it, by value. Most commands run
+in-process through ``lunar_dqn.cli.main`` (an interpreter start costs seconds here); a few run
+through ``python -m lunar_dqn.cli`` to keep the entry point itself covered.
 """
 
 from __future__ import annotations
@@ -24,12 +26,32 @@ TINY = ["--seeds", "2", "--set", "hidden_sizes=[32,32]", "--set", "env_steps=200
         "--set", "eval_every=1000", "--set", "eval_episodes=2", "--set", "checkpoint_every=5"]
 
 
-def run_cli(*args: str | Path, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess[str]:
-    """``python -m lunar_dqn.cli ARGS`` in ``cwd``; text output captured."""
-    # One intra-op thread: torch's default on a busy machine makes tiny matmuls 10-20x slower.
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
-    return subprocess.run([sys.executable, "-m", "lunar_dqn.cli", *map(str, args)], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=timeout)
+def run_cli(*args: str | Path, cwd: Path, timeout: float = 120,
+            entry_point: bool = False) -> subprocess.CompletedProcess[str]:
+    """``lunar-dqn ARGS`` in ``cwd``, text output captured: in this process through
+    :func:`lunar_dqn.cli.main` (argparse's exits included), or with ``entry_point`` as
+    ``python -m lunar_dqn.cli`` in a subprocess (``timeout`` applies there)."""
+    if entry_point:
+        # One intra-op thread: torch's default on a busy machine makes tiny matmuls 10-20x slower.
+        env = {**os.environ, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+        return subprocess.run([sys.executable, "-m", "lunar_dqn.cli", *map(str, args)], cwd=cwd, env=env,
+                              capture_output=True, text=True, timeout=timeout)
+    import contextlib
+    import io
+
+    from lunar_dqn.cli import main
+
+    out, err, here = io.StringIO(), io.StringIO(), os.getcwd()
+    os.chdir(cwd)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = main([str(a) for a in args])
+            except SystemExit as exc:  # argparse: --help, --version, usage errors
+                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(["lunar-dqn", *map(str, args)], code, out.getvalue(), err.getvalue())
 
 
 def assert_bad_input(proc: subprocess.CompletedProcess[str], fragment: str = "") -> str:
@@ -85,6 +107,12 @@ def test_train_bad_input(tmp_path: Path, case: str, args: list[str], files: dict
     assert not (tmp_path / "runs").exists()
 
 
+@pytest.mark.parametrize("args", [["train", "--set", "gamma=1.5"], ["trian"]], ids=["config_value", "usage"])
+def test_bad_input_through_the_entry_point(tmp_path: Path, args: list[str]) -> None:
+    assert_bad_input(run_cli(*args, "--out", tmp_path / "run", cwd=tmp_path, entry_point=True))
+    assert not (tmp_path / "run").exists()
+
+
 # The usual mistakes get a message that says the fix (not argparse's generic words).
 MISTAKES = [pytest.param(*case, id=case[0]) for case in [
     ("option_for_a_key", ["train", "--episodes", "5"], "--set episodes=5"),
@@ -117,10 +145,9 @@ def test_every_command_explains_itself(tmp_path: Path, command: list[str]) -> No
     assert not paragraphs[1].startswith(("positional arguments", "options")), proc.stdout   # a description
 
 
-def test_help_does_not_break_names_across_lines(tmp_path: Path) -> None:
-    env = {**os.environ, "COLUMNS": "80"}
-    proc = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "reproduce", "--help"], cwd=tmp_path, env=env,
-                          capture_output=True, text=True, timeout=60)
+def test_help_does_not_break_names_across_lines(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("COLUMNS", "80")  # argparse wraps to the terminal's width, read from COLUMNS
+    proc = run_cli("reproduce", "--help", cwd=tmp_path)
     words = proc.stdout.split()
     assert "epsilon_start," in words and "learning_rate," in words, proc.stdout
 
@@ -137,7 +164,7 @@ def test_evaluate_a_runs_config_says_pass_the_directory(tmp_path: Path) -> None:
 def test_version(tmp_path: Path) -> None:
     from lunar_dqn import __version__
 
-    proc = run_cli("--version", cwd=tmp_path)
+    proc = run_cli("--version", cwd=tmp_path, entry_point=True)
     assert proc.returncode == 0 and proc.stdout.strip() == f"lunar-dqn {__version__}", proc.stdout + proc.stderr
 
 
@@ -187,7 +214,7 @@ def test_train_refuses_used_out_dir(tmp_path: Path, holds: str) -> None:
 def trained(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, subprocess.CompletedProcess[str]]:
     cwd = tmp_path_factory.mktemp("cli_run")
     run_dir = cwd / "run"
-    proc = run_cli("train", "--no-progress", "--out", run_dir, *TINY, cwd=cwd, timeout=300)
+    proc = run_cli("train", "--no-progress", "--out", run_dir, *TINY, cwd=cwd, timeout=300, entry_point=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return run_dir, proc
 
@@ -195,8 +222,21 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, subprocess.
 def test_train_writes_the_run_directory(trained: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
     run_dir, proc = trained
     assert "Traceback" not in proc.stdout + proc.stderr
-    assert "solved" in proc.stdout and "IQM" in proc.stdout, proc.stdout
+    assert "solved" in proc.stdout, proc.stdout
     assert proc.stdout.count("tested weights: ") == 2, proc.stdout   # which weights each agent's test used
+    import re
+
+    import numpy as np
+
+    from lunar_dqn.stats import bootstrap_ci, iqm
+
+    means = np.array([a["mean"] for a in json.loads((run_dir / "test.json").read_text())["agents"]])
+    found = re.search(r"over 2 agents: IQM (\S+) \(95% bootstrap CI (\S+) to (\S+)\), median (\S+), min (\S+), "
+                      r"max (\S+)\n", proc.stdout)
+    assert found, proc.stdout
+    lo, hi = bootstrap_ci(means)
+    expected = [iqm(means), lo, hi, np.median(means), means.min(), means.max()]
+    assert list(found.groups()) == [f"{v:.1f}" for v in expected]
 
     config = yaml.safe_load((run_dir / "config.yaml").read_text())
     assert [a["seed"] for a in config["agents"]] == [0, 1]
@@ -227,8 +267,11 @@ def test_evaluate_run_dir_json(trained: tuple[Path, subprocess.CompletedProcess[
     proc = run_cli("evaluate", run_dir, "--trials", "2", "--episodes", "3", "--json", cwd=run_dir.parent)
     assert proc.returncode == 0, proc.stderr
     agents = json.loads(proc.stdout)["agents"]
-    assert len(agents) == 2
-    assert all(len(a["trial_means"]) == 2 and len(a["rewards"]) == 2 for a in agents)
+    # the same weights, trials, episodes, seeds and ε as the run's own final test: the same numbers
+    tested = json.loads((run_dir / "test.json").read_text())["agents"]
+    assert [a["rewards"] for a in agents] == [t["rewards"] for t in tested]
+    assert [a["trial_means"] for a in agents] == [t["trial_means"] for t in tested]
+    assert [a["mean"] for a in agents] == [t["mean"] for t in tested]
 
 
 def test_evaluate_one_agent(trained: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
@@ -237,8 +280,25 @@ def test_evaluate_one_agent(trained: tuple[Path, subprocess.CompletedProcess[str
                    cwd=run_dir.parent)
     assert proc.returncode == 0, proc.stderr
     agents = json.loads(proc.stdout)["agents"]
-    assert len(agents) == 1
-    assert len(agents[0]["trial_means"]) == 1 and [len(r) for r in agents[0]["rewards"]] == [2]
+    import lunar_dqn
+
+    assert agents == lunar_dqn.evaluate(lunar_dqn.load(run_dir, agent=1), 1, 2)  # the CLI is the API, printed
+    assert len(agents) == 1 and [len(r) for r in agents[0]["rewards"]] == [2]
+
+
+def test_evaluate_with_exploration(trained: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
+    import lunar_dqn
+
+    run_dir, _ = trained
+    args = ("evaluate", run_dir, "--agent", "0", "--trials", "1", "--episodes", "3", "--json", "--seed", "4")
+    greedy = json.loads(run_cli(*args, cwd=run_dir.parent).stdout)["agents"][0]
+    proc = run_cli(*args, "--epsilon", "0.5", cwd=run_dir.parent)
+    assert proc.returncode == 0, proc.stderr
+    explored = json.loads(proc.stdout)["agents"][0]
+    assert explored["epsilon"] == 0.5 and greedy["epsilon"] == 0
+    assert explored["rewards"] != greedy["rewards"]  # random actions half the time: other episodes
+    again = lunar_dqn.evaluate(lunar_dqn.load(run_dir, agent=0), 1, 3, 0.5, 4)[0]
+    assert again["rewards"] == explored["rewards"]  # ε's coins come from fixed streams: repeatable
 
 
 def test_evaluate_missing_agent(trained: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
@@ -277,7 +337,13 @@ def test_rerunning_a_runs_config_trains_the_same_population(
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert yaml.safe_load((again / "config.yaml").read_text())["agents"] == \
         yaml.safe_load((run_dir / "config.yaml").read_text())["agents"]
-    assert (again / "episodes.csv").read_text().count("\n") > 10
+    def rows(run: Path) -> list[list[str]]:
+        with (run / "episodes.csv").open(newline="") as handle:
+            return [r[:-1] for r in csv.reader(handle)]  # wall_s aside
+
+    assert rows(again) == rows(run_dir) and len(rows(run_dir)) > 10
+    assert [a["rewards"] for a in json.loads((again / "test.json").read_text())["agents"]] == \
+        [a["rewards"] for a in json.loads((run_dir / "test.json").read_text())["agents"]]
 
 
 def test_config_presets(tmp_path: Path) -> None:
