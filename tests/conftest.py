@@ -9,7 +9,12 @@ carry no such mark: CI has neither.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -99,3 +104,29 @@ def stop_at_evaluation(n: int, sig: int | None = None):
             os.kill(os.getpid(), signal.SIGINT if sig is None else sig)
 
     return on_evaluation
+
+
+def run_cli(*args: str | Path, cwd: Path | None = None, timeout: float = 120,
+            entry_point: bool = False) -> subprocess.CompletedProcess[str]:
+    """``lunar-dqn ARGS`` in ``cwd`` (default: here), text output captured: in this process
+    through :func:`lunar_dqn.cli.main` (argparse's exits included), or with ``entry_point`` as
+    ``python -m lunar_dqn.cli`` in a subprocess (``timeout`` applies there). In-process is the
+    rule: an interpreter start costs seconds here; keep a few entry-point cases per command."""
+    if entry_point:
+        # One intra-op thread: torch's default on a busy machine makes tiny matmuls 10-20x slower.
+        env = {**os.environ, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+        return subprocess.run([sys.executable, "-m", "lunar_dqn.cli", *map(str, args)], cwd=cwd, env=env,
+                              capture_output=True, text=True, timeout=timeout)
+    from lunar_dqn.cli import main
+
+    out, err, here = io.StringIO(), io.StringIO(), os.getcwd()
+    os.chdir(cwd or here)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = main([str(a) for a in args])
+            except SystemExit as exc:  # argparse: --help, --version, usage errors
+                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(["lunar-dqn", *map(str, args)], code, out.getvalue(), err.getvalue())

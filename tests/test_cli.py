@@ -14,44 +14,16 @@ import json
 import os
 import pickle
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import yaml
+from conftest import run_cli
 
 # A tiny run: 2 agents x 2000 env steps, a 2 x 3 episode test.
 TINY = ["--seeds", "2", "--set", "hidden_sizes=[32,32]", "--set", "env_steps=2000", "--set", "learning_starts=200",
         "--set", "memory_size=2000", "--set", "batch_size=32", "--set", "test_trials=2", "--set", "test_episodes=3",
         "--set", "eval_every=1000", "--set", "eval_episodes=2", "--set", "checkpoint_every=5"]
-
-
-def run_cli(*args: str | Path, cwd: Path, timeout: float = 120,
-            entry_point: bool = False) -> subprocess.CompletedProcess[str]:
-    """``lunar-dqn ARGS`` in ``cwd``, text output captured: in this process through
-    :func:`lunar_dqn.cli.main` (argparse's exits included), or with ``entry_point`` as
-    ``python -m lunar_dqn.cli`` in a subprocess (``timeout`` applies there)."""
-    if entry_point:
-        # One intra-op thread: torch's default on a busy machine makes tiny matmuls 10-20x slower.
-        env = {**os.environ, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
-        return subprocess.run([sys.executable, "-m", "lunar_dqn.cli", *map(str, args)], cwd=cwd, env=env,
-                              capture_output=True, text=True, timeout=timeout)
-    import contextlib
-    import io
-
-    from lunar_dqn.cli import main
-
-    out, err, here = io.StringIO(), io.StringIO(), os.getcwd()
-    os.chdir(cwd)
-    try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            try:
-                code = main([str(a) for a in args])
-            except SystemExit as exc:  # argparse: --help, --version, usage errors
-                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
-    finally:
-        os.chdir(here)
-    return subprocess.CompletedProcess(["lunar-dqn", *map(str, args)], code, out.getvalue(), err.getvalue())
 
 
 def assert_bad_input(proc: subprocess.CompletedProcess[str], fragment: str = "") -> str:

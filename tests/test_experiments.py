@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_cli
 
 from lunar_dqn.config import make_config
 from lunar_dqn.errors import RunDirError
@@ -243,7 +244,7 @@ def test_the_header_counts_what_was_trained():
 
 
 def cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "lunar_dqn.cli", *args], capture_output=True, text=True, timeout=120)
+    return run_cli(*args)  # in this process: test_cli.py covers the entry point
 
 
 def test_cli_list_and_plan():

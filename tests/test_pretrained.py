@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from importlib import resources
 
-import pytest
 import yaml
+from conftest import run_cli
 
 import lunar_dqn
 from lunar_dqn.config import Config
@@ -39,20 +37,23 @@ def test_pretrained_lands_on_fixed_unseen_seeds():
 
 
 def test_pretrained_from_the_command_line(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "evaluate", "--pretrained", "--trials", "1",
-                           "--episodes", "2", "--json"], capture_output=True, text=True)
+    proc = run_cli("evaluate", "--pretrained", "--trials", "1", "--episodes", "2", "--json")
     assert proc.returncode == 0, proc.stderr
-    assert len(json.loads(proc.stdout)["agents"]) == 1
-    out = tmp_path / "landing.gif"
-    proc = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "record", "--pretrained", "--out", str(out),
-                           "--fps", "5"], capture_output=True, text=True)
+    assert json.loads(proc.stdout)["agents"] == lunar_dqn.evaluate(lunar_dqn.load("pretrained"), 1, 2)
+    out = tmp_path / "landing.gif"  # through the entry point: test_render.py runs record in this process
+    proc = run_cli("record", "--pretrained", "--out", out, "--fps", "5", entry_point=True)
     assert proc.returncode == 0 and out.stat().st_size > 10_000, proc.stderr
 
 
 def test_pretrained_weights_give_the_stored_test_rewards():
     # recompute a fixed part of the shipped test from model.safetensors: the first 20 episodes of
-    # trial 0 (test seeds 0-19 of seed set 0) must give the rewards test.json stores (rounded to 4 decimals)
+    # trial 0 (test seeds 0-19 of seed set 0) must give the rewards test.json stores (rounded to 4
+    # decimals). Another CPU's matmul kernels round differently, and where two actions' values
+    # nearly tie that can flip one action and change an episode from there on (an AMD EPYC here
+    # gives episode 13 as 288.47 where the shipped test, trained elsewhere, has 289.16); so most
+    # episodes, not all, must match: other weights match none.
     stored = json.loads((FOLDER / "test.json").read_text())["agents"][0]
     assert stored["test_seed"] == 0 and stored["epsilon"] == 0.0
     summary = lunar_dqn.evaluate(lunar_dqn.load("pretrained"), trials=1, episodes=20, seed=0)[0]
-    assert summary["rewards"][0] == pytest.approx(stored["rewards"][0][:20], abs=1e-3)
+    same = [abs(a - b) <= 1e-3 for a, b in zip(summary["rewards"][0], stored["rewards"][0][:20], strict=True)]
+    assert sum(same) >= 17, (summary["rewards"][0], stored["rewards"][0][:20])

@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-
 import imageio.v2 as imageio
 import numpy as np
 import pytest
+from conftest import run_cli
 
 from lunar_dqn.config import Config
 from lunar_dqn.errors import LunarDQNError
@@ -59,16 +56,13 @@ def test_same_seed_same_video_and_unknown_format(policy, tmp_path):
         record(policy, tmp_path / "nope" / "a.gif")
 
 
-def _cli(*args: str, env: dict[str, str]) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "lunar_dqn.cli", *args], capture_output=True, text=True, env=env)
-
-
-def test_watch_without_a_display_exits_2_with_one_line(tmp_path):
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    proc = _cli("watch", str(tmp_path / "none.safetensors"), env=env)
+def test_watch_without_a_display_exits_2_with_one_line(tmp_path, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    proc = run_cli("watch", tmp_path / "none.safetensors")
     assert proc.returncode == 2
     assert len(proc.stderr.splitlines()) == 1 and "no display" in proc.stderr and "record" in proc.stderr
-    proc = _cli("record", str(tmp_path), "--out", str(tmp_path / "x.webm"), env=env)
+    proc = run_cli("record", tmp_path, "--out", tmp_path / "x.webm")
     assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1 and ".gif or .mp4" in proc.stderr
 
 
@@ -93,11 +87,10 @@ def test_record_refuses_an_existing_file_unless_forced(policy, tmp_path):
 def test_cli_record_refuses_an_existing_file_with_one_line(tmp_path):
     out = tmp_path / "landing.gif"
     out.write_bytes(b"keep me")
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    proc = _cli("record", "--pretrained", "--out", str(out), env=env)
+    proc = run_cli("record", "--pretrained", "--out", out)
     assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1 and "--force" in proc.stderr, proc.stderr
     assert out.read_bytes() == b"keep me"
-    proc = _cli("record", "--pretrained", "--out", str(out), "--fps", "2", "--force", env=env)
+    proc = run_cli("record", "--pretrained", "--out", out, "--fps", "2", "--force")
     assert proc.returncode == 0, proc.stderr
     assert out.read_bytes()[:3] == b"GIF"
 
