@@ -177,3 +177,67 @@ def test_config_explain_prints_each_keys_help_and_what_the_preset_does_not_use(
     assert main(["config", "explain", "epsilon_decy"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "did you mean epsilon_decay?" in err
+
+
+# Every YAML the package reads refuses Python tags: safe_load builds no objects and runs no code.
+# The tag would make a folder if it ran; the test checks that it did not, and that the refusal is
+# the loader's own one-line error.
+def _tagged(where) -> str:
+    return f"!!python/object/apply:os.mkdir [{str(where)!r}]"
+
+
+def _yaml_loaders():
+    from lunar_dqn import rundir
+    from lunar_dqn.experiments import runner
+    from lunar_dqn.experiments.specs import load_spec
+    from lunar_dqn.tune import study
+    from lunar_dqn.tune.spec import load_tune_spec
+
+    def in_file(name: str, text: str, load):
+        def call(folder, tag):
+            (folder / name).write_text(text.format(tag=tag))
+            return load(folder / name)
+        return call
+
+    return {
+        "config file": (in_file("c.yaml", "gamma: {tag}\n", lambda p: make_config(config_file=p)), "not valid YAML"),
+        "run config (train --config RUN/config.yaml)": (
+            in_file("c.yaml", "agents:\n- gamma: {tag}\n", lambda p: make_config(config_file=p)), "not valid YAML"),
+        "run directory": (in_file("config.yaml", "agents:\n- gamma: {tag}\n", lambda p: rundir.load_configs(p.parent)),
+                          "not a lunar-dqn run config"),
+        "experiment spec": (in_file("s.yaml", "preset: {tag}\n", load_spec), "not valid YAML"),
+        "experiment manifest": (in_file("experiment.yaml", "experiments: {tag}\n",
+                                        lambda p: runner.read_manifest(p.parent)), "not an experiment manifest"),
+        "tuning spec": (in_file("t.yaml", "space: {tag}\n", load_tune_spec), "not valid YAML"),
+        "tuning directory": (in_file("tune.yaml", "spec: {tag}\n", lambda p: study.read_meta(p.parent)), "corrupt"),
+        "--set": (lambda folder, tag: parse_overrides([f"gamma={tag}"]), "not valid YAML"),
+    }
+
+
+@pytest.mark.parametrize("loader", ["config file", "run config (train --config RUN/config.yaml)", "run directory",
+                                    "experiment spec", "experiment manifest", "tuning spec", "tuning directory",
+                                    "--set"])
+def test_python_tags_are_refused_by_every_yaml_loader(loader: str, tmp_path):
+    from lunar_dqn.errors import LunarDQNError
+
+    load, message = _yaml_loaders()[loader]
+    made = tmp_path / "made_by_the_tag"
+    with pytest.raises(LunarDQNError, match=message) as refused:
+        load(tmp_path, _tagged(made))
+    assert "\n" not in str(refused.value)
+    assert not made.exists()
+
+
+@pytest.mark.parametrize(("command", "key"), [(["train", "--config"], "gamma"), (["experiment", "plan"], "preset"),
+                                              (["tune", "run"], "space")])
+def test_python_tags_in_a_file_given_on_the_command_line_are_one_line_exit_2(command: list[str], key: str,
+                                                                           tmp_path):
+    from conftest import run_cli
+
+    made = tmp_path / "made_by_the_tag"
+    path = tmp_path / "f.yaml"
+    path.write_text(f"{key}: {_tagged(made)}\n")
+    out = [] if command[0] == "experiment" else ["--out", str(tmp_path / "out")]
+    proc = run_cli(*command, path, *out, cwd=tmp_path)
+    assert proc.returncode == 2 and "not valid YAML" in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
+    assert not made.exists() and not (tmp_path / "out").exists()
