@@ -92,9 +92,28 @@ def test_flush_denormals_zeroes_denormal_results_inside_and_restores_ieee_after(
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="malloc_trim is glibc's (Linux)")
-def test_release_free_memory_finds_glibc_malloc_trim_and_runs():
-    # its effect (flat resident memory over a K = 60 run) is measured by benchmarks/memory.py
+def test_release_free_memory_hands_freed_heap_pages_back_to_the_os():
+    # 200 MB of 4 KB blocks from the C heap, all freed but the last (which pins the heap's top, so
+    # free() alone returns nothing): the resident memory must drop by most of it. Its effect over a
+    # K = 60 run (flat resident memory) is measured by benchmarks/memory.py.
+    import ctypes
+    import os
+
     from lunar_dqn import devices
 
-    assert devices._TRIM is not None
+    libc = ctypes.CDLL(None)
+    libc.malloc.restype, libc.free.argtypes = ctypes.c_void_p, [ctypes.c_void_p]
+
+    def resident() -> int:
+        with open("/proc/self/statm") as handle:
+            return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+    blocks = [libc.malloc(4096) for _ in range(50_000)]
+    for block in blocks:
+        ctypes.memset(block, 1, 4096)  # touch every page: resident
+    for block in blocks[:-1]:
+        libc.free(block)
+    freed = resident()
     devices.release_free_memory()
+    assert freed - resident() > 100 * 2**20, (freed, resident())
+    libc.free(blocks[-1])
