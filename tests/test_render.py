@@ -69,9 +69,17 @@ def test_watch_without_a_display_exits_2_with_one_line(tmp_path, monkeypatch):
 def test_capture_video_during_training(tiny, tmp_path):
     import lunar_dqn
 
-    lunar_dqn.train(tiny.replace(capture_video=True, video_every=2, env_steps=2000, eval_every=500), tmp_path / "run")
-    videos = sorted(p.name for p in (tmp_path / "run" / "videos").iterdir())
-    assert videos == ["agent0-step00001000.mp4", "agent0-step00002000.mp4"]
+    # no learning: the untrained lander crashes within ~100 steps, where a half-trained one may hover
+    # its 1000 (the video is of the greedy policy of that moment, whatever it learnt): 21 s -> 4 s here
+    quick = dict(env_steps=2000, eval_every=500, eval_episodes=1, learning_starts=10**6)
+    lunar_dqn.train(tiny.replace(capture_video=True, video_every=2, **quick), tmp_path / "run")
+    videos = sorted((tmp_path / "run" / "videos").iterdir())
+    assert [p.name for p in videos] == ["agent0-step00001000.mp4", "agent0-step00002000.mp4"]
+    for video in videos:  # a whole episode, not an empty file
+        reader = imageio.get_reader(video)
+        shapes = {frame.shape[:2] for frame in reader}
+        reader.close()
+        assert shapes == {(400, 600)} and reader.count_frames() > 10, video
 
 
 def test_record_refuses_an_existing_file_unless_forced(policy, tmp_path):
