@@ -14,10 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import TINY
 
 import lunar_dqn
 from lunar_dqn import rundir
-from lunar_dqn.config import Config
+from lunar_dqn.config import Config, make_config
 
 
 def rows(run: Path, agent: int | None = None, drop_wall: bool = True) -> list[list[str]]:
@@ -29,24 +30,34 @@ def rows(run: Path, agent: int | None = None, drop_wall: bool = True) -> list[li
     return [r[:-1] if drop_wall else r for r in out]
 
 
-def test_same_config_and_seed_give_the_same_run(tiny: Config, tmp_path: Path):
-    a = lunar_dqn.train(tiny, tmp_path / "a")
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Path, lunar_dqn.TrainResult]]:
+    """Uninterrupted runs of the tiny config, trained once for the tests below: seed 0 alone,
+    seed 1 alone, and seeds 0-2 as one population of 3."""
+    tiny = make_config("default", overrides=dict(TINY))
+    out = tmp_path_factory.mktemp("reference")
+    runs = {"seed0": (tiny, {}), "seed1": (tiny.replace(seed=1), {}), "pop3": (tiny, {"seeds": 3, "workers": 1})}
+    return {name: (out / name, lunar_dqn.train(config, out / name, **kw)) for name, (config, kw) in runs.items()}
+
+
+def test_same_config_and_seed_give_the_same_run(tiny: Config, tmp_path: Path, reference):
+    (first, a), (_, other) = reference["seed0"], reference["seed1"]
     b = lunar_dqn.train(tiny, tmp_path / "b")
-    assert rows(tmp_path / "a") == rows(tmp_path / "b") and len(rows(tmp_path / "a")) > 5
+    assert rows(first) == rows(tmp_path / "b") and len(rows(first)) > 5
     assert a.tests[0]["rewards"] == b.tests[0]["rewards"]
-    assert lunar_dqn.train(tiny.replace(seed=1), tmp_path / "c").tests[0]["rewards"] != a.tests[0]["rewards"]
+    assert torch.equal(lunar_dqn.load(first).theta, lunar_dqn.load(tmp_path / "b").theta)
+    assert other.tests[0]["rewards"] != a.tests[0]["rewards"]
 
 
-def test_an_agents_run_does_not_depend_on_its_population(tiny: Config, tmp_path: Path):
+def test_an_agents_run_does_not_depend_on_its_population(reference):
     # Exact: every random draw of an agent comes from its own seed and counters, and each agent's
     # rows of the batched matmuls are computed independently, so on the CPU the episode log of
     # seed 1 alone equals seed 1's log inside a population of 3, bit for bit.
-    alone = lunar_dqn.train(tiny.replace(seed=1), tmp_path / "alone")
-    together = lunar_dqn.train(tiny, tmp_path / "pop", seeds=3, workers=1)
-    assert rows(tmp_path / "alone", agent=0) == rows(tmp_path / "pop", agent=1)
-    assert torch.equal(lunar_dqn.load(tmp_path / "alone").theta, lunar_dqn.load(tmp_path / "pop", agent=1).theta)
+    (alone_dir, alone), (pop, together) = reference["seed1"], reference["pop3"]
+    assert rows(alone_dir, agent=0) == rows(pop, agent=1)
+    assert torch.equal(lunar_dqn.load(alone_dir).theta, lunar_dqn.load(pop, agent=1).theta)
     assert alone.tests[0]["rewards"] == together.tests[1]["rewards"]
-    test = json.loads((tmp_path / "pop" / rundir.TEST).read_text())
+    test = json.loads((pop / rundir.TEST).read_text())
     assert [a["seed"] for a in test["agents"]] == [0, 1, 2]
 
 
@@ -126,25 +137,25 @@ def test_budget_in_episodes_and_the_stop_rule(tiny: Config, tmp_path: Path):
     assert stop.episodes == [100]  # the 100-episode mean is first defined after 100 episodes
 
 
-def test_run_directory_files(tiny: Config, tmp_path: Path):
-    lunar_dqn.train(tiny, tmp_path / "run", seeds=2, workers=1)
-    run = tmp_path / "run"
+def test_run_directory_files(tiny: Config, reference):
+    run = reference["pop3"][0]
     for name in (rundir.CONFIG, rundir.EPISODES, rundir.EVALUATIONS, rundir.TEST, rundir.MODEL, rundir.CHECKPOINT,
                  rundir.CURVE):
         assert (run / name).is_file(), name
     assert list(run.glob("events.out.tfevents.*"))
     configs = rundir.load_configs(run)
-    assert [c.seed for c in configs] == [0, 1] and configs[0].replace(seed=0) == tiny
+    assert [c.seed for c in configs] == [0, 1, 2] and configs[0].replace(seed=0) == tiny
     evaluations = list(csv.DictReader((run / rundir.EVALUATIONS).open()))
-    assert {r["env_steps"] for r in evaluations} == {"1000", "2000"} and {r["agent"] for r in evaluations} == {"0", "1"}
+    assert {r["env_steps"] for r in evaluations} == {"1000", "2000"}
+    assert {r["agent"] for r in evaluations} == {"0", "1", "2"}
     test = json.loads((run / rundir.TEST).read_text())
-    assert len(test["agents"]) == 2 and test["agents"][0]["epsilon"] == 0.0
+    assert len(test["agents"]) == 3 and test["agents"][0]["epsilon"] == 0.0
     policy = lunar_dqn.load(run, agent=1)
     obs = np.zeros(8, np.float32)
     assert policy(obs) in range(4) and policy.q_values(np.zeros((5, 8))).shape == (5, 4)
     again = lunar_dqn.evaluate(policy, trials=1, episodes=3)
     assert again[0]["rewards"] == test["agents"][1]["rewards"]  # same unseen seeds, same greedy policy
-    with pytest.raises(lunar_dqn.LunarDQNError, match="2 agents"):
+    with pytest.raises(lunar_dqn.LunarDQNError, match="3 agents"):
         lunar_dqn.load(run)(obs)
 
 
