@@ -64,6 +64,12 @@ MUTATIONS = (
     Mutation("done_truncation_always_terminal", "learner.py",
              "stop = terminated | (truncated & (truncation == \"terminal\"))", "stop = terminated | truncated",
              ("test_learner.py",)),
+    # train.py: the n-step window (STALE once n-step returns are computed at sample time)
+    Mutation("nstep_flush_truncation_terminal", "train.py",
+             "rows.append((k, first_obs, first_action, ret, next_obs[j], float(dones[j]), len(window) + 1))",
+             "rows.append((k, first_obs, first_action, ret, next_obs[j], float(dones[j] or ended[j]), "
+             "len(window) + 1))",
+             ("test_nstep.py",), "stored"),
     # exploration.py: the three ε schedules
     Mutation("epsilon_floor_dropped", "exploration.py",
              "return np.maximum(self.min, self.start * self.decay ** episodes)",
