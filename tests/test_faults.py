@@ -107,41 +107,41 @@ def test_a_read_only_output_folder_is_refused_in_one_line(tmpfs):
 
 
 WRITER = """
-import os, sys, torch
+import os, signal, sys, torch
 from pathlib import Path
 from lunar_dqn.checkpoint import save_checkpoint
-real_fsync = os.fsync
-def fsync(fd):  # say so once the temporary file holds the data, before it is synced and renamed
-    print("writing", flush=True)
-    real_fsync(fd)
-os.fsync = fsync
 path = Path(sys.argv[1])
-i = 0
-while True:
-    save_checkpoint(path, {"x": torch.full((2_000_000,), float(i))}, {"i": i})
-    i += 1
+save_checkpoint(path, {"x": torch.full((2_000_000,), 0.0)}, {"i": 0})
+def fsync(fd):  # checkpoint 1's 8 MB are written, not yet synced or renamed: say so, wait for the kill
+    print("writing", flush=True)
+    signal.pause()
+os.fsync = fsync
+save_checkpoint(path, {"x": torch.full((2_000_000,), 1.0)}, {"i": 1})
 """
 
 
+def _assert_checkpoint_0(path: Path, moment: str) -> None:
+    tensors, state = load_checkpoint(path)
+    assert state["i"] == 0 and float(tensors["x"][0]) == float(tensors["x"][-1]) == 0.0, moment
+
+
 def test_sigkill_during_a_checkpoint_write_leaves_the_previous_one_loadable(tmp_path):
-    # The writer says when each 8 MB write is in its temporary file, not yet synced or renamed; the
-    # kill follows that line at once, and the temporary file left beside the checkpoint proves
-    # that it landed mid-write.
+    # The writer stops inside checkpoint 1's write, after its data went to the temporary file and
+    # before the sync and the rename, and is killed there: a cut at a known point, no race. Until the
+    # rename, the checkpoint file must still be checkpoint 0, whole (an in-place write would show
+    # checkpoint 1 there, or half of it), before and after the kill.
     path = tmp_path / "checkpoint" / "state.safetensors"
-    mid_write = 0
-    for attempt in range(3):
-        for leftover in path.parent.glob(f".{path.name}.*.tmp") if path.parent.exists() else []:
-            leftover.unlink()
-        proc = subprocess.Popen([sys.executable, "-c", WRITER, str(path)], stdout=subprocess.PIPE, text=True)
-        for _ in range(2 + attempt):  # checkpoint 0 (1, ...) is complete once the next write is under way
-            assert proc.stdout.readline().startswith("writing"), "the writer died"
+    proc = subprocess.Popen([sys.executable, "-c", WRITER, str(path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().startswith("writing"), "the writer died"
+        assert list(path.parent.glob(f".{path.name}.*.tmp")), "no temporary file: the write is not mid-way"
+        _assert_checkpoint_0(path, "mid-write")
         proc.kill()
         proc.wait()
-        mid_write += bool(list(path.parent.glob(f".{path.name}.*.tmp")))
-        tensors, state = load_checkpoint(path)
-        assert float(tensors["x"][0]) == state["i"] and float(tensors["x"][-1]) == state["i"]
-        assert state["i"] >= attempt  # the previous checkpoint, whole
-    assert mid_write >= 1, "no kill landed mid-write (no temporary file left): the test proved nothing"
+        _assert_checkpoint_0(path, "after the kill")
+    finally:
+        proc.kill()
+        proc.wait()
 
 
 def _interrupted_run(config, run: Path) -> Path:

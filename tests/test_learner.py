@@ -280,6 +280,25 @@ def test_a_non_finite_gradient_with_a_finite_loss_marks_only_that_agent_diverged
     assert learner.steps.tolist() == [0, 1]
 
 
+def test_a_finite_loss_above_divergence_loss_marks_only_that_agent_diverged():
+    # MSE with a TD error of 1e3 for agent 0: loss 1e6, finite but past its divergence_loss of 1e4
+    # (agent 1's error of 1 stays below): agent 0 is marked and not stepped, agent 1 steps
+    config = Config(seed=0, hidden_sizes=(8,), batch_size=1, learning_starts=1, loss="mse", max_grad_norm=0.0,
+                    target_update=0, double_dqn=False, divergence_loss=1e4)
+    learner = Learner(Layout((8, 8, 4)), [config, config.replace(seed=1)])
+    obs = torch.full((2, 1, 8), 0.5)
+    q = learner.q_values(obs)[:, 0, 0]  # action 0 taken; done = 1, so the target is the reward
+    reward = torch.stack([q[0] - 1e3, q[1] + 1.0]).view(2, 1)
+    before = learner.theta.detach().clone()
+    batch = {"obs": obs, "next_obs": obs, "action": torch.zeros(2, 1, dtype=torch.long), "reward": reward,
+             "done": torch.ones(2, 1)}
+    losses = learner.step(batch, np.ones(2, bool))
+    assert learner.diverged.tolist() == [True, False]
+    assert np.isnan(losses[0]) and losses[1] == pytest.approx(1.0, rel=1e-4)
+    assert torch.equal(learner.theta[0], before[0]) and not torch.equal(learner.theta[1], before[1])
+    assert learner.steps.tolist() == [0, 1]
+
+
 def test_a_checkpoint_without_beta_powers_gets_them_from_the_step_count():
     configs = [Config(seed=0, hidden_sizes=(8,), batch_size=4, learning_starts=4, adam_betas=(0.9, 0.99))]
     learner = Learner(Layout((8, 8, 4)), configs)

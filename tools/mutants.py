@@ -104,9 +104,9 @@ MUTATIONS = (
     Mutation("resume_forgets_the_episode_in_flight", "train.py",
              "self.envs.start(k, int(self.episodes[k]), state[\"actions\"][k])",
              "self.envs.start(k, int(self.episodes[k]))", ("test_resume_cuts.py",), "ctrl_c"),
-    Mutation("write_not_atomic", "rundir.py", "os.replace(tmp, path)",
-             "os.replace(tmp, path) if False else None; path.write_bytes(data); Path(tmp).unlink()",
-             ("test_faults.py",), "midway"),
+    Mutation("write_not_atomic", "rundir.py", "with os.fdopen(fd, \"wb\") as handle:",
+             "with open(path, \"wb\") as handle:",  # in place: a failed or killed write leaves half a file
+             ("test_faults.py",), "midway or during_a_checkpoint_write"),
 )
 
 
