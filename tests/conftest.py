@@ -130,3 +130,11 @@ def run_cli(*args: str | Path, cwd: Path | None = None, timeout: float = 120,
     finally:
         os.chdir(here)
     return subprocess.CompletedProcess(["lunar-dqn", *map(str, args)], code, out.getvalue(), err.getvalue())
+
+
+def one_error_line(err: str) -> str:
+    """The message of a one-line refusal: exactly one ``error:`` line and no traceback (other lines,
+    e.g. a library's warning, may come beside it)."""
+    lines = [line for line in err.splitlines() if "error:" in line]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import one_error_line
 
 import lunar_dqn
 from lunar_dqn import rundir
@@ -62,14 +63,6 @@ def _wait_for(ready, proc: subprocess.Popen, what: str, timeout: float = 120) ->
         time.sleep(0.05)
 
 
-def _one_error_line(err: str) -> str:
-    """The message of a one-line refusal: exactly one ``error:`` line and no traceback (other lines,
-    e.g. a library's warning, may come beside it)."""
-    lines = [line for line in err.splitlines() if "error:" in line]
-    assert len(lines) == 1 and "Traceback" not in err, err
-    return lines[0]
-
-
 def _rows(run: Path) -> list[list[str]]:
     with (run / rundir.EPISODES).open() as handle:
         return [r[:-1] for r in list(csv.reader(handle))[1:]]
@@ -87,7 +80,7 @@ def test_a_full_disk_gives_one_line_and_the_run_resumes_once_space_is_back(tiny,
     subprocess.run(["dd", "if=/dev/zero", f"of={filler}", "bs=64k"], capture_output=True)  # until ENOSPC
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 2, err
-    line = _one_error_line(err)
+    line = one_error_line(err)
     assert "No space left" in line and "resume" in line, err
     assert "Traceback" not in out
     load_checkpoint(run / rundir.CHECKPOINT)  # the last checkpoint is intact
@@ -102,7 +95,7 @@ def test_a_read_only_output_folder_is_refused_in_one_line(tmpfs):
     folder = tmpfs("ro", "ro,size=1m")
     proc = _cli("train", "--out", str(folder / "run"), "--set", "env_steps=100")
     out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 2 and "cannot write" in _one_error_line(err), err
+    assert proc.returncode == 2 and "cannot write" in one_error_line(err), err
     assert "Traceback" not in out
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import TINY
+from conftest import TINY, one_error_line, run_cli
 
 import lunar_dqn
 from lunar_dqn import parallel, rundir
@@ -137,9 +137,7 @@ def test_ctrl_c_then_resume_equals_an_uninterrupted_run(config: Config, one_proc
 
 
 def test_bad_workers_is_one_line_and_writes_nothing(tmp_path: Path):
-    proc = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "train", "--seeds", "3", "--workers", "0",
-                           "--out", str(tmp_path / "run"), "--no-progress"], capture_output=True, text=True, env=ENV,
-                          timeout=120)
+    proc = run_cli("train", "--seeds", "3", "--workers", "0", "--out", tmp_path / "run", "--no-progress")
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == ["lunar-dqn train: error: --workers 0 is invalid: expected at least 1 "
                                                 "(1: one process)"]
@@ -148,16 +146,7 @@ def test_bad_workers_is_one_line_and_writes_nothing(tmp_path: Path):
 
 def test_sigkill_of_the_parent_stops_its_workers_and_resume_equals_an_uninterrupted_run(
         config: Config, one_process: tuple[Path, lunar_dqn.TrainResult], tmp_path: Path):
-    (tmp_path / "c.yaml").write_text(json.dumps(config.to_dict()))
-    run = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-m", "lunar_dqn.cli", "train", "--config", str(tmp_path / "c.yaml"),
-                             "--seeds", "3", "--workers", "2", "--out", str(run), "--no-progress"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=ENV)
-    log = run / parallel.WORKERS / "1" / rundir.EPISODES
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None and \
-            len(log.read_text().splitlines() if log.exists() else []) < 4:
-        time.sleep(0.05)
+    proc, run = _start_split_run(config, tmp_path, "killed")  # fails loudly if the run is not under way
     proc.kill()  # the workers notice that their parent is gone, checkpoint and stop
     proc.wait()
     deadline = time.monotonic() + 60
@@ -189,7 +178,7 @@ def test_a_worker_killed_is_one_line_and_resume_equals_an_uninterrupted_run(
     # worker 1 had not checkpointed yet (checkpoint_every=4 episodes, killed after 3), but worker 0
     # checkpoints as it stops: resume continues it and starts worker 1's share again
     # (the hint names the command as this process ran it: `<python> -m lunar_dqn.cli`)
-    [line] = err.strip().splitlines()
+    line = one_error_line(err)  # one error line; a library's warning may come beside it
     assert line.startswith("lunar-dqn train: error: worker 1 was killed by SIGKILL (out of memory?); `"), line
     assert line.endswith(f" -m lunar_dqn.cli resume {run}` continues from the last checkpoints"), line
     # worker 0 was told to stop DEAD_GRACE_S after worker 1 died: it checkpointed and stopped, or on a
