@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -162,9 +163,13 @@ def test_resume_after_sigkill_completes_every_run_once(tmp_path: Path):
     proc = subprocess.Popen([sys.executable, "-c", code, str(spec), str(out)], start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        if (out / runner.RUNS).is_dir() and any((out / runner.RUNS).iterdir()):
-            break
+    while not ((out / runner.RUNS).is_dir() and any((out / runner.RUNS).iterdir())):  # a first run finished
+        ended = proc.poll() is not None
+        if ended or time.monotonic() > deadline:
+            with contextlib.suppress(ProcessLookupError):  # its workers too, if any is left
+                os.killpg(proc.pid, signal.SIGKILL)
+            pytest.fail(f"no run finished {'before the runner ended' if ended else 'in 120 s'}: "
+                        f"{proc.communicate()[1].decode()[-2000:]}")
         time.sleep(0.05)
     assert proc.poll() is None, "the runner finished before it could be killed"
     os.killpg(proc.pid, signal.SIGKILL)   # the runner and its workers, as an OOM kill or a lost node would

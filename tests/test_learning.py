@@ -2,8 +2,10 @@
 
 A random policy balances about 22 steps and an untrained greedy one about 10; after 10k steps
 each of three seeds must hold the pole for over 100 steps on average over 10 greedy episodes
-on unseen seeds (measured here: 150-200 at 10k steps). A sign error in the TD target, a wrong
-gather of the taken action, or an optimizer that does not step all keep it below 40.
+on unseen seeds. A sign error in the TD target, a wrong gather of the taken action, or an
+optimizer that does not step all keep it below 40. The bars sit between the two, not at what one
+CPU gives: the seeds' means were 150-200 on one Xeon and 225-260 on an AMD EPYC (another CPU's
+rounding gives other runs); the untrained network held 10-22 steps.
 """
 
 from __future__ import annotations

@@ -112,6 +112,10 @@ def test_a_tiny_study_finds_a_better_learning_rate_than_the_bad_one_it_starts_fr
     assert len(trials) == 4 and all(t.state.name == "COMPLETE" for t in trials)
     assert trials[0].params["learning_rate"] == bad  # the enqueued one ran first
     best = max(trials, key=lambda t: t.value)
+    # the sampler is seeded, so the learning rates are the same on any CPU (1e-6, then 5.5e-3, 7.2e-3,
+    # 6.0e-3); the scores are not (an AMD EPYC: 38 for 1e-6, 143-186 for the others): the margin of
+    # 20 only asks that the best trial learnt something the bad one did not
+    assert [round(t.params["learning_rate"], 4) for t in trials[1:]] == [0.0055, 0.0072, 0.006]
     assert best.number != 0 and best.value > trials[0].value + 20
     assert summary.best["number"] == best.number
     done = [u["done"] for u in updates]
@@ -195,12 +199,13 @@ def test_sigkill_mid_study_then_rerun_keeps_finished_trials_and_retries_running_
                              str(out), "--trials", "3", "--population-size", "1", "--workers", "1"], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        states = _states(out / "study.db")
-        if "COMPLETE" in states and "RUNNING" in states:
-            break
+    while not {"COMPLETE", "RUNNING"} <= set(_states(out / "study.db")):  # a trial done, the next one training
+        ended = proc.poll() is not None
+        if ended or time.monotonic() > deadline:
+            proc.kill()
+            when = "before the study ended" if ended else "in 120 s"
+            pytest.fail(f"no trial done with the next running {when}: {proc.communicate()[1].decode()[-2000:]}")
         time.sleep(0.1)
-    assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     before = _trials(out, "k")
