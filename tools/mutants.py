@@ -85,6 +85,9 @@ MUTATIONS = (
     Mutation("bootstrap_from_the_next_episode", "memory.py",
              "bootstrap = np.where(stop[..., None], self.final_obs[k, self.end_slot[k, last]],",
              "bootstrap = np.where(False, self.final_obs[k, self.end_slot[k, last]],", ("test_nstep.py",), "windows"),
+    Mutation("nstep_end_truncation_terminal", "memory.py",
+             "done = np.where(stop, self.done[k, last], False)", "done = stop",
+             ("test_nstep.py",), "windows"),
     Mutation("side_ring_overwrites_slots_in_use", "memory.py",
              "while np.any(t - self.final_step[agents, slot] < self.rows):", "while False:",
              ("test_nstep.py",), "side_ring"),
@@ -108,9 +111,9 @@ MUTATIONS = (
     Mutation("resume_forgets_the_episode_in_flight", "train.py",
              "self.envs.start(k, int(self.episodes[k]), state[\"actions\"][k])",
              "self.envs.start(k, int(self.episodes[k]))", ("test_resume_cuts.py",), "ctrl_c"),
-    Mutation("write_not_atomic", "rundir.py", "os.replace(tmp, path)",
-             "os.replace(tmp, path) if False else None; path.write_bytes(data); Path(tmp).unlink()",
-             ("test_faults.py",), "midway"),
+    Mutation("write_not_atomic", "rundir.py", "with os.fdopen(fd, \"wb\") as handle:",
+             "with open(path, \"wb\") as handle:",  # in place: a failed or killed write leaves half a file
+             ("test_faults.py",), "midway or during_a_checkpoint_write"),
 )
 
 
