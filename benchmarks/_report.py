@@ -4,6 +4,7 @@ appends it to docs/benchmarks.md (or another file), replacing that script's olde
 from __future__ import annotations
 
 import os
+import platform
 import re
 import shlex
 import subprocess
@@ -55,6 +56,17 @@ def command_line() -> str:
     """This invocation as one could type it again from the repository root."""
     script = os.path.relpath(sys.argv[0], ROOT)
     return "python " + " ".join(shlex.quote(a) for a in [script, *sys.argv[1:]])
+
+
+def cpu_model() -> str:
+    """The CPU's model name from /proc/cpuinfo (else the platform's processor string)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def commit_stamp() -> str:

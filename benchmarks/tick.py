@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -30,21 +29,10 @@ import time
 from datetime import date
 from pathlib import Path
 
-from _report import ROOT, command_line, publish
+from _report import ROOT, command_line, cpu_model, publish
 
 PARTS = ("env", "acting", "storing", "sampling", "gradient step")
 BASE = "b6924f2"  # main before the tick work (issue 18)
-
-
-def cpu_model() -> str:
-    """The CPU's model name from /proc/cpuinfo (else the platform's processor string)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 # ----------------------------------------------------------------------------------------------

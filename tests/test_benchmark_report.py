@@ -10,7 +10,9 @@ import re
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+import torch
 
 _PATH = Path(__file__).resolve().parent.parent / "benchmarks" / "_report.py"
 _spec = importlib.util.spec_from_file_location("bench_report", _PATH)
@@ -108,3 +110,49 @@ def test_memory_growth_is_a_slope_per_quantity_and_unmeasured_ones_are_nan():
     assert memory.growth_per_100k(samples, 0, key="py_blocks", unit=1) == pytest.approx(500.0)
     assert math.isnan(memory.growth_per_100k(samples, 0, key="heap_held"))  # not measured
     assert math.isnan(memory.growth_per_100k(samples, 190_001))  # fewer than two samples
+
+
+def test_step_floor_counts_the_flops_of_a_tiny_step_as_by_hand():
+    floor = _script("step_floor")
+    # 2 -> 3 -> 1, batch 2, double DQN: 3 forward passes; 13 weights (6 + 3 + 3 + 1)
+    # a forward: matmuls 2·2·(2·3 + 3·1) = 36, ReLU on 2·3 = 6
+    # backward, last layer (3 -> 1): ∂b 2·1, ∂W 2·3·2·1 = 12, ∂x 2·2·1·3 = 12, ReLU mask 2·(2·3) = 12;
+    # first layer (2 -> 3): ∂b 2·3 = 6, ∂W 2·2·2·3 = 24
+    # then norm and clip 3, Adam 13 per weight: 16·13 = 208
+    flops = floor.step_flops((2, 3, 1), 2, double_dqn=True)
+    assert flops == {"matmul": 3 * 36 + 12 + 12 + 24, "elementwise": 3 * 6 + (2 + 12 + 6) + 208}
+    # without double DQN one forward pass fewer
+    assert floor.step_flops((2, 3, 1), 2, double_dqn=False) == {"matmul": 2 * 36 + 48, "elementwise": 2 * 6 + 20 + 208}
+
+
+def test_step_floor_matmuls_are_the_ones_the_step_makes(monkeypatch):
+    """The counted shapes equal the bmm/baddbmm calls of one eager gradient step."""
+    import lunar_dqn
+    from lunar_dqn.learner import Learner
+    from lunar_dqn.networks import Layout
+
+    floor = _script("step_floor")
+    seen = []
+    for name in ("bmm", "baddbmm"):
+        real = getattr(torch, name)
+
+        def spy(*args, _real=real, **kwargs):
+            out = _real(*args, **kwargs)
+            a = args[-2]
+            seen.append((a.shape[1], a.shape[2], out.shape[2]))
+            return out
+        monkeypatch.setattr(torch, name, spy)
+    for preset in ("default", "paper"):
+        config = lunar_dqn.make_config(preset)
+        sizes = (8, *config.hidden_sizes, 4)
+        learner = Learner(Layout(sizes), [config])
+        b = config.batch_size
+        gen = torch.Generator().manual_seed(0)
+        batch = {"obs": torch.randn(1, b, 8, generator=gen), "next_obs": torch.randn(1, b, 8, generator=gen),
+                 "action": torch.randint(0, 4, (1, b), generator=gen), "reward": torch.zeros(1, b),
+                 "done": torch.zeros(1, b)}
+        seen.clear()
+        learner.step(batch, np.ones(1, dtype=bool))
+        counted = sorted(shape for m in floor.step_matmuls(sizes, b, config.double_dqn)
+                         for shape in [(m.rows, m.inner, m.cols)] * m.count)
+        assert sorted(seen) == counted, preset
