@@ -148,6 +148,20 @@ def test_double_dqn_changes_the_update():
     assert la.step(batch, np.ones(1, bool))[0] != pytest.approx(lb.step(batch, np.ones(1, bool))[0])
 
 
+def test_double_dqn_without_a_target_network_is_vanilla_dqn_exactly():
+    # a' = argmax of θ's Q(s′), valued by θ: max Q(s′) of θ, so the same floats as vanilla DQN,
+    # although the stale target row (never synced under target_update 0) differs from θ
+    a = Config(seed=0, hidden_sizes=(8,), batch_size=4, learning_starts=4, double_dqn=True, target_update=0)
+    la, lb = Learner(Layout((8, 8, 4)), [a]), Learner(Layout((8, 8, 4)), [a.replace(double_dqn=False)])
+    with torch.no_grad():
+        la.target.mul_(-1.0)
+        lb.target.mul_(-1.0)
+    for seed in range(5):
+        batch = _batch(1, 4, seed=seed)
+        assert la.step(batch, np.ones(1, bool))[0] == lb.step(batch, np.ones(1, bool))[0]
+    assert torch.equal(la.theta, lb.theta) and not torch.equal(la.theta, Learner(Layout((8, 8, 4)), [a]).theta)
+
+
 def test_polyak_sync_with_tau_0_1_by_hand():
     # target <- 0.1 * theta + 0.9 * target, for the agent in the mask only
     configs = [Config(seed=0, target_update=5, target_tau=0.1), Config(seed=1, target_update=5, target_tau=0.1)]

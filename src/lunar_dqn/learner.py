@@ -109,7 +109,9 @@ def gradient_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str,
         else:
             bootstrap = layout.unpack(torch.where(hyper["no_target"], theta, state["target"]))
         next_q = layout.forward(bootstrap, batch["next_obs"])
-        next_online = layout.forward(online, batch["next_obs"]) if rules.double_dqn else None
+        next_online = None
+        if rules.double_dqn:                # Q(s′) of θ is next_q itself where θ is the bootstrap net
+            next_online = next_q if rules.bootstrap == "online" else layout.forward(online, batch["next_obs"])
         y = td_targets(batch["reward"], batch["done"], hyper["gamma"], next_q, next_online, batch.get("horizon"))
     action = batch["action"].unsqueeze(2)
     loss, slope = _loss_and_slope(q.gather(2, action).squeeze(2) - y, rules.loss)
