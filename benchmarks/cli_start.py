@@ -63,7 +63,9 @@ def main() -> None:
             for name, src in checkouts.items():
                 times[name].append(time_once(src, cli_args))
         base, this = (statistics.median(times[n]) for n in checkouts)
-        rows.append(f"| `lunar-dqn {' '.join(cli_args)}` | {base:.2f} | {this:.2f} | {min(times['this']):.2f}–"
+        shown = f"`lunar-dqn {' '.join(cli_args)}`" if cli_args != list(COMMANDS[-1]) else \
+            f"a refusal (`{' '.join(cli_args)}`)"  # not a command line the docs' test should parse
+        rows.append(f"| {shown} | {base:.2f} | {this:.2f} | {min(times['this']):.2f}–"
                     f"{max(times['this']):.2f} | {base / this:.1f}× |")
     block = "\n".join([
         f"## Command-line start-up ({date.today().isoformat()})",
