@@ -20,20 +20,9 @@ import time
 from datetime import date
 from pathlib import Path
 
-from _report import ROOT, command_line, publish
+from _report import ROOT, command_line, cpu_model, publish
 
 COMMANDS = (["--help"], ["--version"], ["config", "show"], ["train", "--gamma", "2"])  # the last: a refusal
-
-
-def cpu_name() -> str:
-    """The CPU's model name from /proc/cpuinfo (Linux), else platform's guess."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def time_once(src: Path, args: list[str]) -> float:
@@ -71,7 +60,7 @@ def main() -> None:
         f"## Command-line start-up ({date.today().isoformat()})",
         f"Command: `{command_line()}`. Wall seconds of a fresh `python -m lunar_dqn.cli` process, median of "
         f"{args.repeats} runs each, the baseline (commit `{base_commit}`) and this checkout alternating. "
-        f"Machine: {cpu_name()}, {os.cpu_count()} cores, Python {platform.python_version()}.",
+        f"Machine: {cpu_model()}, {os.cpu_count()} cores, Python {platform.python_version()}.",
         "",
         "| command | baseline s | now s | now min–max s | faster |",
         "| --- | ---: | ---: | ---: | ---: |",

@@ -14,28 +14,16 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import time
 
 import torch
-from _report import command_line, publish
+from _report import command_line, cpu_model, publish
 from throughput import raw_env_steps_per_s
 
 from lunar_dqn import runtime
 from lunar_dqn.evaluate import Evaluator, test_seeds
 from lunar_dqn.networks import Layout
 from lunar_dqn.policy import load
-
-
-def cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo") as handle:
-            for line in handle:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def time_test(episodes: int, parallel: int, model: str | None) -> tuple[float, float]:
@@ -78,7 +66,7 @@ def main() -> None:
     block = "\n".join([
         "## The final test of a hovering lander",
         "",
-        f"`{command_line()}` on {cpu_name()} ({os.cpu_count()} cores), one torch thread. "
+        f"`{command_line()}` on {cpu_model()} ({os.cpu_count()} cores), one torch thread. "
         f"{args.episodes} greedy episodes per row of "
         + (f"the model `{args.model}`" if args.model else "an untrained default network")
         + ", scaled to the paper's 1,000 test episodes (a lander trained 5,000 steps hovers to the 1,000-step "
