@@ -306,13 +306,17 @@ def _tested_weights(run_dir: Any) -> list[str]:
     from lunar_dqn import rundir
 
     try:
-        agents = json.loads((run_dir / rundir.TEST).read_text())["agents"]
-    except (OSError, ValueError, KeyError, TypeError):
+        agents = rundir.read_test(run_dir)["agents"]
+    except LunarDQNError:
         return []
-    evaluations = rundir.read_evaluations(run_dir)
+    try:
+        evaluations = rundir.read_evaluations(run_dir)
+    except LunarDQNError:  # a damaged log: say which weights were tested all the same
+        evaluations = {}
     out = []
     for k, entry in enumerate(agents):
-        evals = evaluations.get(k, [])
+        ev = evaluations.get(k, {"env_steps": [], "mean_reward": []})
+        evals = [(int(s), float(m)) for s, m in zip(ev["env_steps"], ev["mean_reward"], strict=True)]
         step, last_step = int(entry.get("tested_env_step", -1)), int(entry.get("env_steps", -1))
         if entry.get("tested_weights", "last") == "last":
             out.append(f"last weights (step {last_step:,})")

@@ -324,9 +324,7 @@ def _what_next(run_dir: Path, shares: int) -> str:
 
 
 def _finished_share(shard: Path) -> dict[str, Any]:
-    import json
-
-    agents = json.loads((shard / rundir.TEST).read_text())["agents"]
+    agents = rundir.read_test(shard)["agents"]
     return {"interrupted": False, "env_steps": [a["env_steps"] for a in agents],
             "episodes": [a["episodes"] for a in agents], "diverged": [a["diverged"] for a in agents], "notes": []}
 
@@ -367,16 +365,14 @@ def _sum_progress(latest: dict[int, Progress], bounds: list[tuple[int, int]], co
 
 def merge(run_dir: Path, bounds: list[tuple[int, int]], configs: list[Config]) -> dict[str, Any]:
     """Write RUN/'s files from the finished shares (test.json last, then RUN/workers/ goes); the test."""
-    import json
-
     from lunar_dqn.checkpoint import load_checkpoint, load_model, save_checkpoint, save_model
     from lunar_dqn.memory import widen_rings
     from lunar_dqn.plots import learning_curve
 
     dirs = [_shard_dir(run_dir, w) for w in range(len(bounds))]
     offsets = [a for a, _ in bounds]
-    sizes = {rundir.EPISODES: _merge_csv(run_dir / rundir.EPISODES, dirs, offsets, rundir.EPISODE_COLUMNS),
-             rundir.EVALUATIONS: _merge_csv(run_dir / rundir.EVALUATIONS, dirs, offsets, rundir.EVALUATION_COLUMNS)}
+    sizes = {name: rundir.merge_csv(run_dir / name, [d / name for d in dirs], offsets)
+             for name in (rundir.EPISODES, rundir.EVALUATIONS)}
     models = [load_model(d / rundir.MODEL) for d in dirs]
     save_model(run_dir / rundir.MODEL, torch.cat([m[0] for m in models]), models[0][1], configs)
     checkpoints = [load_checkpoint(d / rundir.CHECKPOINT) for d in dirs]
@@ -388,7 +384,7 @@ def merge(run_dir: Path, bounds: list[tuple[int, int]], configs: list[Config]) -
     save_checkpoint(run_dir / rundir.CHECKPOINT, tensors, state)
     _merge_events(run_dir, dirs, offsets, bounds)
     _merge_videos(run_dir, dirs, offsets)
-    tests = [json.loads((d / rundir.TEST).read_text()) for d in dirs]
+    tests = [rundir.read_test(d) for d in dirs]
     agents = [dict(entry, agent=offset + entry["agent"])
               for t, offset in zip(tests, offsets, strict=True) for entry in t["agents"]]
     test = {"wall_s": max(t["wall_s"] for t in tests), "agents": agents}
@@ -396,25 +392,6 @@ def merge(run_dir: Path, bounds: list[tuple[int, int]], configs: list[Config]) -
     rundir.write_json(run_dir / rundir.TEST, test)  # last: the run is complete once it exists
     shutil.rmtree(run_dir / WORKERS, ignore_errors=True)
     return test
-
-
-def _merge_csv(path: Path, dirs: list[Path], offsets: list[int], columns: Sequence[str]) -> int:
-    """The shares' rows with the agent column shifted, in a one-process run's order (env step,
-    then agent: all agents step in lockstep and each tick writes its rows in agent order); bytes."""
-    step = list(columns).index("env_steps")
-    header = ""
-    rows: list[tuple[tuple[int, int], str]] = []
-    for where, offset in zip(dirs, offsets, strict=True):
-        lines = (where / path.name).read_text().splitlines(keepends=True)
-        header = lines[0]
-        for line in lines[1:]:
-            agent, _, rest = line.partition(",")
-            k = offset + int(agent)
-            rows.append(((int(line.split(",")[step]), k), f"{k},{rest}"))
-    rows.sort(key=lambda r: r[0])
-    data = (header + "".join(text for _, text in rows)).encode()
-    rundir.write_atomic(path, data)
-    return len(data)
 
 
 def _merge_state(states: list[Any]) -> Any:

@@ -2,44 +2,16 @@
 
 from __future__ import annotations
 
-import csv
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from lunar_dqn.stats import SOLVED_AT as SOLVED  # the one threshold (LunarLander's)
+from lunar_dqn import rundir
+from lunar_dqn.stats import MEAN_WINDOW, SOLVED_AT
 
 
-def read_episodes(path: Path) -> dict[int, dict[str, np.ndarray]]:
-    """episodes.csv as columns per agent: {agent: {column: array}}."""
-    rows: dict[int, list[dict[str, str]]] = {}
-    with path.open(newline="") as handle:
-        for row in csv.DictReader(handle):
-            rows.setdefault(int(row["agent"]), []).append(row)
-    out = {}
-    for agent, items in rows.items():
-        out[agent] = {key: np.array([float(r[key]) if r[key] != "" else np.nan for r in items])
-                      for key in ("episode", "env_steps", "reward", "length", "epsilon")}
-    return out
-
-
-def read_evaluations(path: Path) -> dict[int, dict[str, np.ndarray]]:
-    """evaluations.csv as columns per agent: {agent: {env_steps, episodes, mean_reward, std_reward}};
-    empty where the file is missing."""
-    if not path.is_file():
-        return {}
-    rows: dict[int, list[dict[str, str]]] = {}
-    with path.open(newline="") as handle:
-        for row in csv.DictReader(handle):
-            rows.setdefault(int(row["agent"]), []).append(row)
-    return {agent: {key: np.array([float(r[key]) for r in items])
-                    for key in ("env_steps", "episodes", "mean_reward", "std_reward")}
-            for agent, items in rows.items()}
-
-
-def rolling_mean(values: np.ndarray, window: int = 100) -> np.ndarray:
+def rolling_mean(values: np.ndarray, window: int = MEAN_WINDOW) -> np.ndarray:
     """Mean of the last ``window`` values at each index (fewer at the start)."""
     sums = np.cumsum(np.insert(values, 0, 0.0))
     idx = np.arange(1, len(values) + 1)
@@ -111,11 +83,10 @@ def curve_figure(episodes_csv: Path, test: dict[str, Any] | None = None) -> Any:
     from matplotlib.ticker import MaxNLocator
 
     folder = episodes_csv.parent
-    data = read_episodes(episodes_csv)
-    evaluations = read_evaluations(folder / "evaluations.csv")
-    test_path = folder / "test.json"
-    if test is None and test_path.is_file():
-        test = json.loads(test_path.read_text())
+    data = rundir.read_episodes(folder)
+    evaluations = rundir.read_evaluations(folder)
+    if test is None and (folder / rundir.TEST).is_file():
+        test = rundir.read_test(folder)
     tested = tested_points(data, evaluations, test)
     entries = {e.get("agent"): e for e in (test or {}).get("agents", [])}
     fig, ax = plt.subplots(figsize=(8, 5), dpi=100, layout="constrained")
@@ -154,7 +125,7 @@ def curve_figure(episodes_csv: Path, test: dict[str, Any] | None = None) -> Any:
         if y is not None:
             ax.plot([x], [y], marker="*", markersize=13, color=colour(agent, "tested"), markeredgecolor="black",
                     linestyle="none")
-    ax.axhline(SOLVED, color="tab:green", linestyle="--", linewidth=0.8, label=label("solved (200)", True))
+    ax.axhline(SOLVED_AT, color="tab:green", linestyle="--", linewidth=0.8, label=label("solved (200)", True))
     if many:  # a key to the kinds of line, in grey, then one entry per agent in its colour
         grey = "0.35"
         style = [Line2D([], [], color=grey, linewidth=0.5, label="training reward per episode"),

@@ -1,4 +1,5 @@
-"""The run directory: its file names, atomic writes, and the CSV logs that resume can rewind.
+"""The run directory: its file names, atomic writes, the CSV logs that resume can rewind, and one
+reader for each of its files.
 
 Files others read (config, results, model, checkpoint) are written beside their final name and
 renamed into place, so a crash leaves the old version or the new one, never half of one.
@@ -6,19 +7,23 @@ renamed into place, so a crash leaves the old version or the new one, never half
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from lunar_dqn import __version__
 from lunar_dqn.config import Config, check_population
 from lunar_dqn.errors import ConfigError, RunDirError
+
+if TYPE_CHECKING:  # numpy loads on use: the command line imports this module
+    import numpy as np
 
 CONFIG = "config.yaml"
 EPISODES = "episodes.csv"
@@ -164,14 +169,92 @@ def _fmt(value: Any) -> Any:
     return value
 
 
-def read_evaluations(run_dir: Path) -> dict[int, list[tuple[int, float]]]:
-    """Per agent, its periodic evaluations as (env_steps, mean_reward), in the order of
-    evaluations.csv (empty where the run has none)."""
-    out: dict[int, list[tuple[int, float]]] = {}
+# ---------------------------------------------------------------------------------------------
+# reading a run's files: one reader per file, for every caller; a missing or damaged file raises
+# RunDirError, one line
+
+
+@contextlib.contextmanager
+def _reading(path: Path) -> Iterator[None]:
+    """Turn a missing, unreadable or damaged run file into one :class:`RunDirError` line."""
     try:
-        with (run_dir / EVALUATIONS).open(newline="") as handle:
-            for row in csv.DictReader(handle):
-                out.setdefault(int(row["agent"]), []).append((int(row["env_steps"]), float(row["mean_reward"])))
-    except (OSError, KeyError, ValueError):
-        return {}
-    return out
+        yield
+    except FileNotFoundError:
+        raise RunDirError(f"{path.parent} has no {path.name}: not a finished lunar-dqn run") from None
+    except OSError as exc:
+        raise RunDirError(f"cannot read {path}: {exc.strerror}") from None
+    except (KeyError, TypeError, ValueError, csv.Error):  # a key, column or cell missing or not a number
+        raise RunDirError(f"{path} is not a lunar-dqn {path.name}; it may be corrupt") from None
+
+
+def read_test(run_dir: Path) -> dict[str, Any]:
+    """test.json: ``{"wall_s": seconds the run took, "agents": [one entry per agent]}``; an entry
+    holds ``agent``, ``seed``, ``diverged``, ``episodes``, ``env_steps``, ``tested_weights``,
+    ``tested_env_step`` and, where the agent was tested, its test summary (``mean``, ``std``,
+    ``rewards`` of shape (trials, episodes), ``solved``, ...)."""
+    with _reading(run_dir / TEST):
+        data = json.loads((run_dir / TEST).read_text())
+        if not isinstance(data["agents"], list):
+            raise TypeError
+        return data
+
+
+def _read_columns(path: Path, columns: Sequence[str]) -> dict[int, dict[str, np.ndarray]]:
+    """A CSV log as ``{agent: {column: float64 array, rows in file order}}`` for every column but
+    ``agent``; NaN where a cell is empty."""
+    import numpy as np
+
+    rows: dict[int, list[dict[str, str]]] = {}
+    with _reading(path), path.open(newline="") as handle:
+        for row in csv.DictReader(handle):
+            rows.setdefault(int(row["agent"]), []).append(row)
+        return {agent: {key: np.array([float(r[key]) if r[key] != "" else np.nan for r in items])
+                        for key in columns if key != "agent"} for agent, items in rows.items()}
+
+
+def read_episodes(run_dir: Path) -> dict[int, dict[str, np.ndarray]]:
+    """episodes.csv as columns per agent, one value per episode: ``{agent: {"episode" (from 0),
+    "env_steps" (at its end), "reward", "length" (steps), "epsilon", "loss" (NaN before learning
+    starts), "wall_s" (seconds since the run started)}}``."""
+    return _read_columns(run_dir / EPISODES, EPISODE_COLUMNS)
+
+
+def read_evaluations(run_dir: Path) -> dict[int, dict[str, np.ndarray]]:
+    """evaluations.csv as columns per agent, one value per periodic evaluation: ``{agent:
+    {"env_steps", "episodes" (at the evaluation), "mean_reward", "std_reward" (of its greedy
+    episodes), "epsilon", "wall_s", "eval_s" (seconds)}}``; empty where the run has none."""
+    return _read_columns(run_dir / EVALUATIONS, EVALUATION_COLUMNS) if (run_dir / EVALUATIONS).is_file() else {}
+
+
+# A population's CSV logs and those of its parts (a worker's share, one agent as a run of its own)
+# hold the same rows with the agent column renumbered: split and merge keep every other byte.
+
+
+def _rows(path: Path) -> tuple[str, list[tuple[int, str]]]:
+    """A CSV log's header line and its rows as (agent, the rest of the line), line ends kept."""
+    header, *lines = path.read_text().splitlines(keepends=True)
+    return header, [(int(agent), rest) for agent, sep, rest in (line.partition(",") for line in lines) if sep]
+
+
+def _write_rows(path: Path, header: str, rows: Sequence[tuple[int, str]]) -> int:
+    data = (header + "".join(f"{agent},{rest}" for agent, rest in rows)).encode()
+    write_atomic(path, data)
+    return len(data)
+
+
+def split_csv(source: Path, dest: Path, start: int, stop: int) -> int:
+    """Write to ``dest`` the rows of agents ``start``..``stop - 1`` of the CSV log ``source``,
+    renumbered from 0 (the log those agents would have as a run of their own); its length in bytes."""
+    header, rows = _rows(source)
+    return _write_rows(dest, header, [(agent - start, rest) for agent, rest in rows if start <= agent < stop])
+
+
+def merge_csv(dest: Path, sources: Sequence[Path], offsets: Sequence[int]) -> int:
+    """The inverse of :func:`split_csv`: write to ``dest`` the rows of the CSV logs ``sources``,
+    each one's agents shifted by its offset, in a one-process run's order (by env step, then agent:
+    all agents step in lockstep and each tick writes its rows in agent order); its length in bytes."""
+    parts = [_rows(source) for source in sources]
+    rows = [(offset + agent, rest) for (_, share), offset in zip(parts, offsets, strict=True) for agent, rest in share]
+    step = parts[0][0].rstrip("\r\n").split(",").index("env_steps") - 1   # its place in a row's rest
+    rows.sort(key=lambda row: (int(row[1].split(",")[step]), row[0]))
+    return _write_rows(dest, parts[0][0], rows)

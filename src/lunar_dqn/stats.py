@@ -45,6 +45,7 @@ def bootstrap_ci(values: np.ndarray, statistic=iqm, confidence: float = 0.95, re
 
 SOLVED_AT = 200.0         # LunarLander's reward_threshold; the threshold of an env that has none
 PAPER_TEST = (10, 100)    # the paper's test: trials x greedy episodes
+MEAN_WINDOW = 100         # episodes in the training mean the paper reports (and its early stop watches)
 
 
 def solved_threshold(env_id: str) -> float:

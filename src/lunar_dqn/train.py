@@ -35,8 +35,7 @@ from lunar_dqn.learner import Learner, done_flags
 from lunar_dqn.memory import ARRAYS, ReplayMemory
 from lunar_dqn.memory import FORMAT as MEMORY_FORMAT
 from lunar_dqn.networks import Layout
-
-WINDOW = 100  # episodes in the training mean the paper reports
+from lunar_dqn.stats import MEAN_WINDOW
 
 
 @dataclass
@@ -208,7 +207,7 @@ class Trainer:
         self.updates = np.zeros(k, dtype=np.int64)
         self.active = np.ones(k, dtype=bool)
         self.stopped = np.zeros(k, dtype=bool)  # stopped by on_evaluation: not tested
-        self.recent: list[deque[float]] = [deque(maxlen=WINDOW) for _ in range(k)]
+        self.recent: list[deque[float]] = [deque(maxlen=MEAN_WINDOW) for _ in range(k)]
         self.loss_sum = np.zeros(k)
         self.loss_n = np.zeros(k, dtype=np.int64)
         self.wall_offset = 0.0
@@ -389,7 +388,7 @@ class Trainer:
         self.episodes[k] += 1
         if self.budget_kind == "episodes" and self.episodes[k] >= self.budget[k]:
             self.active[k] = False
-        elif len(self.recent[k]) >= WINDOW and mean100 >= self.stop_at[k]:
+        elif len(self.recent[k]) >= MEAN_WINDOW and mean100 >= self.stop_at[k]:
             self.active[k] = False
         else:
             self.envs.start(k, int(self.episodes[k]))
@@ -576,7 +575,7 @@ class Trainer:
         self.updates = np.asarray(state["updates"], dtype=np.int64)
         self.active = np.asarray(state["active"], dtype=bool)
         self.stopped = np.asarray(state.get("stopped", [False] * self.k), dtype=bool)
-        self.recent = [deque(r, maxlen=WINDOW) for r in state["recent"]]
+        self.recent = [deque(r, maxlen=MEAN_WINDOW) for r in state["recent"]]
         self.loss_sum = np.asarray(state["loss_sum"], dtype=np.float64)
         self.loss_n = np.asarray(state["loss_n"], dtype=np.int64)
         self.wall_offset = float(state["wall_s"])

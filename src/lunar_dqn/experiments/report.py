@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 import math
 from dataclasses import dataclass, field
 from datetime import datetime
@@ -23,11 +22,9 @@ from lunar_dqn import rundir
 from lunar_dqn.errors import RunDirError
 from lunar_dqn.experiments.runner import MANIFEST, RUNS, read_manifest
 from lunar_dqn.experiments.specs import finding_pairs, format_value
-from lunar_dqn.plots import read_episodes, rolling_mean
-from lunar_dqn.stats import SOLVED_AT as SOLVED  # the one threshold (LunarLander's)
-from lunar_dqn.stats import bootstrap_ci, iqm
+from lunar_dqn.plots import rolling_mean
+from lunar_dqn.stats import MEAN_WINDOW, SOLVED_AT, bootstrap_ci, iqm
 
-WINDOW = 100
 FIGURES = "figures"
 
 
@@ -45,7 +42,7 @@ class RunResult:
     wall_s: float                    # when its training ended, within its population
     env_steps: int
     diverged: bool
-    window: int = WINDOW             # training episodes that ``last100`` averages (fewer where the run had fewer)
+    window: int = MEAN_WINDOW        # training episodes that ``last100`` averages (fewer where the run had fewer)
 
 
 @dataclass
@@ -85,33 +82,33 @@ class VariantStats:
 
     @property
     def ever_solved(self) -> bool:
-        return self.reached > 0 or bool((self.test >= SOLVED).any())
+        return self.reached > 0 or bool((self.test >= SOLVED_AT).any())
 
 
 def load_run(run_dir: Path, seed: int) -> RunResult:
-    test = json.loads((run_dir / rundir.TEST).read_text())["agents"][0]
-    episodes = read_episodes(run_dir / rundir.EPISODES).get(0)
+    test = rundir.read_test(run_dir)["agents"][0]
+    episodes = rundir.read_episodes(run_dir).get(0)
     rewards = episodes["reward"] if episodes else np.zeros(0)
     steps = episodes["env_steps"] if episodes else np.zeros(0)
-    walls = _column(run_dir / rundir.EPISODES, "wall_s")
+    walls = episodes["wall_s"] if episodes else np.zeros(0)
     solve_episode = solve_steps = math.inf
-    if len(rewards) >= WINDOW:
-        mean = rolling_mean(rewards, WINDOW)
-        hit = np.nonzero((np.arange(len(rewards)) >= WINDOW - 1) & (mean >= SOLVED))[0]
+    if len(rewards) >= MEAN_WINDOW:
+        mean = rolling_mean(rewards, MEAN_WINDOW)
+        hit = np.nonzero((np.arange(len(rewards)) >= MEAN_WINDOW - 1) & (mean >= SOLVED_AT))[0]
         if len(hit):
             solve_episode, solve_steps = float(hit[0] + 1), float(steps[hit[0]])
     diverged = bool(test.get("diverged"))
     return RunResult(run_dir.name, seed, None if diverged or "mean" not in test else float(test["mean"]),
                      test.get("rewards", []), rewards, steps,
-                     float(np.mean(rewards[-WINDOW:])) if len(rewards) else math.nan,
-                     solve_episode, solve_steps, walls[-1] if walls else math.nan, int(test.get("env_steps", 0)),
-                     diverged, min(WINDOW, len(rewards)))
+                     float(np.mean(rewards[-MEAN_WINDOW:])) if len(rewards) else math.nan,
+                     solve_episode, solve_steps, float(walls[-1]) if len(walls) else math.nan,
+                     int(test.get("env_steps", 0)), diverged, min(MEAN_WINDOW, len(rewards)))
 
 
 def last_label(variants: list[VariantStats]) -> str:
     """What the "last-100" training mean covers here: "last 100", or "last 30" (or "last 30–45")
     where runs had fewer episodes."""
-    windows = sorted({r.window for v in variants for r in v.runs}) or [WINDOW]
+    windows = sorted({r.window for v in variants for r in v.runs}) or [MEAN_WINDOW]
     return f"last {windows[0]}" if len(windows) == 1 else f"last {windows[0]}–{windows[-1]}"
 
 
@@ -120,13 +117,6 @@ def section_title(entry: dict[str, Any], name: str) -> str:
     title = entry.get("title", name)
     overrides = entry.get("set") or {}
     return f"{title} (with --set {format_value(overrides)})" if overrides else title
-
-
-def _column(path: Path, name: str) -> list[float]:
-    import csv
-
-    with path.open(newline="") as handle:
-        return [float(row[name]) for row in csv.DictReader(handle) if row[name] != ""]
 
 
 def collect(out: Path) -> dict[str, dict[str, Any]]:
@@ -240,9 +230,9 @@ def check_finding(finding: dict[str, Any], variants: list[VariantStats]) -> tupl
         return CANNOT_TELL, f"a verdict {short}"
     if kind == "solved":
         evidence = "; ".join(_ci_text(by[n]) for n in items)
-        if all(by[n].ci[0] >= SOLVED for n in items):
+        if all(by[n].ci[0] >= SOLVED_AT for n in items):
             return "holds", evidence + " (every interval at or above 200)"
-        if any(by[n].ci[1] < SOLVED for n in items):
+        if any(by[n].ci[1] < SOLVED_AT for n in items):
             return "does not hold", evidence + " (an interval below 200)"
         return CANNOT_TELL, evidence + " (an interval straddles 200)"
     if kind == "never_solved":
@@ -326,7 +316,7 @@ def summary_paragraph(name: str, spec: dict[str, Any], variants: list[VariantSta
                      else f"Winner: **cannot tell** ({why}).")
     else:
         lo, hi = best.ci
-        solved = int((best.test >= SOLVED).sum())
+        solved = int((best.test >= SOLVED_AT).sum())
         lines.append(f"Winner: **{best.label}** with a test IQM of {_num(best.iqm)}, 95% CI {_num(lo)} to "
                      f"{_num(hi)} over {_seeds(len(best.test))}, above every other variant's interval "
                      f"({solved}/{len(best.test)} runs solved, test mean ≥ 200).")
@@ -374,9 +364,9 @@ def fig_run_curve(variant: VariantStats, title: str, path: Path) -> bool:
     fig, ax = plt.subplots(figsize=(8, 5), layout="constrained")
     x = np.arange(1, len(run.train_rewards) + 1)
     ax.plot(x, run.train_rewards, color="0.65", linewidth=0.6, label="training reward per episode")
-    ax.plot(x, rolling_mean(run.train_rewards, WINDOW), color="tab:red", linewidth=1.5,
+    ax.plot(x, rolling_mean(run.train_rewards, MEAN_WINDOW), color="tab:red", linewidth=1.5,
             label="100-episode mean training reward")
-    ax.axhline(SOLVED, color="tab:green", linestyle="--", linewidth=0.8, label="solved (200)")
+    ax.axhline(SOLVED_AT, color="tab:green", linestyle="--", linewidth=0.8, label="solved (200)")
     ax.set_xlabel("training episode")
     ax.set_ylabel("reward per episode")
     handles, labels = ax.get_legend_handles_labels()
@@ -420,7 +410,7 @@ def fig_box(variants: list[VariantStats], extras: list[VariantStats], title: str
         for i, patch in enumerate(box["boxes"]):
             patch.set_facecolor("tab:orange" if i >= len(variants) else "tab:blue")
             patch.set_alpha(0.45)
-        ax.axhline(SOLVED, color="tab:green", linestyle="--", linewidth=0.8)
+        ax.axhline(SOLVED_AT, color="tab:green", linestyle="--", linewidth=0.8)
         ax.set_title(ylabel, fontsize=9)
         ax.set_xlabel("variant" + (" (orange: from another experiment)" if extras else ""), fontsize=8)
     axes[0].set_ylabel("reward (one value per run)")
@@ -439,13 +429,13 @@ def fig_mean_curves(variants: list[VariantStats], title: str, path: Path) -> boo
     fig, ax = plt.subplots(figsize=(8, 5), layout="constrained")
     colors = plt.get_cmap("viridis")(np.linspace(0, 0.9, len(shown)))
     for v, color in zip(shown, colors, strict=True):
-        curves = [rolling_mean(r.train_rewards, WINDOW) for r in v.runs if len(r.train_rewards)]
+        curves = [rolling_mean(r.train_rewards, MEAN_WINDOW) for r in v.runs if len(r.train_rewards)]
         if not curves:
             continue
         n = min(len(c) for c in curves)
         ax.plot(np.arange(1, n + 1), np.median([c[:n] for c in curves], axis=0), color=color, linewidth=1.3,
                 label=v.label)
-    ax.axhline(SOLVED, color="tab:green", linestyle="--", linewidth=0.8, label="solved (200)")
+    ax.axhline(SOLVED_AT, color="tab:green", linestyle="--", linewidth=0.8, label="solved (200)")
     ax.set_xlabel("training episode")
     ax.set_ylabel("100-episode mean training reward\n(median over seeds)")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
@@ -541,7 +531,7 @@ def _protocol(out: Path, data: dict[str, dict[str, Any]]) -> str:
     for item in data.values():
         for v in item["variants"]:
             for r in v.runs:
-                test = json.loads((out / RUNS / r.id / rundir.TEST).read_text())["agents"][0]
+                test = rundir.read_test(out / RUNS / r.id)["agents"][0]
                 if "trials" in test:
                     return (f"Test of every run: {test['trials']} trials × {test['episodes_per_trial']} episodes at "
                             f"ε = {test['epsilon']:g} on environment seeds that training never used. Statistics "

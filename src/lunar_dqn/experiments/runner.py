@@ -272,14 +272,8 @@ def split_agent(population_dir: Path, k: int, dest: Path) -> dict[str, bytes]:
     configs = rundir.load_configs(population_dir)
     rundir.save_configs(dest, [configs[k]])
     for name in (rundir.EPISODES, rundir.EVALUATIONS):
-        lines = (population_dir / name).read_text().splitlines(keepends=True)
-        keep = [lines[0]]
-        for line in lines[1:]:
-            agent, sep, rest = line.partition(",")
-            if sep and int(agent) == k:
-                keep.append(f"0,{rest}")
-        rundir.write_atomic(dest / name, "".join(keep).encode())
-    test = json.loads((population_dir / rundir.TEST).read_text())
+        rundir.split_csv(population_dir / name, dest / name, k, k + 1)
+    test = rundir.read_test(population_dir)
     entry = dict(test["agents"][k], agent=0)
     rundir.write_json(dest / rundir.TEST, {"wall_s": test["wall_s"], "population_size": len(configs),
                                            "agents": [entry]})
@@ -501,6 +495,6 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
 
 def _env_steps(out: Path, run_id: str) -> int:
     try:
-        return int(json.loads((out / RUNS / run_id / rundir.TEST).read_text())["agents"][0]["env_steps"])
-    except (OSError, ValueError, KeyError, IndexError):
+        return int(rundir.read_test(out / RUNS / run_id)["agents"][0]["env_steps"])
+    except (RunDirError, ValueError, KeyError, IndexError):
         return 0

@@ -54,7 +54,6 @@ OBJECTIVES = {"final_eval": "maximize", "steps_to_solve": "minimize", "seconds_t
 SAMPLERS = ("tpe", "random", "nsgaii")
 PRUNERS = ("none", "median", "percentile", "successive_halving", "hyperband", "threshold")
 DEFAULT_TRIALS = 20
-DEFAULT_SOLVED_AT = SOLVED_AT  # the one threshold (LunarLander's), from lunar_dqn.stats
 NEVER_SOLVED_FACTOR = 2.0  # the *_to_solve penalty, in budgets (env steps) or training times (seconds)
 DEFAULT_SAMPLER_SEED = 0
 
@@ -221,7 +220,7 @@ def parse_tune_spec(data: Any, default_name: str, folder: Path | None = None) ->
         if key in {p.name for p in space}:
             raise TuneSpecError(f"{where}: {key} is both in overrides and in the space; keep one")
     objectives = _objectives(data.get("objective", "final_eval"), where)
-    solved_at = data.get("solved_at", DEFAULT_SOLVED_AT)
+    solved_at = data.get("solved_at", SOLVED_AT)
     if isinstance(solved_at, bool) or not isinstance(solved_at, int | float) or not math.isfinite(solved_at):
         raise TuneSpecError(f"{where}: solved_at={solved_at!r} is invalid: expected a number (a greedy mean return)")
     seeds = _positive(data.get("seeds", 1), "seeds", where)

@@ -213,14 +213,11 @@ def train_trials(task: dict[str, Any], progress: Callable[[dict[str, Any]], None
     tmp = Path(tempfile.mkdtemp(dir=workdir, prefix=f"population-{task['population']}."))
     try:
         result = train(configs, tmp / "population", progress=report, on_evaluation=on_evaluation)
+        logged = rundir.read_evaluations(tmp / "population")
         evaluations: list[list[list[float]]] = [[] for _ in configs]
-        if (tmp / "population" / rundir.EVALUATIONS).exists():
-            import csv
-
-            with (tmp / "population" / rundir.EVALUATIONS).open() as handle:
-                for row in csv.DictReader(handle):
-                    evaluations[int(row["agent"])].append([int(row["env_steps"]), float(row["mean_reward"]),
-                                                           float(row["wall_s"])])
+        for k, ev in logged.items():
+            evaluations[k] = [[int(s), float(m), float(w)]
+                              for s, m, w in zip(ev["env_steps"], ev["mean_reward"], ev["wall_s"], strict=True)]
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     trials = []
