@@ -9,7 +9,6 @@ bootstrap interval. Appends the table, the command and the machine to docs/bench
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import platform
 import time
@@ -21,18 +20,19 @@ import torch
 from _report import command_line, publish
 
 import lunar_dqn
+from lunar_dqn import rundir
 from lunar_dqn.config import parse_overrides
-from lunar_dqn.stats import bootstrap_ci, iqm
+from lunar_dqn.stats import SOLVED_AT, bootstrap_ci, iqm
 
 
-def first_solve(evaluations: Path, agent: int) -> tuple[int | None, float | None]:
+def first_solve(run: Path, agent: int) -> tuple[int | None, float | None]:
     """(env_steps, training seconds) at the first evaluation of ``agent`` with mean_reward >= 200;
     the seconds exclude those spent in the evaluations themselves."""
-    with evaluations.open() as handle:
-        for row in csv.DictReader(handle):
-            if int(row["agent"]) == agent and float(row["mean_reward"]) >= 200:
-                return int(row["env_steps"]), float(row["wall_s"]) - float(row["eval_s"])
-    return None, None
+    ev = rundir.read_evaluations(run).get(agent)
+    hit = np.nonzero(ev["mean_reward"] >= SOLVED_AT)[0] if ev else []
+    if not len(hit):
+        return None, None
+    return int(ev["env_steps"][hit[0]]), float(ev["wall_s"][hit[0]] - ev["eval_s"][hit[0]])
 
 
 def main() -> None:
@@ -56,7 +56,7 @@ def main() -> None:
              "| --- | --- | --- | --- | --- |"]
     means = []
     for k, test in enumerate(result.tests):
-        steps, secs = first_solve(out / "evaluations.csv", k)
+        steps, secs = first_solve(out, k)
         mean = test["mean"] if test else float("nan")
         means.append(mean)
         share = f"{100 * test['share_at_least_200']:.1f}%" if test else "diverged"

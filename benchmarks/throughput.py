@@ -21,6 +21,7 @@ import torch
 from _report import command_line, publish
 
 import lunar_dqn
+from lunar_dqn import rundir
 from lunar_dqn.envs import make_env
 
 
@@ -44,13 +45,10 @@ def training_steps_per_s(base: lunar_dqn.Config, k: int, steps: int) -> float:
                           test_trials=1, test_episodes=1, checkpoint_every=0)  # base.compile as given
     with tempfile.TemporaryDirectory() as tmp:
         result = lunar_dqn.train(config, Path(tmp) / "run", seeds=k, workers=1)  # one process: its rate
-        rows = (Path(tmp) / "run" / "episodes.csv").read_text().splitlines()[1:]
+        episodes = rundir.read_episodes(Path(tmp) / "run")
     # wall of the last finished episode / its env steps, per agent: excludes the test and setup,
     # and the compiled step's build (a one-off cost, cached on disk after the first run)
-    last = {}
-    for row in rows:
-        agent, _, env_steps, *_, wall = row.split(",")
-        last[int(agent)] = (int(env_steps), float(wall))
+    last = {a: (int(cols["env_steps"][-1]), float(cols["wall_s"][-1])) for a, cols in episodes.items()}
     if not last:
         return k * steps / (result.wall_s - result.compile_s)
     env_steps = sum(s for s, _ in last.values())

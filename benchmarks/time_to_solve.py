@@ -60,8 +60,8 @@ from throughput import raw_env_steps_per_s
 import lunar_dqn
 from lunar_dqn import rundir
 from lunar_dqn.checkpoint import load_checkpoint
-from lunar_dqn.evaluate import SOLVED_AT, eval_seeds, test_seeds
-from lunar_dqn.stats import bootstrap_ci, iqm
+from lunar_dqn.evaluate import eval_seeds, test_seeds
+from lunar_dqn.stats import SOLVED_AT, bootstrap_ci, iqm
 
 TORCH = "torch==2.13.0"  # as the Makefile pins it: any other torch request pulls a CUDA build
 GYM = "gymnasium[box2d]>=1.1,<2"
@@ -223,17 +223,18 @@ def run_ours(seed: int, args: argparse.Namespace, load: Load) -> Run:
         load.start()
         lunar_dqn.train(config, run)
         others = load.others()
-        rows = [r.split(",") for r in (run / "evaluations.csv").read_text().splitlines()[1:]]
-        test = json.loads((run / "test.json").read_text())["agents"][0]
-        tensors, _ = load_checkpoint(run / "checkpoint" / "state.safetensors")  # theta: the last weights
+        ev = rundir.read_evaluations(run)[0]
+        test = rundir.read_test(run)["agents"][0]
+        tensors, _ = load_checkpoint(run / rundir.CHECKPOINT)  # theta: the last weights
         shipped = lunar_dqn.load(run)  # the tested weights, with the layer sizes and config
     first, train_s, best_step = None, float("nan"), None
     best_mean = -np.inf
-    for _, env_steps, _, mean, _, _, wall, eval_s in rows:
-        train_s = float(wall) - float(eval_s)
-        if float(mean) >= SOLVED_AT and first is None:
+    columns = (ev["env_steps"], ev["mean_reward"], ev["wall_s"], ev["eval_s"])
+    for env_steps, mean, wall, eval_s in zip(*columns, strict=True):
+        train_s = float(wall - eval_s)
+        if mean >= SOLVED_AT and first is None:
             first = (int(env_steps), train_s)
-        if float(mean) > best_mean:
+        if mean > best_mean:
             best_mean, best_step = float(mean), int(env_steps)
     policy = lunar_dqn.Policy(tensors["theta"], shipped.layout.sizes, shipped.configs)
     last = lunar_dqn.evaluate(policy, trials=args.trials, episodes=100)[0]["mean"]

@@ -11,8 +11,6 @@ docs/benchmarks.md.
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import os
 import platform
 from datetime import date
@@ -25,16 +23,14 @@ from throughput import training_steps_per_s
 
 from lunar_dqn import rundir, runtime
 from lunar_dqn.experiments.runner import RUNS, read_manifest
-from lunar_dqn.stats import iqm
+from lunar_dqn.stats import SOLVED_AT, iqm
 
 
-def first_solved(run: Path, threshold: float = 200.0) -> int | None:
+def first_solved(run: Path, threshold: float = SOLVED_AT) -> int | None:
     """Env steps of the run's first periodic evaluation with mean >= threshold, or None."""
-    with (run / rundir.EVALUATIONS).open() as handle:
-        for row in csv.DictReader(handle):
-            if float(row["mean_reward"]) >= threshold:
-                return int(row["env_steps"])
-    return None
+    ev = rundir.read_evaluations(run).get(0)
+    hit = np.nonzero(ev["mean_reward"] >= threshold)[0] if ev else []
+    return int(ev["env_steps"][hit[0]]) if len(hit) else None
 
 
 def main() -> None:
@@ -57,7 +53,7 @@ def main() -> None:
         if not runs:
             continue
         solved = [first_solved(r) for r in runs]
-        tests = [json.loads((r / rundir.TEST).read_text())["agents"][0]["mean"] for r in runs]
+        tests = [rundir.read_test(r)["agents"][0]["mean"] for r in runs]
         config = rundir.load_configs(runs[0])[0]
         # the cost per step the real budget trains at: compiled where `compile: auto` compiles it
         compiled, _ = runtime.resolve_compile([config], torch.device("cpu"))

@@ -12,7 +12,6 @@ Bit-identity is expected on the same machine type and PyTorch version only.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 from pathlib import Path
@@ -32,7 +31,7 @@ def main() -> int:
     torch.set_num_threads(1)
     config = lunar_dqn.make_config(config_file=str(FOLDER / "train.yaml"))
     shipped = lunar_dqn.load("pretrained")
-    stored = json.loads((FOLDER / rundir.TEST).read_text())["agents"][0]
+    stored = rundir.read_test(FOLDER)["agents"][0]
     with tempfile.TemporaryDirectory() as tmp:
         out = args.keep or Path(tmp) / "run"
         result = lunar_dqn.train(config, out)

@@ -12,7 +12,6 @@ so the shipped test.json stays an honest, unseen-seed measurement of the chosen 
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
@@ -44,7 +43,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=500, help="validation episodes per agent")
     args = parser.parse_args()
     policy = lunar_dqn.load(args.run)
-    tests = json.loads((args.run / rundir.TEST).read_text())["agents"]
+    tests = rundir.read_test(args.run)["agents"]
     means = validate(policy, args.episodes)
     for k, mean in enumerate(means):
         print(f"agent {k} (seed {policy.configs[k].seed}): validation mean {mean:.1f}")
