@@ -102,19 +102,25 @@ def test_two_workers_write_the_run_of_one_process(config: Config, one_process: t
 
 def _start_split_run(config: Config, tmp_path: Path, name: str) -> tuple[subprocess.Popen, Path]:
     """`lunar-dqn train --seeds 3 --workers 2` of ``config`` in a subprocess, returned once worker 1
-    (one agent) has logged 3 episodes: both workers are training, their signal handlers in place."""
+    (one agent) has logged 3 episodes and worker 0 (two agents) one: both workers are training,
+    their signal handlers in place."""
     (tmp_path / "c.yaml").write_text(json.dumps(config.to_dict()))
     run = tmp_path / name
     proc = subprocess.Popen([sys.executable, "-m", "lunar_dqn.cli", "train", "--config", str(tmp_path / "c.yaml"),
                              "--seeds", "3", "--workers", "2", "--out", str(run), "--no-progress"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
-    log = run / parallel.WORKERS / "1" / rundir.EPISODES
+    logs = [run / parallel.WORKERS / str(w) / rundir.EPISODES for w in (0, 1)]
     deadline = time.monotonic() + 120
-    while len(log.read_text().splitlines() if log.exists() else []) < 4:
+    # worker 1 logged 3 episodes and worker 0 one: both started (a worker that spawned later
+    # has no lock yet, and one whose parent dies while it starts never trains)
+    def lines(log: Path) -> int:
+        return len(log.read_text().splitlines()) if log.exists() else 0
+
+    while lines(logs[0]) < 2 or lines(logs[1]) < 4:  # a header and 1 episode, a header and 3
         ended = proc.poll() is not None
         if ended or time.monotonic() > deadline:
             proc.kill()
-            pytest.fail(f"worker 1 logged no 3 episodes ({'the run ended first' if ended else 'in 120 s'}): "
+            pytest.fail(f"the workers logged no 1 and 3 episodes ({'the run ended first' if ended else 'in 120 s'}): "
                         f"{proc.communicate()[1][-2000:]}")
         time.sleep(0.05)
     return proc, run
