@@ -69,7 +69,7 @@ def _rows(run: Path) -> list[list[str]]:
 
 
 def test_a_full_disk_gives_one_line_and_the_run_resumes_once_space_is_back(tiny, tmpfs, tmp_path):
-    config = tiny.replace(env_steps=5000, checkpoint_every=2)
+    config = tiny.replace(env_steps=2500, checkpoint_every=2)  # a checkpoint every 2 of some 10-25 episodes
     lunar_dqn.train(config, tmp_path / "full")
     (tmp_path / "c.yaml").write_text(json.dumps(config.to_dict()))
     disk = tmpfs("disk", "size=4m")
