@@ -58,6 +58,12 @@ def test_a_block_equals_the_values_one_at_a_time():
         g = start + np.arange(3)[:, None] + np.array([0, 2, 7])  # (G, K)
         assert np.array_equal(replay(g), rng.bits(seeds[:, None], rng.REPLAY, g[..., None], np.arange(5)))
     assert np.array_equal(replay(np.array([0, 0, 0])), rng.bits(seeds[:, None], rng.REPLAY, 0, np.arange(5)))
+    # more counters at once than a block holds (a learning phase of more gradient steps than the
+    # replay block's length): the same values, evaluated directly, and the block still works after
+    wide = np.arange(40)[:, None] + np.array([0, 2, 7])  # (40, K), a span of 40 > 16
+    assert np.array_equal(replay(wide), rng.bits(seeds[:, None], rng.REPLAY, wide[..., None], np.arange(5)))
+    assert np.array_equal(coin(wide), rng.uniform(seeds, rng.EXPLORE_COIN, wide))
+    assert np.array_equal(replay(g), rng.bits(seeds[:, None], rng.REPLAY, g[..., None], np.arange(5)))
 
 
 def test_training_episode_seeds_stay_below_the_limit_by_construction(monkeypatch):

@@ -147,8 +147,7 @@ class ReplayMemory:
         REPLAY stream, :func:`lunar_dqn.rng.integers`'s modulo). When an agent's memory is full
         and holds exactly B transitions (the paper's "no replay": the last 32 transitions), the
         batch is those transitions, each once."""
-        filled = np.maximum(self.count, 1).astype(np.uint64)
-        idx = (bits % filled[:, None]).astype(np.int64)
+        idx = rng.to_integers(bits, np.maximum(self.count, 1)[:, None])
         batch_size = bits.shape[-1]
         if batch_size == self.capacity:
             whole = self.count == self.capacity

@@ -113,7 +113,7 @@ def train_sharded(configs: list[Config], run_dir: Path, workers: int, progress: 
         rundir.write_json(run_dir / SHARDS, {"shards": [list(b) for b in bounds]})
         return _run(configs, run_dir, bounds, progress)
     except LunarDQNError:
-        if not any((_shard_dir(run_dir, w) / rundir.CHECKPOINT).exists() for w in range(len(bounds))):
+        if not _any_checkpoint(run_dir, len(bounds)):
             _remove_unstarted(run_dir, existed)  # nothing to resume: leave the directory as it was
         raise
     finally:
@@ -231,7 +231,7 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
     old = catch_signals(handler)
     dead_since: dict[int, float] = {}
     said: list[str] = []  # the compile note, once passed on
-    hint: list[int] = []  # failures that a worker's death wrote: they get what to do next
+    first_is_death = False  # the first failure is a worker's death: it gets what to do next
     last_report = 0.0
     try:
         while len(results) < len(bounds):
@@ -261,9 +261,8 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
                 if now - dead_since[w] > DEAD_GRACE_S:
                     results[w] = {"interrupted": True, "failed": True}
                     if not stopping:
+                        first_is_death = not failures and proc.exitcode != REIMPORTED_EXIT
                         failures.append(_death(w, proc.exitcode))
-                        if proc.exitcode != REIMPORTED_EXIT:
-                            hint.append(len(failures) - 1)
                         stopping.append(signal.SIGTERM)
                         pass_on()
             if stopping and now - last_sent[0] > RESEND_S:
@@ -279,7 +278,7 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
         for sig, previous in old.items():
             signal.signal(sig, previous)
     if failures:
-        raise LunarDQNError(failures[0] + (f"; {_what_next(run_dir, len(bounds))}" if 0 in hint else ""))
+        raise LunarDQNError(failures[0] + (f"; {_what_next(run_dir, len(bounds))}" if first_is_death else ""))
     notes = list(dict.fromkeys(n for r in results.values() for n in r.get("notes", [])))
     # a worker that died before it could report (a signal while it started) trained nothing yet
     blank = {"env_steps": 0, "episodes": 0, "diverged": False}
@@ -315,10 +314,15 @@ def _death(w: int, exitcode: int | None) -> str:
     return f"worker {w} stopped (exit code {exitcode})"
 
 
+def _any_checkpoint(run_dir: Path, shares: int) -> bool:
+    """Whether any of a sharded run's ``shares`` has checkpointed (then ``resume`` continues it)."""
+    return any((_shard_dir(run_dir, w) / rundir.CHECKPOINT).exists() for w in range(shares))
+
+
 def _what_next(run_dir: Path, shares: int) -> str:
     """What to do after a worker died, decided once every worker has stopped: resume where any
     share checkpointed (a share without a checkpoint starts again there), else train again."""
-    if any((_shard_dir(run_dir, w) / rundir.CHECKPOINT).exists() for w in range(shares)):
+    if _any_checkpoint(run_dir, shares):
         return f"`lunar-dqn resume {run_dir}` continues from the last checkpoints"
     return "nothing was checkpointed yet, so train again"
 

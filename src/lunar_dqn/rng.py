@@ -76,8 +76,8 @@ class Block:
 
     ``block(counters)`` equals ``convert(bits(seeds, stream, counters, index))`` (the pure
     function, evaluated ``length`` counters ahead per agent and refilled when a counter leaves
-    the block). ``counters`` is ``(K,)`` or ``(G, K)`` (G ≤ ``length``); the result is
-    ``(*counters.shape, *index.shape)``.
+    the block; counters that span more than a block are evaluated directly). ``counters`` is
+    ``(K,)`` or ``(G, K)``; the result is ``(*counters.shape, *index.shape)``.
 
     Args:
         seeds: the agents' seeds ``(K,)``.
@@ -113,8 +113,11 @@ class Block:
         if offset.min() < 0 or offset.max() >= self.length:  # some agent left its block: refill it
             low = counters if counters.ndim == 1 else counters.min(axis=0)
             high = counters if counters.ndim == 1 else counters.max(axis=0)
-            if np.any(high - low >= self.length):
-                raise ValueError(f"counters span more than a block ({self.length}): use a longer block")
+            if np.any(high - low >= self.length):  # wider than a block: these counters directly
+                extra = () if self.index is None else (1,) * self.index.ndim
+                raw = bits(self.seeds.reshape(-1, *extra), self.stream, counters.reshape(*counters.shape, *extra),
+                           0 if self.index is None else self.index)
+                return raw if self.convert is None else self.convert(raw)
             stale = np.nonzero((low < self.base) | (high >= self.base + self.length))[0]
             self._fill(stale, low[stale])
             offset = counters - self.base

@@ -509,10 +509,11 @@ class Trainer:
             if self.stopped[k]:
                 entry["stopped"] = True
             agents.append(entry)
-        rundir.write_json(self.run_dir / rundir.TEST, {"wall_s": round(wall, 3), "agents": agents})
+        test_json = {"wall_s": round(wall, 3), "agents": agents}
+        rundir.write_json(self.run_dir / rundir.TEST, test_json)
         from lunar_dqn.plots import learning_curve
 
-        learning_curve(self.run_dir / rundir.EPISODES, self.run_dir / rundir.CURVE)
+        learning_curve(self.run_dir / rundir.EPISODES, self.run_dir / rundir.CURVE, test_json)  # not read back
         return tests
 
     def _checkpoint(self, started: float) -> None:
