@@ -43,6 +43,15 @@ def test_the_curve_draws_the_evaluations_and_stars_the_tested_weights(tmp_path: 
     assert _lines(fig, "tested weights (best evaluation)")
 
 
+def test_the_solved_line_is_the_threshold_the_test_used(tmp_path: Path):
+    episodes = _run(tmp_path / "run")
+    assert list(_lines(curve_figure(episodes), "solved (200)")[0].get_ydata()) == [200, 200]  # no solved_at: 200
+    (tmp_path / "run" / rundir.TEST).write_text(json.dumps(
+        {"agents": [{"agent": 0, "tested_env_step": 2000, "solved_at": 475.0}]}))  # CartPole-v1's threshold
+    fig = curve_figure(episodes)
+    assert list(_lines(fig, "solved (475)")[0].get_ydata()) == [475, 475] and not _lines(fig, "solved (200)")
+
+
 def test_the_last_weights_are_marked_at_the_last_episode(tmp_path: Path):
     fig = curve_figure(_run(tmp_path / "run", tested="last"))
     marks = _lines(fig, "tested weights (last)")

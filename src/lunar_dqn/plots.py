@@ -125,7 +125,10 @@ def curve_figure(episodes_csv: Path, test: dict[str, Any] | None = None) -> Any:
         if y is not None:
             ax.plot([x], [y], marker="*", markersize=13, color=colour(agent, "tested"), markeredgecolor="black",
                     linestyle="none")
-    ax.axhline(SOLVED_AT, color="tab:green", linestyle="--", linewidth=0.8, label=label("solved (200)", True))
+    # the env's own threshold, as the test judged it (test.json's solved_at), else LunarLander's
+    solved = next((float(e["solved_at"]) for e in entries.values() if "solved_at" in e), SOLVED_AT)
+    solved_label = f"solved ({solved:g})"
+    ax.axhline(solved, color="tab:green", linestyle="--", linewidth=0.8, label=label(solved_label, True))
     if many:  # a key to the kinds of line, in grey, then one entry per agent in its colour
         grey = "0.35"
         style = [Line2D([], [], color=grey, linewidth=0.5, label="training reward per episode"),
@@ -137,7 +140,7 @@ def curve_figure(episodes_csv: Path, test: dict[str, Any] | None = None) -> Any:
             style.append(Line2D([], [], color=grey, linestyle=":", linewidth=0.9,
                                 marker="*" if kind == "best evaluation" else None, markersize=10,
                                 markeredgecolor="black", label=f"tested weights ({kind})"))
-        style.append(Line2D([], [], color="tab:green", linestyle="--", linewidth=0.8, label="solved (200)"))
+        style.append(Line2D([], [], color="tab:green", linestyle="--", linewidth=0.8, label=solved_label))
         if len(handles) > MAX_LEGEND_AGENTS:
             handles = [Line2D([], [], color=colours[min(data)], linewidth=1.4,
                               label=f"agents {min(data)}-{max(data)}, one colour each")]
