@@ -38,7 +38,12 @@ HORIZON = "horizon"  # the extra field of n-step batches
 ARRAYS = ("obs", "action", "reward", "done", "ended", "end_slot", "final_obs", "final_step")
 FORMAT = 2  # 1: transitions stored as (obs, action, n-step return, next_obs, done, horizon)
 FIRST_SLOTS = 16  # side-ring slots to start with (doubled whenever one still in use would be overwritten)
-RING = ("final_obs", "final_step")  # the arrays whose slot axis (1) differs between memories
+
+
+def free_step(rows: int) -> int:
+    """The step a free side-ring slot records, ``-R - 1`` for a memory of R rows: older than any
+    window still in the rows, so a free slot is never taken for one in use."""
+    return -rows - 1
 
 
 def widen_rings(parts: Sequence[dict[str, torch.Tensor]], prefix: str = "") -> list[dict[str, torch.Tensor]]:
@@ -52,7 +57,7 @@ def widen_rings(parts: Sequence[dict[str, torch.Tensor]], prefix: str = "") -> l
         final_obs, final_step = p[prefix + "final_obs"], p[prefix + "final_step"]
         k, have = final_step.shape
         if have < slots:
-            free = -p[prefix + "obs"].shape[1] - 1  # the step a free slot records: -R - 1
+            free = free_step(p[prefix + "obs"].shape[1])
             pad_obs = torch.zeros(k, slots - have, final_obs.shape[2], dtype=final_obs.dtype)
             p[prefix + "final_obs"] = torch.cat([final_obs, pad_obs], dim=1)
             p[prefix + "final_step"] = torch.cat([final_step, torch.full((k, slots - have), free)], dim=1)
@@ -97,7 +102,7 @@ class ReplayMemory:
     def _ring(self, slots: int, obs_dim: int) -> None:
         k = self.obs.shape[0]
         self.final_obs = np.zeros((k, slots, obs_dim), np.float32)
-        self.final_step = np.full((k, slots), -self.rows - 1, np.int64)  # step of the end held there (free: -R - 1)
+        self.final_step = np.full((k, slots), free_step(self.rows), np.int64)  # step of the end held there
 
     @property
     def count(self) -> np.ndarray:
@@ -170,11 +175,11 @@ class ReplayMemory:
         row = t % self.rows
         if self.n_step == 1:
             ended = self.ended[k, row]
-            reward, done, last = self.reward[k, row], self.done[k, row], row
+            reward, done = self.reward[k, row], self.done[k, row]
             bootstrap = np.where(ended[..., None], self.final_obs[k, self.end_slot[k, row]],
                                  self.obs[k, (t + 1) % self.rows])
         else:
-            reward, done, last, bootstrap, horizon = self._windows(k, t)
+            reward, done, bootstrap, horizon = self._windows(k, t)
         batch = {"obs": self.obs[k, row], "action": self.action[k, row], "reward": reward,
                  "next_obs": bootstrap, "done": done.astype(np.float32)}
         if self.n_step > 1:
@@ -182,8 +187,8 @@ class ReplayMemory:
         return {name: torch.from_numpy(np.ascontiguousarray(batch[name])).to(self.device) for name in self.fields}
 
     def _windows(self, k: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, ...]:
-        """n-step windows from transitions ``t`` ``(..., K, B)``: return (float32), done, the
-        last row, bootstrap observation and horizon m (float32)."""
+        """n-step windows from transitions ``t`` ``(..., K, B)``: return (float32), done,
+        bootstrap observation and horizon m (float32)."""
         n = self.n_step
         rows = (t[..., None] + np.arange(n)) % self.rows                     # (..., K, B, n)
         ends = self.ended[k[..., None], rows]
@@ -197,7 +202,7 @@ class ReplayMemory:
         done = np.where(stop, self.done[k, last], False)
         bootstrap = np.where(stop[..., None], self.final_obs[k, self.end_slot[k, last]],
                              self.obs[k, (t + m) % self.rows])
-        return total.astype(np.float32), done, last, bootstrap, m.astype(np.float32)
+        return total.astype(np.float32), done, bootstrap, m.astype(np.float32)
 
     def state(self) -> tuple[dict[str, torch.Tensor], dict[str, object]]:
         """Tensors and counters for a checkpoint."""
