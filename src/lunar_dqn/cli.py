@@ -273,7 +273,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     out = args.out or default_run_dir(args.preset or ("custom" if args.config else "default"))
     with TrainingProgress(not args.no_progress) as show:
         result = train(configs if len(configs) > 1 else configs[0], out, seeds=args.seeds, progress=show,
-                       workers=(os.cpu_count() or 1) if args.workers is None else args.workers)  # all cores
+                       workers=all_cores_unless(args.workers))
     return _report(result)
 
 
@@ -445,6 +445,7 @@ _COMMANDS = {"train": _cmd_train, "evaluate": _cmd_evaluate, "resume": _cmd_resu
              "record": _cmd_record, "watch": _cmd_watch}
 
 from lunar_dqn.experiments.cli import COMMANDS as _EXPERIMENT_COMMANDS  # noqa: E402  (experiment, reproduce)
+from lunar_dqn.experiments.cli import all_cores_unless  # noqa: E402  (the one --workers default)
 
 _COMMANDS.update(_EXPERIMENT_COMMANDS)
 from lunar_dqn.tune.cli import COMMANDS as _TUNE_COMMANDS  # noqa: E402  (tune)
