@@ -22,7 +22,7 @@ QFunction = Callable[[torch.Tensor], torch.Tensor]  # obs (K, B, obs_dim) -> Q (
 
 # Episodes in flight per agent (one batched forward per step across them). The env step is the
 # floor (a hovering lander's 1,000 test episodes are a million steps); 64 rather than 16 took the
-# loop around it down by 15-25% (benchmarks/test_episodes.py), at about 135 KB per env. Never a
+# loop around it down by 15-25% (benchmarks/final_test_speed.py), at about 135 KB per env. Never a
 # function of the population size, so an agent's evaluations are the same in any population.
 IN_FLIGHT = 64
 
