@@ -24,7 +24,7 @@ from _report import command_line, publish
 
 import lunar_dqn
 from lunar_dqn.memory import ReplayMemory
-from lunar_dqn.train import Progress
+from lunar_dqn.progress import Progress
 
 PAGE = os.sysconf("SC_PAGE_SIZE")
 EVAL_ENVS = 16  # parallel episodes per agent in evaluations and the test (evaluate.Evaluator)

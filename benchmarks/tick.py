@@ -38,13 +38,23 @@ BASE = "b6924f2"  # main before the tick work (issue 18)
 # ----------------------------------------------------------------------------------------------
 # the child: one (tree, preset, K) measurement, printed as JSON
 
+def _trainer_module():
+    """The module of ``Trainer`` in the tree measured: ``lunar_dqn.trainer``, or ``lunar_dqn.train``
+    before the loop had a module of its own (the package's ``train`` is the function)."""
+    import importlib
+
+    try:
+        return importlib.import_module("lunar_dqn.trainer")
+    except ModuleNotFoundError:
+        return importlib.import_module("lunar_dqn.train")
+
+
 def _instrument(totals: dict[str, float]) -> None:
     """Wrap the functions of each part (those that exist in this tree) with exclusive timers."""
-    import importlib
 
     from lunar_dqn import envs, exploration, learner, memory, rng
 
-    train = importlib.import_module("lunar_dqn.train")  # the package's `train` is the function
+    train = _trainer_module()
 
     stack: list[float] = []  # time spent in wrapped children of each open call
 
@@ -87,7 +97,7 @@ def child(preset: str, k: int, warm: int, ticks: int) -> dict[str, float]:
     import lunar_dqn
     from lunar_dqn import rundir
     from lunar_dqn.devices import flush_denormals
-    from lunar_dqn.train import Trainer
+    Trainer = _trainer_module().Trainer  # noqa: N806
 
     torch.set_num_threads(1)
     base = lunar_dqn.make_config(preset)

@@ -190,7 +190,7 @@ def _yaml_loaders():
     from lunar_dqn import rundir
     from lunar_dqn.experiments import runner
     from lunar_dqn.experiments.specs import load_spec
-    from lunar_dqn.tune import study
+    from lunar_dqn.tune import storage
     from lunar_dqn.tune.spec import load_tune_spec
 
     def in_file(name: str, text: str, load):
@@ -209,7 +209,7 @@ def _yaml_loaders():
         "experiment manifest": (in_file("experiment.yaml", "experiments: {tag}\n",
                                         lambda p: runner.read_manifest(p.parent)), "not an experiment manifest"),
         "tuning spec": (in_file("t.yaml", "space: {tag}\n", load_tune_spec), "not valid YAML"),
-        "tuning directory": (in_file("tune.yaml", "spec: {tag}\n", lambda p: study.read_meta(p.parent)), "corrupt"),
+        "tuning directory": (in_file("tune.yaml", "spec: {tag}\n", lambda p: storage.read_meta(p.parent)), "corrupt"),
         "--set": (lambda folder, tag: parse_overrides([f"gamma={tag}"]), "not valid YAML"),
     }
 

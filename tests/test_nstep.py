@@ -16,7 +16,7 @@ import lunar_dqn
 from lunar_dqn.config import Config
 from lunar_dqn.learner import done_flags, td_targets
 from lunar_dqn.memory import ARRAYS, ReplayMemory
-from lunar_dqn.train import Trainer
+from lunar_dqn.trainer import Trainer
 
 
 def test_n_step_target_discounts_the_bootstrap_by_gamma_to_the_horizon():

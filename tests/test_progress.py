@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import io
 
-from lunar_dqn.progress import ProgressDisplay, TrainingProgress, format_duration
-from lunar_dqn.train import Progress
+from lunar_dqn.progress import Progress, ProgressDisplay, TrainingProgress, format_duration
 
 
 class Clock:

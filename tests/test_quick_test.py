@@ -44,7 +44,7 @@ def test_the_compiled_step_is_announced_before_it_is_built(tmp_path: Path, monke
     import lunar_dqn
     from lunar_dqn import runtime
     from lunar_dqn.learner import gradient_steps
-    from lunar_dqn.train import BUILDING_NOTE, Trainer
+    from lunar_dqn.trainer import BUILDING_NOTE, Trainer
 
     events: list[str] = []
 
@@ -64,24 +64,25 @@ def test_the_compiled_step_is_announced_before_it_is_built(tmp_path: Path, monke
 
 
 def test_the_progress_display_prints_the_compile_note_once():
-    from lunar_dqn.train import BUILDING_NOTE, Progress
+    from lunar_dqn.progress import Progress
+    from lunar_dqn.trainer import BUILDING_NOTE
 
     stream = io.StringIO()
     show = TrainingProgress(stream=stream)
-    note = Progress(0, 0, 0, 100, float("nan"), 0.0, 0.0, "step", "compile", note=BUILDING_NOTE)
+    note = Progress(total_units=100, phase="compile", note=BUILDING_NOTE)
     show(note)
     show(note)  # every worker of a population builds its own
     assert stream.getvalue() == BUILDING_NOTE + "\n"
 
 
 def test_elapsed_counts_the_wait_before_the_first_step():
-    from lunar_dqn.train import Progress
+    from lunar_dqn.progress import Progress
 
     now = [0.0]
     stream = io.StringIO()
     show = TrainingProgress(stream=stream, every=0.0, clock=lambda: now[0])
     now[0] = 75.0  # a long compile: the first progress comes 75 s after the start
-    show(Progress(0, 10, 10, 1000, float("nan"), 1.0, 100.0, "step"))
+    show(Progress(env_steps=10, done_units=10, total_units=1000, epsilon=1.0, steps_per_s=100.0))
     assert "10/1,000 steps (1%), 1:15 elapsed" in stream.getvalue()
 
 

@@ -133,7 +133,7 @@ def test_keep_best_keeps_each_agents_own_best_not_the_populations(reference: Pat
     import time
     from types import SimpleNamespace
 
-    from lunar_dqn.train import Trainer
+    from lunar_dqn.trainer import Trainer
 
     evaluations, tested = _evaluations(reference), _test_json(reference)
     for k in range(2):

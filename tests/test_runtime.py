@@ -18,7 +18,7 @@ from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError
 from lunar_dqn.learner import Learner, gradient_steps
 from lunar_dqn.networks import Layout
-from lunar_dqn.train import Trainer
+from lunar_dqn.trainer import Trainer
 
 LAYOUT = Layout((8, 32, 32, 4))  # the tiny fixture's network: one compiled graph per K for the whole file
 

@@ -7,7 +7,7 @@ A run of N agents with W workers is W ordinary runs side by side while it trains
     RUN/workers/<w>/               worker w's own run directory (its checkpoint, logs, events)
 
 Each worker is a spawned process with one torch thread that trains its agents as one population
-(:class:`lunar_dqn.train.Trainer`). An agent's run depends only on its own config and seed, so its
+(:class:`lunar_dqn.trainer.Trainer`). An agent's run depends only on its own config and seed, so its
 rows, weights and test are those of training it alone. When every worker is done, their files are
 merged into RUN/ (agent columns shifted by each worker's first agent, rows ordered as one process
 writes them: by env step, then agent), test.json is written last, and RUN/workers/ is removed.
@@ -17,7 +17,6 @@ Ctrl-C or SIGTERM reaches every worker (the parent passes it on), each checkpoin
 
 from __future__ import annotations
 
-import math
 import multiprocessing as mp
 import os
 import queue as queue_mod
@@ -35,7 +34,8 @@ import torch
 from lunar_dqn import rundir
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError, LunarDQNError, RunDirError
-from lunar_dqn.train import Progress, ProgressFn, TrainResult, catch_signals
+from lunar_dqn.progress import Progress, ProgressFn, Throttle
+from lunar_dqn.trainer import TrainResult, catch_signals
 
 WORKERS = "workers"
 SHARDS = "workers/shards.json"
@@ -168,7 +168,7 @@ def _worker(w: int, shard: str, config_dicts: list[dict[str, Any]], messages: An
     """Train (or resume) one share in its own run directory; tell the parent how it ended."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # until the Trainer's handler is in place (the parent resends)
     try:
-        from lunar_dqn.train import Trainer
+        from lunar_dqn.trainer import Trainer
 
         configs = [Config.from_dict(c) for c in config_dicts]
         where = Path(shard)
@@ -232,7 +232,7 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
     dead_since: dict[int, float] = {}
     said: list[str] = []  # the compile note, once passed on
     first_is_death = False  # the first failure is a worker's death: it gets what to do next
-    last_report = 0.0
+    throttle = Throttle()
     try:
         while len(results) < len(bounds):
             try:
@@ -267,8 +267,7 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
                         pass_on()
             if stopping and now - last_sent[0] > RESEND_S:
                 pass_on()
-            if progress is not None and latest and now - last_report > 0.5:
-                last_report = now
+            if progress is not None and latest and throttle.ready():
                 progress(_sum_progress(latest, bounds, configs))
     finally:
         if len(results) < len(bounds):  # the loop failed (e.g. in the progress callback): stop them too
@@ -337,30 +336,19 @@ def _finished_progress(configs: Sequence[Config], result: dict[str, Any]) -> Pro
     """What a share finished before this resume contributes to the progress display."""
     units = result["episodes"] if configs[0].budget[0] == "episodes" else result["env_steps"]
     budget = [c.budget[1] for c in configs]
-    done = sum(min(u, b) for u, b in zip(units, budget, strict=True))
-    unit = "episode" if configs[0].budget[0] == "episodes" else "step"
-    return Progress(sum(result["episodes"]), sum(result["env_steps"]), done, sum(budget), math.nan, 0.0, 0.0, unit,
-                    "test", 0, 0)
+    return Progress(episodes=sum(result["episodes"]), env_steps=sum(result["env_steps"]),
+                    done_units=sum(min(u, b) for u, b in zip(units, budget, strict=True)), total_units=sum(budget),
+                    unit=_unit(configs), phase="test", agents=len(configs))
+
+
+def _unit(configs: Sequence[Config]) -> str:
+    return "episode" if configs[0].budget[0] == "episodes" else "step"
 
 
 def _sum_progress(latest: dict[int, Progress], bounds: list[tuple[int, int]], configs: list[Config]) -> Progress:
-    """One :class:`Progress` for the whole population from each worker's latest (shares not yet
-    heard from count as not started); ``phase`` is "test" once every share is testing."""
-    first = configs[0]
-    total = sum(c.budget[1] for c in configs)
-    parts = list(latest.values())
-    sizes = [bounds[w][1] - bounds[w][0] for w in latest]
-    testing = len(latest) == len(bounds) and all(p.phase == "test" for p in parts)
-    means = [(p.mean_reward, n) for p, n in zip(parts, sizes, strict=True) if p.mean_reward == p.mean_reward]
-    training = [(p, n) for p, n in zip(parts, sizes, strict=True) if p.phase == "train"]
-    return Progress(
-        sum(p.episodes for p in parts), sum(p.env_steps for p in parts),
-        sum(p.total_units if p.phase == "test" else p.done_units for p in parts), total,
-        sum(m * n for m, n in means) / sum(n for _, n in means) if means else math.nan,
-        sum(p.epsilon * n for p, n in training) / sum(n for _, n in training) if training else 0.0,
-        sum(p.steps_per_s for p, _ in training),
-        "episode" if first.budget[0] == "episodes" else "step", "test" if testing else "train",
-        sum(p.test_done for p in parts) if testing else 0, sum(p.test_total for p in parts) if testing else 0)
+    """One :class:`Progress` for the whole population from each worker's latest."""
+    return Progress.combine(list(latest.values()), total_units=sum(c.budget[1] for c in configs),
+                            unit=_unit(configs), expected=len(bounds))
 
 
 # ---------------------------------------------------------------------------------------------

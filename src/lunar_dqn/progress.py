@@ -6,8 +6,11 @@ the stream is not a terminal (``| tee``, a log file, a CI job) it writes a plain
 ``every`` seconds instead, so that a redirected run is not silent for minutes. The display never
 computes a rate of its own: a caller that wants one passes it in the postfix, so it shows once.
 
-:class:`TrainingProgress` feeds :class:`lunar_dqn.train.Progress` updates to it: a bar over the
-budget while training, then one over the final test's episodes.
+:class:`Progress` is the one progress record: a training (one process, a worker's share, a
+population of an experiment or a study) reports it, :meth:`Progress.combine` sums many workers'
+into one, and :class:`Throttle` is the one "about twice a second". :class:`TrainingProgress` feeds
+the records to a display: a bar over the budget while training, then one over the final test's
+episodes.
 
 Only front ends (the CLI, the experiment runner) create displays; the library proper never prints.
 
@@ -21,13 +24,77 @@ Example::
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import IO, Any
 
 PLAIN_EVERY_S = 10.0  # seconds between plain lines when the stream is not a terminal
+REPORT_EVERY_S = 0.5  # seconds between progress records: "about twice a second"
+
+
+@dataclass(kw_only=True)
+class Progress:
+    """What a progress display needs, passed to a ``progress`` callback about twice a second.
+
+    Built by keyword only. Counts are over all the agents the record covers.
+    """
+
+    episodes: int = 0            # finished episodes
+    env_steps: int = 0           # environment steps
+    done_units: int = 0          # progress in the budget's unit (episodes or env steps)
+    total_units: int = 0         # the whole budget in that unit
+    mean_reward: float = math.nan  # mean over agents of their last-100-episode training mean
+    epsilon: float = 0.0         # mean ε over active agents
+    steps_per_s: float = 0.0     # environment steps per second since (re)start
+    unit: str = "step"           # the budget's unit: "episode" or "step"
+    phase: str = "train"         # "compile", "train" or "test"
+    test_done: int = 0           # final test: episodes played so far, all tested agents
+    test_total: int = 0          # final test: episodes to play, all tested agents (0 while training)
+    note: str = ""               # phase "compile": a line for the user before a wait (the library never prints)
+    agents: int = 1              # how many agents the record covers (weights the means in combine)
+
+    @staticmethod
+    def combine(parts: Sequence[Progress], *, total_units: int, unit: str, expected: int) -> Progress:
+        """One record for many workers from each one's latest (``expected`` of them in all; those
+        not heard from count as not started): sums, means weighted by ``agents``, the rate of the
+        ones training; ``phase`` is "test" once all ``expected`` are testing."""
+        testing = len(parts) == expected and all(p.phase == "test" for p in parts)
+        means = [(p.mean_reward, p.agents) for p in parts if p.mean_reward == p.mean_reward]
+        training = [p for p in parts if p.phase == "train"]
+        return Progress(
+            episodes=sum(p.episodes for p in parts), env_steps=sum(p.env_steps for p in parts),
+            done_units=sum(p.total_units if p.phase == "test" else p.done_units for p in parts),
+            total_units=total_units,
+            mean_reward=sum(m * n for m, n in means) / sum(n for _, n in means) if means else math.nan,
+            epsilon=sum(p.epsilon * p.agents for p in training) / sum(p.agents for p in training) if training
+            else 0.0,
+            steps_per_s=sum(p.steps_per_s for p in training), unit=unit, phase="test" if testing else "train",
+            test_done=sum(p.test_done for p in parts) if testing else 0,
+            test_total=sum(p.test_total for p in parts) if testing else 0,
+            agents=sum(p.agents for p in parts))
+
+
+ProgressFn = Callable[[Progress], None]
+
+
+class Throttle:
+    """``ready()`` is true at most once every ``every`` seconds (the first call: true); ``force``
+    makes it true now (a phase's first and last update)."""
+
+    def __init__(self, every: float = REPORT_EVERY_S, clock: Callable[[], float] = time.monotonic):
+        self.every, self.clock = every, clock
+        self.last = -math.inf
+
+    def ready(self, force: bool = False) -> bool:
+        now = self.clock()
+        if force or now - self.last >= self.every:
+            self.last = now
+            return True
+        return False
 
 
 def format_duration(seconds: float) -> str:
@@ -227,18 +294,18 @@ class TrainingProgress:
         self.started = clock()  # the training bar's elapsed counts from here (a compile comes first)
         self.said: list[str] = []
 
-    def __call__(self, p: Any) -> None:
-        """Show one :class:`lunar_dqn.train.Progress`."""
+    def __call__(self, p: Progress) -> None:
+        """Show one :class:`Progress`."""
         if not self.enabled:
             return
         if p.phase == "compile":  # a wait before the first step: say what it is, once
-            note = getattr(p, "note", "")
+            note = p.note
             if note and note not in self.said:
                 self.said.append(note)
                 print(note, file=self.stream if self.stream is not None else sys.stderr, flush=True)
             return
         if p.phase == "test":
-            total, done, unit = getattr(p, "test_total", 0), getattr(p, "test_done", 0), "episode"
+            total, done, unit = p.test_total, p.test_done, "episode"
             postfix: dict[str, Any] = {}
         else:
             total, done, unit = p.total_units, p.done_units, p.unit

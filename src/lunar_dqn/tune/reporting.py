@@ -20,7 +20,7 @@ import yaml
 from lunar_dqn import rundir
 from lunar_dqn.experiments.specs import format_value
 from lunar_dqn.tune.spec import TuneSpec
-from lunar_dqn.tune.study import BEST, import_optuna, open_storage, read_meta, spec_of
+from lunar_dqn.tune.storage import BEST, default_storage, import_optuna, open_storage, read_meta, spec_of
 
 TRIALS_CSV = "trials.csv"
 FIGURES = "figures"
@@ -98,7 +98,6 @@ def report(out: str | Path, storage: str | None = None) -> dict[str, Any]:
     meta = read_meta(out)
     spec = spec_of(meta)
     optuna = import_optuna()
-    from lunar_dqn.tune.study import default_storage
 
     url = storage or meta.get("storage") or default_storage(out)
     try:

@@ -1,11 +1,6 @@
 """Run a study: ask Optuna for a batch of trials, train them as populations, tell the values.
 
-Layout of a tuning directory::
-
-    DIR/tune.yaml        the spec, --seeds, --set, the study's name and storage (written once)
-    DIR/study.db         the Optuna study (SQLite), unless --storage names another database
-    DIR/best.yaml        the best trial's config, for `lunar-dqn train --config DIR/best.yaml`
-    DIR/tmp/             populations in training (removed at the next start)
+The tuning directory's files and the study's storage: :mod:`lunar_dqn.tune.storage`.
 
 Each batch asks for ``population_size × workers`` trials (fewer near the end), groups them by
 shape (:func:`lunar_dqn.experiments.runner.shape_key`) into populations of at most
@@ -43,18 +38,23 @@ import yaml
 
 from lunar_dqn import rundir
 from lunar_dqn.config import Config
-from lunar_dqn.errors import ConfigError, LunarDQNError, RunDirError
+from lunar_dqn.errors import ConfigError, RunDirError
 from lunar_dqn.experiments import runner
 from lunar_dqn.experiments.specs import Run
 from lunar_dqn.stats import iqm
-from lunar_dqn.tune.spec import NEVER_SOLVED_FACTOR, TuneSpec, TuneSpecError, load_tune_spec, parse_tune_spec
+from lunar_dqn.tune.spec import NEVER_SOLVED_FACTOR, TuneSpec, TuneSpecError, load_tune_spec
+from lunar_dqn.tune.storage import (
+    META,
+    TMP,
+    default_storage,
+    import_optuna,
+    open_storage,
+    read_meta,
+    spec_of,
+)
 
-META = "tune.yaml"
-DATABASE = "study.db"
-BEST = "best.yaml"
-TMP = "tmp"
 DEFAULT_POPULATION = runner.DEFAULT_POPULATION  # trials per population (each with its S seeds)
-SQLITE_TIMEOUT_S = 60  # workers of one study write to one SQLite file: wait for its lock this long
+
 
 
 @dataclass
@@ -70,31 +70,6 @@ class StudySummary:
     best: dict[str, Any] | None = None                   # {"number", "values", "params"} (first of a front)
     interrupted: bool = False
     wall_s: float = 0.0
-
-
-def import_optuna() -> Any:
-    try:
-        import optuna
-    except ImportError:
-        raise LunarDQNError("tuning needs Optuna, which is not installed: pip install 'lunar-dqn[tune]'") from None
-    optuna.logging.set_verbosity(optuna.logging.WARNING)  # the library does not print; Optuna logs at INFO
-    return optuna
-
-
-def default_storage(out: Path) -> str:
-    return f"sqlite:///{(out / DATABASE).resolve()}"
-
-
-def open_storage(url: str) -> Any:
-    """Optuna's RDB storage at a SQLAlchemy ``url`` (SQLite waits for its lock when workers write)."""
-    optuna = import_optuna()
-    kwargs = {"connect_args": {"timeout": SQLITE_TIMEOUT_S}} if url.startswith("sqlite") else {}
-    try:
-        return optuna.storages.RDBStorage(url, engine_kwargs=kwargs)
-    except Exception as exc:  # noqa: BLE001  (SQLAlchemy: bad URL, missing driver, unreachable server)
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise LunarDQNError(f"cannot open the study storage {url}: {first}; give a SQLAlchemy URL such as "
-                            "sqlite:///study.db or postgresql://user@host/db") from None
 
 
 def make_sampler(settings: dict[str, Any]) -> Any:
@@ -275,25 +250,6 @@ def _identity(spec: TuneSpec, seeds: int, overrides: dict[str, Any]) -> dict[str
     """What a rerun must repeat to continue the same study (--trials may change)."""
     raw = {k: v for k, v in _portable(spec).items() if k != "trials"}
     return json.loads(json.dumps({"spec": raw, "seeds": seeds, "set": overrides}, default=str))
-
-
-def read_meta(out: Path) -> dict[str, Any]:
-    """DIR/tune.yaml, or a one-line error if DIR is no tuning directory."""
-    path = out / META
-    if not path.is_file():
-        raise RunDirError(f"{out} is not a tuning directory (no {META}); give the --out of a `lunar-dqn tune run`")
-    try:
-        data = yaml.safe_load(path.read_text())
-        if not isinstance(data, dict) or not isinstance(data.get("spec"), dict):
-            raise ValueError
-        return data
-    except (yaml.YAMLError, ValueError, UnicodeDecodeError):
-        raise RunDirError(f"{path} is corrupt; use a new --out") from None
-
-
-def spec_of(meta: dict[str, Any]) -> TuneSpec:
-    """The spec recorded in DIR/tune.yaml."""
-    return parse_tune_spec(meta["spec"], str(meta.get("study") or "tune"))
 
 
 def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | None = None,

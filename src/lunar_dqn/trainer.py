@@ -1,0 +1,533 @@
+"""The training loop: K agents stepping in lockstep, one code path for one agent or many.
+
+:func:`lunar_dqn.train.train` and :func:`~lunar_dqn.train.resume` are the entry points; this module
+is the loop they (and each worker process of :mod:`lunar_dqn.parallel`) run.
+
+Each tick, every active agent takes one environment step (one batched forward pass picks all
+actions), stores the transition in its own memory, and, when due, takes its gradient steps (one
+batched learner step for all agents due). Budgets, stop rules, evaluations and divergence are
+per agent; an agent that is done simply stops stepping while the others go on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import signal
+import time
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from lunar_dqn import rng, rundir, runtime
+from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint, save_model
+from lunar_dqn.config import Config
+from lunar_dqn.devices import flush_denormals, release_free_memory, resolve_device
+from lunar_dqn.envs import TrainEnvs, probe_env
+from lunar_dqn.errors import ConfigError, RunDirError
+from lunar_dqn.evaluate import Evaluator, eval_seeds, in_flight, run_test
+from lunar_dqn.exploration import EpsilonSchedule
+from lunar_dqn.learner import Learner, done_flags
+from lunar_dqn.memory import ARRAYS, ReplayMemory
+from lunar_dqn.memory import FORMAT as MEMORY_FORMAT
+from lunar_dqn.networks import Layout
+from lunar_dqn.progress import Progress, ProgressFn, Throttle
+from lunar_dqn.stats import MEAN_WINDOW
+
+BUILDING_NOTE = "building the compiled step (first time 10–60 s, cached after)"
+
+
+@dataclass
+class TrainResult:
+    """What :func:`train` returns; the same numbers are in the run directory's files."""
+
+    run_dir: Path
+    configs: list[Config]
+    tests: list[dict[str, Any] | None]  # per agent (None: diverged, stopped by on_evaluation, interrupted)
+    diverged: list[bool]
+    interrupted: bool
+    env_steps: list[int]
+    episodes: list[int]
+    wall_s: float
+    notes: list[str] = field(default_factory=list)
+    compile_s: float = 0.0   # seconds spent building the compiled step (part of wall_s)
+
+
+# on_evaluation(agents (n,), env_steps (n,), means (n,)) -> agents to stop, or None. Called after
+# each periodic evaluation with the agents just evaluated and their greedy mean returns; a stopped
+# agent takes no more steps and is not tested (its test entry is None), while the others go on
+# exactly as if it were still there (pruning, e.g. by lunar_dqn.tune).
+EvaluationFn = Callable[[np.ndarray, np.ndarray, np.ndarray], "Sequence[int] | np.ndarray | None"]
+
+
+TRIM_EVERY = 100  # ticks between returning the C heap's free pages to the OS
+
+
+class Trainer:
+    """The state of one population's training and the loop that advances it."""
+
+    def __init__(self, configs: list[Config], run_dir: Path, fresh: bool,
+                 on_evaluation: EvaluationFn | None = None, progress: ProgressFn | None = None):
+        """``progress`` hears of the compiled step's build (phase "compile") before it starts;
+        the same callback goes to :meth:`run`."""
+        self.configs = configs
+        self.on_evaluation = on_evaluation
+        self.run_dir = run_dir
+        first = configs[0]
+        k = self.k = len(configs)
+        info = probe_env(first.env_id, first.env_kwargs)  # validates before anything is written
+        self.n_actions = info.n_actions
+        self.device, self.device_note = resolve_device(first.device, first.hidden_sizes, k)
+        runtime.apply_threads()
+        self.compiled, self.compile_note = runtime.resolve_compile(configs, self.device)
+        self.fresh = fresh
+        if fresh:
+            rundir.prepare_new(run_dir)
+        elif not run_dir.is_dir():
+            raise RunDirError(f"{run_dir} is not a run directory; give a directory made by `lunar-dqn train`")
+        self.lock = rundir.RunLock(run_dir)  # released when the process ends, however it ends
+        if not fresh and (run_dir / rundir.TEST).exists():
+            raise RunDirError(f"{run_dir} is already complete ({rundir.TEST} exists); nothing to resume")
+        if not fresh and not (run_dir / rundir.CHECKPOINT).exists():
+            raise RunDirError(f"{run_dir} has no checkpoint to resume from; start it again with `lunar-dqn train`")
+        self.layout = Layout((info.obs_dim, *first.hidden_sizes, info.n_actions))
+        self.learner = Learner(self.layout, configs, self.device, runtime.step_function(self.compiled))
+        self.memory = ReplayMemory(k, first.memory_size, info.obs_dim, self.device, first.n_step,
+                                   [c.gamma for c in configs])
+        self.compile_s = self._build(progress) if self.compiled else 0.0
+        self.schedule = EpsilonSchedule(configs)
+        self.seeds = np.array([c.seed for c in configs], dtype=np.int64)
+        # the random streams, read in blocks of counters (the same numbers as rng's functions)
+        self.coin = rng.Block(self.seeds, rng.EXPLORE_COIN, convert=rng.to_uniform)
+        # (convert refers to no self: a Trainer in a reference cycle would keep its run's lock
+        # until the garbage collector ran, after a refused resume too)
+        self.random_action = rng.Block(self.seeds, rng.EXPLORE_ACTION,
+                                       convert=functools.partial(rng.to_integers, high=info.n_actions))
+        self.replay = rng.Block(self.seeds, rng.REPLAY, max(64, 2**16 // first.batch_size),
+                                np.arange(first.batch_size))
+        self.truncation = first.truncation
+        self._acting: tuple[torch.Tensor, list] | None = None  # theta and its layer views
+        self.budget_kind = first.budget[0]
+        self.unit = "episode" if self.budget_kind == "episodes" else "step"  # Progress.unit
+        self.budget = np.array([c.budget[1] for c in configs], dtype=np.int64)
+        self.learning_starts = np.array([c.learning_starts for c in configs])
+        self.memory_batch = first.batch_size
+        self.train_every = np.array([c.train_every for c in configs])
+        self.gradient_steps = np.array([c.gradient_steps for c in configs])
+        self.stop_at = np.array([math.inf if c.stop_mean_reward is None else c.stop_mean_reward
+                                 for c in configs])
+        # counters: these and the tensors above are the whole state (the RNG is counter-based)
+        self.env_steps = np.zeros(k, dtype=np.int64)
+        self.episodes = np.zeros(k, dtype=np.int64)
+        self.updates = np.zeros(k, dtype=np.int64)
+        self.active = np.ones(k, dtype=bool)
+        self.stopped = np.zeros(k, dtype=bool)  # stopped by on_evaluation: not tested
+        self.recent: list[deque[float]] = [deque(maxlen=MEAN_WINDOW) for _ in range(k)]
+        self.loss_sum = np.zeros(k)
+        self.loss_n = np.zeros(k, dtype=np.int64)
+        self.wall_offset = 0.0
+        self.eval_s = 0.0  # seconds spent in periodic evaluations
+        self.eval_count = 0
+        # the weights of each agent's best periodic evaluation so far (keep_best)
+        self.best_theta = self.learner.theta.detach().clone()
+        self.best_mean = np.full(k, -np.inf)
+        self.best_step = np.full(k, -1, dtype=np.int64)
+        self.checkpoint_mark = 0
+        self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs])
+        self._evaluator: Evaluator | None = None
+        self._stop_signal: int | None = None
+
+    def _build(self, progress: ProgressFn | None) -> float:
+        """:meth:`_warm_up`, said first through ``progress`` (a wait of 10-60 s on a cold cache)."""
+        if progress is not None:
+            kind = self.configs[0].budget[0]
+            progress(Progress(total_units=sum(c.budget[1] for c in self.configs),
+                              unit="episode" if kind == "episodes" else "step", phase="compile",
+                              note=BUILDING_NOTE, agents=self.k))
+        return self._warm_up()
+
+    def _warm_up(self) -> float:
+        """Build the compiled step now; seconds it took. Under ``compile: auto`` a build that fails
+        falls back to the eager step with a note; under ``on`` it is an error."""
+        began = time.monotonic()
+        try:
+            steps = max(c.gradient_steps for c in self.configs)
+            self.learner.warm_up(self.memory.sample(np.zeros((steps, self.k, self.configs[0].batch_size), np.int64)))
+        except Exception as exc:  # the toolchain failed (compiler, headers, ...): eager is always there
+            reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
+            if self.configs[0].compile == "on":
+                raise ConfigError(f"compile=on but torch.compile failed ({reason}); use --set compile=off") from None
+            self.compiled = False
+            self.learner.step_fn = runtime.step_function(False)
+            self.compile_note = f"compile auto: running eager, since torch.compile failed ({reason})"
+        return time.monotonic() - began
+
+    # ----------------------------------------------------------------------------------------
+    def run(self, progress: ProgressFn | None) -> TrainResult:
+        """Train to the budget (or a signal), checkpointing as configured, then test."""
+        with flush_denormals():
+            return self._run(progress)
+
+    def _run(self, progress: ProgressFn | None) -> TrainResult:
+        first = self.configs[0]
+        if self.fresh:
+            rundir.save_configs(self.run_dir, self.configs)
+            self.episode_log = rundir.CsvLog(self.run_dir / rundir.EPISODES, rundir.EPISODE_COLUMNS)
+            self.eval_log = rundir.CsvLog(self.run_dir / rundir.EVALUATIONS, rundir.EVALUATION_COLUMNS)
+            for k in range(self.k):
+                self.envs.start(k, 0)
+        else:
+            self._restore()
+        self.wall_offset += self.compile_s  # building the compiled step is part of the wall time (wall_s)
+        from torch.utils.tensorboard import SummaryWriter  # slow import: only when training
+
+        self.writer = SummaryWriter(str(self.run_dir), purge_step=int(self.env_steps.max()) or None)
+        handlers = self._catch_signals()
+        started = time.monotonic()
+        steps_at_start = int(self.env_steps.sum())
+        throttle = Throttle()
+        ticks = 0
+        interrupted = False
+        try:
+            while self.active.any():
+                if self._stop_signal is not None:
+                    interrupted = True
+                    break
+                self._tick(started)
+                ticks += 1
+                if ticks % TRIM_EVERY == 0:
+                    release_free_memory()
+                now = time.monotonic()
+                if ticks % 1000 == 0:
+                    rate = (int(self.env_steps.sum()) - steps_at_start) / max(now - started, 1e-9)
+                    self.writer.add_scalar("charts/steps_per_second", rate, int(self.env_steps.max()))
+                if progress is not None and throttle.ready():
+                    progress(self._progress(started, steps_at_start))
+                if first.checkpoint_every and self.episodes.max() // first.checkpoint_every > self.checkpoint_mark:
+                    self.checkpoint_mark = int(self.episodes.max() // first.checkpoint_every)
+                    self._checkpoint(started)
+            self._checkpoint(started)
+        finally:
+            for sig, handler in handlers.items():
+                signal.signal(sig, handler)
+        tests: list[dict[str, Any] | None] = [None] * self.k
+        if not interrupted:
+            tests = self._final(started, self._test_progress(progress, started, steps_at_start))
+        self.writer.close()
+        self.episode_log.close()
+        self.eval_log.close()
+        self.envs.close()
+        if self._evaluator is not None:
+            self._evaluator.close()
+        self.lock.release()
+        notes = [note for note in (self.device_note, self.compile_note) if note]
+        return TrainResult(self.run_dir, self.configs, tests, self.learner.diverged.tolist(), interrupted,
+                           self.env_steps.tolist(), self.episodes.tolist(),
+                           self.wall_offset + time.monotonic() - started, notes, self.compile_s)
+
+    def _tick(self, started: float) -> None:
+        """One environment step for every active agent, then learning, syncs and bookkeeping:
+        array operations but for the env steps themselves and the episodes that ended."""
+        live = np.nonzero(self.active)[0]
+        obs = self.envs.obs.copy()  # (K, obs_dim)
+        greedy = self._greedy(obs)
+        epsilon = self.schedule(self.episodes, self.env_steps)
+        explore = self.coin(self.env_steps) < epsilon
+        actions = np.where(explore, self.random_action(self.env_steps), greedy)[live]
+        next_obs, rewards, terminated, truncated = self.envs.step(live, actions)
+        ended = terminated | truncated
+        self.memory.add(live, obs[live], actions, rewards, next_obs, done_flags(terminated, truncated, self.truncation),
+                        ended)
+        self.env_steps[live] += 1
+        learned = self._learn()
+        self.learner.sync_target(self.active & self.learner.due_for_sync(self.env_steps))
+        if learned:  # only a gradient step can mark an agent diverged
+            self.active &= ~self.learner.diverged
+        for k in live[ended].tolist():
+            if self.active[k]:
+                self._end_episode(k, float(epsilon[k]), started)
+        self._maybe_evaluate(started)
+        if self.budget_kind == "env_steps":
+            self.active &= self.env_steps < self.budget
+
+    def _greedy(self, obs: np.ndarray) -> np.ndarray:
+        """Greedy actions ``(K,)`` for one observation per agent ``(K, obs_dim)``: the online
+        network's forward (:meth:`Learner.q_values`'s ``baddbmm`` and ``relu``, so the same
+        Q-values) on layer views kept between ticks, then NumPy's argmax (the first maximum, as
+        torch's). Fewer torch calls than ``q_values(...).argmax(...)``: 30 against 50 µs at
+        K = 1 (docs/benchmarks.md, tick). The weights carry no autograd graph (the backward is
+        written out), so no ``no_grad`` is needed."""
+        theta = self.learner.theta
+        if self._acting is None or self._acting[0] is not theta:
+            self._acting = (theta, self.layout.unpack(theta))
+        x = torch.from_numpy(obs[:, None])  # (K, 1, obs_dim)
+        if self.device.type == "cpu":
+            return self.layout.forward(self._acting[1], x).numpy().argmax(axis=2)[:, 0]
+        return self.layout.forward(self._acting[1], x.to(self.device)).cpu().numpy().argmax(axis=2)[:, 0]
+
+    def _learn(self) -> bool:
+        """The due agents' gradient steps; whether any agent learned (only then can one diverge)."""
+        # learning starts after `learning_starts` env steps (the paper: once 64 transitions were
+        # stored), and never before the memory holds one batch (its "no replay" keeps only 32)
+        due = self.active & (self.env_steps % self.train_every == 0)
+        if not due.any():  # the cheap tests first: most ticks end here when train_every > 1
+            return False
+        due &= (self.env_steps >= self.learning_starts) & (self.memory.count >= self.memory_batch)
+        if not due.any():
+            return False
+        # all of this phase's batches at once: step g of agent k draws with counter updates[k] + g
+        steps = int(self.gradient_steps[due].max())
+        mask = due & (self.gradient_steps > np.arange(steps)[:, None])  # (G, K)
+        idx = self.memory.indices(self.replay(self.updates + np.arange(steps)[:, None]))
+        self.updates += mask.sum(axis=0)
+        loss = self.learner.learn(self.memory.sample(idx), mask)  # (G, K)
+        ok = np.isfinite(loss)
+        self.loss_sum += np.where(ok, loss, 0.0).sum(axis=0)
+        self.loss_n += ok.sum(axis=0)
+        return True
+
+    def _end_episode(self, k: int, epsilon: float, started: float) -> None:
+        reward, length = float(self.envs.ret[k]), int(self.envs.length[k])
+        loss = self.loss_sum[k] / self.loss_n[k] if self.loss_n[k] else math.nan
+        self.loss_sum[k], self.loss_n[k] = 0.0, 0
+        self.recent[k].append(reward)
+        mean100 = float(np.mean(self.recent[k]))
+        episode = int(self.episodes[k])
+        wall = self.wall_offset + time.monotonic() - started
+        self.episode_log.write([k, episode, int(self.env_steps[k]), reward, length, epsilon, loss, round(wall, 3)])
+        step = int(self.env_steps[k])
+        for name, value in (("episodic_return", reward), ("mean_100", mean100), ("epsilon", epsilon),
+                            ("td_loss", loss)):
+            if not math.isnan(value):
+                self.writer.add_scalar(self._tag(name, k), value, step)
+        self.episodes[k] += 1
+        if self.budget_kind == "episodes" and self.episodes[k] >= self.budget[k]:
+            self.active[k] = False
+        elif len(self.recent[k]) >= MEAN_WINDOW and mean100 >= self.stop_at[k]:
+            self.active[k] = False
+        else:
+            self.envs.start(k, int(self.episodes[k]))
+
+    def _tag(self, name: str, k: int) -> str:
+        return f"charts/{name}" if self.k == 1 else f"agent{k}/{name}"
+
+    def _maybe_evaluate(self, started: float) -> None:
+        first = self.configs[0]
+        if not first.eval_every:
+            return
+        due = (self.env_steps % first.eval_every == 0) & (self.env_steps > 0)
+        due &= self.active  # agents that stopped this tick are tested at the end instead
+        if not due.any():
+            return
+        due &= ~self.learner.diverged
+        if not due.any():
+            return
+        began = time.monotonic()
+        rewards, _ = self.evaluator.run(self.learner.q_values, eval_seeds(first.eval_episodes),
+                                        first.eval_epsilon, self.device, due)
+        self.eval_s += time.monotonic() - began
+        self.eval_count += 1
+        if first.capture_video and self.eval_count % first.video_every == 0:
+            self._video(int(np.nonzero(due)[0][0]))
+        wall = self.wall_offset + time.monotonic() - started
+        for k in np.nonzero(due)[0]:
+            mean, std = float(rewards[k].mean()), float(rewards[k].std())
+            self.eval_log.write([int(k), int(self.env_steps[k]), int(self.episodes[k]), mean, std,
+                                 first.eval_epsilon, round(wall, 3), round(self.eval_s, 3)])
+            self.writer.add_scalar(self._tag("eval_mean_reward", int(k)), mean, int(self.env_steps[k]))
+            if mean > self.best_mean[k]:
+                self.best_mean[k], self.best_step[k] = mean, int(self.env_steps[k])
+                self.best_theta[k] = self.learner.theta[k].detach()
+        if self.on_evaluation is not None:
+            agents = np.nonzero(due)[0]
+            stop = self.on_evaluation(agents, self.env_steps[agents].copy(), rewards[agents].mean(axis=1))
+            for k in [] if stop is None else stop:
+                self.active[k] = False
+                self.stopped[k] = True
+
+    def _video(self, k: int) -> None:
+        """A greedy episode of agent ``k`` as it is now, to videos/agent<k>-step<env_steps>.mp4."""
+        from lunar_dqn.policy import Policy
+        from lunar_dqn.render import record
+
+        folder = self.run_dir / rundir.VIDEOS
+        folder.mkdir(exist_ok=True)
+        policy = Policy(self.learner.theta[k:k + 1].detach().cpu().clone(), self.layout.sizes, [self.configs[k]])
+        record(policy, folder / f"agent{k}-step{int(self.env_steps[k]):08d}.mp4", episodes=1, overwrite=True)
+
+    @property
+    def evaluator(self) -> Evaluator:
+        if self._evaluator is None:
+            first = self.configs[0]
+            parallel = in_flight(max(first.eval_episodes, first.test_episodes))
+            self._evaluator = Evaluator(first.env_id, first.env_kwargs, self.k, parallel)
+        return self._evaluator
+
+    def _progress(self, started: float, steps_at_start: int, phase: str = "train") -> Progress:
+        means = [np.mean(r) for r in self.recent if r]
+        units = self.episodes if self.budget_kind == "episodes" else self.env_steps
+        elapsed = max(time.monotonic() - started, 1e-9)
+        eps = self.schedule(self.episodes, self.env_steps)[self.active] if self.active.any() else [0.0]
+        return Progress(episodes=int(self.episodes.sum()), env_steps=int(self.env_steps.sum()),
+                        done_units=int(np.minimum(units, self.budget).sum()), total_units=int(self.budget.sum()),
+                        mean_reward=float(np.mean(means)) if means else math.nan, epsilon=float(np.mean(eps)),
+                        steps_per_s=(int(self.env_steps.sum()) - steps_at_start) / elapsed, unit=self.unit,
+                        phase=phase, agents=self.k)
+
+    def _test_progress(self, progress: ProgressFn | None, started: float,
+                       steps_at_start: int) -> Callable[[int, int], None] | None:
+        """A callback for the final test's episodes that reports ``phase="test"`` about twice a second."""
+        if progress is None:
+            return None
+        base = self._progress(started, steps_at_start, phase="test")
+        throttle = Throttle()
+
+        def report(done: int, total: int) -> None:
+            if throttle.ready(force=done in (0, total)):
+                progress(dataclasses.replace(base, test_done=done, test_total=total))
+
+        first = self.configs[0]
+        report(0, first.test_trials * first.test_episodes * int((~self.learner.diverged).sum()))
+        return report
+
+    # ----------------------------------------------------------------------------------------
+    def _final(self, started: float, on_test_episode: Callable[[int, int], None] | None = None
+               ) -> list[dict[str, Any] | None]:
+        """Model file, the paper's test for every agent that did not diverge, test.json, plot."""
+        first = self.configs[0]
+        use_best = (self.best_step >= 0) & first.keep_best
+        tested = torch.where(torch.as_tensor(use_best, device=self.device).view(-1, 1), self.best_theta,
+                             self.learner.theta.detach())
+        save_model(self.run_dir / rundir.MODEL, tested, self.layout.sizes, self.configs)
+        layers = self.layout.unpack(tested)
+
+        def q_fn(obs: torch.Tensor) -> torch.Tensor:
+            with torch.no_grad():
+                return self.layout.forward(layers, obs)
+
+        ok = ~self.learner.diverged & ~self.stopped
+        tests = run_test(self.evaluator, q_fn, first.test_trials, first.test_episodes,
+                         first.eval_epsilon, 0, self.device, ok, on_test_episode) if ok.any() else [None] * self.k
+        wall = self.wall_offset + time.monotonic() - started
+        agents = []
+        for k, test in enumerate(tests):
+            entry = {"agent": k, "seed": int(self.seeds[k]), "diverged": bool(self.learner.diverged[k]),
+                     "episodes": int(self.episodes[k]), "env_steps": int(self.env_steps[k]),
+                     "tested_weights": (f"best periodic evaluation (env step {self.best_step[k]}, "
+                                        f"mean {self.best_mean[k]:.1f} on evaluation seeds)") if use_best[k]
+                     else "last",
+                     "tested_env_step": int(self.best_step[k]) if use_best[k] else int(self.env_steps[k])}
+            if test is not None:
+                entry.update(test)
+            if self.stopped[k]:
+                entry["stopped"] = True
+            agents.append(entry)
+        test_json = {"wall_s": round(wall, 3), "agents": agents}
+        rundir.write_json(self.run_dir / rundir.TEST, test_json)
+        from lunar_dqn.plots import learning_curve
+
+        learning_curve(self.run_dir / rundir.EPISODES, self.run_dir / rundir.CURVE, test_json)  # not read back
+        return tests
+
+    def _checkpoint(self, started: float) -> None:
+        learner_tensors, learner_counters = self.learner.state()
+        memory_tensors, memory_counters = self.memory.state()
+        tensors = {**learner_tensors, **{f"memory_{n}": t for n, t in memory_tensors.items()},
+                   "best_theta": self.best_theta}
+        state = {
+            "learner": learner_counters,
+            "compiled": self.compiled,
+            "memory": memory_counters,
+            "env_steps": self.env_steps.tolist(),
+            "episodes": self.episodes.tolist(),
+            "updates": self.updates.tolist(),
+            "active": self.active.tolist(),
+            "stopped": self.stopped.tolist(),
+            "recent": [list(r) for r in self.recent],
+            "loss_sum": self.loss_sum.tolist(),
+            "loss_n": self.loss_n.tolist(),
+            "actions": [list(a) if self.active[k] else [] for k, a in enumerate(self.envs.actions)],
+            "wall_s": self.wall_offset + time.monotonic() - started,
+            "eval_s": self.eval_s,
+            "eval_count": self.eval_count,
+            "best_mean": self.best_mean.tolist(),
+            "best_step": self.best_step.tolist(),
+            "checkpoint_mark": self.checkpoint_mark,
+            "episodes_csv_bytes": self.episode_log.flush(),
+            "evaluations_csv_bytes": self.eval_log.flush(),
+        }
+        save_checkpoint(self.run_dir / rundir.CHECKPOINT, tensors, state)
+        self.writer.flush()
+
+    def _restore(self) -> None:
+        tensors, state = load_checkpoint(self.run_dir / rundir.CHECKPOINT)
+        found_format = state.get("memory", {}).get("format", 1)  # format 1 had no "format" key
+        if found_format != MEMORY_FORMAT:
+            raise RunDirError(f"{self.run_dir}: its checkpoint holds a replay memory of format {found_format} "
+                              f"(an older lunar-dqn), which this version (format {MEMORY_FORMAT}) cannot resume; "
+                              "train it again")
+        expected = {"theta": self.learner.theta.shape, "memory_obs": self.memory.obs.shape}
+        for name, shape in expected.items():
+            found = tuple(tensors[name].shape) if name in tensors else None
+            if found != tuple(shape):
+                raise RunDirError(f"{self.run_dir}: the checkpoint's {name} has shape {found} but config.yaml "
+                                  f"describes {tuple(shape)}; config.yaml was edited or comes from another run")
+        self.learner.load_state(tensors, state["learner"])
+        if state.get("compiled", False) != self.compiled:  # resume exactly: the checkpoint's way of stepping
+            self.compiled = bool(state.get("compiled", False))
+            self.learner.step_fn = runtime.step_function(self.compiled)
+            self.compile_note = ""
+            problem = runtime.compile_works(self.device.type) if self.compiled else ""
+            if self.compiled and not problem:
+                self.compile_s = self._warm_up()
+            if problem or self.compiled != state["compiled"]:
+                raise RunDirError(f"{self.run_dir} was trained with a compiled gradient step, but "
+                                  f"{problem or self.compile_note}; resume it where torch.compile works")
+        self.memory.load_state({n: tensors[f"memory_{n}"] for n in ARRAYS}, state["memory"])
+        self.env_steps = np.asarray(state["env_steps"], dtype=np.int64)
+        self.episodes = np.asarray(state["episodes"], dtype=np.int64)
+        self.updates = np.asarray(state["updates"], dtype=np.int64)
+        self.active = np.asarray(state["active"], dtype=bool)
+        self.stopped = np.asarray(state.get("stopped", [False] * self.k), dtype=bool)
+        self.recent = [deque(r, maxlen=MEAN_WINDOW) for r in state["recent"]]
+        self.loss_sum = np.asarray(state["loss_sum"], dtype=np.float64)
+        self.loss_n = np.asarray(state["loss_n"], dtype=np.int64)
+        self.wall_offset = float(state["wall_s"])
+        self.eval_s = float(state["eval_s"])
+        self.eval_count = int(state["eval_count"])
+        self.best_theta.copy_(tensors["best_theta"])
+        self.best_mean = np.asarray(state["best_mean"], dtype=np.float64)
+        self.best_step = np.asarray(state["best_step"], dtype=np.int64)
+        self.checkpoint_mark = int(state["checkpoint_mark"])
+        self.episode_log = rundir.CsvLog(self.run_dir / rundir.EPISODES, rundir.EPISODE_COLUMNS,
+                                         state["episodes_csv_bytes"])
+        self.eval_log = rundir.CsvLog(self.run_dir / rundir.EVALUATIONS, rundir.EVALUATION_COLUMNS,
+                                      state["evaluations_csv_bytes"])
+        for k in range(self.k):
+            if self.active[k]:
+                self.envs.start(k, int(self.episodes[k]), state["actions"][k])
+
+    def _catch_signals(self) -> dict[int, Any]:
+        """Turn SIGINT/SIGTERM into a flag the loop checks between ticks (then it checkpoints)."""
+        def handler(signum: int, _frame: Any) -> None:
+            self._stop_signal = signum
+
+        return catch_signals(handler)
+
+
+def catch_signals(handler: Callable[[int, Any], None]) -> dict[int, Any]:
+    """Install ``handler`` for SIGINT and SIGTERM; returns the handlers it replaced (none outside
+    the main thread, where signals are left alone)."""
+    old = {}
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old[sig] = signal.signal(sig, handler)
+    except ValueError:  # not the main thread
+        pass
+    return old
