@@ -27,7 +27,7 @@ from throughput import training_steps_per_s
 
 import lunar_dqn
 from lunar_dqn.experiments import load_spec, plan, run_experiments, shipped_names
-from lunar_dqn.experiments.runner import _env_steps
+from lunar_dqn.experiments.runner import run_env_steps
 
 STEPS_PER_RUN = 112_000_000 / 132  # the paper's logs: mean env steps per 2000-episode training
 # The paper's own figure, not measured here: its 132 logged trainings took about 310 hours
@@ -91,7 +91,7 @@ def main() -> None:
         overrides = {"episodes": args.reduced_episodes}
         reduced = plan([spec], seeds=1, overrides=overrides, workers=2)
         summary = run_experiments([spec], tmp, seeds=1, overrides=overrides, workers=2)
-        steps = {r.id: _env_steps(Path(tmp), r.id) for r in reduced.runs}
+        steps = {r.id: run_env_steps(Path(tmp), r.id) for r in reduced.runs}
     predicted = sum(s / (rates[r.config.hidden_sizes] * 2 * efficiency) for r, s in
                     zip(reduced.runs, steps.values(), strict=True))
     lines.append(f"Reduced grid run for real: `{args.reduced}`, 1 seed, {args.reduced_episodes} episodes per run "

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from conftest import run_cli
 
+from lunar_dqn import batch
 from lunar_dqn.config import make_config
 from lunar_dqn.errors import RunDirError
 from lunar_dqn.experiments import runner
@@ -23,6 +24,7 @@ from lunar_dqn.experiments.report import (
     winner,
 )
 from lunar_dqn.experiments.specs import SpecError, format_value, load_spec, shipped_names
+from lunar_dqn.progress import Progress
 from lunar_dqn.stats import bootstrap_ci, iqm
 
 ONE_PARAMETER = {
@@ -111,7 +113,7 @@ def test_grouping_never_mixes_shapes_and_bounds_sizes():
     assert len(the_plan.runs) < the_plan.total  # runs shared between experiments train once
     for pop in the_plan.populations:
         assert 1 <= len(pop) <= 12
-        assert len({runner.shape_key(r.config) for r in pop}) == 1
+        assert len({batch.shape_key(r.config) for r in pop}) == 1
     # the 12 runs of gamma share one shape: split in two for 2 workers, in four for 4
     gamma = load_spec("gamma")
     assert [len(p) for p in runner.plan([gamma], workers=2).populations] == [6, 6]
@@ -329,14 +331,14 @@ def test_report_figures_keep_legends_off_the_data_whole_ticks_and_no_repeated_ti
 def test_the_experiment_progress_writes_plain_lines_off_a_terminal(capsys: pytest.CaptureFixture[str]):
     bar = runner._Bar(total=4, done=1, steps=3000, enabled=True)
     bar.sizes[0] = 2
-    bar.progress({"population": 0, "done": 50, "total": 100, "env_steps": 500})
+    bar.progress(0, Progress(env_steps=500, done_units=50, total_units=100))
     bar.finished(0, 2, 1000)
     bar.close()
     lines = capsys.readouterr().err.splitlines()
     assert lines[0].startswith("1.0/4 runs (25%)") and lines[0].endswith("| env steps 3,000")
     assert lines[-1].startswith("3.0/4 runs (75%)") and "env steps 4,000" in lines[-1]
     off = runner._Bar(total=4, done=0, steps=0, enabled=False)
-    off.progress({"population": 0, "done": 1, "total": 2, "env_steps": 5})
+    off.progress(0, Progress(env_steps=5, done_units=1, total_units=2))
     off.close()
     assert capsys.readouterr().err == ""
 

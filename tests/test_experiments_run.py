@@ -18,7 +18,8 @@ import torch
 import yaml
 
 import lunar_dqn
-from lunar_dqn import rundir
+from lunar_dqn import batch, rundir
+from lunar_dqn.checkpoint import load_checkpoint
 from lunar_dqn.errors import RunDirError
 from lunar_dqn.experiments import runner
 from lunar_dqn.experiments.report import write_report
@@ -183,6 +184,71 @@ def test_resume_after_sigkill_completes_every_run_once(tmp_path: Path):
     assert sorted(p.name for p in (out / runner.RUNS).iterdir()) == sorted(ids)
     assert {name: snapshot(out / runner.RUNS / name) for name in done} == before
     assert not (out / runner.TMP).exists()
+
+
+def _kill_at_first_checkpoint(code: str, args: list[str], out: Path) -> Path:
+    """Start ``python -c code args`` in a session of its own, wait until a population in training
+    under ``out/tmp/`` has checkpointed, SIGKILL the runner alone, wait for its workers to let go
+    of the population, and return its run directory."""
+    proc = subprocess.Popen([sys.executable, "-c", code, *args], start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while not (found := sorted((out / runner.TMP).glob(f"job-*/{batch.POPULATION}/{rundir.CHECKPOINT}"))):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            pytest.fail(f"no population checkpointed: {proc.communicate()[1].decode()[-2000:]}")
+        time.sleep(0.02)
+    assert proc.poll() is None, "the runner finished before it could be killed"
+    os.kill(proc.pid, signal.SIGKILL)  # the runner alone: its workers see it gone, checkpoint and stop
+    proc.wait()
+    run = found[0].parent.parent  # job-*/population
+    deadline = time.monotonic() + 60
+    while True:  # until no process holds the population's lock (orphaned workers finish checkpointing)
+        try:
+            rundir.RunLock(run).release()
+            break
+        except RunDirError:
+            assert time.monotonic() < deadline, "an orphaned worker kept the population's lock"
+            time.sleep(0.1)
+    return run
+
+
+def _assert_same_runs(a: Path, b: Path, ids: list[str]) -> None:
+    for rid in ids:
+        mine, theirs = a / runner.RUNS / rid, b / runner.RUNS / rid
+        for name in (rundir.EPISODES, rundir.EVALUATIONS):
+            assert rows(mine / name) == rows(theirs / name), (rid, name)
+        assert [{k: v for k, v in e.items() if k != "tested_weights"} for e in rundir.read_test(mine)["agents"]] == \
+            [{k: v for k, v in e.items() if k != "tested_weights"} for e in rundir.read_test(theirs)["agents"]]
+        assert torch.equal(lunar_dqn.load(mine).theta, lunar_dqn.load(theirs).theta)
+
+
+def test_an_experiment_killed_mid_population_resumes_it_from_its_checkpoint(tmp_path: Path):
+    # issue 19: a rerun continues the populations a kill interrupted, from their last checkpoint.
+    # Two worker processes, and only the runner is killed: its workers see it gone, checkpoint
+    # and stop (in one process, a kill takes the training with it: the same resume follows).
+    workers = 2
+    spec = write_spec(tmp_path, name="cut", variants=[{"label": "base", "set": {}}], findings=[], figures=None,
+                      axes={"gamma": [0.99]}, seeds=4,
+                      overrides={**TINY, "episodes": 10, "checkpoint_every": 2, "eval_every": 500, "eval_episodes": 2})
+    code = ("import sys; from lunar_dqn.experiments import load_spec, runner; runner.run_experiments("
+            "[load_spec(sys.argv[1])], sys.argv[2], workers=int(sys.argv[3]), population_size=2)")
+    out = tmp_path / "out"
+    run = _kill_at_first_checkpoint(code, [str(spec), str(out), str(workers)], out)
+    _, state = load_checkpoint(run / rundir.CHECKPOINT)
+    assert 0 < sum(state["env_steps"]) and not (run / rundir.TEST).exists()
+    configs = rundir.load_configs(run)
+    summary = runner.run_experiments([load_spec(spec)], out, workers=workers, population_size=2)
+    ids = [r.id for r in load_spec(spec).expand()]
+    by_config = {json.dumps(r.config.to_dict(), sort_keys=True): r.id for r in load_spec(spec).expand()}
+    resumed = [by_config[json.dumps(c.to_dict(), sort_keys=True)] for c in configs]
+    # the population went on from the checkpoint it had (no env step before it was trained again)
+    assert {rid: summary.resumed[rid] for rid in resumed} == dict(zip(resumed, state["env_steps"], strict=True))
+    assert sorted(summary.trained + summary.skipped) == sorted(ids) and not (out / runner.TMP).exists()
+    whole = tmp_path / "whole"
+    runner.run_experiments([load_spec(spec)], whole, workers=1, population_size=2)
+    _assert_same_runs(out, whole, ids)
 
 
 def test_ray_backend_gives_the_local_backends_results(experiment, tmp_path: Path):

@@ -18,7 +18,7 @@ import torch
 from conftest import TINY, one_error_line, run_cli
 
 import lunar_dqn
-from lunar_dqn import parallel, rundir
+from lunar_dqn import batch, parallel, rundir
 from lunar_dqn.checkpoint import load_checkpoint
 from lunar_dqn.config import Config, make_config
 from lunar_dqn.errors import ConfigError
@@ -33,8 +33,8 @@ def lines(run: Path, name: str, drop: int) -> list[str]:
 
 
 def test_agents_to_workers():
-    assert parallel.shards(5, 2) == [(0, 3), (3, 5)]
-    assert parallel.shards(3, 3) == [(0, 1), (1, 2), (2, 3)]
+    assert batch.even_split(5, 2) == [(0, 3), (3, 5)]
+    assert batch.even_split(3, 3) == [(0, 1), (1, 2), (2, 3)]
     assert parallel.resolve_workers(8, 3) == 3  # never more workers than agents
     assert parallel.resolve_workers(None, 1) == 1
     assert parallel.resolve_workers(None, 64) == min(os.cpu_count() or 1, 64)

@@ -23,6 +23,7 @@ import yaml
 
 import lunar_dqn
 from lunar_dqn import rundir
+from lunar_dqn.checkpoint import load_checkpoint
 from lunar_dqn.cli import main
 from lunar_dqn.config import Config, make_config
 from lunar_dqn.tune import parse_tune_spec, report, run_study
@@ -223,6 +224,43 @@ def test_sigkill_mid_study_then_rerun_keeps_finished_trials_and_retries_running_
     assert after[killed].state.name == "FAIL" and after[killed].user_attrs["interrupted"] is True
     retries = [t for t in after if t.user_attrs.get("retry_of") == killed]
     assert len(retries) == 1 and retries[0].params == running[killed] and retries[0].state.name == "COMPLETE"
+
+
+def test_a_population_killed_mid_training_resumes_from_its_checkpoint_when_retried(tmp_path: Path):
+    # issue 19: the retried trials train as the population they were, from its last checkpoint
+    spec = tmp_path / "r.yaml"
+    spec.write_text(yaml.safe_dump({"overrides": dict(CARTPOLE, env_steps=1500, eval_every=500, eval_episodes=2,
+                                                      learning_starts=64, checkpoint_every=5),
+                                    "space": {"learning_rate": {"log_uniform": [1e-4, 1e-2]}},
+                                    "sampler": {"name": "random", "seed": 3}, "seeds": 2}))
+    out = tmp_path / "r"
+    proc = subprocess.Popen([sys.executable, "-m", "lunar_dqn.cli", "tune", "run", str(spec), "--out", str(out),
+                             "--trials", "2", "--population-size", "2", "--workers", "1", "--no-progress"],
+                            env=dict(os.environ, OMP_NUM_THREADS="1"), start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while not (found := list((out / "tmp").glob(f"job-*/population/{rundir.CHECKPOINT}"))):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"no population checkpointed: {proc.communicate()[1].decode()[-2000:]}")
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    _, state = load_checkpoint(found[0])
+    assert 0 < sum(state["env_steps"])
+    summary = run_study(spec, out, trials=2, population_size=2)
+    assert sorted(summary.retried) == [0, 1] and not (out / "tmp").exists()
+    retries = sorted((t for t in _trials(out, "r") if t.state.name == "COMPLETE"),
+                     key=lambda t: t.params["learning_rate"])
+    # agents 0-1 are one trial's seeds, 2-3 the other's, in the order the trials were asked
+    assert sorted(r.user_attrs["resumed_from"] for r in retries) == sorted([state["env_steps"][:2],
+                                                                           state["env_steps"][2:]])
+    whole = tmp_path / "whole"
+    run_study(spec, whole, trials=2, population_size=2)
+    uninterrupted = sorted(_trials(whole, "r"), key=lambda t: t.params["learning_rate"])
+    assert [t.params for t in retries] == [t.params for t in uninterrupted]
+    assert [t.user_attrs["seed_values"] for t in retries] == [t.user_attrs["seed_values"] for t in uninterrupted]
+    assert [t.values for t in retries] == [t.values for t in uninterrupted]
 
 
 BAD_SPECS = {

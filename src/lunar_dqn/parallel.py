@@ -32,15 +32,14 @@ from typing import Any
 import torch
 
 from lunar_dqn import rundir
+from lunar_dqn.batch import even_split
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError, LunarDQNError, RunDirError
 from lunar_dqn.progress import Progress, ProgressFn, Throttle
-from lunar_dqn.trainer import TrainResult, catch_signals
+from lunar_dqn.trainer import TrainResult, catch_signals, result_from_test
 
 WORKERS = "workers"
 SHARDS = "workers/shards.json"
-# test.json keys that are bookkeeping, not the test summary that TrainResult.tests holds
-_ENTRY_KEYS = ("agent", "seed", "diverged", "episodes", "env_steps", "tested_weights", "tested_env_step")
 DEAD_GRACE_S = 2.0   # seconds a dead worker's last message may still take to arrive
 RESEND_S = 1.0       # seconds between passing a stop signal on again (a worker may still be starting)
 
@@ -79,17 +78,6 @@ def resolve_workers(workers: int | None, agents: int) -> int:
     return max(1, min(wanted, agents))
 
 
-def shards(agents: int, workers: int) -> list[tuple[int, int]]:
-    """Contiguous ``(start, stop)`` shares of ``agents`` over ``workers``, sizes differing by at most one."""
-    size, extra = divmod(agents, workers)
-    out, start = [], 0
-    for w in range(workers):
-        stop = start + size + (1 if w < extra else 0)
-        out.append((start, stop))
-        start = stop
-    return out
-
-
 def is_sharded(run_dir: Path) -> bool:
     """Whether ``run_dir`` is a run trained by several workers and not yet merged."""
     return (run_dir / SHARDS).is_file()
@@ -107,7 +95,7 @@ def train_sharded(configs: list[Config], run_dir: Path, workers: int, progress: 
     existed = run_dir.exists()
     rundir.prepare_new(run_dir)
     lock = rundir.RunLock(run_dir)
-    bounds = shards(len(configs), workers)
+    bounds = even_split(len(configs), workers)
     try:
         rundir.save_configs(run_dir, configs)
         rundir.write_json(run_dir / SHARDS, {"shards": [list(b) for b in bounds]})
@@ -185,7 +173,8 @@ def _worker(w: int, shard: str, config_dicts: list[dict[str, Any]], messages: An
 
         result = Trainer(configs, where, fresh=fresh, progress=progress).run(progress)
         messages.put(("done", w, {"interrupted": result.interrupted, "env_steps": result.env_steps,
-                                  "episodes": result.episodes, "diverged": result.diverged, "notes": result.notes}))
+                                  "episodes": result.episodes, "diverged": result.diverged, "notes": result.notes,
+                                  "resumed_from": result.resumed_from}))
     except LunarDQNError as exc:
         messages.put(("error", w, str(exc)))
     except BaseException:  # noqa: BLE001  (a bug: hand the parent the traceback)
@@ -280,19 +269,19 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
         raise LunarDQNError(failures[0] + (f"; {_what_next(run_dir, len(bounds))}" if first_is_death else ""))
     notes = list(dict.fromkeys(n for r in results.values() for n in r.get("notes", [])))
     # a worker that died before it could report (a signal while it started) trained nothing yet
-    blank = {"env_steps": 0, "episodes": 0, "diverged": False}
+    blank = {"env_steps": 0, "episodes": 0, "diverged": False, "resumed_from": 0}
     per_agent = {key: [v for w, (a, b) in enumerate(bounds) for v in results[w].get(key, [blank[key]] * (b - a))]
                  for key in blank}
     if any(r["interrupted"] for r in results.values()):
         return TrainResult(run_dir, configs, [None] * len(configs), per_agent["diverged"], True,
-                           per_agent["env_steps"], per_agent["episodes"], time.monotonic() - began, notes)
+                           per_agent["env_steps"], per_agent["episodes"], time.monotonic() - began, notes,
+                           resumed_from=per_agent["resumed_from"])
     if progress is not None:
         progress(_sum_progress(latest, bounds, configs))
-    test = merge(run_dir, bounds, configs)
-    tests = [None if "rewards" not in e else {k: v for k, v in e.items() if k not in _ENTRY_KEYS}
-             for e in test["agents"]]
-    return TrainResult(run_dir, configs, tests, per_agent["diverged"], False, per_agent["env_steps"],
-                       per_agent["episodes"], float(test["wall_s"]), notes)
+    merge(run_dir, bounds, configs)
+    result = result_from_test(run_dir, configs)
+    result.notes, result.resumed_from = notes, per_agent["resumed_from"]
+    return result
 
 
 def _last_line(trace: str) -> str:
@@ -328,8 +317,9 @@ def _what_next(run_dir: Path, shares: int) -> str:
 
 def _finished_share(shard: Path) -> dict[str, Any]:
     agents = rundir.read_test(shard)["agents"]
-    return {"interrupted": False, "env_steps": [a["env_steps"] for a in agents],
-            "episodes": [a["episodes"] for a in agents], "diverged": [a["diverged"] for a in agents], "notes": []}
+    steps = [a["env_steps"] for a in agents]
+    return {"interrupted": False, "env_steps": steps, "episodes": [a["episodes"] for a in agents],
+            "diverged": [a["diverged"] for a in agents], "notes": [], "resumed_from": steps}
 
 
 def _finished_progress(configs: Sequence[Config], result: dict[str, Any]) -> Progress:

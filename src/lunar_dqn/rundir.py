@@ -111,6 +111,21 @@ class RunLock:
         self.handle.close()
 
 
+@contextlib.contextmanager
+def locked(folder: Path) -> Iterator[None]:
+    """Hold :class:`RunLock` on ``folder`` (created) for the ``with``: one runner per experiment or
+    tuning directory at a time (the refusal names the process that holds it)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RunDirError(f"cannot write to {folder}: {exc.strerror}; choose another --out") from None
+    lock = RunLock(folder)
+    try:
+        yield
+    finally:
+        lock.release()
+
+
 def save_configs(run_dir: Path, configs: Sequence[Config]) -> None:
     """config.yaml: the package version and every agent's full config."""
     data = {"lunar_dqn_version": __version__, "agents": [c.to_dict() for c in configs]}

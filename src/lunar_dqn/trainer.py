@@ -57,6 +57,21 @@ class TrainResult:
     wall_s: float
     notes: list[str] = field(default_factory=list)
     compile_s: float = 0.0   # seconds spent building the compiled step (part of wall_s)
+    resumed_from: list[int] = field(default_factory=list)  # per agent: env steps at this call's start (0: fresh)
+
+
+# test.json's per-agent keys that are bookkeeping, not the test summary that TrainResult.tests holds
+ENTRY_KEYS = ("agent", "seed", "diverged", "episodes", "env_steps", "tested_weights", "tested_env_step", "stopped")
+
+
+def result_from_test(run_dir: Path, configs: list[Config]) -> TrainResult:
+    """The :class:`TrainResult` of a finished run, from its test.json."""
+    test = rundir.read_test(run_dir)
+    agents = test["agents"]
+    tests = [{k: v for k, v in a.items() if k not in ENTRY_KEYS} if "rewards" in a else None for a in agents]
+    env_steps = [int(a["env_steps"]) for a in agents]
+    return TrainResult(run_dir, configs, tests, [bool(a["diverged"]) for a in agents], False, env_steps,
+                       [int(a["episodes"]) for a in agents], float(test["wall_s"]), resumed_from=env_steps)
 
 
 # on_evaluation(agents (n,), env_steps (n,), means (n,)) -> agents to stop, or None. Called after
@@ -184,6 +199,7 @@ class Trainer:
                 self.envs.start(k, 0)
         else:
             self._restore()
+        resumed_from = [0] * self.k if self.fresh else self.env_steps.tolist()
         self.wall_offset += self.compile_s  # building the compiled step is part of the wall time (wall_s)
         from torch.utils.tensorboard import SummaryWriter  # slow import: only when training
 
@@ -229,7 +245,7 @@ class Trainer:
         notes = [note for note in (self.device_note, self.compile_note) if note]
         return TrainResult(self.run_dir, self.configs, tests, self.learner.diverged.tolist(), interrupted,
                            self.env_steps.tolist(), self.episodes.tolist(),
-                           self.wall_offset + time.monotonic() - started, notes, self.compile_s)
+                           self.wall_offset + time.monotonic() - started, notes, self.compile_s, resumed_from)
 
     def _tick(self, started: float) -> None:
         """One environment step for every active agent, then learning, syncs and bookkeeping:

@@ -5,44 +5,42 @@ Layout of an experiment directory::
     DIR/experiment.yaml      every experiment run here: its spec, settings and run ids
     DIR/runs/<run-id>/       one completed run (config.yaml, episodes.csv, evaluations.csv,
                              test.json, model.safetensors, learning_curve.png)
-    DIR/tmp/                 work in progress (removed at the next start)
+    DIR/tmp/<job>/           a population in training (its checkpoint), removed once its runs are filed
 
 A run directory appears only complete (written under tmp/, then renamed), so a rerun after a
-crash trains exactly the runs whose directory is missing. Runs that share shapes
-(:data:`lunar_dqn.config.SHARED_FIELDS`) train together as one population; since an agent's
-results depend only on its own config and seed, splitting a population's files per agent gives
-the same files as training each run alone.
+crash trains exactly the runs whose directory is missing, and a population that was training
+resumes from its last checkpoint (:mod:`lunar_dqn.batch`: the same runs give the same job).
+Runs that share shapes (:data:`lunar_dqn.config.SHARED_FIELDS`) train together as one
+population; since an agent's results depend only on its own config and seed, splitting a
+population's files per agent gives the same files as training each run alone.
 """
 
 from __future__ import annotations
 
 import contextlib
-import json
-import math
 import os
 import shutil
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from lunar_dqn import rundir
-from lunar_dqn.config import SHARED_FIELDS, Config
-from lunar_dqn.errors import LunarDQNError, RunDirError
+from lunar_dqn import batch, rundir
+from lunar_dqn.errors import RunDirError
 from lunar_dqn.experiments.specs import Run, Spec, SpecError
-from lunar_dqn.progress import ProgressDisplay
+from lunar_dqn.progress import Progress, ProgressDisplay
 
 MANIFEST = "experiment.yaml"
 RUNS = "runs"
 TMP = "tmp"
 DEFAULT_POPULATION = 12
 RUN_FILES = (rundir.CONFIG, rundir.EPISODES, rundir.EVALUATIONS, rundir.TEST, rundir.MODEL, rundir.CURVE)
-BACKENDS = ("local", "ray")
+BACKENDS = batch.BACKENDS
 
 
 @dataclass
@@ -71,43 +69,14 @@ class RunSummary:
     out: Path
     trained: list[str] = field(default_factory=list)     # run ids trained now
     skipped: list[str] = field(default_factory=list)     # already complete
+    resumed: dict[str, int] = field(default_factory=dict)  # run id -> env steps of the checkpoint it resumed from
     interrupted: bool = False
     wall_s: float = 0.0
 
 
-def shape_key(config: Config) -> str:
-    """Runs with the same key may share a population."""
-    shared = {name: getattr(config, name) for name in SHARED_FIELDS}
-    shared["budget"] = config.budget[0]
-    return json.dumps(shared, sort_keys=True, default=list)
-
-
 def group_runs(runs: list[Run], max_size: int = DEFAULT_POPULATION, min_groups: int = 1) -> list[list[Run]]:
-    """Populations of runs sharing :func:`shape_key`, at most ``max_size`` each, split evenly, and
-    split further (while a population has more than one run) until there are ``min_groups``, so
-    that every worker has something to do."""
-    if max_size < 1:
-        raise SpecError(f"--population-size {max_size} is invalid: expected at least 1")
-    by_shape: dict[str, list[Run]] = {}
-    for run in runs:
-        by_shape.setdefault(shape_key(run.config), []).append(run)
-    counts = {key: math.ceil(len(group) / max_size) for key, group in by_shape.items()}
-    while sum(counts.values()) < min_groups:
-        splittable = [k for k in counts if counts[k] < len(by_shape[k])]
-        if not splittable:
-            break
-        widest = max(splittable, key=lambda k: len(by_shape[k]) / counts[k])
-        counts[widest] += 1
-    out: list[list[Run]] = []
-    for key, group in by_shape.items():
-        n = counts[key]
-        size, extra = divmod(len(group), n)
-        start = 0
-        for i in range(n):
-            stop = start + size + (1 if i < extra else 0)
-            out.append(group[start:stop])
-            start = stop
-    return out
+    """Populations of runs (:func:`lunar_dqn.batch.group_by_shape`)."""
+    return batch.group_by_shape(runs, lambda run: run.config, max_size, min_groups)
 
 
 def plan(specs: list[Spec], out: str | Path | None = None, seeds: int | None = None,
@@ -189,21 +158,6 @@ def what_changed(old: dict[str, Any], new: dict[str, Any]) -> str:
     return "; ".join(parts) or "the runs' configs differ"
 
 
-@contextlib.contextmanager
-def _locked(out: Path) -> Iterator[None]:
-    """One runner per experiment directory at a time (the lock dies with its process; a refusal
-    names the process that holds it)."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise RunDirError(f"cannot write to {out}: {exc.strerror}; choose another --out") from None
-    lock = rundir.RunLock(out)
-    try:
-        yield
-    finally:
-        lock.release()
-
-
 def file_run(out: Path, run_id: str, files: dict[str, bytes]) -> bool:
     """Write one run's files under tmp/ and rename the folder to runs/<run-id>; False if that run
     was already there (the existing one is kept untouched)."""
@@ -224,43 +178,32 @@ def file_run(out: Path, run_id: str, files: dict[str, bytes]) -> bool:
 
 
 # ---------------------------------------------------------------------------------------------
-# the work of one population (runs in a worker process, local or on a Ray node)
+# the work of one population (inline, in a worker process, or on a Ray node)
 
 
-def train_population(task: dict[str, Any], progress: Callable[[dict[str, Any]], None] | None = None
-                     ) -> dict[str, Any]:
-    """Train one population and split its run directory per agent.
+def train_population(job: batch.Job, progress: Callable[[Progress], None] | None = None) -> dict[str, Any]:
+    """Train (or resume) one population and split its run directory per agent.
 
     Args:
-        task: ``{"population": int, "run_ids": [...], "configs": [config dicts], "workdir": str | None}``.
-        progress: called with ``{"population", "done", "total", "env_steps"}`` about twice a second.
+        job: its configs and work directory; ``payload["run_ids"]``: the run id of each agent.
+        progress: called with the population's :class:`~lunar_dqn.progress.Progress` about twice a second.
 
     Returns:
-        ``{"population", "interrupted", "runs": [{"id", "env_steps", "files": {name: bytes}}]}``.
+        ``{"job", "interrupted", "resumed_from", "runs": [{"id", "env_steps", "files": {name: bytes}}]}``.
     """
-    from lunar_dqn.train import train
-    configs = [Config.from_dict(c) for c in task["configs"]]
-    workdir = task.get("workdir")
-    if workdir:
-        Path(workdir).mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=workdir, prefix=f"population-{task['population']}."))
-    pid = task["population"]
-
-    def report(p: Any) -> None:
-        if progress is not None:
-            progress({"population": pid, "done": p.done_units, "total": p.total_units, "env_steps": p.env_steps})
-
-    try:
-        result = train(configs, tmp / "population", progress=report, workers=1)  # this is a worker already
-        if result.interrupted:
-            return {"population": pid, "interrupted": True, "runs": []}
-        runs = []
-        for k, rid in enumerate(task["run_ids"]):
-            files = split_agent(tmp / "population", k, tmp / rid)
-            runs.append({"id": rid, "env_steps": int(result.env_steps[k]), "files": files})
-        return {"population": pid, "interrupted": False, "runs": runs}
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    with batch.train_job(job, progress) as done:
+        answer = {"job": job.index, "interrupted": done.result.interrupted, "resumed_from": done.resumed_from,
+                  "runs": []}
+        if done.result.interrupted:
+            return answer
+        split = Path(tempfile.mkdtemp(dir=done.run_dir.parent, prefix="split."))
+        try:
+            for k, rid in enumerate(job.payload["run_ids"]):
+                files = split_agent(done.run_dir, k, split / rid)
+                answer["runs"].append({"id": rid, "env_steps": int(done.result.env_steps[k]), "files": files})
+        finally:
+            shutil.rmtree(split, ignore_errors=True)
+        return answer
 
 
 def split_agent(population_dir: Path, k: int, dest: Path) -> dict[str, bytes]:
@@ -284,109 +227,6 @@ def split_agent(population_dir: Path, k: int, dest: Path) -> dict[str, bytes]:
 
 
 # ---------------------------------------------------------------------------------------------
-# backends: each yields population results as they finish
-
-
-def _local_worker_init() -> None:
-    from lunar_dqn import runtime
-
-    runtime.apply_threads()  # one torch thread per worker process (the library's choice)
-
-
-Work = Callable[..., dict[str, Any]]  # work(task, progress=None) -> result; train_population by default
-
-
-def _local_task(task: dict[str, Any], queue: Any, work: Work | None = None) -> dict[str, Any]:
-    last = [0.0]
-
-    def progress(update: dict[str, Any]) -> None:
-        now = time.monotonic()
-        if now - last[0] > 0.5:
-            last[0] = now
-            with contextlib.suppress(Exception):
-                queue.put_nowait(update)
-
-    return (work or train_population)(task, progress if queue is not None else None)
-
-
-def run_local(tasks: list[dict[str, Any]], workers: int, on_progress: Callable[[dict[str, Any]], None] | None,
-              work: Work | None = None) -> Iterator[dict[str, Any]]:
-    """A process pool of ``workers`` processes (spawned, one torch thread each) running
-    ``work(task, progress)`` (a module-level function; :func:`train_population` by default)."""
-    import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-
-    ctx = mp.get_context("spawn")
-    manager = ctx.Manager() if on_progress is not None else None
-    queue = manager.Queue() if manager is not None else None
-    stop = threading.Event()
-
-    def drain() -> None:
-        while not stop.is_set():
-            try:
-                update = queue.get(timeout=0.2)
-            except Exception:  # noqa: BLE001  (queue.Empty, or the manager shutting down)
-                continue
-            on_progress(update)
-
-    drainer = threading.Thread(target=drain, daemon=True) if queue is not None else None
-    if drainer is not None:
-        drainer.start()
-    pool = ProcessPoolExecutor(max_workers=max(1, min(workers, len(tasks))), mp_context=ctx,
-                               initializer=_local_worker_init)
-    try:
-        pending = {pool.submit(_local_task, task, queue, work) for task in tasks}
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                yield future.result()
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-        stop.set()
-        if drainer is not None:
-            drainer.join()
-        if manager is not None:
-            manager.shutdown()
-
-
-def run_ray(tasks: list[dict[str, Any]], address: str | None, gpus_per_task: float,
-            work: Work | None = None) -> Iterator[dict[str, Any]]:
-    """Ray tasks with ``num_cpus=1`` (and ``num_gpus`` for CUDA runs) running ``work(task)``
-    (:func:`train_population` by default), on the cluster at ``address`` or on a local Ray started
-    here (and stopped at the end)."""
-    ray = import_ray()
-    started_here = not ray.is_initialized()
-    if started_here:
-        try:
-            ray.init(address=address or None, include_dashboard=False, log_to_driver=False,
-                     configure_logging=False)
-        except (ConnectionError, RuntimeError, ValueError) as exc:
-            raise LunarDQNError(f"cannot connect to Ray at {address or 'a new local Ray'}: "
-                                f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
-    try:
-        remote = ray.remote(num_cpus=1, num_gpus=gpus_per_task, max_retries=1)(work or train_population)
-        refs = [remote.remote(task) for task in tasks]
-        while refs:
-            done, refs = ray.wait(refs, num_returns=1)
-            yield ray.get(done[0])
-    finally:
-        for ref in locals().get("refs", []):
-            with contextlib.suppress(Exception):
-                ray.cancel(ref)
-        if started_here:
-            ray.shutdown()
-
-
-def import_ray() -> Any:
-    try:
-        import ray
-    except ImportError:
-        raise LunarDQNError("the ray backend needs Ray, which is not installed: pip install 'lunar-dqn[ray]'") \
-            from None
-    return ray
-
-
-# ---------------------------------------------------------------------------------------------
 # the runner
 
 
@@ -403,11 +243,11 @@ class _Bar:
         self.sizes: dict[int, int] = {}
         self._refresh()
 
-    def progress(self, update: dict[str, Any]) -> None:
+    def progress(self, pid: int, update: Progress) -> None:
         with self.lock:
-            pid = update["population"]
-            fraction = update["done"] / max(update["total"], 1)
-            self.live[pid] = (fraction * self.sizes.get(pid, 1), int(update["env_steps"]))
+            fraction = (update.total_units if update.phase == "test" else update.done_units) / \
+                max(update.total_units, 1)
+            self.live[pid] = (fraction * self.sizes.get(pid, 1), update.env_steps)
             self._refresh()
 
     def finished(self, pid: int, runs: int, steps: int) -> None:
@@ -438,62 +278,65 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
         out: the experiment directory (created; may hold earlier experiments).
         seeds: repeats per variant instead of each spec's own.
         overrides: config values for every run (``--set``), e.g. a smaller budget.
-        backend: ``local`` (a process pool) or ``ray``.
+        backend: ``local`` (a process pool; with one worker, this process) or ``ray``.
         workers: local processes (default: the machine's cores).
         address: a Ray cluster's address (default: start a local Ray).
         population_size: the most runs trained together as one population.
         progress: show a progress bar on stderr.
     """
-    if backend not in BACKENDS:
-        raise SpecError(f"--backend {backend!r} is invalid: expected one of {', '.join(BACKENDS)}")
+    if backend not in batch.BACKENDS:
+        raise SpecError(f"--backend {backend!r} is invalid: expected one of {', '.join(batch.BACKENDS)}")
     workers = (os.cpu_count() or 1) if workers is None else workers
     if workers < 1:
         raise SpecError(f"--workers {workers} is invalid: expected at least 1")
     if backend == "ray":
-        import_ray()  # fail before anything is written
+        batch.import_ray()  # fail before anything is written
     out = Path(out)
     began = time.monotonic()
     summary = RunSummary(out)
-    with _locked(out):
+    with rundir.locked(out):
         the_plan = plan(specs, out, seeds, overrides, population_size, workers if backend == "local" else 1)
         record(out, the_plan.experiments)
-        shutil.rmtree(out / TMP, ignore_errors=True)  # leftovers of a killed runner
+        jobs = []
+        for i, pop in enumerate(the_plan.populations):
+            configs = [r.config.to_dict() for r in pop]
+            workdir = str(out / TMP / batch.job_key(configs)) if backend == "local" else None
+            jobs.append(batch.Job(i, configs, workdir, {"run_ids": [r.id for r in pop]}))
+        batch.remove_stale(out / TMP, jobs)  # a kill's leftovers that no population here continues
         pending_ids = {r.id for pop in the_plan.populations for r in pop}
         summary.skipped = [r.id for r in the_plan.runs if r.id not in pending_ids]
-        tasks = []
-        for i, pop in enumerate(the_plan.populations):
-            tasks.append({"population": i, "run_ids": [r.id for r in pop], "configs": [r.config.to_dict() for r in pop],
-                          "workdir": str(out / TMP) if backend == "local" else None})
-        done_steps = sum(_env_steps(out, rid) for rid in summary.skipped)
-        bar = _Bar(len(the_plan.runs), len(summary.skipped), done_steps, progress and bool(tasks))
+        done_steps = sum(run_env_steps(out, rid) for rid in summary.skipped)
+        bar = _Bar(len(the_plan.runs), len(summary.skipped), done_steps, progress and bool(jobs))
         for i, pop in enumerate(the_plan.populations):
             bar.sizes[i] = len(pop)
         try:
-            if not tasks:
-                results: Iterator[dict[str, Any]] = iter(())
-            elif backend == "local":
-                results = run_local(tasks, workers, bar.progress if bar.enabled else None)
-            else:
-                cuda = any(r.config.device == "cuda" for pop in the_plan.populations for r in pop)
-                results = run_ray(tasks, address, 1 if cuda else 0)
-            for result in results:
+            for result in batch.run_jobs(jobs, train_population, backend=backend, workers=workers, address=address,
+                                         on_progress=bar.progress if bar.enabled else None):
+                job = jobs[result["job"]]
+                summary.resumed.update({rid: steps for rid, steps in zip(job.payload["run_ids"],
+                                                                            result["resumed_from"], strict=True)
+                                        if steps})
                 if result["interrupted"]:
                     summary.interrupted = True
                     continue
                 for run in result["runs"]:
                     file_run(out, run["id"], run["files"])
                     summary.trained.append(run["id"])
-                bar.finished(result["population"], len(result["runs"]), sum(r["env_steps"] for r in result["runs"]))
+                if job.workdir is not None:
+                    shutil.rmtree(job.workdir, ignore_errors=True)
+                bar.finished(result["job"], len(result["runs"]), sum(r["env_steps"] for r in result["runs"]))
         except KeyboardInterrupt:
             summary.interrupted = True
         finally:
             bar.close()
-            shutil.rmtree(out / TMP, ignore_errors=True)
+            with contextlib.suppress(OSError):
+                (out / TMP).rmdir()  # gone once empty; kept with what a rerun resumes
     summary.wall_s = time.monotonic() - began
     return summary
 
 
-def _env_steps(out: Path, run_id: str) -> int:
+def run_env_steps(out: Path, run_id: str) -> int:
+    """The env steps a completed run trained (0 if it cannot be read)."""
     try:
         return int(rundir.read_test(out / RUNS / run_id)["agents"][0]["env_steps"])
     except (RunDirError, ValueError, KeyError, IndexError):

@@ -10,9 +10,9 @@ import argparse
 import sys
 from typing import Any
 
+from lunar_dqn.batch import BACKENDS
 from lunar_dqn.config import DEVICES, parse_overrides
 from lunar_dqn.experiments.cli import WORKERS_HELP, all_cores_unless
-from lunar_dqn.experiments.runner import BACKENDS
 from lunar_dqn.experiments.specs import format_value
 from lunar_dqn.tune.study import DEFAULT_POPULATION
 

@@ -3,9 +3,9 @@
 The tuning directory's files and the study's storage: :mod:`lunar_dqn.tune.storage`.
 
 Each batch asks for ``population_size × workers`` trials (fewer near the end), groups them by
-shape (:func:`lunar_dqn.experiments.runner.shape_key`) into populations of at most
+shape (:func:`lunar_dqn.batch.group_by_shape`) into populations of at most
 ``population_size`` trials, each trial with its S seeds side by side (S agents), and trains the
-populations on the experiment runner's backends: in this process for the local backend with one
+populations as jobs of :mod:`lunar_dqn.batch`: in this process for the local backend with one
 worker, else its process pool or Ray. A trial's value is the IQM over its seeds of each
 objective (:mod:`lunar_dqn.tune.spec`).
 
@@ -19,28 +19,31 @@ works for local workers and a local Ray; a Ray cluster needs a database every no
 Kill and rerun: told trials are kept; a trial left RUNNING by a killed (or Ctrl-C'd) run is marked
 FAIL (user attribute ``interrupted``) and enqueued again once with the same parameters (``retry_of``
 names it); a retry left RUNNING is not retried again. Interrupted trials never count towards
-``--trials``; so no trial is counted twice.
+``--trials``; so no trial is counted twice. The retries are asked first and grouped as their
+populations were, so each population resumes from its last checkpoint in DIR/tmp/ (the same
+trials and seeds give the same job) instead of training from zero.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
-import tempfile
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from lunar_dqn import rundir
+from lunar_dqn import batch, rundir
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError, RunDirError
 from lunar_dqn.experiments import runner
 from lunar_dqn.experiments.specs import Run
+from lunar_dqn.progress import Progress
 from lunar_dqn.stats import iqm
 from lunar_dqn.tune.spec import NEVER_SOLVED_FACTOR, TuneSpec, TuneSpecError, load_tune_spec
 from lunar_dqn.tune.storage import (
@@ -135,23 +138,24 @@ def trial_values(result: dict[str, Any], spec: TuneSpec, population_wall_s: floa
 # the work of one population (in this process, a worker process or a Ray task)
 
 
-def train_trials(task: dict[str, Any], progress: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
-    """Train the trials of one population (S agents per trial) and return their evaluations.
+def train_trials(job: batch.Job, progress: Callable[[Progress], None] | None = None) -> dict[str, Any]:
+    """Train (or resume) the trials of one population (S agents per trial) and return their evaluations.
 
     Args:
-        task: ``{"population", "trials": [{"id", "number", "configs": [S config dicts]}], "storage",
-            "study", "pruner": {...}, "objectives": [...], "solved_at", "workdir": str | None}``.
-        progress: called with ``{"population", "done", "total", "env_steps"}`` about twice a second.
+        job: the agents' configs, trial by trial, and its work directory; ``payload``: ``{"trials":
+            [{"id", "number", "seeds": S}], "storage", "study", "pruner": {...}, "objectives": [...],
+            "solved_at"}``.
+        progress: called with the population's :class:`~lunar_dqn.progress.Progress` about twice a second.
 
     Returns:
-        ``{"population", "interrupted", "wall_s", "trials": [{"id", "number", "pruned_at",
+        ``{"job", "interrupted", "wall_s", "trials": [{"id", "number", "pruned_at",
         "seeds": [{"seed", "evaluations": [[env_steps, mean, wall_s], ...], "test_mean",
-        "diverged", "env_steps", "budget"}]}]}``.
+        "diverged", "env_steps", "budget", "resumed_from"}]}]}`` (``resumed_from``: the env steps of
+        the checkpoint the seed went on from, 0 if it trained from the start).
     """
-    from lunar_dqn.train import train
-
-    configs = [Config.from_dict(c) for t in task["trials"] for c in t["configs"]]
-    owner = [i for i, t in enumerate(task["trials"]) for _ in t["configs"]]  # agent -> trial index
+    task = job.payload
+    configs = [Config.from_dict(c) for c in job.configs]
+    owner = [i for i, t in enumerate(task["trials"]) for _ in range(t["seeds"])]  # agent -> trial index
     pruning = task["pruner"]["name"] != "none"
     handles: list[Any] = []
     if pruning:
@@ -177,24 +181,13 @@ def train_trials(task: dict[str, Any], progress: Callable[[dict[str, Any]], None
                 stop.extend(k for k in range(len(owner)) if owner[k] == i)
         return stop
 
-    def report(p: Any) -> None:
-        if progress is not None:
-            progress({"population": task["population"], "done": p.done_units, "total": p.total_units,
-                      "env_steps": p.env_steps})
-
-    workdir = task.get("workdir")
-    if workdir:
-        Path(workdir).mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=workdir, prefix=f"population-{task['population']}."))
-    try:
-        result = train(configs, tmp / "population", progress=report, on_evaluation=on_evaluation)
-        logged = rundir.read_evaluations(tmp / "population")
-        evaluations: list[list[list[float]]] = [[] for _ in configs]
-        for k, ev in logged.items():
-            evaluations[k] = [[int(s), float(m), float(w)]
-                              for s, m, w in zip(ev["env_steps"], ev["mean_reward"], ev["wall_s"], strict=True)]
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    with batch.train_job(job, progress, on_evaluation) as done:
+        result, resumed_from = done.result, done.resumed_from
+        logged = rundir.read_evaluations(done.run_dir)
+    evaluations: list[list[list[float]]] = [[] for _ in configs]
+    for k, ev in logged.items():
+        evaluations[k] = [[int(s), float(m), float(w)]
+                          for s, m, w in zip(ev["env_steps"], ev["mean_reward"], ev["wall_s"], strict=True)]
     trials = []
     for i, t in enumerate(task["trials"]):
         seeds = []
@@ -203,10 +196,9 @@ def train_trials(task: dict[str, Any], progress: Callable[[dict[str, Any]], None
             seeds.append({"seed": configs[k].seed, "evaluations": evaluations[k],
                           "test_mean": None if test is None else float(test["mean"]),
                           "diverged": bool(result.diverged[k]), "env_steps": int(result.env_steps[k]),
-                          "budget": configs[k].budget[1]})
+                          "budget": configs[k].budget[1], "resumed_from": int(resumed_from[k])})
         trials.append({"id": t["id"], "number": t["number"], "pruned_at": pruned_at.get(i), "seeds": seeds})
-    return {"population": task["population"], "interrupted": result.interrupted, "wall_s": result.wall_s,
-            "trials": trials}
+    return {"job": job.index, "interrupted": result.interrupted, "wall_s": result.wall_s, "trials": trials}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -285,13 +277,13 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
     for name, value in (("--trials", total), ("--population-size", population_size), ("--workers", workers)):
         if value < 1:
             raise TuneSpecError(f"{name} {value} is invalid: expected at least 1")
-    if backend not in runner.BACKENDS:
-        raise TuneSpecError(f"--backend {backend!r} is invalid: expected one of {', '.join(runner.BACKENDS)}")
+    if backend not in batch.BACKENDS:
+        raise TuneSpecError(f"--backend {backend!r} is invalid: expected one of {', '.join(batch.BACKENDS)}")
     spec.check(overrides, seeds)
     optuna = import_optuna()
     sampler, pruner = make_sampler(spec.sampler), make_pruner(spec.pruner)
     if backend == "ray":
-        runner.import_ray()
+        batch.import_ray()
     out = Path(out)
     identity = _identity(spec, seeds, overrides)
     meta_path = out / META
@@ -309,7 +301,7 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
     if storage is not None:
         open_storage(url)  # a bad URL fails before DIR is made
     began = time.monotonic()
-    with runner._locked(out):
+    with rundir.locked(out):
         if not meta_path.exists():
             meta = {"study": spec.name, "storage": storage, "seeds": seeds, "set": overrides,
                     "spec": _portable(spec)}
@@ -329,14 +321,14 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
             for item in spec.enqueue:
                 by_name = {p.name: p for p in spec.space}
                 study.enqueue_trial({k: by_name[k].encode_value(v) for k, v in item.items()})
-        shutil.rmtree(out / TMP, ignore_errors=True)
         try:
             _loop(study, spec, out, url, total, population_size, workers, backend, seeds, overrides, address,
                   progress, summary)
         except KeyboardInterrupt:
             summary.interrupted = True
         finally:
-            shutil.rmtree(out / TMP, ignore_errors=True)
+            with contextlib.suppress(OSError):
+                (out / TMP).rmdir()  # gone once empty; kept with what a rerun resumes
         summary.trials = counted(study)
         from lunar_dqn.tune.reporting import best_trial, write_best
 
@@ -355,9 +347,11 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
 
     distributions = {p.name: p.distribution() for p in spec.space}
     tally = _Tally(progress, total, counted(study), _best_value(study))
-    batch = 0
+    batch_number = 0
+    retries = len(summary.retried)  # asked first (they were enqueued), grouped as they trained before
     while (done := counted(study)) < total:
-        asked = [study.ask(distributions) for _ in range(min(total - done, population_size * workers))]
+        wanted = retries or min(total - done, population_size * workers)
+        asked = [study.ask(distributions) for _ in range(wanted)]
         by_number = {t.number: t for t in asked}
         runs: list[Run] = []
         for trial in asked:
@@ -370,44 +364,52 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 summary.told.append(trial.number)
                 continue
             runs.append(Run(str(trial.number), spec.name, json.dumps(values, default=str), config.seed, config))
-        populations = runner.group_runs(runs, population_size, workers)
+        populations = _retry_groups(study, runs) if retries else runner.group_runs(runs, population_size, workers)
+        retries = 0
         tally.new_batch()
-        tasks = []
+        jobs = []
         for i, pop in enumerate(populations):
-            trials = []
+            trials, configs = [], []
             for run in pop:
                 trial = by_number[int(run.id)]
-                configs = [run.config.replace(seed=run.config.seed + s).to_dict() for s in range(seeds)]
-                trials.append({"id": trial._trial_id, "number": trial.number, "configs": configs})
-                trial.set_user_attr("population", f"{batch}-{i}")
+                configs += [run.config.replace(seed=run.config.seed + s).to_dict() for s in range(seeds)]
+                trials.append({"id": trial._trial_id, "number": trial.number, "seeds": seeds})
+                trial.set_user_attr("population", f"{batch_number}-{i}")
             tally.sizes[i] = len(trials)
-            tasks.append({"population": i, "trials": trials, "storage": url, "study": spec.name,
-                          "pruner": spec.pruner, "objectives": list(spec.objectives), "solved_at": spec.solved_at,
-                          "workdir": str(out / TMP) if backend == "local" else None})
-        for result in _results(tasks, backend, workers, address, tally.training if progress else None):
+            workdir = str(out / TMP / batch.job_key(configs)) if backend == "local" else None
+            jobs.append(batch.Job(i, configs, workdir, {
+                "trials": trials, "storage": url, "study": spec.name, "pruner": spec.pruner,
+                "objectives": list(spec.objectives), "solved_at": spec.solved_at}))
+        batch.remove_stale(out / TMP, jobs)  # a kill's leftovers that no population here continues
+        for result in batch.run_jobs(jobs, train_trials, backend=backend, workers=workers, address=address,
+                                     on_progress=tally.training if progress else None):
             if result["interrupted"]:
                 summary.interrupted = True
                 continue
             for t in result["trials"]:
                 _tell(study, spec, by_number[t["number"]], t, result["wall_s"])
                 summary.told.append(t["number"])
+            workdir = jobs[result["job"]].workdir
+            if workdir is not None:
+                shutil.rmtree(workdir, ignore_errors=True)
             if progress is not None:
-                tally.told(result["population"], counted(study), _best_value(study))
+                tally.told(result["job"], counted(study), _best_value(study))
         if summary.interrupted:
             return
-        batch += 1
+        batch_number += 1
 
 
-def _results(tasks: list[dict[str, Any]], backend: str, workers: int, address: str | None,
-             on_progress: Callable[[dict[str, Any]], None] | None) -> Iterator[dict[str, Any]]:
-    if not tasks:
-        return iter(())
-    if backend == "ray":
-        cuda = any(c["device"] == "cuda" for task in tasks for t in task["trials"] for c in t["configs"])
-        return runner.run_ray(tasks, address, 1 if cuda else 0, work=train_trials)
-    if workers == 1:
-        return (train_trials(task, on_progress) for task in tasks)
-    return runner.run_local(tasks, workers, on_progress, work=train_trials)
+def _retry_groups(study: Any, runs: list[Run]) -> list[list[Run]]:
+    """The retried trials' runs grouped by the population their first attempt trained in (its
+    ``population`` user attribute), in the order they were: so each job is the one a kill left."""
+    attempts = {t.number: t for t in study.get_trials(deepcopy=False)}
+    groups: dict[str, list[Run]] = {}
+    for run in runs:
+        retry = attempts[int(run.id)].user_attrs.get("retry_of")
+        first = attempts.get(retry) if retry is not None else None
+        label = first.user_attrs.get("population", run.id) if first is not None else run.id
+        groups.setdefault(str(label), []).append(run)
+    return list(groups.values())
 
 
 def _best_value(study: Any) -> float | None:
@@ -433,12 +435,12 @@ class _Tally:
         self.live.clear()
         self.finished.clear()
 
-    def training(self, update: dict[str, Any]) -> None:
+    def training(self, population: int, update: Progress) -> None:
         with self.lock:
-            if update["population"] in self.finished:  # a late update from a worker
+            if population in self.finished:  # a late update from a worker
                 return
-            fraction = update["done"] / max(update["total"], 1)
-            self.live[update["population"]] = fraction * self.sizes.get(update["population"], 1)
+            done = update.total_units if update.phase == "test" else update.done_units
+            self.live[population] = done / max(update.total_units, 1) * self.sizes.get(population, 1)
             self._send()
 
     def told(self, population: int, done: int, best: float | None) -> None:
@@ -463,6 +465,8 @@ def _tell(study: Any, spec: TuneSpec, trial: Any, result: dict[str, Any], popula
     trial.set_user_attr("seeds", [s["seed"] for s in result["seeds"]])
     trial.set_user_attr("env_steps", sum(s["env_steps"] for s in result["seeds"]))
     trial.set_user_attr("diverged", sum(s["diverged"] for s in result["seeds"]))
+    if any(s["resumed_from"] for s in result["seeds"]):  # a retry that went on from a kill's checkpoint
+        trial.set_user_attr("resumed_from", [s["resumed_from"] for s in result["seeds"]])
     if tests:
         trial.set_user_attr("test_iqm", iqm(tests))
     if result["pruned_at"] is not None:
