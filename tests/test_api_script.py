@@ -98,7 +98,7 @@ def test_train_runs_in_this_process_unless_workers_is_given(tmp_path: Path, monk
 
 
 def test_a_crashed_worker_is_one_line_naming_the_exception():
-    from lunar_dqn.parallel import _last_line
+    from lunar_dqn.batch import _last_line
 
     trace = ('Traceback (most recent call last):\n  File "/x/lunar_dqn/train.py", line 12, in run\n    1 / 0\n'
              "ZeroDivisionError: division by zero\n")

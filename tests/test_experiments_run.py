@@ -18,7 +18,7 @@ import torch
 import yaml
 
 import lunar_dqn
-from lunar_dqn import batch, rundir
+from lunar_dqn import rundir
 from lunar_dqn.checkpoint import load_checkpoint
 from lunar_dqn.errors import RunDirError
 from lunar_dqn.experiments import runner
@@ -193,7 +193,7 @@ def _kill_at_first_checkpoint(code: str, args: list[str], out: Path) -> Path:
     proc = subprocess.Popen([sys.executable, "-c", code, *args], start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120
-    while not (found := sorted((out / runner.TMP).glob(f"job-*/{batch.POPULATION}/{rundir.CHECKPOINT}"))):
+    while not (found := sorted((out / runner.TMP).glob(f"job-*/{rundir.CHECKPOINT}"))):
         if proc.poll() is not None or time.monotonic() > deadline:
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(proc.pid, signal.SIGKILL)
@@ -202,7 +202,7 @@ def _kill_at_first_checkpoint(code: str, args: list[str], out: Path) -> Path:
     assert proc.poll() is None, "the runner finished before it could be killed"
     os.kill(proc.pid, signal.SIGKILL)  # the runner alone: its workers see it gone, checkpoint and stop
     proc.wait()
-    run = found[0].parent.parent  # job-*/population
+    run = found[0].parent.parent  # out/tmp/job-*
     deadline = time.monotonic() + 60
     while True:  # until no process holds the population's lock (orphaned workers finish checkpointing)
         try:

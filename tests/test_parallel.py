@@ -35,11 +35,11 @@ def lines(run: Path, name: str, drop: int) -> list[str]:
 def test_agents_to_workers():
     assert batch.even_split(5, 2) == [(0, 3), (3, 5)]
     assert batch.even_split(3, 3) == [(0, 1), (1, 2), (2, 3)]
-    assert parallel.resolve_workers(8, 3) == 3  # never more workers than agents
-    assert parallel.resolve_workers(None, 1) == 1
-    assert parallel.resolve_workers(None, 64) == min(os.cpu_count() or 1, 64)
+    assert batch.resolve_workers(8, 3) == 3  # never more workers than agents
+    assert batch.resolve_workers(None, 1) == 1
+    assert batch.resolve_workers(None, 64) == min(os.cpu_count() or 1, 64)
     with pytest.raises(ConfigError, match="--workers 0 is invalid"):
-        parallel.resolve_workers(0, 3)
+        batch.resolve_workers(0, 3)
 
 
 @pytest.fixture(scope="module")

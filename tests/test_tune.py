@@ -239,7 +239,7 @@ def test_a_population_killed_mid_training_resumes_from_its_checkpoint_when_retri
                             env=dict(os.environ, OMP_NUM_THREADS="1"), start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120
-    while not (found := list((out / "tmp").glob(f"job-*/population/{rundir.CHECKPOINT}"))):
+    while not (found := list((out / "tmp").glob(f"job-*/{rundir.CHECKPOINT}"))):
         if proc.poll() is not None or time.monotonic() > deadline:
             proc.kill()
             pytest.fail(f"no population checkpointed: {proc.communicate()[1].decode()[-2000:]}")

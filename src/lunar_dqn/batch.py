@@ -20,14 +20,16 @@ in temporary directories and start over).
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import tempfile
-import threading
+import traceback
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,7 +42,6 @@ from lunar_dqn.progress import Progress
 from lunar_dqn.trainer import EvaluationFn, Trainer, TrainResult, result_from_test
 
 BACKENDS = ("local", "ray")
-POPULATION = "population"  # the run directory inside a job's work directory
 
 T = TypeVar("T")
 
@@ -99,19 +100,19 @@ class Job:
     Attributes:
         index: its place in the batch submitted (progress and results name it).
         configs: one ``Config.to_dict()`` per agent (plain data: it crosses process boundaries).
-        workdir: where it trains (``workdir/population`` is its run directory, resumed from its
-            checkpoint by the next attempt); None: a temporary directory, removed after.
+        run_dir: its run directory (resumed from its checkpoint by the next attempt); None: a
+            temporary one, removed after.
         payload: what the work function needs besides (run ids, trial ids, a pruner, ...).
     """
 
     index: int
     configs: list[dict[str, Any]]
-    workdir: str | None = None
+    run_dir: str | None = None
     payload: dict[str, Any] = field(default_factory=dict)
 
 
 def job_key(configs: Sequence[dict[str, Any]]) -> str:
-    """A name for a job's work directory that only the same configs (seeds included) give."""
+    """A name for a job's run directory that only the same configs (seeds included) give."""
     text = json.dumps(list(configs), sort_keys=True, default=str)
     return "job-" + hashlib.sha1(text.encode()).hexdigest()[:12]
 
@@ -128,14 +129,13 @@ class JobRun:
 @contextlib.contextmanager
 def train_job(job: Job, progress: Callable[[Progress], None] | None = None,
               on_evaluation: EvaluationFn | None = None) -> Iterator[JobRun]:
-    """Train the job's population in its work directory, or resume it from its checkpoint there, or
+    """Train the job's population in its run directory, or resume it from its checkpoint there, or
     take the finished run a killed attempt left; yields the :class:`JobRun` while its files exist
-    (a temporary directory goes after the ``with``; a work directory stays until the caller, who
-    filed its results, removes it)."""
+    (a temporary directory goes after the ``with``; the caller removes a job's own run directory
+    once it has filed the results)."""
     configs = [Config.from_dict(c) for c in job.configs]
-    temporary = job.workdir is None
-    where = Path(tempfile.mkdtemp(prefix="lunar-dqn-job.")) if temporary else Path(job.workdir)
-    run = where / POPULATION
+    temporary = job.run_dir is None
+    run = Path(tempfile.mkdtemp(prefix="lunar-dqn-job.")) / "run" if temporary else Path(job.run_dir)
     try:
         if (run / rundir.TEST).is_file():  # trained to the end; the files were not taken yet
             result = result_from_test(run, configs)
@@ -144,19 +144,18 @@ def train_job(job: Job, progress: Callable[[Progress], None] | None = None,
         fresh = not (run / rundir.CHECKPOINT).exists()
         if fresh and run.exists():  # stopped before its first checkpoint: nothing to keep
             shutil.rmtree(run)
-        where.mkdir(parents=True, exist_ok=True)
-        trainer = Trainer(configs, run, fresh=fresh, on_evaluation=on_evaluation, progress=progress)
-        result = trainer.run(progress)
+        run.parent.mkdir(parents=True, exist_ok=True)
+        result = Trainer(configs, run, fresh=fresh, on_evaluation=on_evaluation, progress=progress).run(progress)
         yield JobRun(result, run, result.resumed_from)
     finally:
         if temporary:
-            shutil.rmtree(where, ignore_errors=True)
+            shutil.rmtree(run.parent, ignore_errors=True)
 
 
 def remove_stale(folder: Path, keep: Sequence[Job]) -> None:
-    """Remove the work directories under ``folder`` that belong to none of ``keep`` (a kill's
-    leftovers from another grouping: a different --population-size or --workers)."""
-    wanted = {Path(j.workdir).name for j in keep if j.workdir is not None}
+    """Remove what ``folder`` holds but the run directories of ``keep`` (a kill's leftovers from
+    another grouping: a different --population-size or --workers)."""
+    wanted = {Path(j.run_dir).name for j in keep if j.run_dir is not None}
     if folder.is_dir():
         for entry in folder.iterdir():
             if entry.name not in wanted:
@@ -182,74 +181,199 @@ def run_jobs(jobs: list[Job], work: Work, *, backend: str = "local", workers: in
         cuda = any(c.get("device") == "cuda" for job in jobs for c in job.configs)
         return _run_ray(jobs, work, address, 1 if cuda else 0)
     if workers == 1:
-        return (work(job, None if on_progress is None else _for_job(on_progress, job.index)) for job in jobs)
+        return _run_inline(jobs, work, on_progress)
     return _run_processes(jobs, work, workers, on_progress)
 
 
-def _for_job(on_progress: OnProgress, index: int) -> Callable[[Progress], None]:
-    return lambda p: on_progress(index, p)
+def _run_inline(jobs: list[Job], work: Work, on_progress: OnProgress | None) -> Iterator[dict[str, Any]]:
+    """One job after another in this process; a job that a signal interrupted ends the batch."""
+    for job in jobs:
+        result = work(job, None if on_progress is None else functools.partial(on_progress, job.index))
+        yield result
+        if result.get("interrupted"):
+            return
 
 
-_PARENT: list[int] = []  # a pool worker's parent process id (set by _worker_init)
+# the exit code of a worker whose start re-ran the calling script's lunar_dqn.train (no
+# ``if __name__ == "__main__":`` guard): the worker stops there, and the parent says why
+REIMPORTED_EXIT = 3
+NO_GUARD = ("the script that called lunar_dqn.train ran again in each worker process, which re-imports it; "
+            "put the call under `if __name__ == \"__main__\":`, or leave out workers= to train in this process")
+DEAD_GRACE_S = 2.0   # seconds a dead worker's last message may still take to arrive
+RESEND_S = 1.0       # seconds between passing a stop signal on again (a worker may still be starting)
 
 
-def _worker_init() -> None:
-    from lunar_dqn import runtime
+class JobsFailed(LunarDQNError):
+    """A job failed (its error, a crash, or its worker's death); the others were stopped.
+    ``death``: the first failure was a worker that died without a word (then a resume may help)."""
 
-    runtime.apply_threads()  # one torch thread per worker process (the library's choice)
-    _PARENT.append(os.getppid())
+    def __init__(self, message: str, death: bool):
+        super().__init__(message)
+        self.death = death
 
 
-def _pool_task(job: Job, work: Work, queue: Any) -> dict[str, Any]:
-    """A job in a pool worker: its progress goes to the parent's queue, and a parent that died
-    (SIGKILL: no signal reaches the workers) makes the job checkpoint and stop."""
-    def progress(p: Progress) -> None:
-        if _PARENT and os.getppid() != _PARENT[0]:
-            os.kill(os.getpid(), signal.SIGINT)
-        if queue is not None:
-            with contextlib.suppress(Exception):
-                queue.put_nowait((job.index, p))
+def stop_if_reimported() -> None:
+    """In a worker process that is still re-importing the caller's script (multiprocessing's
+    spawn start), exit with :data:`REIMPORTED_EXIT` instead of training a second run."""
+    import multiprocessing as mp
 
-    return work(job, progress)
+    if getattr(mp.current_process(), "_inheriting", False):
+        raise SystemExit(REIMPORTED_EXIT)
+
+
+def check_spawnable() -> None:
+    """Refuse, before anything is written, to start workers that could not re-import the caller's
+    main module: a script read from standard input (``python - < file``) has no file to re-read."""
+    import sys
+
+    main_file = getattr(sys.modules.get("__main__"), "__file__", None)
+    if main_file is not None and not Path(main_file).exists():
+        raise ConfigError(f"worker processes cannot start from a script read from {main_file} (each re-reads the "
+                          "script from its file); save it to a file and run that, or leave out workers= "
+                          "(or pass workers=1) to train in this process")
+
+
+def resolve_workers(workers: int | None, jobs: int) -> int:
+    """Worker processes for ``jobs`` things to do at once: ``workers`` (default: all cores), never more."""
+    if workers is not None and workers < 1:
+        raise ConfigError(f"--workers {workers} is invalid: expected at least 1 (1: one process)")
+    wanted = (os.cpu_count() or 1) if workers is None else workers
+    return max(1, min(wanted, jobs))
+
+
+def _worker(job: Job, work: Work, messages: Any, report: bool) -> None:
+    """A job in a worker process; it tells the parent how it ended. A parent that died (SIGKILL:
+    no signal reaches the workers) makes the job checkpoint and stop."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # until the Trainer's handler is in place (the parent resends)
+    try:
+        from lunar_dqn import runtime
+
+        runtime.apply_threads()  # one torch thread per worker process (the library's choice)
+        parent = os.getppid()
+
+        def progress(p: Progress) -> None:
+            if os.getppid() != parent:
+                os.kill(os.getpid(), signal.SIGINT)
+            if report:
+                messages.put(("progress", job.index, p))
+
+        messages.put(("done", job.index, work(job, progress)))
+    except LunarDQNError as exc:
+        messages.put(("error", job.index, str(exc)))
+    except BaseException:  # noqa: BLE001  (a bug: hand the parent the traceback)
+        messages.put(("crash", job.index, traceback.format_exc()))
 
 
 def _run_processes(jobs: list[Job], work: Work, workers: int,
                    on_progress: OnProgress | None) -> Iterator[dict[str, Any]]:
-    """A process pool of ``workers`` spawned processes (one torch thread each)."""
+    """At most ``workers`` spawned worker processes at a time, one per job. SIGINT and SIGTERM
+    are passed on to every worker (each checkpoints and stops; no new job starts); a job that
+    fails stops the others and raises :class:`JobsFailed`; a phase-"compile" record is passed
+    on once. After a stop, jobs that never started raise ``KeyboardInterrupt`` at the end."""
     import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    import queue as queue_mod
+    import time
+
+    from lunar_dqn.trainer import catch_signals
 
     ctx = mp.get_context("spawn")
-    manager = ctx.Manager() if on_progress is not None else None
-    queue = manager.Queue() if manager is not None else None
-    stop = threading.Event()
+    messages = ctx.Queue()
+    waiting = list(jobs)
+    procs: dict[int, Any] = {}
+    ended: set[int] = set()
+    failures: list[str] = []
+    stopping: list[int] = []
+    last_sent = [0.0]
+    first_is_death = False
+    compile_said = False
 
-    def drain() -> None:
-        while not stop.is_set():
-            try:
-                index, update = queue.get(timeout=0.2)
-            except Exception:  # noqa: BLE001  (queue.Empty, or the manager shutting down)
-                continue
-            on_progress(index, update)
+    def live() -> list[tuple[int, Any]]:
+        return [(i, p) for i, p in procs.items() if i not in ended]
 
-    drainer = threading.Thread(target=drain, daemon=True) if queue is not None else None
-    if drainer is not None:
-        drainer.start()
-    pool = ProcessPoolExecutor(max_workers=max(1, min(workers, len(jobs))), mp_context=ctx,
-                               initializer=_worker_init)
+    def pass_on() -> None:
+        last_sent[0] = time.monotonic()
+        for _, proc in live():
+            if proc.is_alive():
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(proc.pid, signal.SIGINT)
+
+    def handler(signum: int, _frame: Any) -> None:
+        stopping.append(signum)
+        pass_on()
+
+    def start_more() -> None:
+        while waiting and not stopping and len(live()) < workers:
+            job = waiting.pop(0)
+            proc = ctx.Process(target=_worker, name=f"lunar-dqn-worker-{job.index}",
+                               args=(job, work, messages, on_progress is not None))
+            proc.start()
+            procs[job.index] = proc
+
+    old = catch_signals(handler)
+    dead_since: dict[int, float] = {}
     try:
-        pending = {pool.submit(_pool_task, job, work, queue) for job in jobs}
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                yield future.result()
+        start_more()
+        while live():
+            try:
+                kind, index, payload = messages.get(timeout=0.2)
+            except queue_mod.Empty:
+                kind = ""
+            if kind == "progress" and on_progress is not None and (payload.phase != "compile" or not compile_said):
+                compile_said |= payload.phase == "compile"  # each worker builds the step: say it once
+                on_progress(index, payload)
+            elif kind == "done":
+                ended.add(index)
+                yield payload
+            elif kind in ("error", "crash"):
+                ended.add(index)
+                failures.append(payload if kind == "error" else f"worker {index} failed: {_last_line(payload)}")
+                if not stopping:
+                    stopping.append(signal.SIGINT)  # the others checkpoint and stop
+                    pass_on()
+            now = time.monotonic()
+            for index, proc in live():
+                if proc.is_alive():
+                    continue
+                dead_since.setdefault(index, now)
+                if now - dead_since[index] > DEAD_GRACE_S:
+                    ended.add(index)
+                    if not stopping:
+                        first_is_death = not failures and proc.exitcode != REIMPORTED_EXIT
+                        failures.append(_death(index, proc.exitcode))
+                        stopping.append(signal.SIGTERM)
+                        pass_on()
+            if stopping and now - last_sent[0] > RESEND_S:
+                pass_on()
+            start_more()
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-        stop.set()
-        if drainer is not None:
-            drainer.join()
-        if manager is not None:
-            manager.shutdown()
+        if live():  # the loop failed (e.g. in a progress callback) or the consumer stopped: stop them too
+            pass_on()
+        for proc in procs.values():
+            proc.join()
+        for sig, previous in old.items():
+            signal.signal(sig, previous)
+    if failures:
+        raise JobsFailed(failures[0], first_is_death)
+    if waiting:  # a signal stopped the batch before these started
+        raise KeyboardInterrupt
+
+
+def _last_line(trace: str) -> str:
+    """A worker's traceback in one line: the exception, and where it was raised."""
+    lines = [line.strip() for line in trace.strip().splitlines() if line.strip()]
+    where = [line for line in lines if line.startswith("File ")]
+    at = re.match(r'File "([^"]+)", line (\d+)', where[-1]) if where else None
+    return lines[-1] + (f" (at {Path(at[1]).name}:{at[2]})" if at else "") if lines else "no traceback"
+
+
+def _death(index: int, exitcode: int | None) -> str:
+    """One line for a worker that ended without a word: why, and where it can be told."""
+    if exitcode == REIMPORTED_EXIT:
+        return f"worker {index} could not start: {NO_GUARD}"
+    if exitcode is not None and exitcode < 0:
+        name = signal.Signals(-exitcode).name if -exitcode in signal.valid_signals() else str(-exitcode)
+        return f"worker {index} was killed by {name}" + (" (out of memory?)" if exitcode == -signal.SIGKILL else "")
+    return f"worker {index} stopped (exit code {exitcode})"
 
 
 def _run_ray(jobs: list[Job], work: Work, address: str | None, gpus_per_task: float) -> Iterator[dict[str, Any]]:

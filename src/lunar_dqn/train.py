@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from datetime import datetime
 from pathlib import Path
 
-from lunar_dqn import parallel, rundir
+from lunar_dqn import batch, parallel, rundir
 from lunar_dqn.config import Config, check_population
 from lunar_dqn.errors import ConfigError
 from lunar_dqn.progress import ProgressFn
@@ -46,9 +46,9 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
         evaluations.csv, test.json, model.safetensors, checkpoint/, TensorBoard events and
         learning_curve.png.
     """
-    parallel.stop_if_reimported()
+    batch.stop_if_reimported()
     configs = _expand(config, seeds)
-    count = parallel.resolve_workers(1 if workers is None else workers, len(configs))
+    count = batch.resolve_workers(1 if workers is None else workers, len(configs))
     run_dir = Path(out) if out is not None else default_run_dir(None)
     if count > 1 and on_evaluation is None:  # the hook is called in this process
         return parallel.train_sharded(configs, run_dir, count, progress)

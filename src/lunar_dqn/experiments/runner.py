@@ -5,7 +5,8 @@ Layout of an experiment directory::
     DIR/experiment.yaml      every experiment run here: its spec, settings and run ids
     DIR/runs/<run-id>/       one completed run (config.yaml, episodes.csv, evaluations.csv,
                              test.json, model.safetensors, learning_curve.png)
-    DIR/tmp/<job>/           a population in training (its checkpoint), removed once its runs are filed
+    DIR/tmp/<job>/           a population's run directory while it trains (a rerun resumes it), removed
+                             once its runs are filed
 
 A run directory appears only complete (written under tmp/, then renamed), so a rerun after a
 crash trains exactly the runs whose directory is missing, and a population that was training
@@ -185,7 +186,7 @@ def train_population(job: batch.Job, progress: Callable[[Progress], None] | None
     """Train (or resume) one population and split its run directory per agent.
 
     Args:
-        job: its configs and work directory; ``payload["run_ids"]``: the run id of each agent.
+        job: its configs and run directory; ``payload["run_ids"]``: the run id of each agent.
         progress: called with the population's :class:`~lunar_dqn.progress.Progress` about twice a second.
 
     Returns:
@@ -196,7 +197,7 @@ def train_population(job: batch.Job, progress: Callable[[Progress], None] | None
                   "runs": []}
         if done.result.interrupted:
             return answer
-        split = Path(tempfile.mkdtemp(dir=done.run_dir.parent, prefix="split."))
+        split = Path(tempfile.mkdtemp(prefix="lunar-dqn-split."))
         try:
             for k, rid in enumerate(job.payload["run_ids"]):
                 files = split_agent(done.run_dir, k, split / rid)
@@ -300,8 +301,8 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
         jobs = []
         for i, pop in enumerate(the_plan.populations):
             configs = [r.config.to_dict() for r in pop]
-            workdir = str(out / TMP / batch.job_key(configs)) if backend == "local" else None
-            jobs.append(batch.Job(i, configs, workdir, {"run_ids": [r.id for r in pop]}))
+            run_dir = str(out / TMP / batch.job_key(configs)) if backend == "local" else None
+            jobs.append(batch.Job(i, configs, run_dir, {"run_ids": [r.id for r in pop]}))
         batch.remove_stale(out / TMP, jobs)  # a kill's leftovers that no population here continues
         pending_ids = {r.id for pop in the_plan.populations for r in pop}
         summary.skipped = [r.id for r in the_plan.runs if r.id not in pending_ids]
@@ -322,8 +323,8 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
                 for run in result["runs"]:
                     file_run(out, run["id"], run["files"])
                     summary.trained.append(run["id"])
-                if job.workdir is not None:
-                    shutil.rmtree(job.workdir, ignore_errors=True)
+                if job.run_dir is not None:
+                    shutil.rmtree(job.run_dir, ignore_errors=True)
                 bar.finished(result["job"], len(result["runs"]), sum(r["env_steps"] for r in result["runs"]))
         except KeyboardInterrupt:
             summary.interrupted = True

@@ -142,7 +142,7 @@ def train_trials(job: batch.Job, progress: Callable[[Progress], None] | None = N
     """Train (or resume) the trials of one population (S agents per trial) and return their evaluations.
 
     Args:
-        job: the agents' configs, trial by trial, and its work directory; ``payload``: ``{"trials":
+        job: the agents' configs, trial by trial, and its run directory; ``payload``: ``{"trials":
             [{"id", "number", "seeds": S}], "storage", "study", "pruner": {...}, "objectives": [...],
             "solved_at"}``.
         progress: called with the population's :class:`~lunar_dqn.progress.Progress` about twice a second.
@@ -376,8 +376,8 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 trials.append({"id": trial._trial_id, "number": trial.number, "seeds": seeds})
                 trial.set_user_attr("population", f"{batch_number}-{i}")
             tally.sizes[i] = len(trials)
-            workdir = str(out / TMP / batch.job_key(configs)) if backend == "local" else None
-            jobs.append(batch.Job(i, configs, workdir, {
+            run_dir = str(out / TMP / batch.job_key(configs)) if backend == "local" else None
+            jobs.append(batch.Job(i, configs, run_dir, {
                 "trials": trials, "storage": url, "study": spec.name, "pruner": spec.pruner,
                 "objectives": list(spec.objectives), "solved_at": spec.solved_at}))
         batch.remove_stale(out / TMP, jobs)  # a kill's leftovers that no population here continues
@@ -389,9 +389,9 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
             for t in result["trials"]:
                 _tell(study, spec, by_number[t["number"]], t, result["wall_s"])
                 summary.told.append(t["number"])
-            workdir = jobs[result["job"]].workdir
-            if workdir is not None:
-                shutil.rmtree(workdir, ignore_errors=True)
+            run_dir = jobs[result["job"]].run_dir
+            if run_dir is not None:
+                shutil.rmtree(run_dir, ignore_errors=True)
             if progress is not None:
                 tally.told(result["job"], counted(study), _best_value(study))
         if summary.interrupted:
