@@ -43,7 +43,6 @@ import argparse
 import hashlib
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -54,7 +53,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from _report import _COMMIT_AT_START, ROOT, Load, command_line, publish
+from _report import _COMMIT_AT_START, ROOT, Load, command_line, cpu_model, publish
 from throughput import raw_env_steps_per_s
 
 import lunar_dqn
@@ -65,6 +64,7 @@ from lunar_dqn.stats import SOLVED_AT, bootstrap_ci, iqm
 
 TORCH = "torch==2.13.0"  # as the Makefile pins it: any other torch request pulls a CUDA build
 GYM = "gymnasium[box2d]>=1.1,<2"
+CANDIDATE = "lunar-dqn candidate"  # the side of --candidate
 PEERS = {
     # name: (label, packages, module the worker imports DQN from)
     "sb3": ("SB3 DQN", [TORCH, "stable-baselines3==2.*", GYM], "stable_baselines3"),
@@ -213,9 +213,10 @@ def run_peer(python: Path, name: str, seed: int, args: argparse.Namespace, load:
                r["best_step"], others)
 
 
-def run_ours(seed: int, args: argparse.Namespace, load: Load) -> Run:
-    """One agent alone (K = 1), the default preset with the common budget and evaluations."""
-    config = lunar_dqn.make_config("default", overrides={
+def run_ours(seed: int, args: argparse.Namespace, load: Load, config_file: Path | None = None) -> Run:
+    """One agent alone (K = 1), the default preset (or ``config_file``, a candidate such as a
+    tuning study's best.yaml) with the common budget and evaluations."""
+    config = lunar_dqn.make_config(None if config_file else "default", config_file, overrides={
         "env_steps": args.steps, "eval_every": args.eval_every, "eval_episodes": args.eval_episodes,
         "test_trials": args.trials, "test_episodes": 100, "seed": seed, "keep_best": True})
     with tempfile.TemporaryDirectory() as tmp:
@@ -373,7 +374,10 @@ def main() -> None:
     parser.add_argument("--eval-every", type=int, default=10_000, help="env steps between greedy evaluations")
     parser.add_argument("--eval-episodes", type=int, default=100, help="episodes per greedy evaluation")
     parser.add_argument("--trials", type=int, default=10, help="test trials of 100 episodes (default 10)")
-    parser.add_argument("--peers", default="sb3", help="comma-separated peers: sb3, sbx (default sb3)")
+    parser.add_argument("--peers", default="sb3", help="comma-separated peers: sb3, sbx (default sb3; '' for none)")
+    parser.add_argument("--candidate", type=Path, default=None,
+                        help="a config file (e.g. a study's best.yaml) trained as one more side, right after "
+                             "the default on each seed: the confirmation of a retune")
     parser.add_argument("--venvs", type=Path, default=Path(tempfile.gettempdir()) / "lunar-dqn-bench-venvs",
                         help="folder of the peers' virtual environments (made once, reused)")
     parser.add_argument("--make-train", action="store_true",
@@ -395,9 +399,12 @@ def main() -> None:
     torch.set_num_threads(1)
     pythons = {p: ensure_peer(p, args.venvs) for p in peers}
     seeds = [args.seed_base + i for i in range(args.seeds)]
-    names = ["lunar-dqn", *(PEERS[p][0] for p in peers)]
+    candidate = CANDIDATE if args.candidate else None
+    names = ["lunar-dqn", *([candidate] if candidate else []), *(PEERS[p][0] for p in peers)]
     key = {"steps": args.steps, "eval_every": args.eval_every, "eval_episodes": args.eval_episodes,
            "trials": args.trials, "peers": peers, "code": code_key()}
+    if args.candidate:
+        key["candidate"] = hashlib.sha1(args.candidate.read_bytes()).hexdigest()[:12]
     digest = hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:12]
     state_path = args.state or ROOT / "runs" / "time_to_solve" / f"{digest}.json"
     state = load_state(state_path, key, args.fresh)
@@ -410,6 +417,8 @@ def main() -> None:
         done = {"date": date.today().isoformat(), "commit": _COMMIT_AT_START,
                 "raw_env_steps_s": raw_env_steps_per_s(40_000)}  # the machine's speed at the seed's start
         done["lunar-dqn"] = asdict(run_ours(s, args, load))
+        if candidate:
+            done[candidate] = asdict(run_ours(s, args, load, args.candidate))
         for p in peers:
             done[PEERS[p][0]] = asdict(run_peer(pythons[p], p, s, args, load))
         state["seeds"][s] = done
@@ -430,12 +439,13 @@ def main() -> None:
                  "still test differently from the last weights."]
     if "sbx" in peers:
         lines += ["", "SBX's DQN takes the same hyperparameters but has no gradient clipping (SB3 clips at 10)."]
-    block = "\n".join([f"## Time to solve: lunar-dqn default vs the RL Zoo's DQN in SB3 and SBX "
-                       f"({date.today().isoformat()})", "", f"Command: `{command_line()}`  ",
-                       f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, one "
-                       f"thread each, one run at a time; {versions}. Agent seeds {seeds[0]}-{seeds[-1]}: held out "
-                       "(tuning used 0-2, earlier runs of this benchmark 0-4).", "", *lines, "", ""])
-    publish(block, not args.no_docs, args.docs, replaces=OLD_TITLES)
+    versus = f"a candidate, {args.candidate}" if candidate else "the RL Zoo's DQN in SB3 and SBX"
+    title = f"## Time to solve: lunar-dqn default vs {versus} ({date.today().isoformat()})"
+    block = "\n".join([title, "", f"Command: `{command_line()}`  ",
+                       f"Machine: {cpu_model()}, {os.cpu_count()} cores, torch {torch.__version__}, one "
+                       f"thread each, one run at a time{'; ' + versions if versions else ''}. Agent seeds {seeds[0]}-{seeds[-1]}: "
+                       "held out (the tuning studies used seeds below 1000, earlier runs of this benchmark 0-4).", "", *lines, "", ""])
+    publish(block, not args.no_docs, args.docs, replaces=() if candidate else OLD_TITLES)
 
 
 if __name__ == "__main__":
