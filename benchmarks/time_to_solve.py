@@ -443,8 +443,9 @@ def main() -> None:
     title = f"## Time to solve: lunar-dqn default vs {versus} ({date.today().isoformat()})"
     block = "\n".join([title, "", f"Command: `{command_line()}`  ",
                        f"Machine: {cpu_model()}, {os.cpu_count()} cores, torch {torch.__version__}, one "
-                       f"thread each, one run at a time{'; ' + versions if versions else ''}. Agent seeds {seeds[0]}-{seeds[-1]}: "
-                       "held out (the tuning studies used seeds below 1000, earlier runs of this benchmark 0-4).", "", *lines, "", ""])
+                       f"thread each, one run at a time{'; ' + versions if versions else ''}. Agent seeds "
+                       f"{seeds[0]}-{seeds[-1]}: held out (the tuning studies used seeds below 1000, earlier runs "
+                       "of this benchmark 0-4).", "", *lines, "", ""])
     publish(block, not args.no_docs, args.docs, replaces=() if candidate else OLD_TITLES)
 
 
