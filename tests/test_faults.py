@@ -171,15 +171,14 @@ time.sleep(60)
 
 def test_a_busy_directory_names_its_holder_and_a_dead_holders_lock_is_taken_over(tmp_path):
     from lunar_dqn.errors import RunDirError
-    from lunar_dqn.experiments.runner import _locked
-    from lunar_dqn.rundir import RunLock
+    from lunar_dqn.rundir import RunLock, locked
 
     holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(tmp_path)], stdout=subprocess.PIPE, text=True)
     assert holder.stdout.readline().strip() == "held"
     with pytest.raises(RunDirError, match=f"in use by process {holder.pid}"):
         RunLock(tmp_path)
     with pytest.raises(RunDirError, match=f"in use by process {holder.pid}"):
-        with _locked(tmp_path):  # the experiment runner's lock is the same
+        with locked(tmp_path):  # the experiment runner's and the tuner's lock is the same
             pass
     holder.kill()
     holder.wait()

@@ -83,6 +83,18 @@ EvaluationFn = Callable[[np.ndarray, np.ndarray, np.ndarray], "Sequence[int] | n
 
 TRIM_EVERY = 100  # ticks between returning the C heap's free pages to the OS
 
+# What a checkpoint holds of the Trainer's counters besides the learner's and the memory's state,
+# the episodes in progress, the last-100 windows, the clock and the logs' lengths: one line each,
+# so that save and restore cannot drift. Per agent: attribute -> (dtype, value for a checkpoint
+# written before the field existed; None: always there).
+PER_AGENT: dict[str, tuple[type, Any]] = {
+    "env_steps": (np.int64, None), "episodes": (np.int64, None), "updates": (np.int64, None),
+    "active": (bool, None), "stopped": (bool, False),  # stopped: since on_evaluation
+    "loss_sum": (np.float64, None), "loss_n": (np.int64, None),
+    "best_mean": (np.float64, None), "best_step": (np.int64, None),
+}
+SCALARS: dict[str, type] = {"eval_s": float, "eval_count": int, "checkpoint_mark": int}  # attribute -> type
+
 
 class Trainer:
     """The state of one population's training and the loop that advances it."""
@@ -456,28 +468,18 @@ class Trainer:
         memory_tensors, memory_counters = self.memory.state()
         tensors = {**learner_tensors, **{f"memory_{n}": t for n, t in memory_tensors.items()},
                    "best_theta": self.best_theta}
-        state = {
+        state = {name: getattr(self, name).tolist() for name in PER_AGENT}
+        state.update({name: getattr(self, name) for name in SCALARS})
+        state.update({
             "learner": learner_counters,
             "compiled": self.compiled,
             "memory": memory_counters,
-            "env_steps": self.env_steps.tolist(),
-            "episodes": self.episodes.tolist(),
-            "updates": self.updates.tolist(),
-            "active": self.active.tolist(),
-            "stopped": self.stopped.tolist(),
             "recent": [list(r) for r in self.recent],
-            "loss_sum": self.loss_sum.tolist(),
-            "loss_n": self.loss_n.tolist(),
             "actions": [list(a) if self.active[k] else [] for k, a in enumerate(self.envs.actions)],
             "wall_s": self.wall_offset + time.monotonic() - started,
-            "eval_s": self.eval_s,
-            "eval_count": self.eval_count,
-            "best_mean": self.best_mean.tolist(),
-            "best_step": self.best_step.tolist(),
-            "checkpoint_mark": self.checkpoint_mark,
             "episodes_csv_bytes": self.episode_log.flush(),
             "evaluations_csv_bytes": self.eval_log.flush(),
-        }
+        })
         save_checkpoint(self.run_dir / rundir.CHECKPOINT, tensors, state)
         self.writer.flush()
 
@@ -506,21 +508,13 @@ class Trainer:
                 raise RunDirError(f"{self.run_dir} was trained with a compiled gradient step, but "
                                   f"{problem or self.compile_note}; resume it where torch.compile works")
         self.memory.load_state({n: tensors[f"memory_{n}"] for n in ARRAYS}, state["memory"])
-        self.env_steps = np.asarray(state["env_steps"], dtype=np.int64)
-        self.episodes = np.asarray(state["episodes"], dtype=np.int64)
-        self.updates = np.asarray(state["updates"], dtype=np.int64)
-        self.active = np.asarray(state["active"], dtype=bool)
-        self.stopped = np.asarray(state.get("stopped", [False] * self.k), dtype=bool)
+        for name, (dtype, default) in PER_AGENT.items():
+            setattr(self, name, np.asarray(state.get(name, [default] * self.k), dtype=dtype))
+        for name, kind in SCALARS.items():
+            setattr(self, name, kind(state[name]))
         self.recent = [deque(r, maxlen=MEAN_WINDOW) for r in state["recent"]]
-        self.loss_sum = np.asarray(state["loss_sum"], dtype=np.float64)
-        self.loss_n = np.asarray(state["loss_n"], dtype=np.int64)
         self.wall_offset = float(state["wall_s"])
-        self.eval_s = float(state["eval_s"])
-        self.eval_count = int(state["eval_count"])
         self.best_theta.copy_(tensors["best_theta"])
-        self.best_mean = np.asarray(state["best_mean"], dtype=np.float64)
-        self.best_step = np.asarray(state["best_step"], dtype=np.int64)
-        self.checkpoint_mark = int(state["checkpoint_mark"])
         self.episode_log = rundir.CsvLog(self.run_dir / rundir.EPISODES, rundir.EPISODE_COLUMNS,
                                          state["episodes_csv_bytes"])
         self.eval_log = rundir.CsvLog(self.run_dir / rundir.EVALUATIONS, rundir.EVALUATION_COLUMNS,

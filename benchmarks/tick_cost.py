@@ -1,0 +1,90 @@
+"""The clock's side of a study of env steps to solve: each trial's cost of one env step, measured.
+
+A study with the objective ``steps_to_solve`` is not timed on the machine's busy clock; this
+script puts the seconds beside it. For every completed trial of a tuning directory it trains one
+agent alone (K = 1, one thread, the compiled step as the trial had it) on the trial's config for
+``--steps`` env steps without evaluations and measures the wall time per env step between the end
+of learning's start (``learning_starts``) and the budget, from the episode log's clock (the step's
+build and warm-up excluded). The modelled seconds to solve are the trial's IQM of env steps to
+solve times that cost: what one agent alone would take, the number ``time_to_solve.py`` then
+measures for the winner. Trials measured one after another, in one process, on a quiet machine.
+
+    python benchmarks/tick_cost.py runs/tune-tick                # all completed trials
+    python benchmarks/tick_cost.py runs/tune-tick --steps 12000 --no-docs
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from datetime import date
+from pathlib import Path
+
+import numpy as np
+import torch
+from _report import command_line, cpu_model, publish
+
+import lunar_dqn
+from lunar_dqn import rundir
+from lunar_dqn.config import Config
+from lunar_dqn.tune.storage import default_storage, import_optuna, read_meta, spec_of
+
+
+def us_per_env_step(config: Config, steps: int) -> float:
+    """Wall µs per env step of one agent alone from ``learning_starts`` + 1,000 to ``steps``."""
+    trial = config.replace(env_steps=steps, episodes=None, eval_every=0, test_trials=1, test_episodes=1,
+                           checkpoint_every=0, stop_mean_reward=None)
+    with tempfile.TemporaryDirectory() as tmp:
+        lunar_dqn.train(trial, Path(tmp) / "run")
+        log = rundir.read_episodes(Path(tmp) / "run")[0]
+    env_steps, wall = np.asarray(log["env_steps"]), np.asarray(log["wall_s"])
+    keep = env_steps >= config.learning_starts + 1000
+    if keep.sum() < 2:
+        raise SystemExit(f"tick_cost: --steps {steps} leaves too few episodes after learning starts; raise it")
+    first, last = np.argmax(keep), len(env_steps) - 1
+    return 1e6 * float(wall[last] - wall[first]) / float(env_steps[last] - env_steps[first])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("tuning_dir", type=Path)
+    parser.add_argument("--steps", type=int, default=10_000, help="env steps of each timed training")
+    parser.add_argument("--no-docs", action="store_true")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    meta = read_meta(args.tuning_dir)
+    spec = spec_of(meta)
+    optuna = import_optuna()
+    study = optuna.load_study(study_name=spec.name, storage=meta.get("storage") or default_storage(args.tuning_dir))
+    rows = []
+    for trial in study.get_trials(deepcopy=False):
+        if trial.state.name != "COMPLETE" or "steps_to_solve" not in spec.objectives:
+            continue
+        values = spec.decode(trial.params)
+        config = spec.config(values, dict(meta.get("set") or {}))
+        cost = us_per_env_step(config, args.steps)
+        steps = trial.values[spec.objectives.index("steps_to_solve")]
+        solved = sum(v < 2 * config.budget[1] for v in trial.user_attrs["seed_values"]["steps_to_solve"])
+        rows.append((steps * cost / 1e6, trial.number, values, steps, solved, cost))
+        print(f"trial {trial.number}: {cost:.0f} µs per env step", file=sys.stderr, flush=True)
+    rows.sort()
+    lines = ["| trial | values | seeds solved | IQM env steps to solve | µs per env step (K = 1) | "
+             "modelled s to solve |", "| --- | --- | --- | --- | --- | --- |"]
+    for seconds, number, values, steps, solved, cost in rows:
+        shown = ", ".join(f"{k} {v}" for k, v in values.items())
+        lines.append(f"| {number} | {shown} | {solved}/{spec.seeds} | {steps:,.0f} | {cost:,.0f} | {seconds:,.0f} |")
+    block = "\n".join([
+        f"## The clock's side of study {spec.name} ({date.today().isoformat()})", "",
+        f"Command: `{command_line()}`  ",
+        f"Machine: {cpu_model()}, {os.cpu_count()} cores, torch {torch.__version__}, one thread, one training at "
+        f"a time. Each trial's config trained alone for {args.steps:,} env steps without evaluations; the cost is "
+        "the wall time per env step after learning started (the compiled step's build excluded). Modelled "
+        "seconds: the study's IQM of env steps to solve (never solved: twice the budget) times that cost. "
+        "Rows by modelled seconds.", "", *lines, "", ""])
+    publish(block, not args.no_docs)
+
+
+if __name__ == "__main__":
+    main()
