@@ -10,7 +10,7 @@ solve times that cost: what one agent alone would take, the number ``time_to_sol
 measures for the winner. Trials measured one after another, in one process, on a quiet machine.
 
     python benchmarks/tick_cost.py runs/tune-tick                # all completed trials
-    python benchmarks/tick_cost.py runs/tune-tick --steps 12000 --no-docs
+    python benchmarks/tick_cost.py runs/tune-tick --top 6        # the 6 fewest env steps to solve
 """
 
 from __future__ import annotations
@@ -51,6 +51,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("tuning_dir", type=Path)
     parser.add_argument("--steps", type=int, default=10_000, help="env steps of each timed training")
+    parser.add_argument("--top", type=int, default=None,
+                        help="measure only the N trials with the fewest env steps to solve (IQM); a trial that "
+                             "needs twice the steps of the best would have to cost under half as much to win")
     parser.add_argument("--no-docs", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -58,14 +61,17 @@ def main() -> None:
     spec = spec_of(meta)
     optuna = import_optuna()
     study = optuna.load_study(study_name=spec.name, storage=meta.get("storage") or default_storage(args.tuning_dir))
+    if "steps_to_solve" not in spec.objectives:
+        raise SystemExit(f"tick_cost: study {spec.name} has no steps_to_solve objective")
+    column = spec.objectives.index("steps_to_solve")
+    trials = sorted((t for t in study.get_trials(deepcopy=False) if t.state.name == "COMPLETE"),
+                    key=lambda t: t.values[column])[:args.top]
     rows = []
-    for trial in study.get_trials(deepcopy=False):
-        if trial.state.name != "COMPLETE" or "steps_to_solve" not in spec.objectives:
-            continue
+    for trial in trials:
         values = spec.decode(trial.params)
         config = spec.config(values, dict(meta.get("set") or {}))
         cost = us_per_env_step(config, args.steps)
-        steps = trial.values[spec.objectives.index("steps_to_solve")]
+        steps = trial.values[column]
         solved = sum(v < 2 * config.budget[1] for v in trial.user_attrs["seed_values"]["steps_to_solve"])
         rows.append((steps * cost / 1e6, trial.number, values, steps, solved, cost))
         print(f"trial {trial.number}: {cost:.0f} µs per env step", file=sys.stderr, flush=True)
@@ -82,7 +88,8 @@ def main() -> None:
         f"a time. Each trial's config trained alone for {args.steps:,} env steps without evaluations; the cost is "
         "the wall time per env step after learning started (the compiled step's build excluded). Modelled "
         "seconds: the study's IQM of env steps to solve (never solved: twice the budget) times that cost. "
-        "Rows by modelled seconds.", "", *lines, "", ""])
+        f"Rows by modelled seconds{f'; the {args.top} trials of fewest env steps only' if args.top else ''}.",
+        "", *lines, "", ""])
     publish(block, not args.no_docs)
 
 

@@ -181,6 +181,12 @@ def _variant(label: str, tests: list[float | None], solve: list[float] | None = 
     return VariantStats(label, runs, len(tests))
 
 
+def test_every_finding_kind_a_spec_takes_has_one_verdict_rule():
+    from lunar_dqn.experiments import report, specs
+
+    assert set(report.VERDICTS) == set(specs.FINDING_KINDS)
+
+
 def test_findings_are_checked_from_the_numbers():
     v = [_variant("a", [250.0, 260.0, 255.0], [800, 900, 850]),
          _variant("b", [100.0, 120.0, 110.0], [1500, np.inf, 1600]),
@@ -330,15 +336,15 @@ def test_report_figures_keep_legends_off_the_data_whole_ticks_and_no_repeated_ti
 
 def test_the_experiment_progress_writes_plain_lines_off_a_terminal(capsys: pytest.CaptureFixture[str]):
     bar = runner._Bar(total=4, done=1, steps=3000, enabled=True)
-    bar.sizes[0] = 2
-    bar.progress(0, Progress(env_steps=500, done_units=50, total_units=100))
-    bar.finished(0, 2, 1000)
+    bar.new_batch({0: 2})
+    bar.training(0, Progress(env_steps=500, done_units=50, total_units=100))
+    bar.finished(0, 1000)
     bar.close()
     lines = capsys.readouterr().err.splitlines()
     assert lines[0].startswith("1.0/4 runs (25%)") and lines[0].endswith("| env steps 3,000")
     assert lines[-1].startswith("3.0/4 runs (75%)") and "env steps 4,000" in lines[-1]
     off = runner._Bar(total=4, done=0, steps=0, enabled=False)
-    off.progress(0, Progress(env_steps=5, done_units=1, total_units=2))
+    off.training(0, Progress(env_steps=5, done_units=1, total_units=2))
     off.close()
     assert capsys.readouterr().err == ""
 

@@ -33,13 +33,15 @@ import traceback
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from lunar_dqn import rundir
 from lunar_dqn.config import SHARED_FIELDS, Config
 from lunar_dqn.errors import ConfigError, LunarDQNError
 from lunar_dqn.progress import Progress
-from lunar_dqn.trainer import EvaluationFn, Trainer, TrainResult, result_from_test
+
+if TYPE_CHECKING:  # the trainer (torch) loads only when a job trains: `--help` stays fast
+    from lunar_dqn.trainer import EvaluationFn, TrainResult
 
 BACKENDS = ("local", "ray")
 
@@ -133,6 +135,8 @@ def train_job(job: Job, progress: Callable[[Progress], None] | None = None,
     take the finished run a killed attempt left; yields the :class:`JobRun` while its files exist
     (a temporary directory goes after the ``with``; the caller removes a job's own run directory
     once it has filed the results)."""
+    from lunar_dqn.trainer import Trainer, result_from_test
+
     configs = [Config.from_dict(c) for c in job.configs]
     temporary = job.run_dir is None
     run = Path(tempfile.mkdtemp(prefix="lunar-dqn-job.")) / "run" if temporary else Path(job.run_dir)
@@ -257,7 +261,11 @@ def _worker(job: Job, work: Work, messages: Any, report: bool) -> None:
             if report:
                 messages.put(("progress", job.index, p))
 
-        messages.put(("done", job.index, work(job, progress)))
+        result = work(job, progress)
+        if os.getppid() != parent:  # nobody reads the queue: a large result would block the exit
+            messages.cancel_join_thread()
+            return
+        messages.put(("done", job.index, result))
     except LunarDQNError as exc:
         messages.put(("error", job.index, str(exc)))
     except BaseException:  # noqa: BLE001  (a bug: hand the parent the traceback)

@@ -277,6 +277,54 @@ class ProgressDisplay:
             self._bar.refresh()
 
 
+class BatchTally:
+    """Progress over a batch of jobs (populations of an experiment or a study): the units done
+    (runs, trials), fractional while jobs train, and the env steps, from each job's
+    :class:`Progress` records (thread-safe: worker records arrive on another thread).
+
+    Args:
+        show: called with (units done, env steps) after every change.
+        done: units finished before (earlier runs, told trials).
+        env_steps: env steps they took.
+    """
+
+    def __init__(self, show: Callable[[float, int], None], done: float = 0, env_steps: int = 0):
+        import threading
+
+        self.show, self.done, self.env_steps = show, float(done), int(env_steps)
+        self.sizes: dict[int, int] = {}                 # job -> units it holds
+        self.live: dict[int, tuple[float, int]] = {}    # job -> (units' worth trained, env steps)
+        self.ended: set[int] = set()
+        self.lock = threading.Lock()
+
+    def new_batch(self, sizes: dict[int, int]) -> None:
+        """The next batch's jobs and their units (job indices start again)."""
+        with self.lock:
+            self.sizes, self.live, self.ended = dict(sizes), {}, set()
+
+    def training(self, job: int, p: Progress) -> None:
+        with self.lock:
+            if job in self.ended:  # a late record from a worker
+                return
+            done = p.total_units if p.phase == "test" else p.done_units
+            self.live[job] = (done / max(p.total_units, 1) * self.sizes.get(job, 1), p.env_steps)
+            self._show()
+
+    def finished(self, job: int, env_steps: int, done: float | None = None) -> None:
+        """Job ``job`` ended: its units count as done (or ``done`` units in all, where the caller
+        counts them itself)."""
+        with self.lock:
+            self.live.pop(job, None)
+            self.ended.add(job)
+            self.done = self.done + self.sizes.get(job, 1) if done is None else float(done)
+            self.env_steps += env_steps
+            self._show()
+
+    def _show(self) -> None:
+        self.show(self.done + sum(v[0] for v in self.live.values()),
+                  self.env_steps + sum(v[1] for v in self.live.values()))
+
+
 class TrainingProgress:
     """A callback for ``train(..., progress=)`` / ``resume``: a bar over the budget while training,
     then one over the final test's episodes (``Progress.phase == "test"``).

@@ -11,6 +11,7 @@ from __future__ import annotations
 import base64
 import html
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -228,71 +229,84 @@ def check_finding(finding: dict[str, Any], variants: list[VariantStats]) -> tupl
     short = _too_few(involved, MIN_SEEDS_CLAIM)
     if short:
         return CANNOT_TELL, f"a verdict {short}"
-    if kind == "solved":
-        evidence = "; ".join(_ci_text(by[n]) for n in items)
-        if all(by[n].ci[0] >= SOLVED_AT for n in items):
-            return "holds", evidence + " (every interval at or above 200)"
-        if any(by[n].ci[1] < SOLVED_AT for n in items):
-            return "does not hold", evidence + " (an interval below 200)"
-        return CANNOT_TELL, evidence + " (an interval straddles 200)"
-    if kind == "never_solved":
-        evidence = "; ".join(
-            f"{_ci_text(by[n])}, best test mean {_num(by[n].test.max())}, "
-            f"{by[n].reached}/{len(by[n].runs)} reached 200 in training" for n in items)
-        if any(by[n].ever_solved for n in items):
-            return "does not hold", evidence
-        return "holds", evidence + " (no run reached 200)"
-    if kind == "best":
-        outside = [v for v in involved if v.label not in items]
-        inside = [by[n] for n in items]
-        evidence = "; ".join(_ci_text(v) for v in sorted(involved, key=lambda v: v.iqm, reverse=True)[:4])
-        if not outside:
-            return "holds", evidence + " (no other variant)"
-        if any(all(_above(v.ci, o.ci) for o in outside) for v in inside):
-            return "holds", evidence + " (an interval above every other variant's)"
-        if any(all(_above(o.ci, v.ci) for v in inside) for o in outside):
-            return "does not hold", evidence + " (another variant's interval lies above)"
-        return CANNOT_TELL, evidence + " (the intervals overlap)"
-    if kind == "better":
-        evidence = "; ".join(f"{_ci_text(by[a])} vs {_ci_text(by[b])}" for a, b in items)
-        if all(_above(by[a].ci, by[b].ci) for a, b in items):
-            return "holds", evidence
-        if any(_above(by[b].ci, by[a].ci) for a, b in items):
-            return "does not hold", evidence + " (an interval of the second lies above the first's)"
-        return CANNOT_TELL, evidence + " (the intervals overlap or tie)"
-    if kind == "faster":
-        metric = finding.get("by", "episodes")
-        unit = "episodes" if metric == "episodes" else "env steps"
-        parts, verdicts = [], []
-        for a, b in items:
-            ca, cb = _solve_ci(by[a], metric), _solve_ci(by[b], metric)
-            sa, sb = by[a].median_solve(metric), by[b].median_solve(metric)
-            parts.append(f"{a} {_steps(sa)} [{_steps(ca[0])}, {_steps(ca[1])}] vs {b} {_steps(sb)} "
-                         f"[{_steps(cb[0])}, {_steps(cb[1])}] {unit}")
-            if math.isinf(sa) and math.isinf(sb):
-                verdicts.append(None)
-            elif ca[1] < cb[0]:
-                verdicts.append(True)
-            elif cb[1] < ca[0]:
-                verdicts.append(False)
-            else:
-                verdicts.append(None)
-        evidence = "; ".join(parts) + " (median until the 100-episode mean reached 200, 95% interval)"
-        if all(v is True for v in verdicts):
-            return "holds", evidence
-        if any(v is False for v in verdicts):
-            return "does not hold", evidence
-        return CANNOT_TELL, evidence + " (the intervals overlap, or neither reached 200)"
-    if kind == "similar":
-        evidence = "; ".join(f"{_ci_text(by[a])} vs {_ci_text(by[b])}" for a, b in items)
-        if all(not _above(by[a].ci, by[b].ci) and not _above(by[b].ci, by[a].ci) for a, b in items):
-            return "holds", evidence + " (the intervals overlap: no difference detected)"
-        return "does not hold", evidence + " (disjoint intervals)"
-    raise AssertionError(kind)
+    return VERDICTS[kind](by, items, involved, finding)
 
 
-def _verdict(ok: bool) -> str:
-    return "holds" if ok else "does not hold"
+Verdict = tuple[str, str]  # (verdict, evidence)
+
+
+def _solved(by: dict[str, VariantStats], items: list[str], _involved: list[VariantStats], _f: dict) -> Verdict:
+    evidence = "; ".join(_ci_text(by[n]) for n in items)
+    if all(by[n].ci[0] >= SOLVED_AT for n in items):
+        return "holds", evidence + " (every interval at or above 200)"
+    if any(by[n].ci[1] < SOLVED_AT for n in items):
+        return "does not hold", evidence + " (an interval below 200)"
+    return CANNOT_TELL, evidence + " (an interval straddles 200)"
+
+
+def _never_solved(by: dict[str, VariantStats], items: list[str], _involved: list[VariantStats], _f: dict) -> Verdict:
+    evidence = "; ".join(
+        f"{_ci_text(by[n])}, best test mean {_num(by[n].test.max())}, "
+        f"{by[n].reached}/{len(by[n].runs)} reached 200 in training" for n in items)
+    if any(by[n].ever_solved for n in items):
+        return "does not hold", evidence
+    return "holds", evidence + " (no run reached 200)"
+
+
+def _best(by: dict[str, VariantStats], items: list[str], involved: list[VariantStats], _f: dict) -> Verdict:
+    outside = [v for v in involved if v.label not in items]
+    inside = [by[n] for n in items]
+    evidence = "; ".join(_ci_text(v) for v in sorted(involved, key=lambda v: v.iqm, reverse=True)[:4])
+    if not outside:
+        return "holds", evidence + " (no other variant)"
+    if any(all(_above(v.ci, o.ci) for o in outside) for v in inside):
+        return "holds", evidence + " (an interval above every other variant's)"
+    if any(all(_above(o.ci, v.ci) for v in inside) for o in outside):
+        return "does not hold", evidence + " (another variant's interval lies above)"
+    return CANNOT_TELL, evidence + " (the intervals overlap)"
+
+
+def _better(by: dict[str, VariantStats], items: list[list[str]], _involved: list[VariantStats], _f: dict) -> Verdict:
+    evidence = "; ".join(f"{_ci_text(by[a])} vs {_ci_text(by[b])}" for a, b in items)
+    if all(_above(by[a].ci, by[b].ci) for a, b in items):
+        return "holds", evidence
+    if any(_above(by[b].ci, by[a].ci) for a, b in items):
+        return "does not hold", evidence + " (an interval of the second lies above the first's)"
+    return CANNOT_TELL, evidence + " (the intervals overlap or tie)"
+
+
+def _faster(by: dict[str, VariantStats], items: list[list[str]], _involved: list[VariantStats],
+            finding: dict) -> Verdict:
+    metric = finding.get("by", "episodes")
+    unit = "episodes" if metric == "episodes" else "env steps"
+    parts, verdicts = [], []
+    for a, b in items:
+        ca, cb = _solve_ci(by[a], metric), _solve_ci(by[b], metric)
+        sa, sb = by[a].median_solve(metric), by[b].median_solve(metric)
+        parts.append(f"{a} {_steps(sa)} [{_steps(ca[0])}, {_steps(ca[1])}] vs {b} {_steps(sb)} "
+                     f"[{_steps(cb[0])}, {_steps(cb[1])}] {unit}")
+        if math.isinf(sa) and math.isinf(sb):
+            verdicts.append(None)
+        else:
+            verdicts.append(True if ca[1] < cb[0] else False if cb[1] < ca[0] else None)
+    evidence = "; ".join(parts) + " (median until the 100-episode mean reached 200, 95% interval)"
+    if all(v is True for v in verdicts):
+        return "holds", evidence
+    if any(v is False for v in verdicts):
+        return "does not hold", evidence
+    return CANNOT_TELL, evidence + " (the intervals overlap, or neither reached 200)"
+
+
+def _similar(by: dict[str, VariantStats], items: list[list[str]], _involved: list[VariantStats], _f: dict) -> Verdict:
+    evidence = "; ".join(f"{_ci_text(by[a])} vs {_ci_text(by[b])}" for a, b in items)
+    if all(not _above(by[a].ci, by[b].ci) and not _above(by[b].ci, by[a].ci) for a, b in items):
+        return "holds", evidence + " (the intervals overlap: no difference detected)"
+    return "does not hold", evidence + " (disjoint intervals)"
+
+
+# one rule per finding kind of lunar_dqn.experiments.specs.FINDING_KINDS (tests check they agree)
+VERDICTS: dict[str, Callable[..., Verdict]] = {"solved": _solved, "never_solved": _never_solved, "best": _best,
+                                               "better": _better, "faster": _faster, "similar": _similar}
 
 
 def _num(x: float) -> str:

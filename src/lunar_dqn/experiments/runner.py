@@ -22,7 +22,6 @@ import contextlib
 import os
 import shutil
 import tempfile
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -34,7 +33,7 @@ import yaml
 from lunar_dqn import batch, rundir
 from lunar_dqn.errors import RunDirError
 from lunar_dqn.experiments.specs import Run, Spec, SpecError
-from lunar_dqn.progress import Progress, ProgressDisplay
+from lunar_dqn.progress import BatchTally, Progress, ProgressDisplay
 
 MANIFEST = "experiment.yaml"
 RUNS = "runs"
@@ -231,38 +230,15 @@ def split_agent(population_dir: Path, k: int, dest: Path) -> dict[str, bytes]:
 # the runner
 
 
-class _Bar:
+class _Bar(BatchTally):
     """The whole experiment's progress: runs done (fractional while populations train), env steps."""
 
     def __init__(self, total: int, done: int, steps: int, enabled: bool):
         self.display = ProgressDisplay(total, "run", enabled, decimals=1)
         self.enabled = enabled
-        self.lock = threading.Lock()
-        self.done = done
-        self.steps = steps
-        self.live: dict[int, tuple[float, int]] = {}   # population -> (runs-worth done, env steps)
-        self.sizes: dict[int, int] = {}
-        self._refresh()
-
-    def progress(self, pid: int, update: Progress) -> None:
-        with self.lock:
-            fraction = (update.total_units if update.phase == "test" else update.done_units) / \
-                max(update.total_units, 1)
-            self.live[pid] = (fraction * self.sizes.get(pid, 1), update.env_steps)
-            self._refresh()
-
-    def finished(self, pid: int, runs: int, steps: int) -> None:
-        with self.lock:
-            self.live.pop(pid, None)
-            self.done += runs
-            self.steps += steps
-            self._refresh()
-
-    def _refresh(self) -> None:
-        live_runs = sum(v[0] for v in self.live.values())
-        live_steps = sum(v[1] for v in self.live.values())
-        self.display.update(min(self.done + live_runs, self.display.total),
-                            {"env steps": self.steps + live_steps})
+        super().__init__(lambda runs, env_steps: self.display.update(min(runs, total), {"env steps": env_steps}),
+                         done, steps)
+        self._show()
 
     def close(self) -> None:
         self.display.close()
@@ -308,11 +284,10 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
         summary.skipped = [r.id for r in the_plan.runs if r.id not in pending_ids]
         done_steps = sum(run_env_steps(out, rid) for rid in summary.skipped)
         bar = _Bar(len(the_plan.runs), len(summary.skipped), done_steps, progress and bool(jobs))
-        for i, pop in enumerate(the_plan.populations):
-            bar.sizes[i] = len(pop)
+        bar.new_batch({i: len(pop) for i, pop in enumerate(the_plan.populations)})
         try:
             for result in batch.run_jobs(jobs, train_population, backend=backend, workers=workers, address=address,
-                                         on_progress=bar.progress if bar.enabled else None):
+                                         on_progress=bar.training if bar.enabled else None):
                 job = jobs[result["job"]]
                 summary.resumed.update({rid: steps for rid, steps in zip(job.payload["run_ids"],
                                                                             result["resumed_from"], strict=True)
@@ -325,7 +300,7 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
                     summary.trained.append(run["id"])
                 if job.run_dir is not None:
                     shutil.rmtree(job.run_dir, ignore_errors=True)
-                bar.finished(result["job"], len(result["runs"]), sum(r["env_steps"] for r in result["runs"]))
+                bar.finished(result["job"], sum(r["env_steps"] for r in result["runs"]))
         except KeyboardInterrupt:
             summary.interrupted = True
         finally:

@@ -37,7 +37,10 @@ from lunar_dqn.errors import ConfigError
 
 SPEC_KEYS = ("name", "title", "description", "paper", "preset", "config", "overrides", "variants",
              "cumulative", "axes", "seeds", "findings", "figures")
-FINDING_KINDS = ("solved", "never_solved", "best", "better", "faster", "similar")
+# a finding's kind -> what it names: variant labels, or [A, B] pairs of them (the report's
+# lunar_dqn.experiments.report.VERDICTS has one rule per kind)
+FINDING_KINDS = {"solved": "labels", "never_solved": "labels", "best": "labels",
+                 "better": "pairs", "faster": "pairs", "similar": "pairs"}
 FIGURE_KINDS = ("run_curve", "box", "mean_curves")
 
 
@@ -285,7 +288,7 @@ def _check_finding(finding: Any, labels: set[str], where: str) -> None:
     if len(kinds) != 1:
         raise SpecError(f"{where}: finding {finding['claim']!r} needs exactly one of {', '.join(FINDING_KINDS)}")
     value = finding[kinds[0]]
-    pairs = kinds[0] in ("better", "faster", "similar")
+    pairs = FINDING_KINDS[kinds[0]] == "pairs"
     items = value if isinstance(value, list) else [value]
     if pairs and items and not isinstance(items[0], list):
         items = [items]
@@ -305,8 +308,7 @@ def finding_pairs(finding: dict[str, Any]) -> tuple[str, list[Any]]:
     kind = next(k for k in finding if k in FINDING_KINDS)
     value = finding[kind]
     items = value if isinstance(value, list) else [value]
-    if kind in ("better", "faster", "similar") and items and not isinstance(items[0], list):
-        items = [items]
-    if kind in ("better", "faster", "similar"):
+    if FINDING_KINDS[kind] == "pairs":
+        items = [items] if items and not isinstance(items[0], list) else items
         return kind, [[str(a), str(b)] for a, b in items]
     return kind, [str(x) for x in items]

@@ -29,7 +29,6 @@ from __future__ import annotations
 import contextlib
 import json
 import shutil
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -43,7 +42,7 @@ from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError, RunDirError
 from lunar_dqn.experiments import runner
 from lunar_dqn.experiments.specs import Run
-from lunar_dqn.progress import Progress
+from lunar_dqn.progress import BatchTally, Progress
 from lunar_dqn.stats import iqm
 from lunar_dqn.tune.spec import NEVER_SOLVED_FACTOR, TuneSpec, TuneSpecError, load_tune_spec
 from lunar_dqn.tune.storage import (
@@ -346,7 +345,13 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
     from optuna.trial import TrialState
 
     distributions = {p.name: p.distribution() for p in spec.space}
-    tally = _Tally(progress, total, counted(study), _best_value(study))
+    best = [_best_value(study)]
+
+    def show(done: float, _env_steps: int) -> None:
+        if progress is not None:
+            progress({"done": min(done, total), "total": total, "best": best[0]})
+
+    tally = BatchTally(show, counted(study))
     batch_number = 0
     retries = len(summary.retried)  # asked first (they were enqueued), grouped as they trained before
     while (done := counted(study)) < total:
@@ -366,7 +371,6 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
             runs.append(Run(str(trial.number), spec.name, json.dumps(values, default=str), config.seed, config))
         populations = _retry_groups(study, runs) if retries else runner.group_runs(runs, population_size, workers)
         retries = 0
-        tally.new_batch()
         jobs = []
         for i, pop in enumerate(populations):
             trials, configs = [], []
@@ -375,12 +379,12 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 configs += [run.config.replace(seed=run.config.seed + s).to_dict() for s in range(seeds)]
                 trials.append({"id": trial._trial_id, "number": trial.number, "seeds": seeds})
                 trial.set_user_attr("population", f"{batch_number}-{i}")
-            tally.sizes[i] = len(trials)
             run_dir = str(out / TMP / batch.job_key(configs)) if backend == "local" else None
             jobs.append(batch.Job(i, configs, run_dir, {
                 "trials": trials, "storage": url, "study": spec.name, "pruner": spec.pruner,
                 "objectives": list(spec.objectives), "solved_at": spec.solved_at}))
         batch.remove_stale(out / TMP, jobs)  # a kill's leftovers that no population here continues
+        tally.new_batch({job.index: len(job.payload["trials"]) for job in jobs})
         for result in batch.run_jobs(jobs, train_trials, backend=backend, workers=workers, address=address,
                                      on_progress=tally.training if progress else None):
             if result["interrupted"]:
@@ -393,7 +397,8 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
             if run_dir is not None:
                 shutil.rmtree(run_dir, ignore_errors=True)
             if progress is not None:
-                tally.told(result["job"], counted(study), _best_value(study))
+                best[0] = _best_value(study)
+                tally.finished(result["job"], 0, done=counted(study))
         if summary.interrupted:
             return
         batch_number += 1
@@ -417,43 +422,6 @@ def _best_value(study: Any) -> float | None:
 
     best = best_trial(study) if len(study.directions) == 1 else None
     return None if best is None else float(best.value)
-
-
-class _Tally:
-    """Trials done, fractional while their populations train, for run_study's ``progress``."""
-
-    def __init__(self, progress: Callable[[dict[str, Any]], None] | None, total: int, done: int,
-                 best: float | None):
-        self.progress, self.total, self.done, self.best = progress, total, done, best
-        self.sizes: dict[int, int] = {}     # population -> trials in it (this batch)
-        self.live: dict[int, float] = {}    # population -> trials' worth trained so far
-        self.finished: set[int] = set()
-        self.lock = threading.Lock()
-
-    def new_batch(self) -> None:
-        self.sizes.clear()
-        self.live.clear()
-        self.finished.clear()
-
-    def training(self, population: int, update: Progress) -> None:
-        with self.lock:
-            if population in self.finished:  # a late update from a worker
-                return
-            done = update.total_units if update.phase == "test" else update.done_units
-            self.live[population] = done / max(update.total_units, 1) * self.sizes.get(population, 1)
-            self._send()
-
-    def told(self, population: int, done: int, best: float | None) -> None:
-        with self.lock:
-            self.live.pop(population, None)
-            self.finished.add(population)
-            self.done, self.best = done, best
-            self._send()
-
-    def _send(self) -> None:
-        if self.progress is not None:
-            self.progress({"done": min(self.done + sum(self.live.values()), self.total), "total": self.total,
-                           "best": self.best})
 
 
 def _tell(study: Any, spec: TuneSpec, trial: Any, result: dict[str, Any], population_wall_s: float) -> None:
