@@ -1,20 +1,21 @@
 """One way to run many trainings: jobs, the grouping that makes them, the backends that run them.
 
-A :class:`Job` is one population to train (its agents' configs) in a work directory of its own.
-The experiment runner and the tuner both turn their runs or trials into jobs (grouped by shape
-with :func:`group_by_shape`, split evenly with :func:`even_split`, the split ``train --workers``
-uses too) and hand them to :func:`run_jobs` with a *work* function that trains the job
-(:func:`train_job`) and turns its run directory into what the caller files. Backends:
+A :class:`Job` is one population to train (its agents' configs) in a run directory of its own.
+``train --workers`` (its shares), the experiment runner (its populations of runs) and the tuner
+(its populations of trials) all make jobs (grouped by shape with :func:`group_by_shape`, split
+with :func:`even_split`) and hand them to :func:`run_jobs` with a *work* function that trains the
+job (:func:`train_job`) and turns its run directory into what the caller keeps. Backends:
 
-* ``local``: with one worker, in this process, one job after another; with more, a pool of
-  spawned worker processes, one torch thread each (a worker whose parent died of a SIGKILL
-  checkpoints and stops);
+* ``local``: with one worker, in this process, one job after another; with more, at most that
+  many spawned worker processes at a time, one torch thread each: Ctrl-C and SIGTERM are passed
+  on to every worker (each checkpoints and stops), a worker whose parent died of a SIGKILL
+  checkpoints and stops, a failure is one line;
 * ``ray``: Ray tasks (``num_cpus=1``) on a cluster or a local Ray.
 
-A job's work directory is named by its configs (:func:`job_key`), so a rerun after a kill or a
-Ctrl-C finds the same directory and :func:`train_job` resumes the population from its last
-checkpoint instead of training it from zero (on Ray, whose nodes need not share a disk, jobs work
-in temporary directories and start over).
+An experiment's or a study's job is named by its configs (:func:`job_key`), so a rerun after a
+kill or a Ctrl-C finds the same directory and :func:`train_job` resumes the population from its
+last checkpoint instead of training it from zero (on Ray, whose nodes need not share a disk, jobs
+work in temporary directories and start over).
 """
 
 from __future__ import annotations
@@ -123,9 +124,8 @@ def job_key(configs: Sequence[dict[str, Any]]) -> str:
 class JobRun:
     """A job's training as it ended: the result and the run directory holding its files."""
 
-    result: TrainResult
+    result: TrainResult  # its resumed_from: each agent's env steps where this attempt began
     run_dir: Path
-    resumed_from: list[int]  # each agent's env steps at the checkpoint it resumed from (0: fresh)
 
 
 @contextlib.contextmanager
@@ -143,14 +143,14 @@ def train_job(job: Job, progress: Callable[[Progress], None] | None = None,
     try:
         if (run / rundir.TEST).is_file():  # trained to the end; the files were not taken yet
             result = result_from_test(run, configs)
-            yield JobRun(result, run, result.env_steps)
+            yield JobRun(result, run)
             return
         fresh = not (run / rundir.CHECKPOINT).exists()
         if fresh and run.exists():  # stopped before its first checkpoint: nothing to keep
             shutil.rmtree(run)
         run.parent.mkdir(parents=True, exist_ok=True)
         result = Trainer(configs, run, fresh=fresh, on_evaluation=on_evaluation, progress=progress).run(progress)
-        yield JobRun(result, run, result.resumed_from)
+        yield JobRun(result, run)
     finally:
         if temporary:
             shutil.rmtree(run.parent, ignore_errors=True)

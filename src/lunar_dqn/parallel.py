@@ -115,10 +115,12 @@ def _shard_dir(run_dir: Path, w: int) -> Path:
 def train_share(job: batch.Job, progress: ProgressFn | None = None) -> dict[str, Any]:
     """Train (or resume) one share in its own run directory (a :mod:`lunar_dqn.batch` work function)."""
     with batch.train_job(job, progress) as done:
-        result = done.result
-        return {"job": job.index, "interrupted": result.interrupted, "env_steps": result.env_steps,
-                "episodes": result.episodes, "diverged": result.diverged, "notes": result.notes,
-                "resumed_from": done.resumed_from}
+        return _share_result(job.index, done.result)
+
+
+def _share_result(w: int, result: TrainResult) -> dict[str, Any]:
+    return {"job": w, "interrupted": result.interrupted, "env_steps": result.env_steps, "episodes": result.episodes,
+            "diverged": result.diverged, "notes": result.notes, "resumed_from": result.resumed_from}
 
 
 def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
@@ -131,7 +133,7 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
     for w, (a, b) in enumerate(bounds):
         shard = _shard_dir(run_dir, w)
         if (shard / rundir.TEST).exists():
-            results[w] = _finished_share(shard)
+            results[w] = _share_result(w, result_from_test(shard, configs[a:b]))
             latest[w] = _finished_progress(configs[a:b], results[w])
         else:
             jobs.append(batch.Job(w, [c.to_dict() for c in configs[a:b]], str(shard)))
@@ -152,8 +154,6 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
     except batch.JobsFailed as exc:
         hint = f"; {_what_next(run_dir, len(bounds))}" if exc.death else ""
         raise LunarDQNError(str(exc) + hint) from None
-    except KeyboardInterrupt:  # never raised with one process per share; kept for safety
-        pass
     notes = list(dict.fromkeys(n for r in results.values() for n in r.get("notes", [])))
     # a worker that ended before it could report (a signal while it started) trained nothing yet
     blank = {"env_steps": 0, "episodes": 0, "diverged": False, "resumed_from": 0}
@@ -182,13 +182,6 @@ def _what_next(run_dir: Path, shares: int) -> str:
     if _any_checkpoint(run_dir, shares):
         return f"`lunar-dqn resume {run_dir}` continues from the last checkpoints"
     return "nothing was checkpointed yet, so train again"
-
-
-def _finished_share(shard: Path) -> dict[str, Any]:
-    agents = rundir.read_test(shard)["agents"]
-    steps = [a["env_steps"] for a in agents]
-    return {"interrupted": False, "env_steps": steps, "episodes": [a["episodes"] for a in agents],
-            "diverged": [a["diverged"] for a in agents], "notes": [], "resumed_from": steps}
 
 
 def _finished_progress(configs: Sequence[Config], result: dict[str, Any]) -> Progress:

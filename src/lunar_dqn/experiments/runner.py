@@ -74,11 +74,6 @@ class RunSummary:
     wall_s: float = 0.0
 
 
-def group_runs(runs: list[Run], max_size: int = DEFAULT_POPULATION, min_groups: int = 1) -> list[list[Run]]:
-    """Populations of runs (:func:`lunar_dqn.batch.group_by_shape`)."""
-    return batch.group_by_shape(runs, lambda run: run.config, max_size, min_groups)
-
-
 def plan(specs: list[Spec], out: str | Path | None = None, seeds: int | None = None,
          overrides: dict[str, Any] | None = None, population_size: int = DEFAULT_POPULATION,
          workers: int = 1) -> Plan:
@@ -93,7 +88,7 @@ def plan(specs: list[Spec], out: str | Path | None = None, seeds: int | None = N
             unique.setdefault(run.id, run)
     runs = list(unique.values())
     pending = [r for r in runs if out is None or not is_complete(Path(out), r.id)]
-    return Plan(expansions, runs, group_runs(pending, population_size, workers))
+    return Plan(expansions, runs, batch.group_by_shape(pending, lambda r: r.config, population_size, workers))
 
 
 def is_complete(out: Path, run_id: str) -> bool:
@@ -192,7 +187,7 @@ def train_population(job: batch.Job, progress: Callable[[Progress], None] | None
         ``{"job", "interrupted", "resumed_from", "runs": [{"id", "env_steps", "files": {name: bytes}}]}``.
     """
     with batch.train_job(job, progress) as done:
-        answer = {"job": job.index, "interrupted": done.result.interrupted, "resumed_from": done.resumed_from,
+        answer = {"job": job.index, "interrupted": done.result.interrupted, "resumed_from": done.result.resumed_from,
                   "runs": []}
         if done.result.interrupted:
             return answer

@@ -92,7 +92,7 @@ class Spec:
         runs: list[Run] = []
         seen: dict[str, str] = {}
         for label, values in self.variants:
-            merged = _layer(_layer(dict(self.overrides), values), overrides)
+            merged = layer_values(layer_values(dict(self.overrides), values), overrides)
             try:
                 base = make_config(self.preset, self.config_file, merged)
             except ConfigError as exc:
@@ -114,7 +114,7 @@ def run_id(config: Config) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
-def _layer(merged: dict[str, Any], layer: dict[str, Any]) -> dict[str, Any]:
+def layer_values(merged: dict[str, Any], layer: dict[str, Any]) -> dict[str, Any]:
     """``merged`` updated by ``layer``; a layer naming one budget and not the other replaces it
     (the rule of :func:`lunar_dqn.config.make_config`)."""
     out = {**merged, **layer}
@@ -276,7 +276,7 @@ def _variants(raw: Any, cumulative: bool, where: str) -> list[tuple[str, dict[st
                 raise SpecError(f"{where}: variant {item['label']}: {exc}") from None
             full.pop("seed")
             values = {**full, **values}
-        acc = _layer(acc, values) if cumulative else values
+        acc = layer_values(acc, values) if cumulative else values
         out.append((str(item["label"]), dict(acc)))
     return out
 

@@ -43,7 +43,7 @@ from typing import Any
 
 from lunar_dqn.config import Config, make_config, parse_yaml
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.experiments.specs import SpecError, _layer, parse_base
+from lunar_dqn.experiments.specs import SpecError, layer_values, parse_base
 from lunar_dqn.stats import SOLVED_AT
 
 SPEC_KEYS = ("name", "title", "description", "preset", "config", "overrides", "space", "objective", "solved_at",
@@ -148,11 +148,11 @@ class TuneSpec:
 
     def base(self, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
         """The overrides every trial shares: the spec's, then ``--set``'s."""
-        return _layer(dict(self.overrides), dict(overrides or {}))
+        return layer_values(dict(self.overrides), dict(overrides or {}))
 
     def config(self, values: dict[str, Any], overrides: dict[str, Any] | None = None, seed_index: int = 0) -> Config:
         """The config of a trial with config ``values`` (decoded), for its ``seed_index``-th seed."""
-        config = make_config(self.preset, self.config_file, _layer(self.base(overrides), values))
+        config = make_config(self.preset, self.config_file, layer_values(self.base(overrides), values))
         return config.replace(seed=config.seed + seed_index) if seed_index else config
 
     def decode(self, params: dict[str, Any]) -> dict[str, Any]:

@@ -181,7 +181,7 @@ def train_trials(job: batch.Job, progress: Callable[[Progress], None] | None = N
         return stop
 
     with batch.train_job(job, progress, on_evaluation) as done:
-        result, resumed_from = done.result, done.resumed_from
+        result, resumed_from = done.result, done.result.resumed_from
         logged = rundir.read_evaluations(done.run_dir)
     evaluations: list[list[list[float]]] = [[] for _ in configs]
     for k, ev in logged.items():
@@ -369,7 +369,8 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 summary.told.append(trial.number)
                 continue
             runs.append(Run(str(trial.number), spec.name, json.dumps(values, default=str), config.seed, config))
-        populations = _retry_groups(study, runs) if retries else runner.group_runs(runs, population_size, workers)
+        populations = (_retry_groups(study, runs) if retries
+                       else batch.group_by_shape(runs, lambda r: r.config, population_size, workers))
         retries = 0
         jobs = []
         for i, pop in enumerate(populations):
