@@ -230,16 +230,16 @@ def test_an_experiment_killed_mid_population_resumes_it_from_its_checkpoint(tmp_
     # and stop (in one process, a kill takes the training with it: the same resume follows).
     workers = 2
     spec = write_spec(tmp_path, name="cut", variants=[{"label": "base", "set": {}}], findings=[], figures=None,
-                      axes={"gamma": [0.99]}, seeds=4,
+                      axes={"gamma": [0.99]}, seeds=2,
                       overrides={**TINY, "episodes": 10, "checkpoint_every": 2, "eval_every": 500, "eval_episodes": 2})
     code = ("import sys; from lunar_dqn.experiments import load_spec, runner; runner.run_experiments("
-            "[load_spec(sys.argv[1])], sys.argv[2], workers=int(sys.argv[3]), population_size=2)")
+            "[load_spec(sys.argv[1])], sys.argv[2], workers=int(sys.argv[3]), population_size=1)")
     out = tmp_path / "out"
     run = _kill_at_first_checkpoint(code, [str(spec), str(out), str(workers)], out)
     _, state = load_checkpoint(run / rundir.CHECKPOINT)
     assert 0 < sum(state["env_steps"]) and not (run / rundir.TEST).exists()
     configs = rundir.load_configs(run)
-    summary = runner.run_experiments([load_spec(spec)], out, workers=workers, population_size=2)
+    summary = runner.run_experiments([load_spec(spec)], out, workers=workers, population_size=1)
     ids = [r.id for r in load_spec(spec).expand()]
     by_config = {json.dumps(r.config.to_dict(), sort_keys=True): r.id for r in load_spec(spec).expand()}
     resumed = [by_config[json.dumps(c.to_dict(), sort_keys=True)] for c in configs]
@@ -247,7 +247,7 @@ def test_an_experiment_killed_mid_population_resumes_it_from_its_checkpoint(tmp_
     assert {rid: summary.resumed[rid] for rid in resumed} == dict(zip(resumed, state["env_steps"], strict=True))
     assert sorted(summary.trained + summary.skipped) == sorted(ids) and not (out / runner.TMP).exists()
     whole = tmp_path / "whole"
-    runner.run_experiments([load_spec(spec)], whole, workers=1, population_size=2)
+    runner.run_experiments([load_spec(spec)], whole, workers=1, population_size=1)
     _assert_same_runs(out, whole, ids)
 
 

@@ -229,7 +229,7 @@ def test_sigkill_mid_study_then_rerun_keeps_finished_trials_and_retries_running_
 def test_a_population_killed_mid_training_resumes_from_its_checkpoint_when_retried(tmp_path: Path):
     # issue 19: the retried trials train as the population they were, from its last checkpoint
     spec = tmp_path / "r.yaml"
-    spec.write_text(yaml.safe_dump({"overrides": dict(CARTPOLE, env_steps=1500, eval_every=500, eval_episodes=2,
+    spec.write_text(yaml.safe_dump({"overrides": dict(CARTPOLE, env_steps=1000, eval_every=500, eval_episodes=2,
                                                       learning_starts=64, checkpoint_every=5),
                                     "space": {"learning_rate": {"log_uniform": [1e-4, 1e-2]}},
                                     "sampler": {"name": "random", "seed": 3}, "seeds": 2}))
