@@ -120,6 +120,19 @@ def job_key(configs: Sequence[dict[str, Any]]) -> str:
     return "job-" + hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
+def resumable_job(index: int, configs: list[dict[str, Any]], folder: Path | None,
+                  payload: dict[str, Any]) -> Job:
+    """A job whose run directory is ``folder/<job_key>``, so that the next attempt at the same
+    configs resumes it (None: a temporary run directory, e.g. on Ray)."""
+    return Job(index, configs, None if folder is None else str(folder / job_key(configs)), payload)
+
+
+def discard(job: Job) -> None:
+    """Remove a job's own run directory once its results are kept elsewhere."""
+    if job.run_dir is not None:
+        shutil.rmtree(job.run_dir, ignore_errors=True)
+
+
 @dataclass
 class JobRun:
     """A job's training as it ended: the result and the run directory holding its files."""

@@ -137,19 +137,20 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
             latest[w] = _finished_progress(configs[a:b], results[w])
         else:
             jobs.append(batch.Job(w, [c.to_dict() for c in configs[a:b]], str(shard)))
-    throttle = Throttle()
+    on_progress = None
+    if progress is not None:
+        throttle, show = Throttle(), progress
 
-    def on_progress(w: int, p: Progress) -> None:
-        if p.phase == "compile":
-            progress(p)  # type: ignore[misc]
-            return
-        latest[w] = p
-        if throttle.ready():
-            progress(_sum_progress(latest, bounds, configs))  # type: ignore[misc]
+        def on_progress(w: int, p: Progress) -> None:
+            if p.phase == "compile":
+                show(p)
+                return
+            latest[w] = p
+            if throttle.ready():
+                show(_sum_progress(latest, bounds, configs))
 
     try:
-        for result in batch.run_jobs(jobs, train_share, workers=max(2, len(jobs)),
-                                     on_progress=on_progress if progress is not None else None):
+        for result in batch.run_jobs(jobs, train_share, workers=max(2, len(jobs)), on_progress=on_progress):
             results[result["job"]] = result
     except batch.JobsFailed as exc:
         hint = f"; {_what_next(run_dir, len(bounds))}" if exc.death else ""

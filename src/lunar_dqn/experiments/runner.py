@@ -269,11 +269,9 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
     with rundir.locked(out):
         the_plan = plan(specs, out, seeds, overrides, population_size, workers if backend == "local" else 1)
         record(out, the_plan.experiments)
-        jobs = []
-        for i, pop in enumerate(the_plan.populations):
-            configs = [r.config.to_dict() for r in pop]
-            run_dir = str(out / TMP / batch.job_key(configs)) if backend == "local" else None
-            jobs.append(batch.Job(i, configs, run_dir, {"run_ids": [r.id for r in pop]}))
+        folder = out / TMP if backend == "local" else None
+        jobs = [batch.resumable_job(i, [r.config.to_dict() for r in pop], folder, {"run_ids": [r.id for r in pop]})
+                for i, pop in enumerate(the_plan.populations)]
         batch.remove_stale(out / TMP, jobs)  # a kill's leftovers that no population here continues
         pending_ids = {r.id for pop in the_plan.populations for r in pop}
         summary.skipped = [r.id for r in the_plan.runs if r.id not in pending_ids]
@@ -293,8 +291,7 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
                 for run in result["runs"]:
                     file_run(out, run["id"], run["files"])
                     summary.trained.append(run["id"])
-                if job.run_dir is not None:
-                    shutil.rmtree(job.run_dir, ignore_errors=True)
+                batch.discard(job)
                 bar.finished(result["job"], sum(r["env_steps"] for r in result["runs"]))
         except KeyboardInterrupt:
             summary.interrupted = True

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -181,7 +180,7 @@ def train_trials(job: batch.Job, progress: Callable[[Progress], None] | None = N
         return stop
 
     with batch.train_job(job, progress, on_evaluation) as done:
-        result, resumed_from = done.result, done.result.resumed_from
+        result = done.result
         logged = rundir.read_evaluations(done.run_dir)
     evaluations: list[list[list[float]]] = [[] for _ in configs]
     for k, ev in logged.items():
@@ -195,7 +194,7 @@ def train_trials(job: batch.Job, progress: Callable[[Progress], None] | None = N
             seeds.append({"seed": configs[k].seed, "evaluations": evaluations[k],
                           "test_mean": None if test is None else float(test["mean"]),
                           "diverged": bool(result.diverged[k]), "env_steps": int(result.env_steps[k]),
-                          "budget": configs[k].budget[1], "resumed_from": int(resumed_from[k])})
+                          "budget": configs[k].budget[1], "resumed_from": int(result.resumed_from[k])})
         trials.append({"id": t["id"], "number": t["number"], "pruned_at": pruned_at.get(i), "seeds": seeds})
     return {"job": job.index, "interrupted": result.interrupted, "wall_s": result.wall_s, "trials": trials}
 
@@ -380,8 +379,7 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 configs += [run.config.replace(seed=run.config.seed + s).to_dict() for s in range(seeds)]
                 trials.append({"id": trial._trial_id, "number": trial.number, "seeds": seeds})
                 trial.set_user_attr("population", f"{batch_number}-{i}")
-            run_dir = str(out / TMP / batch.job_key(configs)) if backend == "local" else None
-            jobs.append(batch.Job(i, configs, run_dir, {
+            jobs.append(batch.resumable_job(i, configs, out / TMP if backend == "local" else None, {
                 "trials": trials, "storage": url, "study": spec.name, "pruner": spec.pruner,
                 "objectives": list(spec.objectives), "solved_at": spec.solved_at}))
         batch.remove_stale(out / TMP, jobs)  # a kill's leftovers that no population here continues
@@ -394,9 +392,7 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
             for t in result["trials"]:
                 _tell(study, spec, by_number[t["number"]], t, result["wall_s"])
                 summary.told.append(t["number"])
-            run_dir = jobs[result["job"]].run_dir
-            if run_dir is not None:
-                shutil.rmtree(run_dir, ignore_errors=True)
+            batch.discard(jobs[result["job"]])
             if progress is not None:
                 best[0] = _best_value(study)
                 tally.finished(result["job"], 0, done=counted(study))
