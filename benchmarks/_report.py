@@ -69,6 +69,13 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+def machine() -> str:
+    """``"<CPU model>, <cores> cores, torch <version>"``: how every table names the machine it ran on."""
+    import torch
+
+    return f"{cpu_model()}, {os.cpu_count()} cores, torch {torch.__version__}"
+
+
 def commit_stamp() -> str:
     """The commit the benchmark ran at, e.g. ``e4f4e36`` or ``e4f4e36 + uncommitted changes``
     (tracked files that differ from the commit; benchmark output files aside), or ``unknown``

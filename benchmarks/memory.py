@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import ctypes
 import os
-import platform
 import resource
 import sys
 import tempfile
@@ -20,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from _report import command_line, publish
+from _report import command_line, machine, publish
 
 import lunar_dqn
 from lunar_dqn.memory import ReplayMemory
@@ -155,7 +154,7 @@ def main() -> None:
     ]
     print("\n".join(lines), flush=True)
     block = "\n".join([f"## Memory ({date.today().isoformat()})", "", f"Command: `{command_line()}`  ",
-                       f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, 1 thread. "
+                       f"Machine: {machine()}, 1 thread. "
                        "RSS sampled by the progress callback about twice a second.", "", *lines, "", ""])
     publish(block, not args.no_docs)
 

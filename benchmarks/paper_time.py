@@ -15,14 +15,12 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing
-import os
-import platform
 import tempfile
 from datetime import date
 from pathlib import Path
 
 import torch
-from _report import command_line, publish
+from _report import command_line, machine, publish
 from throughput import training_steps_per_s
 
 import lunar_dqn
@@ -101,7 +99,7 @@ def main() -> None:
     print("\n".join(lines), flush=True)
     block = "\n".join([f"## The whole paper on this machine ({date.today().isoformat()})", "",
                        f"Command: `{command_line()}`  ",
-                       f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, "
+                       f"Machine: {machine()}, "
                        f"1 thread per process; {args.steps} env steps per agent per measurement.", "", *lines, "", ""])
     publish(block, not args.no_docs)
 

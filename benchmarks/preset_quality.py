@@ -9,15 +9,13 @@ bootstrap interval. Appends the table, the command and the machine to docs/bench
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import time
 from datetime import date
 from pathlib import Path
 
 import numpy as np
 import torch
-from _report import command_line, publish
+from _report import command_line, machine, publish
 
 import lunar_dqn
 from lunar_dqn import rundir
@@ -73,7 +71,7 @@ def main() -> None:
     block = "\n".join([
         f"## Preset quality: `{args.preset}`, {args.seeds} seeds ({date.today().isoformat()})", "",
         f"Command: `{cmd}`  ",
-        f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, {args.threads} thread(s); "
+        f"Machine: {machine()}, {args.threads} thread(s); "
         f"evaluation every {config.eval_every} env steps over {config.eval_episodes} greedy episodes.", "",
         *lines, "", summary, "", ""])
     publish(block, not args.no_docs)

@@ -28,7 +28,7 @@ from datetime import date
 
 import numpy as np
 import torch
-from _report import command_line, cpu_model, publish
+from _report import command_line, machine, publish
 from learner_step import batches, per_step_us
 
 import lunar_dqn
@@ -167,7 +167,7 @@ def main() -> None:
     block = "\n".join([
         f"## Gradient step against its floor ({date.today().isoformat()})", "",
         f"Command: `{command_line()}`  ",
-        f"Machine: {cpu_model()}, {os.cpu_count()} cores, torch {torch.__version__}, "
+        f"Machine: {machine()}, "
         f"{torch.get_num_threads()} thread; µs per gradient step of `Learner.learn` (one call per learning "
         "phase, the preset's gradient_steps), eager and compiled; floor = the step's FLOPs (matmul + "
         "elementwise, all K agents; `benchmarks/step_floor.py` says what is counted) / the GFLOP/s its "

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from _report import command_line, publish
+from _report import command_line, machine, publish
 
 import lunar_dqn
 from lunar_dqn import rundir
@@ -89,7 +89,7 @@ def main() -> None:
     cmd = command_line()
     title = "Training throughput" if args.device == "cpu" else "Training throughput on a GPU"  # one table each
     block = "\n".join([f"## {title} ({date.today().isoformat()})", "", f"Command: `{cmd}`  ",
-                       f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, "
+                       f"Machine: {machine()}, "
                        f"{args.threads} thread(s), device {args.device}"
                        f"{' (' + torch.cuda.get_device_name() + ')' if args.device == 'cuda' else ''}; "
                        f"{args.steps} env steps per agent, learning from the first batch; a compiled "

@@ -29,7 +29,7 @@ import time
 from datetime import date
 from pathlib import Path
 
-from _report import ROOT, command_line, cpu_model, publish
+from _report import ROOT, command_line, machine, publish
 
 PARTS = ("env", "acting", "storing", "sampling", "gradient step")
 BASE = "b6924f2"  # main before the tick work (issue 18)
@@ -181,12 +181,11 @@ def main() -> None:
                 subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(before)],
                                check=False, capture_output=True)
     load_after = os.getloadavg()
-    import torch
 
     block = "\n".join([
         f"## Tick: where a training tick's microseconds go ({date.today().isoformat()})", "",
         f"Command: `{command_line()}`  ",
-        f"Machine: {cpu_model()}, {os.cpu_count()} cores, torch {torch.__version__}, one thread; "
+        f"Machine: {machine()}, one thread; "
         f"'before' is commit `{args.base}`, 'after' this tree; {ticks} ticks timed per row after {warm}, "
         "each in a fresh process; µs per tick (one env step per agent), the gradient step as the "
         "preset has it (default: 4 gradient steps every 4 ticks; paper: 1 a tick), compiled or eager as "

@@ -16,7 +16,6 @@ measures for the winner. Trials measured one after another, in one process, on a
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import tempfile
 from datetime import date
@@ -24,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from _report import command_line, cpu_model, publish
+from _report import command_line, machine, publish
 
 import lunar_dqn
 from lunar_dqn import rundir
@@ -84,7 +83,7 @@ def main() -> None:
     block = "\n".join([
         f"## The clock's side of study {spec.name} ({date.today().isoformat()})", "",
         f"Command: `{command_line()}`  ",
-        f"Machine: {cpu_model()}, {os.cpu_count()} cores, torch {torch.__version__}, one thread, one training at "
+        f"Machine: {machine()}, one thread, one training at "
         f"a time. Each trial's config trained alone for {args.steps:,} env steps without evaluations; the cost is "
         "the wall time per env step after learning started (the compiled step's build excluded). Modelled "
         "seconds: the study's IQM of env steps to solve (never solved: twice the budget) times that cost. "

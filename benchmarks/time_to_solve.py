@@ -53,7 +53,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from _report import _COMMIT_AT_START, ROOT, Load, command_line, cpu_model, publish
+from _report import _COMMIT_AT_START, ROOT, Load, command_line, machine, publish
 from throughput import raw_env_steps_per_s
 
 import lunar_dqn
@@ -442,7 +442,7 @@ def main() -> None:
     versus = f"a candidate, {args.candidate}" if candidate else "the RL Zoo's DQN in SB3 and SBX"
     title = f"## Time to solve: lunar-dqn default vs {versus} ({date.today().isoformat()})"
     block = "\n".join([title, "", f"Command: `{command_line()}`  ",
-                       f"Machine: {cpu_model()}, {os.cpu_count()} cores, torch {torch.__version__}, one "
+                       f"Machine: {machine()}, one "
                        f"thread each, one run at a time{'; ' + versions if versions else ''}. Agent seeds "
                        f"{seeds[0]}-{seeds[-1]}: held out (the tuning studies used seeds below 1000, earlier runs "
                        "of this benchmark 0-4).", "", *lines, "", ""])

@@ -11,14 +11,12 @@ docs/benchmarks.md.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 from datetime import date
 from pathlib import Path
 
 import numpy as np
 import torch
-from _report import command_line, publish
+from _report import command_line, machine, publish
 from throughput import training_steps_per_s
 
 from lunar_dqn import rundir, runtime
@@ -68,7 +66,7 @@ def main() -> None:
     title = "Tuning the default for time to solve" + ("" if args.name == "tune_speed" else f": {args.name}")
     block = "\n".join([f"## {title} ({date.today().isoformat()})", "",
                        f"Command: `{command_line()}`  ",
-                       f"Machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, 1 thread. "
+                       f"Machine: {machine()}, 1 thread. "
                        "Runs: 100k env steps, a greedy 100-episode evaluation every 10k (unseen seeds); "
                        "cost measured here over one agent's first steps, eager or compiled as the run's "
                        "budget trains under `compile: auto`; projected seconds = median steps to solve "
