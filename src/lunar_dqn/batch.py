@@ -49,10 +49,6 @@ BACKENDS = ("local", "ray")
 T = TypeVar("T")
 
 
-# ---------------------------------------------------------------------------------------------
-# splitting and grouping
-
-
 def even_split(items: int, parts: int) -> list[tuple[int, int]]:
     """Contiguous ``(start, stop)`` shares of ``items`` over ``parts``, sizes differing by at most
     one, the larger first: ``even_split(5, 2) == [(0, 3), (3, 5)]``."""
@@ -90,10 +86,6 @@ def group_by_shape(items: Sequence[T], config_of: Callable[[T], Config], max_siz
         widest = max(splittable, key=lambda k: len(by_shape[k]) / counts[k])
         counts[widest] += 1
     return [group[a:b] for key, group in by_shape.items() for a, b in even_split(len(group), counts[key])]
-
-
-# ---------------------------------------------------------------------------------------------
-# jobs
 
 
 @dataclass

@@ -104,10 +104,6 @@ def resume_sharded(run_dir: Path, progress: ProgressFn | None) -> TrainResult:
         lock.release()
 
 
-# ---------------------------------------------------------------------------------------------
-# the workers
-
-
 def _shard_dir(run_dir: Path, w: int) -> Path:
     return run_dir / WORKERS / str(w)
 
@@ -202,10 +198,6 @@ def _sum_progress(latest: dict[int, Progress], bounds: list[tuple[int, int]], co
     """One :class:`Progress` for the whole population from each worker's latest."""
     return Progress.combine(list(latest.values()), total_units=sum(c.budget[1] for c in configs),
                             unit=_unit(configs), expected=len(bounds))
-
-
-# ---------------------------------------------------------------------------------------------
-# merging the shares into the run directory
 
 
 def merge(run_dir: Path, bounds: list[tuple[int, int]], configs: list[Config]) -> dict[str, Any]:

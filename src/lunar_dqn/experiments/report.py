@@ -140,10 +140,6 @@ def collect(out: Path) -> dict[str, dict[str, Any]]:
     return result
 
 
-# ---------------------------------------------------------------------------------------------
-# numbers → words
-
-
 # A verdict needs evidence. A claim about variants is judged only when each of them has at least
 # MIN_SEEDS_CLAIM completed (non-diverged) seeds, a winner is named only when every variant has at
 # least MIN_SEEDS_WINNER, and then only from 95% bootstrap intervals (over seeds) that lie wholly on
@@ -344,10 +340,6 @@ def summary_paragraph(name: str, spec: dict[str, Any], variants: list[VariantSta
     return lines
 
 
-# ---------------------------------------------------------------------------------------------
-# figures
-
-
 def _plt():
     import matplotlib
 
@@ -456,10 +448,6 @@ def fig_mean_curves(variants: list[VariantStats], title: str, path: Path) -> boo
     fig.legend(fontsize=7, ncol=min(4, len(shown) + 1), loc="outside lower center", frameon=False)
     _save(fig, path)   # no title: the caption (``title``) is under the figure in the report
     return True
-
-
-# ---------------------------------------------------------------------------------------------
-# the report
 
 
 def header(variants: list[VariantStats]) -> tuple[str, ...]:

@@ -172,10 +172,6 @@ def file_run(out: Path, run_id: str, files: dict[str, bytes]) -> bool:
     return True
 
 
-# ---------------------------------------------------------------------------------------------
-# the work of one population (inline, in a worker process, or on a Ray node)
-
-
 def train_population(job: batch.Job, progress: Callable[[Progress], None] | None = None) -> dict[str, Any]:
     """Train (or resume) one population and split its run directory per agent.
 
@@ -219,10 +215,6 @@ def split_agent(population_dir: Path, k: int, dest: Path) -> dict[str, bytes]:
     save_model(dest / rundir.MODEL, theta[k:k + 1].clone(), sizes, [configs[k]])
     learning_curve(dest / rundir.EPISODES, dest / rundir.CURVE)
     return {name: (dest / name).read_bytes() for name in RUN_FILES}
-
-
-# ---------------------------------------------------------------------------------------------
-# the runner
 
 
 class _Bar(BatchTally):

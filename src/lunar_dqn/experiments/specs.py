@@ -142,10 +142,6 @@ def format_value(value: Any) -> str:
     return str(value)
 
 
-# ---------------------------------------------------------------------------------------------
-# loading
-
-
 def shipped_names() -> list[str]:
     """Names of the specs shipped in the package, the paper's first, in the paper's order."""
     folder = resources.files("lunar_dqn.experiments") / "specs"

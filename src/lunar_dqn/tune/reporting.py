@@ -124,7 +124,6 @@ def report(out: str | Path, storage: str | None = None) -> dict[str, Any]:
 
 
 def _protocol(spec: TuneSpec, meta: dict[str, Any], study: Any, url: str) -> str:
-
     states: dict[str, int] = {}
     for t in study.get_trials(deepcopy=False):
         states[t.state.name.lower()] = states.get(t.state.name.lower(), 0) + 1

@@ -57,7 +57,6 @@ from lunar_dqn.tune.storage import (
 DEFAULT_POPULATION = runner.DEFAULT_POPULATION  # trials per population (each with its S seeds)
 
 
-
 @dataclass
 class StudySummary:
     """What :func:`run_study` did."""
@@ -132,10 +131,6 @@ def trial_values(result: dict[str, Any], spec: TuneSpec, population_wall_s: floa
     return [iqm(per_seed[o]) for o in spec.objectives], per_seed
 
 
-# ---------------------------------------------------------------------------------------------
-# the work of one population (in this process, a worker process or a Ray task)
-
-
 def train_trials(job: batch.Job, progress: Callable[[Progress], None] | None = None) -> dict[str, Any]:
     """Train (or resume) the trials of one population (S agents per trial) and return their evaluations.
 
@@ -197,10 +192,6 @@ def train_trials(job: batch.Job, progress: Callable[[Progress], None] | None = N
                           "budget": configs[k].budget[1], "resumed_from": int(result.resumed_from[k])})
         trials.append({"id": t["id"], "number": t["number"], "pruned_at": pruned_at.get(i), "seeds": seeds})
     return {"job": job.index, "interrupted": result.interrupted, "wall_s": result.wall_s, "trials": trials}
-
-
-# ---------------------------------------------------------------------------------------------
-# the study
 
 
 def counted(study: Any) -> int:
