@@ -149,6 +149,18 @@ def load_configs(run_dir: Path) -> list[Config]:
     return configs
 
 
+def read_mapping(path: Path, key: str, corrupt: str) -> dict[str, Any]:
+    """A YAML file holding a mapping whose ``key`` is a mapping; anything else raises
+    :class:`RunDirError` ``corrupt``."""
+    try:
+        data = yaml.safe_load(path.read_text())
+        if not isinstance(data, dict) or not isinstance(data.get(key), dict):
+            raise ValueError
+        return data
+    except (yaml.YAMLError, ValueError, UnicodeDecodeError):
+        raise RunDirError(corrupt) from None
+
+
 class CsvLog:
     """An append-only CSV whose length at a checkpoint is remembered, so resume can rewind it."""
 

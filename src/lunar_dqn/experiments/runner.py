@@ -87,21 +87,8 @@ def plan(specs: list[Spec], out: str | Path | None = None, seeds: int | None = N
         for run in exp.runs:
             unique.setdefault(run.id, run)
     runs = list(unique.values())
-    pending = [r for r in runs if out is None or not is_complete(Path(out), r.id)]
+    pending = [r for r in runs if out is None or not (Path(out) / RUNS / r.id / rundir.TEST).is_file()]
     return Plan(expansions, runs, batch.group_by_shape(pending, lambda r: r.config, population_size, workers))
-
-
-def is_complete(out: Path, run_id: str) -> bool:
-    return (out / RUNS / run_id / rundir.TEST).is_file()
-
-
-# ---------------------------------------------------------------------------------------------
-# the experiment directory
-
-
-def _manifest_entry(exp: Expansion) -> dict[str, Any]:
-    return {"title": exp.spec.title, "seeds": exp.seeds, "set": exp.overrides, "spec": exp.spec.raw,
-            "runs": [{"id": r.id, "variant": r.variant, "seed": r.seed} for r in exp.runs]}
 
 
 def read_manifest(out: Path) -> dict[str, Any]:
@@ -109,14 +96,8 @@ def read_manifest(out: Path) -> dict[str, Any]:
     path = out / MANIFEST
     if not path.is_file():
         return {"experiments": {}}
-    try:
-        data = yaml.safe_load(path.read_text())
-        if not isinstance(data, dict) or not isinstance(data.get("experiments"), dict):
-            raise ValueError
-        return data
-    except (yaml.YAMLError, ValueError, UnicodeDecodeError):
-        raise RunDirError(f"{path} is not an experiment manifest; it may be corrupt. "
-                          "Use a new --out") from None
+    return rundir.read_mapping(path, "experiments", f"{path} is not an experiment manifest; it may be corrupt. "
+                               "Use a new --out")
 
 
 def record(out: Path, expansions: list[Expansion]) -> None:
@@ -124,7 +105,8 @@ def record(out: Path, expansions: list[Expansion]) -> None:
     manifest = read_manifest(out)
     known = manifest["experiments"]
     for exp in expansions:
-        entry = _manifest_entry(exp)
+        entry = {"title": exp.spec.title, "seeds": exp.seeds, "set": exp.overrides, "spec": exp.spec.raw,
+                 "runs": [{"id": r.id, "variant": r.variant, "seed": r.seed} for r in exp.runs]}
         old = known.get(exp.spec.name)
         if old is not None and [r["id"] for r in old.get("runs", [])] != [r["id"] for r in entry["runs"]]:
             raise RunDirError(

@@ -14,8 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from lunar_dqn import rundir
 from lunar_dqn.errors import LunarDQNError, RunDirError
 from lunar_dqn.tune.spec import TuneSpec, parse_tune_spec
 
@@ -56,13 +55,7 @@ def read_meta(out: Path) -> dict[str, Any]:
     path = out / META
     if not path.is_file():
         raise RunDirError(f"{out} is not a tuning directory (no {META}); give the --out of a `lunar-dqn tune run`")
-    try:
-        data = yaml.safe_load(path.read_text())
-        if not isinstance(data, dict) or not isinstance(data.get("spec"), dict):
-            raise ValueError
-        return data
-    except (yaml.YAMLError, ValueError, UnicodeDecodeError):
-        raise RunDirError(f"{path} is corrupt; use a new --out") from None
+    return rundir.read_mapping(path, "spec", f"{path} is corrupt; use a new --out")
 
 
 def spec_of(meta: dict[str, Any]) -> TuneSpec:
