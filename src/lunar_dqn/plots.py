@@ -40,13 +40,18 @@ def tested_points(episodes: dict[int, dict[str, np.ndarray]], evaluations: dict[
 def learning_curve(episodes_csv: Path, out: Path, test: dict[str, Any] | None = None) -> None:
     """Write :func:`curve_figure` of the run whose episodes.csv is ``episodes_csv`` to ``out``
     (atomically); ``test`` is the run's test.json content if it is not written yet."""
+    save_figure(curve_figure(episodes_csv, test), out)
+
+
+def save_figure(fig: Any, path: Path, **savefig: Any) -> None:
+    """Write ``fig`` as a PNG beside ``path`` (its folder created), rename it into place, close it."""
     import matplotlib.pyplot as plt
 
-    fig = curve_figure(episodes_csv, test)
-    tmp = out.with_name(f".{out.name}.tmp.png")
-    fig.savefig(tmp)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, **savefig)
     plt.close(fig)
-    tmp.replace(out)
+    tmp.replace(path)
 
 
 TAB10_NOT_GREEN = (0, 1, 3, 4, 5, 6, 8, 9, 7)

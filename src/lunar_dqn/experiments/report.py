@@ -23,7 +23,7 @@ from lunar_dqn import rundir
 from lunar_dqn.errors import RunDirError
 from lunar_dqn.experiments.runner import MANIFEST, RUNS, read_manifest
 from lunar_dqn.experiments.specs import finding_pairs, format_value
-from lunar_dqn.plots import rolling_mean
+from lunar_dqn.plots import rolling_mean, save_figure
 from lunar_dqn.stats import MEAN_WINDOW, SOLVED_AT, bootstrap_ci, iqm
 
 FIGURES = "figures"
@@ -349,14 +349,6 @@ def _plt():
     return plt
 
 
-def _save(fig: Any, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=100)
-    _plt().close(fig)
-    tmp.replace(path)
-
-
 def fig_run_curve(variant: VariantStats, title: str, path: Path) -> bool:
     """Fig 1 style: the best run's per-episode training reward (grey), its 100-episode mean (red)
     and its first test trial (blue, top axis)."""
@@ -392,7 +384,7 @@ def fig_run_curve(variant: VariantStats, title: str, path: Path) -> bool:
     ax.set_title(f"{variant.label}: the best of {len(variant.runs)} run{'s' if len(variant.runs) != 1 else ''} "
                  f"(seed {run.seed}, {test})", fontsize=10)
     fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=8, frameon=False)
-    _save(fig, path)
+    save_figure(fig, path, dpi=100)
     return True
 
 
@@ -420,7 +412,7 @@ def fig_box(variants: list[VariantStats], extras: list[VariantStats], title: str
         ax.set_title(ylabel, fontsize=9)
         ax.set_xlabel("variant" + (" (orange: from another experiment)" if extras else ""), fontsize=8)
     axes[0].set_ylabel("reward (one value per run)")
-    _save(fig, path)   # no suptitle: the caption (``title``) is under the figure in the report
+    save_figure(fig, path, dpi=100)   # no suptitle: the caption (``title``) is under the figure in the report
     return True
 
 
@@ -446,7 +438,7 @@ def fig_mean_curves(variants: list[VariantStats], title: str, path: Path) -> boo
     ax.set_ylabel("100-episode mean training reward\n(median over seeds)")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     fig.legend(fontsize=7, ncol=min(4, len(shown) + 1), loc="outside lower center", frameon=False)
-    _save(fig, path)   # no title: the caption (``title``) is under the figure in the report
+    save_figure(fig, path, dpi=100)   # no title: the caption (``title``) is under the figure in the report
     return True
 
 

@@ -19,6 +19,7 @@ import yaml
 
 from lunar_dqn import rundir
 from lunar_dqn.experiments.specs import format_value
+from lunar_dqn.plots import save_figure
 from lunar_dqn.tune.spec import TuneSpec
 from lunar_dqn.tune.storage import BEST, default_storage, import_optuna, open_storage, read_meta, spec_of
 
@@ -164,13 +165,8 @@ def _figures(study: Any, spec: TuneSpec, folder: Path) -> list[tuple[Path, str]]
         except (ValueError, RuntimeError, ZeroDivisionError, IndexError):
             plt.close("all")
             return
-        folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"{name}.png"
-        tmp = path.with_name(f".{path.name}.tmp.png")
-        fig.savefig(tmp, dpi=100)
-        plt.close(fig)
-        tmp.replace(path)
-        out.append((path, caption))
+        save_figure(fig, folder / f"{name}.png", dpi=100)
+        out.append((folder / f"{name}.png", caption))
 
     from optuna.trial import TrialState
 
