@@ -149,7 +149,10 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
         for result in batch.run_jobs(jobs, train_share, workers=max(2, len(jobs)), on_progress=on_progress):
             results[result["job"]] = result
     except batch.JobsFailed as exc:
-        hint = f"; {_what_next(run_dir, len(bounds))}" if exc.death else ""
+        hint = ""
+        if exc.death:  # decided once every worker has stopped; a share without a checkpoint starts again
+            hint = (f"; `lunar-dqn resume {run_dir}` continues from the last checkpoints"
+                    if _any_checkpoint(run_dir, len(bounds)) else "; nothing was checkpointed yet, so train again")
         raise LunarDQNError(str(exc) + hint) from None
     notes = list(dict.fromkeys(n for r in results.values() for n in r.get("notes", [])))
     # a worker that ended before it could report (a signal while it started) trained nothing yet
@@ -171,14 +174,6 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
 def _any_checkpoint(run_dir: Path, shares: int) -> bool:
     """Whether any of a sharded run's ``shares`` has checkpointed (then ``resume`` continues it)."""
     return any((_shard_dir(run_dir, w) / rundir.CHECKPOINT).exists() for w in range(shares))
-
-
-def _what_next(run_dir: Path, shares: int) -> str:
-    """What to do after a worker died, decided once every worker has stopped: resume where any
-    share checkpointed (a share without a checkpoint starts again there), else train again."""
-    if _any_checkpoint(run_dir, shares):
-        return f"`lunar-dqn resume {run_dir}` continues from the last checkpoints"
-    return "nothing was checkpointed yet, so train again"
 
 
 def _finished_progress(configs: Sequence[Config], result: dict[str, Any]) -> Progress:

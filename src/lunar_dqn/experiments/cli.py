@@ -99,10 +99,6 @@ def all_cores_unless(workers: int | None) -> int:
     return workers if workers is not None else (os.cpu_count() or 1)
 
 
-def _workers(args: argparse.Namespace) -> int:
-    return all_cores_unless(args.workers)
-
-
 def cmd_experiment(args: argparse.Namespace) -> int:
     return {"list": cmd_list, "plan": cmd_plan, "run": cmd_run, "report": cmd_report}[args.experiment_command](args)
 
@@ -119,9 +115,10 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
-    the_plan = runner.plan([spec], args.out, args.seeds, _overrides(args), args.population_size, _workers(args))
+    workers = all_cores_unless(args.workers)
+    the_plan = runner.plan([spec], args.out, args.seeds, _overrides(args), args.population_size, workers)
     _print_plan(the_plan)
-    _print_estimate(the_plan, _workers(args))
+    _print_estimate(the_plan, workers)
     return 0
 
 
@@ -180,7 +177,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _run(specs: list[Spec], args: argparse.Namespace, report: bool) -> int:
     summary = runner.run_experiments(specs, args.out, seeds=args.seeds, overrides=_overrides(args),
-                                     backend=args.backend, workers=_workers(args), address=args.address,
+                                     backend=args.backend, workers=all_cores_unless(args.workers), address=args.address,
                                      population_size=args.population_size,
                                      progress=not args.no_progress)
     print(f"{args.out}: {len(summary.trained)} runs trained, {len(summary.skipped)} already complete "

@@ -12,12 +12,9 @@ from typing import Any
 
 from lunar_dqn.batch import BACKENDS
 from lunar_dqn.config import DEVICES, parse_overrides
-from lunar_dqn.experiments.cli import WORKERS_HELP, all_cores_unless
+from lunar_dqn.experiments.cli import EXIT_INTERRUPTED, WORKERS_HELP, all_cores_unless
 from lunar_dqn.experiments.specs import format_value
 from lunar_dqn.tune.study import DEFAULT_POPULATION
-
-EXIT_INTERRUPTED = 130
-
 
 OLD_FORM_NOTE = "note: `lunar-dqn tune SPEC` is now `lunar-dqn tune run SPEC` (the old form still works)"
 

@@ -73,38 +73,30 @@ class StudySummary:
 
 
 def make_sampler(settings: dict[str, Any]) -> Any:
-    optuna = import_optuna()
-    kwargs = {k: v for k, v in settings.items() if k != "name"}
-    cls = {"tpe": optuna.samplers.TPESampler, "random": optuna.samplers.RandomSampler,
-           "nsgaii": optuna.samplers.NSGAIISampler}[settings["name"]]
-    return _construct(cls, kwargs, f"sampler {settings['name']}")
+    samplers = import_optuna().samplers
+    return _construct({"tpe": samplers.TPESampler, "random": samplers.RandomSampler,
+                       "nsgaii": samplers.NSGAIISampler}, settings, "sampler")
 
 
 def make_pruner(settings: dict[str, Any]) -> Any:
-    optuna = import_optuna()
-    kwargs = {k: v for k, v in settings.items() if k != "name"}
-    cls = {"none": optuna.pruners.NopPruner, "median": optuna.pruners.MedianPruner,
-           "percentile": optuna.pruners.PercentilePruner,
-           "successive_halving": optuna.pruners.SuccessiveHalvingPruner,
-           "hyperband": optuna.pruners.HyperbandPruner, "threshold": optuna.pruners.ThresholdPruner,
-           }[settings["name"]]
-    return _construct(cls, kwargs, f"pruner {settings['name']}")
+    pruners = import_optuna().pruners
+    return _construct({"none": pruners.NopPruner, "median": pruners.MedianPruner,
+                       "percentile": pruners.PercentilePruner, "successive_halving": pruners.SuccessiveHalvingPruner,
+                       "hyperband": pruners.HyperbandPruner, "threshold": pruners.ThresholdPruner}, settings, "pruner")
 
 
-def _construct(cls: Any, kwargs: dict[str, Any], what: str) -> Any:
+def _construct(classes: dict[str, Any], settings: dict[str, Any], what: str) -> Any:
+    """``classes[settings["name"]]`` built with the other settings as keyword arguments."""
     import warnings
 
+    cls = classes[settings["name"]]
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # ExperimentalWarning and the like
-            return cls(**kwargs)
+            return cls(**{k: v for k, v in settings.items() if k != "name"})
     except (TypeError, ValueError) as exc:
-        raise TuneSpecError(f"{what}: {str(exc).splitlines()[0]}; see Optuna's documentation of {cls.__name__} "
-                            "for its keyword arguments") from None
-
-
-# ---------------------------------------------------------------------------------------------
-# objectives
+        raise TuneSpecError(f"{what} {settings['name']}: {str(exc).splitlines()[0]}; see Optuna's documentation "
+                            f"of {cls.__name__} for its keyword arguments") from None
 
 
 def seed_value(seed: dict[str, Any], objective: str, solved_at: float, population_wall_s: float) -> float | None:
