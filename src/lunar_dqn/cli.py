@@ -246,17 +246,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _resolve(args: argparse.Namespace) -> list[config_mod.Config]:
     """One config per agent: several where ``--config`` is a population's config.yaml."""
     overrides = config_mod.parse_overrides(args.overrides)
-    if getattr(args, "seed", None) is not None:
-        overrides["seed"] = args.seed
-    if getattr(args, "device", None) is not None:
-        overrides["device"] = args.device
-    if getattr(args, "capture_video", False):
-        overrides["capture_video"] = True
-    if getattr(args, "video_every", None) is not None:
-        overrides["video_every"] = args.video_every
-    for key in ("test_trials", "test_episodes"):
-        if getattr(args, key, None) is not None:
-            overrides[key] = getattr(args, key)
+    for key in ("seed", "device", "capture_video", "video_every", "test_trials", "test_episodes"):
+        value = getattr(args, key, None)
+        if value is not None and value is not False:  # not given (--capture-video: store_true)
+            overrides[key] = value
     return config_mod.make_configs(args.preset, args.config, overrides)
 
 
