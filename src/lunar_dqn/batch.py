@@ -1,21 +1,12 @@
 """One way to run many trainings: jobs, the grouping that makes them, the backends that run them.
 
-A :class:`Job` is one population to train (its agents' configs) in a run directory of its own.
 ``train --workers`` (its shares), the experiment runner (its populations of runs) and the tuner
-(its populations of trials) all make jobs (grouped by shape with :func:`group_by_shape`, split
-with :func:`even_split`) and hand them to :func:`run_jobs` with a *work* function that trains the
-job (:func:`train_job`) and turns its run directory into what the caller keeps. Backends:
-
-* ``local``: with one worker, in this process, one job after another; with more, at most that
-  many spawned worker processes at a time, one torch thread each: Ctrl-C and SIGTERM are passed
-  on to every worker (each checkpoints and stops), a worker whose parent died of a SIGKILL
-  checkpoints and stops, a failure is one line;
-* ``ray``: Ray tasks (``num_cpus=1``) on a cluster or a local Ray.
-
-An experiment's or a study's job is named by its configs (:func:`job_key`), so a rerun after a
-kill or a Ctrl-C finds the same directory and :func:`train_job` resumes the population from its
-last checkpoint instead of training it from zero (on Ray, whose nodes need not share a disk, jobs
-work in temporary directories and start over).
+(its populations of trials) all make a :class:`Job` per population (grouped by
+:func:`group_by_shape`) and hand them to :func:`run_jobs` with a *work* function that trains the
+job (:func:`train_job`) and turns its run directory into what the caller keeps, on the ``local``
+backend (this process, or spawned worker processes) or ``ray``. A job named by its configs
+(:func:`resumable_job`) resumes from its last checkpoint after a kill or a Ctrl-C; on Ray, whose
+nodes need not share a disk, jobs work in temporary directories and start over.
 """
 
 from __future__ import annotations

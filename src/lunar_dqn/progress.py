@@ -1,25 +1,12 @@
 """Progress on the terminal: one display for training, the final test, experiments and tuning.
 
-:class:`ProgressDisplay` shows ``done / total`` of one phase with the elapsed time, an estimate of
-the time left and a few caller-given numbers (the *postfix*). On a terminal it is a tqdm bar; when
-the stream is not a terminal (``| tee``, a log file, a CI job) it writes a plain line every
-``every`` seconds instead, so that a redirected run is not silent for minutes. The display never
+:class:`Progress` is the one progress record that a training (one process, a worker's share, a
+population) reports, :meth:`Progress.combine` sums many workers' into one, and :class:`Throttle`
+is the one "about twice a second". :class:`ProgressDisplay` shows ``done / total`` of one phase, as
+a tqdm bar on a terminal or, where the stream is not one (``| tee``, a log file, a CI job), as a
+plain line every ``every`` seconds, so that a redirected run is not silent for minutes. It never
 computes a rate of its own: a caller that wants one passes it in the postfix, so it shows once.
-
-:class:`Progress` is the one progress record: a training (one process, a worker's share, a
-population of an experiment or a study) reports it, :meth:`Progress.combine` sums many workers'
-into one, and :class:`Throttle` is the one "about twice a second". :class:`TrainingProgress` feeds
-the records to a display: a bar over the budget while training, then one over the final test's
-episodes.
-
 Only front ends (the CLI, the experiment runner) create displays; the library proper never prints.
-
-Example::
-
-    with ProgressDisplay(total=50, unit="trial", desc="tune") as bar:
-        for i in range(50):
-            ...
-            bar.update(i + 1, {"best": 231.4})
 """
 
 from __future__ import annotations

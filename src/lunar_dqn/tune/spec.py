@@ -1,25 +1,9 @@
 """Tuning specs: a base config, a search space, the objective(s), seeds, sampler and pruner.
 
-A spec is a YAML file with the experiment specs' base keys plus ``space`` and ``objective``::
-
-    preset: default                     # or config: FILE.yaml (relative to the spec)
-    overrides: {env_id: CartPole-v1, env_steps: 6000, eval_every: 2000}
-    space:                              # config key -> one distribution
-      learning_rate: {log_uniform: [1.0e-4, 3.0e-3]}
-      gamma: {uniform: [0.95, 0.999]}
-      target_update: {int: [100, 1000], step: 100}      # step and log: optional
-      hidden_sizes: {choice: [[32, 32], [64, 64]]}      # shapes too: trials are grouped by shape
-    objective: final_eval               # or steps_to_solve, seconds_to_solve, or a list of two
-    solved_at: 200                      # the greedy mean that counts as solved (*_to_solve)
-    seeds: 1                            # seeds per trial (its value: the IQM over them)
-    trials: 20                          # default for --trials
-    sampler: tpe                        # or {name: tpe, seed: 0, n_startup_trials: 5}; random, nsgaii
-    pruner: none                        # or median, percentile, successive_halving, hyperband,
-                                        # threshold, with keyword arguments: {name: median, ...}
-    enqueue: [{learning_rate: 1.0e-3}]  # trials to run first (e.g. the current default)
-
-A trial's config is: base ← overrides ← ``--set`` ← its sampled values, then its seed
-(``seed, seed + 1, ...`` for its S seeds, the same seeds for every trial).
+A spec is a YAML file with the experiment specs' base keys plus ``space`` and ``objective``; the
+format, with an example of every key: docs/tuning.md. A trial's config is: base ← overrides ←
+``--set`` ← its sampled values, then its seed (``seed, seed + 1, ...`` for its S seeds, the same
+seeds for every trial).
 
 Objectives (one or two; two give a Pareto front):
 
@@ -191,7 +175,7 @@ class TuneSpec:
 
 
 def load_tune_spec(path: str | Path) -> TuneSpec:
-    """Read and validate a tuning spec file (see the module docstring)."""
+    """Read and validate a tuning spec file (the format: docs/tuning.md)."""
     path = Path(path)
     if not path.is_file():
         raise TuneSpecError(f"tuning spec {path} does not exist; give the path to a YAML file")

@@ -1,13 +1,9 @@
 """Run a study: ask Optuna for a batch of trials, train them as populations, tell the values.
 
-The tuning directory's files and the study's storage: :mod:`lunar_dqn.tune.storage`.
-
 Each batch asks for ``population_size × workers`` trials (fewer near the end), groups them by
-shape (:func:`lunar_dqn.batch.group_by_shape`) into populations of at most
-``population_size`` trials, each trial with its S seeds side by side (S agents), and trains the
-populations as jobs of :mod:`lunar_dqn.batch`: in this process for the local backend with one
-worker, else its process pool or Ray. A trial's value is the IQM over its seeds of each
-objective (:mod:`lunar_dqn.tune.spec`).
+shape into populations of at most ``population_size`` trials, each trial with its S seeds side by
+side (S agents), and trains the populations as jobs of :mod:`lunar_dqn.batch`. A trial's value is
+the IQM over its seeds of each objective (:mod:`lunar_dqn.tune.spec`).
 
 Pruning: after each periodic evaluation the trainer's ``on_evaluation`` hook reports the IQM of a
 trial's evaluation means to its Optuna trial (step: env steps) and asks the pruner; a pruned
