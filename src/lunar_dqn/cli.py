@@ -16,7 +16,12 @@ import yaml
 
 from lunar_dqn import config as config_mod
 from lunar_dqn.errors import LunarDQNError
+from lunar_dqn.experiments.cli import COMMANDS as EXPERIMENT_COMMANDS  # experiment, reproduce
+from lunar_dqn.experiments.cli import add_commands, all_cores_unless  # the one --workers default
 from lunar_dqn.progress import TrainingProgress
+from lunar_dqn.tune.cli import COMMANDS as TUNE_COMMANDS  # tune
+from lunar_dqn.tune.cli import add_command as add_tune_command
+from lunar_dqn.tune.cli import upgrade_argv
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -167,11 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
                                           "why (e.g. epsilon_decay under the linear schedule).")
     explain.add_argument("key", nargs="?", metavar="KEY", help="one config key (default: all of them)")
     _config_args(explain)
-    from lunar_dqn.experiments.cli import add_commands
-
     add_commands(sub)
-    from lunar_dqn.tune.cli import add_command as add_tune_command
-
     add_tune_command(sub)
     _describe(sub)
     return parser
@@ -221,8 +222,6 @@ def _hints(message: str) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lunar-dqn`` console script; returns the exit code."""
-    from lunar_dqn.tune.cli import upgrade_argv
-
     _ARGV[:] = upgrade_argv(sys.argv[1:] if argv is None else list(argv))
     args = build_parser().parse_args(_ARGV)
     try:
@@ -435,15 +434,7 @@ def _cmd_config(args: argparse.Namespace) -> int:
 
 
 _COMMANDS = {"train": _cmd_train, "evaluate": _cmd_evaluate, "resume": _cmd_resume, "config": _cmd_config,
-             "record": _cmd_record, "watch": _cmd_watch}
-
-from lunar_dqn.experiments.cli import COMMANDS as _EXPERIMENT_COMMANDS  # noqa: E402  (experiment, reproduce)
-from lunar_dqn.experiments.cli import all_cores_unless  # noqa: E402  (the one --workers default)
-
-_COMMANDS.update(_EXPERIMENT_COMMANDS)
-from lunar_dqn.tune.cli import COMMANDS as _TUNE_COMMANDS  # noqa: E402  (tune)
-
-_COMMANDS.update(_TUNE_COMMANDS)
+             "record": _cmd_record, "watch": _cmd_watch, **EXPERIMENT_COMMANDS, **TUNE_COMMANDS}
 
 if __name__ == "__main__":
     sys.exit(main())
