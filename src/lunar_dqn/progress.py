@@ -154,7 +154,6 @@ class ProgressDisplay:
         self.done = 0.0
         self.postfix: dict[str, Any] = {}
 
-    # -- public API ---------------------------------------------------------------------------
     def update(self, done: float, postfix: Mapping[str, Any] | None = None) -> None:
         """Set the progress to ``done`` (absolute, in ``unit``) and the numbers shown beside it."""
         if not self.enabled:
@@ -231,7 +230,6 @@ class ProgressDisplay:
         post = format_postfix(self.postfix)
         return f"{text} | {post}" if post else text
 
-    # -- internals ----------------------------------------------------------------------------
     def _units(self) -> str:
         return self.unit if self.total == 1 else f"{self.unit}s"
 

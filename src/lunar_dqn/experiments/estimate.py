@@ -19,7 +19,6 @@ RATES: dict[tuple[int, ...], float] = {
     (32, 16): 4636, (64, 32): 3799, (96, 48): 3547, (128, 64): 3252, (192, 96): 2611, (256, 128): 2207,
     (512, 256): 779, (128, 64, 32): 3290, (256, 128, 64): 1942, (512, 256, 128): 758,
 }
-MEASURED_K = 12
 # one `paper` agent alone trains at 804 agent-steps/s, 6 at 2,326 in total (docs/benchmarks.md,
 # "Training throughput"): a small population gets this share of the K = 12 rate, linear in between
 ONE_AGENT_SHARE = 804 / 2207
