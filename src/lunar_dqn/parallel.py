@@ -6,14 +6,12 @@ A run of N agents with W workers is W ordinary runs side by side while it trains
     RUN/workers/shards.json        {"shards": [[start, stop], ...]}: agents start..stop-1 per worker
     RUN/workers/<w>/               worker w's own run directory (its checkpoint, logs, events)
 
-Each share is a job of :mod:`lunar_dqn.batch` in a spawned process with one torch thread that
-trains its agents as one population (:class:`lunar_dqn.trainer.Trainer`). An agent's run
-depends only on its own config and seed, so its rows, weights and test are those of training it
-alone. When every worker is done, their files are
-merged into RUN/ (agent columns shifted by each worker's first agent, rows ordered as one process
-writes them: by env step, then agent), test.json is written last, and RUN/workers/ is removed.
-Ctrl-C or SIGTERM reaches every worker (the parent passes it on), each checkpoints its share, and
-``resume`` continues every unfinished share in parallel, then merges.
+Each share is a job of :mod:`lunar_dqn.batch` (a spawned process, one torch thread). An agent's
+run depends only on its own config and seed, so its rows, weights and test are those of training
+it alone. When every worker is done, their files are merged into RUN/ (agent columns shifted by
+each worker's first agent, rows in a one-process run's order), test.json last, and RUN/workers/
+goes. After Ctrl-C or SIGTERM (passed on to every worker: each checkpoints its share) ``resume``
+continues every unfinished share in parallel, then merges.
 """
 
 from __future__ import annotations

@@ -88,10 +88,8 @@ class VariantStats:
 
 def load_run(run_dir: Path, seed: int) -> RunResult:
     test = rundir.read_test(run_dir)["agents"][0]
-    episodes = rundir.read_episodes(run_dir).get(0)
-    rewards = episodes["reward"] if episodes else np.zeros(0)
-    steps = episodes["env_steps"] if episodes else np.zeros(0)
-    walls = episodes["wall_s"] if episodes else np.zeros(0)
+    episodes = rundir.read_episodes(run_dir).get(0) or {key: np.zeros(0) for key in ("reward", "env_steps", "wall_s")}
+    rewards, steps, walls = episodes["reward"], episodes["env_steps"], episodes["wall_s"]
     solve_episode = solve_steps = math.inf
     if len(rewards) >= MEAN_WINDOW:
         mean = rolling_mean(rewards, MEAN_WINDOW)

@@ -86,15 +86,9 @@ def _cell(value: Any) -> str:
 
 
 def report(out: str | Path, storage: str | None = None) -> dict[str, Any]:
-    """Write the report of the study in ``out``; return what was written.
-
-    Args:
-        out: a tuning directory (made by :func:`lunar_dqn.tune.run_study`).
-        storage: the study's SQLAlchemy URL if not the one recorded in DIR/tune.yaml.
-
-    Returns:
-        ``{"markdown", "html", "trials_csv", "best" (path or None), "figures": [paths]}``.
-    """
+    """Write the report of the study in the tuning directory ``out`` (``storage``: the study's
+    SQLAlchemy URL if not the one DIR/tune.yaml records); returns what was written: ``{"markdown",
+    "html", "trials_csv", "best" (path or None), "figures": [paths]}``."""
     out = Path(out)
     meta = read_meta(out)
     spec = spec_of(meta)
@@ -174,19 +168,15 @@ def _figures(study: Any, spec: TuneSpec, folder: Path) -> list[tuple[Path, str]]
         return out
     multi = len(spec.objectives) > 1
     for i, objective in enumerate(spec.objectives):
-        target = (lambda t, i=i: t.values[i]) if multi else None
+        kw = {"target": (lambda t, i=i: t.values[i]) if multi else None, "target_name": objective}
         suffix = f"-{objective}" if multi else ""
         save(f"history{suffix}", f"Optimisation history: {objective} per trial and the best so far",
-             lambda target=target, objective=objective: ovm.plot_optimization_history(
-                 study, target=target, target_name=objective))
+             lambda kw=kw: ovm.plot_optimization_history(study, **kw))
         if len(spec.keys) >= 1:
             save(f"importances{suffix}", f"Parameter importances for {objective} (PED-ANOVA)",
-                 lambda target=target, objective=objective: ovm.plot_param_importances(
-                     study, target=target, target_name=objective))
+                 lambda kw=kw: ovm.plot_param_importances(study, **kw))
             save(f"slice{suffix}", f"Slices: {objective} against each searched value",
-                 lambda target=target, objective=objective: ovm.plot_slice(study, target=target,
-                                                                            target_name=objective),
-                 (max(4.0 * len(spec.keys), 5.0), 4.0), tidy_slice)
+                 lambda kw=kw: ovm.plot_slice(study, **kw), (max(4.0 * len(spec.keys), 5.0), 4.0), tidy_slice)
     if multi:
         save("pareto", "Pareto front of the two objectives",
              lambda: ovm.plot_pareto_front(study, target_names=list(spec.objectives)))

@@ -290,8 +290,7 @@ def _param(name: str, dist: Any, where: str) -> Param:
             raise TuneSpecError(f"{where}: log={log!r} is invalid: expected true or false")
         if log and (low < 1 or (step or 1) != 1):
             raise TuneSpecError(f"{where}: log needs low >= 1 and no step")
-    return Param(name, kind, float(low) if kind != "int" else int(low), float(high) if kind != "int" else int(high),
-                 step, bool(log))
+    return Param(name, kind, low, high, step, bool(log))  # _number: int bounds for int, else float
 
 
 def _number(value: Any, where: str, integer: bool) -> float:
