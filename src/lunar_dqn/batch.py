@@ -81,20 +81,12 @@ def group_by_shape(items: Sequence[T], config_of: Callable[[T], Config], max_siz
 
 @dataclass
 class Job:
-    """One population to train.
+    """One population to train."""
 
-    Attributes:
-        index: its place in the batch submitted (progress and results name it).
-        configs: one ``Config.to_dict()`` per agent (plain data: it crosses process boundaries).
-        run_dir: its run directory (resumed from its checkpoint by the next attempt); None: a
-            temporary one, removed after.
-        payload: what the work function needs besides (run ids, trial ids, a pruner, ...).
-    """
-
-    index: int
-    configs: list[dict[str, Any]]
-    run_dir: str | None = None
-    payload: dict[str, Any] = field(default_factory=dict)
+    index: int                     # its place in the batch submitted (progress and results name it)
+    configs: list[dict[str, Any]]  # one Config.to_dict() per agent (plain data: it crosses processes)
+    run_dir: str | None = None     # resumed from its checkpoint by the next attempt; None: a temporary one
+    payload: dict[str, Any] = field(default_factory=dict)  # what work needs besides (run ids, a pruner, ...)
 
 
 def job_key(configs: Sequence[dict[str, Any]]) -> str:

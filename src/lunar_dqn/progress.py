@@ -121,23 +121,14 @@ def format_postfix(postfix: Mapping[str, Any] | None) -> str:
 
 
 class ProgressDisplay:
-    """Progress of one phase on ``stream`` (stderr by default): a tqdm bar on a terminal, a plain
-    line every ``every`` seconds otherwise, nothing when ``enabled`` is false.
-
-    Args:
-        total: the whole phase in ``unit`` (e.g. 120_000 steps, 40 trials).
-        unit: what is counted, singular ("step", "episode", "run", "trial"); shown pluralised.
-        enabled: false → the display does nothing (``--no-progress``).
-        desc: a short name of the phase shown first ("train", "test").
-        decimals: decimals of ``done`` (1 where it is fractional, e.g. runs partly trained).
-        every: seconds between plain lines when ``stream`` is not a terminal.
-        stream: where to write; ``sys.stderr`` (looked up when first needed) by default.
-        clock: seconds, monotonic (for tests).
-        started: when the phase's wait began (``clock``'s time), if before the first update (e.g. a
-            compile before the first step): the elapsed time counts from it.
-
-    The estimate of the time left is (time since the first update) × (left / done since then).
-    """
+    """Progress of one phase (``total`` in ``unit``, singular: "step", "trial"; shown pluralised) on
+    ``stream`` (default ``sys.stderr``, looked up when first needed): a tqdm bar on a terminal, a
+    plain line every ``every`` seconds otherwise, nothing unless ``enabled`` (``--no-progress``).
+    ``desc`` names the phase first ("train", "test"); ``decimals`` of ``done`` (1 where it is
+    fractional, e.g. runs partly trained); ``clock``: seconds, monotonic (for tests); ``started``:
+    when the phase's wait began (``clock``'s time) if before the first update (e.g. a compile before
+    the first step), for the elapsed time. The estimate of the time left is (time since the first
+    update) × (left / done since then)."""
 
     def __init__(self, total: float, unit: str, enabled: bool = True, *, desc: str = "", decimals: int = 0,
                  every: float = PLAIN_EVERY_S, stream: IO[str] | None = None,
@@ -265,13 +256,9 @@ class ProgressDisplay:
 class BatchTally:
     """Progress over a batch of jobs (populations of an experiment or a study): the units done
     (runs, trials), fractional while jobs train, and the env steps, from each job's
-    :class:`Progress` records (thread-safe: worker records arrive on another thread).
-
-    Args:
-        show: called with (units done, env steps) after every change.
-        done: units finished before (earlier runs, told trials).
-        env_steps: env steps they took.
-    """
+    :class:`Progress` records (thread-safe: worker records arrive on another thread). ``show`` is
+    called with (units done, env steps) after every change; ``done`` units (earlier runs, told
+    trials) with their ``env_steps`` count from the start."""
 
     def __init__(self, show: Callable[[float, int], None], done: float = 0, env_steps: int = 0):
         import threading
@@ -312,12 +299,8 @@ class BatchTally:
 
 class TrainingProgress:
     """A callback for ``train(..., progress=)`` / ``resume``: a bar over the budget while training,
-    then one over the final test's episodes (``Progress.phase == "test"``).
-
-    Args:
-        enabled: false → shows nothing.
-        stream, every, clock: as for :class:`ProgressDisplay`.
-    """
+    then one over the final test's episodes (``Progress.phase == "test"``); nothing unless
+    ``enabled``. ``stream``, ``every``, ``clock``: as for :class:`ProgressDisplay`."""
 
     def __init__(self, enabled: bool = True, *, stream: IO[str] | None = None, every: float = PLAIN_EVERY_S,
                  clock: Callable[[], float] = time.monotonic):

@@ -155,15 +155,9 @@ def file_run(out: Path, run_id: str, files: dict[str, bytes]) -> bool:
 
 
 def train_population(job: batch.Job, progress: Callable[[Progress], None] | None = None) -> dict[str, Any]:
-    """Train (or resume) one population and split its run directory per agent.
-
-    Args:
-        job: its configs and run directory; ``payload["run_ids"]``: the run id of each agent.
-        progress: called with the population's :class:`~lunar_dqn.progress.Progress` about twice a second.
-
-    Returns:
-        ``{"job", "interrupted", "resumed_from", "runs": [{"id", "env_steps", "files": {name: bytes}}]}``.
-    """
+    """Train (or resume) one population (``job.payload["run_ids"]``: each agent's run id) and split
+    its run directory per agent (a :mod:`lunar_dqn.batch` work function): ``{"job", "interrupted",
+    "resumed_from", "runs": [{"id", "env_steps", "files": {name: bytes}}]}``."""
     with batch.train_job(job, progress) as done:
         answer = {"job": job.index, "interrupted": done.result.interrupted, "resumed_from": done.result.resumed_from,
                   "runs": []}

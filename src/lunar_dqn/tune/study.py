@@ -120,20 +120,13 @@ def trial_values(result: dict[str, Any], spec: TuneSpec, population_wall_s: floa
 
 
 def train_trials(job: batch.Job, progress: Callable[[Progress], None] | None = None) -> dict[str, Any]:
-    """Train (or resume) the trials of one population (S agents per trial) and return their evaluations.
-
-    Args:
-        job: the agents' configs, trial by trial, and its run directory; ``payload``: ``{"trials":
-            [{"id", "number", "seeds": S}], "storage", "study", "pruner": {...}, "objectives": [...],
-            "solved_at"}``.
-        progress: called with the population's :class:`~lunar_dqn.progress.Progress` about twice a second.
-
-    Returns:
-        ``{"job", "interrupted", "wall_s", "trials": [{"id", "number", "pruned_at",
-        "seeds": [{"seed", "evaluations": [[env_steps, mean, wall_s], ...], "test_mean",
-        "diverged", "env_steps", "budget", "resumed_from"}]}]}`` (``resumed_from``: the env steps of
-        the checkpoint the seed went on from, 0 if it trained from the start).
-    """
+    """Train (or resume) the trials of one population (S agents per trial, their configs trial by
+    trial) and return their evaluations (a :mod:`lunar_dqn.batch` work function). ``job.payload``:
+    ``{"trials": [{"id", "number", "seeds": S}], "storage", "study", "pruner": {...}, "objectives":
+    [...], "solved_at"}``. Returns ``{"job", "interrupted", "wall_s", "trials": [{"id", "number",
+    "pruned_at", "seeds": [{"seed", "evaluations": [[env_steps, mean, wall_s], ...], "test_mean",
+    "diverged", "env_steps", "budget", "resumed_from"}]}]}`` (``resumed_from``: the env steps of
+    the checkpoint the seed went on from, 0 if it trained from the start)."""
     task = job.payload
     configs = [Config.from_dict(c) for c in job.configs]
     owner = [i for i, t in enumerate(task["trials"]) for _ in range(t["seeds"])]  # agent -> trial index
