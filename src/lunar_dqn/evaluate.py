@@ -71,18 +71,10 @@ class Evaluator:
     def run(self, q_fn: QFunction, seeds: np.ndarray, epsilon: float = 0.0,
             device: torch.device | str = "cpu", agents: np.ndarray | None = None,
             on_episode: Callable[[int, int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Play one episode per seed for every agent.
-
-        Args:
-            q_fn: batched Q-function, ``(K, B, obs_dim)`` → ``(K, B, A)``.
-            seeds: reset seeds ``(N,)``; every agent plays all N.
-            epsilon: probability of a uniformly random action at each step.
-            agents: bool ``(K,)``, the agents to evaluate (others get NaN); all by default.
-            on_episode: called with (episodes finished, episodes in all) after each episode.
-
-        Returns:
-            rewards ``(K, N)`` (episode returns) and lengths ``(K, N)`` (steps).
-        """
+        """Play one episode per seed ``(N,)`` for every agent (or the bool ``(K,)`` ``agents``; the
+        others get NaN) with the batched ``q_fn`` ``(K, B, obs_dim)`` → ``(K, B, A)``, a uniformly
+        random action with probability ``epsilon`` at each step; ``on_episode(finished, in all)``
+        after each episode. Returns rewards ``(K, N)`` (episode returns) and lengths ``(K, N)``."""
         k_all, slots, n = self.num_agents, self.parallel, len(seeds)
         wanted = np.ones(k_all, bool) if agents is None else np.asarray(agents, bool)
         rewards = np.full((k_all, n), np.nan)

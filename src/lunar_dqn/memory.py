@@ -66,16 +66,10 @@ def widen_rings(parts: Sequence[dict[str, torch.Tensor]], prefix: str = "") -> l
 
 
 class ReplayMemory:
-    """Ring buffers of env steps for K agents: arrays ``(K, capacity + n_step, ...)``.
-
-    Args:
-        num_agents: K.
-        capacity: completed transitions each agent holds (``memory_size``).
-        obs_dim: the observation's length.
-        device: where sampled batches go.
-        n_step: the return's horizon n.
-        gammas: each agent's γ ``(K,)`` (n-step returns only).
-    """
+    """Ring buffers of env steps for ``num_agents`` = K agents: arrays ``(K, capacity + n_step, ...)``,
+    each holding ``capacity`` completed transitions (``memory_size``) of ``obs_dim`` observations;
+    sampled batches go to ``device``. ``n_step``: the return's horizon n, with each agent's γ in
+    ``gammas`` ``(K,)`` (n-step returns only)."""
 
     def __init__(self, num_agents: int, capacity: int, obs_dim: int, device: torch.device | str = "cpu",
                  n_step: int = 1, gammas: Sequence[float] | None = None):

@@ -1,9 +1,8 @@
 """Watching the agent: GIF/MP4 of greedy episodes (headless) and a live window.
 
 Frames come from Gymnasium's ``rgb_array`` rendering (400 × 600 × 3 for the lander), get an
-overlay (episode, step, reward so far, action), and are written with imageio: GIF
-through Pillow, MP4 through imageio-ffmpeg's bundled ffmpeg. Each episode is preceded by a
-title frame (shown for a second) with that episode's total reward.
+overlay (episode, step, reward so far, action), and are written with imageio: GIF through
+Pillow, MP4 through imageio-ffmpeg's bundled ffmpeg.
 """
 
 from __future__ import annotations

@@ -1,15 +1,11 @@
 """Run-time settings the library owns, so that the Python API, the CLI and every worker process run
-alike: torch threads, denormal flushing (:mod:`lunar_dqn.devices`) and ``torch.compile``.
+alike: torch threads, denormal flushing (:mod:`lunar_dqn.devices`) and ``torch.compile`` (the
+user's view: docs/cli.md, "Threads and compilation").
 
-- **Threads**: one torch thread per process unless told otherwise (:func:`set_threads`, or the
-  ``OMP_NUM_THREADS`` environment variable). A small MLP's operations are too short to split, and a
-  second thread only contends with the environment and other runs for the cores: two threads on two
-  busy cores once made a small training 35× slower.
-- **Compile**: the gradient step (:func:`lunar_dqn.learner.gradient_steps`) runs through
-  ``torch.compile`` (inductor: C++ on the CPU, Triton on a GPU) when the config says ``compile: on``,
-  or ``auto`` where inductor works here and the budget is long enough to repay the compile. The
-  compiled kernels are cached on disk (``TORCHINDUCTOR_CACHE_DIR``, default
-  ``~/.cache/lunar-dqn/inductor``), so a second start skips the C++ build.
+One torch thread per process unless told otherwise (:func:`set_threads`, ``OMP_NUM_THREADS``): a
+small MLP's operations are too short to split, and a second thread only contends with the
+environment and other runs for the cores (two threads on two busy cores once made a small training
+35× slower). The gradient step compiles with inductor (C++ on the CPU, Triton on a GPU).
 """
 
 from __future__ import annotations

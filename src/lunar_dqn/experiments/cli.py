@@ -1,8 +1,7 @@
 """`lunar-dqn experiment {list,plan,run,report}` and `lunar-dqn reproduce`: parse, call, print.
 
-:func:`add_commands` registers the subcommands on the main parser; :data:`COMMANDS` maps each
-command name to its function (each returns an exit code; errors are LunarDQNError, which the main
-CLI prints on one line with exit code 2).
+:func:`add_commands` registers them on the main parser, :data:`COMMANDS` maps each to its function
+(an exit code; errors are LunarDQNError, which the main CLI prints on one line with exit code 2).
 """
 
 from __future__ import annotations

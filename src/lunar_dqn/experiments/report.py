@@ -1,8 +1,6 @@
 """The experiment report: DIR/report.md and a self-contained DIR/report.html (figures inline).
 
-Per experiment: a table with a row per variant (test mean as IQM with a 95% bootstrap interval
-over seeds, median, min–max; last-100 training mean; episodes and env steps until the
-100-episode training mean first reached 200; wall time), the paper-style figures, and a
+Per experiment: a table with a row per variant (:func:`header`), the paper-style figures, and a
 paragraph that names the winner and checks each of the paper's claims against the numbers.
 """
 

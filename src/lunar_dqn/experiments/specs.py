@@ -200,9 +200,7 @@ def parse_spec(data: Any, default_name: str, folder: Path | None) -> Spec:
     where = f"spec {name}"
     preset, config_file = parse_base(data, where, folder)
     overrides = _mapping(data.get("overrides"), f"{where}: overrides")
-    seeds = data.get("seeds", 1)
-    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-        raise SpecError(f"{where}: seeds={seeds!r} is invalid: expected a positive integer")
+    seeds = positive_int(data.get("seeds", 1), "seeds", where)
 
     variants = _variants(data.get("variants"), bool(data.get("cumulative", False)), where)
     axes = _mapping(data.get("axes"), f"{where}: axes")
@@ -230,9 +228,7 @@ def parse_spec(data: Any, default_name: str, folder: Path | None) -> Spec:
         raise SpecError(f"{where}: findings must be a list")
     for finding in findings:
         _check_finding(finding, set(labels), where)
-    figures = data.get("figures")
-    if figures is None:
-        figures = [{"kind": "box"}, {"kind": "mean_curves"}]
+    figures = [{"kind": "box"}, {"kind": "mean_curves"}] if data.get("figures") is None else data["figures"]
     if not isinstance(figures, list):
         raise SpecError(f"{where}: figures must be a list")
     for figure in figures:
@@ -244,6 +240,13 @@ def parse_spec(data: Any, default_name: str, folder: Path | None) -> Spec:
                 preset, config_file, overrides, grid, varied, tuple(axes), seeds, findings, figures, data)
     spec.expand(seeds=1)  # validates every variant's config now, with a message naming it
     return spec
+
+
+def positive_int(value: Any, key: str, where: str, error: type[SpecError] = SpecError) -> int:
+    """``value`` where it is an int of at least 1 (a bool is not), else ``error`` naming ``key``."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise error(f"{where}: {key}={value!r} is invalid: expected a positive integer")
+    return value
 
 
 def _mapping(value: Any, where: str) -> dict[str, Any]:

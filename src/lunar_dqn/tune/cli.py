@@ -1,7 +1,5 @@
-"""`lunar-dqn tune run SPEC --out DIR ...` and `lunar-dqn tune report DIR`: parse, call, print.
-
-:func:`add_command` registers ``tune`` on the main parser; :data:`COMMANDS` maps it to its function
-(errors are LunarDQNError, which the main CLI prints on one line with exit code 2).
+"""`lunar-dqn tune run SPEC --out DIR ...` and `lunar-dqn tune report DIR`: parse, call, print
+(:func:`add_command` and :data:`COMMANDS` as in :mod:`lunar_dqn.experiments.cli`).
 """
 
 from __future__ import annotations

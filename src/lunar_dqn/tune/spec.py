@@ -27,7 +27,7 @@ from typing import Any
 
 from lunar_dqn.config import Config, make_config, parse_yaml
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.experiments.specs import SpecError, layer_values, parse_base
+from lunar_dqn.experiments.specs import SpecError, layer_values, parse_base, positive_int
 from lunar_dqn.stats import SOLVED_AT
 
 SPEC_KEYS = ("name", "title", "description", "preset", "config", "overrides", "space", "objective", "solved_at",
@@ -207,8 +207,8 @@ def parse_tune_spec(data: Any, default_name: str, folder: Path | None = None) ->
     solved_at = data.get("solved_at", SOLVED_AT)
     if isinstance(solved_at, bool) or not isinstance(solved_at, int | float) or not math.isfinite(solved_at):
         raise TuneSpecError(f"{where}: solved_at={solved_at!r} is invalid: expected a number (a greedy mean return)")
-    seeds = _positive(data.get("seeds", 1), "seeds", where)
-    trials = _positive(data.get("trials", DEFAULT_TRIALS), "trials", where)
+    seeds = positive_int(data.get("seeds", 1), "seeds", where, TuneSpecError)
+    trials = positive_int(data.get("trials", DEFAULT_TRIALS), "trials", where, TuneSpecError)
     sampler = _named(data.get("sampler", "tpe"), "sampler", SAMPLERS, where)
     sampler.setdefault("seed", DEFAULT_SAMPLER_SEED)
     pruner = _named(data.get("pruner", "none"), "pruner", PRUNERS, where)
@@ -230,12 +230,6 @@ def parse_tune_spec(data: Any, default_name: str, folder: Path | None = None) ->
                     tuple(dict(e) for e in enqueue_raw), data)
     spec.check()
     return spec
-
-
-def _positive(value: Any, key: str, where: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise TuneSpecError(f"{where}: {key}={value!r} is invalid: expected a positive integer")
-    return value
 
 
 def _space(raw: Any, where: str) -> tuple[Param, ...]:

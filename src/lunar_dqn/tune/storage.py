@@ -1,5 +1,4 @@
-"""A tuning directory's files and its study's storage: where ``tune run`` writes and
-``tune report`` reads.
+"""A tuning directory's files and its study's storage: where ``tune run`` writes and ``tune report`` reads.
 
 Layout of a tuning directory::
 
