@@ -232,9 +232,7 @@ def _merge_state(states: list[Any]) -> Any:
         return {key: _merge_state([s[key] for s in states]) for key in head}
     if isinstance(head, list):
         return [v for s in states for v in s]
-    if all(s == head for s in states):
-        return head
-    return max(states)
+    return head if all(s == head for s in states) else max(states)
 
 
 def _merge_events(run_dir: Path, dirs: list[Path], offsets: list[int], bounds: list[tuple[int, int]]) -> None:

@@ -203,9 +203,7 @@ class ProgressDisplay:
         moved, left = self.done - d0, max(self.total - self.done, 0.0)
         if left == 0:
             return 0.0
-        if moved <= 0 or now <= t0:
-            return float("nan")
-        return (now - t0) * left / moved
+        return float("nan") if moved <= 0 or now <= t0 else (now - t0) * left / moved
 
     def line(self, now: float | None = None) -> str:
         """The plain progress line, e.g. ``train: 12,000/120,000 steps (10%), 0:21 elapsed, about

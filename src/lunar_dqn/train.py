@@ -47,7 +47,14 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
         learning_curve.png.
     """
     batch.stop_if_reimported()
-    configs = _expand(config, seeds)
+    if isinstance(config, Config):
+        agents = 1 if seeds is None else seeds
+        if agents < 1:
+            raise ConfigError(f"--seeds {agents} is invalid: expected at least 1")
+        configs = [config if i == 0 else config.replace(seed=config.seed + i) for i in range(agents)]
+    else:
+        configs = list(config)
+    check_population(configs)
     count = batch.resolve_workers(1 if workers is None else workers, len(configs))
     run_dir = Path(out) if out is not None else default_run_dir(None)
     if count > 1 and on_evaluation is None:  # the hook is called in this process
@@ -63,15 +70,3 @@ def resume(run_dir: str | Path, progress: ProgressFn | None = None) -> TrainResu
         return parallel.resume_sharded(run_dir, progress)
     configs = rundir.load_configs(run_dir)
     return Trainer(configs, run_dir, fresh=False, progress=progress).run(progress)
-
-
-def _expand(config: Config | Sequence[Config], seeds: int | None) -> list[Config]:
-    if isinstance(config, Config):
-        count = 1 if seeds is None else seeds
-        if count < 1:
-            raise ConfigError(f"--seeds {count} is invalid: expected at least 1")
-        configs = [config if i == 0 else config.replace(seed=config.seed + i) for i in range(count)]
-    else:
-        configs = list(config)
-    check_population(configs)
-    return configs

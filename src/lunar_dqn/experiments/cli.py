@@ -82,7 +82,8 @@ def _paper_names() -> list[str]:
     return [n for n in shipped_names() if (yaml.load((folder / f"{n}.yaml").read_text(), loader) or {}).get("paper")]
 
 
-def _overrides(args: argparse.Namespace) -> dict[str, Any]:
+def set_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``--set`` values, with ``--device`` where given."""
     overrides = parse_overrides(args.overrides)
     if getattr(args, "device", None) is not None:
         overrides["device"] = args.device
@@ -115,7 +116,7 @@ def cmd_list(args: argparse.Namespace) -> int:
 def cmd_plan(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
     workers = all_cores_unless(args.workers)
-    the_plan = runner.plan([spec], args.out, args.seeds, _overrides(args), args.population_size, workers)
+    the_plan = runner.plan([spec], args.out, args.seeds, set_overrides(args), args.population_size, workers)
     _print_plan(the_plan)
     _print_estimate(the_plan, workers)
     return 0
@@ -175,7 +176,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _run(specs: list[Spec], args: argparse.Namespace, report: bool) -> int:
-    summary = runner.run_experiments(specs, args.out, seeds=args.seeds, overrides=_overrides(args),
+    summary = runner.run_experiments(specs, args.out, seeds=args.seeds, overrides=set_overrides(args),
                                      backend=args.backend, workers=all_cores_unless(args.workers), address=args.address,
                                      population_size=args.population_size,
                                      progress=not args.no_progress)

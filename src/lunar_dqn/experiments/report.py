@@ -510,10 +510,8 @@ def write_report(out: str | Path) -> dict[str, Any]:
         sections.append((name, title, description, [header(variants), *table_rows(variants)],
                          summary_paragraph(name, spec, variants), figs))
     protocol = _protocol(out, data)
-    md = _markdown(out, sections, protocol)
-    rundir.write_atomic(out / "report.md", md.encode())
-    page = _html(sections, protocol)
-    rundir.write_atomic(out / "report.html", page.encode())
+    rundir.write_atomic(out / "report.md", _markdown(out, sections, protocol).encode())
+    rundir.write_atomic(out / "report.html", _html(sections, protocol).encode())
     return {"markdown": out / "report.md", "html": out / "report.html", "figures": figures}
 
 

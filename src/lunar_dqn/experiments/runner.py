@@ -78,10 +78,8 @@ def plan(specs: list[Spec], out: str | Path | None = None, seeds: int | None = N
          overrides: dict[str, Any] | None = None, population_size: int = DEFAULT_POPULATION,
          workers: int = 1) -> Plan:
     """Expand ``specs`` and group the runs not yet complete in ``out`` (all runs without ``out``)."""
-    expansions = []
-    for spec in specs:
-        expansions.append(Expansion(spec, spec.expand(seeds, overrides), spec.seeds if seeds is None else seeds,
-                                    dict(overrides or {})))
+    expansions = [Expansion(spec, spec.expand(seeds, overrides), spec.seeds if seeds is None else seeds,
+                            dict(overrides or {})) for spec in specs]
     unique: dict[str, Run] = {}
     for exp in expansions:
         for run in exp.runs:
@@ -211,19 +209,13 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
                     overrides: dict[str, Any] | None = None, backend: str = "local", workers: int | None = None,
                     address: str | None = None, population_size: int = DEFAULT_POPULATION,
                     progress: bool = False) -> RunSummary:
-    """Run every run of ``specs`` not yet complete in ``out``; resumable, one runner per ``out``.
-
-    Args:
-        specs: experiments (:func:`lunar_dqn.experiments.load_spec`).
-        out: the experiment directory (created; may hold earlier experiments).
-        seeds: repeats per variant instead of each spec's own.
-        overrides: config values for every run (``--set``), e.g. a smaller budget.
-        backend: ``local`` (a process pool; with one worker, this process) or ``ray``.
-        workers: local processes (default: the machine's cores).
-        address: a Ray cluster's address (default: start a local Ray).
-        population_size: the most runs trained together as one population.
-        progress: show a progress bar on stderr.
-    """
+    """Run every run of ``specs`` (:func:`lunar_dqn.experiments.load_spec`) not yet complete in the
+    experiment directory ``out`` (created; may hold earlier experiments); resumable, one runner per
+    ``out``. ``seeds``: repeats per variant instead of each spec's own; ``overrides``: config values
+    for every run (``--set``), e.g. a smaller budget; ``backend``: ``local`` (a process pool of
+    ``workers``, default the machine's cores; with one worker, this process) or ``ray`` (the
+    cluster at ``address``, default a local Ray); ``population_size``: the most runs trained
+    together as one population; ``progress``: show a progress bar on stderr."""
     if backend not in batch.BACKENDS:
         raise SpecError(f"--backend {backend!r} is invalid: expected one of {', '.join(batch.BACKENDS)}")
     workers = (os.cpu_count() or 1) if workers is None else workers

@@ -9,8 +9,8 @@ import sys
 from typing import Any
 
 from lunar_dqn.batch import BACKENDS
-from lunar_dqn.config import DEVICES, parse_overrides
-from lunar_dqn.experiments.cli import EXIT_INTERRUPTED, WORKERS_HELP, all_cores_unless
+from lunar_dqn.config import DEVICES
+from lunar_dqn.experiments.cli import EXIT_INTERRUPTED, WORKERS_HELP, all_cores_unless, set_overrides
 from lunar_dqn.experiments.specs import format_value
 from lunar_dqn.tune.study import DEFAULT_POPULATION
 
@@ -72,9 +72,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         return 0
     from lunar_dqn.tune import run_study
 
-    overrides = parse_overrides(args.overrides)
-    if args.device is not None:
-        overrides["device"] = args.device
+    overrides = set_overrides(args)
     from lunar_dqn.progress import ProgressDisplay
 
     display: list[ProgressDisplay] = []  # made at the first update, when the study's total is known

@@ -80,9 +80,7 @@ def _cell(value: Any) -> str:
     """A CSV cell: floats as Python's shortest exact repr, lists as JSON, None as empty."""
     if value is None:
         return ""
-    if isinstance(value, list | tuple | dict):
-        return json.dumps(value)
-    return str(value)
+    return json.dumps(value) if isinstance(value, list | tuple | dict) else str(value)
 
 
 def report(out: str | Path, storage: str | None = None) -> dict[str, Any]:

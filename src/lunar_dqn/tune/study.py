@@ -219,26 +219,18 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
               seeds: int | None = None, overrides: dict[str, Any] | None = None, storage: str | None = None,
               address: str | None = None, progress: Callable[[dict[str, Any]], None] | None = None
               ) -> StudySummary:
-    """Run (or continue) a study until ``trials`` trials count; resumable, one runner per ``out``.
-
-    Args:
-        spec: a :class:`TuneSpec` or the path of a spec YAML file.
-        out: the tuning directory (created; a rerun continues the study in it).
-        trials: trials the study should hold when done (default: the spec's ``trials``).
-        population_size: the most trials trained together as one population (each with S seeds).
-        workers: populations trained at once: local processes (1: in this process) or Ray tasks;
-            each batch asks for ``population_size × workers`` trials.
-        backend: ``local`` or ``ray``.
-        seeds: seeds per trial instead of the spec's.
-        overrides: config values for every trial (``--set``); may not set a key of the space.
-        storage: a SQLAlchemy URL for the study (default ``sqlite:///DIR/study.db``).
-        address: a Ray cluster's address (default: start a local Ray).
-        progress: called with ``{"done", "total", "best"}`` about twice a second while populations
-            train and after each told trial: ``done`` counts trials (fractional while they train),
-            ``best`` is the best value so far (None before one, and with two objectives).
-
-    Bad input raises :class:`~lunar_dqn.errors.LunarDQNError` before anything is written.
-    """
+    """Run (or continue) the study of ``spec`` (a :class:`TuneSpec` or a spec file) in the tuning
+    directory ``out`` (created; a rerun continues it) until ``trials`` trials count (default: the
+    spec's); resumable, one runner per ``out``. ``population_size``: the most trials trained together
+    as one population (each with S seeds); ``workers``: populations trained at once, as local
+    processes (1: in this process) or Ray tasks on ``backend`` ``ray`` (the cluster at ``address``,
+    default a local Ray); each batch asks for ``population_size × workers`` trials. ``seeds``: per
+    trial instead of the spec's; ``overrides``: config values for every trial (``--set``; not a key
+    of the space); ``storage``: a SQLAlchemy URL (default ``sqlite:///DIR/study.db``). ``progress``
+    is called with ``{"done", "total", "best"}`` about twice a second while populations train and
+    after each told trial: ``done`` counts trials (fractional while they train), ``best`` is the best
+    value so far (None before one, and with two objectives). Bad input raises
+    :class:`~lunar_dqn.errors.LunarDQNError` before anything is written."""
     if not isinstance(spec, TuneSpec):
         spec = load_tune_spec(spec)
     overrides = dict(overrides or {})
