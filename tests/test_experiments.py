@@ -310,7 +310,7 @@ def test_report_figures_keep_legends_off_the_data_whole_ticks_and_no_repeated_ti
     from lunar_dqn.experiments import report
 
     figures = []
-    monkeypatch.setattr(report, "_save", lambda fig, path: figures.append(fig))
+    monkeypatch.setattr(report, "save_figure", lambda fig, path, **_: figures.append(fig))
     variants = [_curves_variant(label) for label in ("no replay, 0.9", "no replay, 0.99", "replay, 0.9")]
     caption = "Fig 1 — A tiny experiment: replay, 0.99, a run's training and test rewards"
     assert report.fig_run_curve(variants[0], caption, tmp_path / "a.png")
