@@ -1,21 +1,12 @@
 """One way to run many trainings: jobs, the grouping that makes them, the backends that run them.
 
-A :class:`Job` is one population to train (its agents' configs) in a run directory of its own.
 ``train --workers`` (its shares), the experiment runner (its populations of runs) and the tuner
-(its populations of trials) all make jobs (grouped by shape with :func:`group_by_shape`, split
-with :func:`even_split`) and hand them to :func:`run_jobs` with a *work* function that trains the
-job (:func:`train_job`) and turns its run directory into what the caller keeps. Backends:
-
-* ``local``: with one worker, in this process, one job after another; with more, at most that
-  many spawned worker processes at a time, one torch thread each: Ctrl-C and SIGTERM are passed
-  on to every worker (each checkpoints and stops), a worker whose parent died of a SIGKILL
-  checkpoints and stops, a failure is one line;
-* ``ray``: Ray tasks (``num_cpus=1``) on a cluster or a local Ray.
-
-An experiment's or a study's job is named by its configs (:func:`job_key`), so a rerun after a
-kill or a Ctrl-C finds the same directory and :func:`train_job` resumes the population from its
-last checkpoint instead of training it from zero (on Ray, whose nodes need not share a disk, jobs
-work in temporary directories and start over).
+(its populations of trials) all make a :class:`Job` per population (grouped by
+:func:`group_by_shape`) and hand them to :func:`run_jobs` with a *work* function that trains the
+job (:func:`train_job`) and turns its run directory into what the caller keeps, on the ``local``
+backend (this process, or spawned worker processes) or ``ray``. A job named by its configs
+(:func:`resumable_job`) resumes from its last checkpoint after a kill or a Ctrl-C; on Ray, whose
+nodes need not share a disk, jobs work in temporary directories and start over.
 """
 
 from __future__ import annotations
@@ -47,10 +38,6 @@ if TYPE_CHECKING:  # the trainer (torch) loads only when a job trains: `--help` 
 BACKENDS = ("local", "ray")
 
 T = TypeVar("T")
-
-
-# ---------------------------------------------------------------------------------------------
-# splitting and grouping
 
 
 def even_split(items: int, parts: int) -> list[tuple[int, int]]:
@@ -92,26 +79,14 @@ def group_by_shape(items: Sequence[T], config_of: Callable[[T], Config], max_siz
     return [group[a:b] for key, group in by_shape.items() for a, b in even_split(len(group), counts[key])]
 
 
-# ---------------------------------------------------------------------------------------------
-# jobs
-
-
 @dataclass
 class Job:
-    """One population to train.
+    """One population to train."""
 
-    Attributes:
-        index: its place in the batch submitted (progress and results name it).
-        configs: one ``Config.to_dict()`` per agent (plain data: it crosses process boundaries).
-        run_dir: its run directory (resumed from its checkpoint by the next attempt); None: a
-            temporary one, removed after.
-        payload: what the work function needs besides (run ids, trial ids, a pruner, ...).
-    """
-
-    index: int
-    configs: list[dict[str, Any]]
-    run_dir: str | None = None
-    payload: dict[str, Any] = field(default_factory=dict)
+    index: int                     # its place in the batch submitted (progress and results name it)
+    configs: list[dict[str, Any]]  # one Config.to_dict() per agent (plain data: it crosses processes)
+    run_dir: str | None = None     # resumed from its checkpoint by the next attempt; None: a temporary one
+    payload: dict[str, Any] = field(default_factory=dict)  # what work needs besides (run ids, a pruner, ...)
 
 
 def job_key(configs: Sequence[dict[str, Any]]) -> str:

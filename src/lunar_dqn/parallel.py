@@ -6,14 +6,12 @@ A run of N agents with W workers is W ordinary runs side by side while it trains
     RUN/workers/shards.json        {"shards": [[start, stop], ...]}: agents start..stop-1 per worker
     RUN/workers/<w>/               worker w's own run directory (its checkpoint, logs, events)
 
-Each share is a job of :mod:`lunar_dqn.batch` in a spawned process with one torch thread that
-trains its agents as one population (:class:`lunar_dqn.trainer.Trainer`). An agent's run
-depends only on its own config and seed, so its rows, weights and test are those of training it
-alone. When every worker is done, their files are
-merged into RUN/ (agent columns shifted by each worker's first agent, rows ordered as one process
-writes them: by env step, then agent), test.json is written last, and RUN/workers/ is removed.
-Ctrl-C or SIGTERM reaches every worker (the parent passes it on), each checkpoints its share, and
-``resume`` continues every unfinished share in parallel, then merges.
+Each share is a job of :mod:`lunar_dqn.batch` (a spawned process, one torch thread). An agent's
+run depends only on its own config and seed, so its rows, weights and test are those of training
+it alone. When every worker is done, their files are merged into RUN/ (agent columns shifted by
+each worker's first agent, rows in a one-process run's order), test.json last, and RUN/workers/
+goes. After Ctrl-C or SIGTERM (passed on to every worker: each checkpoints its share) ``resume``
+continues every unfinished share in parallel, then merges.
 """
 
 from __future__ import annotations
@@ -104,10 +102,6 @@ def resume_sharded(run_dir: Path, progress: ProgressFn | None) -> TrainResult:
         lock.release()
 
 
-# ---------------------------------------------------------------------------------------------
-# the workers
-
-
 def _shard_dir(run_dir: Path, w: int) -> Path:
     return run_dir / WORKERS / str(w)
 
@@ -153,7 +147,10 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
         for result in batch.run_jobs(jobs, train_share, workers=max(2, len(jobs)), on_progress=on_progress):
             results[result["job"]] = result
     except batch.JobsFailed as exc:
-        hint = f"; {_what_next(run_dir, len(bounds))}" if exc.death else ""
+        hint = ""
+        if exc.death:  # decided once every worker has stopped; a share without a checkpoint starts again
+            hint = (f"; `lunar-dqn resume {run_dir}` continues from the last checkpoints"
+                    if _any_checkpoint(run_dir, len(bounds)) else "; nothing was checkpointed yet, so train again")
         raise LunarDQNError(str(exc) + hint) from None
     notes = list(dict.fromkeys(n for r in results.values() for n in r.get("notes", [])))
     # a worker that ended before it could report (a signal while it started) trained nothing yet
@@ -177,14 +174,6 @@ def _any_checkpoint(run_dir: Path, shares: int) -> bool:
     return any((_shard_dir(run_dir, w) / rundir.CHECKPOINT).exists() for w in range(shares))
 
 
-def _what_next(run_dir: Path, shares: int) -> str:
-    """What to do after a worker died, decided once every worker has stopped: resume where any
-    share checkpointed (a share without a checkpoint starts again there), else train again."""
-    if _any_checkpoint(run_dir, shares):
-        return f"`lunar-dqn resume {run_dir}` continues from the last checkpoints"
-    return "nothing was checkpointed yet, so train again"
-
-
 def _finished_progress(configs: Sequence[Config], result: dict[str, Any]) -> Progress:
     """What a share finished before this resume contributes to the progress display."""
     units = result["episodes"] if configs[0].budget[0] == "episodes" else result["env_steps"]
@@ -202,10 +191,6 @@ def _sum_progress(latest: dict[int, Progress], bounds: list[tuple[int, int]], co
     """One :class:`Progress` for the whole population from each worker's latest."""
     return Progress.combine(list(latest.values()), total_units=sum(c.budget[1] for c in configs),
                             unit=_unit(configs), expected=len(bounds))
-
-
-# ---------------------------------------------------------------------------------------------
-# merging the shares into the run directory
 
 
 def merge(run_dir: Path, bounds: list[tuple[int, int]], configs: list[Config]) -> dict[str, Any]:
@@ -247,9 +232,7 @@ def _merge_state(states: list[Any]) -> Any:
         return {key: _merge_state([s[key] for s in states]) for key in head}
     if isinstance(head, list):
         return [v for s in states for v in s]
-    if all(s == head for s in states):
-        return head
-    return max(states)
+    return head if all(s == head for s in states) else max(states)
 
 
 def _merge_events(run_dir: Path, dirs: list[Path], offsets: list[int], bounds: list[tuple[int, int]]) -> None:

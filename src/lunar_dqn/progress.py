@@ -1,25 +1,12 @@
 """Progress on the terminal: one display for training, the final test, experiments and tuning.
 
-:class:`ProgressDisplay` shows ``done / total`` of one phase with the elapsed time, an estimate of
-the time left and a few caller-given numbers (the *postfix*). On a terminal it is a tqdm bar; when
-the stream is not a terminal (``| tee``, a log file, a CI job) it writes a plain line every
-``every`` seconds instead, so that a redirected run is not silent for minutes. The display never
+:class:`Progress` is the one progress record that a training (one process, a worker's share, a
+population) reports, :meth:`Progress.combine` sums many workers' into one, and :class:`Throttle`
+is the one "about twice a second". :class:`ProgressDisplay` shows ``done / total`` of one phase, as
+a tqdm bar on a terminal or, where the stream is not one (``| tee``, a log file, a CI job), as a
+plain line every ``every`` seconds, so that a redirected run is not silent for minutes. It never
 computes a rate of its own: a caller that wants one passes it in the postfix, so it shows once.
-
-:class:`Progress` is the one progress record: a training (one process, a worker's share, a
-population of an experiment or a study) reports it, :meth:`Progress.combine` sums many workers'
-into one, and :class:`Throttle` is the one "about twice a second". :class:`TrainingProgress` feeds
-the records to a display: a bar over the budget while training, then one over the final test's
-episodes.
-
 Only front ends (the CLI, the experiment runner) create displays; the library proper never prints.
-
-Example::
-
-    with ProgressDisplay(total=50, unit="trial", desc="tune") as bar:
-        for i in range(50):
-            ...
-            bar.update(i + 1, {"best": 231.4})
 """
 
 from __future__ import annotations
@@ -134,23 +121,14 @@ def format_postfix(postfix: Mapping[str, Any] | None) -> str:
 
 
 class ProgressDisplay:
-    """Progress of one phase on ``stream`` (stderr by default): a tqdm bar on a terminal, a plain
-    line every ``every`` seconds otherwise, nothing when ``enabled`` is false.
-
-    Args:
-        total: the whole phase in ``unit`` (e.g. 120_000 steps, 40 trials).
-        unit: what is counted, singular ("step", "episode", "run", "trial"); shown pluralised.
-        enabled: false → the display does nothing (``--no-progress``).
-        desc: a short name of the phase shown first ("train", "test").
-        decimals: decimals of ``done`` (1 where it is fractional, e.g. runs partly trained).
-        every: seconds between plain lines when ``stream`` is not a terminal.
-        stream: where to write; ``sys.stderr`` (looked up when first needed) by default.
-        clock: seconds, monotonic (for tests).
-        started: when the phase's wait began (``clock``'s time), if before the first update (e.g. a
-            compile before the first step): the elapsed time counts from it.
-
-    The estimate of the time left is (time since the first update) × (left / done since then).
-    """
+    """Progress of one phase (``total`` in ``unit``, singular: "step", "trial"; shown pluralised) on
+    ``stream`` (default ``sys.stderr``, looked up when first needed): a tqdm bar on a terminal, a
+    plain line every ``every`` seconds otherwise, nothing unless ``enabled`` (``--no-progress``).
+    ``desc`` names the phase first ("train", "test"); ``decimals`` of ``done`` (1 where it is
+    fractional, e.g. runs partly trained); ``clock``: seconds, monotonic (for tests); ``started``:
+    when the phase's wait began (``clock``'s time) if before the first update (e.g. a compile before
+    the first step), for the elapsed time. The estimate of the time left is (time since the first
+    update) × (left / done since then)."""
 
     def __init__(self, total: float, unit: str, enabled: bool = True, *, desc: str = "", decimals: int = 0,
                  every: float = PLAIN_EVERY_S, stream: IO[str] | None = None,
@@ -167,7 +145,6 @@ class ProgressDisplay:
         self.done = 0.0
         self.postfix: dict[str, Any] = {}
 
-    # -- public API ---------------------------------------------------------------------------
     def update(self, done: float, postfix: Mapping[str, Any] | None = None) -> None:
         """Set the progress to ``done`` (absolute, in ``unit``) and the numbers shown beside it."""
         if not self.enabled:
@@ -226,9 +203,7 @@ class ProgressDisplay:
         moved, left = self.done - d0, max(self.total - self.done, 0.0)
         if left == 0:
             return 0.0
-        if moved <= 0 or now <= t0:
-            return float("nan")
-        return (now - t0) * left / moved
+        return float("nan") if moved <= 0 or now <= t0 else (now - t0) * left / moved
 
     def line(self, now: float | None = None) -> str:
         """The plain progress line, e.g. ``train: 12,000/120,000 steps (10%), 0:21 elapsed, about
@@ -244,7 +219,6 @@ class ProgressDisplay:
         post = format_postfix(self.postfix)
         return f"{text} | {post}" if post else text
 
-    # -- internals ----------------------------------------------------------------------------
     def _units(self) -> str:
         return self.unit if self.total == 1 else f"{self.unit}s"
 
@@ -280,13 +254,9 @@ class ProgressDisplay:
 class BatchTally:
     """Progress over a batch of jobs (populations of an experiment or a study): the units done
     (runs, trials), fractional while jobs train, and the env steps, from each job's
-    :class:`Progress` records (thread-safe: worker records arrive on another thread).
-
-    Args:
-        show: called with (units done, env steps) after every change.
-        done: units finished before (earlier runs, told trials).
-        env_steps: env steps they took.
-    """
+    :class:`Progress` records (thread-safe: worker records arrive on another thread). ``show`` is
+    called with (units done, env steps) after every change; ``done`` units (earlier runs, told
+    trials) with their ``env_steps`` count from the start."""
 
     def __init__(self, show: Callable[[float, int], None], done: float = 0, env_steps: int = 0):
         import threading
@@ -327,12 +297,8 @@ class BatchTally:
 
 class TrainingProgress:
     """A callback for ``train(..., progress=)`` / ``resume``: a bar over the budget while training,
-    then one over the final test's episodes (``Progress.phase == "test"``).
-
-    Args:
-        enabled: false → shows nothing.
-        stream, every, clock: as for :class:`ProgressDisplay`.
-    """
+    then one over the final test's episodes (``Progress.phase == "test"``); nothing unless
+    ``enabled``. ``stream``, ``every``, ``clock``: as for :class:`ProgressDisplay`."""
 
     def __init__(self, enabled: bool = True, *, stream: IO[str] | None = None, every: float = PLAIN_EVERY_S,
                  clock: Callable[[], float] = time.monotonic):

@@ -1,8 +1,7 @@
 """`lunar-dqn experiment {list,plan,run,report}` and `lunar-dqn reproduce`: parse, call, print.
 
-:func:`add_commands` registers the subcommands on the main parser; :data:`COMMANDS` maps each
-command name to its function (each returns an exit code; errors are LunarDQNError, which the main
-CLI prints on one line with exit code 2).
+:func:`add_commands` registers them on the main parser, :data:`COMMANDS` maps each to its function
+(an exit code; errors are LunarDQNError, which the main CLI prints on one line with exit code 2).
 """
 
 from __future__ import annotations
@@ -83,7 +82,8 @@ def _paper_names() -> list[str]:
     return [n for n in shipped_names() if (yaml.load((folder / f"{n}.yaml").read_text(), loader) or {}).get("paper")]
 
 
-def _overrides(args: argparse.Namespace) -> dict[str, Any]:
+def set_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``--set`` values, with ``--device`` where given."""
     overrides = parse_overrides(args.overrides)
     if getattr(args, "device", None) is not None:
         overrides["device"] = args.device
@@ -97,10 +97,6 @@ def all_cores_unless(workers: int | None) -> int:
     """``--workers`` as given, or every core of this machine: the one default of experiment, reproduce
     and tune (train's is the same, at most one per agent)."""
     return workers if workers is not None else (os.cpu_count() or 1)
-
-
-def _workers(args: argparse.Namespace) -> int:
-    return all_cores_unless(args.workers)
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
@@ -119,9 +115,10 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
-    the_plan = runner.plan([spec], args.out, args.seeds, _overrides(args), args.population_size, _workers(args))
+    workers = all_cores_unless(args.workers)
+    the_plan = runner.plan([spec], args.out, args.seeds, set_overrides(args), args.population_size, workers)
     _print_plan(the_plan)
-    _print_estimate(the_plan, _workers(args))
+    _print_estimate(the_plan, workers)
     return 0
 
 
@@ -179,8 +176,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _run(specs: list[Spec], args: argparse.Namespace, report: bool) -> int:
-    summary = runner.run_experiments(specs, args.out, seeds=args.seeds, overrides=_overrides(args),
-                                     backend=args.backend, workers=_workers(args), address=args.address,
+    summary = runner.run_experiments(specs, args.out, seeds=args.seeds, overrides=set_overrides(args),
+                                     backend=args.backend, workers=all_cores_unless(args.workers), address=args.address,
                                      population_size=args.population_size,
                                      progress=not args.no_progress)
     print(f"{args.out}: {len(summary.trained)} runs trained, {len(summary.skipped)} already complete "

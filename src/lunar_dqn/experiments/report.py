@@ -1,8 +1,6 @@
 """The experiment report: DIR/report.md and a self-contained DIR/report.html (figures inline).
 
-Per experiment: a table with a row per variant (test mean as IQM with a 95% bootstrap interval
-over seeds, median, min–max; last-100 training mean; episodes and env steps until the
-100-episode training mean first reached 200; wall time), the paper-style figures, and a
+Per experiment: a table with a row per variant (:func:`header`), the paper-style figures, and a
 paragraph that names the winner and checks each of the paper's claims against the numbers.
 """
 
@@ -23,7 +21,7 @@ from lunar_dqn import rundir
 from lunar_dqn.errors import RunDirError
 from lunar_dqn.experiments.runner import MANIFEST, RUNS, read_manifest
 from lunar_dqn.experiments.specs import finding_pairs, format_value
-from lunar_dqn.plots import rolling_mean
+from lunar_dqn.plots import rolling_mean, save_figure
 from lunar_dqn.stats import MEAN_WINDOW, SOLVED_AT, bootstrap_ci, iqm
 
 FIGURES = "figures"
@@ -88,10 +86,8 @@ class VariantStats:
 
 def load_run(run_dir: Path, seed: int) -> RunResult:
     test = rundir.read_test(run_dir)["agents"][0]
-    episodes = rundir.read_episodes(run_dir).get(0)
-    rewards = episodes["reward"] if episodes else np.zeros(0)
-    steps = episodes["env_steps"] if episodes else np.zeros(0)
-    walls = episodes["wall_s"] if episodes else np.zeros(0)
+    episodes = rundir.read_episodes(run_dir).get(0) or {key: np.zeros(0) for key in ("reward", "env_steps", "wall_s")}
+    rewards, steps, walls = episodes["reward"], episodes["env_steps"], episodes["wall_s"]
     solve_episode = solve_steps = math.inf
     if len(rewards) >= MEAN_WINDOW:
         mean = rolling_mean(rewards, MEAN_WINDOW)
@@ -138,10 +134,6 @@ def collect(out: Path) -> dict[str, dict[str, Any]]:
             variants.append(VariantStats(label, done, len(runs)))
         result[name] = {"entry": entry, "variants": variants}
     return result
-
-
-# ---------------------------------------------------------------------------------------------
-# numbers → words
 
 
 # A verdict needs evidence. A claim about variants is judged only when each of them has at least
@@ -344,10 +336,6 @@ def summary_paragraph(name: str, spec: dict[str, Any], variants: list[VariantSta
     return lines
 
 
-# ---------------------------------------------------------------------------------------------
-# figures
-
-
 def _plt():
     import matplotlib
 
@@ -355,14 +343,6 @@ def _plt():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def _save(fig: Any, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=100)
-    _plt().close(fig)
-    tmp.replace(path)
 
 
 def fig_run_curve(variant: VariantStats, title: str, path: Path) -> bool:
@@ -400,7 +380,7 @@ def fig_run_curve(variant: VariantStats, title: str, path: Path) -> bool:
     ax.set_title(f"{variant.label}: the best of {len(variant.runs)} run{'s' if len(variant.runs) != 1 else ''} "
                  f"(seed {run.seed}, {test})", fontsize=10)
     fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=8, frameon=False)
-    _save(fig, path)
+    save_figure(fig, path, dpi=100)
     return True
 
 
@@ -428,7 +408,7 @@ def fig_box(variants: list[VariantStats], extras: list[VariantStats], title: str
         ax.set_title(ylabel, fontsize=9)
         ax.set_xlabel("variant" + (" (orange: from another experiment)" if extras else ""), fontsize=8)
     axes[0].set_ylabel("reward (one value per run)")
-    _save(fig, path)   # no suptitle: the caption (``title``) is under the figure in the report
+    save_figure(fig, path, dpi=100)   # no suptitle: the caption (``title``) is under the figure in the report
     return True
 
 
@@ -454,12 +434,8 @@ def fig_mean_curves(variants: list[VariantStats], title: str, path: Path) -> boo
     ax.set_ylabel("100-episode mean training reward\n(median over seeds)")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     fig.legend(fontsize=7, ncol=min(4, len(shown) + 1), loc="outside lower center", frameon=False)
-    _save(fig, path)   # no title: the caption (``title``) is under the figure in the report
+    save_figure(fig, path, dpi=100)   # no title: the caption (``title``) is under the figure in the report
     return True
-
-
-# ---------------------------------------------------------------------------------------------
-# the report
 
 
 def header(variants: list[VariantStats]) -> tuple[str, ...]:
@@ -534,10 +510,8 @@ def write_report(out: str | Path) -> dict[str, Any]:
         sections.append((name, title, description, [header(variants), *table_rows(variants)],
                          summary_paragraph(name, spec, variants), figs))
     protocol = _protocol(out, data)
-    md = _markdown(out, sections, protocol)
-    rundir.write_atomic(out / "report.md", md.encode())
-    page = _html(sections, protocol)
-    rundir.write_atomic(out / "report.html", page.encode())
+    rundir.write_atomic(out / "report.md", _markdown(out, sections, protocol).encode())
+    rundir.write_atomic(out / "report.html", _html(sections, protocol).encode())
     return {"markdown": out / "report.md", "html": out / "report.html", "figures": figures}
 
 

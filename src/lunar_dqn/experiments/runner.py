@@ -78,30 +78,15 @@ def plan(specs: list[Spec], out: str | Path | None = None, seeds: int | None = N
          overrides: dict[str, Any] | None = None, population_size: int = DEFAULT_POPULATION,
          workers: int = 1) -> Plan:
     """Expand ``specs`` and group the runs not yet complete in ``out`` (all runs without ``out``)."""
-    expansions = []
-    for spec in specs:
-        expansions.append(Expansion(spec, spec.expand(seeds, overrides), spec.seeds if seeds is None else seeds,
-                                    dict(overrides or {})))
+    expansions = [Expansion(spec, spec.expand(seeds, overrides), spec.seeds if seeds is None else seeds,
+                            dict(overrides or {})) for spec in specs]
     unique: dict[str, Run] = {}
     for exp in expansions:
         for run in exp.runs:
             unique.setdefault(run.id, run)
     runs = list(unique.values())
-    pending = [r for r in runs if out is None or not is_complete(Path(out), r.id)]
+    pending = [r for r in runs if out is None or not (Path(out) / RUNS / r.id / rundir.TEST).is_file()]
     return Plan(expansions, runs, batch.group_by_shape(pending, lambda r: r.config, population_size, workers))
-
-
-def is_complete(out: Path, run_id: str) -> bool:
-    return (out / RUNS / run_id / rundir.TEST).is_file()
-
-
-# ---------------------------------------------------------------------------------------------
-# the experiment directory
-
-
-def _manifest_entry(exp: Expansion) -> dict[str, Any]:
-    return {"title": exp.spec.title, "seeds": exp.seeds, "set": exp.overrides, "spec": exp.spec.raw,
-            "runs": [{"id": r.id, "variant": r.variant, "seed": r.seed} for r in exp.runs]}
 
 
 def read_manifest(out: Path) -> dict[str, Any]:
@@ -109,14 +94,8 @@ def read_manifest(out: Path) -> dict[str, Any]:
     path = out / MANIFEST
     if not path.is_file():
         return {"experiments": {}}
-    try:
-        data = yaml.safe_load(path.read_text())
-        if not isinstance(data, dict) or not isinstance(data.get("experiments"), dict):
-            raise ValueError
-        return data
-    except (yaml.YAMLError, ValueError, UnicodeDecodeError):
-        raise RunDirError(f"{path} is not an experiment manifest; it may be corrupt. "
-                          "Use a new --out") from None
+    return rundir.read_mapping(path, "experiments", f"{path} is not an experiment manifest; it may be corrupt. "
+                               "Use a new --out")
 
 
 def record(out: Path, expansions: list[Expansion]) -> None:
@@ -124,7 +103,8 @@ def record(out: Path, expansions: list[Expansion]) -> None:
     manifest = read_manifest(out)
     known = manifest["experiments"]
     for exp in expansions:
-        entry = _manifest_entry(exp)
+        entry = {"title": exp.spec.title, "seeds": exp.seeds, "set": exp.overrides, "spec": exp.spec.raw,
+                 "runs": [{"id": r.id, "variant": r.variant, "seed": r.seed} for r in exp.runs]}
         old = known.get(exp.spec.name)
         if old is not None and [r["id"] for r in old.get("runs", [])] != [r["id"] for r in entry["runs"]]:
             raise RunDirError(
@@ -172,20 +152,10 @@ def file_run(out: Path, run_id: str, files: dict[str, bytes]) -> bool:
     return True
 
 
-# ---------------------------------------------------------------------------------------------
-# the work of one population (inline, in a worker process, or on a Ray node)
-
-
 def train_population(job: batch.Job, progress: Callable[[Progress], None] | None = None) -> dict[str, Any]:
-    """Train (or resume) one population and split its run directory per agent.
-
-    Args:
-        job: its configs and run directory; ``payload["run_ids"]``: the run id of each agent.
-        progress: called with the population's :class:`~lunar_dqn.progress.Progress` about twice a second.
-
-    Returns:
-        ``{"job", "interrupted", "resumed_from", "runs": [{"id", "env_steps", "files": {name: bytes}}]}``.
-    """
+    """Train (or resume) one population (``job.payload["run_ids"]``: each agent's run id) and split
+    its run directory per agent (a :mod:`lunar_dqn.batch` work function): ``{"job", "interrupted",
+    "resumed_from", "runs": [{"id", "env_steps", "files": {name: bytes}}]}``."""
     with batch.train_job(job, progress) as done:
         answer = {"job": job.index, "interrupted": done.result.interrupted, "resumed_from": done.result.resumed_from,
                   "runs": []}
@@ -221,10 +191,6 @@ def split_agent(population_dir: Path, k: int, dest: Path) -> dict[str, bytes]:
     return {name: (dest / name).read_bytes() for name in RUN_FILES}
 
 
-# ---------------------------------------------------------------------------------------------
-# the runner
-
-
 class _Bar(BatchTally):
     """The whole experiment's progress: runs done (fractional while populations train), env steps."""
 
@@ -243,19 +209,13 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
                     overrides: dict[str, Any] | None = None, backend: str = "local", workers: int | None = None,
                     address: str | None = None, population_size: int = DEFAULT_POPULATION,
                     progress: bool = False) -> RunSummary:
-    """Run every run of ``specs`` not yet complete in ``out``; resumable, one runner per ``out``.
-
-    Args:
-        specs: experiments (:func:`lunar_dqn.experiments.load_spec`).
-        out: the experiment directory (created; may hold earlier experiments).
-        seeds: repeats per variant instead of each spec's own.
-        overrides: config values for every run (``--set``), e.g. a smaller budget.
-        backend: ``local`` (a process pool; with one worker, this process) or ``ray``.
-        workers: local processes (default: the machine's cores).
-        address: a Ray cluster's address (default: start a local Ray).
-        population_size: the most runs trained together as one population.
-        progress: show a progress bar on stderr.
-    """
+    """Run every run of ``specs`` (:func:`lunar_dqn.experiments.load_spec`) not yet complete in the
+    experiment directory ``out`` (created; may hold earlier experiments); resumable, one runner per
+    ``out``. ``seeds``: repeats per variant instead of each spec's own; ``overrides``: config values
+    for every run (``--set``), e.g. a smaller budget; ``backend``: ``local`` (a process pool of
+    ``workers``, default the machine's cores; with one worker, this process) or ``ray`` (the
+    cluster at ``address``, default a local Ray); ``population_size``: the most runs trained
+    together as one population; ``progress``: show a progress bar on stderr."""
     if backend not in batch.BACKENDS:
         raise SpecError(f"--backend {backend!r} is invalid: expected one of {', '.join(batch.BACKENDS)}")
     workers = (os.cpu_count() or 1) if workers is None else workers

@@ -1,7 +1,5 @@
-"""`lunar-dqn tune run SPEC --out DIR ...` and `lunar-dqn tune report DIR`: parse, call, print.
-
-:func:`add_command` registers ``tune`` on the main parser; :data:`COMMANDS` maps it to its function
-(errors are LunarDQNError, which the main CLI prints on one line with exit code 2).
+"""`lunar-dqn tune run SPEC --out DIR ...` and `lunar-dqn tune report DIR`: parse, call, print
+(:func:`add_command` and :data:`COMMANDS` as in :mod:`lunar_dqn.experiments.cli`).
 """
 
 from __future__ import annotations
@@ -11,13 +9,10 @@ import sys
 from typing import Any
 
 from lunar_dqn.batch import BACKENDS
-from lunar_dqn.config import DEVICES, parse_overrides
-from lunar_dqn.experiments.cli import WORKERS_HELP, all_cores_unless
+from lunar_dqn.config import DEVICES
+from lunar_dqn.experiments.cli import EXIT_INTERRUPTED, WORKERS_HELP, all_cores_unless, set_overrides
 from lunar_dqn.experiments.specs import format_value
 from lunar_dqn.tune.study import DEFAULT_POPULATION
-
-EXIT_INTERRUPTED = 130
-
 
 OLD_FORM_NOTE = "note: `lunar-dqn tune SPEC` is now `lunar-dqn tune run SPEC` (the old form still works)"
 
@@ -77,9 +72,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         return 0
     from lunar_dqn.tune import run_study
 
-    overrides = parse_overrides(args.overrides)
-    if args.device is not None:
-        overrides["device"] = args.device
+    overrides = set_overrides(args)
     from lunar_dqn.progress import ProgressDisplay
 
     display: list[ProgressDisplay] = []  # made at the first update, when the study's total is known

@@ -19,6 +19,7 @@ import yaml
 
 from lunar_dqn import rundir
 from lunar_dqn.experiments.specs import format_value
+from lunar_dqn.plots import save_figure
 from lunar_dqn.tune.spec import TuneSpec
 from lunar_dqn.tune.storage import BEST, default_storage, import_optuna, open_storage, read_meta, spec_of
 
@@ -79,21 +80,13 @@ def _cell(value: Any) -> str:
     """A CSV cell: floats as Python's shortest exact repr, lists as JSON, None as empty."""
     if value is None:
         return ""
-    if isinstance(value, list | tuple | dict):
-        return json.dumps(value)
-    return str(value)
+    return json.dumps(value) if isinstance(value, list | tuple | dict) else str(value)
 
 
 def report(out: str | Path, storage: str | None = None) -> dict[str, Any]:
-    """Write the report of the study in ``out``; return what was written.
-
-    Args:
-        out: a tuning directory (made by :func:`lunar_dqn.tune.run_study`).
-        storage: the study's SQLAlchemy URL if not the one recorded in DIR/tune.yaml.
-
-    Returns:
-        ``{"markdown", "html", "trials_csv", "best" (path or None), "figures": [paths]}``.
-    """
+    """Write the report of the study in the tuning directory ``out`` (``storage``: the study's
+    SQLAlchemy URL if not the one DIR/tune.yaml records); returns what was written: ``{"markdown",
+    "html", "trials_csv", "best" (path or None), "figures": [paths]}``."""
     out = Path(out)
     meta = read_meta(out)
     spec = spec_of(meta)
@@ -124,7 +117,6 @@ def report(out: str | Path, storage: str | None = None) -> dict[str, Any]:
 
 
 def _protocol(spec: TuneSpec, meta: dict[str, Any], study: Any, url: str) -> str:
-
     states: dict[str, int] = {}
     for t in study.get_trials(deepcopy=False):
         states[t.state.name.lower()] = states.get(t.state.name.lower(), 0) + 1
@@ -165,13 +157,8 @@ def _figures(study: Any, spec: TuneSpec, folder: Path) -> list[tuple[Path, str]]
         except (ValueError, RuntimeError, ZeroDivisionError, IndexError):
             plt.close("all")
             return
-        folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"{name}.png"
-        tmp = path.with_name(f".{path.name}.tmp.png")
-        fig.savefig(tmp, dpi=100)
-        plt.close(fig)
-        tmp.replace(path)
-        out.append((path, caption))
+        save_figure(fig, folder / f"{name}.png", dpi=100)
+        out.append((folder / f"{name}.png", caption))
 
     from optuna.trial import TrialState
 
@@ -179,19 +166,15 @@ def _figures(study: Any, spec: TuneSpec, folder: Path) -> list[tuple[Path, str]]
         return out
     multi = len(spec.objectives) > 1
     for i, objective in enumerate(spec.objectives):
-        target = (lambda t, i=i: t.values[i]) if multi else None
+        kw = {"target": (lambda t, i=i: t.values[i]) if multi else None, "target_name": objective}
         suffix = f"-{objective}" if multi else ""
         save(f"history{suffix}", f"Optimisation history: {objective} per trial and the best so far",
-             lambda target=target, objective=objective: ovm.plot_optimization_history(
-                 study, target=target, target_name=objective))
+             lambda kw=kw: ovm.plot_optimization_history(study, **kw))
         if len(spec.keys) >= 1:
             save(f"importances{suffix}", f"Parameter importances for {objective} (PED-ANOVA)",
-                 lambda target=target, objective=objective: ovm.plot_param_importances(
-                     study, target=target, target_name=objective))
+                 lambda kw=kw: ovm.plot_param_importances(study, **kw))
             save(f"slice{suffix}", f"Slices: {objective} against each searched value",
-                 lambda target=target, objective=objective: ovm.plot_slice(study, target=target,
-                                                                            target_name=objective),
-                 (max(4.0 * len(spec.keys), 5.0), 4.0), tidy_slice)
+                 lambda kw=kw: ovm.plot_slice(study, **kw), (max(4.0 * len(spec.keys), 5.0), 4.0), tidy_slice)
     if multi:
         save("pareto", "Pareto front of the two objectives",
              lambda: ovm.plot_pareto_front(study, target_names=list(spec.objectives)))

@@ -1,25 +1,9 @@
 """Tuning specs: a base config, a search space, the objective(s), seeds, sampler and pruner.
 
-A spec is a YAML file with the experiment specs' base keys plus ``space`` and ``objective``::
-
-    preset: default                     # or config: FILE.yaml (relative to the spec)
-    overrides: {env_id: CartPole-v1, env_steps: 6000, eval_every: 2000}
-    space:                              # config key -> one distribution
-      learning_rate: {log_uniform: [1.0e-4, 3.0e-3]}
-      gamma: {uniform: [0.95, 0.999]}
-      target_update: {int: [100, 1000], step: 100}      # step and log: optional
-      hidden_sizes: {choice: [[32, 32], [64, 64]]}      # shapes too: trials are grouped by shape
-    objective: final_eval               # or steps_to_solve, seconds_to_solve, or a list of two
-    solved_at: 200                      # the greedy mean that counts as solved (*_to_solve)
-    seeds: 1                            # seeds per trial (its value: the IQM over them)
-    trials: 20                          # default for --trials
-    sampler: tpe                        # or {name: tpe, seed: 0, n_startup_trials: 5}; random, nsgaii
-    pruner: none                        # or median, percentile, successive_halving, hyperband,
-                                        # threshold, with keyword arguments: {name: median, ...}
-    enqueue: [{learning_rate: 1.0e-3}]  # trials to run first (e.g. the current default)
-
-A trial's config is: base ← overrides ← ``--set`` ← its sampled values, then its seed
-(``seed, seed + 1, ...`` for its S seeds, the same seeds for every trial).
+A spec is a YAML file with the experiment specs' base keys plus ``space`` and ``objective``; the
+format, with an example of every key: docs/tuning.md. A trial's config is: base ← overrides ←
+``--set`` ← its sampled values, then its seed (``seed, seed + 1, ...`` for its S seeds, the same
+seeds for every trial).
 
 Objectives (one or two; two give a Pareto front):
 
@@ -43,7 +27,7 @@ from typing import Any
 
 from lunar_dqn.config import Config, make_config, parse_yaml
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.experiments.specs import SpecError, layer_values, parse_base
+from lunar_dqn.experiments.specs import SpecError, layer_values, parse_base, positive_int
 from lunar_dqn.stats import SOLVED_AT
 
 SPEC_KEYS = ("name", "title", "description", "preset", "config", "overrides", "space", "objective", "solved_at",
@@ -191,7 +175,7 @@ class TuneSpec:
 
 
 def load_tune_spec(path: str | Path) -> TuneSpec:
-    """Read and validate a tuning spec file (see the module docstring)."""
+    """Read and validate a tuning spec file (the format: docs/tuning.md)."""
     path = Path(path)
     if not path.is_file():
         raise TuneSpecError(f"tuning spec {path} does not exist; give the path to a YAML file")
@@ -223,8 +207,8 @@ def parse_tune_spec(data: Any, default_name: str, folder: Path | None = None) ->
     solved_at = data.get("solved_at", SOLVED_AT)
     if isinstance(solved_at, bool) or not isinstance(solved_at, int | float) or not math.isfinite(solved_at):
         raise TuneSpecError(f"{where}: solved_at={solved_at!r} is invalid: expected a number (a greedy mean return)")
-    seeds = _positive(data.get("seeds", 1), "seeds", where)
-    trials = _positive(data.get("trials", DEFAULT_TRIALS), "trials", where)
+    seeds = positive_int(data.get("seeds", 1), "seeds", where, TuneSpecError)
+    trials = positive_int(data.get("trials", DEFAULT_TRIALS), "trials", where, TuneSpecError)
     sampler = _named(data.get("sampler", "tpe"), "sampler", SAMPLERS, where)
     sampler.setdefault("seed", DEFAULT_SAMPLER_SEED)
     pruner = _named(data.get("pruner", "none"), "pruner", PRUNERS, where)
@@ -246,12 +230,6 @@ def parse_tune_spec(data: Any, default_name: str, folder: Path | None = None) ->
                     tuple(dict(e) for e in enqueue_raw), data)
     spec.check()
     return spec
-
-
-def _positive(value: Any, key: str, where: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise TuneSpecError(f"{where}: {key}={value!r} is invalid: expected a positive integer")
-    return value
 
 
 def _space(raw: Any, where: str) -> tuple[Param, ...]:
@@ -306,8 +284,7 @@ def _param(name: str, dist: Any, where: str) -> Param:
             raise TuneSpecError(f"{where}: log={log!r} is invalid: expected true or false")
         if log and (low < 1 or (step or 1) != 1):
             raise TuneSpecError(f"{where}: log needs low >= 1 and no step")
-    return Param(name, kind, float(low) if kind != "int" else int(low), float(high) if kind != "int" else int(high),
-                 step, bool(log))
+    return Param(name, kind, low, high, step, bool(log))  # _number: int bounds for int, else float
 
 
 def _number(value: Any, where: str, integer: bool) -> float:

@@ -1,5 +1,4 @@
-"""A tuning directory's files and its study's storage: where ``tune run`` writes and
-``tune report`` reads.
+"""A tuning directory's files and its study's storage: where ``tune run`` writes and ``tune report`` reads.
 
 Layout of a tuning directory::
 
@@ -14,8 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from lunar_dqn import rundir
 from lunar_dqn.errors import LunarDQNError, RunDirError
 from lunar_dqn.tune.spec import TuneSpec, parse_tune_spec
 
@@ -56,13 +54,7 @@ def read_meta(out: Path) -> dict[str, Any]:
     path = out / META
     if not path.is_file():
         raise RunDirError(f"{out} is not a tuning directory (no {META}); give the --out of a `lunar-dqn tune run`")
-    try:
-        data = yaml.safe_load(path.read_text())
-        if not isinstance(data, dict) or not isinstance(data.get("spec"), dict):
-            raise ValueError
-        return data
-    except (yaml.YAMLError, ValueError, UnicodeDecodeError):
-        raise RunDirError(f"{path} is corrupt; use a new --out") from None
+    return rundir.read_mapping(path, "spec", f"{path} is corrupt; use a new --out")
 
 
 def spec_of(meta: dict[str, Any]) -> TuneSpec:

@@ -1,13 +1,9 @@
 """Run a study: ask Optuna for a batch of trials, train them as populations, tell the values.
 
-The tuning directory's files and the study's storage: :mod:`lunar_dqn.tune.storage`.
-
 Each batch asks for ``population_size × workers`` trials (fewer near the end), groups them by
-shape (:func:`lunar_dqn.batch.group_by_shape`) into populations of at most
-``population_size`` trials, each trial with its S seeds side by side (S agents), and trains the
-populations as jobs of :mod:`lunar_dqn.batch`: in this process for the local backend with one
-worker, else its process pool or Ray. A trial's value is the IQM over its seeds of each
-objective (:mod:`lunar_dqn.tune.spec`).
+shape into populations of at most ``population_size`` trials, each trial with its S seeds side by
+side (S agents), and trains the populations as jobs of :mod:`lunar_dqn.batch`. A trial's value is
+the IQM over its seeds of each objective (:mod:`lunar_dqn.tune.spec`).
 
 Pruning: after each periodic evaluation the trainer's ``on_evaluation`` hook reports the IQM of a
 trial's evaluation means to its Optuna trial (step: env steps) and asks the pruner; a pruned
@@ -57,7 +53,6 @@ from lunar_dqn.tune.storage import (
 DEFAULT_POPULATION = runner.DEFAULT_POPULATION  # trials per population (each with its S seeds)
 
 
-
 @dataclass
 class StudySummary:
     """What :func:`run_study` did."""
@@ -74,38 +69,30 @@ class StudySummary:
 
 
 def make_sampler(settings: dict[str, Any]) -> Any:
-    optuna = import_optuna()
-    kwargs = {k: v for k, v in settings.items() if k != "name"}
-    cls = {"tpe": optuna.samplers.TPESampler, "random": optuna.samplers.RandomSampler,
-           "nsgaii": optuna.samplers.NSGAIISampler}[settings["name"]]
-    return _construct(cls, kwargs, f"sampler {settings['name']}")
+    samplers = import_optuna().samplers
+    return _construct({"tpe": samplers.TPESampler, "random": samplers.RandomSampler,
+                       "nsgaii": samplers.NSGAIISampler}, settings, "sampler")
 
 
 def make_pruner(settings: dict[str, Any]) -> Any:
-    optuna = import_optuna()
-    kwargs = {k: v for k, v in settings.items() if k != "name"}
-    cls = {"none": optuna.pruners.NopPruner, "median": optuna.pruners.MedianPruner,
-           "percentile": optuna.pruners.PercentilePruner,
-           "successive_halving": optuna.pruners.SuccessiveHalvingPruner,
-           "hyperband": optuna.pruners.HyperbandPruner, "threshold": optuna.pruners.ThresholdPruner,
-           }[settings["name"]]
-    return _construct(cls, kwargs, f"pruner {settings['name']}")
+    pruners = import_optuna().pruners
+    return _construct({"none": pruners.NopPruner, "median": pruners.MedianPruner,
+                       "percentile": pruners.PercentilePruner, "successive_halving": pruners.SuccessiveHalvingPruner,
+                       "hyperband": pruners.HyperbandPruner, "threshold": pruners.ThresholdPruner}, settings, "pruner")
 
 
-def _construct(cls: Any, kwargs: dict[str, Any], what: str) -> Any:
+def _construct(classes: dict[str, Any], settings: dict[str, Any], what: str) -> Any:
+    """``classes[settings["name"]]`` built with the other settings as keyword arguments."""
     import warnings
 
+    cls = classes[settings["name"]]
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # ExperimentalWarning and the like
-            return cls(**kwargs)
+            return cls(**{k: v for k, v in settings.items() if k != "name"})
     except (TypeError, ValueError) as exc:
-        raise TuneSpecError(f"{what}: {str(exc).splitlines()[0]}; see Optuna's documentation of {cls.__name__} "
-                            "for its keyword arguments") from None
-
-
-# ---------------------------------------------------------------------------------------------
-# objectives
+        raise TuneSpecError(f"{what} {settings['name']}: {str(exc).splitlines()[0]}; see Optuna's documentation "
+                            f"of {cls.__name__} for its keyword arguments") from None
 
 
 def seed_value(seed: dict[str, Any], objective: str, solved_at: float, population_wall_s: float) -> float | None:
@@ -132,25 +119,14 @@ def trial_values(result: dict[str, Any], spec: TuneSpec, population_wall_s: floa
     return [iqm(per_seed[o]) for o in spec.objectives], per_seed
 
 
-# ---------------------------------------------------------------------------------------------
-# the work of one population (in this process, a worker process or a Ray task)
-
-
 def train_trials(job: batch.Job, progress: Callable[[Progress], None] | None = None) -> dict[str, Any]:
-    """Train (or resume) the trials of one population (S agents per trial) and return their evaluations.
-
-    Args:
-        job: the agents' configs, trial by trial, and its run directory; ``payload``: ``{"trials":
-            [{"id", "number", "seeds": S}], "storage", "study", "pruner": {...}, "objectives": [...],
-            "solved_at"}``.
-        progress: called with the population's :class:`~lunar_dqn.progress.Progress` about twice a second.
-
-    Returns:
-        ``{"job", "interrupted", "wall_s", "trials": [{"id", "number", "pruned_at",
-        "seeds": [{"seed", "evaluations": [[env_steps, mean, wall_s], ...], "test_mean",
-        "diverged", "env_steps", "budget", "resumed_from"}]}]}`` (``resumed_from``: the env steps of
-        the checkpoint the seed went on from, 0 if it trained from the start).
-    """
+    """Train (or resume) the trials of one population (S agents per trial, their configs trial by
+    trial) and return their evaluations (a :mod:`lunar_dqn.batch` work function). ``job.payload``:
+    ``{"trials": [{"id", "number", "seeds": S}], "storage", "study", "pruner": {...}, "objectives":
+    [...], "solved_at"}``. Returns ``{"job", "interrupted", "wall_s", "trials": [{"id", "number",
+    "pruned_at", "seeds": [{"seed", "evaluations": [[env_steps, mean, wall_s], ...], "test_mean",
+    "diverged", "env_steps", "budget", "resumed_from"}]}]}`` (``resumed_from``: the env steps of
+    the checkpoint the seed went on from, 0 if it trained from the start)."""
     task = job.payload
     configs = [Config.from_dict(c) for c in job.configs]
     owner = [i for i, t in enumerate(task["trials"]) for _ in range(t["seeds"])]  # agent -> trial index
@@ -199,10 +175,6 @@ def train_trials(job: batch.Job, progress: Callable[[Progress], None] | None = N
     return {"job": job.index, "interrupted": result.interrupted, "wall_s": result.wall_s, "trials": trials}
 
 
-# ---------------------------------------------------------------------------------------------
-# the study
-
-
 def counted(study: Any) -> int:
     """Trials that count towards ``--trials``: finished ones, less those interrupted by a kill."""
     from optuna.trial import TrialState
@@ -247,26 +219,18 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
               seeds: int | None = None, overrides: dict[str, Any] | None = None, storage: str | None = None,
               address: str | None = None, progress: Callable[[dict[str, Any]], None] | None = None
               ) -> StudySummary:
-    """Run (or continue) a study until ``trials`` trials count; resumable, one runner per ``out``.
-
-    Args:
-        spec: a :class:`TuneSpec` or the path of a spec YAML file.
-        out: the tuning directory (created; a rerun continues the study in it).
-        trials: trials the study should hold when done (default: the spec's ``trials``).
-        population_size: the most trials trained together as one population (each with S seeds).
-        workers: populations trained at once: local processes (1: in this process) or Ray tasks;
-            each batch asks for ``population_size × workers`` trials.
-        backend: ``local`` or ``ray``.
-        seeds: seeds per trial instead of the spec's.
-        overrides: config values for every trial (``--set``); may not set a key of the space.
-        storage: a SQLAlchemy URL for the study (default ``sqlite:///DIR/study.db``).
-        address: a Ray cluster's address (default: start a local Ray).
-        progress: called with ``{"done", "total", "best"}`` about twice a second while populations
-            train and after each told trial: ``done`` counts trials (fractional while they train),
-            ``best`` is the best value so far (None before one, and with two objectives).
-
-    Bad input raises :class:`~lunar_dqn.errors.LunarDQNError` before anything is written.
-    """
+    """Run (or continue) the study of ``spec`` (a :class:`TuneSpec` or a spec file) in the tuning
+    directory ``out`` (created; a rerun continues it) until ``trials`` trials count (default: the
+    spec's); resumable, one runner per ``out``. ``population_size``: the most trials trained together
+    as one population (each with S seeds); ``workers``: populations trained at once, as local
+    processes (1: in this process) or Ray tasks on ``backend`` ``ray`` (the cluster at ``address``,
+    default a local Ray); each batch asks for ``population_size × workers`` trials. ``seeds``: per
+    trial instead of the spec's; ``overrides``: config values for every trial (``--set``; not a key
+    of the space); ``storage``: a SQLAlchemy URL (default ``sqlite:///DIR/study.db``). ``progress``
+    is called with ``{"done", "total", "best"}`` about twice a second while populations train and
+    after each told trial: ``done`` counts trials (fractional while they train), ``best`` is the best
+    value so far (None before one, and with two objectives). Bad input raises
+    :class:`~lunar_dqn.errors.LunarDQNError` before anything is written."""
     if not isinstance(spec, TuneSpec):
         spec = load_tune_spec(spec)
     overrides = dict(overrides or {})
