@@ -20,6 +20,7 @@ from safetensors.torch import load_file, save
 
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError, ModelFileError
+from lunar_dqn.networks import Layout
 from lunar_dqn.rundir import write_atomic
 
 MODEL_FORMAT = "lunar-dqn-model/1"
@@ -69,7 +70,7 @@ def load_model(path: Path) -> tuple[torch.Tensor, tuple[int, ...], list[Config]]
         theta = tensors["theta"]
     except (KeyError, TypeError, ValueError, ConfigError):
         raise ModelFileError(f"model file {path} has corrupt metadata") from None
-    expected = sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:], strict=True))
+    expected = Layout.for_config(sizes, configs[0]).size if configs else -1
     if theta.ndim != 2 or theta.shape[1] != expected or theta.shape[0] != len(configs):
         raise ModelFileError(f"model file {path}: weights of shape {tuple(theta.shape)} do not fit "
                              f"layers {list(sizes)} for {len(configs)} agents")

@@ -20,6 +20,7 @@ import yaml
 from lunar_dqn.errors import ConfigError
 
 EPSILON_SCHEDULES = ("per_episode", "per_step", "linear")
+LEARNING_RATE_SCHEDULES = ("constant", "linear", "cosine")
 LOSSES = ("mse", "huber")
 TRUNCATIONS = ("bootstrap", "terminal")
 DEVICES = ("auto", "cpu", "cuda")
@@ -31,6 +32,8 @@ SHARED_FIELDS = (
     "env_id",
     "env_kwargs",
     "hidden_sizes",
+    "layer_norm",
+    "dueling",
     "memory_size",
     "batch_size",
     "epsilon_schedule",
@@ -68,7 +71,11 @@ class Config:
     seed: int = field(default=0, metadata={"help": "seed of this agent: initial weights, exploration, replay sampling, env resets"})
     # network and optimizer
     hidden_sizes: tuple[int, ...] = field(default=(256, 128), metadata={"help": "hidden layer widths (ReLU between layers)"})
-    learning_rate: float = field(default=1e-3, metadata={"help": "Adam step size α"})
+    layer_norm: bool = field(default=False, metadata={"help": "LayerNorm (learned gain and shift) before each hidden ReLU"})
+    dueling: bool = field(default=False, metadata={"help": "dueling head: the last layer gives V(s) and A(s, ·), Q = V + A − mean A"})
+    learning_rate: float = field(default=1e-3, metadata={"help": "Adam step size α (at the start, under a schedule)"})
+    learning_rate_schedule: str = field(default="constant", metadata={"help": "constant, linear or cosine: α over the budget, from learning_rate to learning_rate × learning_rate_floor"})
+    learning_rate_floor: float = field(default=0.1, metadata={"help": "the schedule's last α as a fraction of learning_rate"})
     adam_betas: tuple[float, float] = field(default=(0.9, 0.999), metadata={"help": "Adam (β1, β2)"})
     adam_eps: float = field(default=1e-8, metadata={"help": "Adam ε"})
     # Q-learning
@@ -99,6 +106,7 @@ class Config:
     eval_every: int = field(default=10_000, metadata={"help": "env steps between greedy evaluations; 0 = none"})
     eval_episodes: int = field(default=30, metadata={"help": "episodes per periodic evaluation"})
     keep_best: bool = field(default=True, metadata={"help": "test and save the weights of the best periodic evaluation (its seeds are disjoint from the test's), not the last"})
+    eval_average: float = field(default=0.0, metadata={"help": "evaluation weights: a Polyak average of the online weights, ē ← ē + rate·(θ − ē) per gradient step, evaluated, tested and saved in place of θ; 0 = θ itself"})
     eval_epsilon: float = field(default=0.0, metadata={"help": "ε used by evaluations and the final test"})
     test_trials: int = field(default=10, metadata={"help": "final test: number of trials"})
     test_episodes: int = field(default=100, metadata={"help": "final test: episodes per trial"})
@@ -159,6 +167,11 @@ class Config:
         _check(0 < c.learning_rate < 1, "learning_rate", c.learning_rate, "in (0, 1)")
         _check(len(c.adam_betas) == 2 and all(0 <= b < 1 for b in c.adam_betas), "adam_betas",
                list(c.adam_betas), "two numbers in [0, 1), e.g. [0.9, 0.999]")
+        _check(c.learning_rate_schedule in LEARNING_RATE_SCHEDULES, "learning_rate_schedule",
+               c.learning_rate_schedule, f"one of {', '.join(LEARNING_RATE_SCHEDULES)}")
+        _check(0 < c.learning_rate_floor <= 1, "learning_rate_floor", c.learning_rate_floor, "in (0, 1]")
+        _check(0 <= c.eval_average < 1, "eval_average", c.eval_average,
+               "in [0, 1): 0 = evaluate the online weights, e.g. 0.005 for an average over about 200 steps")
         _check(0 < c.adam_eps < 1, "adam_eps", c.adam_eps, "in (0, 1)")
         _check(0 <= c.gamma <= 1, "gamma", c.gamma, "in [0, 1]")
         _check(c.epsilon_schedule in EPSILON_SCHEDULES, "epsilon_schedule", c.epsilon_schedule,
@@ -473,6 +486,8 @@ def unused_keys(config: Config) -> dict[str, str]:
             unused[key] = "eval_every is 0 (no periodic evaluations)"
     if not config.capture_video:
         unused["video_every"] = "capture_video is false"
+    if config.learning_rate_schedule == "constant":
+        unused["learning_rate_floor"] = "learning_rate_schedule is constant"
     return unused
 
 

@@ -1,10 +1,10 @@
 """Learning for K agents at once: TD targets, losses, per-agent clipping, Adam, target syncs.
 
-Everything here is per agent: each row of ``theta`` ``(K, P)`` has its own learning rate,
-Adam moments and step count, its own gradient-norm clip, its own γ and target period, and a
-mask decides which agents take a step. An agent whose loss or gradient is not finite, or whose
-loss exceeds its ``divergence_loss``, is marked diverged and never steps again; the others are
-untouched by it.
+Everything here is per agent: each row of ``theta`` ``(K, P)`` has its own learning rate (and
+its schedule), Adam moments and step count, its own Polyak-averaged evaluation weights, its own
+gradient-norm clip, its own γ and target period, and a mask decides which agents take a step.
+An agent whose loss or gradient is not finite, or whose loss exceeds its ``divergence_loss``,
+is marked diverged and never steps again; the others are untouched by it.
 
 The gradient step is one function, :func:`gradient_step`, of (rules, state, hyperparameters,
 batch, mask): forward over s and s′, TD target, loss, backward, clipping, Adam and the divergence
@@ -14,6 +14,7 @@ flags. :func:`gradient_steps` runs G of them in a row, and :class:`Learner` call
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -68,6 +69,18 @@ def _loss_and_slope(error: torch.Tensor, kind: str) -> tuple[torch.Tensor, torch
     return per.mean(dim=1), error.clamp(-1.0, 1.0) / batch
 
 
+def learning_rate_factor(schedule: str, floor: float | np.ndarray, fraction: np.ndarray) -> np.ndarray:
+    """The learning rate's multiplier ``(K,)`` at ``fraction`` ``(K,)`` of the budget done (clipped
+    to [0, 1]): 1 throughout (``constant``), or from 1 down to ``floor`` along a line
+    (``linear``) or a half cosine (``cosine``, Loshchilov & Hutter 2017, without restarts)."""
+    f = np.clip(fraction, 0.0, 1.0)
+    if schedule == "linear":
+        return 1.0 - (1.0 - floor) * f
+    if schedule == "cosine":
+        return floor + (1.0 - floor) * 0.5 * (1.0 + np.cos(math.pi * f))
+    return np.ones_like(f)
+
+
 @dataclass(frozen=True)
 class Rules:
     """What fixes a step's code path, shared by every agent of a population."""
@@ -78,6 +91,8 @@ class Rules:
     bootstrap: str            # "target", "online" (no agent has a target network) or "mixed"
     # agents with equal (lr, β1, β2, ε) share one call of PyTorch's fused Adam kernel (eager)
     adam_groups: tuple[tuple[tuple[float, float, float, float], tuple[int, ...]], ...]
+    scheduled: bool = False   # some agent's learning rate follows a schedule: eager Adam reads hyper["lr"]
+    average: bool = False     # some agent keeps Polyak-averaged evaluation weights (state["average"])
 
 
 def gradient_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor],
@@ -86,11 +101,12 @@ def gradient_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str,
 
     ``state``: ``theta``, ``target``, ``adam_m``, ``adam_v`` ``(K, P)``; ``adam_step`` ``(K,)``
     float (Adam's step count, the one place it is kept); ``adam_beta1_power``,
-    ``adam_beta2_power`` ``(K,)`` (β1ᵗ, β2ᵗ); ``diverged`` ``(K,)`` bool.
+    ``adam_beta2_power`` ``(K,)`` (β1ᵗ, β2ᵗ); ``diverged`` ``(K,)`` bool; with ``rules.average``
+    also ``average`` ``(K, P)``, moved towards θ after each step by ``hyper["average_rate"]``.
     ``hyper``: ``lr``, ``beta1``, ``beta2``, ``eps``, ``gamma`` ``(K, 1)``; ``max_norm``,
-    ``loss_limit`` ``(K,)``; ``no_target`` ``(K, 1)`` bool. ``batch``: ``obs``, ``next_obs``
-    ``(K, B, obs_dim)``; ``action`` ``(K, B)`` int64; ``reward``, ``done`` ``(K, B)``; with n-step
-    returns also ``horizon`` ``(K, B)``.
+    ``loss_limit`` ``(K,)``; ``no_target`` ``(K, 1)`` bool; ``average_rate`` ``(K, 1)``.
+    ``batch``: ``obs``, ``next_obs`` ``(K, B, obs_dim)``; ``action`` ``(K, B)`` int64; ``reward``,
+    ``done`` ``(K, B)``; with n-step returns also ``horizon`` ``(K, B)``.
 
     Returns the loss per agent ``(K,)``, NaN where the agent did not step. An agent whose loss or
     gradient norm is not finite, or whose loss exceeds its limit, is flagged in ``diverged`` and
@@ -124,6 +140,9 @@ def gradient_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str,
     max_norm = hyper["max_norm"]
     clip = torch.where(max_norm > 0, (max_norm / (norm + 1e-6)).clamp(max=1.0), 1.0)
     _adam(rules, state, hyper, grad * clip.unsqueeze(1), stepping)
+    if rules.average:  # ē ← ē + rate·(θ − ē) for the agents that stepped
+        average = state["average"]
+        average.copy_(torch.where(stepping.unsqueeze(1), torch.lerp(average, theta, hyper["average_rate"]), average))
     return torch.where(stepping, loss, torch.nan)
 
 
@@ -158,11 +177,15 @@ def _adam(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.T
     if not on.any():
         return
     rows = (theta.unbind(0), grad.unbind(0), m.unbind(0), v.unbind(0), step.unbind(0))
+    rates = hyper["lr"].view(-1).tolist() if rules.scheduled else None  # this step's, per agent
     for (lr, b1, b2, eps), members in rules.adam_groups:
-        ks = [k for k in members if on[k]]
-        if ks:
+        by_rate: dict[float, list[int]] = {}
+        for k in members:
+            if on[k]:
+                by_rate.setdefault(lr if rates is None else rates[k], []).append(k)
+        for rate, ks in by_rate.items():
             params, grads, ms, vs, steps = ([part[k] for k in ks] for part in rows)
-            adam(params, grads, ms, vs, [], steps, fused=True, amsgrad=False, beta1=b1, beta2=b2, lr=lr,
+            adam(params, grads, ms, vs, [], steps, fused=True, amsgrad=False, beta1=b1, beta2=b2, lr=rate,
                  weight_decay=0.0, eps=eps, maximize=False)
 
 
@@ -215,9 +238,15 @@ class Learner:
         groups: dict[tuple[float, float, float, float], list[int]] = {}
         for i, c in enumerate(configs):
             groups.setdefault((c.learning_rate, *c.adam_betas, c.adam_eps), []).append(i)
+        self.schedules = [(c.learning_rate_schedule, c.learning_rate_floor) for c in configs]
+        self.base_lr = np.array([c.learning_rate for c in configs])
+        scheduled = any(kind != "constant" for kind, _ in self.schedules)
+        average = any(c.eval_average > 0 for c in configs)
+        if average:
+            self.tensors["average"] = theta.clone()
         self.rules = Rules(layout, configs[0].double_dqn, configs[0].loss,
                            "online" if no_target.all() else "target" if not no_target.any() else "mixed",
-                           tuple((key, tuple(rows)) for key, rows in groups.items()))
+                           tuple((key, tuple(rows)) for key, rows in groups.items()), scheduled, average)
         self.hyper = {
             "lr": column([c.learning_rate for c in configs]),
             "beta1": column([c.adam_betas[0] for c in configs]),
@@ -228,6 +257,9 @@ class Learner:
             "loss_limit": torch.tensor([c.divergence_loss for c in configs], device=self.device),
             "no_target": torch.as_tensor(no_target, device=self.device).view(k, 1),
         }
+        if average:
+            self.hyper["average_rate"] = column([c.eval_average for c in configs])
+        self._averaged = column([float(c.eval_average > 0) for c in configs]).bool()
         self.n_step = configs[0].n_step
         self.tau = column([c.target_tau for c in configs])
         self._hard_sync = all(c.target_tau >= 1.0 for c in configs)
@@ -244,6 +276,23 @@ class Learner:
         return self.tensors["target"]
 
     @property
+    def evaluated(self) -> torch.Tensor:
+        """The weights ``(K, P)`` that evaluations, the test and the model file use: an agent's
+        Polyak-averaged weights where its ``eval_average`` > 0, else θ itself."""
+        if not self.rules.average:
+            return self.theta
+        return torch.where(self._averaged, self.tensors["average"], self.theta)
+
+    def set_learning_rates(self, fraction: np.ndarray) -> None:
+        """Each agent's learning rate at ``fraction`` ``(K,)`` of its budget done, by its schedule
+        (:func:`learning_rate_factor`); nothing to do when no agent has one."""
+        if not self.rules.scheduled:
+            return
+        factor = np.array([learning_rate_factor(kind, floor, fraction[k:k + 1])[0]
+                           for k, (kind, floor) in enumerate(self.schedules)])
+        self.hyper["lr"].copy_(torch.as_tensor(self.base_lr * factor, dtype=torch.float32).view(-1, 1))
+
+    @property
     def steps(self) -> np.ndarray:
         """Adam steps taken per agent ``(K,)``."""
         return self.tensors["adam_step"].cpu().numpy().astype(np.int64)
@@ -257,6 +306,11 @@ class Learner:
         """Online Q-values ``(K, B, A)`` for ``obs`` ``(K, B, obs_dim)``, without gradients."""
         with torch.no_grad():
             return self.layout.forward(self.layout.unpack(self.theta), obs)
+
+    def evaluated_q_values(self, obs: torch.Tensor) -> torch.Tensor:
+        """Like :meth:`q_values`, of the :attr:`evaluated` weights."""
+        with torch.no_grad():
+            return self.layout.forward(self.layout.unpack(self.evaluated), obs)
 
     def learn(self, batches: dict[str, torch.Tensor], mask: np.ndarray) -> np.ndarray:
         """G gradient steps in one call: step g trains the agents in ``mask[g]`` on batch g.
@@ -309,7 +363,7 @@ class Learner:
 
     def state(self) -> tuple[dict[str, torch.Tensor], dict[str, list]]:
         """Tensors and counters for a checkpoint."""
-        tensors = {name: self.tensors[name] for name in CHECKPOINTED}
+        tensors = {name: self.tensors[name] for name in (*CHECKPOINTED, "average") if name in self.tensors}
         return tensors, {"adam_steps": self.steps.tolist(), "diverged": self.diverged.tolist()}
 
     def load_state(self, tensors: dict[str, torch.Tensor], counters: dict[str, list]) -> None:
@@ -323,4 +377,6 @@ class Learner:
                 else:
                     beta = self.hyper["beta1" if name == "adam_beta1_power" else "beta2"].squeeze(1)
                     self.tensors[name].copy_(beta ** self.tensors["adam_step"])
+            if "average" in self.tensors:
+                self.tensors["average"].copy_(tensors.get("average", self.tensors["theta"]))
             self.tensors["diverged"].copy_(torch.as_tensor(counters["diverged"], dtype=torch.bool))

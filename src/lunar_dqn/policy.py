@@ -28,7 +28,7 @@ class Policy:
 
     def __init__(self, theta: torch.Tensor, sizes: tuple[int, ...], configs: list[Config]):
         self.theta = theta.detach().float()
-        self.layout = Layout(sizes)
+        self.layout = Layout.for_config(sizes, configs[0])
         self.configs = configs
 
     @property

@@ -123,7 +123,7 @@ class Trainer:
             raise RunDirError(f"{run_dir} is already complete ({rundir.TEST} exists); nothing to resume")
         if not fresh and not (run_dir / rundir.CHECKPOINT).exists():
             raise RunDirError(f"{run_dir} has no checkpoint to resume from; start it again with `lunar-dqn train`")
-        self.layout = Layout((info.obs_dim, *first.hidden_sizes, info.n_actions))
+        self.layout = Layout.for_config((info.obs_dim, *first.hidden_sizes, info.n_actions), first)
         self.learner = Learner(self.layout, configs, self.device, runtime.step_function(self.compiled))
         self.memory = ReplayMemory(k, first.memory_size, info.obs_dim, self.device, first.n_step,
                                    [c.gamma for c in configs])
@@ -314,6 +314,9 @@ class Trainer:
         mask = due & (self.gradient_steps > np.arange(steps)[:, None])  # (G, K)
         idx = self.memory.indices(self.replay(self.updates + np.arange(steps)[:, None]))
         self.updates += mask.sum(axis=0)
+        if self.learner.rules.scheduled:
+            self.learner.set_learning_rates((self.episodes if self.budget_kind == "episodes" else self.env_steps)
+                                            / self.budget)
         loss = self.learner.learn(self.memory.sample(idx), mask)  # (G, K)
         ok = np.isfinite(loss)
         self.loss_sum += np.where(ok, loss, 0.0).sum(axis=0)
@@ -357,7 +360,7 @@ class Trainer:
         if not due.any():
             return
         began = time.monotonic()
-        rewards, _ = self.evaluator.run(self.learner.q_values, eval_seeds(first.eval_episodes),
+        rewards, _ = self.evaluator.run(self.learner.evaluated_q_values, eval_seeds(first.eval_episodes),
                                         first.eval_epsilon, self.device, due)
         self.eval_s += time.monotonic() - began
         self.eval_count += 1
@@ -371,7 +374,7 @@ class Trainer:
             self.writer.add_scalar(self._tag("eval_mean_reward", int(k)), mean, int(self.env_steps[k]))
             if mean > self.best_mean[k]:
                 self.best_mean[k], self.best_step[k] = mean, int(self.env_steps[k])
-                self.best_theta[k] = self.learner.theta[k].detach()
+                self.best_theta[k] = self.learner.evaluated[k].detach()
         if self.on_evaluation is not None:
             agents = np.nonzero(due)[0]
             stop = self.on_evaluation(agents, self.env_steps[agents].copy(), rewards[agents].mean(axis=1))
@@ -386,7 +389,7 @@ class Trainer:
 
         folder = self.run_dir / rundir.VIDEOS
         folder.mkdir(exist_ok=True)
-        policy = Policy(self.learner.theta[k:k + 1].detach().cpu().clone(), self.layout.sizes, [self.configs[k]])
+        policy = Policy(self.learner.evaluated[k:k + 1].detach().cpu().clone(), self.layout.sizes, [self.configs[k]])
         record(policy, folder / f"agent{k}-step{int(self.env_steps[k]):08d}.mp4", episodes=1, overwrite=True)
 
     @property
@@ -431,7 +434,7 @@ class Trainer:
         first = self.configs[0]
         use_best = (self.best_step >= 0) & first.keep_best
         tested = torch.where(torch.as_tensor(use_best, device=self.device).view(-1, 1), self.best_theta,
-                             self.learner.theta.detach())
+                             self.learner.evaluated.detach())
         save_model(self.run_dir / rundir.MODEL, tested, self.layout.sizes, self.configs)
         layers = self.layout.unpack(tested)
 
