@@ -2,8 +2,11 @@
 per seed, the first periodic greedy evaluation with a mean >= 200 (env steps and wall seconds),
 the final test (trials x episodes, greedy, unseen seeds), and the IQM over seeds with a 95%
 bootstrap interval. Appends the table, the command and the machine to docs/benchmarks.md.
+With ``--validate N``, also each seed's tested weights and the shipped lander over the N validation
+episodes that chose the shipped lander (``tools/package_pretrained.py``'s rule for replacing it).
 
     python benchmarks/preset_quality.py --preset default --seeds 5
+    python benchmarks/preset_quality.py --config docs/tuning/tune_strong/best.yaml --seeds 5 --validate 500
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from _report import command_line, machine, publish
 import lunar_dqn
 from lunar_dqn import rundir
 from lunar_dqn.config import parse_overrides
+from lunar_dqn.policy import validate
 from lunar_dqn.stats import SOLVED_AT, bootstrap_ci, iqm
 
 
@@ -35,7 +39,10 @@ def first_solve(run: Path, agent: int) -> tuple[int | None, float | None]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--preset", default="default")
+    parser.add_argument("--preset", default=None, help="a preset (default: default, or none with --config)")
+    parser.add_argument("--config", type=Path, default=None, help="a config file (e.g. a study's best.yaml)")
+    parser.add_argument("--validate", type=int, default=0, metavar="N",
+                        help="also score each seed's tested weights and the shipped lander on N validation episodes")
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     parser.add_argument("--out", default=None, help="run directory (default: a fresh one under /tmp)")
@@ -45,13 +52,17 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     overrides = {"eval_every": 10_000, "eval_episodes": 100, **parse_overrides(args.overrides)}
-    config = lunar_dqn.make_config(args.preset, overrides=overrides)
-    out = Path(args.out or f"/tmp/lunar-dqn-bench/{args.preset}-{int(time.time())}")
+    preset = args.preset or (None if args.config else "default")
+    config = lunar_dqn.make_config(preset, args.config, overrides=overrides)
+    name = f"`{preset}`" if preset else f"`{args.config}`"
+    out = Path(args.out or f"/tmp/lunar-dqn-bench/{preset or args.config.stem}-{int(time.time())}")
     started = time.monotonic()
     result = lunar_dqn.train(config, out, seeds=args.seeds, workers=args.workers)
     wall = time.monotonic() - started
-    lines = ["| seed | first eval >= 200: env steps | training s (population) | final test mean | >= 200 share |",
-             "| --- | --- | --- | --- | --- |"]
+    validation = validate(lunar_dqn.load(out), args.validate) if args.validate else None
+    lines = ["| seed | first eval >= 200: env steps | training s (population) | final test mean | >= 200 share |"
+             + (f" validation mean ({args.validate} episodes) |" if args.validate else ""),
+             "| --- | --- | --- | --- | --- |" + (" --- |" if args.validate else "")]
     means = []
     for k, test in enumerate(result.tests):
         steps, secs = first_solve(out, k)
@@ -59,7 +70,7 @@ def main() -> None:
         means.append(mean)
         share = f"{100 * test['share_at_least_200']:.1f}%" if test else "diverged"
         lines.append(f"| {config.seed + k} | {steps if steps else 'never'} | {f'{secs:.0f}' if secs else '-'} | "
-                     f"{mean:.1f} | {share} |")
+                     f"{mean:.1f} | {share} |" + (f" {validation[k]:.1f} |" if validation is not None else ""))
     means_arr = np.array(means)
     lo, hi = bootstrap_ci(means_arr)
     t0 = next((t for t in result.tests if t), None)
@@ -67,9 +78,14 @@ def main() -> None:
                f"unseen seeds): IQM {iqm(means_arr):.1f}, 95% bootstrap CI [{lo:.1f}, {hi:.1f}] "
                f"over {len(means)} seeds; "
                f"whole run (training of all seeds as one population, evaluations, test) {wall:.0f} s.")
+    if validation is not None:
+        shipped = validate(lunar_dqn.load("pretrained"), args.validate)[0]
+        better = [config.seed + k for k, v in enumerate(validation) if v > shipped]
+        summary += (f" The shipped lander on the same {args.validate} validation episodes: {shipped:.1f}; "
+                    + (f"seeds {better} beat it." if better else "no seed beats it."))
     cmd = command_line()
     block = "\n".join([
-        f"## Preset quality: `{args.preset}`, {args.seeds} seeds ({date.today().isoformat()})", "",
+        f"## Preset quality: {name}, {args.seeds} seeds ({date.today().isoformat()})", "",
         f"Command: `{cmd}`  ",
         f"Machine: {machine()}, {args.threads} thread(s); "
         f"evaluation every {config.eval_every} env steps over {config.eval_episodes} greedy episodes.", "",

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from importlib import resources
 
+import numpy as np
+import pytest
 import yaml
 from conftest import run_cli
 
@@ -57,3 +59,22 @@ def test_pretrained_weights_give_the_stored_test_rewards():
     summary = lunar_dqn.evaluate(lunar_dqn.load("pretrained"), trials=1, episodes=20, seed=0)[0]
     same = [abs(a - b) <= 1e-3 for a, b in zip(summary["rewards"][0], stored["rewards"][0][:20], strict=True)]
     assert sum(same) >= 17, (summary["rewards"][0], stored["rewards"][0][:20])
+
+
+def test_validate_is_the_greedy_mean_over_the_validation_seeds():
+    import gymnasium as gym
+
+    from lunar_dqn.evaluate import validation_seeds
+    from lunar_dqn.policy import validate
+
+    policy = lunar_dqn.load("pretrained")
+    env = gym.make("LunarLander-v3")
+    returns = []
+    for seed in validation_seeds(3):
+        obs, _ = env.reset(seed=int(seed))
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(policy(obs))
+            total, done = total + float(reward), terminated or truncated
+        returns.append(total)
+    assert validate(policy, 3)[0] == pytest.approx(np.mean(returns), abs=1e-6)

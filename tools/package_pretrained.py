@@ -20,21 +20,10 @@ import yaml
 import lunar_dqn
 from lunar_dqn import __version__, rundir
 from lunar_dqn.checkpoint import save_model
-from lunar_dqn.evaluate import Evaluator, validation_seeds
+from lunar_dqn.policy import validate
 
 DEST = Path(__file__).resolve().parent.parent / "src" / "lunar_dqn" / "pretrained"
 TRAIN = "train.yaml"  # every config value of the shipped agent, for `lunar-dqn train --config`
-
-
-def validate(policy: lunar_dqn.Policy, episodes: int) -> np.ndarray:
-    """Greedy mean reward ``(K,)`` of every agent over ``episodes`` validation episodes."""
-    config = policy.config
-    evaluator = Evaluator(config.env_id, config.env_kwargs, policy.num_agents, min(16, episodes))
-    try:
-        rewards, _ = evaluator.run(policy.batched_q, validation_seeds(episodes))
-    finally:
-        evaluator.close()
-    return rewards.mean(axis=1)
 
 
 def main() -> None:

@@ -14,7 +14,7 @@ from lunar_dqn import rundir, runtime
 from lunar_dqn.checkpoint import load_model
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ModelFileError
-from lunar_dqn.evaluate import Evaluator, in_flight, run_test
+from lunar_dqn.evaluate import Evaluator, in_flight, run_test, validation_seeds
 from lunar_dqn.networks import Layout
 
 
@@ -109,3 +109,17 @@ def evaluate(policy: Policy, trials: int = 10, episodes: int = 100, epsilon: flo
     finally:
         evaluator.close()
     return [r for r in results if r is not None]
+
+
+def validate(policy: Policy, episodes: int = 500) -> np.ndarray:
+    """Greedy mean reward ``(K,)`` of every agent over ``episodes`` validation episodes: seeds
+    disjoint from training, the periodic evaluations and the test, for choosing among trained
+    agents (the shipped lander was chosen on 500) without touching the test."""
+    runtime.apply_threads()
+    config = policy.config
+    evaluator = Evaluator(config.env_id, config.env_kwargs, policy.num_agents, min(16, episodes))
+    try:
+        rewards, _ = evaluator.run(policy.batched_q, validation_seeds(episodes))
+    finally:
+        evaluator.close()
+    return rewards.mean(axis=1)
