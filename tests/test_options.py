@@ -20,7 +20,7 @@ from lunar_dqn import rundir, runtime
 from lunar_dqn.checkpoint import load_checkpoint
 from lunar_dqn.config import Config, make_config
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.learner import Learner, gradient_steps, learning_rate_factor
+from lunar_dqn.learner import Learner, learning_rate_factor
 from lunar_dqn.networks import Layout
 
 ALL_ON = dict(layer_norm=True, dueling=True, learning_rate_schedule="cosine", learning_rate_floor=0.2,
@@ -115,18 +115,18 @@ def test_a_scheduled_learning_rate_steps_as_that_rate_would_and_the_average_foll
 def test_the_options_compiled_equal_them_eager():
     if runtime.compile_works():
         pytest.skip(f"torch.compile does not work here: {runtime.compile_works()}")
-    base = Config(hidden_sizes=(16, 16), batch_size=16, learning_starts=16, **ALL_ON)
+    # the smallest graph with every option's code: one hidden layer, one gradient step per call
+    base = Config(hidden_sizes=(16,), batch_size=16, learning_starts=16, **ALL_ON)
     configs = [base, base.replace(seed=1, eval_average=0.0, learning_rate_schedule="constant")]
-    layout = Layout.for_config((8, 16, 16, 4), base)
+    layout = Layout.for_config((8, 16, 4), base)
     eager, compiled = Learner(layout, configs), Learner(layout, configs, step_fn=runtime.compiled_step())
-    for step in range(4):
-        batch = {name: value.unsqueeze(0).repeat(2, *[1] * value.ndim) for name, value in _batch(2, step).items()}
+    for step in range(3):
         for learner in (eager, compiled):
-            learner.set_learning_rates(np.array([step / 4, step / 4]))
-            learner.learn(batch, np.ones((2, 2), bool))
+            learner.set_learning_rates(np.array([step / 3, step / 3]))
+            learner.step(_batch(2, step), np.ones(2, bool))
+    assert not torch.equal(eager.theta, Learner(layout, configs).theta)
     torch.testing.assert_close(compiled.theta, eager.theta, rtol=1e-5, atol=1e-6)
     torch.testing.assert_close(compiled.evaluated, eager.evaluated, rtol=1e-5, atol=1e-6)
-    assert gradient_steps is not None
 
 
 def _options(**extra) -> Config:
