@@ -2,11 +2,15 @@ lunar_dqn_version: 0.1.0
 agents:
 - env_id: LunarLander-v3
   env_kwargs: {}
-  seed: 23
+  seed: 600
   hidden_sizes:
   - 256
   - 128
+  layer_norm: false
+  dueling: false
   learning_rate: 0.0005
+  learning_rate_schedule: constant
+  learning_rate_floor: 0.1
   adam_betas:
   - 0.9
   - 0.999
@@ -14,14 +18,15 @@ agents:
   gamma: 0.99
   epsilon_schedule: linear
   epsilon_start: 1.0
-  epsilon_min: 0.05
+  epsilon_min: 0.01
   epsilon_decay: 0.998
   epsilon_fraction: 0.15
-  memory_size: 50000
+  memory_size: 200000
   batch_size: 64
   learning_starts: 1000
   train_every: 4
   gradient_steps: 4
+  n_step: 3
   target_update: 500
   target_tau: 1.0
   double_dqn: true
@@ -32,9 +37,10 @@ agents:
   episodes: null
   env_steps: 400000
   stop_mean_reward: null
-  eval_every: 10000
+  eval_every: 20000
   eval_episodes: 100
   keep_best: true
+  eval_average: 0.0
   eval_epsilon: 0.0
   test_trials: 10
   test_episodes: 100
@@ -42,5 +48,4 @@ agents:
   video_every: 1
   checkpoint_every: 50
   device: auto
-  n_step: 1
-  compile: "off"
+  compile: auto
