@@ -17,14 +17,13 @@ import yaml
 from lunar_dqn import config as config_mod
 from lunar_dqn.errors import LunarDQNError
 from lunar_dqn.experiments.cli import COMMANDS as EXPERIMENT_COMMANDS  # experiment, reproduce
-from lunar_dqn.experiments.cli import add_commands, all_cores_unless  # the one --workers default
+from lunar_dqn.experiments.cli import EXIT_INTERRUPTED, add_commands, all_cores_unless  # one --workers default
 from lunar_dqn.progress import TrainingProgress
 from lunar_dqn.tune.cli import COMMANDS as TUNE_COMMANDS  # tune
 from lunar_dqn.tune.cli import add_command as add_tune_command
 from lunar_dqn.tune.cli import upgrade_argv
 
 EXIT_BAD_INPUT = 2
-EXIT_INTERRUPTED = 130
 
 
 _ARGV: list[str] = []  # the arguments being parsed, for messages that name the fix

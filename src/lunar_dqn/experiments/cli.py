@@ -18,7 +18,7 @@ from lunar_dqn.config import DEVICES, parse_overrides
 from lunar_dqn.experiments import runner
 from lunar_dqn.experiments.specs import Spec, SpecError, load_spec, shipped_names
 
-EXIT_INTERRUPTED = 130
+EXIT_INTERRUPTED = 130  # 128 + SIGINT: what every command returns when Ctrl-C or SIGTERM stopped it
 
 
 def add_commands(subparsers: Any) -> None:

@@ -208,7 +208,8 @@ def tidy_slice(axes: Any) -> None:
         fig.colorbar(coloured[-1], cax=fig.add_axes((right + 0.015, 0.2, 0.012, 0.6)), label="Trial")
 
 
-def _display(header: list[str], rows: list[list[Any]]) -> list[list[str]]:
+def _display(rows: list[list[Any]]) -> list[list[str]]:
+    """The trial table's cells as text."""
     return [[format_value(c) if isinstance(c, list | tuple) else _num(c) for c in row] for row in rows]
 
 
@@ -225,7 +226,7 @@ def _markdown(spec: TuneSpec, protocol: str, header: list[str], rows: list[list[
               figures: list[tuple[Path, str]], out: Path) -> str:
     lines = [f"# Tuning report: {spec.title}", "", protocol, "", *_best_lines(spec, best), "", "## Trials", "",
              "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in _display(header, rows)]
+    lines += ["| " + " | ".join(row) + " |" for row in _display(rows)]
     lines += ["", "## Figures", ""]
     for path, caption in figures:
         lines += [f"![{caption}]({path.relative_to(out)})", "", f"*{caption}*", ""]
@@ -239,7 +240,7 @@ def _html(spec: TuneSpec, protocol: str, header: list[str], rows: list[list[Any]
     body = [f"<h1>Tuning report: {esc(spec.title)}</h1>", f"<p>{esc(protocol)}</p>", f"<p>{best_html}</p>",
             "<h2>Trials</h2><table><thead><tr>" + "".join(f"<th>{esc(h)}</th>" for h in header)
             + "</tr></thead><tbody>"]
-    body += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in _display(header, rows)]
+    body += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in _display(rows)]
     body.append("</tbody></table><h2>Figures</h2>")
     for path, caption in figures:
         data = base64.b64encode(path.read_bytes()).decode()
