@@ -69,8 +69,8 @@ def _loss_and_slope(error: torch.Tensor, kind: str) -> tuple[torch.Tensor, torch
     return per.mean(dim=1), error.clamp(-1.0, 1.0) / batch
 
 
-def learning_rate_factor(schedule: str, floor: float | np.ndarray, fraction: np.ndarray) -> np.ndarray:
-    """The learning rate's multiplier ``(K,)`` at ``fraction`` ``(K,)`` of the budget done (clipped
+def learning_rate_factor(schedule: str, floor: float, fraction: float | np.ndarray) -> float | np.ndarray:
+    """The learning rate's multiplier at ``fraction`` (a number or an array) of the budget done (clipped
     to [0, 1]): 1 throughout (``constant``), or from 1 down to ``floor`` along a line
     (``linear``) or a half cosine (``cosine``, Loshchilov & Hutter 2017, without restarts)."""
     f = np.clip(fraction, 0.0, 1.0)
@@ -288,8 +288,8 @@ class Learner:
         (:func:`learning_rate_factor`); nothing to do when no agent has one."""
         if not self.rules.scheduled:
             return
-        factor = np.array([learning_rate_factor(kind, floor, fraction[k:k + 1])[0]
-                           for k, (kind, floor) in enumerate(self.schedules)])
+        factor = np.array([learning_rate_factor(kind, floor, f) for (kind, floor), f in zip(self.schedules, fraction,
+                                                                                           strict=True)])
         self.hyper["lr"].copy_(torch.as_tensor(self.base_lr * factor, dtype=torch.float32).view(-1, 1))
 
     @property
