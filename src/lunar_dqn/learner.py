@@ -181,8 +181,8 @@ def _adam(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.T
     for (lr, b1, b2, eps), members in rules.adam_groups:
         by_rate: dict[float, list[int]] = {}
         for k in members:
-            if on[k]:
-                by_rate.setdefault(lr if rates is None else rates[k], []).append(k)
+            if on[k]:  # at its base rate, the exact one: not float32's, whichever agents are beside it
+                by_rate.setdefault(lr if rates is None or rates[k] == float(np.float32(lr)) else rates[k], []).append(k)
         for rate, ks in by_rate.items():
             params, grads, ms, vs, steps = ([part[k] for k in ks] for part in rows)
             adam(params, grads, ms, vs, [], steps, fused=True, amsgrad=False, beta1=b1, beta2=b2, lr=rate,
