@@ -11,6 +11,7 @@ Both are written atomically. Loading never executes code from the file.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +35,10 @@ def _write(path: Path, tensors: dict[str, torch.Tensor], fmt: str, meta: dict[st
 
 
 def _read(path: Path, fmt: str, what: str) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+    if not isinstance(path, str | os.PathLike):  # an open file, bytes: read by name only, never unpickled
+        raise ModelFileError(f"a {what} is read from a file name, not a path-less {type(path).__name__}: "
+                             "give the path of a .safetensors file or a run directory")
+    path = Path(path)
     if not path.is_file():
         raise ModelFileError(f"{what} {path} does not exist; give a run directory or a .safetensors file")
     try:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
@@ -76,6 +77,9 @@ PRETRAINED = "pretrained"
 def model_path(path: str | Path) -> Path:
     """A run directory's model file, the model shipped in the package for ``"pretrained"``, or
     the path itself."""
+    if not isinstance(path, str | os.PathLike):  # an open file, bytes: read by name only, never unpickled
+        raise ModelFileError(f"a model is loaded from a file name, not a path-less {type(path).__name__}: "
+                             "give a run directory, the path of a model.safetensors file, or \"pretrained\"")
     if str(path) == PRETRAINED:
         return Path(str(resources.files("lunar_dqn") / "pretrained" / rundir.MODEL))
     path = Path(path)
