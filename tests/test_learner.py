@@ -145,7 +145,23 @@ def test_double_dqn_changes_the_update():
         la.target.mul_(-1.0)
         lb.target.mul_(-1.0)
     batch = _batch(1, 4)
-    assert la.step(batch, np.ones(1, bool))[0] != pytest.approx(lb.step(batch, np.ones(1, bool))[0])
+    # by hand from the two networks' Q-values: double DQN values the online net's argmax a' by the
+    # target net, vanilla takes the target net's max; the Huber loss of each against Q(s, a)
+    layout = Layout((8, 8, 4))
+    with torch.no_grad():
+        q = layout.forward(layout.unpack(la.theta), batch["obs"])[0].gather(1, batch["action"][0][:, None])[:, 0]
+        online = layout.forward(layout.unpack(la.theta), batch["next_obs"])[0]
+        target = layout.forward(layout.unpack(la.target), batch["next_obs"])[0]
+    double = target.gather(1, online.argmax(1, keepdim=True))[:, 0]
+    vanilla = target.max(1).values
+    assert not torch.allclose(double, vanilla)  # the batch is one where the two rules disagree
+    expected = []
+    for value in (double, vanilla):
+        y = batch["reward"][0] + a.gamma * (1 - batch["done"][0]) * value
+        expected.append(torch.nn.functional.smooth_l1_loss(q, y).item())
+    assert la.step(batch, np.ones(1, bool))[0] == pytest.approx(expected[0], rel=1e-5)
+    assert lb.step(batch, np.ones(1, bool))[0] == pytest.approx(expected[1], rel=1e-5)
+    assert expected[0] != pytest.approx(expected[1], rel=1e-3)
 
 
 def test_double_dqn_without_a_target_network_is_vanilla_dqn_exactly():

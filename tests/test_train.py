@@ -62,16 +62,21 @@ def test_an_agents_run_does_not_depend_on_its_population(reference):
 
 
 def test_agents_may_differ_in_numbers(tiny: Config, tmp_path: Path):
-    # gradient_steps 1 vs 2: in every other learning phase only agent 1 steps (the masked path)
-    configs = [tiny, tiny.replace(seed=1, learning_rate=5e-4, gamma=0.9, target_update=50, epsilon_min=0.2,
-                                  gradient_steps=1, train_every=2)]
+    # gradient_steps 1 vs 2: in every other learning phase only agent 1 steps (the masked path);
+    # budgets differ too (agent 1 stops first, and its linear ε falls over its own budget).
+    # Every agent is checked against itself alone: a number taken from any one agent shows
+    first = tiny.replace(env_steps=1600)
+    configs = [first, first.replace(seed=1, learning_rate=5e-4, gamma=0.9, target_update=50, epsilon_min=0.2,
+                                    gradient_steps=1, train_every=2, env_steps=1200, target_tau=0.5,
+                                    learning_starts=300)]
     result = lunar_dqn.train(configs, tmp_path / "mixed")
-    lunar_dqn.train(configs[1], tmp_path / "alone")
-    assert rows(tmp_path / "mixed", agent=1) == rows(tmp_path / "alone", agent=0)
-    assert len(result.tests) == 2
-    mixed = lunar_dqn.load(tmp_path / "mixed", agent=1).theta
-    alone = lunar_dqn.load(tmp_path / "alone").theta
-    assert torch.equal(mixed, alone)  # bit for bit, not just to the logs' 6 digits
+    assert len(result.tests) == 2 and result.env_steps == [1600, 1200]
+    for k, config in enumerate(configs):
+        lunar_dqn.train(config, tmp_path / f"alone{k}")
+        assert rows(tmp_path / "mixed", agent=k) == rows(tmp_path / f"alone{k}", agent=0), k
+        mixed = lunar_dqn.load(tmp_path / "mixed", agent=k).theta
+        alone = lunar_dqn.load(tmp_path / f"alone{k}").theta
+        assert torch.equal(mixed, alone), k  # bit for bit, not just to the logs' 6 digits
 
 
 def test_an_agent_without_target_network_is_the_same_beside_one_with(tiny: Config, tmp_path: Path):
