@@ -383,6 +383,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
     from lunar_dqn.render import check_output, record
 
     check_output(args.out, args.force)  # before loading: a bad or used file name fails fast
+    policy = load(_model(args), agent=args.agent)  # before the bar, as record's own checks: a refusal is one line
     bar = ProgressDisplay(args.episodes, "episode", not args.no_progress, desc="record", decimals=1)
 
     def show(episodes: float, note: str) -> None:
@@ -394,9 +395,8 @@ def _cmd_record(args: argparse.Namespace) -> int:
             bar.update(episodes)
 
     with bar:
-        bar.update(0)
-        done = record(load(_model(args), agent=args.agent), args.out, args.episodes, args.seed, args.epsilon,
-                      args.fps, overwrite=args.force, on_progress=show)
+        done = record(policy, args.out, args.episodes, args.seed, args.epsilon, args.fps, overwrite=args.force,
+                      on_progress=show)
     rewards = ", ".join(f"{r:.1f}" for r in done.rewards)
     print(f"wrote {done.path}: {done.frames} frames of {done.size[1]}x{done.size[0]}, episode rewards {rewards}")
     return 0
@@ -406,9 +406,9 @@ def _cmd_watch(args: argparse.Namespace) -> int:
     from lunar_dqn.policy import load
     from lunar_dqn.render import require_display, watch
 
-    source = "--pretrained" if args.pretrained else args.model
-    require_display(f"{command()} record {source} --out landing.gif")  # say so before loading anything
-    rewards = watch(load(_model(args), agent=args.agent), args.episodes, args.seed)
+    model = _model(args)  # a missing model first: the hint below names it
+    require_display(f"{command()} record {'--pretrained' if args.pretrained else model} --out landing.gif")
+    rewards = watch(load(model, agent=args.agent), args.episodes, args.seed)  # the display checked before loading
     print("episode rewards: " + ", ".join(f"{r:.1f}" for r in rewards))
     return 0
 
