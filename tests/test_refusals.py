@@ -35,7 +35,7 @@ VALUES = [
     ("gradient_steps", "0", "gradient_steps"), ("n_step", "0", "n_step"), ("n_step", "101", "n_step"),
     ("target_update", "-1", "target_update"), ("target_tau", "0", "target_tau"), ("target_tau", "1.5", "target_tau"),
     ("loss", "l1", "loss"), ("divergence_loss", "0", "divergence_loss"), ("max_grad_norm", "-1", "max_grad_norm"),
-    ("truncation", "drop", "truncation"), ("episodes", "0", "episodes"), ("env_steps", "0", "env_steps"),
+    ("truncation", "drop", "truncation"), ("env_steps", "0", "env_steps"),
     ("eval_every", "-1", "eval_every"), ("checkpoint_every", "-1", "checkpoint_every"),
     ("eval_episodes", "0", "eval_episodes"), ("test_trials", "0", "test_trials"),
     ("test_episodes", "0", "test_episodes"), ("video_every", "0", "video_every"), ("device", "tpu", "device"),
@@ -53,7 +53,15 @@ PAIRS = [
     ("batch_above_memory", ["memory_size=50", "batch_size=64", "learning_starts=64"], "between 1 and memory_size"),
     ("no_budget", ["episodes=null", "env_steps=null"], "exactly one budget"),
     ("two_budgets", ["episodes=5", "env_steps=5"], "exactly one budget"),
+    ("zero_episodes", ["env_steps=null", "episodes=0"], "episodes=0 is invalid"),
 ]
+# before a train case's own arguments (which win): a budget so small that a refusal dropped by a
+# fault trains for a second, not for minutes, and the case fails fast
+QUICK = ["--set", "env_steps=40", "--set", "learning_starts=32", "--set", "batch_size=32", "--set", "eval_every=0",
+         "--set", "test_trials=1", "--set", "test_episodes=1", "--set", "hidden_sizes=[8]"]
+SMALL = dict(env_steps=40, learning_starts=32, batch_size=32, eval_every=0, test_trials=1, test_episodes=1,
+             hidden_sizes=[8])  # the same, for the agents of a population file
+FEW = ["--trials", "1", "--episodes", "1"]  # evaluate's, likewise
 CHECKED_ELSEWHERE = {"env_kwargs": "the env's own keyword checks (test_cli.py: unknown_env_kwarg, gravity)"}
 
 
@@ -64,7 +72,7 @@ def test_every_config_key_has_a_refusal_here():
 
 
 def _population(path: Path, *agents: dict) -> None:
-    path.write_text(yaml.safe_dump({"agents": [make_config(overrides=a).to_dict() for a in agents]}))
+    path.write_text(yaml.safe_dump({"agents": [make_config(overrides={**SMALL, **a}).to_dict() for a in agents]}))
 
 
 def _run_dir(path: Path, checkpoint: bool = False) -> None:
@@ -95,11 +103,11 @@ CASES = [case if isinstance(case, type(pytest.param())) else pytest.param(*case,
     ("config_unknown_key", ["train", "--config", "k.yaml"], lambda d: (d / "k.yaml").write_text("gama: 0.9\n"),
      "did you mean 'gamma'"),
     ("preset_and_config", ["train", "--preset", "paper", "--config", "c.yaml"],
-     lambda d: (d / "c.yaml").write_text("gamma: 0.9\n"), "not allowed with argument"),
+     lambda d: (d / "c.yaml").write_text(yaml.safe_dump(SMALL)), "not allowed with argument"),
     ("population_not_sharing_shapes", ["train", "--config", "p.yaml"],
      lambda d: _population(d / "p.yaml", {"seed": 0}, {"seed": 1, "hidden_sizes": [64]}), "must share hidden_sizes"),
     ("population_mixed_budgets", ["train", "--config", "p.yaml"],
-     lambda d: _population(d / "p.yaml", {"seed": 0}, {"seed": 1, "episodes": 10, "env_steps": None}),
+     lambda d: _population(d / "p.yaml", {"seed": 0}, {"seed": 1, "episodes": 1, "env_steps": None}),
      "all budget in episodes or all in env_steps"),
     ("population_and_seeds", ["train", "--config", "p.yaml", "--seeds", "2"],
      lambda d: _population(d / "p.yaml", {"seed": 0}, {"seed": 1}), "drop --seeds"),
@@ -119,14 +127,14 @@ CASES = [case if isinstance(case, type(pytest.param())) else pytest.param(*case,
     ("set_bad_yaml", ["train", "--set", "hidden_sizes=[1,"], None, "not valid YAML"),
     # evaluate, record, watch: a model and their numbers
     ("evaluate_no_model", ["evaluate"], None, "one of them"),
-    ("evaluate_model_and_pretrained", ["evaluate", "m.safetensors", "--pretrained"], None, "one of them"),
-    ("evaluate_zero_trials", ["evaluate", "--pretrained", "--trials", "0"], None, "--trials 0"),
-    ("evaluate_zero_episodes", ["evaluate", "--pretrained", "--episodes", "0"], None, "--episodes 0"),
-    ("evaluate_epsilon_above_1", ["evaluate", "--pretrained", "--epsilon", "1.5"], None, "--epsilon 1.5"),
-    ("evaluate_negative_epsilon", ["evaluate", "--pretrained", "--epsilon", "-0.1"], None, "--epsilon -0.1"),
-    ("evaluate_negative_seed", ["evaluate", "--pretrained", "--seed", "-1"], None, "--seed -1"),
-    ("evaluate_missing_agent", ["evaluate", "--pretrained", "--agent", "1"], None, "agent 1 does not exist"),
-    ("evaluate_missing_model", ["evaluate", "nothing.safetensors"], None, "does not exist"),
+    ("evaluate_model_and_pretrained", ["evaluate", "m.safetensors", "--pretrained", *FEW], None, "one of them"),
+    ("evaluate_zero_trials", ["evaluate", "--pretrained", "--trials", "0", "--episodes", "1"], None, "--trials 0"),
+    ("evaluate_zero_episodes", ["evaluate", "--pretrained", "--episodes", "0", "--trials", "1"], None, "--episodes 0"),
+    ("evaluate_epsilon_above_1", ["evaluate", "--pretrained", "--epsilon", "1.5", *FEW], None, "--epsilon 1.5"),
+    ("evaluate_negative_epsilon", ["evaluate", "--pretrained", "--epsilon", "-0.1", *FEW], None, "--epsilon -0.1"),
+    ("evaluate_negative_seed", ["evaluate", "--pretrained", "--seed", "-1", *FEW], None, "--seed -1"),
+    ("evaluate_missing_agent", ["evaluate", "--pretrained", "--agent", "1", *FEW], None, "agent 1 does not exist"),
+    ("evaluate_missing_model", ["evaluate", "nothing.safetensors", *FEW], None, "does not exist"),
     ("evaluate_a_runs_config", ["evaluate", "r/config.yaml"],
      lambda d: (_run_dir(d / "r"), (d / "r" / "model.safetensors").write_bytes(b"x")), "pass the run directory"),
     ("record_no_model", ["record", "--out", "x.gif"], None, "one of them"),
@@ -169,8 +177,9 @@ def test_every_refusal_is_one_line_exit_2_and_writes_nothing(tmp_path: Path, mon
     if setup is not None:
         setup(tmp_path)
     before = _snapshot(tmp_path)
+    quick = QUICK if args[0] == "train" and "--config" not in args and "--preset" not in args else []
     extra = ["--no-progress"] if args[0] in ("train", "resume") else []  # record and evaluate: with their bars
-    proc = run_cli(*args, *extra, cwd=tmp_path)
+    proc = run_cli(args[0], *quick, *args[1:], *extra, cwd=tmp_path)
     both = proc.stdout + proc.stderr
     assert proc.returncode == 2, both
     assert "Traceback" not in both, both
