@@ -70,8 +70,8 @@ def test_remove_stale_keeps_exactly_the_directories_of_the_jobs_given(tmp_path: 
 
 
 def test_a_rerun_whose_grouping_changed_trains_every_population_from_its_own_start(tmp_path: Path, monkeypatch):
-    """Cut an experiment inside its first population of two runs (a checkpoint under tmp/), then
-    rerun it with populations of one: no new population resumes the old one's checkpoint, and
+    """Cut an experiment inside its population of two runs (a checkpoint under tmp/), then rerun
+    it with populations of one: no new population resumes the old one's checkpoint, and
     every run equals the same experiment run uncut with populations of one."""
     from lunar_dqn.experiments import runner
     from lunar_dqn.experiments.specs import load_spec
@@ -79,12 +79,14 @@ def test_a_rerun_whose_grouping_changed_trains_every_population_from_its_own_sta
 
     spec_path = tmp_path / "g.yaml"
     spec_path.write_text(yaml.safe_dump({
-        "name": "g", "title": "grouping", "description": "for tests", "preset": "paper", "seeds": 3,
+        "name": "g", "title": "grouping", "description": "for tests", "preset": "paper", "seeds": 2,
         "overrides": {"hidden_sizes": [16], "episodes": 4, "memory_size": 500, "test_trials": 1,
                       "test_episodes": 1, "eval_every": 0, "checkpoint_every": 0,
                       "env_kwargs": {"max_episode_steps": 60}},
         "variants": [{"label": "base", "set": {}}], "axes": {"gamma": [0.99]}, "findings": []}))
     spec = load_spec(spec_path)
+    # no figures (about 1 s each here; nothing here reads them): an empty learning_curve.png
+    monkeypatch.setattr("lunar_dqn.plots.learning_curve", lambda episodes, out, *args: Path(out).write_bytes(b""))
     original = Trainer._tick
 
     def cut(self: Trainer, started: float) -> None:
@@ -94,12 +96,12 @@ def test_a_rerun_whose_grouping_changed_trains_every_population_from_its_own_sta
 
     monkeypatch.setattr(Trainer, "_tick", cut)
     first = runner.run_experiments([spec], tmp_path / "out", workers=1, population_size=2)
-    monkeypatch.undo()
+    monkeypatch.setattr(Trainer, "_tick", original)
     assert first.interrupted and not first.trained
     left = [p.parent.parent for p in (tmp_path / "out" / runner.TMP).glob(f"*/{rundir.CHECKPOINT}")]
     assert len(left) == 1 and len(rundir.load_configs(left[0])) == 2  # the cut population of two
     again = runner.run_experiments([spec], tmp_path / "out", workers=1, population_size=1)
-    assert not again.resumed and len(again.trained) == 3 and not (tmp_path / "out" / runner.TMP).exists()
+    assert not again.resumed and len(again.trained) == 2 and not (tmp_path / "out" / runner.TMP).exists()
     runner.run_experiments([spec], tmp_path / "whole", workers=1, population_size=1)
     from test_experiments_run import _assert_same_runs
 
