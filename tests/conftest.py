@@ -3,8 +3,8 @@ the skip of a test CI must run into a failure.
 
 A test marked ``@pytest.mark.ci_required("faults")`` may skip where it cannot run (no mount
 rights, no Chromium), but when ``LUNAR_DQN_CI_REQUIRE`` names its group (``.ci/run`` sets
-``faults,chromium``), its skip fails the run instead, with the skip's reason. CUDA and Ray tests
-carry no such mark: CI has neither.
+``faults,chromium,ray``, installing the ``ray`` extra), its skip fails the run instead, with the
+skip's reason. CUDA tests carry no such mark: CI has no GPU.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ TINY = dict(hidden_sizes=[32, 32], env_steps=2500, learning_starts=200, memory_s
             n_step=1)  # one-step targets: the tests' setups were sized on them; test_nstep.py covers n > 1
 
 REQUIRE = "LUNAR_DQN_CI_REQUIRE"
-GROUPS = ("faults", "chromium")  # the groups a ci_required mark may name
+GROUPS = ("faults", "chromium", "ray")  # the groups a ci_required mark may name
 
 
 @pytest.fixture

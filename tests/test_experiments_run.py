@@ -23,6 +23,7 @@ from lunar_dqn.checkpoint import load_checkpoint
 from lunar_dqn.errors import RunDirError
 from lunar_dqn.experiments import runner
 from lunar_dqn.experiments.report import write_report
+from lunar_dqn.experiments.runner import train_population as _train_population
 from lunar_dqn.experiments.specs import load_spec
 
 TINY = {"hidden_sizes": [16, 16], "episodes": 3, "memory_size": 500, "test_trials": 1, "test_episodes": 2,
@@ -251,21 +252,55 @@ def test_an_experiment_killed_mid_population_resumes_it_from_its_checkpoint(tmp_
     _assert_same_runs(out, whole, ids)
 
 
-def test_ray_backend_gives_the_local_backends_results(experiment, tmp_path: Path):
+KILL_MARKERS = "LUNAR_DQN_TEST_KILL_MARKERS"  # a folder: a task that finds no marker of its job kills itself
+
+
+def _dies_once_mid_population(job, progress=None):
+    """The experiment runner's work function, but a job's first attempt SIGKILLs its own worker
+    process 50 env steps into the population's training (as an OOM kill or a lost node would)."""
+    from lunar_dqn.trainer import Trainer
+
+    marker = Path(os.environ[KILL_MARKERS]) / f"job{job.index}"
+    if not marker.exists():
+        marker.write_text(str(os.getpid()))
+        original = Trainer._tick
+
+        def tick(self, started):
+            original(self, started)
+            if self.env_steps.max() >= 50:
+                os.kill(os.getpid(), signal.SIGKILL)
+
+        Trainer._tick = tick  # in this worker process only, which dies with it
+    return _train_population(job, progress)
+
+
+@pytest.mark.ci_required("ray")  # .ci/run installs the ray extra: there a skip fails the run
+def test_on_ray_a_task_killed_mid_population_is_retried_and_the_runs_equal_the_local_backends(experiment,
+                                                                                          tmp_path: Path,
+                                                                                          monkeypatch):
+    """An experiment on a local Ray whose every task's first attempt dies mid-population (SIGKILL
+    of its worker process): Ray retries each, and every run's files equal the local backend's."""
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'lunar-dqn[ray]')")
     spec, out, _ = experiment
     small = write_spec(tmp_path, name="tiny", axes={"gamma": [0.99]}, seeds=1, findings=[],
                        figures=[{"kind": "box"}])
+    markers = tmp_path / "markers"
+    markers.mkdir()
+    monkeypatch.setenv(KILL_MARKERS, str(markers))  # Ray's workers inherit the environment, and import
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")]))
+    monkeypatch.setenv("RAY_worker_niceness", "0")  # Ray's default 15 starves its workers beside busy cores
+    monkeypatch.setattr(runner, "train_population", _dies_once_mid_population)  # this module to take its function
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, _node_ip_address="127.0.0.1")
     try:
         summary = runner.run_experiments([load_spec(small)], tmp_path / "ray", backend="ray")
     finally:
         ray.shutdown()
-    assert len(summary.trained) == 2
+    assert sorted(p.name for p in markers.iterdir()) == ["job0", "job1"]  # every first attempt died ...
+    assert len(summary.trained) == 2 and not summary.interrupted  # ... and its retry trained it to the end
     for rid in summary.trained:
         mine, local = tmp_path / "ray" / runner.RUNS / rid, out / runner.RUNS / rid
         assert rows(mine / rundir.EPISODES) == rows(local / rundir.EPISODES)
-        assert json.loads((mine / rundir.TEST).read_text())["agents"] == \
-            json.loads((local / rundir.TEST).read_text())["agents"]
+        assert rows(mine / rundir.EVALUATIONS) == rows(local / rundir.EVALUATIONS)
+        assert rundir.read_test(mine)["agents"] == rundir.read_test(local)["agents"]
         # not the file's bytes: safetensors orders its metadata keys differently from process to process
         assert torch.equal(lunar_dqn.load(mine).theta, lunar_dqn.load(local).theta)
