@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 TORCH := torch==2.13.0
 ARGS ?=
 
-.PHONY: install train test lint mutants clean
+.PHONY: install install-ray train test lint mutants clean
 
 $(BIN)/lunar-dqn: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,6 +16,13 @@ $(BIN)/lunar-dqn: pyproject.toml
 	@touch $@
 
 install: $(BIN)/lunar-dqn
+
+# the Ray backend (the ray extra, about 600 MB): CI and the mutants install it, `make train` never does
+$(VENV)/.ray: $(BIN)/lunar-dqn
+	$(BIN)/pip install -e ".[ray]"
+	@touch $@
+
+install-ray: $(VENV)/.ray
 
 train: install
 	$(BIN)/lunar-dqn train --preset default $(ARGS)
@@ -28,7 +35,7 @@ lint: install
 	$(BIN)/ruff check src tests benchmarks tools
 
 # named mutations of the core against the tests that should catch them; lists survivors (not CI)
-mutants: install
+mutants: install install-ray
 	$(BIN)/python tools/mutants.py $(ARGS)
 
 clean:
