@@ -194,6 +194,9 @@ MUTATIONS = (
              "if not args.pretrained and args.model is None:", ("test_refusals.py",), "model_and_pretrained"),
     Mutation("epsilon_min_above_start_accepted", "config.py", "_check(c.epsilon_min <= c.epsilon_start,",
              "_check(True,", ("test_refusals.py",), "epsilon_above_start"),
+    # (needs Ray installed, as `make mutants` does: without it the test skips and the mutation survives)
+    Mutation("ray_task_not_retried", "batch.py", "max_retries=1", "max_retries=0", ("test_experiments_run.py",),
+             "ray"),
 )
 
 
