@@ -226,6 +226,7 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
     out = Path(out)
     began = time.monotonic()
     summary = RunSummary(out)
+    plan(specs, None, seeds, overrides, population_size, 1)  # its refusals before out/ is made and locked
     with rundir.locked(out):
         the_plan = plan(specs, out, seeds, overrides, population_size, workers if backend == "local" else 1)
         record(out, the_plan.experiments)
