@@ -106,3 +106,39 @@ def test_a_rerun_whose_grouping_changed_trains_every_population_from_its_own_sta
     from test_experiments_run import _assert_same_runs
 
     _assert_same_runs(tmp_path / "out", tmp_path / "whole", [r.id for r in spec.expand()])
+
+
+@pytest.mark.parametrize("truncation", ["bootstrap", "terminal"])
+def test_training_stores_each_episode_end_as_the_env_ended_it(tmp_path: Path, truncation: str):
+    """A training whose episodes end both ways (a time limit of 90 steps; random landers crash
+    before it or hover to it): the memory marks every episode's last step ended and no other, and
+    ``done`` is termination, or with ``truncation: terminal`` every end."""
+    from lunar_dqn.config import make_config
+    from lunar_dqn.trainer import Trainer
+
+    config = make_config("default", overrides=dict(env_steps=900, learning_starts=1000 - 64, memory_size=1000,
+                                                   hidden_sizes=[8], eval_every=0, checkpoint_every=0,
+                                                   test_trials=1, test_episodes=1, epsilon_min=1.0, n_step=1,
+                                                   env_kwargs={"max_episode_steps": 90}, truncation=truncation))
+    trainer = Trainer([config], tmp_path / "run", fresh=True)
+    ends: list[tuple[int, bool]] = []  # (env step, terminated) of every episode end
+    step_of = trainer.envs.step
+
+    def step(agents, actions):
+        out = step_of(agents, actions)
+        if out[2][0] or out[3][0]:
+            ends.append((int(trainer.env_steps[0]), bool(out[2][0])))
+        return out
+
+    trainer.envs.step = step
+    trainer.run(None)
+    kinds = {terminated for _, terminated in ends}
+    assert kinds == {True, False}, "the run must end episodes both ways"
+    ended = np.zeros(900, bool)
+    done = np.zeros(900, bool)
+    for t, terminated in ends:
+        ended[t] = True
+        done[t] = terminated or truncation == "terminal"
+    rows = np.arange(900) % trainer.memory.rows
+    assert np.array_equal(trainer.memory.ended[0, rows], ended)
+    assert np.array_equal(trainer.memory.done[0, rows], done)

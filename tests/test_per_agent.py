@@ -1,9 +1,9 @@
 """Per-agent properties checked for every agent of a population whose agents differ (issue 30):
-budget, γ (through n-step returns too), learning rate and its schedule, τ, target period,
-learning start, training rhythm, ε schedule and stop rule. Each agent of the population must equal
-the same agent trained alone, bit for bit, so that a value taken from agent 0 (or any other agent)
-shows in every other agent; the same population cut before its stop rule can fire and resumed, with
-every optional feature on, must equal it uncut."""
+budget, γ (through n-step returns too), learning rate and its schedule, Adam's β and ε, τ,
+target period, gradient clipping, learning start, training rhythm, ε schedule and stop rule. Each
+agent of the population must equal the same agent trained alone, bit for bit, so that a value
+taken from agent 0 (or any other agent) shows in every other agent; the same population cut before
+its stop rule can fire and resumed, with every optional feature on, must equal it uncut."""
 
 from __future__ import annotations
 
@@ -33,7 +33,8 @@ AGENTS = [
     dict(seed=0),  # no stop rule: trains to its budget
     dict(seed=1, episodes=115, gamma=0.9, learning_rate=5e-4, target_update=50, target_tau=0.3, epsilon_start=0.7,
          epsilon_min=0.2, epsilon_fraction=0.2, stop_mean_reward=-1e9, learning_rate_schedule="cosine",
-         eval_average=0.05, learning_starts=100, train_every=4, gradient_steps=2),  # stops at episode 100
+         eval_average=0.05, learning_starts=100, train_every=4, gradient_steps=2, adam_betas=[0.8, 0.99],
+         adam_eps=1e-6),  # stops at episode 100
     dict(seed=2, episodes=105, gamma=0.95, learning_rate=2e-3, target_update=0, epsilon_start=0.9, epsilon_min=0.01,
          epsilon_fraction=0.6, stop_mean_reward=1e9, learning_rate_schedule="linear", learning_rate_floor=0.5,
          max_grad_norm=1.0, gradient_steps=3),  # its stop rule never fires
