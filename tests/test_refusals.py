@@ -3,12 +3,14 @@ exit 2 with one line on stderr naming what is wrong, print nothing on stdout, sh
 leave the folder it ran in as it was (no run directory, no file touched).
 
 The config's value checks are tried for every key that has a range (both ends where it has two),
-each type check once per kind of type, every config-file refusal, and every refusal of ``train``,
-``evaluate``, ``record``, ``watch``, ``resume`` and ``config``; a guard test fails when the config
-gains a key that no case here names."""
+each type check once per kind of type, every config-file refusal, every refusal of ``train``,
+``evaluate``, ``record``, ``watch``, ``resume`` and ``config``, and the options of ``experiment``,
+``reproduce`` and ``tune``; a guard test fails when the config gains a key that no case here names.
+The config's refusals that the CLI cannot reach are tried through the API."""
 
 from __future__ import annotations
 
+import re
 from dataclasses import fields
 from pathlib import Path
 
@@ -16,7 +18,8 @@ import pytest
 import yaml
 from conftest import run_cli
 
-from lunar_dqn.config import Config, make_config
+from lunar_dqn.config import Config, check_population, make_config, make_configs, parse_overrides, read_config_file
+from lunar_dqn.errors import ConfigError
 
 # (key, value as typed after --set key=, fragment of the error line): the value checks of
 # Config.validate, one or two per key
@@ -206,3 +209,31 @@ def test_every_refusal_is_one_line_exit_2_and_writes_nothing(tmp_path: Path, mon
     assert fragment in lines[0], f"{fragment!r} not in {lines[0]!r}"
     assert proc.stdout.strip() == "", proc.stdout
     assert _snapshot(tmp_path) == before, "a refusal wrote or touched files"
+
+
+# the config's refusals the CLI cannot reach (argparse or the CLI's own check comes first): through the API
+API = [
+    ("preset_and_config", lambda d: make_configs("paper", _file(d, {"gamma": 0.9})), "not both"),
+    ("make_config_of_a_population", lambda d: make_config(config_file=_pop(d)), "use lunar_dqn.make_configs"),
+    ("read_config_file_of_a_population", lambda d: read_config_file(_pop(d)), "population of 2 agents"),
+    ("empty_population", lambda d: check_population([]), "at least one agent"),
+    ("from_dict_not_a_mapping", lambda d: Config.from_dict([1, 2]), "must be a mapping"),
+    ("set_unknown_key", lambda d: make_config(overrides=parse_overrides(["gama=0.9"])), "did you mean 'gamma'"),
+]
+
+
+def _file(folder: Path, values: dict) -> Path:
+    (folder / "c.yaml").write_text(yaml.safe_dump(values))
+    return folder / "c.yaml"
+
+
+def _pop(folder: Path) -> Path:
+    _population(folder / "p.yaml", {"seed": 0}, {"seed": 1})
+    return folder / "p.yaml"
+
+
+@pytest.mark.parametrize(("case", "call", "fragment"), [pytest.param(*c, id=c[0]) for c in API])
+def test_every_config_refusal_the_cli_cannot_reach_is_one_clear_line(tmp_path: Path, case: str, call, fragment: str):
+    with pytest.raises(ConfigError, match=re.escape(fragment)) as err:
+        call(tmp_path)
+    assert "\n" not in str(err.value)
