@@ -1,17 +1,23 @@
 """Time to a solved lander, side by side and measured the same way for every side: lunar-dqn's
-`default` preset, Stable-Baselines3's DQN (PyTorch) and SBX's DQN (JAX, CPU), the peers with the
-RL Zoo's LunarLander hyperparameters.
+`default` preset, Stable-Baselines3's DQN (PyTorch) and SBX's DQN (JAX, CPU) with the RL Zoo's
+LunarLander hyperparameters, and Tianshou's DQN (PyTorch) with its own LunarLander example's
+(``examples/box2d/lunarlander_dqn.py``: 16 envs, one gradient step per 16 env steps, n-step 4,
+dueling 128-128; see ``TIANSHOU_WORKER``).
 
 The protocol, the same for every side:
 
 * the same env-step budget (``--steps``, default the Zoo's 100k; ours through
-  ``env_steps``), one thread, one process at a time, the sides alternating seed by seed so that a
-  change in the machine's load hits all alike;
+  ``env_steps``; a side's own count of env steps, all its envs together where it steps several),
+  one thread, one process at a time (Tianshou's 16 training envs step in its one process,
+  ``DummyVectorEnv``), the sides alternating seed by seed so that a change in the machine's load
+  hits all alike;
 * held-out seeds: agent seeds ``--seed-base`` + i (default 1000 + i); the default preset was tuned
   on seeds 0-2 (``benchmarks/tune_speed.py``) and earlier runs of this benchmark used seeds 0-4,
   so no choice ever saw these;
 * a greedy evaluation every ``--eval-every`` env steps over ``--eval-episodes`` episodes on the
-  evaluation seeds (``lunar_dqn.evaluate.eval_seeds``: no training draws them); the time to solve
+  evaluation seeds (``lunar_dqn.evaluate.eval_seeds``: no training draws them; a side that steps
+  16 envs at a time evaluates at the first collect boundary at or past each multiple, and its
+  budget may end up to 15 env steps past ``--steps``); the time to solve
   is the training seconds (evaluations and best-model saves excluded) until the first evaluation
   mean >= 200, and a seed that never gets there counts as its whole budget's training seconds
   (censored, marked "never"), so the median is over all seeds;
@@ -33,8 +39,9 @@ each seed ran at and how fast the machine was at its start. ``--fresh`` starts o
 
     python benchmarks/time_to_solve.py --seeds 5                      # lunar-dqn and SB3
     python benchmarks/time_to_solve.py --seeds 5 --peers sb3,sbx      # and SBX
+    python benchmarks/time_to_solve.py --seeds 5 --peers sb3,sbx,tianshou   # and Tianshou
     python benchmarks/time_to_solve.py --seeds 1 --steps 3000 --eval-every 1000 --eval-episodes 3 \
-        --trials 1 --peers sb3,sbx --docs /tmp/smoke.md               # a smoke test of every column
+        --trials 1 --peers sb3,sbx,tianshou --docs /tmp/smoke.md      # a smoke test of every column
 """
 
 from __future__ import annotations
@@ -66,17 +73,19 @@ TORCH = "torch==2.13.0"  # as the Makefile pins it: any other torch request pull
 GYM = "gymnasium[box2d]>=1.1,<2"
 CANDIDATE = "lunar-dqn candidate"  # the side of --candidate
 PEERS = {
-    # name: (label, packages, module the worker imports DQN from)
-    "sb3": ("SB3 DQN", [TORCH, "stable-baselines3==2.*", GYM], "stable_baselines3"),
-    "sbx": ("SBX DQN", [TORCH, "sbx-rl", "jax[cpu]", GYM], "sbx"),
+    # name: (label, packages (torch first, alone), module the worker imports DQN from, the
+    # distributions whose versions the table names)
+    "sb3": ("SB3 DQN", [TORCH, "stable-baselines3==2.*", GYM], "stable_baselines3", ["stable_baselines3", "torch"]),
+    "sbx": ("SBX DQN", [TORCH, "sbx-rl", "jax[cpu]", GYM], "sbx", ["stable_baselines3", "sbx-rl", "jax"]),
+    "tianshou": ("Tianshou DQN", [TORCH, "tianshou==2.0.*", GYM], "tianshou", ["tianshou", "torch", "gymnasium"]),
 }
 # one thread for every side (JAX's XLA CPU client reads XLA_FLAGS)
 ONE_THREAD = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "JAX_PLATFORMS": "cpu",
               "XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"}
 
-# A peer's run: the RL Zoo's hyperparams/dqn.yml for LunarLander (see shared FACTS), the same
-# greedy evaluations and test as ours, the best evaluation's model saved as EvalCallback does.
-PEER_WORKER = r'''
+# What every peer's worker starts with: its job, one thread, and the greedy player of the evaluations
+# and the test (the same for every peer).
+WORKER_PRELUDE = r'''
 import importlib, json, os, sys, tempfile, time
 import numpy as np, gymnasium as gym
 module, seed, steps, eval_every, eval_seeds, test_seeds = json.loads(sys.argv[1])
@@ -84,8 +93,6 @@ try:
     import torch; torch.set_num_threads(1)
 except ImportError:
     pass
-from stable_baselines3.common.callbacks import BaseCallback
-DQN = importlib.import_module(module).DQN
 
 ENVS = [gym.make("LunarLander-v3") for _ in range(16)]
 
@@ -110,6 +117,13 @@ def greedy(model, seeds):
     return out
 
 best_path = os.path.join(tempfile.mkdtemp(), "best_model")
+'''
+
+# SB3's and SBX's run: the RL Zoo's hyperparams/dqn.yml for LunarLander (see shared FACTS), the same
+# greedy evaluations and test as ours, the best evaluation's model saved as EvalCallback does.
+SB3_WORKER = WORKER_PRELUDE + r'''
+from stable_baselines3.common.callbacks import BaseCallback
+DQN = importlib.import_module(module).DQN
 
 class Eval(BaseCallback):
     """Greedy evaluation every eval_every env steps on the fixed evaluation seeds; the best
@@ -144,8 +158,99 @@ print(json.dumps({"first": cb.first, "train_s": train_s, "test_last": float(np.m
 '''
 
 
+# Tianshou's run: its own LunarLander example's settings (examples/box2d/lunarlander_dqn.py, found with
+# Optuna; the same in its 1.x and 2.0 versions): 16 training envs stepped in this process
+# (DummyVectorEnv), 16 env steps per collect and one gradient step per collect (update_per_step
+# 0.0625), batch 128, a replay of 100k split over the envs, n-step 4, gamma 0.99, double DQN (the
+# default), MSE loss, Adam at lr 0.013, the target copied every 500 gradient steps, an MLP 128-128
+# with dueling Q and V heads of 128-128 each; 128 x 16 warm-up env steps before learning, collected
+# as the example does, outside the training step (so at its eps_test 0.01); then eps = max(0.73 x
+# (1 - 5e-6)^t, 0.01), t the env steps since the warm-up. Its trainer, epochs, tests and stop rule are
+# replaced by this protocol's: the budget counts every env step (the warm-up's too), the greedy
+# evaluation runs at the first collect boundary at or past each multiple of eval_every, the best
+# evaluation's weights are kept.
+TIANSHOU_WORKER = WORKER_PRELUDE + r'''
+from tianshou.algorithm import DQN
+from tianshou.algorithm.modelfree.dqn import DiscreteQLearningPolicy
+from tianshou.algorithm.optim import AdamOptimizerFactory
+from tianshou.data import Collector, CollectStats, VectorReplayBuffer
+from tianshou.env import DummyVectorEnv
+from tianshou.utils.net.common import Net
+from tianshou.utils.torch_utils import policy_within_training_step
+
+N_ENVS, PER_COLLECT, UPDATES_PER_STEP, BATCH, HIDDEN = 16, 16, 0.0625, 128, [128, 128]
+EPS_TRAIN, EPS_TEST, EPS_DECAY = 0.73, 0.01, 5e-6
+WARMUP = BATCH * N_ENVS
+
+np.random.seed(seed)  # Tianshou's epsilon-greedy draws from numpy's global stream
+torch.manual_seed(seed)
+
+def make_net():
+    return Net(state_shape=8, action_shape=4, hidden_sizes=HIDDEN,
+               dueling_param=({"hidden_sizes": HIDDEN}, {"hidden_sizes": HIDDEN}))
+
+class Greedy:
+    """The greedy player for greedy(): argmax of the network's Q-values (epsilon 0)."""
+    def __init__(self, net):
+        self.net = net
+    def predict(self, obs, deterministic=True):
+        with torch.no_grad():
+            q, _ = self.net(torch.as_tensor(obs, dtype=torch.float32))
+        return q.argmax(dim=1).numpy(), None
+
+env = gym.make("LunarLander-v3")
+net = make_net()
+policy = DiscreteQLearningPolicy(model=net, action_space=env.action_space, eps_training=EPS_TRAIN,
+                                 eps_inference=EPS_TEST)
+algorithm = DQN(policy=policy, optim=AdamOptimizerFactory(lr=0.013), gamma=0.99, n_step_return_horizon=4,
+                target_update_freq=500)
+train_envs = DummyVectorEnv([lambda: gym.make("LunarLander-v3") for _ in range(N_ENVS)])
+train_envs.seed([seed * N_ENVS + i for i in range(N_ENVS)])  # env i's first reset; then its own stream
+collector = Collector[CollectStats](algorithm, train_envs, VectorReplayBuffer(100_000, N_ENVS),
+                                    exploration_noise=True)
+collector.reset()
+
+eval_s, first, curve, best, best_step = 0.0, None, [], -np.inf, None
+done, next_eval = 0, eval_every
+start = time.monotonic()
+while done < steps:
+    if done < WARMUP:  # the example's warm-up: collected outside the training step, no learning
+        done += collector.collect(n_step=PER_COLLECT).n_collected_steps
+    else:
+        with policy_within_training_step(policy):
+            policy.set_eps_training(max(EPS_TRAIN * (1 - EPS_DECAY) ** (done - WARMUP), EPS_TEST))
+            n = collector.collect(n_step=PER_COLLECT).n_collected_steps
+            done += n
+            for _ in range(round(UPDATES_PER_STEP * n)):
+                algorithm.update(buffer=collector.buffer, sample_size=BATCH)
+    if done >= next_eval:
+        t = time.monotonic()
+        mean = float(np.mean(greedy(Greedy(net), eval_seeds)))
+        if mean > best:
+            best, best_step = mean, done
+            torch.save(net.state_dict(), best_path)
+        eval_s += time.monotonic() - t
+        curve.append((done, round(mean, 1)))
+        if mean >= 200 and first is None:
+            first = (done, time.monotonic() - start - eval_s)
+        while next_eval <= done:
+            next_eval += eval_every
+train_s = time.monotonic() - start - eval_s
+last = greedy(Greedy(net), test_seeds)
+if best_step is not None:
+    best_net = make_net()
+    best_net.load_state_dict(torch.load(best_path))
+    best_test = greedy(Greedy(best_net), test_seeds)
+else:
+    best_test = last
+print(json.dumps({"first": first, "train_s": train_s, "test_last": float(np.mean(last)),
+                  "test_best": float(np.mean(best_test)), "best_step": best_step, "curve": curve,
+                  "env_steps": done}))
+'''
+
 # the title of this script's tables before the protocol above (they are superseded by a new one)
 OLD_TITLES = ("Time to solve: lunar-dqn default vs SB3 DQN (RL Zoo hyperparameters)",)
+ZOO_PEERS = "the RL Zoo's DQN in SB3 and SBX"  # the title's peers, Tianshou's added when it runs
 
 
 @dataclass
@@ -173,7 +278,7 @@ class Run:
 
 def ensure_peer(name: str, venvs: Path) -> Path:
     """The Python of a virtual environment holding the peer ``name``, made once and reused."""
-    _, packages, module = PEERS[name]
+    _, packages, module, _ = PEERS[name]
     venv = venvs / name
     python = venv / "bin" / "python"
     if not python.exists() or subprocess.run([str(python), "-c", f"import {module}"],
@@ -181,14 +286,14 @@ def ensure_peer(name: str, venvs: Path) -> Path:
         print(f"installing {name} into {venv} ...", flush=True)
         subprocess.run([sys.executable, "-m", "venv", "--clear", str(venv)], check=True)
         subprocess.run([str(python), "-m", "pip", "install", "--quiet", packages[0]], check=True)
-        subprocess.run([str(python), "-m", "pip", "install", "--quiet", *packages[1:]], check=True)
+        # torch pinned again, so that no peer's requirement can pull another (CUDA) torch in
+        subprocess.run([str(python), "-m", "pip", "install", "--quiet", *packages], check=True)
     return python
 
 
 def peer_versions(python: Path, name: str) -> str:
-    module = PEERS[name][2]
-    code = (f"import importlib.metadata as m; print(', '.join(p + ' ' + m.version(p) for p in "
-            f"{['stable_baselines3', 'sbx-rl', 'jax'] if name == 'sbx' else ['stable_baselines3', 'torch']!r}))")
+    _, _, module, dists = PEERS[name]
+    code = f"import importlib.metadata as m; print(', '.join(p + ' ' + m.version(p) for p in {dists!r}))"
     out = subprocess.run([str(python), "-c", code], capture_output=True, text=True)
     return out.stdout.strip() or module
 
@@ -198,7 +303,7 @@ def run_peer(python: Path, name: str, seed: int, args: argparse.Namespace, load:
     job = [module, seed, args.steps, args.eval_every, eval_seeds(args.eval_episodes).tolist(),
            test_seeds(args.trials, 100).reshape(-1).tolist()]
     with tempfile.NamedTemporaryFile("w", suffix=".py", delete=False) as handle:
-        handle.write(PEER_WORKER)
+        handle.write(TIANSHOU_WORKER if name == "tianshou" else SB3_WORKER)
     try:
         load.start()
         out = subprocess.run([str(python), handle.name, json.dumps(job)], capture_output=True, text=True,
@@ -209,6 +314,7 @@ def run_peer(python: Path, name: str, seed: int, args: argparse.Namespace, load:
     if out.returncode != 0:
         sys.exit(f"{name} seed {seed} failed:\n{out.stderr[-3000:]}")
     r = json.loads(out.stdout.strip().splitlines()[-1])
+    print(f"{name} seed {seed}: evaluations (env steps, mean) {r['curve']}", flush=True)
     return Run(tuple(r["first"]) if r["first"] else None, r["train_s"], r["test_last"], r["test_best"],
                r["best_step"], others)
 
@@ -374,7 +480,8 @@ def main() -> None:
     parser.add_argument("--eval-every", type=int, default=10_000, help="env steps between greedy evaluations")
     parser.add_argument("--eval-episodes", type=int, default=100, help="episodes per greedy evaluation")
     parser.add_argument("--trials", type=int, default=10, help="test trials of 100 episodes (default 10)")
-    parser.add_argument("--peers", default="sb3", help="comma-separated peers: sb3, sbx (default sb3; '' for none)")
+    parser.add_argument("--peers", default="sb3",
+                        help="comma-separated peers: sb3, sbx, tianshou (default sb3; '' for none)")
     parser.add_argument("--candidate", type=Path, default=None,
                         help="a config file (e.g. a study's best.yaml) trained as one more side, right after "
                              "the default on each seed: the confirmation of a retune")
@@ -439,14 +546,26 @@ def main() -> None:
                  "still test differently from the last weights."]
     if "sbx" in peers:
         lines += ["", "SBX's DQN takes the same hyperparameters but has no gradient clipping (SB3 clips at 10)."]
-    versus = f"a candidate, {args.candidate}" if candidate else "the RL Zoo's DQN in SB3 and SBX"
+    if "tianshou" in peers:
+        eps_end = max(0.73 * (1 - 5e-6) ** max(args.steps - 2048, 0), 0.01)
+        lines += ["", "Tianshou's DQN takes its LunarLander example's settings (`examples/box2d/lunarlander_dqn.py`): "
+                      "16 training envs in one process (`DummyVectorEnv`), one gradient step per 16 env steps, batch "
+                      "128, replay 100k, n-step 4, double DQN, lr 0.013, target every 500 gradient steps, dueling "
+                      "MLP 128-128 with 128-128 heads, 2,048 warm-up env steps at epsilon 0.01, then epsilon "
+                      f"max(0.73 x (1 - 5e-6)^t, 0.01), t the env steps since (so {eps_end:.2f} at the budget's "
+                      "end); evaluated at the collect boundary at or past each multiple of the evaluation period."]
+    versus = (f"a candidate, {args.candidate}" if candidate else
+              ZOO_PEERS + (", and Tianshou's DQN" if "tianshou" in peers else ""))
     title = f"## Time to solve: lunar-dqn default vs {versus} ({date.today().isoformat()})"
     block = "\n".join([title, "", f"Command: `{command_line()}`  ",
                        f"Machine: {machine()}, one "
                        f"thread each, one run at a time{'; ' + versions if versions else ''}. Agent seeds "
                        f"{seeds[0]}-{seeds[-1]}: held out (the tuning studies used seeds below 1000, earlier runs "
                        "of this benchmark 0-4).", "", *lines, "", ""])
-    publish(block, not args.no_docs, args.docs, replaces=() if candidate else OLD_TITLES)
+    # a table of all three peers supersedes the one of SB3 and SBX alone
+    all_peers = {"sb3", "sbx", "tianshou"} <= set(peers)
+    supersedes = (f"Time to solve: lunar-dqn default vs {ZOO_PEERS}",) if all_peers else ()
+    publish(block, not args.no_docs, args.docs, replaces=() if candidate else OLD_TITLES + supersedes)
 
 
 if __name__ == "__main__":
