@@ -164,7 +164,8 @@ print(json.dumps({"first": cb.first, "train_s": train_s, "test_last": float(np.m
 # 0.0625), batch 128, a replay of 100k split over the envs, n-step 4, gamma 0.99, double DQN (the
 # default), MSE loss, Adam at lr 0.013, the target copied every 500 gradient steps, an MLP 128-128
 # with dueling Q and V heads of 128-128 each; 128 x 16 warm-up env steps before learning, collected
-# as the example does, outside the training step (so at its eps_test 0.01); then eps = max(0.73 x
+# as the example does, outside the training step (so at its eps_test 0.01), after which the trainer's
+# start resets the envs (not the buffer), as Tianshou's does; then eps = max(0.73 x
 # (1 - 5e-6)^t, 0.01), t the env steps since the warm-up. Its trainer, epochs, tests and stop rule are
 # replaced by this protocol's: the budget counts every env step (the warm-up's too), the greedy
 # evaluation runs at the first collect boundary at or past each multiple of eval_every, the best
@@ -216,6 +217,8 @@ start = time.monotonic()
 while done < steps:
     if done < WARMUP:  # the example's warm-up: collected outside the training step, no learning
         done += collector.collect(n_step=PER_COLLECT).n_collected_steps
+        if done >= WARMUP:  # then its trainer's start resets the envs (the buffer kept)
+            collector.reset(reset_buffer=False)
     else:
         with policy_within_training_step(policy):
             policy.set_eps_training(max(EPS_TRAIN * (1 - EPS_DECAY) ** (done - WARMUP), EPS_TEST))
