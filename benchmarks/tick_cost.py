@@ -3,9 +3,10 @@
 A study with the objective ``steps_to_solve`` is not timed on the machine's busy clock; this
 script puts the seconds beside it. For every completed trial of a tuning directory it trains one
 agent alone (K = 1, one thread, the compiled step as the trial had it) on the trial's config for
-``--steps`` env steps without evaluations and measures the wall time per env step between the end
-of learning's start (``learning_starts``) and the budget, from the episode log's clock (the step's
-build and warm-up excluded). The modelled seconds to solve are the trial's IQM of env steps to
+``learning_starts`` + 1,000 + ``--steps`` env steps without evaluations and measures the wall time
+per env step over the last ``--steps``, from the episode log's clock (the step's build and warm-up
+excluded): :func:`lunar_dqn.tune.clock.us_per_env_step`, which the tuner's ``clock_to_solve``
+objective runs after every trial. The modelled seconds to solve are the trial's IQM of env steps to
 solve times that cost: what one agent alone would take, the number ``time_to_solve.py`` then
 measures for the winner. Trials measured one after another, in one process, on a quiet machine.
 
@@ -17,39 +18,21 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 from datetime import date
 from pathlib import Path
 
-import numpy as np
 import torch
 from _report import command_line, machine, publish
 
-import lunar_dqn
-from lunar_dqn import rundir
-from lunar_dqn.config import Config
+from lunar_dqn.tune.clock import us_per_env_step
 from lunar_dqn.tune.storage import default_storage, import_optuna, read_meta, spec_of
-
-
-def us_per_env_step(config: Config, steps: int) -> float:
-    """Wall µs per env step of one agent alone from ``learning_starts`` + 1,000 to ``steps``."""
-    trial = config.replace(env_steps=steps, episodes=None, eval_every=0, test_trials=1, test_episodes=1,
-                           checkpoint_every=0, stop_mean_reward=None)
-    with tempfile.TemporaryDirectory() as tmp:
-        lunar_dqn.train(trial, Path(tmp) / "run")
-        log = rundir.read_episodes(Path(tmp) / "run")[0]
-    env_steps, wall = np.asarray(log["env_steps"]), np.asarray(log["wall_s"])
-    keep = env_steps >= config.learning_starts + 1000
-    if keep.sum() < 2:
-        raise SystemExit(f"tick_cost: --steps {steps} leaves too few episodes after learning starts; raise it")
-    first, last = np.argmax(keep), len(env_steps) - 1
-    return 1e6 * float(wall[last] - wall[first]) / float(env_steps[last] - env_steps[first])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("tuning_dir", type=Path)
-    parser.add_argument("--steps", type=int, default=10_000, help="env steps of each timed training")
+    parser.add_argument("--steps", type=int, default=10_000,
+                        help="env steps timed in each training (after learning_starts + 1,000)")
     parser.add_argument("--top", type=int, default=None,
                         help="measure only the N trials with the fewest env steps to solve (IQM); a trial that "
                              "needs twice the steps of the best would have to cost under half as much to win")

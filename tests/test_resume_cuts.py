@@ -91,7 +91,7 @@ def test_ctrl_c_right_after_the_best_evaluation_resumes_to_the_same_tested_weigh
     assert cut.interrupted and cut.env_steps == [step, step]
     _, state = load_checkpoint(tmp_path / "cut" / rundir.CHECKPOINT)
     assert state["best_step"][agent] == step  # the checkpoint holds the best weights ...
-    assert all(state["actions"]), "the cut must land mid-episode for every agent"  # ... and episodes in flight
+    assert all(all(envs) for envs in state["env_actions"]), "the cut must land mid-episode for every agent"  # ... and episodes in flight
     lunar_dqn.resume(tmp_path / "cut")
     assert_same_run(tmp_path / "cut", reference)
 
@@ -120,7 +120,7 @@ def test_sigkill_after_rows_past_the_last_checkpoint_resumes_with_the_logs_rewou
     # and an episode was in flight at the checkpoint (resume must replay it)
     assert (run / rundir.EPISODES).stat().st_size > state["episodes_csv_bytes"]
     assert (run / rundir.EVALUATIONS).stat().st_size > state["evaluations_csv_bytes"]
-    assert any(state["actions"])
+    assert any(any(envs) for envs in state["env_actions"])
     assert not (run / rundir.TEST).exists()
 
     from lunar_dqn.cli import main
@@ -151,7 +151,7 @@ def test_keep_best_keeps_each_agents_own_best_not_the_populations(reference: Pat
         with torch.no_grad():
             trainer.learner.theta.add_(1.0)  # other weights at every evaluation
         weights.append(trainer.learner.theta.detach().clone())
-        trainer._maybe_evaluate(time.monotonic())
+        trainer._maybe_evaluate(time.monotonic(), trainer.env_steps - 1)
     trainer.lock.release()
     trainer.envs.close()
     assert trainer.best_step.tolist() == [1500, 500] and trainer.best_mean.tolist() == [30.0, 5.0]

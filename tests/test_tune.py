@@ -126,6 +126,23 @@ def test_a_tiny_study_finds_a_better_learning_rate_than_the_bad_one_it_starts_fr
     assert len({t.user_attrs["population"] for t in trials}) == 1  # one shape: one population of 4
 
 
+def test_clock_to_solve_is_the_env_steps_to_solve_times_one_agents_measured_cost(tmp_path: Path):
+    """Each trial's cost of an env step is measured alone after it trains; a seed's value is its
+    env steps to the first evaluation >= solved_at (or twice the budget) times that cost."""
+    spec = _spec(overrides=dict(CARTPOLE, env_steps=1500, eval_every=500, learning_starts=200, target_update=100),
+                 space={"num_envs": {"choice": [1, 4]}}, objective="clock_to_solve", solved_at=30,
+                 enqueue=[{"num_envs": 1}, {"num_envs": 4}], sampler={"name": "random", "seed": 0})
+    run_study(spec, tmp_path / "clock", trials=2, population_size=1)
+    trials = _trials(tmp_path / "clock")
+    assert [t.state.name for t in trials] == ["COMPLETE", "COMPLETE"]
+    for t in trials:
+        cost = t.user_attrs["us_per_step"]
+        assert 1 < cost < 1e6
+        assert t.user_attrs["seed_values"]["clock_to_solve"] == [pytest.approx(t.value)]  # one seed
+        steps = t.value / cost * 1e6  # an evaluation's env step (every 500), or twice the budget
+        assert min(abs(steps - s) for s in (500, 1000, 1500, 3000)) < 1e-6 * steps
+
+
 def test_trials_are_grouped_by_shape_and_a_trials_seeds_train_together(tmp_path: Path):
     shapes = [[8], [16], [8], [16]]
     base = {k: v for k, v in CARTPOLE.items() if k != "hidden_sizes"}

@@ -63,12 +63,19 @@ def train(tree: Path, case: tuple[str, dict, int], out: Path) -> None:
                    env=env, check=True, stdout=subprocess.DEVNULL)
 
 
-def rows(path: Path, drop: tuple[str, ...]) -> list[list[str]]:
-    """A CSV's rows without the columns ``drop`` (wall-clock times)."""
+def rows(path: Path, drop: tuple[str, ...], only: set[str] | None = None) -> list[list[str]]:
+    """A CSV's rows without the columns ``drop`` (wall-clock times), and only the columns in
+    ``only`` if given (those both trees write: a column one tree added, such as episodes.csv's
+    ``env``, is compared only where both have it)."""
     with path.open() as handle:
         table = list(csv.reader(handle))
-    keep = [i for i, name in enumerate(table[0]) if name not in drop]
+    keep = [i for i, name in enumerate(table[0]) if name not in drop and (only is None or name in only)]
     return [[row[i] for i in keep] for row in table]
+
+
+def header(path: Path) -> set[str]:
+    with path.open() as handle:
+        return set(next(csv.reader(handle)))
 
 
 def differences(a: Path, b: Path) -> list[str]:
@@ -78,7 +85,8 @@ def differences(a: Path, b: Path) -> list[str]:
 
     found = []
     for name in ("episodes.csv", "evaluations.csv"):
-        if rows(a / name, ("wall_s", "eval_s")) != rows(b / name, ("wall_s", "eval_s")):
+        both = header(a / name) & header(b / name)
+        if rows(a / name, ("wall_s", "eval_s"), both) != rows(b / name, ("wall_s", "eval_s"), both):
             found.append(name)
     tests = [[agent["rewards"] if "rewards" in agent else agent
               for agent in json.loads((run / "test.json").read_text())["agents"]] for run in (a, b)]

@@ -426,6 +426,8 @@ def _cmd_config(args: argparse.Namespace) -> int:
             shown = yaml.safe_dump({key: value}, default_flow_style=True, allow_unicode=True).strip()[1:-1]
             print(shown + (f"  (not used: {unused})" if unused else ""))
             print(f"    {text}")
+        if args.key is None or args.key in ("num_envs", "train_every", "gradient_steps", "batch_size"):
+            print(config_mod.regime(configs[0]))
         return 0
     data = configs[0].to_dict() if len(configs) == 1 else {"agents": [c.to_dict() for c in configs]}
     print(yaml.safe_dump(data, sort_keys=False), end="")

@@ -31,6 +31,7 @@ COMPILE_MODES = ("auto", "on", "off")
 SHARED_FIELDS = (
     "env_id",
     "env_kwargs",
+    "num_envs",
     "hidden_sizes",
     "layer_norm",
     "dueling",
@@ -57,7 +58,12 @@ SHARED_FIELDS = (
 
 # Keys added after runs were first saved, and the value those runs trained with: a saved config
 # without one of them means this, whatever today's default is (see Config.from_saved).
-SAVED_BEFORE: dict[str, Any] = {"n_step": 1, "compile": "off"}
+SAVED_BEFORE: dict[str, Any] = {"n_step": 1, "compile": "off", "num_envs": 1}
+
+# Keys added after run ids were first committed (docs/reproduction/), at the value that trains as
+# the code before them did: a run's id (a hash of its config) leaves them out at that value, so
+# the same run keeps its id and a committed result is still found.
+ID_NEUTRAL: dict[str, Any] = {"num_envs": 1}
 
 
 @dataclass(frozen=True)
@@ -69,6 +75,7 @@ class Config:
     env_id: str = field(default="LunarLander-v3", metadata={"help": "Gymnasium env id (discrete actions, vector observation)"})
     env_kwargs: dict[str, Any] = field(default_factory=dict, metadata={"help": "keyword arguments for gymnasium.make, e.g. gravity, enable_wind, wind_power, turbulence_power"})
     seed: int = field(default=0, metadata={"help": "seed of this agent: initial weights, exploration, replay sampling, env resets"})
+    num_envs: int = field(default=1, metadata={"help": "environments each agent steps at once (E); every count in env steps (budget, learning_starts, train_every, target_update, eval_every, ε) counts all of them"})
     # network and optimizer
     hidden_sizes: tuple[int, ...] = field(default=(256, 128), metadata={"help": "hidden layer widths (ReLU between layers)"})
     layer_norm: bool = field(default=False, metadata={"help": "LayerNorm (learned gain and shift) before each hidden ReLU"})
@@ -158,6 +165,12 @@ class Config:
         assert self.env_steps is not None
         return "env_steps", self.env_steps
 
+    @property
+    def replay_ratio(self) -> float:
+        """Sampled transitions per env step: gradient_steps × batch_size ÷ train_every (all of an
+        agent's envs counted)."""
+        return self.gradient_steps * self.batch_size / self.train_every
+
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first invalid value and its valid range."""
         c = self
@@ -182,6 +195,7 @@ class Config:
                f"at most epsilon_start ({c.epsilon_start})")
         _check(0 < c.epsilon_decay <= 1, "epsilon_decay", c.epsilon_decay, "in (0, 1]")
         _check(0 < c.epsilon_fraction <= 1, "epsilon_fraction", c.epsilon_fraction, "in (0, 1]")
+        _check(1 <= c.num_envs <= 256, "num_envs", c.num_envs, "an integer from 1 to 256")
         _check(c.memory_size >= 1, "memory_size", c.memory_size, "at least 1")
         _check(1 <= c.batch_size <= c.memory_size, "batch_size", c.batch_size,
                f"between 1 and memory_size ({c.memory_size})")
@@ -501,3 +515,13 @@ def explain(config: Config, key: str | None = None) -> list[tuple[str, Any, str,
         raise ConfigError(f"unknown config key {key!r}{hint}; lunar-dqn config explain lists them all")
     keys = [key] if key is not None else list(helps)
     return [(k, values.get(k), helps[k], unused.get(k)) for k in keys]
+
+
+def regime(config: Config) -> str:
+    """One line on how much learning each env step buys: the replay ratio and its parts."""
+    c = config
+    return (f"replay ratio: gradient_steps × batch_size ÷ train_every = {c.gradient_steps} × {c.batch_size} ÷ "
+            f"{c.train_every} = {c.replay_ratio:g} sampled transitions per env step; {c.num_envs} env"
+            f"{'s' if c.num_envs > 1 else ''} per agent, so a tick of {c.num_envs} env step"
+            f"{'s' if c.num_envs > 1 else ''} takes {c.gradient_steps * c.num_envs / c.train_every:g} gradient steps"
+            " on average")

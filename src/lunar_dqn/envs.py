@@ -99,54 +99,108 @@ def base_and_limit(env: gym.Env) -> tuple[gym.Env, int | None]:
     return env, None
 
 
-class TrainEnvs:
-    """K training envs; per agent the current episode's index, seed, actions, return and length,
-    and the observation to act on, ``obs`` ``(K, obs_dim)`` float32."""
+class EnvPool:
+    """Envs in slots, one batch of slots stepped per call: the one stepper of training, periodic
+    evaluations and the test. Each slot steps its base env with the time limit applied here (see
+    :func:`base_and_limit`), and keeps its running episode's return and length; ``obs``
+    ``(slots, obs_dim)`` float32 holds each slot's observation to act on. Who owns which slots
+    and which seed starts each episode is the caller's: :class:`TrainEnvs` (slot k·E + e is env
+    e of agent k) and :class:`lunar_dqn.evaluate.Evaluator` (slot k·P + p, P episodes in flight)."""
 
-    def __init__(self, env_id: str, env_kwargs: dict[str, Any], agent_seeds: list[int]):
-        self.made = [make_env(env_id, env_kwargs) for _ in agent_seeds]
+    def __init__(self, env_id: str, env_kwargs: dict[str, Any], slots: int):
+        self.made = [make_env(env_id, env_kwargs) for _ in range(slots)]
         self.envs, limits = zip(*(base_and_limit(env) for env in self.made), strict=True)
         self.limit = limits[0]
-        self.agent_seeds = list(agent_seeds)
-        k = len(agent_seeds)
-        self.obs = np.zeros((k, env_info(self.made[0], env_id).obs_dim), np.float32)
-        self.episode = np.zeros(k, dtype=np.int64)   # index of the episode in progress
-        self.actions: list[list[int]] = [[] for _ in range(k)]
-        self.ret = np.zeros(k)
-        self.length = np.zeros(k, dtype=np.int64)
+        info = env_info(self.made[0], env_id)
+        self.obs_dim, self.n_actions = info.obs_dim, info.n_actions
+        self.obs = np.zeros((slots, info.obs_dim), np.float32)
+        self.ret = np.zeros(slots)
+        self.length = np.zeros(slots, dtype=np.int64)
 
-    def start(self, k: int, episode: int, replay: list[int] | None = None) -> None:
-        """Reset agent ``k``'s env for ``episode``; replay ``replay`` actions to rebuild a
-        mid-episode state (resume)."""
-        obs, _ = self.envs[k].reset(seed=train_episode_seed(self.agent_seeds[k], episode))
-        self.episode[k], self.actions[k], self.ret[k], self.length[k] = episode, [], 0.0, 0
-        for action in replay or []:
-            obs, _, terminated, truncated = self._step(k, action)
-            if terminated or truncated:
-                raise RuntimeError("replayed episode ended early: the environment is not deterministic")
-        self.obs[k] = obs
+    def reset(self, slot: int, seed: int) -> None:
+        """Start a new episode in ``slot``, reset with ``seed``."""
+        self.obs[slot], _ = self.envs[slot].reset(seed=seed)
+        self.ret[slot], self.length[slot] = 0.0, 0
 
-    def _step(self, k: int, action: int) -> tuple[np.ndarray, float, bool, bool]:
-        obs, reward, terminated, truncated, _ = self.envs[k].step(action)
-        self.actions[k].append(action)
-        self.ret[k] += reward
-        self.length[k] += 1
-        if self.limit is not None and self.length[k] >= self.limit:
+    def step_one(self, slot: int, action: int) -> tuple[float, bool, bool]:
+        """Step ``slot`` with ``action``: (reward, terminated, truncated); ``obs[slot]`` is the new
+        observation and the slot's return and length count the step."""
+        obs, reward, terminated, truncated, _ = self.envs[slot].step(action)
+        self.obs[slot] = obs
+        self.ret[slot] += reward
+        self.length[slot] += 1
+        if self.limit is not None and self.length[slot] >= self.limit:
             truncated = True
-        return obs, reward, terminated, truncated
+        return reward, terminated, truncated
 
-    def step(self, agents: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Step the envs of ``agents`` ``(J,)`` with ``actions`` ``(J,)``; returns next_obs
-        ``(J, obs_dim)`` float32, rewards ``(J,)`` float32, terminated and truncated ``(J,)``
-        bool. ``obs`` holds the new observations afterwards."""
-        j = len(agents)
+    def step(self, slots: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Step ``slots`` ``(J,)`` with ``actions`` ``(J,)``; returns next_obs ``(J, obs_dim)``
+        float32, rewards ``(J,)`` float32, terminated and truncated ``(J,)`` bool."""
+        j = len(slots)
         rewards = np.empty(j, np.float32)
         terminated = np.empty(j, np.bool_)
         truncated = np.empty(j, np.bool_)
-        for i, (k, action) in enumerate(zip(agents.tolist(), actions.tolist(), strict=True)):
-            self.obs[k], rewards[i], terminated[i], truncated[i] = self._step(k, action)
-        return self.obs[agents], rewards, terminated, truncated
+        for i, (slot, action) in enumerate(zip(slots.tolist(), actions.tolist(), strict=True)):
+            rewards[i], terminated[i], truncated[i] = self.step_one(slot, action)
+        return self.obs[slots], rewards, terminated, truncated
 
     def close(self) -> None:
         for env in self.made:
             env.close()
+
+
+class TrainEnvs(EnvPool):
+    """The training envs of K agents, E (``num_envs``) each: slot ``k·E + e`` is env e of agent k,
+    with its episode in progress (its index among the agent's episodes and its actions so far,
+    which rebuild it on resume).
+
+    An agent's episodes are numbered in the order its envs start them (env 0..E−1 first, then
+    whichever env ends one, in slot order within a tick), and episode i is reset with the seed
+    :func:`train_episode_seed` (agent seed, i): so the episodes an agent meets depend only on its
+    own seed and actions, and E = 1 plays episodes 0, 1, 2, ... as before envs were an axis."""
+
+    def __init__(self, env_id: str, env_kwargs: dict[str, Any], agent_seeds: list[int], num_envs: int = 1):
+        super().__init__(env_id, env_kwargs, len(agent_seeds) * num_envs)
+        self.num_envs = num_envs
+        self.agent_seeds = list(agent_seeds)
+        self.episode = np.zeros(len(self.made), dtype=np.int64)   # index of the episode in progress
+        self.next_episode = np.zeros(len(agent_seeds), dtype=np.int64)  # per agent: the next one to start
+        self.actions: list[list[int]] = [[] for _ in self.made]
+
+    def start(self, slot: int, episode: int | None = None, replay: list[int] | None = None) -> None:
+        """Reset ``slot``'s env for ``episode`` (default: its agent's next episode); replay
+        ``replay`` actions to rebuild a mid-episode state (resume)."""
+        k = slot // self.num_envs
+        if episode is None:
+            episode = int(self.next_episode[k])
+        self.next_episode[k] = max(self.next_episode[k], episode + 1)
+        self.reset(slot, train_episode_seed(self.agent_seeds[k], episode))
+        self.episode[slot], self.actions[slot] = episode, []
+        for action in replay or []:
+            _, terminated, truncated = self.step_one(slot, action)
+            if terminated or truncated:
+                raise RuntimeError("replayed episode ended early: the environment is not deterministic")
+
+    def step_one(self, slot: int, action: int) -> tuple[float, bool, bool]:
+        self.actions[slot].append(action)
+        return super().step_one(slot, action)
+
+    def state(self, active: np.ndarray) -> dict[str, list]:
+        """What a checkpoint needs to rebuild the episodes in progress of the ``active`` agents
+        ``(K,)``: per agent the episode index and the actions so far of each of its envs."""
+        e = self.num_envs
+        return {"env_episode": [self.episode[k * e:(k + 1) * e].tolist() for k in range(len(active))],
+                "env_actions": [[list(a) for a in self.actions[k * e:(k + 1) * e]] if active[k] else []
+                                for k in range(len(active))],
+                "next_episode": self.next_episode.tolist()}
+
+    def restore(self, state: dict[str, Any], active: np.ndarray, episodes: np.ndarray) -> None:
+        """Rebuild the active agents' episodes from :meth:`state` (or from a checkpoint written
+        before envs were an axis: one env per agent, its ``actions``, episode = episodes done)."""
+        if "env_actions" not in state:
+            state = {"env_episode": [[int(n)] for n in episodes], "env_actions": [[a] for a in state["actions"]],
+                     "next_episode": [int(n) + 1 for n in episodes]}
+        self.next_episode[:] = state["next_episode"]
+        for k in np.nonzero(active)[0]:
+            for e, (episode, actions) in enumerate(zip(state["env_episode"][k], state["env_actions"][k], strict=True)):
+                self.start(int(k) * self.num_envs + e, int(episode), actions)

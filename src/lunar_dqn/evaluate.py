@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from lunar_dqn import rng
-from lunar_dqn.envs import make_env
+from lunar_dqn.envs import EnvPool
 from lunar_dqn.stats import SOLVED_AT, solved_threshold
 
 QFunction = Callable[[torch.Tensor], torch.Tensor]  # obs (K, B, obs_dim) -> Q (K, B, A)
@@ -59,14 +59,14 @@ def explore(greedy: int, seed: int, step: int, epsilon: float, n_actions: int) -
 
 
 class Evaluator:
-    """Runs episodes for K agents in lockstep, ``parallel`` envs per agent, reusing its envs."""
+    """Runs episodes for K agents in lockstep, ``parallel`` = P envs per agent (slot k·P + p of an
+    :class:`~lunar_dqn.envs.EnvPool`, the stepper training uses), reusing its envs."""
 
     def __init__(self, env_id: str, env_kwargs: dict[str, Any], num_agents: int, parallel: int = IN_FLIGHT):
         self.env_id = env_id
-        self.envs = [[make_env(env_id, env_kwargs) for _ in range(parallel)] for _ in range(num_agents)]
+        self.pool = EnvPool(env_id, env_kwargs, num_agents * parallel)
         self.num_agents, self.parallel = num_agents, parallel
-        self.obs_dim = int(self.envs[0][0].observation_space.shape[0])
-        self.n_actions = int(self.envs[0][0].action_space.n)
+        self.obs_dim, self.n_actions = self.pool.obs_dim, self.pool.n_actions
 
     def run(self, q_fn: QFunction, seeds: np.ndarray, epsilon: float = 0.0,
             device: torch.device | str = "cpu", agents: np.ndarray | None = None,
@@ -76,25 +76,25 @@ class Evaluator:
         random action with probability ``epsilon`` at each step; ``on_episode(finished, in all)``
         after each episode. Returns rewards ``(K, N)`` (episode returns) and lengths ``(K, N)``."""
         k_all, slots, n = self.num_agents, self.parallel, len(seeds)
+        pool = self.pool
         wanted = np.ones(k_all, bool) if agents is None else np.asarray(agents, bool)
         rewards = np.full((k_all, n), np.nan)
         lengths = np.zeros((k_all, n), dtype=np.int64)
-        obs = np.zeros((k_all, slots, self.obs_dim), dtype=np.float32)
+        obs = pool.obs.reshape(k_all, slots, self.obs_dim)  # a view: the pool writes each step into it
         episode = np.full((k_all, slots), -1)  # episode index each slot plays, -1 = idle
-        step = np.zeros((k_all, slots), dtype=np.int64)
-        ret = np.zeros((k_all, slots))
         queue = np.zeros(k_all, dtype=np.int64)  # next episode to hand out, per agent
         finished, in_all = 0, n * int(wanted.sum())
 
         def assign(k: int, s: int) -> None:
             if not wanted[k] or queue[k] >= n:
                 episode[k, s] = -1
+                obs[k, s] = 0.0
                 return
             episode[k, s] = queue[k]
             queue[k] += 1
-            obs[k, s], _ = self.envs[k][s].reset(seed=int(seeds[episode[k, s]]))
-            step[k, s], ret[k, s] = 0, 0.0
+            pool.reset(k * slots + s, int(seeds[episode[k, s]]))
 
+        obs[...] = 0.0
         for k in range(k_all):
             for s in range(slots):
                 assign(k, s)
@@ -102,15 +102,11 @@ class Evaluator:
             q = q_fn(torch.as_tensor(obs, device=device))
             greedy = q.argmax(dim=2).cpu().numpy()
             for k, s in zip(*np.nonzero(episode >= 0), strict=True):
-                action = explore(int(greedy[k, s]), int(seeds[episode[k, s]]), int(step[k, s]), epsilon,
-                                 self.n_actions)
-                next_obs, reward, terminated, truncated, _ = self.envs[k][s].step(action)
-                obs[k, s] = next_obs
-                ret[k, s] += float(reward)
-                step[k, s] += 1
+                slot, i = k * slots + s, episode[k, s]
+                action = explore(int(greedy[k, s]), int(seeds[i]), int(pool.length[slot]), epsilon, self.n_actions)
+                _, terminated, truncated = pool.step_one(slot, action)
                 if terminated or truncated:
-                    rewards[k, episode[k, s]] = ret[k, s]
-                    lengths[k, episode[k, s]] = step[k, s]
+                    rewards[k, i], lengths[k, i] = pool.ret[slot], pool.length[slot]
                     assign(k, s)
                     finished += 1
                     if on_episode is not None:
@@ -118,9 +114,7 @@ class Evaluator:
         return rewards, lengths
 
     def close(self) -> None:
-        for row in self.envs:
-            for env in row:
-                env.close()
+        self.pool.close()
 
 
 def summarize_test(rewards: np.ndarray, lengths: np.ndarray, epsilon: float, seed: int,

@@ -27,10 +27,13 @@ class EpsilonSchedule:
         self.horizon = np.array([max(c.epsilon_fraction * c.budget[1], 1.0) for c in configs])
 
     def __call__(self, episodes: np.ndarray, steps: np.ndarray) -> np.ndarray:
-        """ε ``(K,)`` given finished episodes ``(K,)`` and env steps taken ``(K,)``."""
+        """ε ``(K,)`` given finished episodes ``(K,)`` and env steps taken ``(K,)``; or ``(K, E)``
+        given ``(K, E)`` (or ``(K, 1)``) arrays, one per env of each agent."""
+        shape = (-1,) + (1,) * (max(np.ndim(episodes), np.ndim(steps)) - 1)  # each agent's numbers per row
+        start, low, decay = self.start.reshape(shape), self.min.reshape(shape), self.decay.reshape(shape)
         if self.kind == "per_episode":
-            return np.maximum(self.min, self.start * self.decay ** episodes)
+            return np.maximum(low, start * decay ** episodes)
         if self.kind == "per_step":
-            return np.maximum(self.min, self.start * self.decay ** steps)
-        progress = (episodes if self.by_episodes else steps) / self.horizon
-        return self.start + (self.min - self.start) * np.minimum(progress, 1.0)
+            return np.maximum(low, start * decay ** steps)
+        progress = (episodes if self.by_episodes else steps) / self.horizon.reshape(shape)
+        return start + (low - start) * np.minimum(progress, 1.0)

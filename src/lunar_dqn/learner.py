@@ -356,10 +356,12 @@ class Learner:
             blended = torch.where(self.tau >= 1.0, self.theta, torch.lerp(self.target, self.theta, self.tau))
             self.target.copy_(torch.where(rows, blended, self.target))
 
-    def due_for_sync(self, env_steps: np.ndarray) -> np.ndarray:
-        """Agents whose target period divides their env step count ``(K,)``."""
+    def due_for_sync(self, env_steps: np.ndarray, before: np.ndarray | None = None) -> np.ndarray:
+        """Agents ``(K,)`` whose env step count passed a multiple of their target period since
+        ``before`` ``(K,)`` (default one step earlier: the period divides ``env_steps``)."""
         period = np.maximum(self.target_period, 1)
-        return (self.target_period > 0) & (env_steps % period == 0)
+        before = env_steps - 1 if before is None else before
+        return (self.target_period > 0) & (env_steps // period > before // period)
 
     def state(self) -> tuple[dict[str, torch.Tensor], dict[str, list]]:
         """Tensors and counters for a checkpoint."""

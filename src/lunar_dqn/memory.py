@@ -22,6 +22,13 @@ observation row ``t + m`` or the episode's final observation.
 Memory per agent: 50 B a row (obs 4·obs_dim = 32, action 8, reward 4, done 1, ended 1, the
 final-observation slot 4) over ``capacity + n_step`` rows, plus 40 B per slot of the side ring
 (final observation and its step), a few hundred slots for a 50k memory of Lunar Lander.
+
+An agent that steps E envs (``num_envs``) has E such rings, one per env, of ⌈capacity / E⌉
+completed transitions each, so an n-step window follows one env's episode and never crosses into
+another env's: ring ``k·E + e`` is env e of agent k (agent-major, so a population's rings split
+and join along the agent axis as a memory of one env per agent does). A sample is uniform over
+all the transitions the agent's E rings hold: slot u of ``[0, count)`` is slot u − (the rings
+before it) of the first ring whose running total exceeds u. E = 1 is the single ring above.
 """
 
 from __future__ import annotations
@@ -66,15 +73,19 @@ def widen_rings(parts: Sequence[dict[str, torch.Tensor]], prefix: str = "") -> l
 
 
 class ReplayMemory:
-    """Ring buffers of env steps for ``num_agents`` = K agents: arrays ``(K, capacity + n_step, ...)``,
-    each holding ``capacity`` completed transitions (``memory_size``) of ``obs_dim`` observations;
-    sampled batches go to ``device``. ``n_step``: the return's horizon n, with each agent's γ in
-    ``gammas`` ``(K,)`` (n-step returns only)."""
+    """Ring buffers of env steps for ``num_agents`` = K agents of ``num_envs`` = E envs each:
+    arrays ``(K·E, ⌈capacity / E⌉ + n_step, ...)``, an agent's E rings holding ``capacity``
+    completed transitions (``memory_size``, rounded up to a multiple of E) of ``obs_dim``
+    observations; sampled batches go to ``device``. ``n_step``: the return's horizon n, with each
+    agent's γ in ``gammas`` ``(K,)`` (n-step returns only)."""
 
     def __init__(self, num_agents: int, capacity: int, obs_dim: int, device: torch.device | str = "cpu",
-                 n_step: int = 1, gammas: Sequence[float] | None = None):
-        k = num_agents
-        self.capacity, self.n_step, self.rows = capacity, n_step, capacity + n_step
+                 n_step: int = 1, gammas: Sequence[float] | None = None, num_envs: int = 1):
+        self.num_envs = e = num_envs
+        self.capacity = capacity
+        self.ring_capacity = -(-capacity // e)  # completed transitions per env's ring
+        self.n_step, self.rows = n_step, self.ring_capacity + n_step
+        k = num_agents * e  # rings
         self.device = torch.device(device)
         self.fields = BUFFERS + ((HORIZON,) if n_step > 1 else ())
         r = self.rows
@@ -89,9 +100,10 @@ class ReplayMemory:
         self.ep_start = np.zeros(k, np.int64)   # the step at which each agent's running episode began
         self.next_slot = np.zeros(k, np.int64)  # side-ring slot the next episode end writes
         # Python's gamma ** i, the factors today's float64 sums used: (K, n)
-        gammas = [1.0] * k if gammas is None else list(gammas)
-        self.discounts = np.array([[g ** i for i in range(n_step)] for g in gammas], np.float64)
-        self._agents = np.arange(k)
+        gammas = [1.0] * num_agents if gammas is None else list(gammas)
+        discounts = np.array([[g ** i for i in range(n_step)] for g in gammas], np.float64)
+        self.discounts = np.repeat(discounts, e, axis=0)  # per ring (K·E, n)
+        self._agents = np.arange(num_agents)
 
     def _ring(self, slots: int, obs_dim: int) -> None:
         k = self.obs.shape[0]
@@ -100,18 +112,25 @@ class ReplayMemory:
 
     @property
     def count(self) -> np.ndarray:
-        """Completed transitions held per agent ``(K,)``, at most ``capacity``."""
-        return np.minimum(self.completed, self.capacity)
+        """Completed transitions held per agent ``(K,)``, over its E rings."""
+        held = self.held
+        return held if self.num_envs == 1 else held.reshape(-1, self.num_envs).sum(axis=1)
+
+    @property
+    def held(self) -> np.ndarray:
+        """Completed transitions held per ring ``(K·E,)``, at most ``ring_capacity`` each."""
+        return np.minimum(self.completed, self.ring_capacity)
 
     @property
     def completed(self) -> np.ndarray:
-        """Completed transitions per agent ``(K,)`` since the start: all steps but the running
+        """Completed transitions per ring ``(K·E,)`` since the start: all steps but the running
         episode's last n − 1."""
         return self.steps - np.minimum(self.steps - self.ep_start, self.n_step - 1)
 
     def add(self, agents: np.ndarray, obs: np.ndarray, action: np.ndarray, reward: np.ndarray,
             next_obs: np.ndarray, done: np.ndarray, ended: np.ndarray) -> None:
-        """Store one env step for each agent index in ``agents`` ``(J,)`` (no agent twice):
+        """Store one env step for each ring in ``agents`` ``(J,)`` (no ring twice; ring k·E + e is
+        env e of agent k, the agent itself when E = 1):
         ``obs``, ``next_obs`` ``(J, obs_dim)`` float32 (the observation acted on, and the one
         the step returned), ``action`` ``(J,)`` int, ``reward`` ``(J,)`` float32, ``done``
         ``(J,)`` (no bootstrap), ``ended`` ``(J,)`` bool (termination or truncation)."""
@@ -148,7 +167,7 @@ class ReplayMemory:
         batch is those transitions, each once."""
         idx = rng.to_integers(bits, np.maximum(self.count, 1)[:, None])
         batch_size = bits.shape[-1]
-        if batch_size == self.capacity:
+        if batch_size == self.capacity and self.num_envs == 1:
             whole = self.count == self.capacity
             idx[..., whole, :] = np.arange(batch_size)
         return idx
@@ -163,9 +182,9 @@ class ReplayMemory:
         """Batches for slots ``(..., K, B)``: ``obs``/``next_obs`` ``(..., K, B, obs_dim)``,
         ``action`` (int64), ``reward``, ``done`` (float32) and, with n > 1, ``horizon`` m
         (float32) ``(..., K, B)``, on this memory's device."""
-        k = self._agents[:, None]                          # (K, 1)
-        newest = (self.completed - 1)[:, None]             # (K, 1)
-        t = newest - (newest - idx) % self.capacity        # transition of each slot (..., K, B)
+        k, idx = self._locate(idx)                         # ring (K, 1) or (..., K, B), slot in it
+        newest = (self.completed - 1)[k]                   # (K, 1) or (..., K, B)
+        t = newest - (newest - idx) % self.ring_capacity   # transition of each slot (..., K, B)
         row = t % self.rows
         if self.n_step == 1:
             ended = self.ended[k, row]
@@ -180,6 +199,18 @@ class ReplayMemory:
             batch[HORIZON] = horizon
         return {name: torch.from_numpy(np.ascontiguousarray(batch[name])).to(self.device) for name in self.fields}
 
+    def _locate(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The ring and the slot within it of each agent slot ``idx`` ``(..., K, B)`` in
+        ``[0, count)``: with one env the agent's ring ``(K, 1)`` and ``idx`` itself."""
+        agent = self._agents[:, None]
+        if self.num_envs == 1:
+            return agent, idx
+        held = self.held.reshape(-1, self.num_envs)                          # (K, E)
+        before = np.cumsum(held, axis=1) - held                               # (K, E)
+        env = (idx[..., None] >= (before + held)[:, None, :]).sum(axis=-1)    # (..., K, B)
+        env = np.minimum(env, self.num_envs - 1)  # an empty memory (the warm-up's sample)
+        return agent * self.num_envs + env, idx - before[agent, env]
+
     def _windows(self, k: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, ...]:
         """n-step windows from transitions ``t`` ``(..., K, B)``: return (float32), done,
         bootstrap observation and horizon m (float32)."""
@@ -188,7 +219,7 @@ class ReplayMemory:
         ends = self.ended[k[..., None], rows]
         stop = ends.any(axis=-1)
         m = np.where(stop, ends.argmax(axis=-1) + 1, n)                       # (..., K, B)
-        terms = self.discounts[:, None, :] * self.reward[k[..., None], rows]  # float64 (..., K, B, n)
+        terms = self.discounts[k] * self.reward[k[..., None], rows]           # float64 (..., K, B, n)
         total = np.zeros(t.shape, np.float64)
         for i in range(n):  # in order, as a Python sum of the same terms would
             total = np.where(i < m, total + terms[..., i], total)

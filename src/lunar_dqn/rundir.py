@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import json
+import math
 import os
 import tempfile
 from collections.abc import Iterator, Sequence
@@ -34,7 +35,7 @@ CHECKPOINT = "checkpoint/state.safetensors"
 CURVE = "learning_curve.png"
 VIDEOS = "videos"
 
-EPISODE_COLUMNS = ("agent", "episode", "env_steps", "reward", "length", "epsilon", "loss", "wall_s")
+EPISODE_COLUMNS = ("agent", "episode", "env_steps", "reward", "length", "epsilon", "loss", "env", "wall_s")
 # wall_s: seconds since the run started; eval_s: of those, seconds spent in evaluations so far
 EVALUATION_COLUMNS = ("agent", "env_steps", "episodes", "mean_reward", "std_reward", "epsilon", "wall_s", "eval_s")
 
@@ -235,14 +236,21 @@ def _read_columns(path: Path, columns: Sequence[str]) -> dict[int, dict[str, np.
     with _reading(path), path.open(newline="") as handle:
         for row in csv.DictReader(handle):
             rows.setdefault(int(row["agent"]), []).append(row)
-        return {agent: {key: np.array([float(r[key]) if r[key] != "" else np.nan for r in items])
-                        for key in columns if key != "agent"} for agent, items in rows.items()}
+        return {agent: {key: np.array([_cell(r, key) for r in items]) for key in columns if key != "agent"}
+                for agent, items in rows.items()}
+
+
+def _cell(row: dict[str, str], key: str) -> float:
+    """One cell as a float: NaN where empty, 0 where a file written before the column existed
+    lacks it (episodes.csv's ``env``: one env per agent)."""
+    value = row.get(key)
+    return 0.0 if value is None else float(value) if value != "" else math.nan
 
 
 def read_episodes(run_dir: Path) -> dict[int, dict[str, np.ndarray]]:
     """episodes.csv as columns per agent, one value per episode: ``{agent: {"episode" (from 0),
     "env_steps" (at its end), "reward", "length" (steps), "epsilon", "loss" (NaN before learning
-    starts), "wall_s" (seconds since the run started)}}``."""
+    starts), "wall_s" (seconds since the run started), "env" (which of the agent's envs ran it)}}``."""
     return _read_columns(run_dir / EPISODES, EPISODE_COLUMNS)
 
 

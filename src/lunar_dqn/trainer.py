@@ -3,10 +3,13 @@
 :func:`lunar_dqn.train.train` and :func:`~lunar_dqn.train.resume` are the entry points; this module
 is the loop they (and each worker process of :mod:`lunar_dqn.parallel`) run.
 
-Each tick, every active agent takes one environment step (one batched forward pass picks all
-actions), stores the transition in its own memory, and, when due, takes its gradient steps (one
-batched learner step for all agents due). Budgets, stop rules, evaluations and divergence are
-per agent; an agent that is done simply stops stepping while the others go on.
+Each tick, every active agent steps each of its E envs once (``num_envs``; one batched forward
+pass picks all K × E actions), stores the E transitions in its own memory, and takes the
+gradient steps of every learning phase its env steps passed (one batched learner step for all
+agents due). Every period (``train_every``, ``target_update``, ``eval_every``, the budget, ε) is
+in the agent's env steps, all its envs counted, so a tick of E steps is due for what any of
+those steps would have been due for. Budgets, stop rules, evaluations and divergence are per
+agent; an agent that is done simply stops stepping while the others go on.
 """
 
 from __future__ import annotations
@@ -125,8 +128,9 @@ class Trainer:
             raise RunDirError(f"{run_dir} has no checkpoint to resume from; start it again with `lunar-dqn train`")
         self.layout = Layout.for_config((info.obs_dim, *first.hidden_sizes, info.n_actions), first)
         self.learner = Learner(self.layout, configs, self.device, runtime.step_function(self.compiled))
+        self.num_envs = first.num_envs
         self.memory = ReplayMemory(k, first.memory_size, info.obs_dim, self.device, first.n_step,
-                                   [c.gamma for c in configs])
+                                   [c.gamma for c in configs], first.num_envs)
         self.compile_s = self._build(progress) if self.compiled else 0.0
         self.schedule = EpsilonSchedule(configs)
         self.seeds = np.array([c.seed for c in configs], dtype=np.int64)
@@ -166,7 +170,7 @@ class Trainer:
         self.best_mean = np.full(k, -np.inf)
         self.best_step = np.full(k, -1, dtype=np.int64)
         self.checkpoint_mark = 0
-        self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs])
+        self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs], first.num_envs)
         self._evaluator: Evaluator | None = None
         self._stop_signal: int | None = None
 
@@ -184,7 +188,8 @@ class Trainer:
         falls back to the eager step with a note; under ``on`` it is an error."""
         began = time.monotonic()
         try:
-            steps = max(c.gradient_steps for c in self.configs)
+            # the most gradient steps a tick can take: a phase every train_every of its E env steps
+            steps = max(c.gradient_steps * -(-c.num_envs // c.train_every) for c in self.configs)
             self.learner.warm_up(self.memory.sample(np.zeros((steps, self.k, self.configs[0].batch_size), np.int64)))
         except Exception as exc:  # the toolchain failed (compiler, headers, ...): eager is always there
             reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
@@ -207,8 +212,8 @@ class Trainer:
             rundir.save_configs(self.run_dir, self.configs)
             self.episode_log = rundir.CsvLog(self.run_dir / rundir.EPISODES, rundir.EPISODE_COLUMNS)
             self.eval_log = rundir.CsvLog(self.run_dir / rundir.EVALUATIONS, rundir.EVALUATION_COLUMNS)
-            for k in range(self.k):
-                self.envs.start(k, 0)
+            for slot in range(self.k * self.num_envs):
+                self.envs.start(slot)
         else:
             self._restore()
         resumed_from = [0] * self.k if self.fresh else self.env_steps.tolist()
@@ -260,32 +265,47 @@ class Trainer:
                            self.wall_offset + time.monotonic() - started, notes, self.compile_s, resumed_from)
 
     def _tick(self, started: float) -> None:
-        """One environment step for every active agent, then learning, syncs and bookkeeping:
+        """One step of each env of every active agent, then learning, syncs and bookkeeping:
         array operations but for the env steps themselves and the episodes that ended."""
-        live = np.nonzero(self.active)[0]
-        obs = self.envs.obs.copy()  # (K, obs_dim)
-        greedy = self._greedy(obs)
-        epsilon = self.schedule(self.episodes, self.env_steps)
-        explore = self.coin(self.env_steps) < epsilon
-        actions = np.where(explore, self.random_action(self.env_steps), greedy)[live]
-        next_obs, rewards, terminated, truncated = self.envs.step(live, actions)
+        e = self.num_envs
+        slots = self._live_slots()                               # (J,) slot k·E + e
+        obs = self.envs.obs.copy()                               # (K·E, obs_dim)
+        greedy = self._greedy(obs.reshape(self.k, e, -1))        # (K, E)
+        counters = self.env_steps[:, None] + np.arange(e)        # (K, E): the agent's step of each env
+        epsilon = self.schedule(self.episodes[:, None], counters)
+        explore = self.coin(counters.T).T < epsilon
+        actions = np.where(explore, self.random_action(counters.T).T, greedy).reshape(-1)[slots]
+        next_obs, rewards, terminated, truncated = self.envs.step(slots, actions)
         ended = terminated | truncated
-        self.memory.add(live, obs[live], actions, rewards, next_obs, done_flags(terminated, truncated, self.truncation),
-                        ended)
-        self.env_steps[live] += 1
-        learned = self._learn()
-        self.learner.sync_target(self.active & self.learner.due_for_sync(self.env_steps))
+        self.memory.add(slots, obs[slots], actions, rewards, next_obs,
+                        done_flags(terminated, truncated, self.truncation), ended)
+        before = self.env_steps.copy()
+        self.env_steps += np.bincount(slots // e, minlength=self.k)
+        learned = self._learn(before)
+        self.learner.sync_target(self.active & self.learner.due_for_sync(self.env_steps, before))
         if learned:  # only a gradient step can mark an agent diverged
             self.active &= ~self.learner.diverged
-        for k in live[ended].tolist():
+        for slot in slots[ended].tolist():
+            k = slot // e
             if self.active[k]:
-                self._end_episode(k, float(epsilon[k]), started)
-        self._maybe_evaluate(started)
+                self._end_episode(slot, float(epsilon.reshape(-1)[slot]), started)
+        self._maybe_evaluate(started, before)
         if self.budget_kind == "env_steps":
             self.active &= self.env_steps < self.budget
 
+    def _live_slots(self) -> np.ndarray:
+        """The slots that step this tick ``(J,)``: every env of an active agent, but no more
+        than its env-step budget has left."""
+        e = self.num_envs
+        if e == 1:
+            return np.nonzero(self.active)[0]
+        envs = np.where(self.active, e, 0)
+        if self.budget_kind == "env_steps":
+            envs = np.minimum(envs, self.budget - self.env_steps)
+        return np.flatnonzero(np.arange(e) < envs[:, None])  # row-major (K, E): k·E + e
+
     def _greedy(self, obs: np.ndarray) -> np.ndarray:
-        """Greedy actions ``(K,)`` for one observation per agent ``(K, obs_dim)``: the online
+        """Greedy actions ``(K, E)`` for E observations per agent ``(K, E, obs_dim)``: the online
         network's forward (:meth:`Learner.q_values`'s ``baddbmm`` and ``relu``, so the same
         Q-values) on layer views kept between ticks, then NumPy's argmax (the first maximum, as
         torch's). Fewer torch calls than ``q_values(...).argmax(...)``: 30 against 50 µs at
@@ -294,24 +314,28 @@ class Trainer:
         theta = self.learner.theta
         if self._acting is None or self._acting[0] is not theta:
             self._acting = (theta, self.layout.unpack(theta))
-        x = torch.from_numpy(obs[:, None])  # (K, 1, obs_dim)
+        x = torch.from_numpy(obs)  # (K, E, obs_dim)
         if self.device.type == "cpu":
-            return self.layout.forward(self._acting[1], x).numpy().argmax(axis=2)[:, 0]
-        return self.layout.forward(self._acting[1], x.to(self.device)).cpu().numpy().argmax(axis=2)[:, 0]
+            return self.layout.forward(self._acting[1], x).numpy().argmax(axis=2)
+        return self.layout.forward(self._acting[1], x.to(self.device)).cpu().numpy().argmax(axis=2)
 
-    def _learn(self) -> bool:
-        """The due agents' gradient steps; whether any agent learned (only then can one diverge)."""
+    def _learn(self, before: np.ndarray) -> bool:
+        """The gradient steps of the learning phases each agent's env steps passed this tick
+        (from ``before`` ``(K,)``: one phase every ``train_every``); whether any agent learned
+        (only then can one diverge)."""
         # learning starts after `learning_starts` env steps (the paper: once 64 transitions were
         # stored), and never before the memory holds one batch (its "no replay" keeps only 32)
-        due = self.active & (self.env_steps % self.train_every == 0)
-        if not due.any():  # the cheap tests first: most ticks end here when train_every > 1
+        phases = self.env_steps // self.train_every - before // self.train_every  # (K,)
+        due = self.active & (phases > 0)
+        if not due.any():  # the cheap tests first: most ticks end here when train_every > E
             return False
         due &= (self.env_steps >= self.learning_starts) & (self.memory.count >= self.memory_batch)
         if not due.any():
             return False
-        # all of this phase's batches at once: step g of agent k draws with counter updates[k] + g
-        steps = int(self.gradient_steps[due].max())
-        mask = due & (self.gradient_steps > np.arange(steps)[:, None])  # (G, K)
+        # all of this tick's batches at once: step g of agent k draws with counter updates[k] + g
+        wanted = self.gradient_steps * phases
+        steps = int(wanted[due].max())
+        mask = due & (wanted > np.arange(steps)[:, None])  # (G, K)
         idx = self.memory.indices(self.replay(self.updates + np.arange(steps)[:, None]))
         self.updates += mask.sum(axis=0)
         if self.learner.rules.scheduled:
@@ -323,15 +347,18 @@ class Trainer:
         self.loss_n += ok.sum(axis=0)
         return True
 
-    def _end_episode(self, k: int, epsilon: float, started: float) -> None:
-        reward, length = float(self.envs.ret[k]), int(self.envs.length[k])
+    def _end_episode(self, slot: int, epsilon: float, started: float) -> None:
+        """Log the episode that ended in ``slot`` (env e of agent k), then start the agent's next
+        one there, unless the agent is done."""
+        k, env = divmod(slot, self.num_envs)
+        reward, length = float(self.envs.ret[slot]), int(self.envs.length[slot])
         loss = self.loss_sum[k] / self.loss_n[k] if self.loss_n[k] else math.nan
         self.loss_sum[k], self.loss_n[k] = 0.0, 0
         self.recent[k].append(reward)
         mean100 = float(np.mean(self.recent[k]))
         episode = int(self.episodes[k])
         wall = self.wall_offset + time.monotonic() - started
-        self.episode_log.write([k, episode, int(self.env_steps[k]), reward, length, epsilon, loss, round(wall, 3)])
+        self.episode_log.write([k, episode, int(self.env_steps[k]), reward, length, epsilon, loss, env, round(wall, 3)])
         step = int(self.env_steps[k])
         for name, value in (("episodic_return", reward), ("mean_100", mean100), ("epsilon", epsilon),
                             ("td_loss", loss)):
@@ -343,16 +370,17 @@ class Trainer:
         elif len(self.recent[k]) >= MEAN_WINDOW and mean100 >= self.stop_at[k]:
             self.active[k] = False
         else:
-            self.envs.start(k, int(self.episodes[k]))
+            self.envs.start(slot)
 
     def _tag(self, name: str, k: int) -> str:
         return f"charts/{name}" if self.k == 1 else f"agent{k}/{name}"
 
-    def _maybe_evaluate(self, started: float) -> None:
+    def _maybe_evaluate(self, started: float, before: np.ndarray) -> None:
+        """Evaluate the agents whose env steps passed a multiple of ``eval_every`` this tick."""
         first = self.configs[0]
         if not first.eval_every:
             return
-        due = (self.env_steps % first.eval_every == 0) & (self.env_steps > 0)
+        due = self.env_steps // first.eval_every > before // first.eval_every
         due &= self.active  # agents that stopped this tick are tested at the end instead
         if not due.any():
             return
@@ -478,7 +506,7 @@ class Trainer:
             "compiled": self.compiled,
             "memory": memory_counters,
             "recent": [list(r) for r in self.recent],
-            "actions": [list(a) if self.active[k] else [] for k, a in enumerate(self.envs.actions)],
+            **self.envs.state(self.active),
             "wall_s": self.wall_offset + time.monotonic() - started,
             "episodes_csv_bytes": self.episode_log.flush(),
             "evaluations_csv_bytes": self.eval_log.flush(),
@@ -522,9 +550,7 @@ class Trainer:
                                          state["episodes_csv_bytes"])
         self.eval_log = rundir.CsvLog(self.run_dir / rundir.EVALUATIONS, rundir.EVALUATION_COLUMNS,
                                       state["evaluations_csv_bytes"])
-        for k in range(self.k):
-            if self.active[k]:
-                self.envs.start(k, int(self.episodes[k]), state["actions"][k])
+        self.envs.restore(state, self.active, self.episodes)
 
     def _catch_signals(self) -> dict[int, Any]:
         """Turn SIGINT/SIGTERM into a flag the loop checks between ticks (then it checkpoints)."""

@@ -32,7 +32,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from lunar_dqn.config import Config, make_config, parse_yaml
+from lunar_dqn.config import ID_NEUTRAL, Config, make_config, parse_yaml
 from lunar_dqn.errors import ConfigError
 
 SPEC_KEYS = ("name", "title", "description", "paper", "preset", "config", "overrides", "variants",
@@ -109,8 +109,10 @@ class Spec:
 
 
 def run_id(config: Config) -> str:
-    """A short, stable hash of the full config (12 hex digits)."""
-    text = json.dumps(config.to_dict(), sort_keys=True, separators=(",", ":"))
+    """A short, stable hash of the full config (12 hex digits); a key added since ids were first
+    committed is left out at the value that trains as before it (:data:`ID_NEUTRAL`)."""
+    values = {k: v for k, v in config.to_dict().items() if k not in ID_NEUTRAL or v != ID_NEUTRAL[k]}
+    text = json.dumps(values, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 

@@ -14,6 +14,9 @@ Objectives (one or two; two give a Pareto front):
 - ``seconds_to_solve`` (minimised): the population's wall clock (seconds since it started, its
   evaluations included) at that evaluation; never: 2 × its wall time (the final test included). Trials trained in
   populations of different sizes are not comparable on it.
+- ``clock_to_solve`` (minimised): ``steps_to_solve`` times the trial's cost of one env step for one
+  agent alone, measured by a short calibration training on this machine after the trial
+  (:mod:`lunar_dqn.tune.clock`): the seconds one agent would take, whatever the population.
 """
 
 from __future__ import annotations
@@ -34,7 +37,8 @@ SPEC_KEYS = ("name", "title", "description", "preset", "config", "overrides", "s
              "seeds", "trials", "sampler", "pruner", "enqueue")
 DISTRIBUTIONS = ("log_uniform", "uniform", "int", "choice")
 # objective -> optimisation direction
-OBJECTIVES = {"final_eval": "maximize", "steps_to_solve": "minimize", "seconds_to_solve": "minimize"}
+OBJECTIVES = {"final_eval": "maximize", "steps_to_solve": "minimize", "seconds_to_solve": "minimize",
+              "clock_to_solve": "minimize"}
 SAMPLERS = ("tpe", "random", "nsgaii")
 PRUNERS = ("none", "median", "percentile", "successive_halving", "hyperband", "threshold")
 DEFAULT_TRIALS = 20
@@ -169,8 +173,9 @@ class TuneSpec:
             if not config.eval_every:
                 raise TuneSpecError(f"spec {self.name}: the objective needs periodic evaluations, but eval_every is 0; "
                                     "set eval_every to a positive number of env steps")
-            if any(o == "steps_to_solve" for o in self.objectives) and config.budget[0] != "env_steps":
-                raise TuneSpecError(f"spec {self.name}: steps_to_solve needs a budget in env_steps "
+            steps_based = [o for o in self.objectives if o in ("steps_to_solve", "clock_to_solve")]
+            if steps_based and config.budget[0] != "env_steps":
+                raise TuneSpecError(f"spec {self.name}: {steps_based[0]} needs a budget in env_steps "
                                     "(its penalty is 2 x the budget); set env_steps instead of episodes")
 
 

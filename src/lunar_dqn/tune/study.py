@@ -106,6 +106,9 @@ def seed_value(seed: dict[str, Any], objective: str, solved_at: float, populatio
         return float(first[0]) if first is not None else NEVER_SOLVED_FACTOR * float(seed["budget"])
     if objective == "seconds_to_solve":
         return float(first[2]) if first is not None else NEVER_SOLVED_FACTOR * float(population_wall_s)
+    if objective == "clock_to_solve":  # env steps to solve (or the penalty) x one agent's µs per env step
+        steps = float(first[0]) if first is not None else NEVER_SOLVED_FACTOR * float(seed["budget"])
+        return steps * float(seed["us_per_step"]) / 1e6
     raise AssertionError(objective)
 
 
@@ -171,6 +174,13 @@ def train_trials(job: batch.Job, progress: Callable[[Progress], None] | None = N
                           "test_mean": None if test is None else float(test["mean"]),
                           "diverged": bool(result.diverged[k]), "env_steps": int(result.env_steps[k]),
                           "budget": configs[k].budget[1], "resumed_from": int(result.resumed_from[k])})
+        if "clock_to_solve" in task["objectives"] and not result.interrupted:
+            from lunar_dqn.tune.clock import us_per_env_step
+
+            first = configs[owner.index(i)]  # the trial's config, stepped as the population stepped it
+            cost = us_per_env_step(first.replace(compile="on" if result.compile_s > 0 else "off"))
+            for seed in seeds:
+                seed["us_per_step"] = cost
         trials.append({"id": t["id"], "number": t["number"], "pruned_at": pruned_at.get(i), "seeds": seeds})
     return {"job": job.index, "interrupted": result.interrupted, "wall_s": result.wall_s, "trials": trials}
 
@@ -394,6 +404,8 @@ def _tell(study: Any, spec: TuneSpec, trial: Any, result: dict[str, Any], popula
     trial.set_user_attr("seeds", [s["seed"] for s in result["seeds"]])
     trial.set_user_attr("env_steps", sum(s["env_steps"] for s in result["seeds"]))
     trial.set_user_attr("diverged", sum(s["diverged"] for s in result["seeds"]))
+    if "us_per_step" in result["seeds"][0]:  # clock_to_solve's calibration
+        trial.set_user_attr("us_per_step", result["seeds"][0]["us_per_step"])
     if any(s["resumed_from"] for s in result["seeds"]):  # a retry that went on from a kill's checkpoint
         trial.set_user_attr("resumed_from", [s["resumed_from"] for s in result["seeds"]])
     if tests:

@@ -1,0 +1,34 @@
+# The default searched for the clock once envs are an axis (issue 27, item 5): one agent's seconds
+# to the first greedy evaluation >= 200 (clock_to_solve: env steps to solve x the trial's measured
+# µs per env step alone, lunar_dqn.tune.clock), over E (num_envs), the replay ratio (train_every,
+# gradient_steps, batch_size), learning rate, n-step, LayerNorm, dueling, target period, network
+# size and the ε fraction. 5 tuning seeds per trial (300-304: the tuning seeds of tune_tick; the
+# time-to-solve benchmark's held-out seeds are 1000+), trained as one population per trial; the
+# default enqueued first, then a guess in the many-env regime.
+#   lunar-dqn tune run benchmarks/specs/tune_envs.yaml --out runs/tune-envs --population-size 5 --workers 1
+#   lunar-dqn tune report runs/tune-envs
+name: tune_envs
+preset: default
+overrides: {seed: 300, env_steps: 100000, eval_every: 5000, eval_episodes: 30, test_trials: 1, test_episodes: 50}
+space:
+  num_envs: {choice: [1, 4, 8, 16, 32]}
+  train_every: {choice: [1, 2, 4, 8, 16, 32]}
+  gradient_steps: {int: [1, 8]}
+  batch_size: {choice: [64, 128, 256, 512]}
+  learning_rate: {log_uniform: [3.0e-4, 3.0e-3]}
+  n_step: {int: [1, 5]}
+  layer_norm: {choice: [false, true]}
+  dueling: {choice: [false, true]}
+  target_update: {int: [250, 2000], step: 250}
+  hidden_sizes: {choice: [[64, 64], [128, 128], [256, 128], [256, 256]]}
+  epsilon_fraction: {uniform: [0.05, 0.3]}
+objective: clock_to_solve
+seeds: 5
+trials: 30
+sampler: {name: tpe, seed: 0, n_startup_trials: 10}
+pruner: none                     # a pruner compares evaluation means: final_eval only
+enqueue:
+  - {num_envs: 1, train_every: 4, gradient_steps: 4, batch_size: 64, learning_rate: 1.0e-3, n_step: 3,
+     layer_norm: false, dueling: false, target_update: 500, hidden_sizes: [256, 128], epsilon_fraction: 0.15}
+  - {num_envs: 16, train_every: 16, gradient_steps: 4, batch_size: 256, learning_rate: 1.0e-3, n_step: 3,
+     layer_norm: false, dueling: false, target_update: 500, hidden_sizes: [256, 128], epsilon_fraction: 0.15}
