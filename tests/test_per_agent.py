@@ -112,8 +112,9 @@ def test_a_cut_before_the_stop_rule_fires_resumes_to_the_same_run(population: Pa
     monkeypatch.undo()
     assert cut.interrupted and cut.episodes[1] == 60
     tensors, state = load_checkpoint(tmp_path / "cut" / rundir.CHECKPOINT)
-    assert len(state["recent"][1]) == 60 and any(state["actions"])  # what the cut needs: the window, an episode
-    assert not torch.equal(tensors["average"][1], tensors["theta"][1])  # in flight, the averaged weights
+    in_flight = state["env_actions"] if "env_actions" in state else [[a] for a in state["actions"]]  # per env
+    assert len(state["recent"][1]) == 60 and any(any(a) for a in in_flight)  # what the cut needs: the window, an
+    assert not torch.equal(tensors["average"][1], tensors["theta"][1])  # episode in flight, the averaged weights
     lunar_dqn.resume(tmp_path / "cut")
     for k in range(3):
         for name in (rundir.EPISODES, rundir.EVALUATIONS):

@@ -48,6 +48,9 @@ VALUES = [
     ("dueling", "maybe", "true or false"), ("layer_norm", "1", "true or false"), ("keep_best", "[]", "true or false"),
     ("capture_video", "yes please", "true or false"), ("double_dqn", "{}", "true or false"),
     ("env_kwargs", "[1, 2]", "a mapping"), ("hidden_sizes", "[]", "a list of ints"),
+    # keys of versions that have them
+    *([("num_envs", "0", "num_envs"), ("num_envs", "257", "num_envs")] if "num_envs" in Config.__dataclass_fields__
+      else []),
 ]
 # refusals that take two values together
 PAIRS = [

@@ -78,8 +78,9 @@ def test_training_reads_each_stream_with_its_own_counter(tmp_path: Path):
     greedy_of, step_of, indices_of = trainer._greedy, trainer.envs.step, trainer.memory.indices
 
     def greedy(obs):
-        out = greedy_of(obs)
-        ticks.append({"steps": trainer.env_steps.copy(), "active": trainer.active.copy(), "greedy": out.copy()})
+        out = greedy_of(obs)  # (K,) or, where envs are an axis, (K, E) with E = 1 here
+        ticks.append({"steps": trainer.env_steps.copy(), "active": trainer.active.copy(),
+                      "greedy": np.asarray(out).reshape(len(configs), -1)[:, 0].copy()})
         return out
 
     def step(agents, actions):
