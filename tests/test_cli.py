@@ -216,7 +216,7 @@ def test_train_writes_the_run_directory(trained: tuple[Path, subprocess.Complete
 
     with (run_dir / "episodes.csv").open(newline="") as handle:
         rows = list(csv.reader(handle))
-    assert rows[0] == ["agent", "episode", "env_steps", "reward", "length", "epsilon", "loss", "wall_s"]
+    assert rows[0] == ["agent", "episode", "env_steps", "reward", "length", "epsilon", "loss", "env", "wall_s"]
     assert {r[0] for r in rows[1:]} == {"0", "1"}
 
     evals = (run_dir / "evaluations.csv").read_text().splitlines()

@@ -167,3 +167,44 @@ def test_num_envs_is_checked_shared_and_leaves_old_run_ids_alone():
                                           ).hexdigest()[:12]
     # a config saved before num_envs existed trains one env per agent, whatever the default
     assert Config.from_saved({k: v for k, v in _config().to_dict().items() if k != "num_envs"}).num_envs == 1
+
+
+def test_config_explain_prints_the_replay_ratio(capsys: pytest.CaptureFixture[str]):
+    from lunar_dqn.cli import main
+
+    assert main(["config", "explain", "num_envs", "--set", "num_envs=16", "--set", "train_every=16",
+                 "--set", "gradient_steps=2", "--set", "batch_size=256"]) == 0
+    out = capsys.readouterr().out
+    assert "= 32 sampled transitions per env step" in out and "takes 2 gradient step(s)" in out
+
+
+def test_two_workers_write_the_run_of_one_process(population, tmp_path: Path):
+    """The shares' per-env rings, episodes in flight and logs merge into the one-process run."""
+    run, _ = population
+    lunar_dqn.train(_config(), tmp_path / "shared", seeds=2, workers=2)
+    assert _rows(tmp_path / "shared") == _rows(run)
+    merged, state = load_checkpoint(tmp_path / "shared" / rundir.CHECKPOINT)
+    alone, want = load_checkpoint(run / rundir.CHECKPOINT)
+    assert state["next_episode"] == want["next_episode"] and len(state["env_episode"][1]) == 4
+    assert torch.equal(merged["memory_obs"], alone["memory_obs"]) and merged["memory_obs"].shape[0] == 2 * 4
+
+
+def test_sigkill_mid_run_resumes_exactly_in_every_env(population, tmp_path: Path):
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from test_resume_cuts import _KILL_AT_EVALUATION
+
+    run, _ = population
+    killed = tmp_path / "killed"
+    proc = subprocess.run([sys.executable, "-c", _KILL_AT_EVALUATION, str(run / rundir.CONFIG), str(killed), "4",
+                           str(Path(__file__).parent)], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    _, state = load_checkpoint(killed / rundir.CHECKPOINT)
+    assert (killed / rundir.EPISODES).stat().st_size > state["episodes_csv_bytes"]  # rows to rewind
+    assert sum(bool(a) for envs in state["env_actions"] for a in envs) >= 6  # episodes in flight to replay
+    lunar_dqn.resume(killed)
+    assert _rows(killed) == _rows(run)

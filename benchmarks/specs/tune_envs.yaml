@@ -2,14 +2,15 @@
 # to the first greedy evaluation >= 200 (clock_to_solve: env steps to solve x the trial's measured
 # µs per env step alone, lunar_dqn.tune.clock), over E (num_envs), the replay ratio (train_every,
 # gradient_steps, batch_size), learning rate, n-step, LayerNorm, dueling, target period, network
-# size and the ε fraction. 5 tuning seeds per trial (300-304: the tuning seeds of tune_tick; the
+# size and the ε fraction, on a 60k budget (a config that has not solved by then is no 30 s solver).
+# 3 tuning seeds per trial (300-302: tuning seeds of tune_tick; the
 # time-to-solve benchmark's held-out seeds are 1000+), trained as one population per trial; the
 # default enqueued first, then a guess in the many-env regime.
-#   lunar-dqn tune run benchmarks/specs/tune_envs.yaml --out runs/tune-envs --population-size 5 --workers 1
+#   lunar-dqn tune run benchmarks/specs/tune_envs.yaml --out runs/tune-envs --population-size 3 --workers 1
 #   lunar-dqn tune report runs/tune-envs
 name: tune_envs
 preset: default
-overrides: {seed: 300, env_steps: 100000, eval_every: 5000, eval_episodes: 30, test_trials: 1, test_episodes: 50}
+overrides: {seed: 300, env_steps: 60000, eval_every: 5000, eval_episodes: 30, test_trials: 1, test_episodes: 50}
 space:
   num_envs: {choice: [1, 4, 8, 16, 32]}
   train_every: {choice: [1, 2, 4, 8, 16, 32]}
@@ -23,7 +24,7 @@ space:
   hidden_sizes: {choice: [[64, 64], [128, 128], [256, 128], [256, 256]]}
   epsilon_fraction: {uniform: [0.05, 0.3]}
 objective: clock_to_solve
-seeds: 5
+seeds: 3
 trials: 30
 sampler: {name: tpe, seed: 0, n_startup_trials: 10}
 pruner: none                     # a pruner compares evaluation means: final_eval only

@@ -520,8 +520,7 @@ def explain(config: Config, key: str | None = None) -> list[tuple[str, Any, str,
 def regime(config: Config) -> str:
     """One line on how much learning each env step buys: the replay ratio and its parts."""
     c = config
-    return (f"replay ratio: gradient_steps × batch_size ÷ train_every = {c.gradient_steps} × {c.batch_size} ÷ "
-            f"{c.train_every} = {c.replay_ratio:g} sampled transitions per env step; {c.num_envs} env"
-            f"{'s' if c.num_envs > 1 else ''} per agent, so a tick of {c.num_envs} env step"
-            f"{'s' if c.num_envs > 1 else ''} takes {c.gradient_steps * c.num_envs / c.train_every:g} gradient steps"
-            " on average")
+    per_tick = c.gradient_steps * c.num_envs / c.train_every
+    return (f"replay ratio: {c.gradient_steps} gradient step(s) x batch {c.batch_size} every {c.train_every} env "
+            f"step(s) = {c.replay_ratio:g} sampled transitions per env step; with num_envs {c.num_envs} a tick "
+            f"is {c.num_envs} env step(s) per agent and takes {per_tick:g} gradient step(s) on average")
