@@ -91,7 +91,8 @@ def test_ctrl_c_right_after_the_best_evaluation_resumes_to_the_same_tested_weigh
     assert cut.interrupted and cut.env_steps == [step, step]
     _, state = load_checkpoint(tmp_path / "cut" / rundir.CHECKPOINT)
     assert state["best_step"][agent] == step  # the checkpoint holds the best weights ...
-    assert all(all(envs) for envs in state["env_actions"]), "the cut must land mid-episode for every agent"  # ... and episodes in flight
+    # ... and episodes in flight
+    assert all(all(envs) for envs in state["env_actions"]), "the cut must land mid-episode for every agent"
     lunar_dqn.resume(tmp_path / "cut")
     assert_same_run(tmp_path / "cut", reference)
 
