@@ -126,6 +126,22 @@ def test_rerun_skips_completed_runs_and_a_changed_spec_is_refused(experiment, tm
         runner.run_experiments([load_spec(changed)], out)
 
 
+def test_runs_kept_as_their_small_files_only_count_as_finished_and_report_the_same(experiment, tmp_path: Path):
+    """What docs/reproduction/ commits of a run (config.yaml, episodes.csv, evaluations.csv,
+    test.json; not the model or the curve): a rerun on that folder trains none of them again, and
+    the report from them has the same tables and verdicts."""
+    spec, out, _ = experiment
+    kept = tmp_path / "kept"
+    shutil.copytree(out, kept, ignore=shutil.ignore_patterns("tmp", "report*", "figures", rundir.MODEL, rundir.CURVE))
+    assert not list(kept.rglob(rundir.MODEL)) and len(list(kept.rglob(rundir.TEST))) == 8
+    again = runner.run_experiments([load_spec(spec)], kept, workers=1)
+    assert again.trained == [] and len(again.skipped) == 8
+    write_report(out)
+    write_report(kept)
+    body = lambda folder: (folder / "report.md").read_text().split("\n", 3)[3]  # noqa: E731 (its folder and date aside)
+    assert body(kept) == body(out)
+
+
 def test_report_has_tables_verdicts_and_every_figure(experiment):
     _, out, _ = experiment
     written = write_report(out)
