@@ -157,10 +157,7 @@ CASES = [case if isinstance(case, type(pytest.param())) else pytest.param(*case,
     # resume
     ("resume_missing", ["resume", "nowhere"], None, "holds no run"),
     ("resume_not_a_run", ["resume", "d"], lambda d: (d / "d").mkdir(), "holds no run"),
-    pytest.param("resume_no_checkpoint", ["resume", "r"], lambda d: _run_dir(d / "r"), "has no checkpoint",
-                 id="resume_no_checkpoint", marks=pytest.mark.xfail(
-                     strict=True, reason="the Trainer takes the run's lock (writes r/.lock) before it looks for the "
-                                         "checkpoint")),
+    ("resume_no_checkpoint", ["resume", "r"], lambda d: _run_dir(d / "r"), "has no checkpoint"),
     ("resume_corrupt_config", ["resume", "r"],
      lambda d: ((d / "r").mkdir(), (d / "r" / "config.yaml").write_text("agents: {a: 1}\n")), "may be corrupt"),
     # experiment, reproduce, tune: the options of their own

@@ -121,11 +121,11 @@ class Trainer:
             rundir.prepare_new(run_dir)
         elif not run_dir.is_dir():
             raise RunDirError(f"{run_dir} is not a run directory; give a directory made by `lunar-dqn train`")
-        self.lock = rundir.RunLock(run_dir)  # released when the process ends, however it ends
-        if not fresh and (run_dir / rundir.TEST).exists():
+        if not fresh and (run_dir / rundir.TEST).exists():  # refusals before the lock: they write nothing
             raise RunDirError(f"{run_dir} is already complete ({rundir.TEST} exists); nothing to resume")
         if not fresh and not (run_dir / rundir.CHECKPOINT).exists():
             raise RunDirError(f"{run_dir} has no checkpoint to resume from; start it again with `lunar-dqn train`")
+        self.lock = rundir.RunLock(run_dir)  # released when the process ends, however it ends
         self.layout = Layout.for_config((info.obs_dim, *first.hidden_sizes, info.n_actions), first)
         self.learner = Learner(self.layout, configs, self.device, runtime.step_function(self.compiled))
         self.num_envs = first.num_envs
