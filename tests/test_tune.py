@@ -28,6 +28,7 @@ from lunar_dqn.cli import main
 from lunar_dqn.config import Config, make_config
 from lunar_dqn.tune import parse_tune_spec, report, run_study
 from lunar_dqn.tune.cli import OLD_FORM_NOTE
+from lunar_dqn.tune.spec import CLOCK_NEVER_US
 from lunar_dqn.tune.study import counted, recover
 
 # CartPole trains in seconds; a spec made of these learns something by 3000 env steps
@@ -139,8 +140,14 @@ def test_clock_to_solve_is_the_env_steps_to_solve_times_one_agents_measured_cost
         cost = t.user_attrs["us_per_step"]
         assert 1 < cost < 1e6
         assert t.user_attrs["seed_values"]["clock_to_solve"] == [pytest.approx(t.value)]  # one seed
-        steps = t.value / cost * 1e6  # an evaluation's env step (every 500), or twice the budget
-        assert min(abs(steps - s) for s in (500, 1000, 1500, 3000)) < 1e-6 * steps
+        never = 2 * 1500 * CLOCK_NEVER_US / 1e6  # the same for every trial, whatever its cost
+        steps = t.value / cost * 1e6  # else an evaluation's env step (every 500)
+        assert t.value == pytest.approx(never) or min(abs(steps - s) for s in (500, 1000, 1500)) < 1e-6 * steps
+    from lunar_dqn.tune.study import seed_value
+
+    seed = {"evaluations": [[500, 10.0, 1.0], [1000, 40.0, 2.0]], "budget": 1500, "us_per_step": 200.0}
+    assert seed_value(seed, "clock_to_solve", 30, 9.0) == pytest.approx(1000 * 200e-6)
+    assert seed_value(seed, "clock_to_solve", 50, 9.0) == pytest.approx(never)  # a cheap trial that never solves
 
 
 def test_trials_are_grouped_by_shape_and_a_trials_seeds_train_together(tmp_path: Path):

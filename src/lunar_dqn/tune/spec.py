@@ -16,7 +16,8 @@ Objectives (one or two; two give a Pareto front):
   populations of different sizes are not comparable on it.
 - ``clock_to_solve`` (minimised): ``steps_to_solve`` times the trial's cost of one env step for one
   agent alone, measured by a short calibration training on this machine after the trial
-  (:mod:`lunar_dqn.tune.clock`): the seconds one agent would take, whatever the population.
+  (:mod:`lunar_dqn.tune.clock`): the seconds one agent would take, whatever the population;
+  never: 2 × the budget at :data:`CLOCK_NEVER_US` per env step, the same for every trial.
 """
 
 from __future__ import annotations
@@ -43,6 +44,10 @@ SAMPLERS = ("tpe", "random", "nsgaii")
 PRUNERS = ("none", "median", "percentile", "successive_halving", "hyperband", "threshold")
 DEFAULT_TRIALS = 20
 NEVER_SOLVED_FACTOR = 2.0  # the *_to_solve penalty, in budgets (env steps) or training times (seconds)
+# clock_to_solve's penalty prices the never-solved budget at this cost per env step, the same for
+# every trial (at the trial's own cost a cheap config that never solves would beat one that
+# solves): slower than any config measured here (the default: 3,356 µs on a loaded 2-core EPYC)
+CLOCK_NEVER_US = 5_000.0
 DEFAULT_SAMPLER_SEED = 0
 
 

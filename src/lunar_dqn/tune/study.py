@@ -39,7 +39,7 @@ from lunar_dqn.experiments import runner
 from lunar_dqn.experiments.specs import Run
 from lunar_dqn.progress import BatchTally, Progress
 from lunar_dqn.stats import iqm
-from lunar_dqn.tune.spec import NEVER_SOLVED_FACTOR, TuneSpec, TuneSpecError, load_tune_spec
+from lunar_dqn.tune.spec import CLOCK_NEVER_US, NEVER_SOLVED_FACTOR, TuneSpec, TuneSpecError, load_tune_spec
 from lunar_dqn.tune.storage import (
     META,
     TMP,
@@ -106,9 +106,10 @@ def seed_value(seed: dict[str, Any], objective: str, solved_at: float, populatio
         return float(first[0]) if first is not None else NEVER_SOLVED_FACTOR * float(seed["budget"])
     if objective == "seconds_to_solve":
         return float(first[2]) if first is not None else NEVER_SOLVED_FACTOR * float(population_wall_s)
-    if objective == "clock_to_solve":  # env steps to solve (or the penalty) x one agent's µs per env step
-        steps = float(first[0]) if first is not None else NEVER_SOLVED_FACTOR * float(seed["budget"])
-        return steps * float(seed["us_per_step"]) / 1e6
+    if objective == "clock_to_solve":  # env steps to solve x one agent's µs per env step
+        if first is None:
+            return NEVER_SOLVED_FACTOR * float(seed["budget"]) * CLOCK_NEVER_US / 1e6
+        return float(first[0]) * float(seed["us_per_step"]) / 1e6
     raise AssertionError(objective)
 
 
