@@ -124,6 +124,10 @@ MUTATIONS = (
              ("test_envs_axis.py",), "explores"),
     Mutation("budget_overshoots_by_a_tick", "trainer.py", "envs = np.minimum(envs, self.budget - self.env_steps)",
              "envs = envs", ("test_envs_axis.py",), "budget"),
+    Mutation("clock_never_at_its_own_cost", "tune/study.py",
+             "return NEVER_SOLVED_FACTOR * float(seed[\"budget\"]) * CLOCK_NEVER_US / 1e6",
+             "return NEVER_SOLVED_FACTOR * float(seed[\"budget\"]) * float(seed[\"us_per_step\"]) / 1e6",
+             ("test_tune.py",), "clock"),
     # learner.py: the averaged evaluation weights (eval_average)
     Mutation("resume_forgets_the_averaged_weights", "learner.py",
              "for name in (*CHECKPOINTED, \"average\") if name in self.tensors}", "for name in CHECKPOINTED}",
