@@ -195,3 +195,19 @@ def test_keep_best_off_tests_and_saves_the_last_weights(tiny: Config, tmp_path: 
     assert last.tests[0] is not None
     final = load_checkpoint(tmp_path / "last" / rundir.CHECKPOINT)[0]["theta"]
     assert torch.equal(lunar_dqn.load(tmp_path / "last").theta, final)
+
+
+def test_train_onto_a_finished_run_is_refused_with_a_hint_that_works(reference):
+    from lunar_dqn.errors import RunDirError
+
+    run, _ = reference["seed0"]
+    with pytest.raises(RunDirError, match="already holds a finished run") as caught:
+        lunar_dqn.train(make_config("default", overrides=dict(TINY)), run)
+    assert "lunar-dqn evaluate" in str(caught.value) and "resume" not in str(caught.value)
+
+
+def test_the_last_progress_record_shows_the_epsilon_the_agents_ended_with(tiny: Config, tmp_path: Path):
+    records = []
+    lunar_dqn.train(tiny.replace(env_steps=600, eval_every=0, test_episodes=1), tmp_path / "run",
+                    progress=records.append)
+    assert records[-1].epsilon == pytest.approx(tiny.epsilon_min) and tiny.epsilon_min > 0

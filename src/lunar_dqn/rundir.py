@@ -65,6 +65,9 @@ def write_json(path: Path, data: Any) -> None:
 def prepare_new(run_dir: Path) -> None:
     """Refuse a directory that already holds files; create it otherwise."""
     if run_dir.exists() and (not run_dir.is_dir() or any(p.name != LOCK for p in run_dir.iterdir())):
+        if (run_dir / TEST).exists():  # finished: there is nothing to resume
+            raise RunDirError(f"output directory {run_dir} already holds a finished run; choose a new --out, "
+                              f"or `lunar-dqn evaluate {run_dir}` to test it again")
         if (run_dir / CONFIG).exists():
             raise RunDirError(f"output directory {run_dir} already holds another run; choose a new --out, "
                               f"or `lunar-dqn resume {run_dir}` to continue it")

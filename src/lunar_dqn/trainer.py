@@ -432,7 +432,8 @@ class Trainer:
         means = [np.mean(r) for r in self.recent if r]
         units = self.episodes if self.budget_kind == "episodes" else self.env_steps
         elapsed = max(time.monotonic() - started, 1e-9)
-        eps = self.schedule(self.episodes, self.env_steps)[self.active] if self.active.any() else [0.0]
+        eps = self.schedule(self.episodes, self.env_steps)  # the agents still training; at the end, all
+        eps = eps[self.active] if self.active.any() else eps
         return Progress(episodes=int(self.episodes.sum()), env_steps=int(self.env_steps.sum()),
                         done_units=int(np.minimum(units, self.budget).sum()), total_units=int(self.budget.sum()),
                         mean_reward=float(np.mean(means)) if means else math.nan, epsilon=float(np.mean(eps)),
