@@ -32,7 +32,9 @@ def test_a_quick_train_tests_as_asked_and_says_the_test_is_small(tmp_path: Path,
                      "--no-progress"]) == 0
     agent = json.loads((out / "test.json").read_text())["agents"][0]
     assert (agent["trials"], agent["episodes_per_trial"]) == (1, 2) and len(agent["rewards"][0]) == 2
-    assert "(from 2 episodes only; the paper's test is 10 x 100)" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "(from 2 episodes only; the paper's test is 10 x 100)" in out
+    assert "test: 1 trial x 2 episodes" in out  # one trial, not "1 trials"
 
 
 def test_a_bad_test_size_is_one_line(capsys: pytest.CaptureFixture[str]):

@@ -330,7 +330,8 @@ def _print_tests(tests: list[dict[str, Any] | None], diverged: list[bool], weigh
     rows = [(k, t) for k, t in enumerate(tests) if t is not None]
     if rows:
         t0 = rows[0][1]
-        print(f"test: {t0['trials']} trials x {t0['episodes_per_trial']} episodes, epsilon {t0['epsilon']:g}, "
+        trials = f"{t0['trials']} trial{'s' if t0['trials'] != 1 else ''}"
+        print(f"test: {trials} x {t0['episodes_per_trial']} episodes, epsilon {t0['epsilon']:g}, "
               "seeds never used in training")
     for k, t in rows:
         trials = " ".join(f"{m:7.1f}" for m in t["trial_means"])
