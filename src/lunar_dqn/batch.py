@@ -241,6 +241,7 @@ def _worker(job: Job, work: Work, messages: Any, report: bool) -> None:
         from lunar_dqn import runtime
 
         runtime.apply_threads()  # one torch thread per worker process (the library's choice)
+        runtime.set_env_processes(1)  # and no helper process: the other workers have the cores
         parent = os.getppid()
 
         def progress(p: Progress) -> None:
@@ -386,8 +387,8 @@ def _run_ray(jobs: list[Job], work: Work, address: str | None, gpus_per_task: fl
                                 f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
     refs: list[Any] = []
     try:
-        remote = ray.remote(num_cpus=1, num_gpus=gpus_per_task, max_retries=1)(work)
-        refs = [remote.remote(job, None) for job in jobs]
+        remote = ray.remote(num_cpus=1, num_gpus=gpus_per_task, max_retries=1)(_ray_task)
+        refs = [remote.remote(work, job) for job in jobs]
         while refs:
             done, refs = ray.wait(refs, num_returns=1)
             yield ray.get(done[0])
@@ -397,6 +398,14 @@ def _run_ray(jobs: list[Job], work: Work, address: str | None, gpus_per_task: fl
                 ray.cancel(ref)
         if started_here:
             ray.shutdown()
+
+
+def _ray_task(work: Work, job: Job) -> dict[str, Any]:
+    """A job as a Ray task of one CPU: no helper process for its env pools either."""
+    from lunar_dqn import runtime
+
+    runtime.set_env_processes(1)
+    return work(job, None)
 
 
 def import_ray() -> Any:

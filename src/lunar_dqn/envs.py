@@ -8,6 +8,9 @@ the episode's actions (Box2D is deterministic for the same seed and actions).
 
 from __future__ import annotations
 
+import contextlib
+import mmap
+import signal
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -105,26 +108,50 @@ class EnvPool:
     :func:`base_and_limit`), and keeps its running episode's return and length; ``obs``
     ``(slots, obs_dim)`` float32 holds each slot's observation to act on. Who owns which slots
     and which seed starts each episode is the caller's: :class:`TrainEnvs` (slot k·E + e is env
-    e of agent k) and :class:`lunar_dqn.evaluate.Evaluator` (slot k·P + p, P episodes in flight)."""
+    e of agent k) and :class:`lunar_dqn.evaluate.Evaluator` (slot k·P + p, P episodes in flight).
 
-    def __init__(self, env_id: str, env_kwargs: dict[str, Any], slots: int):
+    ``processes`` = 2 steps the upper half of the slots in a second (forked) process while this one
+    steps the lower half, over shared memory: the same episodes, on two cores (see
+    :class:`_Helper`). Every slot's env is made here either way, so both give the same results."""
+
+    def __init__(self, env_id: str, env_kwargs: dict[str, Any], slots: int, processes: int = 1):
+        if processes not in (1, 2):
+            raise ConfigError(f"an env pool runs in 1 or 2 processes, not {processes}")
         self.made = [make_env(env_id, env_kwargs) for _ in range(slots)]
         self.envs, limits = zip(*(base_and_limit(env) for env in self.made), strict=True)
         self.limit = limits[0]
         info = env_info(self.made[0], env_id)
         self.obs_dim, self.n_actions = info.obs_dim, info.n_actions
-        self.obs = np.zeros((slots, info.obs_dim), np.float32)
-        self.ret = np.zeros(slots)
-        self.length = np.zeros(slots, dtype=np.int64)
+        self.split = slots if processes == 1 or slots < 2 else (slots + 1) // 2  # slots below: this process
+        self._shared = _Shared(slots, info.obs_dim)
+        self.obs, self.ret, self.length = self._shared.obs, self._shared.ret, self._shared.length
+        self._helper = _Helper(self) if self.split < slots else None
+
+    @property
+    def processes(self) -> int:
+        """1, or 2 where a helper process steps the upper slots."""
+        return 1 if self._helper is None else 2
 
     def reset(self, slot: int, seed: int) -> None:
         """Start a new episode in ``slot``, reset with ``seed``."""
+        if slot >= self.split and self._helper is not None:
+            self._helper.reset(slot, seed)
+        else:
+            self._reset_here(slot, seed)
+
+    def _reset_here(self, slot: int, seed: int) -> None:
         self.obs[slot], _ = self.envs[slot].reset(seed=seed)
         self.ret[slot], self.length[slot] = 0.0, 0
 
     def step_one(self, slot: int, action: int) -> tuple[float, bool, bool]:
         """Step ``slot`` with ``action``: (reward, terminated, truncated); ``obs[slot]`` is the new
         observation and the slot's return and length count the step."""
+        if slot >= self.split and self._helper is not None:
+            rewards, terminated, truncated = self._helper.step(np.array([slot]), np.array([action]))
+            return float(rewards[0]), bool(terminated[0]), bool(truncated[0])
+        return self._step_here(slot, action)
+
+    def _step_here(self, slot: int, action: int) -> tuple[float, bool, bool]:
         obs, reward, terminated, truncated, _ = self.envs[slot].step(action)
         self.obs[slot] = obs
         self.ret[slot] += reward
@@ -134,19 +161,134 @@ class EnvPool:
         return reward, terminated, truncated
 
     def step(self, slots: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Step ``slots`` ``(J,)`` with ``actions`` ``(J,)``; returns next_obs ``(J, obs_dim)``
-        float32, rewards ``(J,)`` float32, terminated and truncated ``(J,)`` bool."""
+        """Step ``slots`` ``(J,)`` (ascending) with ``actions`` ``(J,)``; returns next_obs
+        ``(J, obs_dim)`` float32, rewards ``(J,)`` float32, terminated and truncated ``(J,)`` bool."""
         j = len(slots)
         rewards = np.empty(j, np.float32)
         terminated = np.empty(j, np.bool_)
         truncated = np.empty(j, np.bool_)
-        for i, (slot, action) in enumerate(zip(slots.tolist(), actions.tolist(), strict=True)):
-            rewards[i], terminated[i], truncated[i] = self.step_one(slot, action)
+        here = j if self._helper is None else int(np.searchsorted(slots, self.split))
+        if here < j:  # the helper steps its slots while this process steps the rest
+            self._helper.send_step(slots[here:], actions[here:])
+        for i, (slot, action) in enumerate(zip(slots[:here].tolist(), actions[:here].tolist(), strict=True)):
+            rewards[i], terminated[i], truncated[i] = self._step_here(slot, action)
+        if here < j:
+            rewards[here:], terminated[here:], truncated[here:] = self._helper.wait_step(slots[here:])
         return self.obs[slots], rewards, terminated, truncated
 
     def close(self) -> None:
+        if self._helper is not None:
+            self._helper.close()
+            self._helper = None
         for env in self.made:
             env.close()
+
+
+class _Shared:
+    """The arrays a pool's two processes both see: one anonymous shared mapping (inherited by the
+    forked helper), carved into each slot's observation, return, length, and the helper's
+    mailbox (action, seed, reward, terminated, truncated and a mask of the slots to serve)."""
+
+    def __init__(self, slots: int, obs_dim: int):
+        layout = [("obs", np.float32, (slots, obs_dim)), ("ret", np.float64, (slots,)),
+                  ("length", np.int64, (slots,)), ("action", np.int64, (slots,)), ("seed", np.int64, (slots,)),
+                  ("reward", np.float64, (slots,)), ("terminated", np.bool_, (slots,)),
+                  ("truncated", np.bool_, (slots,)), ("want", np.bool_, (slots,))]
+        sizes = [int(np.prod(shape)) * np.dtype(dtype).itemsize for _, dtype, shape in layout]
+        self.buffer = mmap.mmap(-1, max(8, sum(-(-n // 8) * 8 for n in sizes)))  # MAP_SHARED | MAP_ANONYMOUS
+        offset = 0
+        for (name, dtype, shape), size in zip(layout, sizes, strict=True):
+            setattr(self, name, np.frombuffer(self.buffer, dtype, int(np.prod(shape)), offset).reshape(shape))
+            offset += -(-size // 8) * 8
+
+
+class _Helper:
+    """The second process of an :class:`EnvPool`: forked after every env was made, it steps the
+    slots from ``pool.split`` up on command (a byte through a pipe: ``s`` step the wanted slots,
+    ``r`` reset them with their seeds, ``q`` quit) and answers ``k``, or ``e`` and the error. It
+    never touches torch, ignores SIGINT (the parent stops the run) and ends when the parent does
+    (its end of the pipe closes)."""
+
+    def __init__(self, pool: EnvPool):
+        import multiprocessing as mp
+
+        self.shared = pool._shared
+        ctx = mp.get_context("fork")  # no re-import of the caller's script; the child only steps Box2D
+        self.conn, child = ctx.Pipe()
+        self.process = ctx.Process(target=_serve, args=(pool, child, self.conn), daemon=True,
+                                   name="lunar-dqn-envs")
+        self.process.start()
+        child.close()
+
+    def _ask(self, command: bytes) -> None:
+        try:
+            self.conn.send_bytes(command)
+        except OSError as exc:
+            raise RuntimeError(f"the env pool's helper process has died ({exc})") from None
+
+    def _answer(self) -> None:
+        try:
+            reply = self.conn.recv_bytes()
+        except (EOFError, OSError):
+            raise RuntimeError("the env pool's helper process has died") from None
+        if reply != b"k":
+            raise RuntimeError(f"the env pool's helper process failed: {reply[1:].decode(errors='replace')}")
+
+    def send_step(self, slots: np.ndarray, actions: np.ndarray) -> None:
+        self.shared.want[:] = False
+        self.shared.want[slots] = True
+        self.shared.action[slots] = actions
+        self._ask(b"s")
+
+    def wait_step(self, slots: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        self._answer()
+        return self.shared.reward[slots], self.shared.terminated[slots], self.shared.truncated[slots]
+
+    def step(self, slots: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        self.send_step(slots, actions)
+        return self.wait_step(slots)
+
+    def reset(self, slot: int, seed: int) -> None:
+        self.shared.want[:] = False
+        self.shared.want[slot] = True
+        self.shared.seed[slot] = seed
+        self._ask(b"r")
+        self._answer()
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            self.conn.send_bytes(b"q")
+        self.process.join(timeout=5)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join()
+        self.conn.close()
+
+
+def _serve(pool: EnvPool, conn: Any, parent_end: Any) -> None:
+    """The helper's loop (see :class:`_Helper`). It closes its copy of the parent's end of the
+    pipe first, so that the pipe closes when the parent dies."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent_end.close()
+    shared = pool._shared
+    while True:
+        try:
+            command = conn.recv_bytes()
+        except (EOFError, OSError):  # the parent is gone
+            return
+        if command == b"q":
+            return
+        try:
+            for slot in np.flatnonzero(shared.want).tolist():
+                if command == b"s":
+                    reward, shared.terminated[slot], shared.truncated[slot] = pool._step_here(
+                        slot, int(shared.action[slot]))
+                    shared.reward[slot] = reward
+                else:
+                    pool._reset_here(slot, int(shared.seed[slot]))
+            conn.send_bytes(b"k")
+        except Exception as exc:  # noqa: BLE001  (the parent raises it)
+            conn.send_bytes(b"e" + f"{type(exc).__name__}: {exc}".encode())
 
 
 class TrainEnvs(EnvPool):
@@ -159,8 +301,9 @@ class TrainEnvs(EnvPool):
     :func:`train_episode_seed` (agent seed, i): so the episodes an agent meets depend only on its
     own seed and actions, and E = 1 plays episodes 0, 1, 2, ... as before envs were an axis."""
 
-    def __init__(self, env_id: str, env_kwargs: dict[str, Any], agent_seeds: list[int], num_envs: int = 1):
-        super().__init__(env_id, env_kwargs, len(agent_seeds) * num_envs)
+    def __init__(self, env_id: str, env_kwargs: dict[str, Any], agent_seeds: list[int], num_envs: int = 1,
+                 processes: int = 1):
+        super().__init__(env_id, env_kwargs, len(agent_seeds) * num_envs, processes)
         self.num_envs = num_envs
         self.agent_seeds = list(agent_seeds)
         self.episode = np.zeros(len(self.made), dtype=np.int64)   # index of the episode in progress
@@ -184,6 +327,11 @@ class TrainEnvs(EnvPool):
     def step_one(self, slot: int, action: int) -> tuple[float, bool, bool]:
         self.actions[slot].append(action)
         return super().step_one(slot, action)
+
+    def step(self, slots: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        for slot, action in zip(slots.tolist(), actions.tolist(), strict=True):
+            self.actions[slot].append(action)
+        return super().step(slots, actions)
 
     def state(self, active: np.ndarray) -> dict[str, list]:
         """What a checkpoint needs to rebuild the episodes in progress of the ``active`` agents

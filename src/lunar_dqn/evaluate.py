@@ -60,11 +60,13 @@ def explore(greedy: int, seed: int, step: int, epsilon: float, n_actions: int) -
 
 class Evaluator:
     """Runs episodes for K agents in lockstep, ``parallel`` = P envs per agent (slot k·P + p of an
-    :class:`~lunar_dqn.envs.EnvPool`, the stepper training uses), reusing its envs."""
+    :class:`~lunar_dqn.envs.EnvPool`, the stepper training uses), reusing its envs; ``processes``
+    = 2 steps half of them in a second process (the same episodes and results)."""
 
-    def __init__(self, env_id: str, env_kwargs: dict[str, Any], num_agents: int, parallel: int = IN_FLIGHT):
+    def __init__(self, env_id: str, env_kwargs: dict[str, Any], num_agents: int, parallel: int = IN_FLIGHT,
+                 processes: int = 1):
         self.env_id = env_id
-        self.pool = EnvPool(env_id, env_kwargs, num_agents * parallel)
+        self.pool = EnvPool(env_id, env_kwargs, num_agents * parallel, processes)
         self.num_agents, self.parallel = num_agents, parallel
         self.obs_dim, self.n_actions = self.pool.obs_dim, self.pool.n_actions
 
@@ -101,16 +103,21 @@ class Evaluator:
         while (episode >= 0).any():
             q = q_fn(torch.as_tensor(obs, device=device))
             greedy = q.argmax(dim=2).cpu().numpy()
-            for k, s in zip(*np.nonzero(episode >= 0), strict=True):
-                slot, i = k * slots + s, episode[k, s]
-                action = explore(int(greedy[k, s]), int(seeds[i]), int(pool.length[slot]), epsilon, self.n_actions)
-                _, terminated, truncated = pool.step_one(slot, action)
-                if terminated or truncated:
-                    rewards[k, i], lengths[k, i] = pool.ret[slot], pool.length[slot]
-                    assign(k, s)
-                    finished += 1
-                    if on_episode is not None:
-                        on_episode(finished, in_all)
+            live = np.flatnonzero(episode.reshape(-1) >= 0)  # slots k·P + p, ascending
+            actions = greedy.reshape(-1)[live]
+            if epsilon > 0:
+                for j, slot in enumerate(live.tolist()):
+                    seed = int(seeds[episode.flat[slot]])
+                    actions[j] = explore(int(actions[j]), seed, int(pool.length[slot]), epsilon, self.n_actions)
+            _, _, terminated, truncated = pool.step(live, actions)
+            for slot in live[terminated | truncated].tolist():  # in slot order, as they are handed out
+                k, s = divmod(slot, slots)
+                i = episode[k, s]
+                rewards[k, i], lengths[k, i] = pool.ret[slot], pool.length[slot]
+                assign(k, s)
+                finished += 1
+                if on_episode is not None:
+                    on_episode(finished, in_all)
         return rewards, lengths
 
     def close(self) -> None:

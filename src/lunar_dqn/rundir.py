@@ -112,6 +112,12 @@ class RunLock:
         self.handle.flush()
 
     def release(self) -> None:
+        """Unlock, then close: an explicit unlock also frees the lock where a forked process (an env
+        pool's helper) still holds a copy of the descriptor."""
+        import fcntl
+
+        if not self.handle.closed:
+            fcntl.flock(self.handle, fcntl.LOCK_UN)
         self.handle.close()
 
 

@@ -25,6 +25,11 @@ from lunar_dqn.errors import ConfigError
 from lunar_dqn.learner import StepFn, gradient_steps
 
 _threads: int | None = None
+_env_processes: int | None = None
+
+# a second process for an env pool from this many slots: below it the pipe's round trip (~40 µs a
+# step here) outweighs half the env steps (docs/benchmarks.md, "the second core")
+ENV_PROCESS_MIN_SLOTS = 32
 
 # `compile: auto` compiles when an agent's budget holds at least this many gradient steps: a cold
 # compile costs 10-30 s here and saves about 0.3-0.5 ms a step (docs/benchmarks.md, learner step)
@@ -54,6 +59,37 @@ def apply_threads() -> None:
     """Set torch's intra-op threads to :func:`threads` (called when training or evaluating starts)."""
     if torch.get_num_threads() != threads():
         torch.set_num_threads(threads())
+
+
+def set_env_processes(count: int | None) -> None:
+    """Step env pools in ``count`` processes (1 or 2) from now on; ``None``: the library's choice
+    (:func:`env_processes`). A worker of a population's process pool sets 1: its siblings have the
+    cores."""
+    global _env_processes
+    if count not in (None, 1, 2):
+        raise ConfigError(f"env processes={count} is invalid: expected 1 or 2")
+    _env_processes = count
+
+
+def env_processes(slots: int) -> int:
+    """Processes to step an evaluation pool of ``slots`` envs in: 2 where this process may run on
+    two cores or more (its CPU affinity: ``taskset -c 0`` gives 1), a core looks free (the
+    1-minute load average, this process included, under cores − 0.5) and the pool has at least
+    :data:`ENV_PROCESS_MIN_SLOTS` slots; else 1. :func:`set_env_processes` or
+    ``LUNAR_DQN_ENV_PROCESSES`` (1 or 2) decide instead. Measured here (docs/benchmarks.md, "the
+    second core"): 1.2-1.45x faster evaluations on an idle second core, 1.1-1.4x slower on a busy
+    one, hence the load test."""
+    wanted = _env_processes
+    env = os.environ.get("LUNAR_DQN_ENV_PROCESSES", "")
+    if wanted is None and env in ("1", "2"):
+        wanted = int(env)
+    if wanted is not None:
+        return wanted if slots >= 2 else 1
+    if slots < ENV_PROCESS_MIN_SLOTS:
+        return 1
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float(cores)
+    return 2 if cores >= 2 and load < cores - 0.5 else 1
 
 
 def _prepare_compile() -> None:

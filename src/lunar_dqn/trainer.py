@@ -204,7 +204,12 @@ class Trainer:
     def run(self, progress: ProgressFn | None) -> TrainResult:
         """Train to the budget (or a signal), checkpointing as configured, then test."""
         with flush_denormals():
-            return self._run(progress)
+            try:
+                return self._run(progress)
+            finally:  # after a crash too: no helper process outlives the run (nor holds its lock)
+                if self._evaluator is not None:
+                    self._evaluator.close()
+                    self._evaluator = None
 
     def _run(self, progress: ProgressFn | None) -> TrainResult:
         first = self.configs[0]
@@ -258,6 +263,7 @@ class Trainer:
         self.envs.close()
         if self._evaluator is not None:
             self._evaluator.close()
+            self._evaluator = None
         self.lock.release()
         notes = [note for note in (self.device_note, self.compile_note) if note]
         return TrainResult(self.run_dir, self.configs, tests, self.learner.diverged.tolist(), interrupted,
@@ -425,7 +431,8 @@ class Trainer:
         if self._evaluator is None:
             first = self.configs[0]
             parallel = in_flight(max(first.eval_episodes, first.test_episodes))
-            self._evaluator = Evaluator(first.env_id, first.env_kwargs, self.k, parallel)
+            self._evaluator = Evaluator(first.env_id, first.env_kwargs, self.k, parallel,
+                                        runtime.env_processes(self.k * parallel))
         return self._evaluator
 
     def _progress(self, started: float, steps_at_start: int, phase: str = "train") -> Progress:
