@@ -73,10 +73,12 @@ def main() -> None:
         "",
         f"One thread: EnvPool {theirs:.1f} µs per env step (16 envs a call), Gymnasium's base env "
         f"{ours:.1f} µs (one a call). "
+        + f"EnvPool is {ours / theirs:.2f}x as fast per env step. "
         + ("The same episodes: EnvPool could step our envs." if same else
-           "Not the same episodes for the same seeds (its own random engine draws the terrain and the "
-           "first push), so a run stepped by EnvPool would not be the run its config names; and Box2D "
-           "dominates both, so it is not faster on one thread either. Not used."),
+           "But not the same episodes for the same seeds (its own random engine draws the terrain and "
+           "the first push), so a run stepped by EnvPool would not be the run its config names, nor "
+           "the committed runs' and the tests' episodes: not used. (At the default's replay ratio the "
+           "env is about 5% of a training's env step here; the learner is the rest.)"),
     ])
     publish(block, write=not args.no_write)
 
