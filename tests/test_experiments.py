@@ -398,3 +398,17 @@ def test_the_plan_estimate_comes_from_the_measured_rates():
     listed = cli("experiment", "plan", "gamma", "--workers", "2")
     assert listed.returncode == 0
     assert listed.stdout.splitlines()[-1].startswith("estimate: about 39 min of training on 2 workers, from the rates")
+
+
+def test_a_partial_experiment_names_no_winner_and_no_best():
+    """Half of gamma's variants trained (the reproduction commits runs as they finish): the best
+    so far is no winner, since the best variant may be one not yet run."""
+    done = [_variant(label, [-100.0 + 20 * i, -98.0 + 20 * i, -97.0 + 20 * i])
+            for i, label in enumerate(["0.87", "0.93"])]
+    waiting = [VariantStats(label, [], 3) for label in ["0.99", "0.999"]]
+    best, why = rank(done + waiting)
+    assert best is None and "0.99: 0 of 3" in why
+    verdict, evidence = check_finding({"claim": "", "best": ["0.93"]}, done + waiting)
+    assert verdict == "cannot tell" and "not every variant has finished" in evidence
+    assert rank(done)[0].label == "0.93"  # all finished: the rule of intervals decides
+    assert check_finding({"claim": "", "never_solved": ["0.87", "0.93"]}, done + waiting)[0] == "holds"

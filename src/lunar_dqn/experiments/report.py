@@ -160,6 +160,17 @@ def _too_few(variants: list[VariantStats], need: int) -> str | None:
     return f"needs at least {_seeds(need)} per variant ({listed}); rerun with --seeds {need} or more"
 
 
+def _unfinished(variants: list[VariantStats]) -> str | None:
+    """Why no variant can be called the best yet: some have not finished all their planned runs
+    (None when all have). A partial experiment names no winner: the missing variant may be it."""
+    short = [v for v in variants if len(v.runs) < v.expected]
+    if not short:
+        return None
+    listed = ", ".join(f"{v.label}: {len(v.runs)} of {v.expected}" for v in short[:4]) + (
+        " and more" if len(short) > 4 else "")
+    return f"not every variant has finished its runs ({listed})"
+
+
 def _ci_text(v: VariantStats) -> str:
     lo, hi = v.ci
     return f"{v.label}: IQM {_num(v.iqm)} [{_num(lo)}, {_num(hi)}]"
@@ -173,6 +184,9 @@ def rank(variants: list[VariantStats]) -> tuple[VariantStats | None, str]:
         return None, "no completed runs yet"
     if len(ranked) == 1:
         return None, f"only {ranked[0].label} has completed runs"
+    unfinished = _unfinished(variants)
+    if unfinished:
+        return None, unfinished
     short = _too_few(ranked, MIN_SEEDS_WINNER)
     if short:
         return None, f"a winner {short}"
@@ -217,6 +231,9 @@ def check_finding(finding: dict[str, Any], variants: list[VariantStats]) -> tupl
         return CANNOT_TELL, f"no completed runs of {', '.join(missing)}"
     involved = [by[n] for n in dict.fromkeys(names)]
     if kind == "best":
+        unfinished = _unfinished(variants)
+        if unfinished:
+            return CANNOT_TELL, unfinished
         involved = [v for v in variants if v.runs]
     short = _too_few(involved, MIN_SEEDS_CLAIM)
     if short:
