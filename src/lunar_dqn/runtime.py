@@ -14,6 +14,7 @@ import functools
 import importlib.util
 import os
 import shutil
+import sys
 import sysconfig
 from collections.abc import Sequence
 from pathlib import Path
@@ -72,12 +73,12 @@ def set_env_processes(count: int | None) -> None:
 
 
 def env_processes(slots: int) -> int:
-    """Processes to step an evaluation pool of ``slots`` envs in: 2 where this process may run on
-    two cores or more (its CPU affinity: ``taskset -c 0`` gives 1), a core looks free (the
+    """Processes to step an evaluation pool of ``slots`` envs in: 2 on Linux where this process may
+    run on two cores or more (its CPU affinity: ``taskset -c 0`` gives 1), a core looks free (the
     1-minute load average, this process included, under cores − 0.5) and the pool has at least
     :data:`ENV_PROCESS_MIN_SLOTS` slots; else 1. :func:`set_env_processes` or
     ``LUNAR_DQN_ENV_PROCESSES`` (1 or 2) decide instead. Measured here (docs/benchmarks.md, "the
-    second core"): 1.2-1.45x faster evaluations on an idle second core, 1.1-1.4x slower on a busy
+    second core"): 1.5-1.6x faster tests on an idle second core, 1.1-1.4x slower on a busy
     one, hence the load test."""
     wanted = _env_processes
     env = os.environ.get("LUNAR_DQN_ENV_PROCESSES", "")
@@ -85,7 +86,7 @@ def env_processes(slots: int) -> int:
         wanted = int(env)
     if wanted is not None:
         return wanted if slots >= 2 else 1
-    if slots < ENV_PROCESS_MIN_SLOTS:
+    if slots < ENV_PROCESS_MIN_SLOTS or not sys.platform.startswith("linux"):  # the helper is forked
         return 1
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float(cores)
