@@ -412,3 +412,14 @@ def test_a_partial_experiment_names_no_winner_and_no_best():
     assert verdict == "cannot tell" and "not every variant has finished" in evidence
     assert rank(done)[0].label == "0.93"  # all finished: the rule of intervals decides
     assert check_finding({"claim": "", "never_solved": ["0.87", "0.93"]}, done + waiting)[0] == "holds"
+
+
+def test_the_report_quotes_what_the_paper_says_of_each_shipped_paper_experiment():
+    from lunar_dqn.experiments.specs import load_spec
+
+    for name in ("replay", "netsize", "gamma", "epsilon_start", "epsilon_decay", "epsilon_min", "learning_rate",
+                 "memory_size", "sample_size"):
+        spec = load_spec(name)
+        assert spec.raw["paper_says"], name
+        lines = summary_paragraph(name, spec.raw, [_variant(label, []) for label, _ in spec.variants])
+        assert f"The paper says: “{spec.raw['paper_says']}”" in lines, name

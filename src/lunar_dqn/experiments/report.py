@@ -343,6 +343,8 @@ def summary_paragraph(name: str, spec: dict[str, Any], variants: list[VariantSta
         lines.append(f"Winner: **{best.label}** with a test IQM of {_num(best.iqm)}, 95% CI {_num(lo)} to "
                      f"{_num(hi)} over {_seeds(len(best.test))}, above every other variant's interval "
                      f"({solved}/{len(best.test)} runs solved, test mean ≥ 200).")
+    if spec.get("paper_says"):
+        lines.append(f"The paper says: “{spec['paper_says']}”")
     source = "The paper's findings" if spec.get("paper") else "Our expectations"
     findings = spec.get("findings") or []
     if findings:

@@ -7,6 +7,7 @@ preset: paper
 seeds: 2
 axes:
   epsilon_min: [0.0, 0.01, 0.03, 0.05, 0.1, 0.2]
+paper_says: Intuitively, ε_min should not be large [...] Results in Fig 7 confirms this heuristic, with ε_min = 0 clearly has the best performance.
 findings:
   - claim: ε_min = 0 clearly has the best performance
     best: ["0"]

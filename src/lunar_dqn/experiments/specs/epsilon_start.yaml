@@ -7,6 +7,7 @@ preset: paper
 seeds: 2
 axes:
   epsilon_start: [0.01, 0.2, 0.5, 0.7, 0.9, 1.0]
+paper_says: Even ε_start = 0.01 leads to a good performance after 2000 episodes; however, the learning is slower and less stable. ε_start = 0.5 seems to be a good option, fastest learning with less outliers [...] even though ε_start = 1.0 has best mean reward.
 findings:
   - claim: even ε_start = 0.01 reaches a good performance after 2000 episodes
     solved: ["0.01"]

@@ -7,6 +7,7 @@ preset: paper
 seeds: 2
 axes:
   gamma: [0.87, 0.93, 0.96, 0.99, 0.995, 0.999]
+paper_says: We see γ = 0.99, 0.995 have good performance, but γ ≤ 0.96 is not working. However, an extreme value like γ = 0.999 also does not work, meaning it is still necessary for the model to consider immediate reward. (2 trainings per value; the better of the two plotted.)
 findings:
   - claim: γ = 0.99 and 0.995 perform well (solved)
     solved: ["0.99", "0.995"]

@@ -7,6 +7,7 @@ preset: paper
 seeds: 2
 axes:
   learning_rate: [1.0e-2, 1.0e-3, 5.0e-4, 1.0e-4, 5.0e-5, 1.0e-5]
+paper_says: Our models is sensitive to the learning rate, with a small working range [5 × 10⁻⁴, 5 × 10⁻⁵].
 findings:
   - claim: the working range is [5e-5, 5e-4]
     solved: [5e-4, 1e-4, 5e-5]

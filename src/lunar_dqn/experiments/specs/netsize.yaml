@@ -17,6 +17,7 @@ variants:
   # the paper trained the two largest networks 500 episodes longer
   - {label: 512/256, set: {hidden_sizes: [512, 256], episodes: 2500}}
   - {label: 512/256/128, set: {hidden_sizes: [512, 256, 128], episodes: 2500}}
+paper_says: Our best models include a 256/128 model achieving mean test reward of 283 [...] A 512-256 network also achieves a mean test reward of 284. [...] The advantage of larger hidden layers is clear, but it is a surprise that a deeper 3-layer network performs worse and more unstable [...] than their corresponding 2-layer networks. (6 trainings per size; 512/256 and 512/256/128 trained 2,500 episodes.)
 findings:
   - claim: larger hidden layers do better (256/128 beats 32/16)
     better: [256/128, 32/16]

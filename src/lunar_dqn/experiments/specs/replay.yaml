@@ -9,6 +9,7 @@ variants:
   - {label: replay, set: {}}
   # "no replay" in the paper's code: a memory of the last 32 transitions, trained on all of them every step
   - {label: no replay, set: {memory_size: 32, batch_size: 32, learning_starts: 32}}
+paper_says: 'We disable the experience replay of the best-performing 256/128 model and did another 6 times of train/test for comparison. [...] Instability is obvious in both training and test. Performance is also much worse than Fig 1. (Fig 1: the 256/128 with replay, test 283.)'
 findings:
   - claim: with experience replay the agent solves the task (test mean >= 200)
     solved: [replay]

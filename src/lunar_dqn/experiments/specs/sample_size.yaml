@@ -7,6 +7,7 @@ preset: paper
 seeds: 2
 axes:
   batch_size: [32, 64]
+paper_says: 'Sample size does not have strong effect as long as it is not too small, because more samples is just like more training. (No figure: results not shown.)'
 findings:
   - claim: the sample size has no strong effect (32 and 64 alike)
     similar: ["32", "64"]
