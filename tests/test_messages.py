@@ -120,6 +120,19 @@ def test_watch_without_a_display_names_the_model_it_was_given(monkeypatch: pytes
     assert capsys.readouterr().err.strip().endswith("record --pretrained --out landing.gif")
 
 
+def test_a_record_hint_names_a_file_that_does_not_exist_yet(monkeypatch: pytest.MonkeyPatch,
+                                                           capsys: pytest.CaptureFixture[str], tmp_path):
+    """The README's "Try it" writes landing.gif: the hint after it must not name that file again."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr("sys.platform", "linux")
+    (tmp_path / "landing.gif").write_bytes(b"GIF89a")
+    (tmp_path / "landing-2.gif").write_bytes(b"GIF89a")
+    assert main(["watch", "--pretrained"]) == 2
+    assert capsys.readouterr().err.strip().endswith("record --pretrained --out landing-3.gif")
+
+
 # --- messages that name what the user set ----------------------------------------------------
 
 def test_a_continuous_env_id_is_told_to_use_the_discrete_one():

@@ -98,3 +98,25 @@ def test_training_reports_the_final_tests_episodes(tiny, tmp_path):
     assert test and test[0].test_done == 0 and test[0].test_total == 2 * 4
     assert test[-1].test_done == test[-1].test_total == 8
     assert all(p.test_total == 0 for p in seen if p.phase == "train")
+
+
+def test_the_training_mean_is_named_by_the_episodes_it_covers():
+    """Before an agent's 100th episode the mean covers fewer: `mean26`, not `mean100`."""
+    out, clock = io.StringIO(), Clock()
+    with TrainingProgress(stream=out, every=0, clock=clock) as show:
+        show(Progress(episodes=52, env_steps=300, done_units=300, total_units=1000, mean_reward=-180.26,
+                      epsilon=0.5, steps_per_s=120, unit="step", phase="train", agents=2))
+        clock.t += 1
+        show(Progress(episodes=400, env_steps=900, done_units=900, total_units=1000, mean_reward=-80.0,
+                      epsilon=0.1, steps_per_s=120, unit="step", phase="train", agents=2))
+    first, *_, last = out.getvalue().splitlines()
+    assert "mean26 -180.3" in first and "mean100" not in first
+    assert "mean100 -80" in last
+
+
+def test_a_recording_of_one_episode_counts_whole_episodes_and_shows_the_share():
+    out, clock = io.StringIO(), Clock()
+    bar = ProgressDisplay(1, "episode", desc="record", every=0, stream=out, clock=clock)
+    bar.update(0.4)
+    bar.close()
+    assert out.getvalue().splitlines()[0].startswith("record: 0/1 episode (40%)")  # not "0.4/1" nor "0.0/1"

@@ -10,6 +10,7 @@ import re
 import sys
 from collections.abc import Sequence
 from dataclasses import fields as dataclasses_fields
+from pathlib import Path
 from typing import Any, NoReturn
 
 import yaml
@@ -286,8 +287,19 @@ def _report(result: Any) -> int:
     print(f"run directory: {result.run_dir}  ({result.wall_s:.0f} s)")
     _print_tests(result.tests, result.diverged, _tested_weights(result.run_dir))
     print(f"learning curve: {result.run_dir}/learning_curve.png; "
-          f"see it land: {command()} record {result.run_dir} --out landing.gif")
+          f"watch it: {command()} record {result.run_dir} --out {_free_name(Path(result.run_dir) / 'episodes.gif')}")
     return 0
+
+
+def _free_name(path: Path) -> Path:
+    """``path``, or ``name-2.gif``, ``name-3.gif``, ... beside it: a hint's ``--out`` that record
+    will not refuse as existing."""
+    n = 2
+    candidate = path
+    while candidate.exists():
+        candidate = path.with_name(f"{path.stem}-{n}{path.suffix}")
+        n += 1
+    return candidate
 
 
 def _tested_weights(run_dir: Any) -> list[str]:
@@ -385,7 +397,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
     check_output(args.out, args.force)  # before loading: a bad or used file name fails fast
     policy = load(_model(args), agent=args.agent)  # before the bar, as record's own checks: a refusal is one line
-    bar = ProgressDisplay(args.episodes, "episode", not args.no_progress, desc="record", decimals=1)
+    bar = ProgressDisplay(args.episodes, "episode", not args.no_progress, desc="record")  # "0/1 episode (40%)"
 
     def show(episodes: float, note: str) -> None:
         if note:  # the rendering is done: the file is written next
@@ -408,7 +420,8 @@ def _cmd_watch(args: argparse.Namespace) -> int:
     from lunar_dqn.render import require_display, watch
 
     model = _model(args)  # a missing model first: the hint below names it
-    require_display(f"{command()} record {'--pretrained' if args.pretrained else model} --out landing.gif")
+    require_display(f"{command()} record {'--pretrained' if args.pretrained else model} "
+                    f"--out {_free_name(Path('landing.gif'))}")
     rewards = watch(load(model, agent=args.agent), args.episodes, args.seed)  # the display checked before loading
     print("episode rewards: " + ", ".join(f"{r:.1f}" for r in rewards))
     return 0

@@ -84,7 +84,15 @@ def model_path(path: str | Path) -> Path:
         return Path(str(resources.files("lunar_dqn") / "pretrained" / rundir.MODEL))
     path = Path(path)
     if path.is_dir():
+        if not (path / rundir.MODEL).exists():
+            what = ("a run directory whose training has not finished (resume it first)"
+                    if (path / rundir.CONFIG).is_file() else "a directory, not a run directory")
+            raise ModelFileError(f"{path} has no {rundir.MODEL}: it is {what}; give a finished run's "
+                                 "directory or a .safetensors file")
         return path / rundir.MODEL
+    if not path.exists() and not path.suffix:
+        raise ModelFileError(f"{path} does not exist; give a run directory (made by `lunar-dqn train`) "
+                             "or a .safetensors file")
     if path.name == rundir.CONFIG and (path.parent / rundir.MODEL).is_file():
         raise ModelFileError(f"{path} is a run's config, not a model; pass the run directory {path.parent}")
     return path

@@ -19,6 +19,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import IO, Any
 
+from lunar_dqn.stats import MEAN_WINDOW
+
 PLAIN_EVERY_S = 10.0  # seconds between plain lines when the stream is not a terminal
 REPORT_EVERY_S = 0.5  # seconds between progress records: "about twice a second"
 
@@ -325,7 +327,9 @@ class TrainingProgress:
             total, done, unit = p.total_units, p.done_units, p.unit
             postfix = {"ep": p.episodes} if p.unit == "step" else {"steps": p.env_steps}
             if p.mean_reward == p.mean_reward:  # no NaN before the first episode ends
-                postfix["mean100"] = round(p.mean_reward, 1)
+                # the training mean covers the last 100 episodes, or as many as an agent has had
+                window = min(MEAN_WINDOW, max(1, p.episodes // max(p.agents, 1)))
+                postfix[f"mean{window}"] = round(p.mean_reward, 1)
             postfix.update({"eps": round(p.epsilon, 3), "steps/s": round(p.steps_per_s)})
         if p.phase != self.phase:
             if self.display is not None:
