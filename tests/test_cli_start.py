@@ -50,6 +50,22 @@ def test_version_config_show_and_refusals_load_neither_torch_nor_gymnasium():
     assert result["loaded"] == []
 
 
+# every refusal that needs no env and no model: one line at once, before torch (or gymnasium) loads
+LIGHT_REFUSALS = [["train", "--set", "no_such_key=1"], ["train", "--set", "gamma=2"], ["train", "--seeds", "0"],
+                  ["train", "--test-episodes", "0"], ["train", "--seeds", "2", "--workers", "0"],
+                  ["train", "--config", "nope.yaml"], ["train", "--set", "=3"],
+                  ["evaluate", "--pretrained", "--trials", "0"], ["evaluate", "--pretrained", "--epsilon", "2"],
+                  ["evaluate"], ["resume", "nowhere"], ["experiment", "plan", "nope"],
+                  ["experiment", "plan", "gamma", "--set", "gamma=0.5"], ["tune", "run", "nope.yaml", "--out", "x"]]
+
+
+@pytest.mark.parametrize("argv", LIGHT_REFUSALS, ids=lambda a: " ".join(a))
+def test_a_refusal_comes_before_torch_loads(argv):
+    result = _probe([argv])
+    assert result["codes"] == [2]
+    assert result["loaded"] == [], f"{argv} loaded {result['loaded']} before refusing"
+
+
 def test_the_lazy_package_attributes_are_the_api():
     import lunar_dqn
     import lunar_dqn.evaluate  # noqa: F401  (binding the submodules must not hide the functions)

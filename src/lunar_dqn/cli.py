@@ -253,8 +253,6 @@ def _resolve(args: argparse.Namespace) -> list[config_mod.Config]:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from lunar_dqn.train import default_run_dir, train
-
     if args.seeds is not None and args.seeds < 1:
         raise config_mod.ConfigError(f"--seeds {args.seeds} is invalid: expected at least 1")
     configs = _resolve(args)
@@ -262,6 +260,11 @@ def _cmd_train(args: argparse.Namespace) -> int:
         seeds = ", ".join(str(c.seed) for c in configs)
         raise config_mod.ConfigError(f"--config {args.config} is a population of {len(configs)} agents (seeds "
                                      f"{seeds}) and reruns as it is: drop --seeds")
+    from lunar_dqn.batch import resolve_workers
+
+    resolve_workers(args.workers, 1)  # refuses a bad --workers now
+    from lunar_dqn.train import default_run_dir, train  # torch: only once the config is valid (seconds)
+
     out = args.out or default_run_dir(args.preset or ("custom" if args.config else "default"))
     with TrainingProgress(not args.no_progress) as show:
         result = train(configs if len(configs) > 1 else configs[0], out, seeds=args.seeds, progress=show,
@@ -270,6 +273,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_resume(args: argparse.Namespace) -> int:
+    from lunar_dqn import rundir
+
+    rundir.load_configs(Path(args.run_dir))  # no run there, or a corrupt one: refused before torch loads
     from lunar_dqn.train import resume
 
     with TrainingProgress(not args.no_progress) as show:
@@ -366,8 +372,6 @@ def _print_tests(tests: list[dict[str, Any] | None], diverged: list[bool], weigh
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from lunar_dqn.policy import evaluate, load
-
     for name in ("trials", "episodes"):
         if getattr(args, name) < 1:
             raise config_mod.ConfigError(f"--{name} {getattr(args, name)} is invalid: expected at least 1")
@@ -375,9 +379,11 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         raise config_mod.ConfigError(f"--epsilon {args.epsilon} is invalid: expected a value in [0, 1]")
     if args.seed < 0:
         raise config_mod.ConfigError(f"--seed {args.seed} is invalid: expected a non-negative integer")
+    model = _model(args)
+    from lunar_dqn.policy import evaluate, load  # torch: only once the options are valid
     from lunar_dqn.progress import ProgressDisplay
 
-    policy = load(_model(args), agent=args.agent)
+    policy = load(model, agent=args.agent)
     total = args.trials * args.episodes * policy.num_agents
     with ProgressDisplay(total, "episode", not args.no_progress, desc="evaluate") as bar:
         bar.update(0)
