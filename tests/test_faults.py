@@ -185,6 +185,34 @@ def test_a_busy_directory_names_its_holder_and_a_dead_holders_lock_is_taken_over
     RunLock(tmp_path).release()  # the dead process's lock is gone with it
 
 
+def test_a_finished_runs_lock_file_goes_and_a_lock_on_a_removed_file_is_taken_again(tmp_path, monkeypatch):
+    from lunar_dqn.errors import RunDirError
+    from lunar_dqn.rundir import LOCK, RunLock
+
+    first = RunLock(tmp_path)
+    stale = (tmp_path / LOCK).open("a+")  # a second process opened the file, not yet locked it
+    first.release(remove=True)
+    assert not (tmp_path / LOCK).exists()
+    # that process now locks the removed file: it must see so and lock the file at the path instead
+    real_open = Path.open
+    opened = []
+
+    def open_stale_first(self, *args, **kwargs):
+        if self.name == LOCK and not opened:
+            opened.append(self)
+            return stale
+        return real_open(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "open", open_stale_first)
+    second = RunLock(tmp_path)
+    assert opened and os.fstat(second.handle.fileno()).st_ino == os.stat(tmp_path / LOCK).st_ino
+    monkeypatch.undo()
+    with pytest.raises(RunDirError, match="in use by process"):  # the file at the path is the one held
+        RunLock(tmp_path)
+    second.release()
+    assert (tmp_path / LOCK).exists()  # release() without remove keeps it (an interrupted run)
+
+
 def test_a_crafted_checkpoint_runs_nothing(tiny, tmp_path):
     """A checkpoint replaced by a pickle whose loading would create a marker: resume refuses it."""
     import pickle

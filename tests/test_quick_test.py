@@ -37,6 +37,7 @@ def test_a_quick_train_tests_as_asked_and_says_the_test_is_small(tmp_path: Path,
     assert "test: 1 trial x 2 episodes" in out  # one trial, not "1 trials"
     run = tmp_path / "run"
     assert f"watch it: lunar-dqn record {run} --out {run / 'episodes.gif'}" in out  # a name record will take
+    assert not (run / ".lock").exists()  # a finished run keeps no lock file
 
 
 def test_a_bad_test_size_is_one_line(capsys: pytest.CaptureFixture[str]):

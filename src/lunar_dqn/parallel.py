@@ -58,7 +58,7 @@ def train_sharded(configs: list[Config], run_dir: Path, workers: int, progress: 
             _remove_unstarted(run_dir, existed)  # nothing to resume: leave the directory as it was
         raise
     finally:
-        lock.release()
+        lock.release(remove=(run_dir / rundir.TEST).exists())  # a finished run keeps no .lock
 
 
 def is_sharded(run_dir: Path) -> bool:
@@ -99,7 +99,7 @@ def resume_sharded(run_dir: Path, progress: ProgressFn | None) -> TrainResult:
                               "train the run again")
         return _run(configs, run_dir, bounds, progress)
     finally:
-        lock.release()
+        lock.release(remove=(run_dir / rundir.TEST).exists())  # a finished run keeps no .lock
 
 
 def _shard_dir(run_dir: Path, w: int) -> Path:

@@ -88,35 +88,46 @@ LOCK = ".lock"
 class RunLock:
     """An exclusive lock on a run directory for the life of a process (``fcntl.flock``: the kernel
     drops it when the holder dies, so a lock left by a dead process is simply taken over). The
-    file holds the holder's PID, to name it in the refusal."""
+    file holds the holder's PID, to name it in the refusal; a finished run's lock file is removed
+    (:meth:`release`), so a lock taken on a file just removed is taken again on the new one."""
 
     def __init__(self, run_dir: Path):
         import fcntl
 
         self.path = run_dir / LOCK
-        try:
-            self.handle = self.path.open("a+")
-        except OSError as exc:
-            raise RunDirError(f"cannot write to {run_dir}: {exc.strerror}; choose another --out") from None
-        try:
-            fcntl.flock(self.handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            self.handle.seek(0)
-            holder = self.handle.read().strip() or "another process"
-            self.handle.close()
-            raise RunDirError(f"{run_dir} is in use by process {holder}; wait for it to finish or stop it "
-                              "first") from None
+        for _ in range(100):  # a finished holder may remove the file between our open and our lock
+            try:
+                self.handle = self.path.open("a+")
+            except OSError as exc:
+                raise RunDirError(f"cannot write to {run_dir}: {exc.strerror}; choose another --out") from None
+            try:
+                fcntl.flock(self.handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                self.handle.seek(0)
+                holder = self.handle.read().strip() or "another process"
+                self.handle.close()
+                raise RunDirError(f"{run_dir} is in use by process {holder}; wait for it to finish or stop it "
+                                  "first") from None
+            try:
+                if os.stat(self.path).st_ino == os.fstat(self.handle.fileno()).st_ino:
+                    break
+            except FileNotFoundError:
+                pass
+            self.handle.close()  # locked a removed file: lock the one at the path now
         self.handle.seek(0)
         self.handle.truncate()
         self.handle.write(str(os.getpid()))
         self.handle.flush()
 
-    def release(self) -> None:
-        """Unlock, then close: an explicit unlock also frees the lock where a forked process (an env
-        pool's helper) still holds a copy of the descriptor."""
+    def release(self, remove: bool = False) -> None:
+        """Unlock, then close (an explicit unlock also frees the lock where a forked process, an env
+        pool's helper, still holds a copy of the descriptor); ``remove``: delete the lock file
+        first, while still holding it (a finished run keeps no ``.lock``)."""
         import fcntl
 
         if not self.handle.closed:
+            if remove:
+                self.path.unlink(missing_ok=True)
             fcntl.flock(self.handle, fcntl.LOCK_UN)
         self.handle.close()
 

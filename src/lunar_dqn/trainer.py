@@ -264,7 +264,7 @@ class Trainer:
         if self._evaluator is not None:
             self._evaluator.close()
             self._evaluator = None
-        self.lock.release()
+        self.lock.release(remove=not interrupted)  # a finished run keeps no .lock
         notes = [note for note in (self.device_note, self.compile_note) if note]
         return TrainResult(self.run_dir, self.configs, tests, self.learner.diverged.tolist(), interrupted,
                            self.env_steps.tolist(), self.episodes.tolist(),
