@@ -423,3 +423,12 @@ def test_the_report_quotes_what_the_paper_says_of_each_shipped_paper_experiment(
         assert spec.raw["paper_says"], name
         lines = summary_paragraph(name, spec.raw, [_variant(label, []) for label, _ in spec.variants])
         assert f"The paper says: “{spec.raw['paper_says']}”" in lines, name
+
+
+def test_a_table_says_when_seeds_are_too_few_for_an_interval():
+    from lunar_dqn.experiments.report import table_rows
+
+    rows = table_rows([_variant("one", [10.0]), _variant("two", [10.0, 20.0]), _variant("three", [10.0, 20.0, 30.0])])
+    assert rows[0][2] == "10.0 (1 seed: no interval)"
+    assert rows[1][2].endswith("(2 seeds: their range, not an interval)")
+    assert rows[2][2].startswith("20.0 [") and rows[2][2].endswith("]")

@@ -100,6 +100,9 @@ def test_the_issues_tiny_spec_runs_end_to_end(tmp_path: Path, capsys: pytest.Cap
     assert main(["tune", "report", str(out)]) == 0
     assert (out / "report.md").is_file() and (out / "report.html").is_file() and (out / "figures/history.png").is_file()
     assert "best trial" in capsys.readouterr().out
+    report = (out / "report.md").read_text()
+    assert (out / "figures/importances.png").is_file()  # Optuna draws it from 2 trials: it must say it ranks nothing
+    assert "from 2 complete trials only: too few to rank the parameters" in report
 
 
 def test_a_tiny_study_finds_a_better_learning_rate_than_the_bad_one_it_starts_from(tmp_path: Path):

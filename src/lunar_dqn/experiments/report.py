@@ -479,7 +479,10 @@ def table_rows(variants: list[VariantStats]) -> list[list[str]]:
     rows = []
     for v in variants:
         lo, hi = v.ci
-        test = (f"{_num(v.iqm)} [{_num(lo)}, {_num(hi)}]" if len(v.test) else "–")
+        n = len(v.test)
+        test = ("–" if not n else f"{_num(v.iqm)} (1 seed: no interval)" if n == 1
+                else f"{_num(v.iqm)} ({n} seeds: their range, not an interval)" if n < MIN_SEEDS_CLAIM
+                else f"{_num(v.iqm)} [{_num(lo)}, {_num(hi)}]")
         runs = f"{len(v.runs)}/{v.expected}" + (f" ({v.diverged} diverged)" if v.diverged else "")
         reached = f" ({v.reached}/{len(v.runs)})" if v.runs else ""
         walls = [r.wall_s for r in v.runs if np.isfinite(r.wall_s)]
@@ -518,6 +521,10 @@ def write_report(out: str | Path) -> dict[str, Any]:
                     other = data.get(extra.get("experiment"), {}).get("variants", [])
                     extras += [v for v in other if v.label == extra.get("variant") and v.runs]
                 caption = f"{prefix}{title}: {last_label(variants)} training mean and test mean per run"
+                fewest = min((len(v.runs) for v in variants if v.runs), default=0)
+                if 0 < fewest < MIN_SEEDS_CLAIM:
+                    caption += (f" (as few as {fewest} run{'s' if fewest != 1 else ''} a variant: a box of so few "
+                                "points shows them, no spread)")
                 made = fig_box(variants, extras, caption, path)
             else:
                 caption = f"{title}: learning speed per variant"

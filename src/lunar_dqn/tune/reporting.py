@@ -25,6 +25,8 @@ from lunar_dqn.tune.storage import BEST, default_storage, import_optuna, open_st
 
 TRIALS_CSV = "trials.csv"
 FIGURES = "figures"
+# below this many complete trials a parameter-importance figure says it ranks nothing yet
+IMPORTANCE_MIN_TRIALS = 10
 
 
 def best_trial(study: Any) -> Any | None:
@@ -162,8 +164,11 @@ def _figures(study: Any, spec: TuneSpec, folder: Path) -> list[tuple[Path, str]]
 
     from optuna.trial import TrialState
 
-    if not study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
+    complete = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
+    if not complete:
         return out
+    few = (f" (from {complete} complete trials only: too few to rank the parameters)"
+           if complete < IMPORTANCE_MIN_TRIALS else "")
     multi = len(spec.objectives) > 1
     for i, objective in enumerate(spec.objectives):
         kw = {"target": (lambda t, i=i: t.values[i]) if multi else None, "target_name": objective}
@@ -171,7 +176,7 @@ def _figures(study: Any, spec: TuneSpec, folder: Path) -> list[tuple[Path, str]]
         save(f"history{suffix}", f"Optimisation history: {objective} per trial and the best so far",
              lambda kw=kw: ovm.plot_optimization_history(study, **kw))
         if len(spec.keys) >= 1:
-            save(f"importances{suffix}", f"Parameter importances for {objective} (PED-ANOVA)",
+            save(f"importances{suffix}", f"Parameter importances for {objective} (PED-ANOVA){few}",
                  lambda kw=kw: ovm.plot_param_importances(study, **kw))
             save(f"slice{suffix}", f"Slices: {objective} against each searched value",
                  lambda kw=kw: ovm.plot_slice(study, **kw), (max(4.0 * len(spec.keys), 5.0), 4.0), tidy_slice)
