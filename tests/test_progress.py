@@ -120,3 +120,24 @@ def test_a_recording_of_one_episode_counts_whole_episodes_and_shows_the_share():
     bar.update(0.4)
     bar.close()
     assert out.getvalue().splitlines()[0].startswith("record: 0/1 episode (40%)")  # not "0.4/1" nor "0.0/1"
+
+
+def test_a_batch_says_how_many_jobs_are_in_their_final_test(capsys):
+    """A trained population counts as its runs while it tests: the line says why it sits at 100%."""
+    from lunar_dqn.experiments.runner import _Bar
+    from lunar_dqn.progress import BatchTally
+
+    seen = []
+    tally = BatchTally(lambda done, steps, testing: seen.append((done, steps, testing)))
+    tally.new_batch({0: 2, 1: 2})
+    tally.training(0, _progress("train", done_units=500, total_units=1000, env_steps=500))
+    tally.training(1, _progress("test", done_units=1000, total_units=1000, env_steps=900))
+    assert seen[-1] == (0.5 * 2 + 2, 1400, 1)
+    tally.finished(1, 900)
+    assert seen[-1] == (2 + 1.0, 1400, 0)
+    bar = _Bar(4, 0, 0, enabled=True)  # on stderr
+    bar.display.every = 0
+    bar.new_batch({0: 4})
+    bar.training(0, _progress("test", done_units=1000, total_units=1000, env_steps=900))
+    bar.close()
+    assert "testing 1 population" in capsys.readouterr().err

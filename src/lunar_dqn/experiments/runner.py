@@ -192,13 +192,20 @@ def split_agent(population_dir: Path, k: int, dest: Path) -> dict[str, bytes]:
 
 
 class _Bar(BatchTally):
-    """The whole experiment's progress: runs done (fractional while populations train), env steps."""
+    """The whole experiment's progress: runs done (fractional while populations train), env steps,
+    and how many populations are in their final test (trained, so counted as done, but not ended)."""
 
     def __init__(self, total: int, done: int, steps: int, enabled: bool):
         self.display = ProgressDisplay(total, "run", enabled, decimals=1)
         self.enabled = enabled
-        super().__init__(lambda runs, env_steps: self.display.update(min(runs, total), {"env steps": env_steps}),
-                         done, steps)
+
+        def show(runs: float, env_steps: int, testing: int) -> None:
+            postfix: dict[str, Any] = {"env steps": env_steps}
+            if testing:
+                postfix["testing"] = f"{testing} population{'s' if testing != 1 else ''}"
+            self.display.update(min(runs, total), postfix)
+
+        super().__init__(show, done, steps)
         self._show()
 
     def close(self) -> None:

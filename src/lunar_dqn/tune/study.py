@@ -321,7 +321,7 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
     distributions = {p.name: p.distribution() for p in spec.space}
     best = [_best_value(study)]
 
-    def show(done: float, _env_steps: int) -> None:
+    def show(done: float, _env_steps: int, _testing: int) -> None:
         if progress is not None:
             progress({"done": min(done, total), "total": total, "best": best[0]})
 
