@@ -432,3 +432,17 @@ def test_a_table_says_when_seeds_are_too_few_for_an_interval():
     assert rows[0][2] == "10.0 (1 seed: no interval)"
     assert rows[1][2].endswith("(2 seeds: their range, not an interval)")
     assert rows[2][2].startswith("20.0 [") and rows[2][2].endswith("]")
+
+
+def test_a_claim_too_few_seeds_can_judge_says_what_its_runs_show():
+    """The paper ran 2 seeds: no verdict, but the report says how many of those runs agree."""
+    v = [_variant("0.99", [270.0, 278.0]), _variant("0.995", [262.0, 150.0]),
+         _variant("0.96", [-52.0, -43.0]), _variant("0.999", [None, None])]
+    verdict, evidence = check_finding({"claim": "", "solved": ["0.99", "0.995"]}, v)
+    assert verdict == "cannot tell"
+    assert evidence.endswith("what the runs there are show: 3 of 4 tested runs at or above 200")
+    verdict, evidence = check_finding({"claim": "", "never_solved": ["0.96", "0.999"]}, v)
+    assert verdict == "cannot tell"
+    assert evidence.endswith("4 of 4 runs never reached 200, in training or the test (2 diverged)")
+    verdict, evidence = check_finding({"claim": "", "better": ["0.99", "0.96"]}, v)
+    assert verdict == "cannot tell" and "what the runs" not in evidence  # a comparison: no run-by-run count

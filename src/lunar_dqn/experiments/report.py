@@ -237,8 +237,27 @@ def check_finding(finding: dict[str, Any], variants: list[VariantStats]) -> tupl
         involved = [v for v in variants if v.runs]
     short = _too_few(involved, MIN_SEEDS_CLAIM)
     if short:
-        return CANNOT_TELL, f"a verdict {short}"
+        runs = _what_the_runs_show(kind, [by[n] for n in dict.fromkeys(names)])
+        return CANNOT_TELL, f"a verdict {short}" + (f"; what the runs there are show: {runs}" if runs else "")
     return VERDICTS[kind](by, items, involved, finding)
+
+
+def _what_the_runs_show(kind: str, variants: list[VariantStats]) -> str:
+    """For a claim too few seeds can judge: how many of its runs agree, run by run ("4 of 4 runs
+    tested at or above 200"), which is what 2 seeds can show (not what a third would do)."""
+    runs = [r for v in variants for r in v.runs]
+    if not runs or kind not in ("solved", "never_solved"):
+        return ""
+    tested = [r for r in runs if r.test_mean is not None]
+    diverged = sum(r.diverged for r in runs)
+    if kind == "solved":
+        at = sum(r.test_mean >= SOLVED_AT for r in tested)
+        return (f"{at} of {len(tested)} tested runs at or above 200"
+                + (f", and {diverged} diverged" if diverged else ""))
+    never = sum(not math.isfinite(r.solve_episode) and (r.test_mean is None or r.test_mean < SOLVED_AT)
+                for r in runs)
+    return (f"{never} of {len(runs)} runs never reached 200, in training or the test"
+            + (f" ({diverged} diverged)" if diverged else ""))
 
 
 Verdict = tuple[str, str]  # (verdict, evidence)
