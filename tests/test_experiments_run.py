@@ -320,3 +320,21 @@ def test_on_ray_a_task_killed_mid_population_is_retried_and_the_runs_equal_the_l
         assert rundir.read_test(mine)["agents"] == rundir.read_test(local)["agents"]
         # not the file's bytes: safetensors orders its metadata keys differently from process to process
         assert torch.equal(lunar_dqn.load(mine).theta, lunar_dqn.load(local).theta)
+
+
+def test_a_paper_experiments_report_says_where_its_test_differs_from_the_papers(experiment, tmp_path: Path):
+    _, out, _ = experiment
+    paper = tmp_path / "paper"
+    shutil.copytree(out, paper, ignore=shutil.ignore_patterns("tmp", "report*", "figures"))
+    manifest = yaml.safe_load((paper / runner.MANIFEST).read_text())
+    for entry in manifest["experiments"].values():
+        entry["spec"]["paper"] = True
+    (paper / runner.MANIFEST).write_text(yaml.safe_dump(manifest, sort_keys=False, allow_unicode=True))
+    write_report(paper)
+    md = (paper / "report.md").read_text()
+    # the tiny runs test 1 x 2 episodes: the report names both differences, and what is the same
+    assert "Against the paper's own test (its published code): the same ε, tested weights, time limit; " \
+           "but trials 1 (the paper: 10); episodes a trial 2 (the paper: 100)" in md
+    assert "which no longer runs) with fixed reset seeds" in md
+    write_report(out)
+    assert "Against the paper's own test" not in (out / "report.md").read_text()  # not a paper experiment

@@ -572,8 +572,50 @@ def _protocol(out: Path, data: dict[str, dict[str, Any]]) -> str:
                             "the seeds; one task, so stratified = plain). Episodes to 200: median over runs until "
                             "the 100-episode training mean first reached 200 (a run that never did counts as "
                             "never; in brackets, how many did). Wall time: seconds until the run's training ended, "
-                            "inside the population it shared.")
+                            "inside the population it shared." + _against_the_paper(out, data, test))
     return "No completed runs yet."
+
+
+# The paper's test as its code ran it (docs: FACTS, "The paper's published code"), and its logs'
+# mean episode length for its best 256/128 model.
+PAPER_TEST = {"trials": 10, "episodes_per_trial": 100, "epsilon": 0.0, "tested_weights": "last", "time_limit": 1000}
+PAPER_BEST_EPISODE_STEPS = 196
+
+
+def _against_the_paper(out: Path, data: dict[str, dict[str, Any]], test: dict[str, Any]) -> str:
+    """Where this report's test differs from the paper's, in sentences (empty without a paper
+    experiment): the protocol from a tested run, the mean episode length of the runs of the
+    paper's own 256/128 configuration (its ``paper`` preset, any seed) against the paper's logs."""
+    if not any(item["entry"].get("spec", {}).get("paper") for item in data.values()):
+        return ""
+    from lunar_dqn.config import make_config
+    from lunar_dqn.experiments.specs import run_id
+
+    run = next(r for item in data.values() for v in item["variants"] for r in v.runs
+               if "trials" in rundir.read_test(out / RUNS / r.id)["agents"][0])
+    config = rundir.load_configs(out / RUNS / run.id)[0]
+    ours = {"trials": test["trials"], "episodes_per_trial": test["episodes_per_trial"], "epsilon": test["epsilon"],
+            "tested_weights": "last" if test.get("tested_weights", "last") == "last" else "best evaluation's",
+            "time_limit": int(config.env_kwargs.get("max_episode_steps", 1000))}
+    same = [k for k in PAPER_TEST if ours[k] == PAPER_TEST[k]]
+    names = {"trials": "trials", "episodes_per_trial": "episodes a trial", "epsilon": "ε", "tested_weights":
+             "tested weights", "time_limit": "time limit"}
+    differs = [f"{names[k]} {ours[k]} (the paper: {PAPER_TEST[k]})" for k in PAPER_TEST if k not in same]
+    runs = {r.id: r for item in data.values() for v in item["variants"] for r in v.runs}
+    defaults = [runs[i] for i in {run_id(make_config("paper", overrides={"seed": s})) for s in range(64)} if i in runs]
+    lengths = [rundir.read_test(out / RUNS / r.id)["agents"][0].get("mean_length") for r in defaults]
+    lengths = [x for x in lengths if x is not None]
+    text = (" Against the paper's own test (its published code): the same "
+            + ", ".join(names[k] for k in same) + (f"; but {'; '.join(differs)}" if differs else "")
+            + f"; {config.env_id} (Gymnasium 1.x; the paper ran gym's LunarLander-v2, which no longer runs) with "
+            "fixed reset seeds that training never draws, where the paper's test env was unseeded; and every run "
+            "is reported with the IQM over seeds, where the paper plotted the better of its two trainings per "
+            "value (experiments 2-4).")
+    if lengths:
+        text += (f" The {len(lengths)} runs of the paper's 256/128 configuration here tested at "
+                 f"{np.mean(lengths):.0f} steps an episode on average (the paper's best model: about "
+                 f"{PAPER_BEST_EPISODE_STEPS}).")
+    return text
 
 
 def _markdown(out: Path, sections: list[Any], protocol: str) -> str:
