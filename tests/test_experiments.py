@@ -446,3 +446,23 @@ def test_a_claim_too_few_seeds_can_judge_says_what_its_runs_show():
     assert evidence.endswith("4 of 4 runs never reached 200, in training or the test (2 diverged)")
     verdict, evidence = check_finding({"claim": "", "better": ["0.99", "0.96"]}, v)
     assert verdict == "cannot tell" and "what the runs" not in evidence  # a comparison: no run-by-run count
+
+
+def test_the_report_counts_the_256_128_runs_that_hover_in_part_of_their_test(tmp_path):
+    from lunar_dqn import rundir
+    from lunar_dqn.experiments.report import RUNS, _hovering, load_run
+
+    runs = []
+    for i, (hidden, share) in enumerate([([256, 128], 0.0), ([256, 128], 0.036), ([256, 128], None), ([64, 32], 0.5)]):
+        folder = tmp_path / RUNS / f"r{i}"
+        folder.mkdir(parents=True)
+        rundir.save_configs(folder, [make_config("paper", overrides={"hidden_sizes": hidden, "seed": i})])
+        agent = {"agent": 0, "seed": i, "diverged": False, "mean": 250.0, "rewards": [[250.0]]}
+        if share is not None:
+            agent.update(time_limit=1000, at_time_limit=share)
+        rundir.write_json(folder / rundir.TEST, {"wall_s": 1.0, "agents": [agent]})
+        (folder / rundir.EPISODES).write_text(",".join(rundir.EPISODE_COLUMNS) + "\n")
+        runs.append(load_run(folder, i))
+    text = _hovering(tmp_path, runs)
+    assert "of the 2 tested 256/128 runs whose test kept its episode lengths, 1 ran at least one test episode " \
+           "to the time limit (the paper's logs: 1 in 11); 1 run tested before test.json kept" in text

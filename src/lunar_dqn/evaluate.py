@@ -125,11 +125,14 @@ class Evaluator:
 
 
 def summarize_test(rewards: np.ndarray, lengths: np.ndarray, epsilon: float, seed: int,
-                   solved_at: float = SOLVED_AT) -> dict[str, Any]:
+                   solved_at: float = SOLVED_AT, time_limit: int | None = None) -> dict[str, Any]:
     """The paper's test numbers for one agent from rewards and lengths ``(trials, episodes)``;
     ``solved``: the mean reaches ``solved_at`` (the env's reward threshold, see
-    :func:`lunar_dqn.stats.solved_threshold`)."""
+    :func:`lunar_dqn.stats.solved_threshold`); ``at_time_limit``: the share of episodes that ran
+    to the env's ``time_limit`` (a lander hovering instead of landing), where it has one."""
     mean = float(rewards.mean())
+    limit = {} if time_limit is None else {"time_limit": int(time_limit),
+                                           "at_time_limit": float((lengths >= time_limit).mean())}
     return {
         "trials": int(rewards.shape[0]),
         "episodes_per_trial": int(rewards.shape[1]),
@@ -142,7 +145,9 @@ def summarize_test(rewards: np.ndarray, lengths: np.ndarray, epsilon: float, see
         "mean_length": float(lengths.mean()),
         "solved": bool(mean >= solved_at),
         "solved_at": float(solved_at),
+        **limit,
         "rewards": [[round(float(x), 4) for x in row] for row in rewards],
+        "lengths": [[int(x) for x in row] for row in lengths],
     }
 
 
@@ -162,5 +167,6 @@ def run_test(evaluator: Evaluator, q_fn: QFunction, trials: int, episodes: int, 
             out.append(None)
             continue
         out.append(summarize_test(rewards[k].reshape(trials, episodes),
-                                  lengths[k].reshape(trials, episodes), epsilon, seed, solved_at))
+                                  lengths[k].reshape(trials, episodes), epsilon, seed, solved_at,
+                                  evaluator.pool.limit))
     return out

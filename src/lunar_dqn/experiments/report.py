@@ -615,7 +615,32 @@ def _against_the_paper(out: Path, data: dict[str, dict[str, Any]], test: dict[st
         text += (f" The {len(lengths)} runs of the paper's 256/128 configuration here tested at "
                  f"{np.mean(lengths):.0f} steps an episode on average (the paper's best model: about "
                  f"{PAPER_BEST_EPISODE_STEPS}).")
-    return text
+    return text + _hovering(out, list(runs.values()))
+
+
+PAPER_HOVERING = "1 in 11"  # the paper's logs: 256/128 trainings whose final weights hovered in part of the test
+
+
+def _hovering(out: Path, runs: list[RunResult]) -> str:
+    """How often the tested weights of a 256/128 run hover in part of the test (at least one test
+    episode runs to the time limit), from the test's episode lengths where test.json keeps them."""
+    counted = hovering = unrecorded = 0
+    for run in runs:
+        if run.test_mean is None or list(rundir.load_configs(out / RUNS / run.id)[0].hidden_sizes) != [256, 128]:
+            continue
+        test = rundir.read_test(out / RUNS / run.id)["agents"][0]
+        if "at_time_limit" not in test:
+            unrecorded += 1
+            continue
+        counted += 1
+        hovering += test["at_time_limit"] > 0
+    if not counted and not unrecorded:
+        return ""
+    text = (f" Hovering: of the {counted} tested 256/128 runs whose test kept its episode lengths, {hovering} "
+            f"ran at least one test episode to the time limit (the paper's logs: {PAPER_HOVERING})") if counted \
+        else " Hovering in the test: not counted yet"
+    return text + (f"; {unrecorded} run{'s' if unrecorded != 1 else ''} tested before test.json kept episode "
+                   "lengths, not counted." if unrecorded else ".")
 
 
 def _markdown(out: Path, sections: list[Any], protocol: str) -> str:
