@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
@@ -344,6 +345,28 @@ def parse_yaml(text: str, where: str, error: type[ConfigError] = ConfigError) ->
         raise error(f"{where} is not valid YAML{at}{detail}; fix its syntax") from None
 
 
+def read_yaml(path: Path, what: str, error: type[ConfigError] = ConfigError) -> Any:
+    """The YAML document of the file ``path``, safely (:func:`parse_yaml`); ``what`` names it in the
+    one-line ``error`` of a missing, unreadable or malformed file ("config file x.yaml")."""
+    if not path.is_file():
+        raise error(f"{what} does not exist; give the path to a YAML file")
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"cannot read {what}: {exc}") from None
+    return parse_yaml(text, what, error)
+
+
+def check_keys(data: Any, what: str, keys: Sequence[str], error: type[ConfigError] = ConfigError) -> None:
+    """``data`` is a mapping of only ``keys`` (a spec's top level), or a one-line ``error`` naming
+    ``what`` ("spec gamma") and the valid keys."""
+    if not isinstance(data, dict):
+        raise error(f"{what} must be a mapping of key: value")
+    for key in data:
+        if key not in keys:
+            raise error(f"{what}: unknown key {key!r}; valid keys: {', '.join(keys)}")
+
+
 def read_config_files(path: str | Path) -> list[dict[str, Any]]:
     """Raw values per agent: one mapping from a YAML config file of key: value, or one per agent
     from a run's config.yaml (``agents: [...]``, as ``lunar-dqn train`` writes it)."""
@@ -351,13 +374,7 @@ def read_config_files(path: str | Path) -> list[dict[str, Any]]:
     if path.is_dir():
         hint = f"; for a run directory give {path / 'config.yaml'}" if (path / "config.yaml").is_file() else ""
         raise ConfigError(f"config file {path} is a directory{hint}")
-    if not path.is_file():
-        raise ConfigError(f"config file {path} does not exist; give the path to a YAML file")
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read config file {path}: {exc}") from None
-    data = parse_yaml(text, f"config file {path}")
+    data = read_yaml(path, f"config file {path}")
     if data is None:
         return [{}]
     if isinstance(data, dict) and "agents" in data:

@@ -32,7 +32,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from lunar_dqn.config import ID_NEUTRAL, Config, make_config, parse_yaml
+from lunar_dqn.config import ID_NEUTRAL, Config, check_keys, make_config, parse_yaml, read_yaml
 from lunar_dqn.errors import ConfigError
 
 SPEC_KEYS = ("name", "title", "description", "paper", "paper_says", "preset", "config", "overrides", "variants",
@@ -170,11 +170,7 @@ def load_spec(name_or_path: str | Path) -> Spec:
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise SpecError(f"no experiment {text_name!r}{hint}: give a spec file or one of "
                         f"{', '.join(shipped_names())} (lunar-dqn experiment list)")
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SpecError(f"cannot read spec file {path}: {exc}") from None
-    return parse_spec(parse_yaml(text, f"spec file {path}", SpecError), path.stem, path.parent)
+    return parse_spec(read_yaml(path, f"spec file {path}", SpecError), path.stem, path.parent)
 
 
 def parse_base(data: dict[str, Any], where: str, folder: Path | None,
@@ -193,11 +189,7 @@ def parse_base(data: dict[str, Any], where: str, folder: Path | None,
 
 def parse_spec(data: Any, default_name: str, folder: Path | None) -> Spec:
     """Validate a spec mapping and expand its grid of variants (not yet its seeds)."""
-    if not isinstance(data, dict):
-        raise SpecError(f"spec {default_name} must be a mapping of key: value")
-    for key in data:
-        if key not in SPEC_KEYS:
-            raise SpecError(f"spec {default_name}: unknown key {key!r}; valid keys: {', '.join(SPEC_KEYS)}")
+    check_keys(data, f"spec {default_name}", SPEC_KEYS, SpecError)
     name = str(data.get("name") or default_name)
     where = f"spec {name}"
     preset, config_file = parse_base(data, where, folder)

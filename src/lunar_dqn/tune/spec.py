@@ -29,7 +29,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from lunar_dqn.config import Config, make_config, parse_yaml
+from lunar_dqn.config import Config, check_keys, make_config, read_yaml
 from lunar_dqn.errors import ConfigError
 from lunar_dqn.experiments.specs import SpecError, layer_values, parse_base, positive_int
 from lunar_dqn.stats import SOLVED_AT
@@ -187,22 +187,12 @@ class TuneSpec:
 def load_tune_spec(path: str | Path) -> TuneSpec:
     """Read and validate a tuning spec file (the format: docs/tuning.md)."""
     path = Path(path)
-    if not path.is_file():
-        raise TuneSpecError(f"tuning spec {path} does not exist; give the path to a YAML file")
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise TuneSpecError(f"cannot read tuning spec {path}: {exc}") from None
-    return parse_tune_spec(parse_yaml(text, f"tuning spec {path}", TuneSpecError), path.stem, path.parent)
+    return parse_tune_spec(read_yaml(path, f"tuning spec {path}", TuneSpecError), path.stem, path.parent)
 
 
 def parse_tune_spec(data: Any, default_name: str, folder: Path | None = None) -> TuneSpec:
     """Validate a spec mapping; every range's ends and every choice are checked as configs."""
-    if not isinstance(data, dict):
-        raise TuneSpecError(f"tuning spec {default_name} must be a mapping of key: value")
-    for key in data:
-        if key not in SPEC_KEYS:
-            raise TuneSpecError(f"tuning spec {default_name}: unknown key {key!r}; valid keys: {', '.join(SPEC_KEYS)}")
+    check_keys(data, f"tuning spec {default_name}", SPEC_KEYS, TuneSpecError)
     name = str(data.get("name") or default_name)
     where = f"tuning spec {name}"
     preset, config_file = parse_base(data, where, folder, TuneSpecError)
