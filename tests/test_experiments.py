@@ -265,6 +265,9 @@ def test_cli_list_and_plan():
     lines = planned.stdout.strip().splitlines()
     assert lines[-2] == "12 runs in 2 populations" and lines[-1].startswith("estimate: about ")
     assert sum(" seed " in line for line in lines) == 12 and "0.999" in planned.stdout
+    # the tests apart: 12 runs x 1,000 episodes x 200-1,000 steps x 72 µs over 2 workers
+    assert lines[-1].endswith("The tests add about 86 s (landers that land) to about 7 min (landers that hover "
+                              "to the time limit)")
 
 
 @pytest.mark.parametrize(("args", "fragment"), [

@@ -72,3 +72,78 @@ experiments:
     - id: 4b04c7dfecd7
       variant: '0.999'
       seed: 1
+  epsilon_start:
+    title: Initial exploration ε_start (paper Fig 5)
+    seeds: 2
+    set: {}
+    spec:
+      name: epsilon_start
+      title: Initial exploration ε_start (paper Fig 5)
+      description: epsilon_start in 0.01 .. 1.0
+      paper: true
+      preset: paper
+      seeds: 2
+      axes:
+        epsilon_start:
+        - 0.01
+        - 0.2
+        - 0.5
+        - 0.7
+        - 0.9
+        - 1.0
+      paper_says: Even ε_start = 0.01 leads to a good performance after 2000 episodes;
+        however, the learning is slower and less stable. ε_start = 0.5 seems to be
+        a good option, fastest learning with less outliers [...] even though ε_start
+        = 1.0 has best mean reward.
+      findings:
+      - claim: even ε_start = 0.01 reaches a good performance after 2000 episodes
+        solved:
+        - '0.01'
+      - claim: ε_start = 1.0 has the best mean reward
+        best:
+        - '1'
+      - claim: ε_start = 0.5 learns faster than ε_start = 0.01
+        faster:
+        - '0.5'
+        - '0.01'
+      figures:
+      - kind: box
+        paper_figure: Fig 5
+      - kind: mean_curves
+    runs:
+    - id: 6fa74ca704e6
+      variant: '0.01'
+      seed: 0
+    - id: ccc98c150794
+      variant: '0.01'
+      seed: 1
+    - id: 73fbda4e96f5
+      variant: '0.2'
+      seed: 0
+    - id: 38749d2dbdd2
+      variant: '0.2'
+      seed: 1
+    - id: 46954f8773ca
+      variant: '0.5'
+      seed: 0
+    - id: efc2c024b4e0
+      variant: '0.5'
+      seed: 1
+    - id: ee157bc5961f
+      variant: '0.7'
+      seed: 0
+    - id: 91fbfa272f45
+      variant: '0.7'
+      seed: 1
+    - id: c4b0dbf1ed5e
+      variant: '0.9'
+      seed: 0
+    - id: d33264057cb7
+      variant: '0.9'
+      seed: 1
+    - id: 4cfe7cf3b429
+      variant: '1'
+      seed: 0
+    - id: 127206ebe316
+      variant: '1'
+      seed: 1

@@ -127,8 +127,11 @@ def _print_estimate(the_plan: runner.Plan, workers: int) -> None:
 
     populations = [[r.config for r in pop] for pop in the_plan.populations]
     seconds = estimate.plan_seconds(populations, workers)
+    fewest, most = estimate.test_seconds(populations, workers)
     print(f"estimate: {estimate.describe(seconds)} of training on {workers} worker{'s' if workers != 1 else ''}, "
-          f"from the {estimate.SOURCE}; a slower machine takes longer, and each run's test comes on top")
+          f"from the {estimate.SOURCE}; a slower machine takes longer. The tests add "
+          f"{estimate.describe(fewest)} (landers that land) to {estimate.describe(most)} (landers that hover "
+          f"to the time limit)")
 
 
 def _print_plan(the_plan: runner.Plan) -> None:

@@ -65,6 +65,21 @@ def plan_seconds(populations: Sequence[Sequence[Any]], workers: int) -> float:
     return max(max(each), sum(each) / (parallel * efficiency))
 
 
+# the final test's µs per env step, 64 episodes in flight, one process (docs/benchmarks.md, "The final
+# test of a hovering lander", AMD EPYC, 2026-12-18), and a test episode's steps: a lander that lands
+# (about 200-250) to one that hovers to the time limit
+TEST_US_PER_STEP = 72
+TEST_EPISODE_STEPS = (200, 1000)
+
+
+def test_seconds(populations: Sequence[Sequence[Any]], workers: int) -> tuple[float, float]:
+    """(fewest, most) seconds of every run's final test over ``workers`` processes: the test's
+    episodes at :data:`TEST_EPISODE_STEPS` steps each, :data:`TEST_US_PER_STEP` a step."""
+    episodes = sum(c.test_trials * c.test_episodes for pop in populations for c in pop)
+    parallel = max(1, min(workers, len(populations)))
+    return tuple(episodes * steps * TEST_US_PER_STEP / 1e6 / parallel for steps in TEST_EPISODE_STEPS)  # type: ignore[return-value]
+
+
 def describe(seconds: float) -> str:
     """``seconds`` as "about 45 s", "about 12 min" or "about 7.5 h"."""
     if seconds < 90:
