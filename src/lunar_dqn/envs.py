@@ -1,4 +1,4 @@
-"""Making, checking, seeding and stepping the environments: one Gymnasium env per agent.
+"""Making, checking, seeding and stepping the environments: E Gymnasium envs per agent, in one pool.
 
 Every training episode of an agent is reset with a seed drawn from that agent's own stream
 (:mod:`lunar_dqn.rng`), below ``TRAIN_SEED_LIMIT``; evaluation and test seeds lie above it. An
