@@ -14,16 +14,9 @@ from lunar_dqn import batch
 from lunar_dqn.config import make_config
 from lunar_dqn.errors import RunDirError
 from lunar_dqn.experiments import runner
-from lunar_dqn.experiments.report import (
-    RunResult,
-    VariantStats,
-    check_finding,
-    counts_line,
-    rank,
-    summary_paragraph,
-    winner,
-)
+from lunar_dqn.experiments.report import counts_line, summary_paragraph
 from lunar_dqn.experiments.specs import SpecError, format_value, load_spec, shipped_names
+from lunar_dqn.experiments.verdicts import RunResult, VariantStats, check_finding, rank, winner
 from lunar_dqn.progress import Progress
 from lunar_dqn.stats import bootstrap_ci, iqm
 
@@ -182,9 +175,9 @@ def _variant(label: str, tests: list[float | None], solve: list[float] | None = 
 
 
 def test_every_finding_kind_a_spec_takes_has_one_verdict_rule():
-    from lunar_dqn.experiments import report, specs
+    from lunar_dqn.experiments import specs, verdicts
 
-    assert set(report.VERDICTS) == set(specs.FINDING_KINDS)
+    assert set(verdicts.VERDICTS) == set(specs.FINDING_KINDS)
 
 
 def test_findings_are_checked_from_the_numbers():
@@ -453,7 +446,8 @@ def test_a_claim_too_few_seeds_can_judge_says_what_its_runs_show():
 
 def test_the_report_counts_the_256_128_runs_that_hover_in_part_of_their_test(tmp_path):
     from lunar_dqn import rundir
-    from lunar_dqn.experiments.report import RUNS, _hovering, load_run
+    from lunar_dqn.experiments.report import RUNS, _hovering
+    from lunar_dqn.experiments.verdicts import load_run
 
     runs = []
     for i, (hidden, share) in enumerate([([256, 128], 0.0), ([256, 128], 0.036), ([256, 128], None), ([64, 32], 0.5)]):

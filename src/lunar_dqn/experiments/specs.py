@@ -38,7 +38,7 @@ from lunar_dqn.errors import ConfigError
 SPEC_KEYS = ("name", "title", "description", "paper", "paper_says", "preset", "config", "overrides", "variants",
              "cumulative", "axes", "seeds", "findings", "figures")  # paper_says: its words, quoted in the report
 # a finding's kind -> what it names: variant labels, or [A, B] pairs of them (the report's
-# lunar_dqn.experiments.report.VERDICTS has one rule per kind)
+# lunar_dqn.experiments.verdicts.VERDICTS has one rule per kind)
 FINDING_KINDS = {"solved": "labels", "never_solved": "labels", "best": "labels",
                  "better": "pairs", "faster": "pairs", "similar": "pairs"}
 FIGURE_KINDS = ("run_curve", "box", "mean_curves")
