@@ -463,3 +463,25 @@ def test_the_report_counts_the_256_128_runs_that_hover_in_part_of_their_test(tmp
     text = _hovering(tmp_path, runs)
     assert "of the 2 tested 256/128 runs whose test kept its episode lengths, 1 ran at least one test episode " \
            "to the time limit (the paper's logs: 1 in 11); 1 run tested before test.json kept" in text
+
+
+def test_an_experiment_that_fails_to_start_leaves_its_directory_as_it_was(tmp_path: Path,
+                                                                         monkeypatch: pytest.MonkeyPatch):
+    from lunar_dqn.errors import LunarDQNError
+
+    def unreachable(*_args, **_kwargs):
+        raise LunarDQNError("cannot connect to Ray at nowhere")
+        yield  # a generator, as run_jobs is
+
+    monkeypatch.setattr(batch, "run_jobs", unreachable)
+    spec = [load_spec("gamma")]
+    with pytest.raises(LunarDQNError, match="cannot connect"):
+        runner.run_experiments(spec, tmp_path / "new", workers=1)
+    assert not (tmp_path / "new").exists()
+    held = tmp_path / "held"
+    held.mkdir()
+    (held / runner.MANIFEST).write_text("experiments: {}\n")  # an experiment directory used before
+    with pytest.raises(LunarDQNError, match="cannot connect"):
+        runner.run_experiments(spec, held, workers=1)
+    assert [p.name for p in held.iterdir()] == [runner.MANIFEST]
+    assert (held / runner.MANIFEST).read_text() == "experiments: {}\n"

@@ -417,3 +417,23 @@ def main_help(parser: Any, words: list[str]) -> str:
         action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
         parser = action.choices[word]
     return parser.format_help()
+
+
+def test_a_study_that_fails_to_start_leaves_its_directory_as_it_was(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """Ray unreachable, say: the failure reaches the user in one line, and no tune.yaml, study.db or
+    .lock is left behind to make the next try refuse or resume nothing."""
+    from lunar_dqn import batch
+    from lunar_dqn.errors import LunarDQNError
+
+    def unreachable(*_args, **_kwargs):
+        raise LunarDQNError("cannot connect to Ray at nowhere")
+        yield  # a generator, as run_jobs is
+
+    monkeypatch.setattr(batch, "run_jobs", unreachable)
+    spec = tmp_path / "tiny.yaml"
+    spec.write_text(ISSUE_SPEC)
+    assert main(["tune", "run", str(spec), "--out", str(tmp_path / "new"), "--workers", "1"]) == 2
+    assert not (tmp_path / "new").exists()
+    (tmp_path / "empty").mkdir()
+    assert main(["tune", "run", str(spec), "--out", str(tmp_path / "empty"), "--workers", "1"]) == 2
+    assert list((tmp_path / "empty").iterdir()) == []

@@ -31,7 +31,7 @@ from typing import Any
 import yaml
 
 from lunar_dqn import batch, rundir
-from lunar_dqn.errors import RunDirError
+from lunar_dqn.errors import LunarDQNError, RunDirError
 from lunar_dqn.experiments.specs import Run, Spec, SpecError
 from lunar_dqn.progress import BatchTally, Progress, ProgressDisplay
 
@@ -234,8 +234,10 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
     began = time.monotonic()
     summary = RunSummary(out)
     plan(specs, None, seeds, overrides, population_size, 1)  # its refusals before out/ is made and locked
+    existed = out.exists()
     with rundir.locked(out):
         the_plan = plan(specs, out, seeds, overrides, population_size, workers if backend == "local" else 1)
+        manifest_before = (out / MANIFEST).read_bytes() if (out / MANIFEST).is_file() else None
         record(out, the_plan.experiments)
         folder = out / TMP if backend == "local" else None
         jobs = [batch.resumable_job(i, [r.config.to_dict() for r in pop], folder, {"run_ids": [r.id for r in pop]})
@@ -263,12 +265,30 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
                 bar.finished(result["job"], sum(r["env_steps"] for r in result["runs"]))
         except KeyboardInterrupt:
             summary.interrupted = True
+        except LunarDQNError:
+            if not summary.trained and not any((out / TMP).glob("*/" + rundir.CHECKPOINT)):
+                _undo_start(out, manifest_before, existed)  # a failed start (Ray unreachable, ...)
+            raise
         finally:
             bar.close()
             with contextlib.suppress(OSError):
                 (out / TMP).rmdir()  # gone once empty; kept with what a rerun resumes
     summary.wall_s = time.monotonic() - began
     return summary
+
+
+def _undo_start(out: Path, manifest_before: bytes | None, existed: bool) -> None:
+    """Leave ``out`` as it was before a start that trained nothing: the manifest as it was (or
+    none), no lock, and no folder if this run made it."""
+    if manifest_before is None:
+        (out / MANIFEST).unlink(missing_ok=True)
+    else:
+        rundir.write_atomic(out / MANIFEST, manifest_before)
+    (out / rundir.LOCK).unlink(missing_ok=True)
+    shutil.rmtree(out / TMP, ignore_errors=True)
+    if not existed:
+        with contextlib.suppress(OSError):
+            out.rmdir()
 
 
 def run_env_steps(out: Path, run_id: str) -> int:

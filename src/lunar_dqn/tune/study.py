@@ -34,13 +34,14 @@ import yaml
 
 from lunar_dqn import batch, rundir
 from lunar_dqn.config import Config
-from lunar_dqn.errors import ConfigError, RunDirError
+from lunar_dqn.errors import ConfigError, LunarDQNError, RunDirError
 from lunar_dqn.experiments import runner
 from lunar_dqn.experiments.specs import Run
 from lunar_dqn.progress import BatchTally, Progress
 from lunar_dqn.stats import iqm
 from lunar_dqn.tune.spec import CLOCK_NEVER_US, NEVER_SOLVED_FACTOR, TuneSpec, TuneSpecError, load_tune_spec
 from lunar_dqn.tune.storage import (
+    DATABASE,
     META,
     TMP,
     default_storage,
@@ -274,6 +275,7 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
     if storage is not None:
         open_storage(url)  # a bad URL fails before DIR is made
     began = time.monotonic()
+    fresh, existed = not meta_path.exists(), out.exists()
     with rundir.locked(out):
         if not meta_path.exists():
             meta = {"study": spec.name, "storage": storage, "seeds": seeds, "set": overrides,
@@ -299,6 +301,10 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
                   progress, summary)
         except KeyboardInterrupt:
             summary.interrupted = True
+        except LunarDQNError:
+            if fresh and not _trained_any(study):  # a failed start (Ray unreachable, ...): nothing to resume
+                _remove_unstarted(out, existed, own_database=storage is None)
+            raise
         finally:
             with contextlib.suppress(OSError):
                 (out / TMP).rmdir()  # gone once empty; kept with what a rerun resumes
@@ -311,6 +317,26 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
             write_best(out, spec, overrides, best)
     summary.wall_s = time.monotonic() - began
     return summary
+
+
+def _trained_any(study: Any) -> bool:
+    """Whether any trial of ``study`` trained to an end (complete, pruned or failed)."""
+    from optuna.trial import TrialState
+
+    return bool(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL)))
+
+
+def _remove_unstarted(out: Path, existed: bool, own_database: bool) -> None:
+    """Remove what a study that never trained wrote in ``out`` (its spec, its own database, its
+    tmp/, the lock; the folder itself if this run made it), so the same --out works again."""
+    import shutil
+
+    for name in (META, DATABASE, rundir.LOCK) if own_database else (META, rundir.LOCK):
+        (out / name).unlink(missing_ok=True)
+    shutil.rmtree(out / TMP, ignore_errors=True)
+    if not existed:
+        with contextlib.suppress(OSError):
+            out.rmdir()
 
 
 def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, population_size: int, workers: int,
