@@ -321,10 +321,14 @@ def _against_the_paper(out: Path, data: dict[str, dict[str, Any]], test: dict[st
 PAPER_HOVERING = "1 in 11"  # the paper's logs: 256/128 trainings whose final weights hovered in part of the test
 
 
+HOVER_SHARE = 0.05  # "hovers in part of the test": at least this share of its episodes ran to the time limit
+
+
 def _hovering(out: Path, runs: list[RunResult]) -> str:
-    """How often the tested weights of a 256/128 run hover in part of the test (at least one test
-    episode runs to the time limit), from the test's episode lengths where test.json keeps them."""
-    counted = hovering = unrecorded = 0
+    """How often the tested weights of a 256/128 run hover in part of the test (at least
+    :data:`HOVER_SHARE` of its test episodes run to the time limit; and how many have any such
+    episode), from the test's episode lengths where test.json keeps them."""
+    counted = hovering = any_episode = unrecorded = 0
     for run in runs:
         if run.test_mean is None or list(rundir.load_configs(out / RUNS / run.id)[0].hidden_sizes) != [256, 128]:
             continue
@@ -333,11 +337,13 @@ def _hovering(out: Path, runs: list[RunResult]) -> str:
             unrecorded += 1
             continue
         counted += 1
-        hovering += test["at_time_limit"] > 0
+        hovering += test["at_time_limit"] >= HOVER_SHARE
+        any_episode += test["at_time_limit"] > 0
     if not counted and not unrecorded:
         return ""
-    text = (f" Hovering: of the {counted} tested 256/128 runs whose test kept its episode lengths, {hovering} "
-            f"ran at least one test episode to the time limit (the paper's logs: {PAPER_HOVERING})") if counted \
+    text = (f" Hovering: of the {counted} tested 256/128 runs whose test kept its episode lengths, {hovering} ran "
+            f"{HOVER_SHARE:.0%} or more of their test episodes to the time limit and {any_episode} at least one "
+            f"(the paper's logs: {PAPER_HOVERING} hovered in part of the test)") if counted \
         else " Hovering in the test: not counted yet"
     return text + (f"; {unrecorded} run{'s' if unrecorded != 1 else ''} tested before test.json kept episode "
                    "lengths, not counted." if unrecorded else ".")
