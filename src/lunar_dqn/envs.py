@@ -110,9 +110,11 @@ class EnvPool:
     and which seed starts each episode is the caller's: :class:`TrainEnvs` (slot k·E + e is env
     e of agent k) and :class:`lunar_dqn.evaluate.Evaluator` (slot k·P + p, P episodes in flight).
 
-    ``processes`` = 2 steps the upper half of the slots in a second (forked) process while this one
-    steps the lower half, over shared memory: the same episodes, on two cores (see
-    :class:`_Helper`). Every slot's env is made here either way, so both give the same results."""
+    ``processes`` = 2 steps the odd slots in a second (forked) process while this one steps the
+    even ones, over shared memory: the same episodes, on two cores (see :class:`_Helper`). Odd and
+    even, not upper and lower halves: an evaluation of fewer episodes than slots fills the first
+    slots, and both processes get some. Every slot's env is made here either way, so both give
+    the same results."""
 
     def __init__(self, env_id: str, env_kwargs: dict[str, Any], slots: int, processes: int = 1):
         if processes not in (1, 2):
@@ -122,19 +124,20 @@ class EnvPool:
         self.limit = limits[0]
         info = env_info(self.made[0], env_id)
         self.obs_dim, self.n_actions = info.obs_dim, info.n_actions
-        self.split = slots if processes == 1 or slots < 2 else (slots + 1) // 2  # slots below: this process
+        two = processes == 2 and slots >= 2
+        self.remote = (np.arange(slots) % 2 == 1) & two  # (slots,) bool: stepped by the helper
         self._shared = _Shared(slots, info.obs_dim)
         self.obs, self.ret, self.length = self._shared.obs, self._shared.ret, self._shared.length
-        self._helper = _Helper(self) if self.split < slots else None
+        self._helper = _Helper(self) if two else None
 
     @property
     def processes(self) -> int:
-        """1, or 2 where a helper process steps the upper slots."""
+        """1, or 2 where a helper process steps the odd slots."""
         return 1 if self._helper is None else 2
 
     def reset(self, slot: int, seed: int) -> None:
         """Start a new episode in ``slot``, reset with ``seed``."""
-        if slot >= self.split and self._helper is not None:
+        if self.remote[slot]:
             self._helper.reset(slot, seed)
         else:
             self._reset_here(slot, seed)
@@ -146,7 +149,7 @@ class EnvPool:
     def step_one(self, slot: int, action: int) -> tuple[float, bool, bool]:
         """Step ``slot`` with ``action``: (reward, terminated, truncated); ``obs[slot]`` is the new
         observation and the slot's return and length count the step."""
-        if slot >= self.split and self._helper is not None:
+        if self.remote[slot]:
             rewards, terminated, truncated = self._helper.step(np.array([slot]), np.array([action]))
             return float(rewards[0]), bool(terminated[0]), bool(truncated[0])
         return self._step_here(slot, action)
@@ -161,19 +164,24 @@ class EnvPool:
         return reward, terminated, truncated
 
     def step(self, slots: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Step ``slots`` ``(J,)`` (ascending) with ``actions`` ``(J,)``; returns next_obs
-        ``(J, obs_dim)`` float32, rewards ``(J,)`` float32, terminated and truncated ``(J,)`` bool."""
+        """Step ``slots`` ``(J,)`` with ``actions`` ``(J,)``; returns next_obs ``(J, obs_dim)``
+        float32, rewards ``(J,)`` float32, terminated and truncated ``(J,)`` bool."""
         j = len(slots)
         rewards = np.empty(j, np.float32)
         terminated = np.empty(j, np.bool_)
         truncated = np.empty(j, np.bool_)
-        here = j if self._helper is None else int(np.searchsorted(slots, self.split))
-        if here < j:  # the helper steps its slots while this process steps the rest
-            self._helper.send_step(slots[here:], actions[here:])
-        for i, (slot, action) in enumerate(zip(slots[:here].tolist(), actions[:here].tolist(), strict=True)):
+        if self._helper is None:  # one process (training's case): the plain loop
+            for i, (slot, action) in enumerate(zip(slots.tolist(), actions.tolist(), strict=True)):
+                rewards[i], terminated[i], truncated[i] = self._step_here(slot, action)
+            return self.obs[slots], rewards, terminated, truncated
+        away = self.remote[slots]
+        if away.any():  # the helper steps its slots while this process steps the rest
+            self._helper.send_step(slots[away], actions[away])
+        here = np.flatnonzero(~away)
+        for i, slot, action in zip(here.tolist(), slots[here].tolist(), actions[here].tolist(), strict=True):
             rewards[i], terminated[i], truncated[i] = self._step_here(slot, action)
-        if here < j:
-            rewards[here:], terminated[here:], truncated[here:] = self._helper.wait_step(slots[here:])
+        if away.any():
+            rewards[away], terminated[away], truncated[away] = self._helper.wait_step(slots[away])
         return self.obs[slots], rewards, terminated, truncated
 
     def close(self) -> None:
@@ -204,7 +212,7 @@ class _Shared:
 
 class _Helper:
     """The second process of an :class:`EnvPool`: forked after every env was made, it steps the
-    slots from ``pool.split`` up on command (a byte through a pipe: ``s`` step the wanted slots,
+    pool's ``remote`` slots on command (a byte through a pipe: ``s`` step the wanted slots,
     ``r`` reset them with their seeds, ``q`` quit) and answers ``k``, or ``e`` and the error. It
     never touches torch, ignores SIGINT (the parent stops the run) and ends when the parent does
     (its end of the pipe closes)."""
