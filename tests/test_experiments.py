@@ -206,7 +206,7 @@ def test_no_verdict_without_enough_seeds_or_with_ties():
     labels = ["0.87", "0.93", "0.96", "0.99", "0.995", "0.999"]
     v = [_variant(label, [-953.6]) for label in labels]
     best, why = rank(v)
-    assert best is None and "2 seeds" in why
+    assert best is None and "3 seeds" in why
     for finding in ({"solved": ["0.99", "0.995"]}, {"never_solved": ["0.87", "0.93", "0.96"]},
                     {"best": ["0.99"]}, {"better": ["0.99", "0.87"]}, {"similar": ["0.99", "0.87"]}):
         verdict, evidence = check_finding({"claim": "", **finding}, v)

@@ -126,7 +126,7 @@ def collect(out: Path) -> dict[str, dict[str, Any]]:
 # "best", the winner). Anything else, ties included, is "cannot tell", with the reason. With few
 # seeds a percentile interval spans about the seeds' range, so "holds" means every seed agrees.
 MIN_SEEDS_CLAIM = 3
-MIN_SEEDS_WINNER = 2
+MIN_SEEDS_WINNER = 3  # as for a claim: from 2 seeds a bootstrap interval is only their range
 CANNOT_TELL = "cannot tell"
 
 
