@@ -18,6 +18,10 @@ experiments:
         - 0.99
         - 0.995
         - 0.999
+      paper_says: We see γ = 0.99, 0.995 have good performance, but γ ≤ 0.96 is not
+        working. However, an extreme value like γ = 0.999 also does not work, meaning
+        it is still necessary for the model to consider immediate reward. (2 trainings
+        per value; the better of the two plotted.)
       findings:
       - claim: γ = 0.99 and 0.995 perform well (solved)
         solved:
