@@ -462,8 +462,8 @@ def test_the_report_counts_the_256_128_runs_that_hover_in_part_of_their_test(tmp
         runs.append(load_run(folder, i))
     text = _hovering(tmp_path, runs)
     assert "of the 2 tested 256/128 runs whose test kept its episode lengths, 0 ran 5% or more of their test " \
-           "episodes to the time limit and 1 at least one (the paper's logs: 1 in 11 hovered in part of the test); " \
-           "1 run tested before test.json kept" in text
+           "episodes to the time limit and 1 at least one; of the 2 whose test solved, 0 hovered in 5% or more " \
+           "(the paper's logs: 1 in 11 hovered in part of the test); 1 run tested before test.json kept" in text
 
 
 def test_an_experiment_that_fails_to_start_leaves_its_directory_as_it_was(tmp_path: Path,

@@ -328,7 +328,7 @@ def _hovering(out: Path, runs: list[RunResult]) -> str:
     """How often the tested weights of a 256/128 run hover in part of the test (at least
     :data:`HOVER_SHARE` of its test episodes run to the time limit; and how many have any such
     episode), from the test's episode lengths where test.json keeps them."""
-    counted = hovering = any_episode = unrecorded = 0
+    counted = hovering = any_episode = unrecorded = solved = solved_hovering = 0
     for run in runs:
         if run.test_mean is None or list(rundir.load_configs(out / RUNS / run.id)[0].hidden_sizes) != [256, 128]:
             continue
@@ -339,10 +339,14 @@ def _hovering(out: Path, runs: list[RunResult]) -> str:
         counted += 1
         hovering += test["at_time_limit"] >= HOVER_SHARE
         any_episode += test["at_time_limit"] > 0
+        if run.test_mean >= SOLVED_AT:  # the paper's 1 in 11 is of trainings that land
+            solved += 1
+            solved_hovering += test["at_time_limit"] >= HOVER_SHARE
     if not counted and not unrecorded:
         return ""
     text = (f" Hovering: of the {counted} tested 256/128 runs whose test kept its episode lengths, {hovering} ran "
-            f"{HOVER_SHARE:.0%} or more of their test episodes to the time limit and {any_episode} at least one "
+            f"{HOVER_SHARE:.0%} or more of their test episodes to the time limit and {any_episode} at least one; "
+            f"of the {solved} whose test solved, {solved_hovering} hovered in {HOVER_SHARE:.0%} or more "
             f"(the paper's logs: {PAPER_HOVERING} hovered in part of the test)") if counted \
         else " Hovering in the test: not counted yet"
     return text + (f"; {unrecorded} run{'s' if unrecorded != 1 else ''} tested before test.json kept episode "
