@@ -43,6 +43,17 @@ def learning_curve(episodes_csv: Path, out: Path, test: dict[str, Any] | None = 
     save_figure(curve_figure(episodes_csv, test), out)
 
 
+def figure_html(path: Path, caption: str) -> str:
+    """A ``<figure>`` with the PNG at ``path`` inline (base64) and its caption: a report's HTML
+    stays one self-contained file."""
+    import base64
+    import html
+
+    data = base64.b64encode(path.read_bytes()).decode()
+    return (f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(caption)}">'
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+
+
 def save_figure(fig: Any, path: Path, **savefig: Any) -> None:
     """Write ``fig`` as a PNG beside ``path`` (its folder created), rename it into place, close it."""
     import matplotlib.pyplot as plt

@@ -7,7 +7,6 @@ rules: :mod:`lunar_dqn.experiments.verdicts`).
 
 from __future__ import annotations
 
-import base64
 import html
 import math
 from datetime import datetime
@@ -30,7 +29,7 @@ from lunar_dqn.experiments.verdicts import (
     seeds_text,
     steps_text,
 )
-from lunar_dqn.plots import rolling_mean, save_figure
+from lunar_dqn.plots import figure_html, rolling_mean, save_figure
 from lunar_dqn.stats import MEAN_WINDOW, SOLVED_AT
 
 FIGURES = "figures"
@@ -392,10 +391,7 @@ def _html(sections: list[Any], protocol: str) -> str:
                 body.append(f"<p>{_inline(line)}</p>")
         if items:
             body.append("<ul>" + "".join(f"<li>{_inline(line[2:])}</li>" for line in items) + "</ul>")
-        for path, caption in figs:
-            data = base64.b64encode(path.read_bytes()).decode()
-            body.append(f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(caption)}">'
-                        f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+        body += [figure_html(path, caption) for path, caption in figs]
         body.append("</section>")
     style = ("body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
              "table{border-collapse:collapse;font-size:0.85em;margin:1em 0}"

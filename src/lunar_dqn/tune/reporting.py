@@ -4,7 +4,6 @@ Pareto front of two objectives, intermediate values when pruning)."""
 
 from __future__ import annotations
 
-import base64
 import csv
 import html
 import io
@@ -19,7 +18,7 @@ import yaml
 
 from lunar_dqn import rundir
 from lunar_dqn.experiments.specs import format_value
-from lunar_dqn.plots import save_figure
+from lunar_dqn.plots import figure_html, save_figure
 from lunar_dqn.tune.spec import TuneSpec
 from lunar_dqn.tune.storage import BEST, default_storage, import_optuna, open_storage, read_meta, spec_of
 
@@ -247,10 +246,7 @@ def _html(spec: TuneSpec, protocol: str, header: list[str], rows: list[list[Any]
             + "</tr></thead><tbody>"]
     body += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in _display(rows)]
     body.append("</tbody></table><h2>Figures</h2>")
-    for path, caption in figures:
-        data = base64.b64encode(path.read_bytes()).decode()
-        body.append(f'<figure><img src="data:image/png;base64,{data}" alt="{esc(caption)}">'
-                    f"<figcaption>{esc(caption)}</figcaption></figure>")
+    body += [figure_html(path, caption) for path, caption in figures]
     style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
              "table{border-collapse:collapse;font-size:90%}td,th{border:1px solid #ccc;padding:2px 6px;"
              "text-align:right}img{max-width:100%}")
