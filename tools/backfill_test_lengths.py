@@ -39,9 +39,7 @@ def backfill(run: Path) -> str:
     policy = load(run, agent=0)
     trials, episodes = agent["trials"], agent["episodes_per_trial"]
     seeds = test_seeds(trials, episodes, agent["test_seed"]).reshape(-1)
-    parallel = in_flight(episodes)
-    evaluator = Evaluator(policy.config.env_id, policy.config.env_kwargs, 1, parallel,
-                          runtime.env_processes(parallel))
+    evaluator = Evaluator(policy.config.env_id, policy.config.env_kwargs, 1, in_flight(episodes))
     try:
         rewards, lengths = evaluator.run(policy.batched_q, seeds, agent["epsilon"])
         limit = evaluator.pool.limit

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from lunar_dqn import rng
+from lunar_dqn import rng, runtime
 from lunar_dqn.envs import EnvPool
 from lunar_dqn.stats import SOLVED_AT, solved_threshold
 
@@ -61,12 +61,14 @@ def explore(greedy: int, seed: int, step: int, epsilon: float, n_actions: int) -
 class Evaluator:
     """Runs episodes for K agents in lockstep, ``parallel`` = P envs per agent (slot k·P + p of an
     :class:`~lunar_dqn.envs.EnvPool`, the stepper training uses), reusing its envs; ``processes``
-    = 2 steps half of them in a second process (the same episodes and results)."""
+    = 2 steps half of them in a second process (the same episodes and results), ``None`` (the
+    default) as the library chooses for a pool of that size (:func:`lunar_dqn.runtime.env_processes`)."""
 
     def __init__(self, env_id: str, env_kwargs: dict[str, Any], num_agents: int, parallel: int = IN_FLIGHT,
-                 processes: int = 1):
+                 processes: int | None = None):
         self.env_id = env_id
-        self.pool = EnvPool(env_id, env_kwargs, num_agents * parallel, processes)
+        slots = num_agents * parallel
+        self.pool = EnvPool(env_id, env_kwargs, slots, runtime.env_processes(slots) if processes is None else processes)
         self.num_agents, self.parallel = num_agents, parallel
         self.obs_dim, self.n_actions = self.pool.obs_dim, self.pool.n_actions
 

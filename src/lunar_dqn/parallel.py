@@ -55,7 +55,8 @@ def train_sharded(configs: list[Config], run_dir: Path, workers: int, progress: 
         return _run(configs, run_dir, bounds, progress)
     except LunarDQNError:
         if not _any_checkpoint(run_dir, len(bounds)):
-            _remove_unstarted(run_dir, existed)  # nothing to resume: leave the directory as it was
+            # nothing to resume: leave the directory as it was (config.yaml, workers/, the lock gone)
+            rundir.remove_unstarted(run_dir, [rundir.CONFIG], [WORKERS], existed)
         raise
     finally:
         lock.release(remove=(run_dir / rundir.TEST).exists())  # a finished run keeps no .lock
@@ -64,19 +65,6 @@ def train_sharded(configs: list[Config], run_dir: Path, workers: int, progress: 
 def is_sharded(run_dir: Path) -> bool:
     """Whether ``run_dir`` is a run trained by several workers and not yet merged."""
     return (run_dir / SHARDS).is_file()
-
-
-def _remove_unstarted(run_dir: Path, keep_dir: bool) -> None:
-    """Remove what :func:`train_sharded` wrote before any worker checkpointed (config.yaml,
-    workers/, the lock): a failed start leaves nothing to resume, and the same --out works again."""
-    shutil.rmtree(run_dir / WORKERS, ignore_errors=True)
-    for name in (rundir.CONFIG, rundir.LOCK):
-        (run_dir / name).unlink(missing_ok=True)
-    if not keep_dir:
-        try:
-            run_dir.rmdir()
-        except OSError:  # something else appeared in it: leave it
-            pass
 
 
 def resume_sharded(run_dir: Path, progress: ProgressFn | None) -> TrainResult:

@@ -115,9 +115,7 @@ def evaluate(policy: Policy, trials: int = 10, episodes: int = 100, epsilon: flo
     is called with (episodes finished, episodes in all, all agents) after each episode."""
     runtime.apply_threads()
     first = policy.config
-    parallel = in_flight(episodes)
-    evaluator = Evaluator(first.env_id, first.env_kwargs, policy.num_agents, parallel,
-                          runtime.env_processes(policy.num_agents * parallel))
+    evaluator = Evaluator(first.env_id, first.env_kwargs, policy.num_agents, in_flight(episodes))
     try:
         results = run_test(evaluator, policy.batched_q, trials, episodes, epsilon, seed, on_episode=on_episode)
     finally:
@@ -131,9 +129,7 @@ def validate(policy: Policy, episodes: int = 500) -> np.ndarray:
     agents (the shipped lander was chosen on 500) without touching the test."""
     runtime.apply_threads()
     config = policy.config
-    parallel = min(16, episodes)
-    evaluator = Evaluator(config.env_id, config.env_kwargs, policy.num_agents, parallel,
-                          runtime.env_processes(policy.num_agents * parallel))
+    evaluator = Evaluator(config.env_id, config.env_kwargs, policy.num_agents, min(16, episodes))
     try:
         rewards, _ = evaluator.run(policy.batched_q, validation_seeds(episodes))
     finally:

@@ -132,6 +132,21 @@ class RunLock:
         self.handle.close()
 
 
+def remove_unstarted(folder: Path, files: Sequence[str], folders: Sequence[str], existed: bool) -> None:
+    """Undo a start that trained nothing: remove ``files`` and the lock from ``folder``, and the
+    trees ``folders``, then ``folder`` itself unless it ``existed`` before (or something else has
+    appeared in it), so that the same --out works again."""
+    import shutil
+
+    for name in (*files, LOCK):
+        (folder / name).unlink(missing_ok=True)
+    for name in folders:
+        shutil.rmtree(folder / name, ignore_errors=True)
+    if not existed:
+        with contextlib.suppress(OSError):
+            folder.rmdir()
+
+
 @contextlib.contextmanager
 def locked(folder: Path) -> Iterator[None]:
     """Hold :class:`RunLock` on ``folder`` (created) for the ``with``: one runner per experiment or

@@ -260,10 +260,7 @@ class Trainer:
         self.writer.close()
         self.episode_log.close()
         self.eval_log.close()
-        self.envs.close()
-        if self._evaluator is not None:
-            self._evaluator.close()
-            self._evaluator = None
+        self.envs.close()  # the evaluator (and its helper process) is closed by run(), however _run ends
         self.lock.release(remove=not interrupted)  # a finished run keeps no .lock
         notes = [note for note in (self.device_note, self.compile_note) if note]
         return TrainResult(self.run_dir, self.configs, tests, self.learner.diverged.tolist(), interrupted,
@@ -431,8 +428,7 @@ class Trainer:
         if self._evaluator is None:
             first = self.configs[0]
             parallel = in_flight(max(first.eval_episodes, first.test_episodes))
-            self._evaluator = Evaluator(first.env_id, first.env_kwargs, self.k, parallel,
-                                        runtime.env_processes(self.k * parallel))
+            self._evaluator = Evaluator(first.env_id, first.env_kwargs, self.k, parallel)
         return self._evaluator
 
     def _progress(self, started: float, steps_at_start: int, phase: str = "train") -> Progress:

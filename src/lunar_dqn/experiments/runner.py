@@ -279,16 +279,10 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
 
 def _undo_start(out: Path, manifest_before: bytes | None, existed: bool) -> None:
     """Leave ``out`` as it was before a start that trained nothing: the manifest as it was (or
-    none), no lock, and no folder if this run made it."""
-    if manifest_before is None:
-        (out / MANIFEST).unlink(missing_ok=True)
-    else:
+    none), no lock, no tmp/, and no folder if this run made it."""
+    if manifest_before is not None:
         rundir.write_atomic(out / MANIFEST, manifest_before)
-    (out / rundir.LOCK).unlink(missing_ok=True)
-    shutil.rmtree(out / TMP, ignore_errors=True)
-    if not existed:
-        with contextlib.suppress(OSError):
-            out.rmdir()
+    rundir.remove_unstarted(out, [MANIFEST] if manifest_before is None else [], [TMP], existed)
 
 
 def run_env_steps(out: Path, run_id: str) -> int:

@@ -303,7 +303,7 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
             summary.interrupted = True
         except LunarDQNError:
             if fresh and not _trained_any(study):  # a failed start (Ray unreachable, ...): nothing to resume
-                _remove_unstarted(out, existed, own_database=storage is None)
+                rundir.remove_unstarted(out, [META, DATABASE] if storage is None else [META], [TMP], existed)
             raise
         finally:
             with contextlib.suppress(OSError):
@@ -324,19 +324,6 @@ def _trained_any(study: Any) -> bool:
     from optuna.trial import TrialState
 
     return bool(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL)))
-
-
-def _remove_unstarted(out: Path, existed: bool, own_database: bool) -> None:
-    """Remove what a study that never trained wrote in ``out`` (its spec, its own database, its
-    tmp/, the lock; the folder itself if this run made it), so the same --out works again."""
-    import shutil
-
-    for name in (META, DATABASE, rundir.LOCK) if own_database else (META, rundir.LOCK):
-        (out / name).unlink(missing_ok=True)
-    shutil.rmtree(out / TMP, ignore_errors=True)
-    if not existed:
-        with contextlib.suppress(OSError):
-            out.rmdir()
 
 
 def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, population_size: int, workers: int,
