@@ -206,10 +206,11 @@ class Trainer:
         with flush_denormals():
             try:
                 return self._run(progress)
-            finally:  # after a crash too: no helper process outlives the run (nor holds its lock)
-                if self._evaluator is not None:
-                    self._evaluator.close()
+            finally:  # after a crash or a refusal too: no helper process outlives the run, and the lock
+                if self._evaluator is not None:  # is free now, not when the garbage collector reaches this
+                    self._evaluator.close()     # Trainer (a refused in-process resume kept it from the CLI)
                     self._evaluator = None
+                self.lock.release()  # a no-op after _run's own release
 
     def _run(self, progress: ProgressFn | None) -> TrainResult:
         first = self.configs[0]
