@@ -151,3 +151,69 @@ experiments:
     - id: 127206ebe316
       variant: '1'
       seed: 1
+  epsilon_min:
+    title: Exploration floor ε_min (paper Fig 7)
+    seeds: 2
+    set: {}
+    spec:
+      name: epsilon_min
+      title: Exploration floor ε_min (paper Fig 7)
+      description: epsilon_min in 0 .. 0.2
+      paper: true
+      preset: paper
+      seeds: 2
+      axes:
+        epsilon_min:
+        - 0.0
+        - 0.01
+        - 0.03
+        - 0.05
+        - 0.1
+        - 0.2
+      paper_says: Intuitively, ε_min should not be large [...] Results in Fig 7 confirms
+        this heuristic, with ε_min = 0 clearly has the best performance.
+      findings:
+      - claim: ε_min = 0 clearly has the best performance
+        best:
+        - '0'
+      figures:
+      - kind: box
+        paper_figure: Fig 7
+      - kind: mean_curves
+    runs:
+    - id: 4cfe7cf3b429
+      variant: '0'
+      seed: 0
+    - id: 127206ebe316
+      variant: '0'
+      seed: 1
+    - id: 19ff350b4aa1
+      variant: '0.01'
+      seed: 0
+    - id: 83faf52b1b3e
+      variant: '0.01'
+      seed: 1
+    - id: 055235c0f731
+      variant: '0.03'
+      seed: 0
+    - id: 62456c733d3a
+      variant: '0.03'
+      seed: 1
+    - id: 3ebb6fbc9b19
+      variant: '0.05'
+      seed: 0
+    - id: eb64a6806940
+      variant: '0.05'
+      seed: 1
+    - id: 81897ccb0026
+      variant: '0.1'
+      seed: 0
+    - id: 3dc2a0b48365
+      variant: '0.1'
+      seed: 1
+    - id: 7b968efadbf0
+      variant: '0.2'
+      seed: 0
+    - id: 2698bcd8d1a3
+      variant: '0.2'
+      seed: 1
