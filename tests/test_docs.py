@@ -142,7 +142,7 @@ def test_every_config_key_is_described_and_every_key_named_there_exists():
     missing = [k for k in KEYS if not re.search(rf"`{k}\b", text)]
     assert not missing, f"config keys not in docs/config.md: {missing}"
     values = {*config_mod.EPSILON_SCHEDULES, *config_mod.LEARNING_RATE_SCHEDULES, *config_mod.LOSSES,
-              *config_mod.TRUNCATIONS, *config_mod.DEVICES,
+              *config_mod.TRUNCATIONS, *config_mod.REPLAYS, *config_mod.DEVICES,
               *config_mod.COMPILE_MODES, *config_mod.preset_names(), "gravity", "enable_wind", "wind_power",
               "turbulence_power"}
     for section in re.findall(r"^## (?:The paper's symbols|Other keys)\n(.*?)(?=^## |\Z)", text, re.S | re.M):

@@ -59,7 +59,7 @@ def test_n_step_windows_follow_one_env_and_never_cross_into_another():
         steps += [(0, t + 1.0, t + 2.0, False), (1, 100.0 * (t + 1), 100.0 * (t + 2), False)]
     _fill(memory, steps)
     assert memory.count.tolist() == [2 * (6 - 2)]  # per ring all steps but the last n - 1
-    batch = memory.sample(np.arange(8)[None, :])
+    batch = memory.gather(np.arange(8)[None, :])
     obs, reward = batch["obs"][0, :, 0].numpy(), batch["reward"][0].numpy()
     boot = batch["next_obs"][0, :, 0].numpy()
     for o, r, b in zip(obs, reward, boot, strict=True):
@@ -76,12 +76,12 @@ def test_sampling_is_uniform_over_every_transition_of_the_agents_rings():
     _fill(memory, [(0, 1.0, 2.0, False), (0, 2.0, 3.0, True)] + [(1, 10.0 + i, 11.0 + i, False) for i in range(5)]
           + [(5, 99.0, 100.0, False)])
     assert memory.count.tolist() == [2 + 4, 1]
-    batch = memory.sample(np.array([np.arange(6), np.zeros(6, np.int64)]))
+    batch = memory.gather(np.array([np.arange(6), np.zeros(6, np.int64)]))
     assert sorted(batch["obs"][0, :, 0].tolist()) == [1.0, 2.0, 11.0, 12.0, 13.0, 14.0]
     assert batch["obs"][1, :, 0].tolist() == [99.0] * 6
     _fill(memory, [(1, 20.0 + i, 21.0 + i, False) for i in range(3)])
     assert memory.count.tolist() == [2 + 4, 1]
-    assert sorted(memory.sample(np.arange(6)[None].repeat(2, 0))["obs"][0, :, 0].tolist()) == \
+    assert sorted(memory.gather(np.arange(6)[None].repeat(2, 0))["obs"][0, :, 0].tolist()) == \
         [1.0, 2.0, 14.0, 20.0, 21.0, 22.0]
 
 
@@ -158,11 +158,13 @@ def test_num_envs_is_checked_shared_and_leaves_old_run_ids_alone():
         check_population([_config(num_envs=2), _config(num_envs=4, seed=1)])
     base = make_config("paper")
     assert run_id(base) == run_id(base.replace(num_envs=1)) != run_id(base.replace(num_envs=2))
-    # a run id as it was before num_envs existed (the hash of every other key)
+    # a run id as it was before num_envs (and the replay keys) existed: the hash of every other key
     import hashlib
     import json
 
-    old = {k: v for k, v in base.to_dict().items() if k != "num_envs"}
+    from lunar_dqn.config import REPLAY_KEYS
+
+    old = {k: v for k, v in base.to_dict().items() if k != "num_envs" and k not in REPLAY_KEYS}
     assert run_id(base) == hashlib.sha256(json.dumps(old, sort_keys=True, separators=(",", ":")).encode()
                                           ).hexdigest()[:12]
     # a config saved before num_envs existed trains one env per agent, whatever the default

@@ -34,7 +34,7 @@ def test_a_one_step_episode_end_bootstraps_from_its_final_observation(end: str, 
     # t + 1 holds 10: under truncation: bootstrap the target must still bootstrap from 2 (done 0)
     mem = ReplayMemory(1, capacity=4, obs_dim=2)
     _play(mem, [(0, 1, 1, ""), (1, 2, 2, end), (10, 3, 11, "")], truncation)
-    batch_ = mem.sample(np.arange(3)[None])
+    batch_ = mem.gather(np.arange(3)[None])
     assert batch_["obs"][0, :, 0].tolist() == [0.0, 1.0, 10.0]
     assert batch_["next_obs"][0, :, 0].tolist() == [1.0, 2.0, 11.0]  # never the next episode's first (10)
     assert batch_["done"][0].tolist() == [0.0, done, 0.0]

@@ -45,7 +45,7 @@ def test_ring_buffer_wraps_around_per_agent():
     for v in range(5):
         _add(mem, np.array([0, 1]) if v < 2 else np.array([0]), float(v))
     assert mem.count.tolist() == [3, 2] and mem.steps.tolist() == [5, 2]
-    batch = mem.sample(np.array([[0, 1, 2], [0, 1, 0]]))
+    batch = mem.gather(np.array([[0, 1, 2], [0, 1, 0]]))
     assert batch["reward"][0].tolist() == [3.0, 4.0, 2.0]   # slot u: the newest step ≡ u (mod 3)
     assert batch["reward"][1].tolist() == [0.0, 1.0, 0.0]   # agent 1 untouched by agent 0's writes
     assert batch["next_obs"][0, 1].tolist() == [5.0, 5.0]
@@ -64,7 +64,7 @@ def test_sampling_is_uniform_over_filled_slots_and_per_agent():
     assert counts[1, 4:].sum() == 0                      # agent 1 holds 4 transitions only
     assert np.all(np.abs(counts[0] - 1600) < 200)
     assert np.all(np.abs(counts[1, :4] - 4000) < 300)
-    batch = mem.sample(mem.sample_indices(8, np.array([1, 2]), np.array([0, 0])))
+    batch = mem.gather(mem.sample_indices(8, np.array([1, 2]), np.array([0, 0])))
     assert batch["obs"].shape == (2, 8, 2) and batch["action"].shape == (2, 8)
     assert set(batch["reward"][1].tolist()) <= {0.0, 1.0, 2.0, 3.0}
 
@@ -86,7 +86,7 @@ def test_no_replay_memory_trains_on_exactly_the_last_transitions():
     for v in range(6):
         _add(mem, np.array([0]), float(v))
     idx = mem.sample_indices(4, np.array([0]), np.array([0]))
-    assert sorted(mem.sample(idx)["reward"][0].tolist()) == [2.0, 3.0, 4.0, 5.0]
+    assert sorted(mem.gather(idx)["reward"][0].tolist()) == [2.0, 3.0, 4.0, 5.0]
 
 
 def test_training_steps_the_base_env_with_the_same_episodes_as_gymnasium_make():

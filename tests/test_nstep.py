@@ -39,7 +39,7 @@ def _play(mem: ReplayMemory, steps: list[tuple[float, float, float, str]], trunc
 
 def _all(mem: ReplayMemory) -> dict[str, list[float]]:
     """Every held transition (slots 0..count-1) of agent 0, first obs component only."""
-    batch = mem.sample(np.arange(int(mem.count[0]))[None])
+    batch = mem.gather(np.arange(int(mem.count[0]))[None])
     return {name: (value[0, :, 0] if value.ndim == 3 else value[0]).tolist() for name, value in batch.items()}
 
 
@@ -66,7 +66,7 @@ def test_windows_sum_n_discounted_rewards_and_stop_at_the_episode_end(end: str, 
     assert got["action"] == [0, 1, 2, 3, 0]
     _play(mem, [(102, 128, 103, "")], truncation)  # the next episode's first window closes
     assert mem.count.tolist() == [6]
-    last = mem.sample(np.array([[5]]))
+    last = mem.gather(np.array([[5]]))
     assert last["reward"].item() == 32 + 0.5 * 64 + 0.25 * 128 and last["next_obs"][0, 0, 0].item() == 103.0
     assert last["obs"][0, 0, 0].item() == 100.0 and last["horizon"].item() == 3.0 and last["done"].item() == 0.0
 
@@ -85,7 +85,7 @@ def test_the_ring_wraps_around_and_keeps_the_newest_windows():
 def test_one_step_memory_bootstraps_from_the_next_row_or_the_final_obs():
     mem = ReplayMemory(1, capacity=3, obs_dim=2)
     _play(mem, [(0, 1, 1, ""), (1, 2, 2, "terminated"), (10, 3, 11, ""), (11, 4, 12, "")])
-    assert mem.count.tolist() == [3] and "horizon" not in mem.sample(np.array([[0]]))
+    assert mem.count.tolist() == [3] and "horizon" not in mem.gather(np.array([[0]]))
     got = _all(mem)  # slot 0: transition 3, slot 1: transition 1, slot 2: transition 2
     assert got["reward"] == [4.0, 2.0, 3.0]
     assert got["next_obs"] == [12.0, 2.0, 11.0]
@@ -97,7 +97,7 @@ def test_no_replay_trains_on_exactly_the_last_windows_each_once():
     _play(mem, [(t, t, t + 1, "") for t in range(7)])  # windows of transitions 0..5 are complete
     idx = mem.sample_indices(4, np.array([0]), np.array([0]))
     assert idx.tolist() == [[0, 1, 2, 3]]
-    assert sorted(mem.sample(idx)["obs"][0, :, 0].tolist()) == [2.0, 3.0, 4.0, 5.0]
+    assert sorted(mem.gather(idx)["obs"][0, :, 0].tolist()) == [2.0, 3.0, 4.0, 5.0]
 
 
 def test_the_side_ring_of_final_observations_grows_when_episodes_are_short():
@@ -130,14 +130,14 @@ def test_memories_with_side_rings_of_different_widths_join_into_one(tmp_path: Pa
     counters = {n: [c[n][0] for c in (short.state()[1], long.state()[1])] for n in ("steps", "ep_start", "next_slot")}
     joined.load_state({n: torch.cat([p[f"memory_{n}"] for p in parts]) for n in ARRAYS}, {"format": 2, **counters})
     idx = np.arange(40)[None].repeat(2, axis=0)
-    both = joined.sample(idx)
+    both = joined.gather(idx)
     for k, alone in enumerate((short, long)):
-        for name, value in alone.sample(idx[:1]).items():
+        for name, value in alone.gather(idx[:1]).items():
             assert torch.equal(both[name][k], value[0]), name
     _play(long, [(200, 1, 201, "terminated")])  # and it goes on storing as the share would
     joined.add(np.array([1]), np.full((1, 2), 200, np.float32), np.array([0]), np.array([1], np.float32),
                np.full((1, 2), 201, np.float32), np.array([True]), np.array([True]))
-    assert torch.equal(joined.sample(idx)["next_obs"][1], long.sample(idx[:1])["next_obs"][0])
+    assert torch.equal(joined.gather(idx)["next_obs"][1], long.gather(idx[:1])["next_obs"][0])
 
 
 def _stop_at(condition):

@@ -39,6 +39,19 @@ class Mutation:
 
 
 MUTATIONS = (
+    # prioritized.py and the learner's weights: prioritized replay
+    Mutation("prioritized_weights_ignored", "learner.py", "per, slope = weight * per, weight * slope",
+             "per, slope = per, slope", ("test_prioritized.py",), "weighted"),
+    Mutation("prioritized_priorities_never_updated", "prioritized.py",
+             "self.sums.set(agent, indices[take], priority ** self.alpha)",
+             "self.sums.set(agent, indices[take], self.max_priority[agent] ** self.alpha)",
+             ("test_prioritized.py",), "probabilities or priority"),
+    Mutation("prioritized_weights_without_beta_annealing", "prioritized.py",
+             "beta = self.beta if fraction is None else self.beta + (1.0 - self.beta) * np.clip(fraction, 0.0, 1.0)",
+             "beta = self.beta", ("test_prioritized.py",), "weights"),
+    Mutation("prioritized_new_transitions_at_priority_one", "prioritized.py",
+             "self.sums.set(agent, leaf, self.max_priority[agent] ** self.alpha)",
+             "self.sums.set(agent, leaf, np.ones(len(leaf)))", ("test_prioritized.py",), "largest or oldest"),
     # learner.py: TD targets, losses, clipping, Adam, divergence
     Mutation("td_no_discount", "learner.py", "return reward + discount * (1.0 - done) * value",
              "return reward + (1.0 - done) * value", ("test_learner.py",)),
@@ -166,8 +179,8 @@ MUTATIONS = (
              "explore = self.coin(np.broadcast_to(self.episodes[:, None], counters.shape).T).T < epsilon",
              ("test_streams.py",), "training_reads"),
     Mutation("replay_counted_by_env_steps", "trainer.py",
-             "idx = self.memory.indices(self.replay(self.updates + np.arange(steps)[:, None]))",
-             "idx = self.memory.indices(self.replay(self.env_steps + np.arange(steps)[:, None]))",
+             "sample = self.memory.sample(self.updates + np.arange(steps)[:, None], done)",
+             "sample = self.memory.sample(self.env_steps + np.arange(steps)[:, None], done)",
              ("test_streams.py",), "training_reads"),
     Mutation("evaluation_explores_with_the_training_coin", "evaluate.py", "rng.uniform(seed, rng.EVAL_COIN, step)",
              "rng.uniform(seed, rng.EXPLORE_COIN, step)", ("test_streams.py",), "evaluation_exploration"),

@@ -24,6 +24,7 @@ EPSILON_SCHEDULES = ("per_episode", "per_step", "linear")
 LEARNING_RATE_SCHEDULES = ("constant", "linear", "cosine")
 LOSSES = ("mse", "huber")
 TRUNCATIONS = ("bootstrap", "terminal")
+REPLAYS = ("uniform", "prioritized")
 DEVICES = ("auto", "cpu", "cuda")
 COMPILE_MODES = ("auto", "on", "off")
 
@@ -43,6 +44,10 @@ SHARED_FIELDS = (
     "loss",
     "truncation",
     "n_step",
+    "replay",
+    "priority_alpha",
+    "priority_beta",
+    "priority_eps",
     "eval_every",
     "eval_episodes",
     "eval_epsilon",
@@ -59,12 +64,13 @@ SHARED_FIELDS = (
 
 # Keys added after runs were first saved, and the value those runs trained with: a saved config
 # without one of them means this, whatever today's default is (see Config.from_saved).
-SAVED_BEFORE: dict[str, Any] = {"n_step": 1, "compile": "off", "num_envs": 1}
+REPLAY_KEYS: dict[str, Any] = {"replay": "uniform", "priority_alpha": 0.6, "priority_beta": 0.4, "priority_eps": 1e-6}
+SAVED_BEFORE: dict[str, Any] = {"n_step": 1, "compile": "off", "num_envs": 1, **REPLAY_KEYS}
 
 # Keys added after run ids were first committed (docs/reproduction/), at the value that trains as
 # the code before them did: a run's id (a hash of its config) leaves them out at that value, so
 # the same run keeps its id and a committed result is still found.
-ID_NEUTRAL: dict[str, Any] = {"num_envs": 1}
+ID_NEUTRAL: dict[str, Any] = {"num_envs": 1, **REPLAY_KEYS}
 
 
 @dataclass(frozen=True)
@@ -99,6 +105,10 @@ class Config:
     train_every: int = field(default=4, metadata={"help": "environment steps between learning phases"})
     gradient_steps: int = field(default=4, metadata={"help": "gradient steps per learning phase"})
     n_step: int = field(default=3, metadata={"help": "n-step returns: the target sums n discounted rewards, then bootstraps with γⁿ; 1 = the paper's one-step target"})
+    replay: str = field(default="uniform", metadata={"help": "uniform, or prioritized (Schaul et al. 2016, proportional): sample by (|TD error| + priority_eps)^priority_alpha, weight by importance"})
+    priority_alpha: float = field(default=0.6, metadata={"help": "prioritized replay: α, how much priorities count (0 = uniform)"})
+    priority_beta: float = field(default=0.4, metadata={"help": "prioritized replay: β of the importance weights at the start, annealed to 1 over the budget"})
+    priority_eps: float = field(default=1e-6, metadata={"help": "prioritized replay: ε added to |TD error|, so that no transition's priority is 0"})
     target_update: int = field(default=500, metadata={"help": "env steps between target syncs; 0 = no target network (bootstrap from the online net)"})
     target_tau: float = field(default=1.0, metadata={"help": "1.0 = hard copy; below 1 = Polyak averaging at each sync"})
     double_dqn: bool = field(default=True, metadata={"help": "choose a' with the online net, value it with the target net"})
@@ -205,6 +215,10 @@ class Config:
         _check(c.train_every >= 1, "train_every", c.train_every, "at least 1")
         _check(c.gradient_steps >= 1, "gradient_steps", c.gradient_steps, "at least 1")
         _check(1 <= c.n_step <= 100, "n_step", c.n_step, "an integer from 1 (one-step targets) to 100")
+        _check(c.replay in REPLAYS, "replay", c.replay, f"one of {', '.join(REPLAYS)}")
+        _check(0 <= c.priority_alpha <= 1, "priority_alpha", c.priority_alpha, "in [0, 1]")
+        _check(0 <= c.priority_beta <= 1, "priority_beta", c.priority_beta, "in [0, 1]")
+        _check(c.priority_eps > 0, "priority_eps", c.priority_eps, "positive")
         _check(c.target_update >= 0, "target_update", c.target_update,
                "0 (no target network) or a period in env steps")
         _check(0 < c.target_tau <= 1, "target_tau", c.target_tau, "in (0, 1]")
@@ -519,6 +533,9 @@ def unused_keys(config: Config) -> dict[str, str]:
         unused["video_every"] = "capture_video is false"
     if config.learning_rate_schedule == "constant":
         unused["learning_rate_floor"] = "learning_rate_schedule is constant"
+    if config.replay == "uniform":
+        for key in ("priority_alpha", "priority_beta", "priority_eps"):
+            unused[key] = "replay is uniform"
     return unused
 
 

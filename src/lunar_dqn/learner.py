@@ -58,15 +58,21 @@ def td_loss(prediction: torch.Tensor, target: torch.Tensor, kind: str) -> torch.
     return _loss_and_slope(prediction - target, kind)[0]
 
 
-def _loss_and_slope(error: torch.Tensor, kind: str) -> tuple[torch.Tensor, torch.Tensor]:
-    """The loss ``(K,)`` of TD errors ``(K, B)`` (batch mean) and its derivative ``(K, B)`` with
-    respect to each prediction."""
+def _loss_and_slope(error: torch.Tensor, kind: str,
+                    weight: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """The loss ``(K,)`` of TD errors ``(K, B)`` (the batch mean of each sample's term, times its
+    importance ``weight`` ``(K, B)`` where given) and its derivative ``(K, B)`` with respect to
+    each prediction."""
     batch = error.shape[1]
     if kind == "mse":
-        return error.square().mean(dim=1), error * (2.0 / batch)
-    absolute = error.abs()
-    per = torch.where(absolute < 1.0, 0.5 * error.square(), absolute - 0.5)
-    return per.mean(dim=1), error.clamp(-1.0, 1.0) / batch
+        per, slope = error.square(), error * (2.0 / batch)
+    else:
+        absolute = error.abs()
+        per = torch.where(absolute < 1.0, 0.5 * error.square(), absolute - 0.5)
+        slope = error.clamp(-1.0, 1.0) / batch
+    if weight is not None:
+        per, slope = weight * per, weight * slope
+    return per.mean(dim=1), slope
 
 
 def learning_rate_factor(schedule: str, floor: float, fraction: float | np.ndarray) -> float | np.ndarray:
@@ -106,9 +112,11 @@ def gradient_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str,
     ``hyper``: ``lr``, ``beta1``, ``beta2``, ``eps``, ``gamma`` ``(K, 1)``; ``max_norm``,
     ``loss_limit`` ``(K,)``; ``no_target`` ``(K, 1)`` bool; ``average_rate`` ``(K, 1)``.
     ``batch``: ``obs``, ``next_obs`` ``(K, B, obs_dim)``; ``action`` ``(K, B)`` int64; ``reward``,
-    ``done`` ``(K, B)``; with n-step returns also ``horizon`` ``(K, B)``.
+    ``done`` ``(K, B)``; with n-step returns also ``horizon`` ``(K, B)``; from a weighted replay
+    (prioritized) also ``weight`` ``(K, B)``, each sample's importance in the loss.
 
-    Returns the loss per agent ``(K,)``, NaN where the agent did not step. An agent whose loss or
+    Returns the loss per agent ``(K,)``, NaN where the agent did not step, and the TD errors
+    Q(s, a) − y ``(K, B)`` before the step (what a prioritized replay takes back). An agent whose loss or
     gradient norm is not finite, or whose loss exceeds its limit, is flagged in ``diverged`` and
     left unchanged. The same body runs eager or under ``torch.compile``: only Adam's kernel
     differs (PyTorch's fused kernel eager; the same formula fused by inductor when compiled).
@@ -130,7 +138,8 @@ def gradient_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str,
             next_online = next_q if rules.bootstrap == "online" else layout.forward(online, batch["next_obs"])
         y = td_targets(batch["reward"], batch["done"], hyper["gamma"], next_q, next_online, batch.get("horizon"))
     action = batch["action"].unsqueeze(2)
-    loss, slope = _loss_and_slope(q.gather(2, action).squeeze(2) - y, rules.loss)
+    error = q.gather(2, action).squeeze(2) - y                                 # (K, B)
+    loss, slope = _loss_and_slope(error, rules.loss, batch.get("weight"))
     grad = layout.backward(online, inputs, torch.zeros_like(q).scatter(2, action, slope.unsqueeze(2)))
     norm = grad.norm(dim=1)                                                    # (K,)
     finite = torch.isfinite(loss) & torch.isfinite(norm) & (loss <= hyper["loss_limit"])
@@ -143,7 +152,7 @@ def gradient_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str,
     if rules.average:  # ē ← ē + rate·(θ − ē) for the agents that stepped
         average = state["average"]
         average.copy_(torch.where(stepping.unsqueeze(1), torch.lerp(average, theta, hyper["average_rate"]), average))
-    return torch.where(stepping, loss, torch.nan)
+    return torch.where(stepping, loss, torch.nan), error
 
 
 def _adam(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor], grad: torch.Tensor,
@@ -190,20 +199,21 @@ def _adam(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.T
 
 
 def gradient_steps(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor],
-                   batches: dict[str, torch.Tensor], mask: torch.Tensor) -> torch.Tensor:
+                   batches: dict[str, torch.Tensor], mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """G gradient steps in a row (:func:`gradient_step` on batch g with ``mask[g]``): ``batches``
     hold G batches stacked in front (``obs`` ``(G, K, B, obs_dim)``, ...), ``mask`` is ``(G, K)``.
-    Returns the losses ``(G, K)``. Compiled, the G steps are one graph: one call's overhead
-    (about 50 µs here) instead of G."""
-    return torch.stack([gradient_step(rules, state, hyper, {name: value[g] for name, value in batches.items()},
-                                      mask[g]) for g in range(mask.shape[0])])
+    Returns the losses ``(G, K)`` and the TD errors ``(G, K, B)``. Compiled, the G steps are one
+    graph: one call's overhead (about 50 µs here) instead of G."""
+    steps = [gradient_step(rules, state, hyper, {name: value[g] for name, value in batches.items()}, mask[g])
+             for g in range(mask.shape[0])]
+    return torch.stack([loss for loss, _ in steps]), torch.stack([error for _, error in steps])
 
 
 # the tensors of a checkpoint (the step count and divergence flags go as counters)
 CHECKPOINTED = ("theta", "target", "adam_m", "adam_v", "adam_beta1_power", "adam_beta2_power")
 
 StepFn = Callable[[Rules, dict[str, torch.Tensor], dict[str, torch.Tensor], dict[str, torch.Tensor], torch.Tensor],
-                  torch.Tensor]
+                  tuple[torch.Tensor, torch.Tensor]]
 
 
 class Learner:
@@ -307,27 +317,26 @@ class Learner:
         with torch.no_grad():
             return self.layout.forward(self.layout.unpack(self.theta), obs)
 
-    def evaluated_q_values(self, obs: torch.Tensor) -> torch.Tensor:
-        """Like :meth:`q_values`, of the :attr:`evaluated` weights."""
-        with torch.no_grad():
-            return self.layout.forward(self.layout.unpack(self.evaluated), obs)
-
-    def learn(self, batches: dict[str, torch.Tensor], mask: np.ndarray) -> np.ndarray:
+    def learn(self, batches: dict[str, torch.Tensor], mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """G gradient steps in one call: step g trains the agents in ``mask[g]`` on batch g.
 
-        ``batches`` hold G batches stacked in front (``obs`` ``(G, K, B, obs_dim)``, ...);
-        ``mask`` is ``(G, K)``. Returns the losses ``(G, K)``, NaN where an agent did not step.
+        ``batches`` hold G batches stacked in front (``obs`` ``(G, K, B, obs_dim)``, ...; with
+        ``weight`` from a weighted replay); ``mask`` is ``(G, K)``. Returns the losses ``(G, K)``,
+        NaN where an agent did not step, and the TD errors ``(G, K, B)`` of each step's batch
+        before it (NaN for steps no agent took).
         """
         losses = np.full(mask.shape, np.nan)
+        errors = np.full(batches["reward"].shape, np.nan, np.float32)
         taken = mask.any(axis=1)  # steps no agent takes are left out
         if not taken.any():
-            return losses
+            return losses, errors
         if not taken.all():
             batches, mask = {name: value[taken] for name, value in batches.items()}, mask[taken]
         with torch.no_grad():
-            losses[taken] = self.step_fn(self.rules, self.tensors, self.hyper, batches,
-                                         torch.as_tensor(mask, device=self.device)).cpu().numpy()
-        return losses
+            loss, error = self.step_fn(self.rules, self.tensors, self.hyper, batches,
+                                       torch.as_tensor(mask, device=self.device))
+        losses[taken], errors[taken] = loss.cpu().numpy(), error.cpu().numpy()
+        return losses, errors
 
     def warm_up(self, batches: dict[str, torch.Tensor]) -> None:
         """Run :meth:`learn`'s step once on copies of the state, so that a compiled step is built
@@ -342,7 +351,7 @@ class Learner:
 
     def step(self, batch: dict[str, torch.Tensor], mask: np.ndarray) -> np.ndarray:
         """One gradient step (:meth:`learn` with G = 1): ``batch`` ``(K, B, ...)``, ``mask`` ``(K,)``."""
-        return self.learn({name: value.unsqueeze(0) for name, value in batch.items()}, mask[None])[0]
+        return self.learn({name: value.unsqueeze(0) for name, value in batch.items()}, mask[None])[0][0]
 
     def sync_target(self, mask: np.ndarray) -> None:
         """target ← τ·θ + (1 − τ)·target for agents in ``mask`` (τ = 1: a hard copy)."""

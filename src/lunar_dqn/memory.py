@@ -29,11 +29,20 @@ another env's: ring ``k·E + e`` is env e of agent k (agent-major, so a populati
 and join along the agent axis as a memory of one env per agent does). A sample is uniform over
 all the transitions the agent's E rings hold: slot u of ``[0, count)`` is slot u − (the rings
 before it) of the first ring whose running total exceeds u. E = 1 is the single ring above.
+
+The replay protocol (what the trainer uses; :class:`ReplayMemory` is uniform, and
+:class:`lunar_dqn.prioritized.PrioritizedMemory` samples by priority): :meth:`~ReplayMemory.add`
+one env step per ring; :meth:`~ReplayMemory.sample` G batches for counters ``(G, K)`` of the
+memory's own REPLAY stream, as a :class:`Sample` (the batch, the indices it came from and their
+importance weights: 1 here); :meth:`~ReplayMemory.update` takes the TD errors of those indices
+back (nothing to do for a uniform memory); :meth:`~ReplayMemory.state` and
+:meth:`~ReplayMemory.load_state` for checkpoints.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -45,6 +54,18 @@ HORIZON = "horizon"  # the extra field of n-step batches
 ARRAYS = ("obs", "action", "reward", "done", "ended", "end_slot", "final_obs", "final_step")
 FORMAT = 2  # 1: transitions stored as (obs, action, n-step return, next_obs, done, horizon)
 FIRST_SLOTS = 16  # side-ring slots to start with (doubled whenever one still in use would be overwritten)
+
+
+@dataclass
+class Sample:
+    """G batches drawn from a memory: ``batch`` holds the learner's fields ``(G, K, B, ...)`` on
+    the memory's device (and ``weight`` ``(G, K, B)`` float32 where the memory weights its
+    samples); ``indices`` ``(G, K, B)`` int64 are what :meth:`ReplayMemory.update` takes back;
+    ``weights`` ``(G, K, B)`` float32 are the importance weights (all 1 for uniform sampling)."""
+
+    batch: dict[str, torch.Tensor]
+    indices: np.ndarray
+    weights: np.ndarray
 
 
 def free_step(rows: int) -> int:
@@ -77,10 +98,15 @@ class ReplayMemory:
     arrays ``(K·E, ⌈capacity / E⌉ + n_step, ...)``, an agent's E rings holding ``capacity``
     completed transitions (``memory_size``, rounded up to a multiple of E) of ``obs_dim``
     observations; sampled batches go to ``device``. ``n_step``: the return's horizon n, with each
-    agent's γ in ``gammas`` ``(K,)`` (n-step returns only)."""
+    agent's γ in ``gammas`` ``(K,)`` (n-step returns only). ``seeds`` ``(K,)`` and ``batch_size``
+    give the REPLAY stream that :meth:`sample` draws from (needed by it only)."""
+
+    weighted = False  # whether sampled batches carry importance weights for the learner
+    arrays = ARRAYS   # the names of state()'s tensors
 
     def __init__(self, num_agents: int, capacity: int, obs_dim: int, device: torch.device | str = "cpu",
-                 n_step: int = 1, gammas: Sequence[float] | None = None, num_envs: int = 1):
+                 n_step: int = 1, gammas: Sequence[float] | None = None, num_envs: int = 1,
+                 seeds: Sequence[int] | None = None, batch_size: int | None = None):
         self.num_envs = e = num_envs
         self.capacity = capacity
         self.ring_capacity = -(-capacity // e)  # completed transitions per env's ring
@@ -104,6 +130,10 @@ class ReplayMemory:
         discounts = np.array([[g ** i for i in range(n_step)] for g in gammas], np.float64)
         self.discounts = np.repeat(discounts, e, axis=0)  # per ring (K·E, n)
         self._agents = np.arange(num_agents)
+        self.batch_size = batch_size
+        # the REPLAY stream, read in blocks of counters (the same numbers as rng.bits)
+        self.stream = None if seeds is None or batch_size is None else rng.Block(
+            np.asarray(seeds, np.int64), rng.REPLAY, max(64, 2**16 // batch_size), np.arange(batch_size))
 
     def _ring(self, slots: int, obs_dim: int) -> None:
         k = self.obs.shape[0]
@@ -172,17 +202,41 @@ class ReplayMemory:
             idx[..., whole, :] = np.arange(batch_size)
         return idx
 
+    def sample(self, counters: np.ndarray, fraction: np.ndarray | None = None) -> Sample:
+        """G batches, batch g of agent k drawn uniformly (with replacement) with the REPLAY stream's
+        counter ``counters[g, k]`` ``(G, K)``; ``fraction`` ``(K,)`` of each agent's budget done is
+        for memories whose sampling anneals (not this one)."""
+        if self.stream is None:
+            raise ValueError("this memory was built without seeds and batch_size: it has no stream to sample with")
+        idx = self.indices(self.stream(counters))
+        return Sample(self.gather(idx), idx, np.ones(idx.shape, np.float32))
+
+    def update(self, indices: np.ndarray, td_errors: np.ndarray, mask: np.ndarray) -> None:
+        """Take back the TD errors ``(G, K, B)`` of a :meth:`sample`'s ``indices`` where ``mask``
+        ``(G, K)`` says the agent stepped: a uniform memory has nothing to do with them."""
+
+    def warm_up_sample(self, steps: int) -> dict[str, torch.Tensor]:
+        """A batch ``(steps, K, batch_size, ...)`` shaped as :meth:`sample`'s (for building the
+        compiled step before any transition is stored)."""
+        batch = self.gather(np.zeros((steps, len(self._agents), self.batch_size), np.int64))
+        if self.weighted:
+            batch["weight"] = torch.ones(batch["reward"].shape, device=self.device)
+        return batch
+
     def sample_indices(self, batch_size: int, seeds: np.ndarray, counters: np.ndarray) -> np.ndarray:
         """Slots ``(*counters.shape, batch_size)``, uniform with replacement over each agent's
         held transitions, drawn from (seed, counter) per agent; ``counters`` is ``(K,)``, or
         ``(G, K)`` for G batches at once (see :meth:`indices`)."""
         return self.indices(rng.bits(seeds[:, None], rng.REPLAY, counters[..., None], np.arange(batch_size)))
 
-    def sample(self, idx: np.ndarray) -> dict[str, torch.Tensor]:
+    def gather(self, idx: np.ndarray) -> dict[str, torch.Tensor]:
         """Batches for slots ``(..., K, B)``: ``obs``/``next_obs`` ``(..., K, B, obs_dim)``,
         ``action`` (int64), ``reward``, ``done`` (float32) and, with n > 1, ``horizon`` m
         (float32) ``(..., K, B)``, on this memory's device."""
-        k, idx = self._locate(idx)                         # ring (K, 1) or (..., K, B), slot in it
+        return self._gather(*self._locate(idx))
+
+    def _gather(self, k: np.ndarray, idx: np.ndarray) -> dict[str, torch.Tensor]:
+        """:meth:`gather` of slot ``idx`` of ring ``k`` (both broadcast to ``(..., K, B)``)."""
         newest = (self.completed - 1)[k]                   # (K, 1) or (..., K, B)
         t = newest - (newest - idx) % self.ring_capacity   # transition of each slot (..., K, B)
         row = t % self.rows
@@ -230,7 +284,7 @@ class ReplayMemory:
         return total.astype(np.float32), done, bootstrap, m.astype(np.float32)
 
     def state(self) -> tuple[dict[str, torch.Tensor], dict[str, object]]:
-        """Tensors and counters for a checkpoint."""
+        """Tensors (named as :attr:`arrays`) and counters for a checkpoint."""
         return ({name: torch.from_numpy(getattr(self, name)) for name in ARRAYS},
                 {"format": FORMAT, "steps": self.steps.tolist(), "ep_start": self.ep_start.tolist(),
                  "next_slot": self.next_slot.tolist()})

@@ -25,12 +25,17 @@ class Policy:
     ``policy(obs)`` gives the greedy action (an int) for one observation ``(obs_dim,)``, when the
     policy holds one agent; ``policy.q_values(obs)`` gives Q-values ``(B, A)`` for a batch
     ``(B, obs_dim)`` (one agent) or ``(K, B, A)`` for ``(K, B, obs_dim)``.
+
+    The one forward over θ that acts: training's greedy actions (:meth:`greedy`, on the learner's
+    live weights: ``theta`` is viewed, not copied), the periodic evaluations, the test, ``watch``
+    and the model file's users (:meth:`batched_q`).
     """
 
     def __init__(self, theta: torch.Tensor, sizes: tuple[int, ...], configs: list[Config]):
         self.theta = theta.detach().float()
         self.layout = Layout.for_config(sizes, configs[0])
         self.configs = configs
+        self._layers = self.layout.unpack(self.theta)  # views of theta: they follow in-place updates
 
     @property
     def num_agents(self) -> int:
@@ -50,7 +55,17 @@ class Policy:
     def batched_q(self, obs: torch.Tensor) -> torch.Tensor:
         """Q-values ``(K, B, A)`` for ``obs`` ``(K, B, obs_dim)`` (a tensor)."""
         with torch.no_grad():
-            return self.layout.forward(self.layout.unpack(self.theta), obs.to(self.theta.dtype))
+            return self.layout.forward(self._layers, obs.to(self.theta.dtype))
+
+    def greedy(self, obs: np.ndarray) -> np.ndarray:
+        """Greedy actions ``(K, B)`` for ``obs`` ``(K, B, obs_dim)`` float32 (NumPy): the forward,
+        then NumPy's argmax (the first maximum, as torch's). Fewer torch calls than
+        ``batched_q(...).argmax(...)``: 30 against 50 µs at K = 1 (docs/benchmarks.md, tick);
+        the weights carry no autograd graph, so no ``no_grad`` is needed."""
+        x = torch.from_numpy(obs)
+        if self.theta.device.type == "cpu":
+            return self.layout.forward(self._layers, x).numpy().argmax(axis=2)
+        return self.layout.forward(self._layers, x.to(self.theta.device)).cpu().numpy().argmax(axis=2)
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """Q-values: ``(B, obs_dim)`` → ``(B, A)`` for one agent, ``(K, B, obs_dim)`` → ``(K, B, A)``."""

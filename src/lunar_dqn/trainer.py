@@ -37,9 +37,10 @@ from lunar_dqn.errors import ConfigError, RunDirError
 from lunar_dqn.evaluate import Evaluator, eval_seeds, in_flight, run_test
 from lunar_dqn.exploration import EpsilonSchedule
 from lunar_dqn.learner import Learner, done_flags
-from lunar_dqn.memory import ARRAYS, ReplayMemory
 from lunar_dqn.memory import FORMAT as MEMORY_FORMAT
+from lunar_dqn.memory import ReplayMemory
 from lunar_dqn.networks import Layout
+from lunar_dqn.policy import Policy
 from lunar_dqn.progress import Progress, ProgressFn, Throttle
 from lunar_dqn.stats import MEAN_WINDOW
 
@@ -128,9 +129,9 @@ class Trainer:
         self.lock = rundir.RunLock(run_dir)  # released when the process ends, however it ends
         self.layout = Layout.for_config((info.obs_dim, *first.hidden_sizes, info.n_actions), first)
         self.learner = Learner(self.layout, configs, self.device, runtime.step_function(self.compiled))
+        self.acting = Policy(self.learner.theta, self.layout.sizes, configs)  # views the live θ
         self.num_envs = first.num_envs
-        self.memory = ReplayMemory(k, first.memory_size, info.obs_dim, self.device, first.n_step,
-                                   [c.gamma for c in configs], first.num_envs)
+        self.memory = replay_memory(configs, info.obs_dim, self.device)
         self.compile_s = self._build(progress) if self.compiled else 0.0
         self.schedule = EpsilonSchedule(configs)
         self.seeds = np.array([c.seed for c in configs], dtype=np.int64)
@@ -140,10 +141,7 @@ class Trainer:
         # until the garbage collector ran, after a refused resume too)
         self.random_action = rng.Block(self.seeds, rng.EXPLORE_ACTION,
                                        convert=functools.partial(rng.to_integers, high=info.n_actions))
-        self.replay = rng.Block(self.seeds, rng.REPLAY, max(64, 2**16 // first.batch_size),
-                                np.arange(first.batch_size))
         self.truncation = first.truncation
-        self._acting: tuple[torch.Tensor, list] | None = None  # theta and its layer views
         self.budget_kind = first.budget[0]
         self.unit = "episode" if self.budget_kind == "episodes" else "step"  # Progress.unit
         self.budget = np.array([c.budget[1] for c in configs], dtype=np.int64)
@@ -190,7 +188,7 @@ class Trainer:
         try:
             # the most gradient steps a tick can take: a phase every train_every of its E env steps
             steps = max(c.gradient_steps * -(-c.num_envs // c.train_every) for c in self.configs)
-            self.learner.warm_up(self.memory.sample(np.zeros((steps, self.k, self.configs[0].batch_size), np.int64)))
+            self.learner.warm_up(self.memory.warm_up_sample(steps))
         except Exception as exc:  # the toolchain failed (compiler, headers, ...): eager is always there
             reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
             if self.configs[0].compile == "on":
@@ -309,19 +307,9 @@ class Trainer:
         return np.flatnonzero(np.arange(e) < envs[:, None])  # row-major (K, E): k·E + e
 
     def _greedy(self, obs: np.ndarray) -> np.ndarray:
-        """Greedy actions ``(K, E)`` for E observations per agent ``(K, E, obs_dim)``: the online
-        network's forward (:meth:`Learner.q_values`'s ``baddbmm`` and ``relu``, so the same
-        Q-values) on layer views kept between ticks, then NumPy's argmax (the first maximum, as
-        torch's). Fewer torch calls than ``q_values(...).argmax(...)``: 30 against 50 µs at
-        K = 1 (docs/benchmarks.md, tick). The weights carry no autograd graph (the backward is
-        written out), so no ``no_grad`` is needed."""
-        theta = self.learner.theta
-        if self._acting is None or self._acting[0] is not theta:
-            self._acting = (theta, self.layout.unpack(theta))
-        x = torch.from_numpy(obs)  # (K, E, obs_dim)
-        if self.device.type == "cpu":
-            return self.layout.forward(self._acting[1], x).numpy().argmax(axis=2)
-        return self.layout.forward(self._acting[1], x.to(self.device)).cpu().numpy().argmax(axis=2)
+        """Greedy actions ``(K, E)`` for E observations per agent ``(K, E, obs_dim)``, of the online
+        weights (:meth:`Policy.greedy <lunar_dqn.policy.Policy.greedy>`)."""
+        return self.acting.greedy(obs)
 
     def _learn(self, before: np.ndarray) -> bool:
         """The gradient steps of the learning phases each agent's env steps passed this tick
@@ -340,12 +328,12 @@ class Trainer:
         wanted = self.gradient_steps * phases
         steps = int(wanted[due].max())
         mask = due & (wanted > np.arange(steps)[:, None])  # (G, K)
-        idx = self.memory.indices(self.replay(self.updates + np.arange(steps)[:, None]))
+        done = (self.episodes if self.budget_kind == "episodes" else self.env_steps) / self.budget  # (K,)
+        sample = self.memory.sample(self.updates + np.arange(steps)[:, None], done)
         self.updates += mask.sum(axis=0)
-        if self.learner.rules.scheduled:
-            self.learner.set_learning_rates((self.episodes if self.budget_kind == "episodes" else self.env_steps)
-                                            / self.budget)
-        loss = self.learner.learn(self.memory.sample(idx), mask)  # (G, K)
+        self.learner.set_learning_rates(done)
+        loss, td_errors = self.learner.learn(sample.batch, mask)  # (G, K), (G, K, B)
+        self.memory.update(sample.indices, td_errors, mask)
         ok = np.isfinite(loss)
         self.loss_sum += np.where(ok, loss, 0.0).sum(axis=0)
         self.loss_n += ok.sum(axis=0)
@@ -392,7 +380,8 @@ class Trainer:
         if not due.any():
             return
         began = time.monotonic()
-        rewards, _ = self.evaluator.run(self.learner.evaluated_q_values, eval_seeds(first.eval_episodes),
+        evaluated = Policy(self.learner.evaluated, self.layout.sizes, self.configs)
+        rewards, _ = self.evaluator.run(evaluated.batched_q, eval_seeds(first.eval_episodes),
                                         first.eval_epsilon, self.device, due)
         self.eval_s += time.monotonic() - began
         self.eval_count += 1
@@ -416,7 +405,6 @@ class Trainer:
 
     def _video(self, k: int) -> None:
         """A greedy episode of agent ``k`` as it is now, to videos/agent<k>-step<env_steps>.mp4."""
-        from lunar_dqn.policy import Policy
         from lunar_dqn.render import record
 
         folder = self.run_dir / rundir.VIDEOS
@@ -469,13 +457,8 @@ class Trainer:
         tested = torch.where(torch.as_tensor(use_best, device=self.device).view(-1, 1), self.best_theta,
                              self.learner.evaluated.detach())
         save_model(self.run_dir / rundir.MODEL, tested, self.layout.sizes, self.configs)
-        layers = self.layout.unpack(tested)
-
-        def q_fn(obs: torch.Tensor) -> torch.Tensor:
-            with torch.no_grad():
-                return self.layout.forward(layers, obs)
-
         ok = ~self.learner.diverged & ~self.stopped
+        q_fn = Policy(tested, self.layout.sizes, self.configs).batched_q
         tests = run_test(self.evaluator, q_fn, first.test_trials, first.test_episodes,
                          first.eval_epsilon, 0, self.device, ok, on_test_episode) if ok.any() else [None] * self.k
         wall = self.wall_offset + time.monotonic() - started
@@ -543,7 +526,7 @@ class Trainer:
             if problem or self.compiled != state["compiled"]:
                 raise RunDirError(f"{self.run_dir} was trained with a compiled gradient step, but "
                                   f"{problem or self.compile_note}; resume it where torch.compile works")
-        self.memory.load_state({n: tensors[f"memory_{n}"] for n in ARRAYS}, state["memory"])
+        self.memory.load_state({n: tensors[f"memory_{n}"] for n in self.memory.arrays}, state["memory"])
         for name, (dtype, default) in PER_AGENT.items():
             setattr(self, name, np.asarray(state.get(name, [default] * self.k), dtype=dtype))
         for name, kind in SCALARS.items():
@@ -563,6 +546,19 @@ class Trainer:
             self._stop_signal = signum
 
         return catch_signals(handler)
+
+
+def replay_memory(configs: Sequence[Config], obs_dim: int, device: torch.device) -> ReplayMemory:
+    """The replay memory of a population (``replay``: uniform or prioritized), with its REPLAY stream."""
+    first = configs[0]
+    shape = dict(num_agents=len(configs), capacity=first.memory_size, obs_dim=obs_dim, device=device,
+                 n_step=first.n_step, gammas=[c.gamma for c in configs], num_envs=first.num_envs,
+                 seeds=[c.seed for c in configs], batch_size=first.batch_size)
+    if first.replay == "uniform":
+        return ReplayMemory(**shape)
+    from lunar_dqn.prioritized import PrioritizedMemory
+
+    return PrioritizedMemory(**shape, alpha=first.priority_alpha, beta=first.priority_beta, eps=first.priority_eps)
 
 
 def catch_signals(handler: Callable[[int, Any], None]) -> dict[int, Any]:
