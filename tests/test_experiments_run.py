@@ -121,10 +121,25 @@ def test_rerun_skips_completed_runs_and_a_changed_spec_is_refused(experiment, tm
     assert again.trained == [] and len(again.skipped) == 8
     assert snapshot(out / runner.RUNS) == before
     with pytest.raises(RunDirError, match="already holds experiment tiny with other runs"):
-        runner.run_experiments([load_spec(spec)], out, seeds=3)
+        runner.run_experiments([load_spec(spec)], out, seeds=1)  # fewer seeds: runs would go missing
     changed = write_spec(tmp_path, axes={"gamma": [0.9, 0.95]}, findings=[], figures=None)
     with pytest.raises(RunDirError, match="spec, --seeds or --set changed"):
         runner.run_experiments([load_spec(changed)], out)
+
+
+def test_more_seeds_extend_a_recorded_experiment_and_train_only_the_new_seeds(tmp_path: Path):
+    spec = write_spec(tmp_path, "grow", variants=[{"label": "replay", "set": {}}], axes=None, findings=[],
+                      figures=None, seeds=1, overrides={**TINY, "episodes": 3})
+    out = tmp_path / "out"
+    first = runner.run_experiments([load_spec(spec)], out, workers=1)
+    before = snapshot(out / runner.RUNS)
+    grown = runner.run_experiments([load_spec(spec)], out, workers=1, seeds=2)
+    assert grown.skipped == first.trained and len(grown.trained) == 1
+    assert {k: v for k, v in snapshot(out / runner.RUNS).items() if k in before} == before  # untouched
+    entry = runner.read_manifest(out)["experiments"]["grow"]
+    assert entry["seeds"] == 2 and [r["seed"] for r in entry["runs"]] == [0, 1]
+    with pytest.raises(RunDirError, match=r"--set episodes: unset → 4"):  # more seeds, but another --set
+        runner.run_experiments([load_spec(spec)], out, seeds=3, overrides={"episodes": 4})
 
 
 def test_runs_kept_as_their_small_files_only_count_as_finished_and_report_the_same(experiment, tmp_path: Path):

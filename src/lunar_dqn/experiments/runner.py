@@ -99,18 +99,24 @@ def read_manifest(out: Path) -> dict[str, Any]:
 
 
 def record(out: Path, expansions: list[Expansion]) -> None:
-    """Add the experiments to DIR/experiment.yaml, refusing one recorded there with other runs."""
+    """Add the experiments to DIR/experiment.yaml, refusing one recorded there with other runs,
+    unless only ``--seeds`` grew (the same spec and ``--set``: the recorded runs are all still
+    there, and the new seeds' runs join them)."""
     manifest = read_manifest(out)
     known = manifest["experiments"]
     for exp in expansions:
         entry = {"title": exp.spec.title, "seeds": exp.seeds, "set": exp.overrides, "spec": exp.spec.raw,
                  "runs": [{"id": r.id, "variant": r.variant, "seed": r.seed} for r in exp.runs]}
         old = known.get(exp.spec.name)
-        if old is not None and [r["id"] for r in old.get("runs", [])] != [r["id"] for r in entry["runs"]]:
+        ids, old_ids = [r["id"] for r in entry["runs"]], [r["id"] for r in (old or {}).get("runs", [])]
+        extended = (old is not None and exp.seeds > old.get("seeds", exp.seeds) and set(old_ids) < set(ids)
+                    and (old.get("set") or {}) == (entry["set"] or {}) and old.get("spec") == entry["spec"])
+        if old is not None and old_ids != ids and not extended:
             raise RunDirError(
                 f"{out} already holds experiment {exp.spec.name} with other runs ({len(old.get('runs', []))} "
                 f"recorded, {len(entry['runs'])} now): its spec, --seeds or --set changed "
-                f"({what_changed(old, entry)}). Use a new --out, or rerun with the same spec and options")
+                f"({what_changed(old, entry)}). Use a new --out, or rerun with the same spec and options "
+                "(more --seeds than recorded adds seeds)")
         known[exp.spec.name] = entry
     out.mkdir(parents=True, exist_ok=True)
     rundir.write_atomic(out / MANIFEST, yaml.safe_dump(manifest, sort_keys=False, allow_unicode=True).encode())
