@@ -4,9 +4,13 @@ the final test (trials x episodes, greedy, unseen seeds), and the IQM over seeds
 bootstrap interval. Appends the table, the command and the machine to docs/benchmarks.md.
 With ``--validate N``, also each seed's tested weights and the shipped lander over the N validation
 episodes that chose the shipped lander (``tools/package_pretrained.py``'s rule for replacing it).
+With ``--against KEY=VALUE`` (repeatable), also a second arm, the same config with those keys set,
+trained on the same seeds after the first, and the paired differences (second − first) per seed with
+their mean's 95% bootstrap interval: "better" or "worse" only where that interval excludes 0.
 
     python benchmarks/preset_quality.py --preset default --seeds 5
     python benchmarks/preset_quality.py --config docs/tuning/tune_strong/best.yaml --seeds 5 --validate 500
+    python benchmarks/preset_quality.py --preset default --seeds 5 --set seed=600 --against replay=prioritized
 """
 
 from __future__ import annotations
@@ -48,6 +52,8 @@ def main() -> None:
     parser.add_argument("--out", default=None, help="run directory (default: a fresh one under /tmp)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     parser.add_argument("--workers", type=int, default=None, help="worker processes (default: every core)")
+    parser.add_argument("--against", action="append", default=[], metavar="KEY=VALUE",
+                        help="a second arm: the same config with these keys set (repeatable)")
     parser.add_argument("--no-docs", action="store_true", help="print only, do not append to docs/benchmarks.md")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -56,6 +62,33 @@ def main() -> None:
     config = lunar_dqn.make_config(preset, args.config, overrides=overrides)
     name = f"`{preset}`" if preset else f"`{args.config}`"
     out = Path(args.out or f"/tmp/lunar-dqn-bench/{preset or args.config.stem}-{int(time.time())}")
+    arms = [("", config)]
+    if args.against:
+        change = parse_overrides(args.against)
+        arms.append((", ".join(f"{k}={v}" for k, v in change.items()),
+                     lunar_dqn.make_config(preset, args.config, overrides={**overrides, **change})))
+        name += f" against {arms[1][0]}"
+    blocks, results = [], []
+    for label, arm in arms:
+        where = out / (label.replace("=", "-").replace(", ", "_") or "base") if args.against else out
+        lines, summary, means, steps = _arm(arm, where, args)
+        results.append((means, steps))
+        blocks += ([f"Arm {label or 'as given'}:", ""] if args.against else []) + [*lines, "", summary, ""]
+    if args.against:
+        blocks += [_paired(arms[1][0], results[0], results[1], config.seed), ""]
+    cmd = command_line()
+    block = "\n".join([
+        f"## Preset quality: {name}, {args.seeds} seeds ({date.today().isoformat()})", "",
+        f"Command: `{cmd}`  ",
+        f"Machine: {machine()}, {args.threads} thread(s); "
+        f"evaluation every {config.eval_every} env steps over {config.eval_episodes} greedy episodes.", "",
+        *blocks, ""])
+    publish(block, not args.no_docs)
+
+
+def _arm(config: lunar_dqn.Config, out: Path, args: argparse.Namespace) -> tuple[list[str], str, np.ndarray, list]:
+    """Train ``config`` over ``args.seeds`` seeds into ``out``: (table lines, summary, test means
+    per seed, env steps of each seed's first evaluation >= 200 or None)."""
     started = time.monotonic()
     result = lunar_dqn.train(config, out, seeds=args.seeds, workers=args.workers)
     wall = time.monotonic() - started
@@ -63,9 +96,10 @@ def main() -> None:
     lines = ["| seed | first eval >= 200: env steps | training s (population) | final test mean | >= 200 share |"
              + (f" validation mean ({args.validate} episodes) |" if args.validate else ""),
              "| --- | --- | --- | --- | --- |" + (" --- |" if args.validate else "")]
-    means = []
+    means, solved = [], []
     for k, test in enumerate(result.tests):
         steps, secs = first_solve(out, k)
+        solved.append(steps)
         mean = test["mean"] if test else float("nan")
         means.append(mean)
         share = f"{100 * test['share_at_least_200']:.1f}%" if test else "diverged"
@@ -83,14 +117,29 @@ def main() -> None:
         better = [config.seed + k for k, v in enumerate(validation) if v > shipped]
         summary += (f" The shipped lander on the same {args.validate} validation episodes: {shipped:.1f}; "
                     + (f"seeds {better} beat it." if better else "no seed beats it."))
-    cmd = command_line()
-    block = "\n".join([
-        f"## Preset quality: {name}, {args.seeds} seeds ({date.today().isoformat()})", "",
-        f"Command: `{cmd}`  ",
-        f"Machine: {machine()}, {args.threads} thread(s); "
-        f"evaluation every {config.eval_every} env steps over {config.eval_episodes} greedy episodes.", "",
-        *lines, "", summary, "", ""])
-    publish(block, not args.no_docs)
+    return lines, summary, means_arr, solved
+
+
+def paired_verdict(differences: np.ndarray) -> tuple[float, float, float, str]:
+    """(mean, 95% bootstrap interval of the mean, verdict) of per-seed differences (second arm −
+    first): ``better`` / ``worse`` where the interval excludes 0, else ``cannot tell``."""
+    d = np.asarray(differences, np.float64)
+    lo, hi = bootstrap_ci(d, statistic=np.mean)
+    verdict = "better" if lo > 0 else "worse" if hi < 0 else "cannot tell"
+    return float(d.mean()), lo, hi, verdict
+
+
+def _paired(label: str, first: tuple[np.ndarray, list], second: tuple[np.ndarray, list], seed: int) -> str:
+    """The paired comparison's paragraph: test means and seeds solved, second arm against the first."""
+    mean, lo, hi, verdict = paired_verdict(second[0] - first[0])
+    solved = [sum(s is not None for s in arm[1]) for arm in (first, second)]
+    steps = [(a, b) for a, b in zip(first[1], second[1], strict=True) if a is not None and b is not None]
+    fewer = (f"; env steps to the first evaluation >= 200 where both solved ({len(steps)} seeds): "
+             + ", ".join(f"{a:,} -> {b:,}" for a, b in steps)) if steps else ""
+    return (f"Paired, seed by seed from {seed} ({label} − as given): final test mean difference {mean:+.1f}, "
+            f"95% bootstrap CI of the mean [{lo:+.1f}, {hi:+.1f}]: **{verdict}**"
+            f"{' (the interval includes 0)' if verdict == 'cannot tell' else ''}; seeds solved "
+            f"{solved[0]} -> {solved[1]}{fewer}.")
 
 
 if __name__ == "__main__":

@@ -156,3 +156,14 @@ def test_step_floor_matmuls_are_the_ones_the_step_makes(monkeypatch):
         counted = sorted(shape for m in floor.step_matmuls(sizes, b, config.double_dqn)
                          for shape in [(m.rows, m.inner, m.cols)] * m.count)
         assert sorted(seen) == counted, preset
+
+
+def test_preset_quality_calls_a_paired_difference_only_where_its_interval_excludes_zero():
+    quality = _script("preset_quality")
+    assert quality.paired_verdict(np.array([12.0, 8.0, 15.0, 9.0, 11.0]))[3] == "better"
+    assert quality.paired_verdict(np.array([-12.0, -8.0, -15.0, -9.0, -11.0]))[3] == "worse"
+    mean, lo, hi, verdict = quality.paired_verdict(np.array([30.0, -20.0, 5.0, -10.0, 15.0]))
+    assert verdict == "cannot tell" and lo < 0 < hi and mean == pytest.approx(4.0)
+    text = quality._paired("replay=prioritized", (np.array([200.0, 250.0]), [50_000, None]),
+                           (np.array([210.0, 240.0]), [40_000, 60_000]), 600)
+    assert "cannot tell" in text and "seeds solved 1 -> 2" in text and "50,000 -> 40,000" in text
