@@ -106,6 +106,15 @@ def test_importance_weights_follow_their_formula_and_beta_anneals_to_one():
         assert sample.batch["reward"][0, 0].tolist() == leaves.astype(np.float32).tolist()  # the rows it names
 
 
+def test_an_agent_with_nothing_stored_yet_samples_leaf_zero_at_weight_one():
+    mem = PrioritizedMemory(2, 16, obs_dim=2, seeds=[0, 1], batch_size=4)
+    mem.add(np.array([0]), np.zeros((1, 2), np.float32), np.zeros(1, np.int64), np.zeros(1, np.float32),
+            np.zeros((1, 2), np.float32), np.zeros(1, bool), np.zeros(1, bool))  # agent 1 has stored nothing
+    sample = mem.sample(np.array([[0, 0]]))
+    assert sample.indices[0, 1].tolist() == [0] * 4 and sample.weights[0, 1].tolist() == [1.0] * 4
+    assert sample.indices[0, 0].tolist() == [0] * 4  # agent 0's one transition
+
+
 def test_new_transitions_enter_at_the_largest_priority_so_far():
     mem = _filled(4, alpha=1.0)
     assert mem.sums.leaf(np.zeros(4, int), np.arange(4)).tolist() == [1.0] * 4  # 1 before any TD error

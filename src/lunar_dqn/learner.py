@@ -326,16 +326,20 @@ class Learner:
         before it (NaN for steps no agent took).
         """
         losses = np.full(mask.shape, np.nan)
-        errors = np.full(batches["reward"].shape, np.nan, np.float32)
         taken = mask.any(axis=1)  # steps no agent takes are left out
         if not taken.any():
-            return losses, errors
-        if not taken.all():
+            return losses, np.full(batches["reward"].shape, np.nan, np.float32)
+        every = taken.all()
+        if not every:
             batches, mask = {name: value[taken] for name, value in batches.items()}, mask[taken]
         with torch.no_grad():
             loss, error = self.step_fn(self.rules, self.tensors, self.hyper, batches,
                                        torch.as_tensor(mask, device=self.device))
-        losses[taken], errors[taken] = loss.cpu().numpy(), error.cpu().numpy()
+        losses[taken] = loss.cpu().numpy()
+        if every:
+            return losses, error.cpu().numpy()
+        errors = np.full((len(taken), *error.shape[1:]), np.nan, np.float32)
+        errors[taken] = error.cpu().numpy()
         return losses, errors
 
     def warm_up(self, batches: dict[str, torch.Tensor]) -> None:

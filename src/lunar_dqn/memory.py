@@ -209,7 +209,7 @@ class ReplayMemory:
         if self.stream is None:
             raise ValueError("this memory was built without seeds and batch_size: it has no stream to sample with")
         idx = self.indices(self.stream(counters))
-        return Sample(self.gather(idx), idx, np.ones(idx.shape, np.float32))
+        return Sample(self.gather(idx), idx, np.broadcast_to(np.float32(1.0), idx.shape))  # weights of 1, no copy
 
     def update(self, indices: np.ndarray, td_errors: np.ndarray, mask: np.ndarray) -> None:
         """Take back the TD errors ``(G, K, B)`` of a :meth:`sample`'s ``indices`` where ``mask``

@@ -69,7 +69,8 @@ class SumTree:
     def find(self, values: np.ndarray) -> np.ndarray:
         """For prefix sums ``values`` ``(..., K, B)`` (agent k's in ``[0, total[k])``), the leaf
         whose span of the agent's running sum holds each one ``(..., K, B)``; never a leaf of
-        value 0 (a sum's rounding that lands on one moves to the nearest non-zero leaf before it)."""
+        value 0 (a sum's rounding that lands on one moves to the nearest non-zero leaf before it),
+        unless the agent's tree is all zeros (then leaf 0)."""
         flat = self.tree.reshape(-1)
         base = np.broadcast_to(self._rows, values.shape)
         node = np.ones(values.shape, np.int64)
@@ -86,7 +87,7 @@ class SumTree:
             for pos in zip(*np.nonzero(empty), strict=True):
                 positive = np.flatnonzero(self.tree[agents[pos], self.size:] > 0)
                 before = positive[positive < leaf[pos]]
-                leaf[pos] = before[-1] if len(before) else positive[0]
+                leaf[pos] = before[-1] if len(before) else positive[0] if len(positive) else 0
         return leaf
 
 
@@ -139,9 +140,11 @@ class PrioritizedMemory(ReplayMemory):
         ring = agent * self.num_envs + leaf // self.ring_capacity
         batch = self._gather(ring, leaf % self.ring_capacity)
         beta = self.beta if fraction is None else self.beta + (1.0 - self.beta) * np.clip(fraction, 0.0, 1.0)
-        probability = self.sums.leaf(agent, leaf) / total
-        weights = (np.maximum(self.count, 1)[:, None] * probability) ** -np.asarray(beta).reshape(-1, 1)
-        weights = (weights / weights.max(axis=-1, keepdims=True)).astype(np.float32)
+        with np.errstate(divide="ignore", invalid="ignore"):  # an empty memory's agent: weights of 1
+            probability = self.sums.leaf(agent, leaf) / total
+            weights = (np.maximum(self.count, 1)[:, None] * probability) ** -np.asarray(beta).reshape(-1, 1)
+            weights = weights / weights.max(axis=-1, keepdims=True)
+        weights = np.where(np.isfinite(weights), weights, 1.0).astype(np.float32)
         batch["weight"] = torch.from_numpy(weights).to(self.device)
         return Sample(batch, leaf, weights)
 
