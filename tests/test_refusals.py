@@ -36,6 +36,8 @@ VALUES = [
     ("epsilon_fraction", "1.5", "epsilon_fraction"), ("memory_size", "0", "memory_size"),
     ("batch_size", "0", "batch_size"), ("train_every", "0", "train_every"),
     ("gradient_steps", "0", "gradient_steps"), ("n_step", "0", "n_step"), ("n_step", "101", "n_step"),
+    ("replay", "ranked", "replay"), ("priority_alpha", "1.5", "priority_alpha"), ("priority_beta", "-0.1", "priority_beta"),
+    ("priority_eps", "0", "priority_eps"),
     ("target_update", "-1", "target_update"), ("target_tau", "0", "target_tau"), ("target_tau", "1.5", "target_tau"),
     ("loss", "l1", "loss"), ("divergence_loss", "0", "divergence_loss"), ("max_grad_norm", "-1", "max_grad_norm"),
     ("truncation", "drop", "truncation"), ("env_steps", "0", "env_steps"),

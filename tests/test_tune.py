@@ -402,7 +402,7 @@ def test_tune_run_and_report_are_shaped_like_experiment_run_and_report(capsys: p
     tune_run = parser.parse_args(["tune", "run", "s.yaml", "--out", "d"])
     experiment_run = parser.parse_args(["experiment", "run", "gamma", "--out", "d"])
     assert tune_run.workers is None and experiment_run.workers is None   # one default: all cores
-    from lunar_dqn.experiments.cli import WORKERS_HELP, all_cores_unless
+    from lunar_dqn.options import WORKERS_HELP, all_cores_unless
 
     assert all_cores_unless(None) == (os.cpu_count() or 1) and all_cores_unless(1) == 1
     assert WORKERS_HELP in main_help(parser, ["experiment", "run"])

@@ -16,9 +16,11 @@ from typing import Any, NoReturn
 import yaml
 
 from lunar_dqn import config as config_mod
+from lunar_dqn import options
 from lunar_dqn.errors import LunarDQNError
 from lunar_dqn.experiments.cli import COMMANDS as EXPERIMENT_COMMANDS  # experiment, reproduce
-from lunar_dqn.experiments.cli import EXIT_INTERRUPTED, add_commands, all_cores_unless  # one --workers default
+from lunar_dqn.experiments.cli import add_commands
+from lunar_dqn.options import EXIT_INTERRUPTED, all_cores_unless  # one --workers default
 from lunar_dqn.progress import TrainingProgress
 from lunar_dqn.tune.cli import COMMANDS as TUNE_COMMANDS  # tune
 from lunar_dqn.tune.cli import add_command as add_tune_command
@@ -80,8 +82,7 @@ def _config_args(p: argparse.ArgumentParser) -> None:
     source.add_argument("--preset", help="a shipped preset (lunar-dqn config presets); default: default")
     source.add_argument("--config", metavar="FILE.yaml",
                         help="a YAML file of key: value, or a run's config.yaml (all of its agents)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override one config key (repeatable), e.g. --set gamma=0.99")
+    options.add_set(p, "override one config key (repeatable), e.g. --set gamma=0.99")
 
 
 def _model_args(p: argparse.ArgumentParser) -> None:
@@ -112,11 +113,10 @@ def build_parser() -> argparse.ArgumentParser:
     _config_args(t)
     t.add_argument("--seeds", type=int, metavar="N",
                    help="train N agents (seeds S..S+N-1), batched, over --workers processes")
-    t.add_argument("--workers", type=int, metavar="W",
-                   help="processes to split the agents over (default: all cores, at most N; 1: one process)")
+    options.add_workers(t, "processes to split the agents over (default: all cores, at most N; 1: one process)", "W")
     t.add_argument("--seed", type=int, metavar="S", help="seed of the first agent (config key seed)")
     t.add_argument("--out", metavar="DIR", help="the run directory (default runs/<preset>-<date>-<time>)")
-    t.add_argument("--device", choices=config_mod.DEVICES, help="cpu, cuda or auto (config key device)")
+    options.add_device(t)
     t.add_argument("--capture-video", action="store_true", help="videos of greedy episodes in videos/")
     t.add_argument("--video-every", type=int, metavar="N", help="evaluations between videos (default 1)")
     t.add_argument("--test-trials", type=int, metavar="N",

@@ -7,18 +7,16 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from importlib import resources
 from typing import Any
 
 import yaml
 
-from lunar_dqn.config import DEVICES, parse_overrides
+from lunar_dqn import options
 from lunar_dqn.experiments import runner
 from lunar_dqn.experiments.specs import Spec, SpecError, load_spec, shipped_names
-
-EXIT_INTERRUPTED = 130  # 128 + SIGINT: what every command returns when Ctrl-C or SIGTERM stopped it
+from lunar_dqn.options import EXIT_INTERRUPTED, all_cores_unless, set_overrides
 
 
 def add_commands(subparsers: Any) -> None:
@@ -47,32 +45,26 @@ def add_commands(subparsers: Any) -> None:
     rp.add_argument("--experiments", metavar="A,B",
                     help=f"only these, comma-separated (default: {', '.join(_paper_names())})")
     rp.add_argument("--seeds", type=int, metavar="N", help="repeats per variant instead of the paper's")
-    rp.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                    help="override a config key in every run (repeatable), e.g. --set episodes=500")
-    rp.add_argument("--population-size", type=int, default=runner.DEFAULT_POPULATION, metavar="K",
-                    help=f"the most runs trained together as one population (default {runner.DEFAULT_POPULATION})")
+    options.add_set(rp, "override a config key in every run (repeatable), e.g. --set episodes=500")
+    options.add_population_size(rp, runner.DEFAULT_POPULATION)
     _backend_args(rp)
 
 
 def _spec_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("spec", metavar="SPEC", help="a shipped experiment (lunar-dqn experiment list) or a spec YAML file")
     p.add_argument("--seeds", type=int, metavar="N", help="repeats per variant instead of the spec's")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config key of the base (repeatable), e.g. --set episodes=500")
-    p.add_argument("--population-size", type=int, default=runner.DEFAULT_POPULATION, metavar="K",
-                   help=f"the most runs trained together as one population (default {runner.DEFAULT_POPULATION})")
-    p.add_argument("--workers", type=int, metavar="N", help=WORKERS_HELP)
-    p.add_argument("--device", choices=DEVICES, help="cpu, cuda or auto for every run (config key device)")
+    options.add_set(p, "override a config key of the base (repeatable), e.g. --set episodes=500")
+    options.add_population_size(p, runner.DEFAULT_POPULATION)
+    options.add_workers(p)
+    options.add_device(p, "for every run")
 
 
 def _backend_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--backend", choices=runner.BACKENDS, default="local",
-                   help="local: a process pool on this machine; ray: Ray tasks (pip install 'lunar-dqn[ray]')")
     if not any(a.dest == "workers" for a in p._actions):
-        p.add_argument("--workers", type=int, metavar="N", help=WORKERS_HELP)
-        p.add_argument("--device", choices=DEVICES, help="cpu, cuda or auto for every run (config key device)")
-    p.add_argument("--address", metavar="RAY_ADDRESS", help="a Ray cluster to use (default: start a local Ray)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+        options.add_workers(p)
+        options.add_device(p, "for every run")
+    options.add_backend(p)
+    options.add_no_progress(p)
 
 
 def _paper_names() -> list[str]:
@@ -80,23 +72,6 @@ def _paper_names() -> list[str]:
     preset parsing or grid expansion: the parser lists them in ``reproduce --help``)."""
     folder, loader = resources.files("lunar_dqn.experiments") / "specs", getattr(yaml, "CSafeLoader", yaml.SafeLoader)
     return [n for n in shipped_names() if (yaml.load((folder / f"{n}.yaml").read_text(), loader) or {}).get("paper")]
-
-
-def set_overrides(args: argparse.Namespace) -> dict[str, Any]:
-    """The ``--set`` values, with ``--device`` where given."""
-    overrides = parse_overrides(args.overrides)
-    if getattr(args, "device", None) is not None:
-        overrides["device"] = args.device
-    return overrides
-
-
-WORKERS_HELP = "worker processes (default: all cores, as for train)"
-
-
-def all_cores_unless(workers: int | None) -> int:
-    """``--workers`` as given, or every core of this machine: the one default of experiment, reproduce
-    and tune (train's is the same, at most one per agent)."""
-    return workers if workers is not None else (os.cpu_count() or 1)
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:

@@ -8,10 +8,9 @@ import argparse
 import sys
 from typing import Any
 
-from lunar_dqn.batch import BACKENDS
-from lunar_dqn.config import DEVICES
-from lunar_dqn.experiments.cli import EXIT_INTERRUPTED, WORKERS_HELP, all_cores_unless, set_overrides
+from lunar_dqn import options
 from lunar_dqn.experiments.specs import format_value
+from lunar_dqn.options import EXIT_INTERRUPTED, WORKERS_HELP, all_cores_unless, set_overrides
 from lunar_dqn.tune.study import DEFAULT_POPULATION
 
 OLD_FORM_NOTE = "note: `lunar-dqn tune SPEC` is now `lunar-dqn tune run SPEC` (the old form still works)"
@@ -30,21 +29,15 @@ def add_command(subparsers: Any) -> None:
     r.add_argument("--out", metavar="DIR", required=True,
                    help="the tuning directory (a rerun continues the study in it)")
     r.add_argument("--trials", type=int, metavar="N", help="trials the study should hold (default: the spec's)")
-    r.add_argument("--population-size", type=int, default=DEFAULT_POPULATION, metavar="K",
-                   help=f"the most trials trained together as one population, S seeds each (default "
-                        f"{DEFAULT_POPULATION})")
-    r.add_argument("--workers", type=int, metavar="W",
-                   help=f"populations trained at once, as local {WORKERS_HELP[:1].lower() + WORKERS_HELP[1:]} or Ray "
-                        "tasks; 1: in this process")
-    r.add_argument("--backend", choices=BACKENDS, default="local",
-                   help="local: this machine; ray: Ray tasks (pip install 'lunar-dqn[ray]')")
-    r.add_argument("--address", metavar="RAY_ADDRESS", help="a Ray cluster to use (default: start a local Ray)")
+    options.add_population_size(r, DEFAULT_POPULATION, "trials, S seeds each,")
+    options.add_workers(r, f"populations trained at once, as local {WORKERS_HELP[:1].lower() + WORKERS_HELP[1:]} "
+                           "or Ray tasks; 1: in this process", metavar="W")
+    options.add_backend(r, "this machine")
     r.add_argument("--seeds", type=int, metavar="S", help="seeds per trial instead of the spec's")
-    r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config key in every trial (repeatable), e.g. --set env_steps=50000")
-    r.add_argument("--device", choices=DEVICES, help="cpu, cuda or auto for every trial (config key device)")
+    options.add_set(r, "override a config key in every trial (repeatable), e.g. --set env_steps=50000")
+    options.add_device(r, "for every trial")
     r.add_argument("--storage", metavar="URL", help="the study's SQLAlchemy URL (default sqlite:///DIR/study.db)")
-    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    options.add_no_progress(r)
     rep = tsub.add_parser("report", help="write DIR's report from the study's trials so far",
                           description="Write DIR/best.yaml (the best trial's config, for train --config), "
                                       "DIR/trials.csv, DIR/report.md, a self-contained DIR/report.html and "
