@@ -28,7 +28,7 @@ from lunar_dqn.cli import main
 from lunar_dqn.config import Config, make_config
 from lunar_dqn.tune import parse_tune_spec, report, run_study
 from lunar_dqn.tune.cli import OLD_FORM_NOTE
-from lunar_dqn.tune.spec import CLOCK_NEVER_US
+from lunar_dqn.tune.spec import CLOCK_NEVER_US, TuneSpecError
 from lunar_dqn.tune.study import counted, recover
 
 # CartPole trains in seconds; a spec made of these learns something by 3000 env steps
@@ -151,6 +151,31 @@ def test_clock_to_solve_is_the_env_steps_to_solve_times_one_agents_measured_cost
     seed = {"evaluations": [[500, 10.0, 1.0], [1000, 40.0, 2.0]], "budget": 1500, "us_per_step": 200.0}
     assert seed_value(seed, "clock_to_solve", 30, 9.0) == pytest.approx(1000 * 200e-6)
     assert seed_value(seed, "clock_to_solve", 50, 9.0) == pytest.approx(never)  # a cheap trial that never solves
+    assert seed_value(seed, "clock_to_solve", 30, 9.0, clock_limit_s=0.3) == pytest.approx(1000 * 200e-6)
+    assert seed_value(seed, "clock_to_solve", 30, 9.0, clock_limit_s=0.1) == pytest.approx(never)  # solved too late
+
+
+def test_clock_limit_stops_a_seed_at_the_first_evaluation_past_it_and_scores_it_never_solved(tmp_path: Path):
+    """The cost is measured before the trial trains, so a seed past ``clock_limit_s`` of clock
+    stops there (its budget unspent) and counts as never solved."""
+    spec = _spec(overrides=dict(CARTPOLE, env_steps=1500, eval_every=500, learning_starts=200, target_update=100),
+                 space={"num_envs": {"choice": [1]}}, objective="clock_to_solve", solved_at=1e9,
+                 clock_limit_s=1e-6, sampler={"name": "random", "seed": 0})
+    assert spec.clock_limit_s == 1e-6
+    run_study(spec, tmp_path / "limit", trials=1, population_size=1)
+    (trial,) = _trials(tmp_path / "limit")
+    assert trial.state.name == "COMPLETE" and trial.user_attrs["env_steps"] == 500  # stopped at the first evaluation
+    assert trial.value == pytest.approx(2 * 1500 * CLOCK_NEVER_US / 1e6)
+
+
+@pytest.mark.parametrize(("extra", "says"), [
+    ({"objective": "clock_to_solve", "clock_limit_s": -1}, "clock_limit_s=-1 is invalid: expected a positive"),
+    ({"objective": "clock_to_solve", "clock_limit_s": True}, "clock_limit_s=True is invalid"),
+    ({"objective": "final_eval", "clock_limit_s": 60}, "clock_limit_s needs the objective clock_to_solve"),
+])
+def test_a_bad_clock_limit_is_refused_in_one_line(extra: dict[str, Any], says: str):
+    with pytest.raises(TuneSpecError, match=says):
+        _spec(overrides=dict(CARTPOLE, env_steps=1500, eval_every=500), space={"num_envs": {"choice": [1]}}, **extra)
 
 
 def test_trials_are_grouped_by_shape_and_a_trials_seeds_train_together(tmp_path: Path):

@@ -17,7 +17,9 @@ Objectives (one or two; two give a Pareto front):
 - ``clock_to_solve`` (minimised): ``steps_to_solve`` times the trial's cost of one env step for one
   agent alone, measured by a short calibration training on this machine after the trial
   (:mod:`lunar_dqn.tune.clock`): the seconds one agent would take, whatever the population;
-  never: 2 × the budget at :data:`CLOCK_NEVER_US` per env step, the same for every trial.
+  never: 2 × the budget at :data:`CLOCK_NEVER_US` per env step, the same for every trial. With
+  ``clock_limit_s``, the cost is measured before the trial trains, a seed is stopped at the first
+  evaluation past that many seconds of clock, and a solve past it counts as never.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from lunar_dqn.experiments.specs import SpecError, layer_values, parse_base, pos
 from lunar_dqn.stats import SOLVED_AT
 
 SPEC_KEYS = ("name", "title", "description", "preset", "config", "overrides", "space", "objective", "solved_at",
-             "seeds", "trials", "sampler", "pruner", "enqueue")
+             "seeds", "trials", "sampler", "pruner", "enqueue", "clock_limit_s")
 DISTRIBUTIONS = ("log_uniform", "uniform", "int", "choice")
 # objective -> optimisation direction
 OBJECTIVES = {"final_eval": "maximize", "steps_to_solve": "minimize", "seconds_to_solve": "minimize",
@@ -130,6 +132,7 @@ class TuneSpec:
     pruner: dict[str, Any]
     enqueue: tuple[dict[str, Any], ...]
     raw: dict[str, Any] = field(default_factory=dict)
+    clock_limit_s: float | None = None  # clock_to_solve: a seed past this many seconds is stopped, never solved
 
     @property
     def directions(self) -> list[str]:
@@ -215,6 +218,14 @@ def parse_tune_spec(data: Any, default_name: str, folder: Path | None = None) ->
     if pruner["name"] != "none" and objectives != ("final_eval",):
         raise TuneSpecError(f"{where}: a pruner needs the single objective final_eval (it compares evaluation "
                             f"means), got {', '.join(objectives)}; set pruner: none")
+    clock_limit_s = data.get("clock_limit_s")
+    if clock_limit_s is not None:
+        if isinstance(clock_limit_s, bool) or not isinstance(clock_limit_s, int | float) or not clock_limit_s > 0:
+            raise TuneSpecError(f"{where}: clock_limit_s={clock_limit_s!r} is invalid: expected a positive "
+                                "number of seconds")
+        if "clock_to_solve" not in objectives:
+            raise TuneSpecError(f"{where}: clock_limit_s needs the objective clock_to_solve; drop it or "
+                                "set objective: clock_to_solve")
     enqueue_raw = data.get("enqueue") or []
     if not isinstance(enqueue_raw, list) or not all(isinstance(e, dict) for e in enqueue_raw):
         raise TuneSpecError(f"{where}: enqueue must be a list of {{key: value}} mappings of keys in the space")
@@ -227,7 +238,8 @@ def parse_tune_spec(data: Any, default_name: str, folder: Path | None = None) ->
             by_name[key].encode_value(value)
     spec = TuneSpec(name, str(data.get("title") or name), str(data.get("description") or ""), preset, config_file,
                     dict(overrides), space, objectives, float(solved_at), seeds, trials, sampler, pruner,
-                    tuple(dict(e) for e in enqueue_raw), data)
+                    tuple(dict(e) for e in enqueue_raw), data,
+                    None if clock_limit_s is None else float(clock_limit_s))
     spec.check()
     return spec
 

@@ -96,9 +96,11 @@ def _construct(classes: dict[str, Any], settings: dict[str, Any], what: str) -> 
                             f"of {cls.__name__} for its keyword arguments") from None
 
 
-def seed_value(seed: dict[str, Any], objective: str, solved_at: float, population_wall_s: float) -> float | None:
+def seed_value(seed: dict[str, Any], objective: str, solved_at: float, population_wall_s: float,
+               clock_limit_s: float | None = None) -> float | None:
     """One seed's objective from its periodic evaluations ``[[env_steps, mean, wall_s], ...]``
-    (None: no evaluation to measure it on)."""
+    (None: no evaluation to measure it on); a clock_to_solve over ``clock_limit_s`` seconds counts
+    as never solved."""
     evals = seed["evaluations"]
     if objective == "final_eval":
         return float(evals[-1][1]) if evals else None
@@ -108,16 +110,17 @@ def seed_value(seed: dict[str, Any], objective: str, solved_at: float, populatio
     if objective == "seconds_to_solve":
         return float(first[2]) if first is not None else NEVER_SOLVED_FACTOR * float(population_wall_s)
     if objective == "clock_to_solve":  # env steps to solve x one agent's µs per env step
-        if first is None:
+        clock = None if first is None else float(first[0]) * float(seed["us_per_step"]) / 1e6
+        if clock is None or (clock_limit_s is not None and clock > clock_limit_s):
             return NEVER_SOLVED_FACTOR * float(seed["budget"]) * CLOCK_NEVER_US / 1e6
-        return float(first[0]) * float(seed["us_per_step"]) / 1e6
+        return clock
     raise AssertionError(objective)
 
 
 def trial_values(result: dict[str, Any], spec: TuneSpec, population_wall_s: float) -> tuple[list[float] | None,
                                                                                              dict[str, list]]:
     """(the IQM over seeds of each objective, or None if a seed could not be measured; per-seed values)."""
-    per_seed = {o: [seed_value(s, o, spec.solved_at, population_wall_s) for s in result["seeds"]]
+    per_seed = {o: [seed_value(s, o, spec.solved_at, population_wall_s, spec.clock_limit_s) for s in result["seeds"]]
                 for o in spec.objectives}
     if any(v is None for values in per_seed.values() for v in values):
         return None, per_seed
@@ -144,9 +147,13 @@ def train_trials(job: batch.Job, progress: Callable[[Progress], None] | None = N
         handles = [optuna.trial.Trial(study, t["id"]) for t in task["trials"]]
     stop_on_solve = all(o.endswith("_to_solve") for o in task["objectives"])
     pruned_at: dict[int, int] = {}
+    costs = _calibrate(task, configs, owner) if "clock_to_solve" in task["objectives"] else []
+    limit = task.get("clock_limit_s")
 
     def on_evaluation(agents: Any, env_steps: Any, means: Any) -> list[int]:
-        stop = [int(k) for k, m in zip(agents, means, strict=True) if stop_on_solve and m >= task["solved_at"]]
+        stop = [int(k) for k, s, m in zip(agents, env_steps, means, strict=True)
+                if (stop_on_solve and m >= task["solved_at"])
+                or (limit is not None and int(s) * costs[owner[int(k)]] / 1e6 >= limit)]
         if not pruning:
             return stop
         by_trial: dict[int, list[tuple[int, float]]] = {}
@@ -176,15 +183,25 @@ def train_trials(job: batch.Job, progress: Callable[[Progress], None] | None = N
                           "test_mean": None if test is None else float(test["mean"]),
                           "diverged": bool(result.diverged[k]), "env_steps": int(result.env_steps[k]),
                           "budget": configs[k].budget[1], "resumed_from": int(result.resumed_from[k])})
-        if "clock_to_solve" in task["objectives"] and not result.interrupted:
-            from lunar_dqn.tune.clock import us_per_env_step
-
-            first = configs[owner.index(i)]  # the trial's config, stepped as the population stepped it
-            cost = us_per_env_step(first.replace(compile="on" if result.compile_s > 0 else "off"))
+        if costs:
             for seed in seeds:
-                seed["us_per_step"] = cost
+                seed["us_per_step"] = costs[i]
         trials.append({"id": t["id"], "number": t["number"], "pruned_at": pruned_at.get(i), "seeds": seeds})
     return {"job": job.index, "interrupted": result.interrupted, "wall_s": result.wall_s, "trials": trials}
+
+
+def _calibrate(task: dict[str, Any], configs: list[Config], owner: list[int]) -> list[float]:
+    """clock_to_solve's cost per trial of a population job: µs per env step of its config alone,
+    stepped as the population will step it (compiled or eager), measured before the population
+    trains so that ``clock_limit_s`` can stop a seed on the clock."""
+    from lunar_dqn.devices import resolve_device
+    from lunar_dqn.runtime import resolve_compile
+    from lunar_dqn.tune.clock import us_per_env_step
+
+    device, _ = resolve_device(configs[0].device, configs[0].hidden_sizes, len(configs))
+    compiled, _ = resolve_compile(configs, device)
+    return [us_per_env_step(configs[owner.index(i)].replace(compile="on" if compiled else "off"))
+            for i in range(len(task["trials"]))]
 
 
 def counted(study: Any) -> int:
@@ -369,7 +386,8 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 trial.set_user_attr("population", f"{batch_number}-{i}")
             jobs.append(batch.resumable_job(i, configs, out / TMP if backend == "local" else None, {
                 "trials": trials, "storage": url, "study": spec.name, "pruner": spec.pruner,
-                "objectives": list(spec.objectives), "solved_at": spec.solved_at}))
+                "objectives": list(spec.objectives), "solved_at": spec.solved_at,
+                "clock_limit_s": spec.clock_limit_s}))
         batch.remove_stale(out / TMP, jobs)  # a kill's leftovers that no population here continues
         tally.new_batch({job.index: len(job.payload["trials"]) for job in jobs})
         for result in batch.run_jobs(jobs, train_trials, backend=backend, workers=workers, address=address,
