@@ -42,6 +42,21 @@ def test_agents_to_workers():
         batch.resolve_workers(0, 3)
 
 
+def test_a_backend_carries_its_checks_workers_and_disk():
+    """One place says where jobs run: the local backend's workers (default every core) and shared
+    disk, Ray's one counted worker and no shared disk; a bad name or worker count is refused."""
+    local = batch.make_backend("local", 3)
+    assert (local.name, local.workers, local.shares_disk) == ("local", 3, True)
+    assert batch.make_backend().workers == batch.default_workers() == (os.cpu_count() or 1)
+    ray = batch.make_backend("ray", 5, "nowhere:1")  # nothing connects until jobs run
+    assert (ray.name, ray.workers, ray.shares_disk) == ("ray", 1, False)
+    with pytest.raises(ConfigError, match="--backend 'dask' is invalid: expected one of local, ray"):
+        batch.make_backend("dask")
+    with pytest.raises(ConfigError, match="--workers 0 is invalid"):
+        batch.make_backend("ray", 0)
+    assert list(batch.run_jobs([], lambda *_: {}, local)) == []  # nothing to do: no process started
+
+
 @pytest.fixture(scope="module")
 def config() -> Config:
     return make_config("default", overrides=dict(TINY))

@@ -3,10 +3,12 @@
 ``train --workers`` (its shares), the experiment runner (its populations of runs) and the tuner
 (its populations of trials) all make a :class:`Job` per population (grouped by
 :func:`group_by_shape`) and hand them to :func:`run_jobs` with a *work* function that trains the
-job (:func:`train_job`) and turns its run directory into what the caller keeps, on the ``local``
-backend (this process, or spawned worker processes) or ``ray``. A job named by its configs
-(:func:`resumable_job`) resumes from its last checkpoint after a kill or a Ctrl-C; on Ray, whose
-nodes need not share a disk, jobs work in temporary directories and start over.
+job (:func:`train_job`) and turns its run directory into what the caller keeps, on a
+:class:`Backend` (:func:`make_backend`): ``local`` (this process, or spawned worker processes) or
+``ray``. A backend carries its own checks, its worker count and whether its jobs share the
+caller's disk: a job named by its configs (:func:`resumable_job`) in a folder of that disk resumes
+from its last checkpoint after a kill or a Ctrl-C; on Ray, whose nodes need not share a disk,
+jobs work in temporary directories and start over.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import traceback
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 from lunar_dqn import rundir
 from lunar_dqn.config import SHARED_FIELDS, Config
@@ -161,20 +163,71 @@ Work = Callable[[Job, Callable[[Progress], None] | None], dict[str, Any]]  # wor
 OnProgress = Callable[[int, Progress], None]  # (job index, its latest progress)
 
 
-def run_jobs(jobs: list[Job], work: Work, *, backend: str = "local", workers: int = 1,
-             address: str | None = None, on_progress: OnProgress | None = None) -> Iterator[dict[str, Any]]:
+class Backend(Protocol):
+    """Where jobs run. ``workers``: jobs trained at once (what a plan's time estimate divides by);
+    ``shares_disk``: whether a job may work in the caller's folder (and so resume there)."""
+
+    name: str
+    workers: int
+    shares_disk: bool
+
+    def run(self, jobs: list[Job], work: Work, on_progress: OnProgress | None) -> Iterator[dict[str, Any]]:
+        """``work(job, progress)`` for every job; yields each result as its job finishes."""
+        ...
+
+
+def default_workers() -> int:
+    """The one default worker count of train, experiment, reproduce and tune: every core."""
+    return os.cpu_count() or 1
+
+
+@dataclass(frozen=True)
+class LocalBackend:
+    """This machine: in this process (one worker) or at most ``workers`` spawned processes."""
+
+    workers: int = 1
+    name: str = "local"
+    shares_disk: bool = True
+
+    def run(self, jobs: list[Job], work: Work, on_progress: OnProgress | None) -> Iterator[dict[str, Any]]:
+        if self.workers == 1:
+            return _run_inline(jobs, work, on_progress)
+        return _run_processes(jobs, work, self.workers, on_progress)
+
+
+@dataclass(frozen=True)
+class RayBackend:
+    """Ray tasks of one CPU each on the cluster at ``address`` (None: a local Ray started here);
+    as many at once as the cluster has CPUs, which the plan cannot know (it counts 1)."""
+
+    address: str | None = None
+    name: str = "ray"
+    workers: int = 1
+    shares_disk: bool = False
+
+    def run(self, jobs: list[Job], work: Work, on_progress: OnProgress | None) -> Iterator[dict[str, Any]]:
+        cuda = any(c.get("device") == "cuda" for job in jobs for c in job.configs)
+        return _run_ray(jobs, work, self.address, 1 if cuda else 0)
+
+
+def make_backend(name: str = "local", workers: int | None = None, address: str | None = None) -> Backend:
+    """The backend ``name`` (``--backend``), checked before anything is written: a known name, at
+    least one worker (``--workers``; default :func:`default_workers`), Ray importable for ``ray``."""
+    if name not in BACKENDS:
+        raise ConfigError(f"--backend {name!r} is invalid: expected one of {', '.join(BACKENDS)}")
+    if workers is not None and workers < 1:
+        raise ConfigError(f"--workers {workers} is invalid: expected at least 1 (1: one process)")
+    if name == "ray":
+        import_ray()
+        return RayBackend(address)
+    return LocalBackend(default_workers() if workers is None else workers)
+
+
+def run_jobs(jobs: list[Job], work: Work, backend: Backend,
+             on_progress: OnProgress | None = None) -> Iterator[dict[str, Any]]:
     """Run ``work(job, progress)`` for every job on ``backend``; yields each result as its job
     finishes. ``work`` must be a module-level function (worker processes and Ray import it)."""
-    if backend not in BACKENDS:
-        raise ConfigError(f"backend {backend!r} is invalid: expected one of {', '.join(BACKENDS)}")
-    if not jobs:
-        return iter(())
-    if backend == "ray":
-        cuda = any(c.get("device") == "cuda" for job in jobs for c in job.configs)
-        return _run_ray(jobs, work, address, 1 if cuda else 0)
-    if workers == 1:
-        return _run_inline(jobs, work, on_progress)
-    return _run_processes(jobs, work, workers, on_progress)
+    return backend.run(jobs, work, on_progress) if jobs else iter(())
 
 
 def _run_inline(jobs: list[Job], work: Work, on_progress: OnProgress | None) -> Iterator[dict[str, Any]]:
@@ -227,10 +280,7 @@ def check_spawnable() -> None:
 
 def resolve_workers(workers: int | None, jobs: int) -> int:
     """Worker processes for ``jobs`` things to do at once: ``workers`` (default: all cores), never more."""
-    if workers is not None and workers < 1:
-        raise ConfigError(f"--workers {workers} is invalid: expected at least 1 (1: one process)")
-    wanted = (os.cpu_count() or 1) if workers is None else workers
-    return max(1, min(wanted, jobs))
+    return max(1, min(make_backend("local", workers).workers, jobs))
 
 
 def _worker(job: Job, work: Work, messages: Any, report: bool) -> None:

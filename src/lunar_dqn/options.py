@@ -6,10 +6,9 @@ once: ``--set``, ``--workers`` (and its one default: every core), ``--device``, 
 from __future__ import annotations
 
 import argparse
-import os
 from typing import Any
 
-from lunar_dqn.batch import BACKENDS
+from lunar_dqn.batch import BACKENDS, default_workers
 from lunar_dqn.config import DEVICES, parse_overrides
 
 EXIT_INTERRUPTED = 130  # 128 + SIGINT: what every command returns when Ctrl-C or SIGTERM stopped it
@@ -60,4 +59,4 @@ def set_overrides(args: argparse.Namespace) -> dict[str, Any]:
 def all_cores_unless(workers: int | None) -> int:
     """``--workers`` as given, or every core of this machine: the one default of train, experiment,
     reproduce and tune (train's at most one per agent)."""
-    return workers if workers is not None else (os.cpu_count() or 1)
+    return workers if workers is not None else default_workers()

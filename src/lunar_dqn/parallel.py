@@ -132,7 +132,7 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
                 show(_sum_progress(latest, bounds, configs))
 
     try:
-        for result in batch.run_jobs(jobs, train_share, workers=max(2, len(jobs)), on_progress=on_progress):
+        for result in batch.run_jobs(jobs, train_share, batch.LocalBackend(max(2, len(jobs))), on_progress):
             results[result["job"]] = result
     except batch.JobsFailed as exc:
         hint = ""

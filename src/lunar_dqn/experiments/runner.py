@@ -32,7 +32,7 @@ import yaml
 
 from lunar_dqn import batch, rundir
 from lunar_dqn.errors import LunarDQNError, RunDirError
-from lunar_dqn.experiments.specs import Run, Spec, SpecError
+from lunar_dqn.experiments.specs import Run, Spec
 from lunar_dqn.progress import BatchTally, Progress, ProgressDisplay
 
 MANIFEST = "experiment.yaml"
@@ -40,7 +40,6 @@ RUNS = "runs"
 TMP = "tmp"
 DEFAULT_POPULATION = 12
 RUN_FILES = (rundir.CONFIG, rundir.EPISODES, rundir.EVALUATIONS, rundir.TEST, rundir.MODEL, rundir.CURVE)
-BACKENDS = batch.BACKENDS
 
 
 @dataclass
@@ -229,23 +228,17 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
     ``workers``, default the machine's cores; with one worker, this process) or ``ray`` (the
     cluster at ``address``, default a local Ray); ``population_size``: the most runs trained
     together as one population; ``progress``: show a progress bar on stderr."""
-    if backend not in batch.BACKENDS:
-        raise SpecError(f"--backend {backend!r} is invalid: expected one of {', '.join(batch.BACKENDS)}")
-    workers = (os.cpu_count() or 1) if workers is None else workers
-    if workers < 1:
-        raise SpecError(f"--workers {workers} is invalid: expected at least 1")
-    if backend == "ray":
-        batch.import_ray()  # fail before anything is written
+    where = batch.make_backend(backend, workers, address)  # its refusals before anything is written
     out = Path(out)
     began = time.monotonic()
     summary = RunSummary(out)
     plan(specs, None, seeds, overrides, population_size, 1)  # its refusals before out/ is made and locked
     existed = out.exists()
     with rundir.locked(out):
-        the_plan = plan(specs, out, seeds, overrides, population_size, workers if backend == "local" else 1)
+        the_plan = plan(specs, out, seeds, overrides, population_size, where.workers)
         manifest_before = (out / MANIFEST).read_bytes() if (out / MANIFEST).is_file() else None
         record(out, the_plan.experiments)
-        folder = out / TMP if backend == "local" else None
+        folder = out / TMP if where.shares_disk else None
         jobs = [batch.resumable_job(i, [r.config.to_dict() for r in pop], folder, {"run_ids": [r.id for r in pop]})
                 for i, pop in enumerate(the_plan.populations)]
         batch.remove_stale(out / TMP, jobs)  # a kill's leftovers that no population here continues
@@ -255,8 +248,7 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
         bar = _Bar(len(the_plan.runs), len(summary.skipped), done_steps, progress and bool(jobs))
         bar.new_batch({i: len(pop) for i, pop in enumerate(the_plan.populations)})
         try:
-            for result in batch.run_jobs(jobs, train_population, backend=backend, workers=workers, address=address,
-                                         on_progress=bar.training if bar.enabled else None):
+            for result in batch.run_jobs(jobs, train_population, where, bar.training if bar.enabled else None):
                 job = jobs[result["job"]]
                 summary.resumed.update({rid: steps for rid, steps in zip(job.payload["run_ids"],
                                                                             result["resumed_from"], strict=True)

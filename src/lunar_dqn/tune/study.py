@@ -265,16 +265,13 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
     overrides = dict(overrides or {})
     seeds = spec.seeds if seeds is None else seeds
     total = spec.trials if trials is None else trials
-    for name, value in (("--trials", total), ("--population-size", population_size), ("--workers", workers)):
+    for name, value in (("--trials", total), ("--population-size", population_size)):
         if value < 1:
             raise TuneSpecError(f"{name} {value} is invalid: expected at least 1")
-    if backend not in batch.BACKENDS:
-        raise TuneSpecError(f"--backend {backend!r} is invalid: expected one of {', '.join(batch.BACKENDS)}")
+    where = batch.make_backend(backend, workers, address)
     spec.check(overrides, seeds)
     optuna = import_optuna()
     sampler, pruner = make_sampler(spec.sampler), make_pruner(spec.pruner)
-    if backend == "ray":
-        batch.import_ray()
     out = Path(out)
     identity = _identity(spec, seeds, overrides)
     meta_path = out / META
@@ -314,7 +311,7 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
                 by_name = {p.name: p for p in spec.space}
                 study.enqueue_trial({k: by_name[k].encode_value(v) for k, v in item.items()})
         try:
-            _loop(study, spec, out, url, total, population_size, workers, backend, seeds, overrides, address,
+            _loop(study, spec, out, url, total, population_size, workers, where, seeds, overrides,
                   progress, summary)
         except KeyboardInterrupt:
             summary.interrupted = True
@@ -344,7 +341,7 @@ def _trained_any(study: Any) -> bool:
 
 
 def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, population_size: int, workers: int,
-          backend: str, seeds: int, overrides: dict[str, Any], address: str | None,
+          where: batch.Backend, seeds: int, overrides: dict[str, Any],
           progress: Callable[[dict[str, Any]], None] | None, summary: StudySummary) -> None:
     from optuna.trial import TrialState
 
@@ -384,13 +381,13 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 configs += [run.config.replace(seed=run.config.seed + s).to_dict() for s in range(seeds)]
                 trials.append({"id": trial._trial_id, "number": trial.number, "seeds": seeds})
                 trial.set_user_attr("population", f"{batch_number}-{i}")
-            jobs.append(batch.resumable_job(i, configs, out / TMP if backend == "local" else None, {
+            jobs.append(batch.resumable_job(i, configs, out / TMP if where.shares_disk else None, {
                 "trials": trials, "storage": url, "study": spec.name, "pruner": spec.pruner,
                 "objectives": list(spec.objectives), "solved_at": spec.solved_at,
                 "clock_limit_s": spec.clock_limit_s}))
         batch.remove_stale(out / TMP, jobs)  # a kill's leftovers that no population here continues
         tally.new_batch({job.index: len(job.payload["trials"]) for job in jobs})
-        for result in batch.run_jobs(jobs, train_trials, backend=backend, workers=workers, address=address,
+        for result in batch.run_jobs(jobs, train_trials, where,
                                      on_progress=tally.training if progress else None):
             if result["interrupted"]:
                 summary.interrupted = True
