@@ -105,6 +105,7 @@ def child(preset: str, k: int, warm: int, ticks: int) -> dict[str, float]:
                           checkpoint_every=0)
     configs = [config.replace(seed=config.seed + i) for i in range(k)]
     run = Path(tempfile.mkdtemp()) / "run"
+    run.mkdir()  # the caller takes the run directory
     trainer = Trainer(configs, run, fresh=True)
     trainer.episode_log = rundir.CsvLog(run / rundir.EPISODES, rundir.EPISODE_COLUMNS)
     trainer.eval_log = rundir.CsvLog(run / rundir.EVALUATIONS, rundir.EVALUATION_COLUMNS)

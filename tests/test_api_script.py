@@ -84,12 +84,12 @@ def test_workers_from_standard_input_are_refused_before_anything_is_written(tmp_
 
 def test_train_runs_in_this_process_unless_workers_is_given(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     import lunar_dqn
-    from lunar_dqn import parallel
+    from lunar_dqn.jobs import shares
 
     def no_workers(*_args, **_kwargs):
         raise AssertionError("train started worker processes without workers=")
 
-    monkeypatch.setattr(parallel, "train_sharded", no_workers)
+    monkeypatch.setattr(shares, "train_sharded", no_workers)
     config = lunar_dqn.make_config("default", overrides={
         "env_steps": 100, "learning_starts": 64, "batch_size": 32, "eval_every": 0, "test_trials": 1,
         "test_episodes": 1, "compile": "off"})
@@ -98,7 +98,7 @@ def test_train_runs_in_this_process_unless_workers_is_given(tmp_path: Path, monk
 
 
 def test_a_crashed_worker_is_one_line_naming_the_exception():
-    from lunar_dqn.batch import _last_line
+    from lunar_dqn.jobs.backends import _last_line
 
     trace = ('Traceback (most recent call last):\n  File "/x/lunar_dqn/train.py", line 12, in run\n    1 / 0\n'
              "ZeroDivisionError: division by zero\n")

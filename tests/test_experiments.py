@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from conftest import run_cli
 
-from lunar_dqn import batch
+from lunar_dqn import jobs
 from lunar_dqn.config import make_config
 from lunar_dqn.errors import RunDirError
 from lunar_dqn.experiments import runner
@@ -106,7 +106,7 @@ def test_grouping_never_mixes_shapes_and_bounds_sizes():
     assert len(the_plan.runs) < the_plan.total  # runs shared between experiments train once
     for pop in the_plan.populations:
         assert 1 <= len(pop) <= 12
-        assert len({batch.shape_key(r.config) for r in pop}) == 1
+        assert len({jobs.shape_key(r.config) for r in pop}) == 1
     # the 12 runs of gamma share one shape: split in two for 2 workers, in four for 4
     gamma = load_spec("gamma")
     assert [len(p) for p in runner.plan([gamma], workers=2).populations] == [6, 6]
@@ -474,7 +474,7 @@ def test_an_experiment_that_fails_to_start_leaves_its_directory_as_it_was(tmp_pa
         raise LunarDQNError("cannot connect to Ray at nowhere")
         yield  # a generator, as run_jobs is
 
-    monkeypatch.setattr(batch, "run_jobs", unreachable)
+    monkeypatch.setattr(jobs, "run_jobs", unreachable)
     spec = [load_spec("gamma")]
     with pytest.raises(LunarDQNError, match="cannot connect"):
         runner.run_experiments(spec, tmp_path / "new", workers=1)

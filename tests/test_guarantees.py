@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from lunar_dqn import batch, rundir
+from lunar_dqn import jobs, rundir
 from lunar_dqn.learner import done_flags
 from lunar_dqn.memory import ReplayMemory
 
@@ -51,21 +51,21 @@ def _configs(*seeds: int) -> list[dict]:
 
 
 def test_a_jobs_directory_is_named_by_its_configs_not_its_place(tmp_path: Path):
-    a = batch.resumable_job(0, _configs(0, 1), tmp_path, {})
-    assert batch.resumable_job(3, _configs(0, 1), tmp_path, {}).run_dir == a.run_dir  # same configs, other place
-    assert batch.resumable_job(0, _configs(0, 2), tmp_path, {}).run_dir != a.run_dir  # other seed, same place
-    assert batch.resumable_job(0, _configs(1, 0), tmp_path, {}).run_dir != a.run_dir  # other order: other agents
-    assert batch.resumable_job(0, _configs(0), tmp_path, {}).run_dir != a.run_dir
-    assert batch.resumable_job(0, _configs(0, 1), None, {}).run_dir is None  # Ray: a temporary one
+    a = jobs.resumable_job(0, _configs(0, 1), tmp_path, {})
+    assert jobs.resumable_job(3, _configs(0, 1), tmp_path, {}).run_dir == a.run_dir  # same configs, other place
+    assert jobs.resumable_job(0, _configs(0, 2), tmp_path, {}).run_dir != a.run_dir  # other seed, same place
+    assert jobs.resumable_job(0, _configs(1, 0), tmp_path, {}).run_dir != a.run_dir  # other order: other agents
+    assert jobs.resumable_job(0, _configs(0), tmp_path, {}).run_dir != a.run_dir
+    assert jobs.resumable_job(0, _configs(0, 1), None, {}).run_dir is None  # Ray: a temporary one
 
 
 def test_remove_stale_keeps_exactly_the_directories_of_the_jobs_given(tmp_path: Path):
-    keep = [batch.resumable_job(i, _configs(i), tmp_path, {}) for i in range(2)]
+    keep = [jobs.resumable_job(i, _configs(i), tmp_path, {}) for i in range(2)]
     for job in keep:
         Path(job.run_dir).mkdir()
     (tmp_path / "job-0").mkdir()  # another grouping's leftovers
     (tmp_path / "stray.txt").write_text("x")
-    batch.remove_stale(tmp_path, keep)
+    jobs.remove_stale(tmp_path, keep)
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(Path(j.run_dir).name for j in keep)
 
 
@@ -120,6 +120,7 @@ def test_training_stores_each_episode_end_as_the_env_ended_it(tmp_path: Path, tr
                                                    hidden_sizes=[8], eval_every=0, checkpoint_every=0,
                                                    test_trials=1, test_episodes=1, epsilon_min=1.0, n_step=1,
                                                    env_kwargs={"max_episode_steps": 90}, truncation=truncation))
+    (tmp_path / "run").mkdir()  # the caller takes the run directory (rundir.claimed); here, a bare one
     trainer = Trainer([config], tmp_path / "run", fresh=True)
     ends: list[tuple[int, bool]] = []  # (env step, terminated) of every episode end
     step_of = trainer.envs.step

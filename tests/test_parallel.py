@@ -18,10 +18,11 @@ import torch
 from conftest import TINY, one_error_line, run_cli
 
 import lunar_dqn
-from lunar_dqn import batch, parallel, rundir
+from lunar_dqn import jobs, rundir
 from lunar_dqn.checkpoint import load_checkpoint
 from lunar_dqn.config import Config, make_config
 from lunar_dqn.errors import ConfigError
+from lunar_dqn.jobs import shares
 
 ENV = {**os.environ, "OMP_NUM_THREADS": "1"}
 
@@ -33,28 +34,28 @@ def lines(run: Path, name: str, drop: int) -> list[str]:
 
 
 def test_agents_to_workers():
-    assert batch.even_split(5, 2) == [(0, 3), (3, 5)]
-    assert batch.even_split(3, 3) == [(0, 1), (1, 2), (2, 3)]
-    assert batch.resolve_workers(8, 3) == 3  # never more workers than agents
-    assert batch.resolve_workers(None, 1) == 1
-    assert batch.resolve_workers(None, 64) == min(os.cpu_count() or 1, 64)
+    assert jobs.even_split(5, 2) == [(0, 3), (3, 5)]
+    assert jobs.even_split(3, 3) == [(0, 1), (1, 2), (2, 3)]
+    assert jobs.resolve_workers(8, 3) == 3  # never more workers than agents
+    assert jobs.resolve_workers(None, 1) == 1
+    assert jobs.resolve_workers(None, 64) == min(os.cpu_count() or 1, 64)
     with pytest.raises(ConfigError, match="--workers 0 is invalid"):
-        batch.resolve_workers(0, 3)
+        jobs.resolve_workers(0, 3)
 
 
 def test_a_backend_carries_its_checks_workers_and_disk():
     """One place says where jobs run: the local backend's workers (default every core) and shared
     disk, Ray's one counted worker and no shared disk; a bad name or worker count is refused."""
-    local = batch.make_backend("local", 3)
+    local = jobs.make_backend("local", 3)
     assert (local.name, local.workers, local.shares_disk) == ("local", 3, True)
-    assert batch.make_backend().workers == batch.default_workers() == (os.cpu_count() or 1)
-    ray = batch.make_backend("ray", 5, "nowhere:1")  # nothing connects until jobs run
+    assert jobs.make_backend().workers == jobs.default_workers() == (os.cpu_count() or 1)
+    ray = jobs.make_backend("ray", 5, "nowhere:1")  # nothing connects until jobs run
     assert (ray.name, ray.workers, ray.shares_disk) == ("ray", 1, False)
     with pytest.raises(ConfigError, match="--backend 'dask' is invalid: expected one of local, ray"):
-        batch.make_backend("dask")
+        jobs.make_backend("dask")
     with pytest.raises(ConfigError, match="--workers 0 is invalid"):
-        batch.make_backend("ray", 0)
-    assert list(batch.run_jobs([], lambda *_: {}, local)) == []  # nothing to do: no process started
+        jobs.make_backend("ray", 0)
+    assert list(jobs.run_jobs([], lambda *_: {}, local)) == []  # nothing to do: no process started
 
 
 @pytest.fixture(scope="module")
@@ -92,7 +93,7 @@ def test_two_workers_write_the_run_of_one_process(config: Config, one_process: t
     for name in (rundir.CONFIG, rundir.EPISODES, rundir.EVALUATIONS, rundir.TEST, rundir.MODEL, rundir.CHECKPOINT,
                  rundir.CURVE):
         assert (run / name).is_file(), name
-    assert not (run / parallel.WORKERS).exists()
+    assert not (run / shares.WORKERS).exists()
     assert rundir.load_configs(run) == rundir.load_configs(reference)
     tensors, state = load_checkpoint(run / rundir.CHECKPOINT)
     assert tensors["theta"].shape[0] == 3 and state["env_steps"] == [2500] * 3
@@ -124,7 +125,7 @@ def _start_split_run(config: Config, tmp_path: Path, name: str) -> tuple[subproc
     proc = subprocess.Popen([sys.executable, "-m", "lunar_dqn.cli", "train", "--config", str(tmp_path / "c.yaml"),
                              "--seeds", "3", "--workers", "2", "--out", str(run), "--no-progress"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
-    logs = [run / parallel.WORKERS / str(w) / rundir.EPISODES for w in (0, 1)]
+    logs = [run / shares.WORKERS / str(w) / rundir.EPISODES for w in (0, 1)]
     deadline = time.monotonic() + 120
     # worker 1 logged 3 episodes and worker 0 one: both started (a worker that spawned later
     # has no lock yet, and one whose parent dies while it starts never trains)
@@ -148,13 +149,13 @@ def test_ctrl_c_then_resume_equals_an_uninterrupted_run(config: Config, one_proc
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "interrupted: checkpoint saved" in out and "Traceback" not in err
-    assert not (run / rundir.TEST).exists() and (run / parallel.SHARDS).is_file()
-    assert (run / parallel.WORKERS / "1" / rundir.CHECKPOINT).is_file()
+    assert not (run / rundir.TEST).exists() and (run / shares.SHARDS).is_file()
+    assert (run / shares.WORKERS / "1" / rundir.CHECKPOINT).is_file()
     done = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "resume", str(run), "--no-progress"],
                           capture_output=True, text=True, env=ENV, timeout=300)
     assert done.returncode == 0, done.stderr
     assert_same_run(run, one_process[0])
-    assert not (run / parallel.WORKERS).exists()
+    assert not (run / shares.WORKERS).exists()
 
 
 def test_bad_workers_is_one_line_and_writes_nothing(tmp_path: Path):
@@ -172,7 +173,7 @@ def test_sigkill_of_the_parent_stops_its_workers_and_resume_equals_an_uninterrup
     proc.wait()
     deadline = time.monotonic() + 60
     for w in (0, 1):  # wait for the orphaned workers to exit (the kernel drops their locks)
-        with (run / parallel.WORKERS / str(w) / rundir.LOCK).open() as lock:
+        with (run / shares.WORKERS / str(w) / rundir.LOCK).open() as lock:
             while True:
                 try:
                     fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -180,7 +181,7 @@ def test_sigkill_of_the_parent_stops_its_workers_and_resume_equals_an_uninterrup
                 except BlockingIOError:
                     assert time.monotonic() < deadline, f"worker {w} still runs a minute after its parent died"
                     time.sleep(0.1)
-    assert not (run / parallel.WORKERS / "1" / rundir.TEST).exists(), "worker 1 finished before it stopped"
+    assert not (run / shares.WORKERS / "1" / rundir.TEST).exists(), "worker 1 finished before it stopped"
     done = subprocess.run([sys.executable, "-m", "lunar_dqn.cli", "resume", str(run), "--no-progress"],
                           capture_output=True, text=True, env=ENV, timeout=300)
     assert done.returncode == 0, done.stderr
@@ -191,7 +192,7 @@ def test_a_worker_killed_is_one_line_and_resume_equals_an_uninterrupted_run(
         config: Config, one_process: tuple[Path, lunar_dqn.TrainResult], tmp_path: Path):
     proc, run = _start_split_run(config, tmp_path, "lost")
     # kill worker 1, whose share (1 agent of 3) steps fastest: worker 0 (2 agents) is then still training
-    worker = int((run / parallel.WORKERS / "1" / rundir.LOCK).read_text())  # the PID of worker 1
+    worker = int((run / shares.WORKERS / "1" / rundir.LOCK).read_text())  # the PID of worker 1
     assert worker != proc.pid
     os.kill(worker, signal.SIGKILL)
     out, err = proc.communicate(timeout=120)
@@ -209,3 +210,26 @@ def test_a_worker_killed_is_one_line_and_resume_equals_an_uninterrupted_run(
                           capture_output=True, text=True, env=ENV, timeout=300)
     assert done.returncode == 0, done.stderr
     assert_same_run(run, one_process[0])
+
+
+def test_split_and_merge_are_one_pair_of_inverses(one_process: tuple[Path, lunar_dqn.TrainResult], tmp_path: Path):
+    """jobs.split: a finished run of 3 agents cut into shares (agents 0 and 1-2, each as it would
+    be alone) and merged back gives the same logs, weights and test, byte for byte."""
+    from lunar_dqn.jobs.split import merge_runs, split_run
+
+    run, _ = one_process
+    shares = [tmp_path / "a", tmp_path / "b"]
+    split_run(run, 0, 1, shares[0])
+    split_run(run, 1, 3, shares[1])
+    assert [c.seed for c in rundir.load_configs(shares[1])] == [1, 2]
+    assert [a["agent"] for a in rundir.read_test(shares[1])["agents"]] == [0, 1]
+    assert torch.equal(lunar_dqn.load(shares[1], agent=0).theta, lunar_dqn.load(run, agent=1).theta)
+    merged = tmp_path / "merged"
+    merged.mkdir()
+    sizes, test = merge_runs(merged, shares, [0, 1], rundir.load_configs(run))
+    for name in (rundir.EPISODES, rundir.EVALUATIONS):  # a split or a merge writes "\n" line ends
+        assert (merged / name).read_bytes() == (run / name).read_bytes().replace(b"\r\n", b"\n"), name
+        assert sizes[name] == (merged / name).stat().st_size
+    assert test["agents"] == rundir.read_test(run)["agents"]
+    for k in range(3):
+        assert torch.equal(lunar_dqn.load(merged / rundir.MODEL, agent=k).theta, lunar_dqn.load(run, agent=k).theta)

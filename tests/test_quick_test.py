@@ -61,9 +61,7 @@ def test_the_compiled_step_is_announced_before_it_is_built(tmp_path: Path, monke
     monkeypatch.setattr(runtime, "step_function", lambda compiled: step if compiled else gradient_steps)
     config = lunar_dqn.make_config(overrides={"env_steps": 300, "learning_starts": 64, "batch_size": 32,
                                               "compile": "on"})
-    trainer = Trainer([config], tmp_path / "run", fresh=True,
-                      progress=lambda p: events.append(f"{p.phase}: {p.note}"))
-    trainer.lock.release()
+    Trainer([config], tmp_path / "run", fresh=True, progress=lambda p: events.append(f"{p.phase}: {p.note}"))
     assert events[:2] == [f"compile: {BUILDING_NOTE}", "build"]
     assert BUILDING_NOTE == "building the compiled step (first time 10–60 s, cached after)"
 

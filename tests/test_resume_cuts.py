@@ -142,6 +142,7 @@ def test_keep_best_keeps_each_agents_own_best_not_the_populations(reference: Pat
     # scripted evaluations: agent 0 keeps rising; agent 1's best is its first, below agent 0's
     # first, so a population-wide best would never keep agent 1's weights
     means = np.array([[10.0, 5.0], [20.0, 1.0], [30.0, 0.0]])
+    (tmp_path / "run").mkdir()
     trainer = Trainer([_config(), _config().replace(seed=1)], tmp_path / "run", fresh=True)
     trainer.eval_log = rundir.CsvLog(tmp_path / "run" / rundir.EVALUATIONS, rundir.EVALUATION_COLUMNS)
     trainer.writer = SimpleNamespace(add_scalar=lambda *args: None)
@@ -153,7 +154,6 @@ def test_keep_best_keeps_each_agents_own_best_not_the_populations(reference: Pat
             trainer.learner.theta.add_(1.0)  # other weights at every evaluation
         weights.append(trainer.learner.theta.detach().clone())
         trainer._maybe_evaluate(time.monotonic(), trainer.env_steps - 1)
-    trainer.lock.release()
     trainer.envs.close()
     assert trainer.best_step.tolist() == [1500, 500] and trainer.best_mean.tolist() == [30.0, 5.0]
     assert torch.equal(trainer.best_theta[0], weights[2][0]) and torch.equal(trainer.best_theta[1], weights[0][1])

@@ -102,3 +102,34 @@ def test_a_damaged_log_is_one_line(tmp_path: Path):
     assert len(str(info.value).splitlines()) == 1
     with pytest.raises(RunDirError, match="has no episodes.csv"):
         rundir.read_episodes(tmp_path / "elsewhere")
+
+
+def test_a_run_directory_is_claimed_by_its_caller_and_left_as_it_was_when_nothing_started(tmp_path: Path):
+    """rundir.claimed: a new run's directory is made and locked for the ``with``; a start that fails
+    before anything but the lock was written leaves no directory (or the empty one it found); a
+    finished run keeps no .lock; the resume refusals come before the lock and write nothing."""
+    new = tmp_path / "runs" / "new"
+    with pytest.raises(ValueError), rundir.claimed(new, fresh=True):
+        assert (new / rundir.LOCK).is_file()
+        with pytest.raises(RunDirError, match="is in use by process"):
+            rundir.RunLock(new)
+        raise ValueError("a bad env")
+    assert not (tmp_path / "runs").exists()  # nor the folder above it that it made
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(ValueError), rundir.claimed(empty, fresh=True):
+        raise ValueError("a bad device")
+    assert empty.is_dir() and not any(empty.iterdir())
+    with pytest.raises(ValueError), rundir.claimed(new, fresh=True):  # something written: kept for resume
+        (new / rundir.CONFIG).write_text("agents: []\n")
+        raise ValueError("killed")
+    assert (new / rundir.CONFIG).is_file()
+    done = tmp_path / "done"
+    with rundir.claimed(done, fresh=True):
+        (done / rundir.TEST).write_text("{}")
+    assert sorted(p.name for p in done.iterdir()) == [rundir.TEST]  # no .lock
+    for folder, why in ((tmp_path / "nowhere", "is not a run directory"), (done, "already complete"),
+                        (empty, "has no checkpoint to resume from")):
+        with pytest.raises(RunDirError, match=why), rundir.claimed(folder, fresh=False):
+            pass
+    assert not (tmp_path / "nowhere").exists() and not any(empty.iterdir())

@@ -84,7 +84,6 @@ def test_a_failing_build_falls_back_to_eager_with_a_note(tiny: Config, tmp_path:
     assert not trainer.compiled and trainer.learner.step_fn is gradient_steps
     assert trainer.compile_note == ("compile auto: running eager, since torch.compile failed "
                                     "(CppCompileError: g++ exploded)")
-    trainer.lock.release()
     with pytest.raises(ConfigError, match="compile=on but torch.compile failed"):
         Trainer([config.replace(compile="on")], tmp_path / "other", fresh=True)
 

@@ -72,6 +72,7 @@ def test_training_reads_each_stream_with_its_own_counter(tmp_path: Path):
     from lunar_dqn.trainer import Trainer
 
     configs = _differing_population()
+    (tmp_path / "run").mkdir()  # the caller takes the run directory (rundir.claimed); here, a bare one
     trainer = Trainer(configs, tmp_path / "run", fresh=True)
     seeds = np.array([c.seed for c in configs])
     ticks, batches, resets = [], [], {0: [], 1: []}

@@ -447,14 +447,14 @@ def main_help(parser: Any, words: list[str]) -> str:
 def test_a_study_that_fails_to_start_leaves_its_directory_as_it_was(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     """Ray unreachable, say: the failure reaches the user in one line, and no tune.yaml, study.db or
     .lock is left behind to make the next try refuse or resume nothing."""
-    from lunar_dqn import batch
+    from lunar_dqn import jobs
     from lunar_dqn.errors import LunarDQNError
 
     def unreachable(*_args, **_kwargs):
         raise LunarDQNError("cannot connect to Ray at nowhere")
         yield  # a generator, as run_jobs is
 
-    monkeypatch.setattr(batch, "run_jobs", unreachable)
+    monkeypatch.setattr(jobs, "run_jobs", unreachable)
     spec = tmp_path / "tiny.yaml"
     spec.write_text(ISSUE_SPEC)
     assert main(["tune", "run", str(spec), "--out", str(tmp_path / "new"), "--workers", "1"]) == 2

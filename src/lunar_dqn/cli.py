@@ -260,7 +260,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         seeds = ", ".join(str(c.seed) for c in configs)
         raise config_mod.ConfigError(f"--config {args.config} is a population of {len(configs)} agents (seeds "
                                      f"{seeds}) and reruns as it is: drop --seeds")
-    from lunar_dqn.batch import resolve_workers
+    from lunar_dqn.jobs import resolve_workers
 
     resolve_workers(args.workers, 1)  # refuses a bad --workers now
     from lunar_dqn.train import default_run_dir, train  # torch: only once the config is valid (seconds)

@@ -8,8 +8,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from lunar_dqn.batch import BACKENDS, default_workers
 from lunar_dqn.config import DEVICES, parse_overrides
+from lunar_dqn.jobs import BACKENDS, default_workers
 
 EXIT_INTERRUPTED = 130  # 128 + SIGINT: what every command returns when Ctrl-C or SIGTERM stopped it
 WORKERS_HELP = "worker processes (default: all cores, as for train)"

@@ -148,6 +148,37 @@ def remove_unstarted(folder: Path, files: Sequence[str], folders: Sequence[str],
 
 
 @contextlib.contextmanager
+def claimed(run_dir: Path, *, fresh: bool, resumes_from: str = CHECKPOINT) -> Iterator[RunLock]:
+    """``run_dir`` taken for one training, for the ``with``, by whoever trains in it (the trainer
+    only writes there): ``fresh``, a new run (the directory made; it must be empty), otherwise one
+    to resume (a run directory holding ``resumes_from``, not finished). The checks come before the
+    lock, so a refusal writes nothing. Holds :class:`RunLock`; a finished run's lock file goes
+    (test.json exists), and a new run that wrote nothing but the lock before the ``with`` raised
+    (a bad env, device or compile) leaves no folder that it made (``runs/`` too)."""
+    made = [p for p in (run_dir, *run_dir.parents) if not p.exists()]  # innermost first
+    if fresh:
+        prepare_new(run_dir)
+    elif not run_dir.is_dir():
+        raise RunDirError(f"{run_dir} is not a run directory; give a directory made by `lunar-dqn train`")
+    elif (run_dir / TEST).exists():
+        raise RunDirError(f"{run_dir} is already complete ({TEST} exists); nothing to resume")
+    elif not (run_dir / resumes_from).exists():
+        raise RunDirError(f"{run_dir} has no checkpoint to resume from; start it again with `lunar-dqn train`")
+    lock = RunLock(run_dir)
+    try:
+        yield lock
+    except BaseException:
+        if fresh and run_dir.is_dir() and all(p.name == LOCK for p in run_dir.iterdir()):
+            (run_dir / LOCK).unlink(missing_ok=True)
+            for folder in made:
+                with contextlib.suppress(OSError):  # not empty: something else appeared in it
+                    folder.rmdir()
+        raise
+    finally:
+        lock.release(remove=(run_dir / TEST).exists())
+
+
+@contextlib.contextmanager
 def locked(folder: Path) -> Iterator[None]:
     """Hold :class:`RunLock` on ``folder`` (created) for the ``with``: one runner per experiment or
     tuning directory at a time (the refusal names the process that holds it)."""

@@ -1,5 +1,5 @@
 """The entry points: :func:`train` a population (in this process, or split over worker processes
-by :mod:`lunar_dqn.parallel`) and :func:`resume` an interrupted run. The loop itself is
+by :mod:`lunar_dqn.jobs.shares`) and :func:`resume` an interrupted run. The loop itself is
 :class:`lunar_dqn.trainer.Trainer`.
 """
 
@@ -9,9 +9,10 @@ from collections.abc import Sequence
 from datetime import datetime
 from pathlib import Path
 
-from lunar_dqn import batch, parallel, rundir
+from lunar_dqn import jobs, rundir
 from lunar_dqn.config import Config, check_population
 from lunar_dqn.errors import ConfigError
+from lunar_dqn.jobs import shares
 from lunar_dqn.progress import ProgressFn
 from lunar_dqn.trainer import EvaluationFn, Trainer, TrainResult
 
@@ -37,7 +38,7 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
         on_evaluation: called after each periodic evaluation; returns the agents to stop
             (see :data:`EvaluationFn`). With it, training runs in this process.
         workers: processes to split the agents over (never more than the agents), see
-            :mod:`lunar_dqn.parallel`; default: this process only, so that a script needs no
+            :mod:`lunar_dqn.jobs.shares`; default: this process only, so that a script needs no
             ``if __name__ == "__main__":`` guard (worker processes re-import the calling script).
             The files are the same either way. The CLI's ``train --seeds N`` uses all cores.
 
@@ -46,7 +47,7 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
         evaluations.csv, test.json, model.safetensors, checkpoint/, TensorBoard events and
         learning_curve.png.
     """
-    batch.stop_if_reimported()
+    jobs.stop_if_reimported()
     if isinstance(config, Config):
         agents = 1 if seeds is None else seeds
         if agents < 1:
@@ -55,18 +56,19 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
     else:
         configs = list(config)
     check_population(configs)
-    count = batch.resolve_workers(1 if workers is None else workers, len(configs))
+    count = jobs.resolve_workers(1 if workers is None else workers, len(configs))
     run_dir = Path(out) if out is not None else default_run_dir(None)
     if count > 1 and on_evaluation is None:  # the hook is called in this process
-        return parallel.train_sharded(configs, run_dir, count, progress)
-    trainer = Trainer(configs, run_dir, fresh=True, on_evaluation=on_evaluation, progress=progress)
-    return trainer.run(progress)
+        return shares.train_sharded(configs, run_dir, count, progress)
+    with rundir.claimed(run_dir, fresh=True):
+        return Trainer(configs, run_dir, fresh=True, on_evaluation=on_evaluation, progress=progress).run(progress)
 
 
 def resume(run_dir: str | Path, progress: ProgressFn | None = None) -> TrainResult:
     """Continue an interrupted run from its last checkpoint, exactly as if never stopped."""
     run_dir = Path(run_dir)
-    if parallel.is_sharded(run_dir):
-        return parallel.resume_sharded(run_dir, progress)
+    if shares.is_sharded(run_dir):
+        return shares.resume_sharded(run_dir, progress)
     configs = rundir.load_configs(run_dir)
-    return Trainer(configs, run_dir, fresh=False, progress=progress).run(progress)
+    with rundir.claimed(run_dir, fresh=False):
+        return Trainer(configs, run_dir, fresh=False, progress=progress).run(progress)

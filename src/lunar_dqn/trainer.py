@@ -1,7 +1,7 @@
 """The training loop: K agents stepping in lockstep, one code path for one agent or many.
 
 :func:`lunar_dqn.train.train` and :func:`~lunar_dqn.train.resume` are the entry points; this module
-is the loop they (and each worker process of :mod:`lunar_dqn.parallel`) run.
+is the loop they (and each worker process of :mod:`lunar_dqn.jobs.shares`) run.
 
 Each tick, every active agent steps each of its E envs once (``num_envs``; one batched forward
 pass picks all K × E actions), stores the E transitions in its own memory, and takes the
@@ -118,15 +118,6 @@ class Trainer:
         runtime.apply_threads()
         self.compiled, self.compile_note = runtime.resolve_compile(configs, self.device)
         self.fresh = fresh
-        if fresh:
-            rundir.prepare_new(run_dir)
-        elif not run_dir.is_dir():
-            raise RunDirError(f"{run_dir} is not a run directory; give a directory made by `lunar-dqn train`")
-        if not fresh and (run_dir / rundir.TEST).exists():  # refusals before the lock: they write nothing
-            raise RunDirError(f"{run_dir} is already complete ({rundir.TEST} exists); nothing to resume")
-        if not fresh and not (run_dir / rundir.CHECKPOINT).exists():
-            raise RunDirError(f"{run_dir} has no checkpoint to resume from; start it again with `lunar-dqn train`")
-        self.lock = rundir.RunLock(run_dir)  # released when the process ends, however it ends
         self.layout = Layout.for_config((info.obs_dim, *first.hidden_sizes, info.n_actions), first)
         self.learner = Learner(self.layout, configs, self.device, runtime.step_function(self.compiled))
         self.acting = Policy(self.learner.theta, self.layout.sizes, configs)  # views the live θ
@@ -204,11 +195,10 @@ class Trainer:
         with flush_denormals():
             try:
                 return self._run(progress)
-            finally:  # after a crash or a refusal too: no helper process outlives the run, and the lock
-                if self._evaluator is not None:  # is free now, not when the garbage collector reaches this
-                    self._evaluator.close()     # Trainer (a refused in-process resume kept it from the CLI)
+            finally:  # after a crash or a refusal too: no helper process outlives the run
+                if self._evaluator is not None:
+                    self._evaluator.close()
                     self._evaluator = None
-                self.lock.release()  # a no-op after _run's own release
 
     def _run(self, progress: ProgressFn | None) -> TrainResult:
         first = self.configs[0]
@@ -260,7 +250,6 @@ class Trainer:
         self.episode_log.close()
         self.eval_log.close()
         self.envs.close()  # the evaluator (and its helper process) is closed by run(), however _run ends
-        self.lock.release(remove=not interrupted)  # a finished run keeps no .lock
         notes = [note for note in (self.device_note, self.compile_note) if note]
         return TrainResult(self.run_dir, self.configs, tests, self.learner.diverged.tolist(), interrupted,
                            self.env_steps.tolist(), self.episodes.tolist(),

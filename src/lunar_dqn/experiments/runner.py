@@ -10,7 +10,7 @@ Layout of an experiment directory::
 
 A run directory appears only complete (written under tmp/, then renamed), so a rerun after a
 crash trains exactly the runs whose directory is missing, and a population that was training
-resumes from its last checkpoint (:mod:`lunar_dqn.batch`: the same runs give the same job).
+resumes from its last checkpoint (:mod:`lunar_dqn.jobs`: the same runs give the same job).
 Runs that share shapes (:data:`lunar_dqn.config.SHARED_FIELDS`) train together as one
 population; since an agent's results depend only on its own config and seed, splitting a
 population's files per agent gives the same files as training each run alone.
@@ -30,9 +30,10 @@ from typing import Any
 
 import yaml
 
-from lunar_dqn import batch, rundir
+from lunar_dqn import jobs, rundir
 from lunar_dqn.errors import LunarDQNError, RunDirError
 from lunar_dqn.experiments.specs import Run, Spec
+from lunar_dqn.jobs.split import split_run
 from lunar_dqn.progress import BatchTally, Progress, ProgressDisplay
 
 MANIFEST = "experiment.yaml"
@@ -85,7 +86,7 @@ def plan(specs: list[Spec], out: str | Path | None = None, seeds: int | None = N
             unique.setdefault(run.id, run)
     runs = list(unique.values())
     pending = [r for r in runs if out is None or not (Path(out) / RUNS / r.id / rundir.TEST).is_file()]
-    return Plan(expansions, runs, batch.group_by_shape(pending, lambda r: r.config, population_size, workers))
+    return Plan(expansions, runs, jobs.group_by_shape(pending, lambda r: r.config, population_size, workers))
 
 
 def read_manifest(out: Path) -> dict[str, Any]:
@@ -157,11 +158,11 @@ def file_run(out: Path, run_id: str, files: dict[str, bytes]) -> bool:
     return True
 
 
-def train_population(job: batch.Job, progress: Callable[[Progress], None] | None = None) -> dict[str, Any]:
+def train_population(job: jobs.Job, progress: Callable[[Progress], None] | None = None) -> dict[str, Any]:
     """Train (or resume) one population (``job.payload["run_ids"]``: each agent's run id) and split
-    its run directory per agent (a :mod:`lunar_dqn.batch` work function): ``{"job", "interrupted",
+    its run directory per agent (a :mod:`lunar_dqn.jobs` work function): ``{"job", "interrupted",
     "resumed_from", "runs": [{"id", "env_steps", "files": {name: bytes}}]}``."""
-    with batch.train_job(job, progress) as done:
+    with jobs.train_job(job, progress) as done:
         answer = {"job": job.index, "interrupted": done.result.interrupted, "resumed_from": done.result.resumed_from,
                   "runs": []}
         if done.result.interrupted:
@@ -169,31 +170,12 @@ def train_population(job: batch.Job, progress: Callable[[Progress], None] | None
         split = Path(tempfile.mkdtemp(prefix="lunar-dqn-split."))
         try:
             for k, rid in enumerate(job.payload["run_ids"]):
-                files = split_agent(done.run_dir, k, split / rid)
+                split_run(done.run_dir, k, k + 1, split / rid)
+                files = {name: (split / rid / name).read_bytes() for name in RUN_FILES}
                 answer["runs"].append({"id": rid, "env_steps": int(done.result.env_steps[k]), "files": files})
         finally:
             shutil.rmtree(split, ignore_errors=True)
         return answer
-
-
-def split_agent(population_dir: Path, k: int, dest: Path) -> dict[str, bytes]:
-    """The files agent ``k`` of a population would have had as a run of its own (agent column 0)."""
-    from lunar_dqn.checkpoint import load_model, save_model
-    from lunar_dqn.plots import learning_curve
-
-    dest.mkdir(parents=True, exist_ok=True)
-    configs = rundir.load_configs(population_dir)
-    rundir.save_configs(dest, [configs[k]])
-    for name in (rundir.EPISODES, rundir.EVALUATIONS):
-        rundir.split_csv(population_dir / name, dest / name, k, k + 1)
-    test = rundir.read_test(population_dir)
-    entry = dict(test["agents"][k], agent=0)
-    rundir.write_json(dest / rundir.TEST, {"wall_s": test["wall_s"], "population_size": len(configs),
-                                           "agents": [entry]})
-    theta, sizes, _ = load_model(population_dir / rundir.MODEL)
-    save_model(dest / rundir.MODEL, theta[k:k + 1].clone(), sizes, [configs[k]])
-    learning_curve(dest / rundir.EPISODES, dest / rundir.CURVE)
-    return {name: (dest / name).read_bytes() for name in RUN_FILES}
 
 
 class _Bar(BatchTally):
@@ -228,7 +210,7 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
     ``workers``, default the machine's cores; with one worker, this process) or ``ray`` (the
     cluster at ``address``, default a local Ray); ``population_size``: the most runs trained
     together as one population; ``progress``: show a progress bar on stderr."""
-    where = batch.make_backend(backend, workers, address)  # its refusals before anything is written
+    where = jobs.make_backend(backend, workers, address)  # its refusals before anything is written
     out = Path(out)
     began = time.monotonic()
     summary = RunSummary(out)
@@ -239,17 +221,17 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
         manifest_before = (out / MANIFEST).read_bytes() if (out / MANIFEST).is_file() else None
         record(out, the_plan.experiments)
         folder = out / TMP if where.shares_disk else None
-        jobs = [batch.resumable_job(i, [r.config.to_dict() for r in pop], folder, {"run_ids": [r.id for r in pop]})
+        todo = [jobs.resumable_job(i, [r.config.to_dict() for r in pop], folder, {"run_ids": [r.id for r in pop]})
                 for i, pop in enumerate(the_plan.populations)]
-        batch.remove_stale(out / TMP, jobs)  # a kill's leftovers that no population here continues
+        jobs.remove_stale(out / TMP, todo)  # a kill's leftovers that no population here continues
         pending_ids = {r.id for pop in the_plan.populations for r in pop}
         summary.skipped = [r.id for r in the_plan.runs if r.id not in pending_ids]
         done_steps = sum(run_env_steps(out, rid) for rid in summary.skipped)
-        bar = _Bar(len(the_plan.runs), len(summary.skipped), done_steps, progress and bool(jobs))
+        bar = _Bar(len(the_plan.runs), len(summary.skipped), done_steps, progress and bool(todo))
         bar.new_batch({i: len(pop) for i, pop in enumerate(the_plan.populations)})
         try:
-            for result in batch.run_jobs(jobs, train_population, where, bar.training if bar.enabled else None):
-                job = jobs[result["job"]]
+            for result in jobs.run_jobs(todo, train_population, where, bar.training if bar.enabled else None):
+                job = todo[result["job"]]
                 summary.resumed.update({rid: steps for rid, steps in zip(job.payload["run_ids"],
                                                                             result["resumed_from"], strict=True)
                                         if steps})
@@ -259,7 +241,7 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
                 for run in result["runs"]:
                     file_run(out, run["id"], run["files"])
                     summary.trained.append(run["id"])
-                batch.discard(job)
+                jobs.discard(job)
                 bar.finished(result["job"], sum(r["env_steps"] for r in result["runs"]))
         except KeyboardInterrupt:
             summary.interrupted = True

@@ -6,7 +6,7 @@ A run of N agents with W workers is W ordinary runs side by side while it trains
     RUN/workers/shards.json        {"shards": [[start, stop], ...]}: agents start..stop-1 per worker
     RUN/workers/<w>/               worker w's own run directory (its checkpoint, logs, events)
 
-Each share is a job of :mod:`lunar_dqn.batch` (a spawned process, one torch thread). An agent's
+Each share is a job of :mod:`lunar_dqn.jobs` (a spawned process, one torch thread). An agent's
 run depends only on its own config and seed, so its rows, weights and test are those of training
 it alone. When every worker is done, their files are merged into RUN/ (agent columns shifted by
 each worker's first agent, rows in a one-process run's order), test.json last, and RUN/workers/
@@ -26,9 +26,12 @@ from typing import Any
 
 import torch
 
-from lunar_dqn import batch, rundir
+from lunar_dqn import rundir
 from lunar_dqn.config import Config
 from lunar_dqn.errors import LunarDQNError, RunDirError
+from lunar_dqn.jobs.backends import JobsFailed, LocalBackend, check_spawnable, run_jobs
+from lunar_dqn.jobs.job import Job, even_split, train_job
+from lunar_dqn.jobs.split import merge_runs
 from lunar_dqn.progress import Progress, ProgressFn, Throttle
 from lunar_dqn.trainer import TrainResult, result_from_test
 
@@ -42,24 +45,21 @@ def train_sharded(configs: list[Config], run_dir: Path, workers: int, progress: 
     from lunar_dqn.envs import probe_env
 
     first = configs[0]
-    batch.check_spawnable()
+    check_spawnable()
     probe_env(first.env_id, first.env_kwargs)  # validate before anything is written
     resolve_device(first.device, first.hidden_sizes, len(configs))
     existed = run_dir.exists()
-    rundir.prepare_new(run_dir)
-    lock = rundir.RunLock(run_dir)
-    bounds = batch.even_split(len(configs), workers)
-    try:
-        rundir.save_configs(run_dir, configs)
-        rundir.write_json(run_dir / SHARDS, {"shards": [list(b) for b in bounds]})
-        return _run(configs, run_dir, bounds, progress)
-    except LunarDQNError:
-        if not _any_checkpoint(run_dir, len(bounds)):
-            # nothing to resume: leave the directory as it was (config.yaml, workers/, the lock gone)
-            rundir.remove_unstarted(run_dir, [rundir.CONFIG], [WORKERS], existed)
-        raise
-    finally:
-        lock.release(remove=(run_dir / rundir.TEST).exists())  # a finished run keeps no .lock
+    bounds = even_split(len(configs), workers)
+    with rundir.claimed(run_dir, fresh=True):
+        try:
+            rundir.save_configs(run_dir, configs)
+            rundir.write_json(run_dir / SHARDS, {"shards": [list(b) for b in bounds]})
+            return _run(configs, run_dir, bounds, progress)
+        except LunarDQNError:
+            if not _any_checkpoint(run_dir, len(bounds)):
+                # nothing to resume: leave the directory as it was (config.yaml, workers/, the lock gone)
+                rundir.remove_unstarted(run_dir, [rundir.CONFIG], [WORKERS], existed)
+            raise
 
 
 def is_sharded(run_dir: Path) -> bool:
@@ -71,12 +71,9 @@ def resume_sharded(run_dir: Path, progress: ProgressFn | None) -> TrainResult:
     """Continue every unfinished worker of a sharded run from its checkpoint, then merge."""
     import json
 
-    batch.check_spawnable()
+    check_spawnable()
     configs = rundir.load_configs(run_dir)
-    lock = rundir.RunLock(run_dir)
-    try:
-        if (run_dir / rundir.TEST).exists():
-            raise RunDirError(f"{run_dir} is already complete ({rundir.TEST} exists); nothing to resume")
+    with rundir.claimed(run_dir, fresh=False, resumes_from=SHARDS):
         try:
             bounds = [(int(a), int(b)) for a, b in json.loads((run_dir / SHARDS).read_text())["shards"]]
         except (ValueError, KeyError, TypeError):
@@ -86,17 +83,15 @@ def resume_sharded(run_dir: Path, progress: ProgressFn | None) -> TrainResult:
             raise RunDirError(f"{run_dir / SHARDS} does not cover the {len(configs)} agents of config.yaml; "
                               "train the run again")
         return _run(configs, run_dir, bounds, progress)
-    finally:
-        lock.release(remove=(run_dir / rundir.TEST).exists())  # a finished run keeps no .lock
 
 
 def _shard_dir(run_dir: Path, w: int) -> Path:
     return run_dir / WORKERS / str(w)
 
 
-def train_share(job: batch.Job, progress: ProgressFn | None = None) -> dict[str, Any]:
-    """Train (or resume) one share in its own run directory (a :mod:`lunar_dqn.batch` work function)."""
-    with batch.train_job(job, progress) as done:
+def train_share(job: Job, progress: ProgressFn | None = None) -> dict[str, Any]:
+    """Train (or resume) one share in its own run directory (a :mod:`lunar_dqn.jobs` work function)."""
+    with train_job(job, progress) as done:
         return _share_result(job.index, done.result)
 
 
@@ -118,7 +113,7 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
             results[w] = _share_result(w, result_from_test(shard, configs[a:b]))
             latest[w] = _finished_progress(configs[a:b], results[w])
         else:
-            jobs.append(batch.Job(w, [c.to_dict() for c in configs[a:b]], str(shard)))
+            jobs.append(Job(w, [c.to_dict() for c in configs[a:b]], str(shard)))
     on_progress = None
     if progress is not None:
         throttle, show = Throttle(), progress
@@ -132,9 +127,9 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
                 show(_sum_progress(latest, bounds, configs))
 
     try:
-        for result in batch.run_jobs(jobs, train_share, batch.LocalBackend(max(2, len(jobs))), on_progress):
+        for result in run_jobs(jobs, train_share, LocalBackend(max(2, len(jobs))), on_progress):
             results[result["job"]] = result
-    except batch.JobsFailed as exc:
+    except JobsFailed as exc:
         hint = ""
         if exc.death:  # decided once every worker has stopped; a share without a checkpoint starts again
             hint = (f"; `lunar-dqn resume {run_dir}` continues from the last checkpoints"
@@ -183,16 +178,13 @@ def _sum_progress(latest: dict[int, Progress], bounds: list[tuple[int, int]], co
 
 def merge(run_dir: Path, bounds: list[tuple[int, int]], configs: list[Config]) -> dict[str, Any]:
     """Write RUN/'s files from the finished shares (test.json last, then RUN/workers/ goes); the test."""
-    from lunar_dqn.checkpoint import load_checkpoint, load_model, save_checkpoint, save_model
+    from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint
     from lunar_dqn.memory import widen_rings
     from lunar_dqn.plots import learning_curve
 
     dirs = [_shard_dir(run_dir, w) for w in range(len(bounds))]
     offsets = [a for a, _ in bounds]
-    sizes = {name: rundir.merge_csv(run_dir / name, [d / name for d in dirs], offsets)
-             for name in (rundir.EPISODES, rundir.EVALUATIONS)}
-    models = [load_model(d / rundir.MODEL) for d in dirs]
-    save_model(run_dir / rundir.MODEL, torch.cat([m[0] for m in models]), models[0][1], configs)
+    sizes, test = merge_runs(run_dir, dirs, offsets, configs)
     checkpoints = [load_checkpoint(d / rundir.CHECKPOINT) for d in dirs]
     shares = widen_rings([c[0] for c in checkpoints], "memory_")  # side rings of differing widths
     tensors = {name: torch.cat([share[name] for share in shares]) if t.dim() else t
@@ -202,10 +194,6 @@ def merge(run_dir: Path, bounds: list[tuple[int, int]], configs: list[Config]) -
     save_checkpoint(run_dir / rundir.CHECKPOINT, tensors, state)
     _merge_events(run_dir, dirs, offsets, bounds)
     _merge_videos(run_dir, dirs, offsets)
-    tests = [rundir.read_test(d) for d in dirs]
-    agents = [dict(entry, agent=offset + entry["agent"])
-              for t, offset in zip(tests, offsets, strict=True) for entry in t["agents"]]
-    test = {"wall_s": max(t["wall_s"] for t in tests), "agents": agents}
     learning_curve(run_dir / rundir.EPISODES, run_dir / rundir.CURVE, test)  # test.json is not written yet
     rundir.write_json(run_dir / rundir.TEST, test)  # last: the run is complete once it exists
     shutil.rmtree(run_dir / WORKERS, ignore_errors=True)

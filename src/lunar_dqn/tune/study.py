@@ -2,7 +2,7 @@
 
 Each batch asks for ``population_size × workers`` trials (fewer near the end), groups them by
 shape into populations of at most ``population_size`` trials, each trial with its S seeds side by
-side (S agents), and trains the populations as jobs of :mod:`lunar_dqn.batch`. A trial's value is
+side (S agents), and trains the populations as jobs of :mod:`lunar_dqn.jobs`. A trial's value is
 the IQM over its seeds of each objective (:mod:`lunar_dqn.tune.spec`).
 
 Pruning: after each periodic evaluation the trainer's ``on_evaluation`` hook reports the IQM of a
@@ -32,7 +32,7 @@ from typing import Any
 
 import yaml
 
-from lunar_dqn import batch, rundir
+from lunar_dqn import jobs, rundir
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError, LunarDQNError, RunDirError
 from lunar_dqn.experiments import runner
@@ -127,9 +127,9 @@ def trial_values(result: dict[str, Any], spec: TuneSpec, population_wall_s: floa
     return [iqm(per_seed[o]) for o in spec.objectives], per_seed
 
 
-def train_trials(job: batch.Job, progress: Callable[[Progress], None] | None = None) -> dict[str, Any]:
+def train_trials(job: jobs.Job, progress: Callable[[Progress], None] | None = None) -> dict[str, Any]:
     """Train (or resume) the trials of one population (S agents per trial, their configs trial by
-    trial) and return their evaluations (a :mod:`lunar_dqn.batch` work function). ``job.payload``:
+    trial) and return their evaluations (a :mod:`lunar_dqn.jobs` work function). ``job.payload``:
     ``{"trials": [{"id", "number", "seeds": S}], "storage", "study", "pruner": {...}, "objectives":
     [...], "solved_at"}``. Returns ``{"job", "interrupted", "wall_s", "trials": [{"id", "number",
     "pruned_at", "seeds": [{"seed", "evaluations": [[env_steps, mean, wall_s], ...], "test_mean",
@@ -167,7 +167,7 @@ def train_trials(job: batch.Job, progress: Callable[[Progress], None] | None = N
                 stop.extend(k for k in range(len(owner)) if owner[k] == i)
         return stop
 
-    with batch.train_job(job, progress, on_evaluation) as done:
+    with jobs.train_job(job, progress, on_evaluation) as done:
         result = done.result
         logged = rundir.read_evaluations(done.run_dir)
     evaluations: list[list[list[float]]] = [[] for _ in configs]
@@ -268,7 +268,7 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
     for name, value in (("--trials", total), ("--population-size", population_size)):
         if value < 1:
             raise TuneSpecError(f"{name} {value} is invalid: expected at least 1")
-    where = batch.make_backend(backend, workers, address)
+    where = jobs.make_backend(backend, workers, address)
     spec.check(overrides, seeds)
     optuna = import_optuna()
     sampler, pruner = make_sampler(spec.sampler), make_pruner(spec.pruner)
@@ -341,7 +341,7 @@ def _trained_any(study: Any) -> bool:
 
 
 def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, population_size: int, workers: int,
-          where: batch.Backend, seeds: int, overrides: dict[str, Any],
+          where: jobs.Backend, seeds: int, overrides: dict[str, Any],
           progress: Callable[[dict[str, Any]], None] | None, summary: StudySummary) -> None:
     from optuna.trial import TrialState
 
@@ -371,9 +371,9 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 continue
             runs.append(Run(str(trial.number), spec.name, json.dumps(values, default=str), config.seed, config))
         populations = (_retry_groups(study, runs) if retries
-                       else batch.group_by_shape(runs, lambda r: r.config, population_size, workers))
+                       else jobs.group_by_shape(runs, lambda r: r.config, population_size, workers))
         retries = 0
-        jobs = []
+        todo = []
         for i, pop in enumerate(populations):
             trials, configs = [], []
             for run in pop:
@@ -381,13 +381,13 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 configs += [run.config.replace(seed=run.config.seed + s).to_dict() for s in range(seeds)]
                 trials.append({"id": trial._trial_id, "number": trial.number, "seeds": seeds})
                 trial.set_user_attr("population", f"{batch_number}-{i}")
-            jobs.append(batch.resumable_job(i, configs, out / TMP if where.shares_disk else None, {
+            todo.append(jobs.resumable_job(i, configs, out / TMP if where.shares_disk else None, {
                 "trials": trials, "storage": url, "study": spec.name, "pruner": spec.pruner,
                 "objectives": list(spec.objectives), "solved_at": spec.solved_at,
                 "clock_limit_s": spec.clock_limit_s}))
-        batch.remove_stale(out / TMP, jobs)  # a kill's leftovers that no population here continues
-        tally.new_batch({job.index: len(job.payload["trials"]) for job in jobs})
-        for result in batch.run_jobs(jobs, train_trials, where,
+        jobs.remove_stale(out / TMP, todo)  # a kill's leftovers that no population here continues
+        tally.new_batch({job.index: len(job.payload["trials"]) for job in todo})
+        for result in jobs.run_jobs(todo, train_trials, where,
                                      on_progress=tally.training if progress else None):
             if result["interrupted"]:
                 summary.interrupted = True
@@ -395,7 +395,7 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
             for t in result["trials"]:
                 _tell(study, spec, by_number[t["number"]], t, result["wall_s"])
                 summary.told.append(t["number"])
-            batch.discard(jobs[result["job"]])
+            jobs.discard(todo[result["job"]])
             if progress is not None:
                 best[0] = _best_value(study)
                 tally.finished(result["job"], 0, done=counted(study))

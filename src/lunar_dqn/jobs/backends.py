@@ -1,0 +1,329 @@
+"""Where jobs run: one :class:`Backend` protocol, made and checked by :func:`make_backend`.
+
+``local`` runs jobs in this process (one worker) or in spawned worker processes; ``ray`` as Ray
+tasks. A backend carries its own checks, its worker count (the one default: every core) and
+whether its jobs share the caller's disk (and so may resume there).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import os
+import re
+import signal
+import traceback
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+from lunar_dqn.errors import ConfigError, LunarDQNError
+from lunar_dqn.jobs.job import Job, OnProgress, Work
+from lunar_dqn.progress import Progress
+
+BACKENDS = ("local", "ray")
+
+
+class Backend(Protocol):
+    """Where jobs run. ``workers``: jobs trained at once (what a plan's time estimate divides by);
+    ``shares_disk``: whether a job may work in the caller's folder (and so resume there)."""
+
+    name: str
+    workers: int
+    shares_disk: bool
+
+    def run(self, jobs: list[Job], work: Work, on_progress: OnProgress | None) -> Iterator[dict[str, Any]]:
+        """``work(job, progress)`` for every job; yields each result as its job finishes."""
+        ...
+
+
+def default_workers() -> int:
+    """The one default worker count of train, experiment, reproduce and tune: every core."""
+    return os.cpu_count() or 1
+
+
+@dataclass(frozen=True)
+class LocalBackend:
+    """This machine: in this process (one worker) or at most ``workers`` spawned processes."""
+
+    workers: int = 1
+    name: str = "local"
+    shares_disk: bool = True
+
+    def run(self, jobs: list[Job], work: Work, on_progress: OnProgress | None) -> Iterator[dict[str, Any]]:
+        if self.workers == 1:
+            return _run_inline(jobs, work, on_progress)
+        return _run_processes(jobs, work, self.workers, on_progress)
+
+
+@dataclass(frozen=True)
+class RayBackend:
+    """Ray tasks of one CPU each on the cluster at ``address`` (None: a local Ray started here);
+    as many at once as the cluster has CPUs, which the plan cannot know (it counts 1)."""
+
+    address: str | None = None
+    name: str = "ray"
+    workers: int = 1
+    shares_disk: bool = False
+
+    def run(self, jobs: list[Job], work: Work, on_progress: OnProgress | None) -> Iterator[dict[str, Any]]:
+        cuda = any(c.get("device") == "cuda" for job in jobs for c in job.configs)
+        return _run_ray(jobs, work, self.address, 1 if cuda else 0)
+
+
+def make_backend(name: str = "local", workers: int | None = None, address: str | None = None) -> Backend:
+    """The backend ``name`` (``--backend``), checked before anything is written: a known name, at
+    least one worker (``--workers``; default :func:`default_workers`), Ray importable for ``ray``."""
+    if name not in BACKENDS:
+        raise ConfigError(f"--backend {name!r} is invalid: expected one of {', '.join(BACKENDS)}")
+    if workers is not None and workers < 1:
+        raise ConfigError(f"--workers {workers} is invalid: expected at least 1 (1: one process)")
+    if name == "ray":
+        import_ray()
+        return RayBackend(address)
+    return LocalBackend(default_workers() if workers is None else workers)
+
+
+def run_jobs(jobs: list[Job], work: Work, backend: Backend,
+             on_progress: OnProgress | None = None) -> Iterator[dict[str, Any]]:
+    """Run ``work(job, progress)`` for every job on ``backend``; yields each result as its job
+    finishes. ``work`` must be a module-level function (worker processes and Ray import it)."""
+    return backend.run(jobs, work, on_progress) if jobs else iter(())
+
+
+def _run_inline(jobs: list[Job], work: Work, on_progress: OnProgress | None) -> Iterator[dict[str, Any]]:
+    """One job after another in this process; a job that a signal interrupted ends the batch."""
+    for job in jobs:
+        result = work(job, None if on_progress is None else functools.partial(on_progress, job.index))
+        yield result
+        if result.get("interrupted"):
+            return
+
+
+# the exit code of a worker whose start re-ran the calling script's lunar_dqn.train (no
+# ``if __name__ == "__main__":`` guard): the worker stops there, and the parent says why
+REIMPORTED_EXIT = 3
+NO_GUARD = ("the script that called lunar_dqn.train ran again in each worker process, which re-imports it; "
+            "put the call under `if __name__ == \"__main__\":`, or leave out workers= to train in this process")
+DEAD_GRACE_S = 2.0   # seconds a dead worker's last message may still take to arrive
+RESEND_S = 1.0       # seconds between passing a stop signal on again (a worker may still be starting)
+
+
+class JobsFailed(LunarDQNError):
+    """A job failed (its error, a crash, or its worker's death); the others were stopped.
+    ``death``: the first failure was a worker that died without a word (then a resume may help)."""
+
+    def __init__(self, message: str, death: bool):
+        super().__init__(message)
+        self.death = death
+
+
+def stop_if_reimported() -> None:
+    """In a worker process that is still re-importing the caller's script (multiprocessing's
+    spawn start), exit with :data:`REIMPORTED_EXIT` instead of training a second run."""
+    import multiprocessing as mp
+
+    if getattr(mp.current_process(), "_inheriting", False):
+        raise SystemExit(REIMPORTED_EXIT)
+
+
+def check_spawnable() -> None:
+    """Refuse, before anything is written, to start workers that could not re-import the caller's
+    main module: a script read from standard input (``python - < file``) has no file to re-read."""
+    import sys
+
+    main_file = getattr(sys.modules.get("__main__"), "__file__", None)
+    if main_file is not None and not Path(main_file).exists():
+        raise ConfigError(f"worker processes cannot start from a script read from {main_file} (each re-reads the "
+                          "script from its file); save it to a file and run that, or leave out workers= "
+                          "(or pass workers=1) to train in this process")
+
+
+def resolve_workers(workers: int | None, jobs: int) -> int:
+    """Worker processes for ``jobs`` things to do at once: ``workers`` (default: all cores), never more."""
+    return max(1, min(make_backend("local", workers).workers, jobs))
+
+
+def _worker(job: Job, work: Work, messages: Any, report: bool) -> None:
+    """A job in a worker process; it tells the parent how it ended. A parent that died (SIGKILL:
+    no signal reaches the workers) makes the job checkpoint and stop."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # until the Trainer's handler is in place (the parent resends)
+    try:
+        from lunar_dqn import runtime
+
+        runtime.apply_threads()  # one torch thread per worker process (the library's choice)
+        runtime.set_env_processes(1)  # and no helper process: the other workers have the cores
+        parent = os.getppid()
+
+        def progress(p: Progress) -> None:
+            if os.getppid() != parent:
+                os.kill(os.getpid(), signal.SIGINT)
+            if report:
+                messages.put(("progress", job.index, p))
+
+        result = work(job, progress)
+        if os.getppid() != parent:  # nobody reads the queue: a large result would block the exit
+            messages.cancel_join_thread()
+            return
+        messages.put(("done", job.index, result))
+    except LunarDQNError as exc:
+        messages.put(("error", job.index, str(exc)))
+    except BaseException:  # noqa: BLE001  (a bug: hand the parent the traceback)
+        messages.put(("crash", job.index, traceback.format_exc()))
+
+
+def _run_processes(jobs: list[Job], work: Work, workers: int,
+                   on_progress: OnProgress | None) -> Iterator[dict[str, Any]]:
+    """At most ``workers`` spawned worker processes at a time, one per job. SIGINT and SIGTERM
+    are passed on to every worker (each checkpoints and stops; no new job starts); a job that
+    fails stops the others and raises :class:`JobsFailed`; a phase-"compile" record is passed
+    on once. After a stop, jobs that never started raise ``KeyboardInterrupt`` at the end."""
+    import multiprocessing as mp
+    import queue as queue_mod
+    import time
+
+    from lunar_dqn.trainer import catch_signals
+
+    ctx = mp.get_context("spawn")
+    messages = ctx.Queue()
+    waiting = list(jobs)
+    procs: dict[int, Any] = {}
+    ended: set[int] = set()
+    failures: list[str] = []
+    stopping: list[int] = []
+    last_sent = [0.0]
+    first_is_death = False
+    compile_said = False
+
+    def live() -> list[tuple[int, Any]]:
+        return [(i, p) for i, p in procs.items() if i not in ended]
+
+    def pass_on() -> None:
+        last_sent[0] = time.monotonic()
+        for _, proc in live():
+            if proc.is_alive():
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(proc.pid, signal.SIGINT)
+
+    def handler(signum: int, _frame: Any) -> None:
+        stopping.append(signum)
+        pass_on()
+
+    def start_more() -> None:
+        while waiting and not stopping and len(live()) < workers:
+            job = waiting.pop(0)
+            proc = ctx.Process(target=_worker, name=f"lunar-dqn-worker-{job.index}",
+                               args=(job, work, messages, on_progress is not None))
+            proc.start()
+            procs[job.index] = proc
+
+    old = catch_signals(handler)
+    dead_since: dict[int, float] = {}
+    try:
+        start_more()
+        while live():
+            try:
+                kind, index, payload = messages.get(timeout=0.2)
+            except queue_mod.Empty:
+                kind = ""
+            if kind == "progress" and on_progress is not None and (payload.phase != "compile" or not compile_said):
+                compile_said |= payload.phase == "compile"  # each worker builds the step: say it once
+                on_progress(index, payload)
+            elif kind == "done":
+                ended.add(index)
+                yield payload
+            elif kind in ("error", "crash"):
+                ended.add(index)
+                failures.append(payload if kind == "error" else f"worker {index} failed: {_last_line(payload)}")
+                if not stopping:
+                    stopping.append(signal.SIGINT)  # the others checkpoint and stop
+                    pass_on()
+            now = time.monotonic()
+            for index, proc in live():
+                if proc.is_alive():
+                    continue
+                dead_since.setdefault(index, now)
+                if now - dead_since[index] > DEAD_GRACE_S:
+                    ended.add(index)
+                    if not stopping:
+                        first_is_death = not failures and proc.exitcode != REIMPORTED_EXIT
+                        failures.append(_death(index, proc.exitcode))
+                        stopping.append(signal.SIGTERM)
+                        pass_on()
+            if stopping and now - last_sent[0] > RESEND_S:
+                pass_on()
+            start_more()
+    finally:
+        if live():  # the loop failed (e.g. in a progress callback) or the consumer stopped: stop them too
+            pass_on()
+        for proc in procs.values():
+            proc.join()
+        for sig, previous in old.items():
+            signal.signal(sig, previous)
+    if failures:
+        raise JobsFailed(failures[0], first_is_death)
+    if waiting:  # a signal stopped the batch before these started
+        raise KeyboardInterrupt
+
+
+def _last_line(trace: str) -> str:
+    """A worker's traceback in one line: the exception, and where it was raised."""
+    lines = [line.strip() for line in trace.strip().splitlines() if line.strip()]
+    where = [line for line in lines if line.startswith("File ")]
+    at = re.match(r'File "([^"]+)", line (\d+)', where[-1]) if where else None
+    return lines[-1] + (f" (at {Path(at[1]).name}:{at[2]})" if at else "") if lines else "no traceback"
+
+
+def _death(index: int, exitcode: int | None) -> str:
+    """One line for a worker that ended without a word: why, and where it can be told."""
+    if exitcode == REIMPORTED_EXIT:
+        return f"worker {index} could not start: {NO_GUARD}"
+    if exitcode is not None and exitcode < 0:
+        name = signal.Signals(-exitcode).name if -exitcode in signal.valid_signals() else str(-exitcode)
+        return f"worker {index} was killed by {name}" + (" (out of memory?)" if exitcode == -signal.SIGKILL else "")
+    return f"worker {index} stopped (exit code {exitcode})"
+
+
+def _run_ray(jobs: list[Job], work: Work, address: str | None, gpus_per_task: float) -> Iterator[dict[str, Any]]:
+    """Ray tasks with ``num_cpus=1`` (and ``num_gpus`` for CUDA runs), on the cluster at ``address``
+    or on a local Ray started here (and stopped at the end)."""
+    ray = import_ray()
+    started_here = not ray.is_initialized()
+    if started_here:
+        try:
+            ray.init(address=address or None, include_dashboard=False, log_to_driver=False,
+                     configure_logging=False)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            raise LunarDQNError(f"cannot connect to Ray at {address or 'a new local Ray'}: "
+                                f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+    refs: list[Any] = []
+    try:
+        remote = ray.remote(num_cpus=1, num_gpus=gpus_per_task, max_retries=1)(_ray_task)
+        refs = [remote.remote(work, job) for job in jobs]
+        while refs:
+            done, refs = ray.wait(refs, num_returns=1)
+            yield ray.get(done[0])
+    finally:
+        for ref in refs:
+            with contextlib.suppress(Exception):
+                ray.cancel(ref)
+        if started_here:
+            ray.shutdown()
+
+
+def _ray_task(work: Work, job: Job) -> dict[str, Any]:
+    """A job as a Ray task of one CPU: no helper process for its env pools either."""
+    from lunar_dqn import runtime
+
+    runtime.set_env_processes(1)
+    return work(job, None)
+
+
+def import_ray() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise LunarDQNError("the ray backend needs Ray, which is not installed: pip install 'lunar-dqn[ray]'") \
+            from None
+    return ray
