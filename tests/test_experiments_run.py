@@ -298,7 +298,7 @@ def _dies_once_mid_population(job, progress=None):
 
         def tick(self, started):
             original(self, started)
-            if self.env_steps.max() >= 50:
+            if self.state.env_steps.max() >= 50:
                 os.kill(os.getpid(), signal.SIGKILL)
 
         Trainer._tick = tick  # in this worker process only, which dies with it

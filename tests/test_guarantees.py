@@ -91,7 +91,7 @@ def test_a_rerun_whose_grouping_changed_trains_every_population_from_its_own_sta
 
     def cut(self: Trainer, started: float) -> None:
         original(self, started)
-        if self.episodes.min() >= 2:
+        if self.state.episodes.min() >= 2:
             self._stop_signal = signal.SIGINT
 
     monkeypatch.setattr(Trainer, "_tick", cut)
@@ -128,7 +128,7 @@ def test_training_stores_each_episode_end_as_the_env_ended_it(tmp_path: Path, tr
     def step(agents, actions):
         out = step_of(agents, actions)
         if out[2][0] or out[3][0]:
-            ends.append((int(trainer.env_steps[0]), bool(out[2][0])))
+            ends.append((int(trainer.state.env_steps[0]), bool(out[2][0])))
         return out
 
     trainer.envs.step = step

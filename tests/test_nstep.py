@@ -157,7 +157,7 @@ def test_resume_mid_episode_with_open_windows_is_exact(tiny: Config, tmp_path: P
     config = tiny.replace(n_step=3, env_kwargs={"max_episode_steps": 90})  # truncations too
     lunar_dqn.train(config, tmp_path / "full", workers=1)
     # one step of the running episode's window open, and the next tick learns (train_every 4)
-    mid = lambda t: t.env_steps[0] > 900 and t.envs.length[0] == 1 and t.env_steps[0] % 4 == 3  # noqa: E731
+    mid = lambda t: t.state.env_steps[0] > 900 and t.envs.length[0] == 1 and t.state.env_steps[0] % 4 == 3  # noqa: E731
     monkeypatch.setattr(Trainer, "_tick", _stop_at(mid))
     cut = lunar_dqn.train(config, tmp_path / "cut", workers=1)
     assert cut.interrupted and cut.env_steps[0] < 2500

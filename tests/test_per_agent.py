@@ -104,7 +104,7 @@ def test_a_cut_before_the_stop_rule_fires_resumes_to_the_same_run(population: Pa
 
     def tick(self: Trainer, started: float) -> None:
         original(self, started)
-        if self.episodes[1] == 60 and self.envs.length[1] == 3:  # mid-episode
+        if self.state.episodes[1] == 60 and self.envs.length[1] == 3:  # mid-episode
             self._stop_signal = signal.SIGINT
 
     monkeypatch.setattr(Trainer, "_tick", tick)

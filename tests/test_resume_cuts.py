@@ -146,16 +146,17 @@ def test_keep_best_keeps_each_agents_own_best_not_the_populations(reference: Pat
     trainer = Trainer([_config(), _config().replace(seed=1)], tmp_path / "run", fresh=True)
     trainer.eval_log = rundir.CsvLog(tmp_path / "run" / rundir.EVALUATIONS, rundir.EVALUATION_COLUMNS)
     trainer.writer = SimpleNamespace(add_scalar=lambda *args: None)
-    trainer._evaluator = SimpleNamespace(run=lambda *args: (np.repeat(means[trainer.eval_count][:, None], 3, 1), None))
+    trainer._evaluator = SimpleNamespace(run=lambda *args: (np.repeat(means[trainer.state.eval_count][:, None], 3, 1),
+                                                            None))
     weights = []
     for step in (500, 1000, 1500):
-        trainer.env_steps[:] = step
+        trainer.state.env_steps[:] = step
         with torch.no_grad():
             trainer.learner.theta.add_(1.0)  # other weights at every evaluation
         weights.append(trainer.learner.theta.detach().clone())
-        trainer._maybe_evaluate(time.monotonic(), trainer.env_steps - 1)
+        trainer._maybe_evaluate(time.monotonic(), trainer.state.env_steps - 1)
     trainer.envs.close()
-    assert trainer.best_step.tolist() == [1500, 500] and trainer.best_mean.tolist() == [30.0, 5.0]
+    assert trainer.state.best_step.tolist() == [1500, 500] and trainer.state.best_mean.tolist() == [30.0, 5.0]
     assert torch.equal(trainer.best_theta[0], weights[2][0]) and torch.equal(trainer.best_theta[1], weights[0][1])
 
 
@@ -170,3 +171,31 @@ def test_the_saved_weights_score_the_best_evaluation_on_the_evaluation_seeds(ref
         "the best evaluation must not be the last, for this test"
     for k in range(2):
         assert rewards[k].mean() == pytest.approx(max(m for _, m in evaluations[k]), abs=1e-3)
+
+
+def test_the_train_state_saves_and_restores_every_field():
+    """TrainState's one generic save and restore: every field round-trips through JSON with its
+    dtype, and a field an older checkpoint lacks (``stopped``) takes its stated value."""
+    import json
+
+    from lunar_dqn.train_state import TrainState
+
+    state = TrainState.new(3)
+    state.env_steps[:] = [5, 6, 7]
+    state.active[1] = False
+    state.best_mean[2] = 212.5
+    state.recent[0].extend([1.0, 2.0])
+    state.eval_s, state.eval_count, state.checkpoint_mark = 1.5, 4, 2
+    data = json.loads(json.dumps(state.to_json()))
+    back = TrainState.from_json(data, 3)
+    for name, value in vars(state).items():
+        got = getattr(back, name)
+        if isinstance(value, np.ndarray):
+            assert got.dtype == value.dtype and np.array_equal(got, value), name
+        elif name == "recent":
+            assert [list(r) for r in got] == [list(r) for r in value] and got[0].maxlen == 100
+        else:
+            assert got == value and type(got) is type(value), name
+    del data["stopped"]  # a checkpoint written before on_evaluation could stop an agent
+    assert TrainState.from_json(data, 3).stopped.tolist() == [False] * 3
+    assert set(state.to_json()) == set(vars(state))  # nothing left out of the checkpoint

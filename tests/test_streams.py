@@ -80,7 +80,7 @@ def test_training_reads_each_stream_with_its_own_counter(tmp_path: Path):
 
     def greedy(obs):
         out = greedy_of(obs)  # (K,) or, where envs are an axis, (K, E) with E = 1 here
-        ticks.append({"steps": trainer.env_steps.copy(), "active": trainer.active.copy(),
+        ticks.append({"steps": trainer.state.env_steps.copy(), "active": trainer.state.active.copy(),
                       "greedy": np.asarray(out).reshape(len(configs), -1)[:, 0].copy()})
         return out
 
@@ -89,7 +89,7 @@ def test_training_reads_each_stream_with_its_own_counter(tmp_path: Path):
         return step_of(agents, actions)
 
     def indices(bits):
-        counters = trainer.updates + np.arange(bits.shape[0])[:, None]  # (G, K), before this phase's count
+        counters = trainer.state.updates + np.arange(bits.shape[0])[:, None]  # (G, K), before this phase's count
         assert np.array_equal(bits, rng.bits(seeds[:, None], rng.REPLAY, counters[..., None],
                                              np.arange(bits.shape[-1])))
         batches.append(counters)

@@ -19,7 +19,6 @@ import functools
 import math
 import signal
 import time
-from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,6 +42,7 @@ from lunar_dqn.networks import Layout
 from lunar_dqn.policy import Policy
 from lunar_dqn.progress import Progress, ProgressFn, Throttle
 from lunar_dqn.stats import MEAN_WINDOW
+from lunar_dqn.train_state import TrainState
 
 BUILDING_NOTE = "building the compiled step (first time 10–60 s, cached after)"
 
@@ -87,17 +87,6 @@ EvaluationFn = Callable[[np.ndarray, np.ndarray, np.ndarray], "Sequence[int] | n
 
 TRIM_EVERY = 100  # ticks between returning the C heap's free pages to the OS
 
-# What a checkpoint holds of the Trainer's counters besides the learner's and the memory's state,
-# the episodes in progress, the last-100 windows, the clock and the logs' lengths: one line each,
-# so that save and restore cannot drift. Per agent: attribute -> (dtype, value for a checkpoint
-# written before the field existed; None: always there).
-PER_AGENT: dict[str, tuple[type, Any]] = {
-    "env_steps": (np.int64, None), "episodes": (np.int64, None), "updates": (np.int64, None),
-    "active": (bool, None), "stopped": (bool, False),  # stopped: since on_evaluation
-    "loss_sum": (np.float64, None), "loss_n": (np.int64, None),
-    "best_mean": (np.float64, None), "best_step": (np.int64, None),
-}
-SCALARS: dict[str, type] = {"eval_s": float, "eval_count": int, "checkpoint_mark": int}  # attribute -> type
 
 
 class Trainer:
@@ -142,23 +131,12 @@ class Trainer:
         self.gradient_steps = np.array([c.gradient_steps for c in configs])
         self.stop_at = np.array([math.inf if c.stop_mean_reward is None else c.stop_mean_reward
                                  for c in configs])
-        # counters: these and the tensors above are the whole state (the RNG is counter-based)
-        self.env_steps = np.zeros(k, dtype=np.int64)
-        self.episodes = np.zeros(k, dtype=np.int64)
-        self.updates = np.zeros(k, dtype=np.int64)
-        self.active = np.ones(k, dtype=bool)
-        self.stopped = np.zeros(k, dtype=bool)  # stopped by on_evaluation: not tested
-        self.recent: list[deque[float]] = [deque(maxlen=MEAN_WINDOW) for _ in range(k)]
-        self.loss_sum = np.zeros(k)
-        self.loss_n = np.zeros(k, dtype=np.int64)
+        # the counters: these, the tensors above and the env pool are the whole state (the RNG is
+        # counter-based)
+        self.state = TrainState.new(k)
         self.wall_offset = 0.0
-        self.eval_s = 0.0  # seconds spent in periodic evaluations
-        self.eval_count = 0
         # the weights of each agent's best periodic evaluation so far (keep_best)
         self.best_theta = self.learner.theta.detach().clone()
-        self.best_mean = np.full(k, -np.inf)
-        self.best_step = np.full(k, -1, dtype=np.int64)
-        self.checkpoint_mark = 0
         self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs], first.num_envs)
         self._evaluator: Evaluator | None = None
         self._stop_signal: int | None = None
@@ -210,19 +188,19 @@ class Trainer:
                 self.envs.start(slot)
         else:
             self._restore()
-        resumed_from = [0] * self.k if self.fresh else self.env_steps.tolist()
+        resumed_from = [0] * self.k if self.fresh else self.state.env_steps.tolist()
         self.wall_offset += self.compile_s  # building the compiled step is part of the wall time (wall_s)
         from torch.utils.tensorboard import SummaryWriter  # slow import: only when training
 
-        self.writer = SummaryWriter(str(self.run_dir), purge_step=int(self.env_steps.max()) or None)
+        self.writer = SummaryWriter(str(self.run_dir), purge_step=int(self.state.env_steps.max()) or None)
         handlers = self._catch_signals()
         started = time.monotonic()
-        steps_at_start = int(self.env_steps.sum())
+        steps_at_start = int(self.state.env_steps.sum())
         throttle = Throttle()
         ticks = 0
         interrupted = False
         try:
-            while self.active.any():
+            while self.state.active.any():
                 if self._stop_signal is not None:
                     interrupted = True
                     break
@@ -232,12 +210,13 @@ class Trainer:
                     release_free_memory()
                 now = time.monotonic()
                 if ticks % 1000 == 0:
-                    rate = (int(self.env_steps.sum()) - steps_at_start) / max(now - started, 1e-9)
-                    self.writer.add_scalar("charts/steps_per_second", rate, int(self.env_steps.max()))
+                    rate = (int(self.state.env_steps.sum()) - steps_at_start) / max(now - started, 1e-9)
+                    self.writer.add_scalar("charts/steps_per_second", rate, int(self.state.env_steps.max()))
                 if progress is not None and throttle.ready():
                     progress(self._progress(started, steps_at_start))
-                if first.checkpoint_every and self.episodes.max() // first.checkpoint_every > self.checkpoint_mark:
-                    self.checkpoint_mark = int(self.episodes.max() // first.checkpoint_every)
+                mark = int(self.state.episodes.max()) // first.checkpoint_every if first.checkpoint_every else 0
+                if mark > self.state.checkpoint_mark:
+                    self.state.checkpoint_mark = mark
                     self._checkpoint(started)
             self._checkpoint(started)
         finally:
@@ -252,7 +231,7 @@ class Trainer:
         self.envs.close()  # the evaluator (and its helper process) is closed by run(), however _run ends
         notes = [note for note in (self.device_note, self.compile_note) if note]
         return TrainResult(self.run_dir, self.configs, tests, self.learner.diverged.tolist(), interrupted,
-                           self.env_steps.tolist(), self.episodes.tolist(),
+                           self.state.env_steps.tolist(), self.state.episodes.tolist(),
                            self.wall_offset + time.monotonic() - started, notes, self.compile_s, resumed_from)
 
     def _tick(self, started: float) -> None:
@@ -262,37 +241,37 @@ class Trainer:
         slots = self._live_slots()                               # (J,) slot k·E + e
         obs = self.envs.obs.copy()                               # (K·E, obs_dim)
         greedy = self._greedy(obs.reshape(self.k, e, -1))        # (K, E)
-        counters = self.env_steps[:, None] + np.arange(e)        # (K, E): the agent's step of each env
-        epsilon = self.schedule(self.episodes[:, None], counters)
+        counters = self.state.env_steps[:, None] + np.arange(e)        # (K, E): the agent's step of each env
+        epsilon = self.schedule(self.state.episodes[:, None], counters)
         explore = self.coin(counters.T).T < epsilon
         actions = np.where(explore, self.random_action(counters.T).T, greedy).reshape(-1)[slots]
         next_obs, rewards, terminated, truncated = self.envs.step(slots, actions)
         ended = terminated | truncated
         self.memory.add(slots, obs[slots], actions, rewards, next_obs,
                         done_flags(terminated, truncated, self.truncation), ended)
-        before = self.env_steps.copy()
-        self.env_steps += np.bincount(slots // e, minlength=self.k)
+        before = self.state.env_steps.copy()
+        self.state.env_steps += np.bincount(slots // e, minlength=self.k)
         learned = self._learn(before)
-        self.learner.sync_target(self.active & self.learner.due_for_sync(self.env_steps, before))
+        self.learner.sync_target(self.state.active & self.learner.due_for_sync(self.state.env_steps, before))
         if learned:  # only a gradient step can mark an agent diverged
-            self.active &= ~self.learner.diverged
+            self.state.active &= ~self.learner.diverged
         for slot in slots[ended].tolist():
             k = slot // e
-            if self.active[k]:
+            if self.state.active[k]:
                 self._end_episode(slot, float(epsilon.reshape(-1)[slot]), started)
         self._maybe_evaluate(started, before)
         if self.budget_kind == "env_steps":
-            self.active &= self.env_steps < self.budget
+            self.state.active &= self.state.env_steps < self.budget
 
     def _live_slots(self) -> np.ndarray:
         """The slots that step this tick ``(J,)``: every env of an active agent, but no more
         than its env-step budget has left."""
         e = self.num_envs
         if e == 1:
-            return np.nonzero(self.active)[0]
-        envs = np.where(self.active, e, 0)
+            return np.nonzero(self.state.active)[0]
+        envs = np.where(self.state.active, e, 0)
         if self.budget_kind == "env_steps":
-            envs = np.minimum(envs, self.budget - self.env_steps)
+            envs = np.minimum(envs, self.budget - self.state.env_steps)
         return np.flatnonzero(np.arange(e) < envs[:, None])  # row-major (K, E): k·E + e
 
     def _greedy(self, obs: np.ndarray) -> np.ndarray:
@@ -306,26 +285,26 @@ class Trainer:
         (only then can one diverge)."""
         # learning starts after `learning_starts` env steps (the paper: once 64 transitions were
         # stored), and never before the memory holds one batch (its "no replay" keeps only 32)
-        phases = self.env_steps // self.train_every - before // self.train_every  # (K,)
-        due = self.active & (phases > 0)
+        phases = self.state.env_steps // self.train_every - before // self.train_every  # (K,)
+        due = self.state.active & (phases > 0)
         if not due.any():  # the cheap tests first: most ticks end here when train_every > E
             return False
-        due &= (self.env_steps >= self.learning_starts) & (self.memory.count >= self.memory_batch)
+        due &= (self.state.env_steps >= self.learning_starts) & (self.memory.count >= self.memory_batch)
         if not due.any():
             return False
         # all of this tick's batches at once: step g of agent k draws with counter updates[k] + g
         wanted = self.gradient_steps * phases
         steps = int(wanted[due].max())
         mask = due & (wanted > np.arange(steps)[:, None])  # (G, K)
-        done = (self.episodes if self.budget_kind == "episodes" else self.env_steps) / self.budget  # (K,)
-        sample = self.memory.sample(self.updates + np.arange(steps)[:, None], done)
-        self.updates += mask.sum(axis=0)
+        done = (self.state.episodes if self.budget_kind == "episodes" else self.state.env_steps) / self.budget  # (K,)
+        sample = self.memory.sample(self.state.updates + np.arange(steps)[:, None], done)
+        self.state.updates += mask.sum(axis=0)
         self.learner.set_learning_rates(done)
         loss, td_errors = self.learner.learn(sample.batch, mask)  # (G, K), (G, K, B)
         self.memory.update(sample.indices, td_errors, mask)
         ok = np.isfinite(loss)
-        self.loss_sum += np.where(ok, loss, 0.0).sum(axis=0)
-        self.loss_n += ok.sum(axis=0)
+        self.state.loss_sum += np.where(ok, loss, 0.0).sum(axis=0)
+        self.state.loss_n += ok.sum(axis=0)
         return True
 
     def _end_episode(self, slot: int, epsilon: float, started: float) -> None:
@@ -333,23 +312,23 @@ class Trainer:
         one there, unless the agent is done."""
         k, env = divmod(slot, self.num_envs)
         reward, length = float(self.envs.ret[slot]), int(self.envs.length[slot])
-        loss = self.loss_sum[k] / self.loss_n[k] if self.loss_n[k] else math.nan
-        self.loss_sum[k], self.loss_n[k] = 0.0, 0
-        self.recent[k].append(reward)
-        mean100 = float(np.mean(self.recent[k]))
-        episode = int(self.episodes[k])
+        loss = self.state.loss_sum[k] / self.state.loss_n[k] if self.state.loss_n[k] else math.nan
+        self.state.loss_sum[k], self.state.loss_n[k] = 0.0, 0
+        self.state.recent[k].append(reward)
+        mean100 = float(np.mean(self.state.recent[k]))
+        episode = int(self.state.episodes[k])
         wall = self.wall_offset + time.monotonic() - started
-        self.episode_log.write([k, episode, int(self.env_steps[k]), reward, length, epsilon, loss, env, round(wall, 3)])
-        step = int(self.env_steps[k])
+        step = int(self.state.env_steps[k])
+        self.episode_log.write([k, episode, step, reward, length, epsilon, loss, env, round(wall, 3)])
         for name, value in (("episodic_return", reward), ("mean_100", mean100), ("epsilon", epsilon),
                             ("td_loss", loss)):
             if not math.isnan(value):
                 self.writer.add_scalar(self._tag(name, k), value, step)
-        self.episodes[k] += 1
-        if self.budget_kind == "episodes" and self.episodes[k] >= self.budget[k]:
-            self.active[k] = False
-        elif len(self.recent[k]) >= MEAN_WINDOW and mean100 >= self.stop_at[k]:
-            self.active[k] = False
+        self.state.episodes[k] += 1
+        if self.budget_kind == "episodes" and self.state.episodes[k] >= self.budget[k]:
+            self.state.active[k] = False
+        elif len(self.state.recent[k]) >= MEAN_WINDOW and mean100 >= self.stop_at[k]:
+            self.state.active[k] = False
         else:
             self.envs.start(slot)
 
@@ -361,8 +340,8 @@ class Trainer:
         first = self.configs[0]
         if not first.eval_every:
             return
-        due = self.env_steps // first.eval_every > before // first.eval_every
-        due &= self.active  # agents that stopped this tick are tested at the end instead
+        due = self.state.env_steps // first.eval_every > before // first.eval_every
+        due &= self.state.active  # agents that stopped this tick are tested at the end instead
         if not due.any():
             return
         due &= ~self.learner.diverged
@@ -372,25 +351,25 @@ class Trainer:
         evaluated = Policy(self.learner.evaluated, self.layout.sizes, self.configs)
         rewards, _ = self.evaluator.run(evaluated.batched_q, eval_seeds(first.eval_episodes),
                                         first.eval_epsilon, self.device, due)
-        self.eval_s += time.monotonic() - began
-        self.eval_count += 1
-        if first.capture_video and self.eval_count % first.video_every == 0:
+        self.state.eval_s += time.monotonic() - began
+        self.state.eval_count += 1
+        if first.capture_video and self.state.eval_count % first.video_every == 0:
             self._video(int(np.nonzero(due)[0][0]))
         wall = self.wall_offset + time.monotonic() - started
         for k in np.nonzero(due)[0]:
             mean, std = float(rewards[k].mean()), float(rewards[k].std())
-            self.eval_log.write([int(k), int(self.env_steps[k]), int(self.episodes[k]), mean, std,
-                                 first.eval_epsilon, round(wall, 3), round(self.eval_s, 3)])
-            self.writer.add_scalar(self._tag("eval_mean_reward", int(k)), mean, int(self.env_steps[k]))
-            if mean > self.best_mean[k]:
-                self.best_mean[k], self.best_step[k] = mean, int(self.env_steps[k])
+            self.eval_log.write([int(k), int(self.state.env_steps[k]), int(self.state.episodes[k]), mean, std,
+                                 first.eval_epsilon, round(wall, 3), round(self.state.eval_s, 3)])
+            self.writer.add_scalar(self._tag("eval_mean_reward", int(k)), mean, int(self.state.env_steps[k]))
+            if mean > self.state.best_mean[k]:
+                self.state.best_mean[k], self.state.best_step[k] = mean, int(self.state.env_steps[k])
                 self.best_theta[k] = self.learner.evaluated[k].detach()
         if self.on_evaluation is not None:
             agents = np.nonzero(due)[0]
-            stop = self.on_evaluation(agents, self.env_steps[agents].copy(), rewards[agents].mean(axis=1))
+            stop = self.on_evaluation(agents, self.state.env_steps[agents].copy(), rewards[agents].mean(axis=1))
             for k in [] if stop is None else stop:
-                self.active[k] = False
-                self.stopped[k] = True
+                self.state.active[k] = False
+                self.state.stopped[k] = True
 
     def _video(self, k: int) -> None:
         """A greedy episode of agent ``k`` as it is now, to videos/agent<k>-step<env_steps>.mp4."""
@@ -399,7 +378,7 @@ class Trainer:
         folder = self.run_dir / rundir.VIDEOS
         folder.mkdir(exist_ok=True)
         policy = Policy(self.learner.evaluated[k:k + 1].detach().cpu().clone(), self.layout.sizes, [self.configs[k]])
-        record(policy, folder / f"agent{k}-step{int(self.env_steps[k]):08d}.mp4", episodes=1, overwrite=True)
+        record(policy, folder / f"agent{k}-step{int(self.state.env_steps[k]):08d}.mp4", episodes=1, overwrite=True)
 
     @property
     def evaluator(self) -> Evaluator:
@@ -410,15 +389,15 @@ class Trainer:
         return self._evaluator
 
     def _progress(self, started: float, steps_at_start: int, phase: str = "train") -> Progress:
-        means = [np.mean(r) for r in self.recent if r]
-        units = self.episodes if self.budget_kind == "episodes" else self.env_steps
+        means = [np.mean(r) for r in self.state.recent if r]
+        units = self.state.episodes if self.budget_kind == "episodes" else self.state.env_steps
         elapsed = max(time.monotonic() - started, 1e-9)
-        eps = self.schedule(self.episodes, self.env_steps)  # the agents still training; at the end, all
-        eps = eps[self.active] if self.active.any() else eps
-        return Progress(episodes=int(self.episodes.sum()), env_steps=int(self.env_steps.sum()),
+        eps = self.schedule(self.state.episodes, self.state.env_steps)  # the agents still training; at the end, all
+        eps = eps[self.state.active] if self.state.active.any() else eps
+        return Progress(episodes=int(self.state.episodes.sum()), env_steps=int(self.state.env_steps.sum()),
                         done_units=int(np.minimum(units, self.budget).sum()), total_units=int(self.budget.sum()),
                         mean_reward=float(np.mean(means)) if means else math.nan, epsilon=float(np.mean(eps)),
-                        steps_per_s=(int(self.env_steps.sum()) - steps_at_start) / elapsed, unit=self.unit,
+                        steps_per_s=(int(self.state.env_steps.sum()) - steps_at_start) / elapsed, unit=self.unit,
                         phase=phase, agents=self.k)
 
     def _test_progress(self, progress: ProgressFn | None, started: float,
@@ -442,11 +421,11 @@ class Trainer:
                ) -> list[dict[str, Any] | None]:
         """Model file, the paper's test for every agent that did not diverge, test.json, plot."""
         first = self.configs[0]
-        use_best = (self.best_step >= 0) & first.keep_best
+        use_best = (self.state.best_step >= 0) & first.keep_best
         tested = torch.where(torch.as_tensor(use_best, device=self.device).view(-1, 1), self.best_theta,
                              self.learner.evaluated.detach())
         save_model(self.run_dir / rundir.MODEL, tested, self.layout.sizes, self.configs)
-        ok = ~self.learner.diverged & ~self.stopped
+        ok = ~self.learner.diverged & ~self.state.stopped
         q_fn = Policy(tested, self.layout.sizes, self.configs).batched_q
         tests = run_test(self.evaluator, q_fn, first.test_trials, first.test_episodes,
                          first.eval_epsilon, 0, self.device, ok, on_test_episode) if ok.any() else [None] * self.k
@@ -454,14 +433,14 @@ class Trainer:
         agents = []
         for k, test in enumerate(tests):
             entry = {"agent": k, "seed": int(self.seeds[k]), "diverged": bool(self.learner.diverged[k]),
-                     "episodes": int(self.episodes[k]), "env_steps": int(self.env_steps[k]),
-                     "tested_weights": (f"best periodic evaluation (env step {self.best_step[k]}, "
-                                        f"mean {self.best_mean[k]:.1f} on evaluation seeds)") if use_best[k]
+                     "episodes": int(self.state.episodes[k]), "env_steps": int(self.state.env_steps[k]),
+                     "tested_weights": (f"best periodic evaluation (env step {self.state.best_step[k]}, "
+                                        f"mean {self.state.best_mean[k]:.1f} on evaluation seeds)") if use_best[k]
                      else "last",
-                     "tested_env_step": int(self.best_step[k]) if use_best[k] else int(self.env_steps[k])}
+                     "tested_env_step": int(self.state.best_step[k]) if use_best[k] else int(self.state.env_steps[k])}
             if test is not None:
                 entry.update(test)
-            if self.stopped[k]:
+            if self.state.stopped[k]:
                 entry["stopped"] = True
             agents.append(entry)
         test_json = {"wall_s": round(wall, 3), "agents": agents}
@@ -476,24 +455,22 @@ class Trainer:
         memory_tensors, memory_counters = self.memory.state()
         tensors = {**learner_tensors, **{f"memory_{n}": t for n, t in memory_tensors.items()},
                    "best_theta": self.best_theta}
-        state = {name: getattr(self, name).tolist() for name in PER_AGENT}
-        state.update({name: getattr(self, name) for name in SCALARS})
-        state.update({
+        saved = self.state.to_json()
+        saved.update({
             "learner": learner_counters,
             "compiled": self.compiled,
             "memory": memory_counters,
-            "recent": [list(r) for r in self.recent],
-            **self.envs.state(self.active),
+            **self.envs.state(self.state.active),
             "wall_s": self.wall_offset + time.monotonic() - started,
             "episodes_csv_bytes": self.episode_log.flush(),
             "evaluations_csv_bytes": self.eval_log.flush(),
         })
-        save_checkpoint(self.run_dir / rundir.CHECKPOINT, tensors, state)
+        save_checkpoint(self.run_dir / rundir.CHECKPOINT, tensors, saved)
         self.writer.flush()
 
     def _restore(self) -> None:
-        tensors, state = load_checkpoint(self.run_dir / rundir.CHECKPOINT)
-        found_format = state.get("memory", {}).get("format", 1)  # format 1 had no "format" key
+        tensors, saved = load_checkpoint(self.run_dir / rundir.CHECKPOINT)
+        found_format = saved.get("memory", {}).get("format", 1)  # format 1 had no "format" key
         if found_format != MEMORY_FORMAT:
             raise RunDirError(f"{self.run_dir}: its checkpoint holds a replay memory of format {found_format} "
                               f"(an older lunar-dqn), which this version (format {MEMORY_FORMAT}) cannot resume; "
@@ -504,30 +481,26 @@ class Trainer:
             if found != tuple(shape):
                 raise RunDirError(f"{self.run_dir}: the checkpoint's {name} has shape {found} but config.yaml "
                                   f"describes {tuple(shape)}; config.yaml was edited or comes from another run")
-        self.learner.load_state(tensors, state["learner"])
-        if state.get("compiled", False) != self.compiled:  # resume exactly: the checkpoint's way of stepping
-            self.compiled = bool(state.get("compiled", False))
+        self.learner.load_state(tensors, saved["learner"])
+        if saved.get("compiled", False) != self.compiled:  # resume exactly: the checkpoint's way of stepping
+            self.compiled = bool(saved.get("compiled", False))
             self.learner.step_fn = runtime.step_function(self.compiled)
             self.compile_note = ""
             problem = runtime.compile_works(self.device.type) if self.compiled else ""
             if self.compiled and not problem:
                 self.compile_s = self._warm_up()
-            if problem or self.compiled != state["compiled"]:
+            if problem or self.compiled != saved["compiled"]:
                 raise RunDirError(f"{self.run_dir} was trained with a compiled gradient step, but "
                                   f"{problem or self.compile_note}; resume it where torch.compile works")
-        self.memory.load_state({n: tensors[f"memory_{n}"] for n in self.memory.arrays}, state["memory"])
-        for name, (dtype, default) in PER_AGENT.items():
-            setattr(self, name, np.asarray(state.get(name, [default] * self.k), dtype=dtype))
-        for name, kind in SCALARS.items():
-            setattr(self, name, kind(state[name]))
-        self.recent = [deque(r, maxlen=MEAN_WINDOW) for r in state["recent"]]
-        self.wall_offset = float(state["wall_s"])
+        self.memory.load_state({n: tensors[f"memory_{n}"] for n in self.memory.arrays}, saved["memory"])
+        self.state = TrainState.from_json(saved, self.k)
+        self.wall_offset = float(saved["wall_s"])
         self.best_theta.copy_(tensors["best_theta"])
         self.episode_log = rundir.CsvLog(self.run_dir / rundir.EPISODES, rundir.EPISODE_COLUMNS,
-                                         state["episodes_csv_bytes"])
+                                         saved["episodes_csv_bytes"])
         self.eval_log = rundir.CsvLog(self.run_dir / rundir.EVALUATIONS, rundir.EVALUATION_COLUMNS,
-                                      state["evaluations_csv_bytes"])
-        self.envs.restore(state, self.active, self.episodes)
+                                      saved["evaluations_csv_bytes"])
+        self.envs.restore(saved, self.state.active, self.state.episodes)
 
     def _catch_signals(self) -> dict[int, Any]:
         """Turn SIGINT/SIGTERM into a flag the loop checks between ticks (then it checkpoints)."""
