@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
+import yaml
 
 from lunar_dqn.config import Config, check_population, make_config, parse_overrides, preset_names
 from lunar_dqn.errors import ConfigError
@@ -17,6 +20,17 @@ def test_strong_is_the_default_with_the_changes_its_file_names():
     changed = {key for key in strong if strong[key] != default[key]}
     assert changed == {"env_steps", "learning_rate", "epsilon_min", "memory_size", "eval_every", "eval_episodes"}
     assert strong["env_steps"] == 400_000 and strong["learning_rate"] == default["learning_rate"] / 2
+
+
+def test_fast_is_the_default_with_the_study_winners_changes():
+    """presets/fast.yaml: trial 18 of tune_envs (docs/tuning/tune_envs/best.yaml) on the default's
+    budget, evaluations and test; nothing else differs from the default."""
+    fast, default = make_config("fast").to_dict(), make_config("default").to_dict()
+    changed = {key for key in fast if fast[key] != default[key]}
+    assert changed == {"num_envs", "train_every", "gradient_steps", "hidden_sizes", "layer_norm", "dueling",
+                       "n_step", "learning_rate", "target_update", "epsilon_fraction"}
+    best = yaml.safe_load((Path(__file__).parent.parent / "docs" / "tuning" / "tune_envs" / "best.yaml").read_text())
+    assert {key: fast[key] for key in changed} == {key: best[key] for key in changed}
 
 
 def test_paper_preset_follows_the_papers_code():
