@@ -88,7 +88,6 @@ EvaluationFn = Callable[[np.ndarray, np.ndarray, np.ndarray], "Sequence[int] | n
 TRIM_EVERY = 100  # ticks between returning the C heap's free pages to the OS
 
 
-
 class Trainer:
     """The state of one population's training and the loop that advances it."""
 

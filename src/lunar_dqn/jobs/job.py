@@ -143,6 +143,5 @@ def remove_stale(folder: Path, keep: Sequence[Job]) -> None:
                 shutil.rmtree(entry, ignore_errors=True) if entry.is_dir() else entry.unlink(missing_ok=True)
 
 
-
 Work = Callable[[Job, Callable[[Progress], None] | None], dict[str, Any]]  # work(job, progress) -> result
 OnProgress = Callable[[int, Progress], None]  # (job index, its latest progress)

@@ -48,7 +48,6 @@ def train_sharded(configs: list[Config], run_dir: Path, workers: int, progress: 
     check_spawnable()
     probe_env(first.env_id, first.env_kwargs)  # validate before anything is written
     resolve_device(first.device, first.hidden_sizes, len(configs))
-    existed = run_dir.exists()
     bounds = even_split(len(configs), workers)
     with rundir.claimed(run_dir, fresh=True):
         try:
@@ -57,8 +56,9 @@ def train_sharded(configs: list[Config], run_dir: Path, workers: int, progress: 
             return _run(configs, run_dir, bounds, progress)
         except LunarDQNError:
             if not _any_checkpoint(run_dir, len(bounds)):
-                # nothing to resume: leave the directory as it was (config.yaml, workers/, the lock gone)
-                rundir.remove_unstarted(run_dir, [rundir.CONFIG], [WORKERS], existed)
+                # nothing to resume: take back what this start wrote, and claimed() the lock and folders
+                (run_dir / rundir.CONFIG).unlink(missing_ok=True)
+                shutil.rmtree(run_dir / WORKERS, ignore_errors=True)
             raise
 
 
