@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import fcntl
+import importlib.util
 import json
 import os
 import signal
@@ -49,8 +50,10 @@ def test_a_backend_carries_its_checks_workers_and_disk():
     local = jobs.make_backend("local", 3)
     assert (local.name, local.workers, local.shares_disk) == ("local", 3, True)
     assert jobs.make_backend().workers == jobs.default_workers() == (os.cpu_count() or 1)
-    ray = jobs.make_backend("ray", 5, "nowhere:1")  # nothing connects until jobs run
+    ray = jobs.RayBackend("nowhere:1")  # nothing connects until jobs run
     assert (ray.name, ray.workers, ray.shares_disk) == ("ray", 1, False)
+    if importlib.util.find_spec("ray") is not None:  # the ray extra (CI installs it; make test does not)
+        assert jobs.make_backend("ray", 5, "nowhere:1") == ray  # --workers does not count on Ray
     with pytest.raises(ConfigError, match="--backend 'dask' is invalid: expected one of local, ray"):
         jobs.make_backend("dask")
     with pytest.raises(ConfigError, match="--workers 0 is invalid"):
