@@ -472,9 +472,9 @@ def test_an_experiment_that_fails_to_start_leaves_its_directory_as_it_was(tmp_pa
 
     def unreachable(*_args, **_kwargs):
         raise LunarDQNError("cannot connect to Ray at nowhere")
-        yield  # a generator, as run_jobs is
+        yield  # a generator, as a backend's run is
 
-    monkeypatch.setattr(jobs, "run_jobs", unreachable)
+    monkeypatch.setattr(jobs.LocalBackend, "run", unreachable)  # as Ray fails to connect
     spec = [load_spec("gamma")]
     with pytest.raises(LunarDQNError, match="cannot connect"):
         runner.run_experiments(spec, tmp_path / "new", workers=1)

@@ -61,6 +61,30 @@ def test_a_backend_carries_its_checks_workers_and_disk():
     assert list(jobs.run_jobs([], lambda *_: {}, local)) == []  # nothing to do: no process started
 
 
+def _pretend(job: jobs.Job, progress=None) -> dict:
+    """A work function that trains nothing: job 1 is interrupted (a signal), the others finish."""
+    Path(job.run_dir).mkdir(parents=True)
+    return {"job": job.index, "interrupted": job.index == 1}
+
+
+def test_submit_files_each_finished_job_and_keeps_an_interrupted_one(tmp_path: Path):
+    """The one loop of experiments and tune: a kill's leftovers that no job continues go first, a
+    finished job is filed and its run directory removed, an interrupted one stays to be resumed;
+    the folder goes once it is empty."""
+    folder = tmp_path / "tmp"
+    (folder / "job-stale").mkdir(parents=True)
+    todo = [jobs.resumable_job(i, [{"seed": i}], folder, {}) for i in range(3)]
+    filed = []
+    interrupted = jobs.submit(todo, _pretend, jobs.make_backend("local", 1), folder,
+                              lambda job, result: filed.append((job.index, result["job"])))
+    assert interrupted and filed == [(0, 0)]  # inline, a signal ends the batch
+    assert [p.name for p in folder.iterdir()] == [Path(todo[1].run_dir).name]
+    todo = todo[2:]
+    assert not jobs.submit(todo, _pretend, jobs.make_backend("local", 1), folder,
+                           lambda job, result: filed.append((job.index, result["job"])))
+    assert filed == [(0, 0), (2, 2)] and not folder.exists()
+
+
 @pytest.fixture(scope="module")
 def config() -> Config:
     return make_config("default", overrides=dict(TINY))

@@ -452,9 +452,9 @@ def test_a_study_that_fails_to_start_leaves_its_directory_as_it_was(tmp_path: Pa
 
     def unreachable(*_args, **_kwargs):
         raise LunarDQNError("cannot connect to Ray at nowhere")
-        yield  # a generator, as run_jobs is
+        yield  # a generator, as a backend's run is
 
-    monkeypatch.setattr(jobs, "run_jobs", unreachable)
+    monkeypatch.setattr(jobs.LocalBackend, "run", unreachable)  # as Ray fails to connect
     spec = tmp_path / "tiny.yaml"
     spec.write_text(ISSUE_SPEC)
     assert main(["tune", "run", str(spec), "--out", str(tmp_path / "new"), "--workers", "1"]) == 2

@@ -18,7 +18,6 @@ population's files per agent gives the same files as training each run alone.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import shutil
 import tempfile
@@ -223,26 +222,24 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
         folder = out / TMP if where.shares_disk else None
         todo = [jobs.resumable_job(i, [r.config.to_dict() for r in pop], folder, {"run_ids": [r.id for r in pop]})
                 for i, pop in enumerate(the_plan.populations)]
-        jobs.remove_stale(out / TMP, todo)  # a kill's leftovers that no population here continues
         pending_ids = {r.id for pop in the_plan.populations for r in pop}
         summary.skipped = [r.id for r in the_plan.runs if r.id not in pending_ids]
         done_steps = sum(run_env_steps(out, rid) for rid in summary.skipped)
         bar = _Bar(len(the_plan.runs), len(summary.skipped), done_steps, progress and bool(todo))
         bar.new_batch({i: len(pop) for i, pop in enumerate(the_plan.populations)})
+
+        def file(job: jobs.Job, result: dict[str, Any]) -> None:
+            ids = job.payload["run_ids"]
+            summary.resumed.update({rid: steps for rid, steps in zip(ids, result["resumed_from"], strict=True)
+                                    if steps})
+            for run in result["runs"]:
+                file_run(out, run["id"], run["files"])
+                summary.trained.append(run["id"])
+            bar.finished(result["job"], sum(r["env_steps"] for r in result["runs"]))
+
         try:
-            for result in jobs.run_jobs(todo, train_population, where, bar.training if bar.enabled else None):
-                job = todo[result["job"]]
-                summary.resumed.update({rid: steps for rid, steps in zip(job.payload["run_ids"],
-                                                                            result["resumed_from"], strict=True)
-                                        if steps})
-                if result["interrupted"]:
-                    summary.interrupted = True
-                    continue
-                for run in result["runs"]:
-                    file_run(out, run["id"], run["files"])
-                    summary.trained.append(run["id"])
-                jobs.discard(job)
-                bar.finished(result["job"], sum(r["env_steps"] for r in result["runs"]))
+            summary.interrupted = jobs.submit(todo, train_population, where, out / TMP, file,
+                                              bar.training if bar.enabled else None)
         except KeyboardInterrupt:
             summary.interrupted = True
         except LunarDQNError:
@@ -251,8 +248,6 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
             raise
         finally:
             bar.close()
-            with contextlib.suppress(OSError):
-                (out / TMP).rmdir()  # gone once empty; kept with what a rerun resumes
     summary.wall_s = time.monotonic() - began
     return summary
 

@@ -2,7 +2,8 @@
 
 ``train --workers`` (its shares), the experiment runner (its populations of runs) and the tuner
 (its populations of trials) all make a :class:`Job` per population (grouped by
-:func:`group_by_shape`) and hand them to :func:`run_jobs` with a *work* function that trains the
+:func:`group_by_shape`) and hand them to :func:`submit` (:func:`run_jobs` and the filing of each
+result) with a *work* function that trains the
 job (:func:`train_job`) and turns its run directory into what the caller keeps, on a
 :class:`Backend` (:func:`make_backend`): ``local`` (this process, or spawned worker processes) or
 ``ray``. A backend carries its own checks, its worker count and whether its jobs share the
@@ -24,6 +25,7 @@ from lunar_dqn.jobs.backends import (
     resolve_workers,
     run_jobs,
     stop_if_reimported,
+    submit,
 )
 from lunar_dqn.jobs.job import (
     Job,
@@ -43,4 +45,4 @@ from lunar_dqn.jobs.job import (
 __all__ = ["BACKENDS", "Backend", "Job", "JobRun", "JobsFailed", "LocalBackend", "OnProgress", "RayBackend", "Work",
            "check_spawnable", "default_workers", "discard", "even_split", "group_by_shape", "import_ray", "job_key",
            "make_backend", "remove_stale", "resolve_workers", "resumable_job", "run_jobs", "shape_key",
-           "stop_if_reimported", "train_job"]
+           "stop_if_reimported", "submit", "train_job"]

@@ -13,13 +13,13 @@ import os
 import re
 import signal
 import traceback
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
 from lunar_dqn.errors import ConfigError, LunarDQNError
-from lunar_dqn.jobs.job import Job, OnProgress, Work
+from lunar_dqn.jobs.job import Job, OnProgress, Work, discard, remove_stale
 from lunar_dqn.progress import Progress
 
 BACKENDS = ("local", "ray")
@@ -90,6 +90,31 @@ def run_jobs(jobs: list[Job], work: Work, backend: Backend,
     """Run ``work(job, progress)`` for every job on ``backend``; yields each result as its job
     finishes. ``work`` must be a module-level function (worker processes and Ray import it)."""
     return backend.run(jobs, work, on_progress) if jobs else iter(())
+
+
+def submit(todo: list[Job], work: Work, backend: Backend, folder: Path,
+           file: Callable[[Job, dict[str, Any]], None], on_progress: OnProgress | None = None) -> bool:
+    """The one submit-and-file loop of the experiment runner and the tuner: run ``todo`` on
+    ``backend`` and hand each finished job's result to ``file(job, result)``, then remove the
+    job's own run directory (its results are kept by then). ``folder`` holds the jobs' run
+    directories on a shared disk: a kill's leftovers that no job of ``todo`` continues are removed
+    first, and ``folder`` itself once it is empty. Returns whether a job was interrupted (a signal:
+    its run directory stays, for the next attempt to resume)."""
+    remove_stale(folder, todo)
+    by_index = {job.index: job for job in todo}
+    interrupted = False
+    try:
+        for result in run_jobs(todo, work, backend, on_progress):
+            if result["interrupted"]:
+                interrupted = True
+                continue
+            job = by_index[result["job"]]
+            file(job, result)
+            discard(job)
+    finally:
+        with contextlib.suppress(OSError):
+            folder.rmdir()  # gone once empty; kept with what a rerun resumes
+    return interrupted
 
 
 def _run_inline(jobs: list[Job], work: Work, on_progress: OnProgress | None) -> Iterator[dict[str, Any]]:

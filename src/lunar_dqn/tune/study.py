@@ -22,7 +22,6 @@ trials and seeds give the same job) instead of training from zero.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import time
 from collections.abc import Callable
@@ -319,9 +318,6 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
             if fresh and not _trained_any(study):  # a failed start (Ray unreachable, ...): nothing to resume
                 rundir.remove_unstarted(out, [META, DATABASE] if storage is None else [META], [TMP], existed)
             raise
-        finally:
-            with contextlib.suppress(OSError):
-                (out / TMP).rmdir()  # gone once empty; kept with what a rerun resumes
         summary.trials = counted(study)
         from lunar_dqn.tune.reporting import best_trial, write_best
 
@@ -385,20 +381,18 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 "trials": trials, "storage": url, "study": spec.name, "pruner": spec.pruner,
                 "objectives": list(spec.objectives), "solved_at": spec.solved_at,
                 "clock_limit_s": spec.clock_limit_s}))
-        jobs.remove_stale(out / TMP, todo)  # a kill's leftovers that no population here continues
         tally.new_batch({job.index: len(job.payload["trials"]) for job in todo})
-        for result in jobs.run_jobs(todo, train_trials, where,
-                                     on_progress=tally.training if progress else None):
-            if result["interrupted"]:
-                summary.interrupted = True
-                continue
+
+        def file(job: jobs.Job, result: dict[str, Any], asked: dict[int, Any] = by_number) -> None:
             for t in result["trials"]:
-                _tell(study, spec, by_number[t["number"]], t, result["wall_s"])
+                _tell(study, spec, asked[t["number"]], t, result["wall_s"])
                 summary.told.append(t["number"])
-            jobs.discard(todo[result["job"]])
             if progress is not None:
                 best[0] = _best_value(study)
-                tally.finished(result["job"], 0, done=counted(study))
+                tally.finished(job.index, 0, done=counted(study))
+
+        summary.interrupted = jobs.submit(todo, train_trials, where, out / TMP, file,
+                                          tally.training if progress else None)
         if summary.interrupted:
             return
         batch_number += 1
