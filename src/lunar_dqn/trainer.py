@@ -178,7 +178,6 @@ class Trainer:
                     self._evaluator = None
 
     def _run(self, progress: ProgressFn | None) -> TrainResult:
-        first = self.configs[0]
         if self.fresh:
             rundir.save_configs(self.run_dir, self.configs)
             self.episode_log = rundir.CsvLog(self.run_dir / rundir.EPISODES, rundir.EPISODE_COLUMNS)
@@ -197,26 +196,12 @@ class Trainer:
         steps_at_start = int(self.state.env_steps.sum())
         throttle = Throttle()
         ticks = 0
-        interrupted = False
         try:
-            while self.state.active.any():
-                if self._stop_signal is not None:
-                    interrupted = True
-                    break
+            while self.state.active.any() and self._stop_signal is None:
                 self._tick(started)
                 ticks += 1
-                if ticks % TRIM_EVERY == 0:
-                    release_free_memory()
-                now = time.monotonic()
-                if ticks % 1000 == 0:
-                    rate = (int(self.state.env_steps.sum()) - steps_at_start) / max(now - started, 1e-9)
-                    self.writer.add_scalar("charts/steps_per_second", rate, int(self.state.env_steps.max()))
-                if progress is not None and throttle.ready():
-                    progress(self._progress(started, steps_at_start))
-                mark = int(self.state.episodes.max()) // first.checkpoint_every if first.checkpoint_every else 0
-                if mark > self.state.checkpoint_mark:
-                    self.state.checkpoint_mark = mark
-                    self._checkpoint(started)
+                self._between_ticks(ticks, started, steps_at_start, progress, throttle)
+            interrupted = bool(self.state.active.any())  # a signal stopped agents that had steps left
             self._checkpoint(started)
         finally:
             for sig, handler in handlers.items():
@@ -261,6 +246,23 @@ class Trainer:
         self._maybe_evaluate(started, before)
         if self.budget_kind == "env_steps":
             self.state.active &= self.state.env_steps < self.budget
+
+    def _between_ticks(self, ticks: int, started: float, steps_at_start: int, progress: ProgressFn | None,
+                       throttle: Throttle) -> None:
+        """Housekeeping after tick number ``ticks``: free memory, the steps/s scalar, the progress
+        record (about twice a second), and a checkpoint every ``checkpoint_every`` episodes."""
+        if ticks % TRIM_EVERY == 0:
+            release_free_memory()
+        if ticks % 1000 == 0:
+            rate = (int(self.state.env_steps.sum()) - steps_at_start) / max(time.monotonic() - started, 1e-9)
+            self.writer.add_scalar("charts/steps_per_second", rate, int(self.state.env_steps.max()))
+        if progress is not None and throttle.ready():
+            progress(self._progress(started, steps_at_start))
+        every = self.configs[0].checkpoint_every
+        mark = int(self.state.episodes.max()) // every if every else 0
+        if mark > self.state.checkpoint_mark:
+            self.state.checkpoint_mark = mark
+            self._checkpoint(started)
 
     def _live_slots(self) -> np.ndarray:
         """The slots that step this tick ``(J,)``: every env of an active agent, but no more
