@@ -15,9 +15,10 @@ from lunar_dqn.config import make_config
 from lunar_dqn.errors import RunDirError
 from lunar_dqn.experiments import runner
 from lunar_dqn.experiments.report import counts_line, summary_paragraph
-from lunar_dqn.experiments.specs import SpecError, format_value, load_spec, shipped_names
+from lunar_dqn.experiments.specs import load_spec, shipped_names
 from lunar_dqn.experiments.verdicts import RunResult, VariantStats, check_finding, rank, winner
 from lunar_dqn.progress import Progress
+from lunar_dqn.specfile import SpecError, format_value
 from lunar_dqn.stats import bootstrap_ci, iqm
 
 ONE_PARAMETER = {

@@ -6,7 +6,8 @@
     write_report("experiments/gamma")                    # report.md, report.html, figures/
 """
 
-from lunar_dqn.experiments.specs import Run, Spec, SpecError, load_spec, shipped_names
+from lunar_dqn.experiments.specs import Run, Spec, load_spec, shipped_names
+from lunar_dqn.specfile import SpecError
 
 __all__ = ["Run", "Spec", "SpecError", "load_spec", "shipped_names", "run_experiments", "plan", "write_report"]
 

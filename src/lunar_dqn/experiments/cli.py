@@ -15,8 +15,9 @@ import yaml
 
 from lunar_dqn import options
 from lunar_dqn.experiments import runner
-from lunar_dqn.experiments.specs import Spec, SpecError, load_spec, shipped_names
+from lunar_dqn.experiments.specs import Spec, load_spec, shipped_names
 from lunar_dqn.options import EXIT_INTERRUPTED, all_cores_unless, set_overrides
+from lunar_dqn.specfile import DEFAULT_POPULATION, SpecError
 
 
 def add_commands(subparsers: Any) -> None:
@@ -46,7 +47,7 @@ def add_commands(subparsers: Any) -> None:
                     help=f"only these, comma-separated (default: {', '.join(_paper_names())})")
     rp.add_argument("--seeds", type=int, metavar="N", help="repeats per variant instead of the paper's")
     options.add_set(rp, "override a config key in every run (repeatable), e.g. --set episodes=500")
-    options.add_population_size(rp, runner.DEFAULT_POPULATION)
+    options.add_population_size(rp, DEFAULT_POPULATION)
     _backend_args(rp)
 
 
@@ -54,7 +55,7 @@ def _spec_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("spec", metavar="SPEC", help="a shipped experiment (lunar-dqn experiment list) or a spec YAML file")
     p.add_argument("--seeds", type=int, metavar="N", help="repeats per variant instead of the spec's")
     options.add_set(p, "override a config key of the base (repeatable), e.g. --set episodes=500")
-    options.add_population_size(p, runner.DEFAULT_POPULATION)
+    options.add_population_size(p, DEFAULT_POPULATION)
     options.add_workers(p)
     options.add_device(p, "for every run")
 

@@ -17,7 +17,6 @@ import numpy as np
 
 from lunar_dqn import rundir
 from lunar_dqn.experiments.runner import RUNS
-from lunar_dqn.experiments.specs import format_value
 from lunar_dqn.experiments.verdicts import (
     MIN_SEEDS_CLAIM,
     RunResult,
@@ -30,6 +29,7 @@ from lunar_dqn.experiments.verdicts import (
     steps_text,
 )
 from lunar_dqn.plots import figure_html, rolling_mean, save_figure
+from lunar_dqn.specfile import format_value
 from lunar_dqn.stats import MEAN_WINDOW, SOLVED_AT
 
 FIGURES = "figures"

@@ -34,11 +34,11 @@ from lunar_dqn.errors import LunarDQNError, RunDirError
 from lunar_dqn.experiments.specs import Run, Spec
 from lunar_dqn.jobs.split import split_run
 from lunar_dqn.progress import BatchTally, Progress, ProgressDisplay
+from lunar_dqn.specfile import DEFAULT_POPULATION, what_changed
 
 MANIFEST = "experiment.yaml"
 RUNS = "runs"
 TMP = "tmp"
-DEFAULT_POPULATION = 12
 RUN_FILES = (rundir.CONFIG, rundir.EPISODES, rundir.EVALUATIONS, rundir.TEST, rundir.MODEL, rundir.CURVE)
 
 
@@ -119,23 +119,6 @@ def record(out: Path, expansions: list[Expansion]) -> None:
         known[exp.spec.name] = entry
     out.mkdir(parents=True, exist_ok=True)
     rundir.write_atomic(out / MANIFEST, yaml.safe_dump(manifest, sort_keys=False, allow_unicode=True).encode())
-
-
-def what_changed(old: dict[str, Any], new: dict[str, Any]) -> str:
-    """Which options differ between a recorded manifest entry and a new one, e.g.
-    "--seeds 2 → 3; --set episodes: 5 → 10; spec key axes"."""
-    parts = []
-    if old.get("seeds") != new.get("seeds"):
-        parts.append(f"--seeds {old.get('seeds')} → {new.get('seeds')}")
-    before, after = old.get("set") or {}, new.get("set") or {}
-    for key in sorted(set(before) | set(after)):
-        if before.get(key, "unset") != after.get(key, "unset"):
-            parts.append(f"--set {key}: {before.get(key, 'unset')} → {after.get(key, 'unset')}")
-    spec_before, spec_after = old.get("spec") or {}, new.get("spec") or {}
-    keys = [k for k in dict.fromkeys([*spec_before, *spec_after]) if spec_before.get(k) != spec_after.get(k)]
-    if keys:
-        parts.append(f"spec {'keys' if len(keys) > 1 else 'key'} {', '.join(keys)}")
-    return "; ".join(parts) or "the runs' configs differ"
 
 
 def file_run(out: Path, run_id: str, files: dict[str, bytes]) -> bool:

@@ -34,6 +34,7 @@ from typing import Any
 
 from lunar_dqn.config import ID_NEUTRAL, Config, check_keys, make_config, parse_yaml, read_yaml
 from lunar_dqn.errors import ConfigError
+from lunar_dqn.specfile import SpecError, format_value, layer_values, parse_base, positive_int
 
 SPEC_KEYS = ("name", "title", "description", "paper", "paper_says", "preset", "config", "overrides", "variants",
              "cumulative", "axes", "seeds", "findings", "figures")  # paper_says: its words, quoted in the report
@@ -42,10 +43,6 @@ SPEC_KEYS = ("name", "title", "description", "paper", "paper_says", "preset", "c
 FINDING_KINDS = {"solved": "labels", "never_solved": "labels", "best": "labels",
                  "better": "pairs", "faster": "pairs", "similar": "pairs"}
 FIGURE_KINDS = ("run_curve", "box", "mean_curves")
-
-
-class SpecError(ConfigError):
-    """An experiment spec is missing, malformed or inconsistent."""
 
 
 @dataclass(frozen=True)
@@ -116,34 +113,6 @@ def run_id(config: Config) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
-def layer_values(merged: dict[str, Any], layer: dict[str, Any]) -> dict[str, Any]:
-    """``merged`` updated by ``layer``; a layer naming one budget and not the other replaces it
-    (the rule of :func:`lunar_dqn.config.make_config`)."""
-    out = {**merged, **layer}
-    for key, other in (("episodes", "env_steps"), ("env_steps", "episodes")):
-        if layer.get(key) is not None and other not in layer:
-            out[other] = None
-    return out
-
-
-def format_value(value: Any) -> str:
-    """A value as a short label: ``[256, 128]`` → ``256/128``, ``0.0001`` → ``1e-4``; floats
-    rounded to 3 significant digits below 0.01 (``0.00207614104200153`` → ``2.08e-3``) and to 4
-    above (``0.98604`` → ``0.986``)."""
-    if isinstance(value, bool):
-        return str(value).lower()
-    if isinstance(value, list | tuple):
-        return "/".join(format_value(v) for v in value)
-    if isinstance(value, float):
-        if value != 0 and abs(value) < 0.01:
-            mantissa, exponent = f"{value:.2e}".split("e")
-            return f"{mantissa.rstrip('0').rstrip('.')}e{int(exponent)}"
-        return str(int(value)) if value.is_integer() else f"{value:.4g}"
-    if isinstance(value, dict):
-        return ",".join(f"{k}={format_value(v)}" for k, v in value.items())
-    return str(value)
-
-
 def shipped_names() -> list[str]:
     """Names of the specs shipped in the package, the paper's first, in the paper's order."""
     folder = resources.files("lunar_dqn.experiments") / "specs"
@@ -171,20 +140,6 @@ def load_spec(name_or_path: str | Path) -> Spec:
         raise SpecError(f"no experiment {text_name!r}{hint}: give a spec file or one of "
                         f"{', '.join(shipped_names())} (lunar-dqn experiment list)")
     return parse_spec(read_yaml(path, f"spec file {path}", SpecError), path.stem, path.parent)
-
-
-def parse_base(data: dict[str, Any], where: str, folder: Path | None,
-               error: type[SpecError] = SpecError) -> tuple[str | None, Path | None]:
-    """A spec's base: (preset name, None) or (None, config file), a relative file taken from
-    ``folder`` (the spec's own); ``default`` when the spec names neither."""
-    if data.get("preset") is not None and data.get("config") is not None:
-        raise error(f"{where}: give either preset or config, not both")
-    if data.get("config") is None:
-        return str(data.get("preset") or "default"), None
-    config_file = Path(str(data["config"]))
-    if folder is not None and not config_file.is_absolute():
-        config_file = folder / config_file
-    return None, config_file
 
 
 def parse_spec(data: Any, default_name: str, folder: Path | None) -> Spec:
@@ -234,13 +189,6 @@ def parse_spec(data: Any, default_name: str, folder: Path | None) -> Spec:
                 preset, config_file, overrides, grid, varied, tuple(axes), seeds, findings, figures, data)
     spec.expand(seeds=1)  # validates every variant's config now, with a message naming it
     return spec
-
-
-def positive_int(value: Any, key: str, where: str, error: type[SpecError] = SpecError) -> int:
-    """``value`` where it is an int of at least 1 (a bool is not), else ``error`` naming ``key``."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise error(f"{where}: {key}={value!r} is invalid: expected a positive integer")
-    return value
 
 
 def _mapping(value: Any, where: str) -> dict[str, Any]:

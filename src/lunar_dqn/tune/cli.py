@@ -9,9 +9,8 @@ import sys
 from typing import Any
 
 from lunar_dqn import options
-from lunar_dqn.experiments.specs import format_value
 from lunar_dqn.options import EXIT_INTERRUPTED, WORKERS_HELP, all_cores_unless, set_overrides
-from lunar_dqn.tune.study import DEFAULT_POPULATION
+from lunar_dqn.specfile import DEFAULT_POPULATION, format_value
 
 OLD_FORM_NOTE = "note: `lunar-dqn tune SPEC` is now `lunar-dqn tune run SPEC` (the old form still works)"
 

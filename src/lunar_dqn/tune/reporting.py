@@ -17,8 +17,8 @@ from typing import Any
 import yaml
 
 from lunar_dqn import rundir
-from lunar_dqn.experiments.specs import format_value
 from lunar_dqn.plots import figure_html, save_figure
+from lunar_dqn.specfile import format_value
 from lunar_dqn.tune.spec import TuneSpec
 from lunar_dqn.tune.storage import BEST, default_storage, import_optuna, open_storage, read_meta, spec_of
 

@@ -34,9 +34,8 @@ import yaml
 from lunar_dqn import jobs, rundir
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError, LunarDQNError, RunDirError
-from lunar_dqn.experiments import runner
-from lunar_dqn.experiments.specs import Run
 from lunar_dqn.progress import BatchTally, Progress
+from lunar_dqn.specfile import DEFAULT_POPULATION, what_changed
 from lunar_dqn.stats import iqm
 from lunar_dqn.tune.spec import CLOCK_NEVER_US, NEVER_SOLVED_FACTOR, TuneSpec, TuneSpecError, load_tune_spec
 from lunar_dqn.tune.storage import (
@@ -49,8 +48,6 @@ from lunar_dqn.tune.storage import (
     read_meta,
     spec_of,
 )
-
-DEFAULT_POPULATION = runner.DEFAULT_POPULATION  # trials per population (each with its S seeds)
 
 
 @dataclass
@@ -242,6 +239,14 @@ def _identity(spec: TuneSpec, seeds: int, overrides: dict[str, Any]) -> dict[str
     return json.loads(json.dumps({"spec": raw, "seeds": seeds, "set": overrides}, default=str))
 
 
+@dataclass(frozen=True)
+class Asked:
+    """A trial asked of Optuna, with the config its values give (seed: its first seed's)."""
+
+    number: int
+    config: Config
+
+
 def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | None = None,
               population_size: int = DEFAULT_POPULATION, workers: int = 1, backend: str = "local",
               seeds: int | None = None, overrides: dict[str, Any] | None = None, storage: str | None = None,
@@ -279,7 +284,7 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
         recorded = _identity(spec_of(meta), int(meta["seeds"]), dict(meta.get("set") or {}))
         if recorded != identity:
             raise RunDirError(f"{out} holds a study made with another spec, --seeds or --set "
-                              f"({runner.what_changed(recorded, identity)}); use a new --out, "
+                              f"({what_changed(recorded, identity)}); use a new --out, "
                               "or rerun with the same spec and options")
         storage = storage or meta.get("storage")
     elif out.exists() and (not out.is_dir() or any(p.name != rundir.LOCK for p in out.iterdir())):
@@ -355,7 +360,7 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
         wanted = retries or min(total - done, population_size * workers)
         asked = [study.ask(distributions) for _ in range(wanted)]
         by_number = {t.number: t for t in asked}
-        runs: list[Run] = []
+        runs: list[Asked] = []
         for trial in asked:
             values = spec.decode(trial.params)
             try:
@@ -365,7 +370,7 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 study.tell(trial, state=TrialState.FAIL)
                 summary.told.append(trial.number)
                 continue
-            runs.append(Run(str(trial.number), spec.name, json.dumps(values, default=str), config.seed, config))
+            runs.append(Asked(trial.number, config))
         populations = (_retry_groups(study, runs) if retries
                        else jobs.group_by_shape(runs, lambda r: r.config, population_size, workers))
         retries = 0
@@ -373,7 +378,7 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
         for i, pop in enumerate(populations):
             trials, configs = [], []
             for run in pop:
-                trial = by_number[int(run.id)]
+                trial = by_number[run.number]
                 configs += [run.config.replace(seed=run.config.seed + s).to_dict() for s in range(seeds)]
                 trials.append({"id": trial._trial_id, "number": trial.number, "seeds": seeds})
                 trial.set_user_attr("population", f"{batch_number}-{i}")
@@ -398,15 +403,15 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
         batch_number += 1
 
 
-def _retry_groups(study: Any, runs: list[Run]) -> list[list[Run]]:
+def _retry_groups(study: Any, runs: list[Asked]) -> list[list[Asked]]:
     """The retried trials' runs grouped by the population their first attempt trained in (its
     ``population`` user attribute), in the order they were: so each job is the one a kill left."""
     attempts = {t.number: t for t in study.get_trials(deepcopy=False)}
-    groups: dict[str, list[Run]] = {}
+    groups: dict[str, list[Asked]] = {}
     for run in runs:
-        retry = attempts[int(run.id)].user_attrs.get("retry_of")
+        retry = attempts[run.number].user_attrs.get("retry_of")
         first = attempts.get(retry) if retry is not None else None
-        label = first.user_attrs.get("population", run.id) if first is not None else run.id
+        label = first.user_attrs.get("population", run.number) if first is not None else run.number
         groups.setdefault(str(label), []).append(run)
     return list(groups.values())
 
