@@ -134,6 +134,7 @@ def test_keep_best_keeps_each_agents_own_best_not_the_populations(reference: Pat
     import time
     from types import SimpleNamespace
 
+    from lunar_dqn.run_logs import RunLogs
     from lunar_dqn.trainer import Trainer
 
     evaluations, tested = _evaluations(reference), _test_json(reference)
@@ -144,20 +145,21 @@ def test_keep_best_keeps_each_agents_own_best_not_the_populations(reference: Pat
     means = np.array([[10.0, 5.0], [20.0, 1.0], [30.0, 0.0]])
     (tmp_path / "run").mkdir()
     trainer = Trainer([_config(), _config().replace(seed=1)], tmp_path / "run", fresh=True)
-    trainer.eval_log = rundir.CsvLog(tmp_path / "run" / rundir.EVALUATIONS, rundir.EVALUATION_COLUMNS)
-    trainer.writer = SimpleNamespace(add_scalar=lambda *args: None)
-    trainer._evaluator = SimpleNamespace(run=lambda *args: (np.repeat(means[trainer.state.eval_count][:, None], 3, 1),
-                                                            None))
+    logs = RunLogs(tmp_path / "run", 2)
+    logs.writer = SimpleNamespace(add_scalar=lambda *args: None)
+    trainer.scoring._evaluator = SimpleNamespace(
+        run=lambda *args: (np.repeat(means[trainer.state.eval_count][:, None], 3, 1), None))
     weights = []
     for step in (500, 1000, 1500):
         trainer.state.env_steps[:] = step
         with torch.no_grad():
             trainer.learner.theta.add_(1.0)  # other weights at every evaluation
         weights.append(trainer.learner.theta.detach().clone())
-        trainer._maybe_evaluate(time.monotonic(), trainer.state.env_steps - 1)
+        trainer.scoring.periodic(trainer.state, trainer.state.env_steps - 1, logs, time.monotonic)
     trainer.envs.close()
     assert trainer.state.best_step.tolist() == [1500, 500] and trainer.state.best_mean.tolist() == [30.0, 5.0]
-    assert torch.equal(trainer.best_theta[0], weights[2][0]) and torch.equal(trainer.best_theta[1], weights[0][1])
+    best = trainer.scoring.best_theta
+    assert torch.equal(best[0], weights[2][0]) and torch.equal(best[1], weights[0][1])
 
 
 def test_the_saved_weights_score_the_best_evaluation_on_the_evaluation_seeds(reference: Path):

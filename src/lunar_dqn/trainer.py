@@ -28,12 +28,11 @@ import numpy as np
 import torch
 
 from lunar_dqn import rng, rundir, runtime
-from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint, save_model
+from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint
 from lunar_dqn.config import Config
 from lunar_dqn.devices import flush_denormals, release_free_memory, resolve_device
 from lunar_dqn.envs import TrainEnvs, probe_env
 from lunar_dqn.errors import ConfigError, RunDirError
-from lunar_dqn.evaluate import Evaluator, eval_seeds, in_flight, run_test
 from lunar_dqn.exploration import EpsilonSchedule
 from lunar_dqn.learner import Learner, done_flags
 from lunar_dqn.memory import FORMAT as MEMORY_FORMAT
@@ -41,6 +40,8 @@ from lunar_dqn.memory import ReplayMemory
 from lunar_dqn.networks import Layout
 from lunar_dqn.policy import Policy
 from lunar_dqn.progress import Progress, ProgressFn, Throttle
+from lunar_dqn.run_logs import RunLogs
+from lunar_dqn.scoring import EvaluationFn, Scoring
 from lunar_dqn.stats import MEAN_WINDOW
 from lunar_dqn.train_state import TrainState
 
@@ -78,13 +79,6 @@ def result_from_test(run_dir: Path, configs: list[Config]) -> TrainResult:
                        [int(a["episodes"]) for a in agents], float(test["wall_s"]), resumed_from=env_steps)
 
 
-# on_evaluation(agents (n,), env_steps (n,), means (n,)) -> agents to stop, or None. Called after
-# each periodic evaluation with the agents just evaluated and their greedy mean returns; a stopped
-# agent takes no more steps and is not tested (its test entry is None), while the others go on
-# exactly as if it were still there (pruning, e.g. by lunar_dqn.tune).
-EvaluationFn = Callable[[np.ndarray, np.ndarray, np.ndarray], "Sequence[int] | np.ndarray | None"]
-
-
 TRIM_EVERY = 100  # ticks between returning the C heap's free pages to the OS
 
 
@@ -96,7 +90,6 @@ class Trainer:
         """``progress`` hears of the compiled step's build (phase "compile") before it starts;
         the same callback goes to :meth:`run`."""
         self.configs = configs
-        self.on_evaluation = on_evaluation
         self.run_dir = run_dir
         first = configs[0]
         k = self.k = len(configs)
@@ -134,10 +127,8 @@ class Trainer:
         # counter-based)
         self.state = TrainState.new(k)
         self.wall_offset = 0.0
-        # the weights of each agent's best periodic evaluation so far (keep_best)
-        self.best_theta = self.learner.theta.detach().clone()
+        self.scoring = Scoring(configs, run_dir, self.learner, self.device, on_evaluation)
         self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs], first.num_envs)
-        self._evaluator: Evaluator | None = None
         self._stop_signal: int | None = None
 
     def _build(self, progress: ProgressFn | None) -> float:
@@ -173,24 +164,19 @@ class Trainer:
             try:
                 return self._run(progress)
             finally:  # after a crash or a refusal too: no helper process outlives the run
-                if self._evaluator is not None:
-                    self._evaluator.close()
-                    self._evaluator = None
+                self.scoring.close()
 
     def _run(self, progress: ProgressFn | None) -> TrainResult:
         if self.fresh:
             rundir.save_configs(self.run_dir, self.configs)
-            self.episode_log = rundir.CsvLog(self.run_dir / rundir.EPISODES, rundir.EPISODE_COLUMNS)
-            self.eval_log = rundir.CsvLog(self.run_dir / rundir.EVALUATIONS, rundir.EVALUATION_COLUMNS)
+            self.logs = RunLogs(self.run_dir, self.k)
             for slot in range(self.k * self.num_envs):
                 self.envs.start(slot)
         else:
             self._restore()
         resumed_from = [0] * self.k if self.fresh else self.state.env_steps.tolist()
         self.wall_offset += self.compile_s  # building the compiled step is part of the wall time (wall_s)
-        from torch.utils.tensorboard import SummaryWriter  # slow import: only when training
-
-        self.writer = SummaryWriter(str(self.run_dir), purge_step=int(self.state.env_steps.max()) or None)
+        self.logs.open_events(purge_step=int(self.state.env_steps.max()) or None)
         handlers = self._catch_signals()
         started = time.monotonic()
         steps_at_start = int(self.state.env_steps.sum())
@@ -208,10 +194,9 @@ class Trainer:
                 signal.signal(sig, handler)
         tests: list[dict[str, Any] | None] = [None] * self.k
         if not interrupted:
-            tests = self._final(started, self._test_progress(progress, started, steps_at_start))
-        self.writer.close()
-        self.episode_log.close()
-        self.eval_log.close()
+            tests = self.scoring.final(self.state, functools.partial(self._wall_s, started),
+                                       self._test_progress(progress, started, steps_at_start))
+        self.logs.close()
         self.envs.close()  # the evaluator (and its helper process) is closed by run(), however _run ends
         notes = [note for note in (self.device_note, self.compile_note) if note]
         return TrainResult(self.run_dir, self.configs, tests, self.learner.diverged.tolist(), interrupted,
@@ -243,7 +228,7 @@ class Trainer:
             k = slot // e
             if self.state.active[k]:
                 self._end_episode(slot, float(epsilon.reshape(-1)[slot]), started)
-        self._maybe_evaluate(started, before)
+        self.scoring.periodic(self.state, before, self.logs, functools.partial(self._wall_s, started))
         if self.budget_kind == "env_steps":
             self.state.active &= self.state.env_steps < self.budget
 
@@ -255,7 +240,7 @@ class Trainer:
             release_free_memory()
         if ticks % 1000 == 0:
             rate = (int(self.state.env_steps.sum()) - steps_at_start) / max(time.monotonic() - started, 1e-9)
-            self.writer.add_scalar("charts/steps_per_second", rate, int(self.state.env_steps.max()))
+            self.logs.writer.add_scalar("charts/steps_per_second", rate, int(self.state.env_steps.max()))
         if progress is not None and throttle.ready():
             progress(self._progress(started, steps_at_start))
         every = self.configs[0].checkpoint_every
@@ -320,11 +305,7 @@ class Trainer:
         episode = int(self.state.episodes[k])
         wall = self.wall_offset + time.monotonic() - started
         step = int(self.state.env_steps[k])
-        self.episode_log.write([k, episode, step, reward, length, epsilon, loss, env, round(wall, 3)])
-        for name, value in (("episodic_return", reward), ("mean_100", mean100), ("epsilon", epsilon),
-                            ("td_loss", loss)):
-            if not math.isnan(value):
-                self.writer.add_scalar(self._tag(name, k), value, step)
+        self.logs.episode([k, episode, step, reward, length, epsilon, loss, env, round(wall, 3)], mean100)
         self.state.episodes[k] += 1
         if self.budget_kind == "episodes" and self.state.episodes[k] >= self.budget[k]:
             self.state.active[k] = False
@@ -333,61 +314,9 @@ class Trainer:
         else:
             self.envs.start(slot)
 
-    def _tag(self, name: str, k: int) -> str:
-        return f"charts/{name}" if self.k == 1 else f"agent{k}/{name}"
-
-    def _maybe_evaluate(self, started: float, before: np.ndarray) -> None:
-        """Evaluate the agents whose env steps passed a multiple of ``eval_every`` this tick."""
-        first = self.configs[0]
-        if not first.eval_every:
-            return
-        due = self.state.env_steps // first.eval_every > before // first.eval_every
-        due &= self.state.active  # agents that stopped this tick are tested at the end instead
-        if not due.any():
-            return
-        due &= ~self.learner.diverged
-        if not due.any():
-            return
-        began = time.monotonic()
-        evaluated = Policy(self.learner.evaluated, self.layout.sizes, self.configs)
-        rewards, _ = self.evaluator.run(evaluated.batched_q, eval_seeds(first.eval_episodes),
-                                        first.eval_epsilon, self.device, due)
-        self.state.eval_s += time.monotonic() - began
-        self.state.eval_count += 1
-        if first.capture_video and self.state.eval_count % first.video_every == 0:
-            self._video(int(np.nonzero(due)[0][0]))
-        wall = self.wall_offset + time.monotonic() - started
-        for k in np.nonzero(due)[0]:
-            mean, std = float(rewards[k].mean()), float(rewards[k].std())
-            self.eval_log.write([int(k), int(self.state.env_steps[k]), int(self.state.episodes[k]), mean, std,
-                                 first.eval_epsilon, round(wall, 3), round(self.state.eval_s, 3)])
-            self.writer.add_scalar(self._tag("eval_mean_reward", int(k)), mean, int(self.state.env_steps[k]))
-            if mean > self.state.best_mean[k]:
-                self.state.best_mean[k], self.state.best_step[k] = mean, int(self.state.env_steps[k])
-                self.best_theta[k] = self.learner.evaluated[k].detach()
-        if self.on_evaluation is not None:
-            agents = np.nonzero(due)[0]
-            stop = self.on_evaluation(agents, self.state.env_steps[agents].copy(), rewards[agents].mean(axis=1))
-            for k in [] if stop is None else stop:
-                self.state.active[k] = False
-                self.state.stopped[k] = True
-
-    def _video(self, k: int) -> None:
-        """A greedy episode of agent ``k`` as it is now, to videos/agent<k>-step<env_steps>.mp4."""
-        from lunar_dqn.render import record
-
-        folder = self.run_dir / rundir.VIDEOS
-        folder.mkdir(exist_ok=True)
-        policy = Policy(self.learner.evaluated[k:k + 1].detach().cpu().clone(), self.layout.sizes, [self.configs[k]])
-        record(policy, folder / f"agent{k}-step{int(self.state.env_steps[k]):08d}.mp4", episodes=1, overwrite=True)
-
-    @property
-    def evaluator(self) -> Evaluator:
-        if self._evaluator is None:
-            first = self.configs[0]
-            parallel = in_flight(max(first.eval_episodes, first.test_episodes))
-            self._evaluator = Evaluator(first.env_id, first.env_kwargs, self.k, parallel)
-        return self._evaluator
+    def _wall_s(self, started: float) -> float:
+        """The run's seconds so far: earlier calls' (a resume's) and this one's since ``started``."""
+        return self.wall_offset + time.monotonic() - started
 
     def _progress(self, started: float, steps_at_start: int, phase: str = "train") -> Progress:
         means = [np.mean(r) for r in self.state.recent if r]
@@ -417,45 +346,11 @@ class Trainer:
         report(0, first.test_trials * first.test_episodes * int((~self.learner.diverged).sum()))
         return report
 
-    # ----------------------------------------------------------------------------------------
-    def _final(self, started: float, on_test_episode: Callable[[int, int], None] | None = None
-               ) -> list[dict[str, Any] | None]:
-        """Model file, the paper's test for every agent that did not diverge, test.json, plot."""
-        first = self.configs[0]
-        use_best = (self.state.best_step >= 0) & first.keep_best
-        tested = torch.where(torch.as_tensor(use_best, device=self.device).view(-1, 1), self.best_theta,
-                             self.learner.evaluated.detach())
-        save_model(self.run_dir / rundir.MODEL, tested, self.layout.sizes, self.configs)
-        ok = ~self.learner.diverged & ~self.state.stopped
-        q_fn = Policy(tested, self.layout.sizes, self.configs).batched_q
-        tests = run_test(self.evaluator, q_fn, first.test_trials, first.test_episodes,
-                         first.eval_epsilon, 0, self.device, ok, on_test_episode) if ok.any() else [None] * self.k
-        wall = self.wall_offset + time.monotonic() - started
-        agents = []
-        for k, test in enumerate(tests):
-            entry = {"agent": k, "seed": int(self.seeds[k]), "diverged": bool(self.learner.diverged[k]),
-                     "episodes": int(self.state.episodes[k]), "env_steps": int(self.state.env_steps[k]),
-                     "tested_weights": (f"best periodic evaluation (env step {self.state.best_step[k]}, "
-                                        f"mean {self.state.best_mean[k]:.1f} on evaluation seeds)") if use_best[k]
-                     else "last",
-                     "tested_env_step": int(self.state.best_step[k]) if use_best[k] else int(self.state.env_steps[k])}
-            if test is not None:
-                entry.update(test)
-            if self.state.stopped[k]:
-                entry["stopped"] = True
-            agents.append(entry)
-        test_json = {"wall_s": round(wall, 3), "agents": agents}
-        rundir.write_json(self.run_dir / rundir.TEST, test_json)
-        from lunar_dqn.plots import learning_curve
-
-        learning_curve(self.run_dir / rundir.EPISODES, self.run_dir / rundir.CURVE, test_json)  # not read back
-        return tests
-
     def _checkpoint(self, started: float) -> None:
         learner_tensors, learner_counters = self.learner.state()
         memory_tensors, memory_counters = self.memory.state()
         tensors = {**learner_tensors, **{f"memory_{n}": t for n, t in memory_tensors.items()},
-                   "best_theta": self.best_theta}
+                   "best_theta": self.scoring.best_theta}
         saved = self.state.to_json()
         saved.update({
             "learner": learner_counters,
@@ -463,11 +358,9 @@ class Trainer:
             "memory": memory_counters,
             **self.envs.state(self.state.active),
             "wall_s": self.wall_offset + time.monotonic() - started,
-            "episodes_csv_bytes": self.episode_log.flush(),
-            "evaluations_csv_bytes": self.eval_log.flush(),
+            **self.logs.checkpoint(),
         })
         save_checkpoint(self.run_dir / rundir.CHECKPOINT, tensors, saved)
-        self.writer.flush()
 
     def _restore(self) -> None:
         tensors, saved = load_checkpoint(self.run_dir / rundir.CHECKPOINT)
@@ -496,11 +389,8 @@ class Trainer:
         self.memory.load_state({n: tensors[f"memory_{n}"] for n in self.memory.arrays}, saved["memory"])
         self.state = TrainState.from_json(saved, self.k)
         self.wall_offset = float(saved["wall_s"])
-        self.best_theta.copy_(tensors["best_theta"])
-        self.episode_log = rundir.CsvLog(self.run_dir / rundir.EPISODES, rundir.EPISODE_COLUMNS,
-                                         saved["episodes_csv_bytes"])
-        self.eval_log = rundir.CsvLog(self.run_dir / rundir.EVALUATIONS, rundir.EVALUATION_COLUMNS,
-                                      saved["evaluations_csv_bytes"])
+        self.scoring.best_theta.copy_(tensors["best_theta"])
+        self.logs = RunLogs(self.run_dir, self.k, saved)
         self.envs.restore(saved, self.state.active, self.state.episodes)
 
     def _catch_signals(self) -> dict[int, Any]:

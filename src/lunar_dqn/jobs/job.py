@@ -23,7 +23,8 @@ from lunar_dqn.errors import ConfigError
 from lunar_dqn.progress import Progress
 
 if TYPE_CHECKING:  # the trainer (torch) loads only when a job trains: `--help` stays fast
-    from lunar_dqn.trainer import EvaluationFn, TrainResult
+    from lunar_dqn.scoring import EvaluationFn
+    from lunar_dqn.trainer import TrainResult
 
 T = TypeVar("T")
 

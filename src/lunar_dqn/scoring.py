@@ -1,0 +1,140 @@
+"""How a training is scored: its periodic greedy evaluations and its final test.
+
+Every ``eval_every`` env steps an agent plays ``eval_episodes`` greedy episodes on the evaluation
+seeds; the best of these keeps its weights (``keep_best``), a video is recorded now and then, and
+``on_evaluation`` (the tuner's pruner) may stop agents. At the end the model file gets the tested
+weights (the best evaluation's, or the last), the paper's test plays them on the test seeds, and
+test.json and the learning curve are written. One env pool (:class:`~lunar_dqn.evaluate.Evaluator`)
+plays both, started on the first evaluation.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from lunar_dqn import rundir
+from lunar_dqn.checkpoint import save_model
+from lunar_dqn.config import Config
+from lunar_dqn.evaluate import Evaluator, eval_seeds, in_flight, run_test
+from lunar_dqn.learner import Learner
+from lunar_dqn.policy import Policy
+from lunar_dqn.run_logs import RunLogs
+from lunar_dqn.train_state import TrainState
+
+# on_evaluation(agents (n,), env_steps (n,), means (n,)) -> agents to stop, or None. Called after
+# each periodic evaluation with the agents just evaluated and their greedy mean returns; a stopped
+# agent takes no more steps and is not tested (its test entry is None), while the others go on
+# exactly as if it were still there (pruning, e.g. by lunar_dqn.tune).
+EvaluationFn = Callable[[np.ndarray, np.ndarray, np.ndarray], "Sequence[int] | np.ndarray | None"]
+
+
+class Scoring:
+    """The evaluations and the test of one population of ``len(configs)`` agents whose weights
+    are ``learner``'s; ``best_theta`` ``(K, P)`` holds each agent's best evaluated weights so far."""
+
+    def __init__(self, configs: list[Config], run_dir: Path, learner: Learner, device: torch.device,
+                 on_evaluation: EvaluationFn | None = None):
+        self.configs, self.run_dir, self.learner, self.device = configs, run_dir, learner, device
+        self.sizes = learner.layout.sizes
+        self.on_evaluation = on_evaluation
+        self.best_theta = learner.theta.detach().clone()
+        self._evaluator: Evaluator | None = None
+
+    @property
+    def evaluator(self) -> Evaluator:
+        if self._evaluator is None:
+            first = self.configs[0]
+            parallel = in_flight(max(first.eval_episodes, first.test_episodes))
+            self._evaluator = Evaluator(first.env_id, first.env_kwargs, len(self.configs), parallel)
+        return self._evaluator
+
+    def close(self) -> None:
+        """Stop the env pool (and its helper process); a later evaluation starts another."""
+        if self._evaluator is not None:
+            self._evaluator.close()
+            self._evaluator = None
+
+    def periodic(self, state: TrainState, before: np.ndarray, logs: RunLogs, wall_s: Callable[[], float]) -> None:
+        """Evaluate the agents whose env steps passed a multiple of ``eval_every`` since ``before``
+        ``(K,)``; log each, keep the best's weights, maybe record a video, ask ``on_evaluation``.
+        ``wall_s()``: the run's seconds so far, for the log."""
+        first = self.configs[0]
+        if not first.eval_every:
+            return
+        due = state.env_steps // first.eval_every > before // first.eval_every
+        due &= state.active  # agents that stopped this tick are tested at the end instead
+        if not due.any():
+            return
+        due &= ~self.learner.diverged
+        if not due.any():
+            return
+        began = time.monotonic()
+        evaluated = Policy(self.learner.evaluated, self.sizes, self.configs)
+        rewards, _ = self.evaluator.run(evaluated.batched_q, eval_seeds(first.eval_episodes),
+                                        first.eval_epsilon, self.device, due)
+        state.eval_s += time.monotonic() - began
+        state.eval_count += 1
+        if first.capture_video and state.eval_count % first.video_every == 0:
+            self._video(int(np.nonzero(due)[0][0]), int(state.env_steps[np.nonzero(due)[0][0]]))
+        wall = wall_s()
+        for k in np.nonzero(due)[0]:
+            mean, std = float(rewards[k].mean()), float(rewards[k].std())
+            logs.evaluation([int(k), int(state.env_steps[k]), int(state.episodes[k]), mean, std,
+                             first.eval_epsilon, round(wall, 3), round(state.eval_s, 3)])
+            if mean > state.best_mean[k]:
+                state.best_mean[k], state.best_step[k] = mean, int(state.env_steps[k])
+                self.best_theta[k] = self.learner.evaluated[k].detach()
+        if self.on_evaluation is not None:
+            agents = np.nonzero(due)[0]
+            stop = self.on_evaluation(agents, state.env_steps[agents].copy(), rewards[agents].mean(axis=1))
+            for k in [] if stop is None else stop:
+                state.active[k] = False
+                state.stopped[k] = True
+
+    def _video(self, k: int, env_steps: int) -> None:
+        """A greedy episode of agent ``k`` as it is now, to videos/agent<k>-step<env_steps>.mp4."""
+        from lunar_dqn.render import record
+
+        folder = self.run_dir / rundir.VIDEOS
+        folder.mkdir(exist_ok=True)
+        policy = Policy(self.learner.evaluated[k:k + 1].detach().cpu().clone(), self.sizes, [self.configs[k]])
+        record(policy, folder / f"agent{k}-step{env_steps:08d}.mp4", episodes=1, overwrite=True)
+
+    def final(self, state: TrainState, wall_s: Callable[[], float],
+              on_test_episode: Callable[[int, int], None] | None = None) -> list[dict[str, Any] | None]:
+        """Model file, the paper's test for every agent that did not diverge, test.json, plot;
+        each agent's test summary (None where it was not tested)."""
+        first, k_all = self.configs[0], len(self.configs)
+        use_best = (state.best_step >= 0) & first.keep_best
+        tested = torch.where(torch.as_tensor(use_best, device=self.device).view(-1, 1), self.best_theta,
+                             self.learner.evaluated.detach())
+        save_model(self.run_dir / rundir.MODEL, tested, self.sizes, self.configs)
+        ok = ~self.learner.diverged & ~state.stopped
+        q_fn = Policy(tested, self.sizes, self.configs).batched_q
+        tests = run_test(self.evaluator, q_fn, first.test_trials, first.test_episodes,
+                         first.eval_epsilon, 0, self.device, ok, on_test_episode) if ok.any() else [None] * k_all
+        agents = []
+        for k, test in enumerate(tests):
+            entry = {"agent": k, "seed": self.configs[k].seed, "diverged": bool(self.learner.diverged[k]),
+                     "episodes": int(state.episodes[k]), "env_steps": int(state.env_steps[k]),
+                     "tested_weights": (f"best periodic evaluation (env step {state.best_step[k]}, "
+                                        f"mean {state.best_mean[k]:.1f} on evaluation seeds)") if use_best[k]
+                     else "last",
+                     "tested_env_step": int(state.best_step[k]) if use_best[k] else int(state.env_steps[k])}
+            if test is not None:
+                entry.update(test)
+            if state.stopped[k]:
+                entry["stopped"] = True
+            agents.append(entry)
+        test_json = {"wall_s": round(wall_s(), 3), "agents": agents}
+        rundir.write_json(self.run_dir / rundir.TEST, test_json)
+        from lunar_dqn.plots import learning_curve
+
+        learning_curve(self.run_dir / rundir.EPISODES, self.run_dir / rundir.CURVE, test_json)  # not read back
+        return tests
