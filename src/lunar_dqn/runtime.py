@@ -23,7 +23,7 @@ import torch
 
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.learner import StepFn, gradient_steps
+from lunar_dqn.learner import Learner, StepFn, gradient_steps
 
 _threads: int | None = None
 _env_processes: int | None = None
@@ -156,3 +156,19 @@ def compiled_step() -> StepFn:
 def step_function(compiled: bool) -> StepFn:
     """The gradient step to train with: compiled, or the plain function."""
     return compiled_step() if compiled else gradient_steps
+
+
+def build_step(learner: Learner, batches: dict[str, torch.Tensor], required: bool) -> str:
+    """Build ``learner``'s compiled step now, on ``batches`` shaped like the real ones (a sample
+    of the still empty memory); "" if it built. A build that fails (the toolchain: compiler,
+    headers, ...) puts the learner on the eager step, which is always there, and returns why;
+    where ``required`` (``compile: on``) it raises :class:`ConfigError` instead."""
+    try:
+        learner.warm_up(batches)
+    except Exception as exc:
+        reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
+        if required:
+            raise ConfigError(f"compile=on but torch.compile failed ({reason}); use --set compile=off") from None
+        learner.step_fn = step_function(False)
+        return f"compile auto: running eager, since torch.compile failed ({reason})"
+    return ""

@@ -32,7 +32,7 @@ from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint
 from lunar_dqn.config import Config
 from lunar_dqn.devices import flush_denormals, release_free_memory, resolve_device
 from lunar_dqn.envs import TrainEnvs, probe_env
-from lunar_dqn.errors import ConfigError, RunDirError
+from lunar_dqn.errors import RunDirError
 from lunar_dqn.exploration import EpsilonSchedule
 from lunar_dqn.learner import Learner, done_flags
 from lunar_dqn.memory import FORMAT as MEMORY_FORMAT
@@ -141,20 +141,14 @@ class Trainer:
         return self._warm_up()
 
     def _warm_up(self) -> float:
-        """Build the compiled step now; seconds it took. Under ``compile: auto`` a build that fails
-        falls back to the eager step with a note; under ``on`` it is an error."""
+        """Build the compiled step now (:func:`runtime.build_step`: under ``compile: auto`` a
+        build that fails runs eager, with a note); seconds it took."""
         began = time.monotonic()
-        try:
-            # the most gradient steps a tick can take: a phase every train_every of its E env steps
-            steps = max(c.gradient_steps * -(-c.num_envs // c.train_every) for c in self.configs)
-            self.learner.warm_up(self.memory.warm_up_sample(steps))
-        except Exception as exc:  # the toolchain failed (compiler, headers, ...): eager is always there
-            reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
-            if self.configs[0].compile == "on":
-                raise ConfigError(f"compile=on but torch.compile failed ({reason}); use --set compile=off") from None
-            self.compiled = False
-            self.learner.step_fn = runtime.step_function(False)
-            self.compile_note = f"compile auto: running eager, since torch.compile failed ({reason})"
+        # the most gradient steps a tick can take: a phase every train_every of its E env steps
+        steps = max(c.gradient_steps * -(-c.num_envs // c.train_every) for c in self.configs)
+        note = runtime.build_step(self.learner, self.memory.warm_up_sample(steps), self.configs[0].compile == "on")
+        if note:
+            self.compiled, self.compile_note = False, note
         return time.monotonic() - began
 
     # ----------------------------------------------------------------------------------------
