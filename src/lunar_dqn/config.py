@@ -498,11 +498,6 @@ def check_population(configs: list[Config]) -> None:
             raise ConfigError("agents of one population must all budget in episodes or all in env_steps")
 
 
-def field_help() -> list[tuple[str, str]]:
-    """(name, help) for every config key, in declaration order."""
-    return [(f.name, f.metadata.get("help", "")) for f in fields(Config)]
-
-
 # ---------------------------------------------------------------------------------------------
 # what a key means (lunar-dqn config explain)
 
