@@ -68,21 +68,21 @@ def _pretend(job: jobs.Job, progress=None) -> dict:
 
 
 def test_submit_files_each_finished_job_and_keeps_an_interrupted_one(tmp_path: Path):
-    """The one loop of experiments and tune: a kill's leftovers that no job continues go first, a
-    finished job is filed and its run directory removed, an interrupted one stays to be resumed;
-    the folder goes once it is empty."""
+    """The one loop of experiments and tune: a kill's leftovers that no job continues go first, every
+    result is handed to the caller, a finished job's run directory is removed and an interrupted
+    one's stays to be resumed; the folder goes once it is empty."""
     folder = tmp_path / "tmp"
     (folder / "job-stale").mkdir(parents=True)
     todo = [jobs.resumable_job(i, [{"seed": i}], folder, {}) for i in range(3)]
     filed = []
     interrupted = jobs.submit(todo, _pretend, jobs.make_backend("local", 1), folder,
-                              lambda job, result: filed.append((job.index, result["job"])))
-    assert interrupted and filed == [(0, 0)]  # inline, a signal ends the batch
+                              lambda job, result: filed.append((job.index, result["interrupted"])))
+    assert interrupted and filed == [(0, False), (1, True)]  # inline, a signal ends the batch
     assert [p.name for p in folder.iterdir()] == [Path(todo[1].run_dir).name]
     todo = todo[2:]
     assert not jobs.submit(todo, _pretend, jobs.make_backend("local", 1), folder,
-                           lambda job, result: filed.append((job.index, result["job"])))
-    assert filed == [(0, 0), (2, 2)] and not folder.exists()
+                           lambda job, result: filed.append((job.index, result["interrupted"])))
+    assert filed == [(0, False), (1, True), (2, False)] and not folder.exists()
 
 
 @pytest.fixture(scope="module")

@@ -245,7 +245,7 @@ MUTATIONS = (
     Mutation("train_state_saves_one_field_less", "train_state.py", "for f in fields(self):",
              "for f in fields(self)[1:]:", ("test_resume_cuts.py",), "train_state"),
     Mutation("submit_keeps_finished_run_dirs", "jobs/backends.py",
-             "            file(job, result)\n            discard(job)", "            file(job, result)",
+             "            else:\n                discard(job)", "            else:\n                pass",
              ("test_parallel.py",), "submit"),
     Mutation("submit_keeps_stale_leftovers", "jobs/backends.py", "    remove_stale(folder, todo)\n    by_index",
              "    by_index", ("test_parallel.py",), "submit"),

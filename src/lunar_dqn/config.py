@@ -473,14 +473,21 @@ def make_configs(preset: str | None = None, config_file: str | Path | None = Non
     return configs
 
 
+def layer_values(merged: dict[str, Any], layer: dict[str, Any]) -> dict[str, Any]:
+    """``merged`` updated by ``layer``; a layer that sets one budget and is silent on the other
+    replaces the earlier budget (the one rule of every config layering: presets, files, --set,
+    specs)."""
+    out = {**merged, **layer}
+    for key, other in (("episodes", "env_steps"), ("env_steps", "episodes")):
+        if layer.get(key) is not None and other not in layer:
+            out[other] = None
+    return out
+
+
 def _merge(layers: list[dict[str, Any]]) -> Config:
     merged: dict[str, Any] = {}
     for layer in layers:
-        merged.update(layer)
-        # a layer that sets one budget and is silent on the other replaces the earlier budget
-        for key, other in (("episodes", "env_steps"), ("env_steps", "episodes")):
-            if layer.get(key) is not None and other not in layer:
-                merged[other] = None
+        merged = layer_values(merged, layer)
     return Config.from_dict(merged)
 
 

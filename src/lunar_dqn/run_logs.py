@@ -36,6 +36,10 @@ class RunLogs:
     def tag(self, name: str, k: int) -> str:
         return f"charts/{name}" if self.k == 1 else f"agent{k}/{name}"
 
+    def scalar(self, tag: str, value: float, step: int) -> None:
+        """One TensorBoard scalar under its full ``tag`` (e.g. ``charts/steps_per_second``)."""
+        self.writer.add_scalar(tag, value, step)
+
     def episode(self, row: list[Any], mean100: float) -> None:
         """One row of episodes.csv (:data:`rundir.EPISODE_COLUMNS`) and its scalars."""
         k, _, step, reward, _, epsilon, loss = row[:7]
@@ -43,13 +47,13 @@ class RunLogs:
         for name, value in (("episodic_return", reward), ("mean_100", mean100), ("epsilon", epsilon),
                             ("td_loss", loss)):
             if not math.isnan(value):
-                self.writer.add_scalar(self.tag(name, k), value, step)
+                self.scalar(self.tag(name, k), value, step)
 
     def evaluation(self, row: list[Any]) -> None:
         """One row of evaluations.csv (:data:`rundir.EVALUATION_COLUMNS`) and its scalar."""
         k, step, _, mean = row[:4]
         self.evaluations.write(row)
-        self.writer.add_scalar(self.tag("eval_mean_reward", k), mean, step)
+        self.scalar(self.tag("eval_mean_reward", k), mean, step)
 
     def checkpoint(self) -> dict[str, int]:
         """Everything flushed to disk; the CSVs' lengths, for the checkpoint to rewind them to."""

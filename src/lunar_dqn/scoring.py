@@ -80,10 +80,11 @@ class Scoring:
                                         first.eval_epsilon, self.device, due)
         state.eval_s += time.monotonic() - began
         state.eval_count += 1
+        agents = np.nonzero(due)[0]
         if first.capture_video and state.eval_count % first.video_every == 0:
-            self._video(int(np.nonzero(due)[0][0]), int(state.env_steps[np.nonzero(due)[0][0]]))
+            self._video(int(agents[0]), int(state.env_steps[agents[0]]))
         wall = wall_s()
-        for k in np.nonzero(due)[0]:
+        for k in agents:
             mean, std = float(rewards[k].mean()), float(rewards[k].std())
             logs.evaluation([int(k), int(state.env_steps[k]), int(state.episodes[k]), mean, std,
                              first.eval_epsilon, round(wall, 3), round(state.eval_s, 3)])
@@ -91,7 +92,6 @@ class Scoring:
                 state.best_mean[k], state.best_step[k] = mean, int(state.env_steps[k])
                 self.best_theta[k] = self.learner.evaluated[k].detach()
         if self.on_evaluation is not None:
-            agents = np.nonzero(due)[0]
             stop = self.on_evaluation(agents, state.env_steps[agents].copy(), rewards[agents].mean(axis=1))
             for k in [] if stop is None else stop:
                 state.active[k] = False

@@ -1,7 +1,7 @@
 """What experiment specs and tuning specs share: the spec error, a spec's base (a preset or a
-config file), how config layers merge, positive counts, value labels, what differs between two
-recorded runs of a folder, and the default population size. Both apps build on this module;
-neither imports the other.
+config file), positive counts, value labels, what differs between two recorded runs of a
+folder, and the default population size (how their layers merge is config.layer_values). Both
+apps build on this module; neither imports the other.
 """
 
 from __future__ import annotations
@@ -16,16 +16,6 @@ DEFAULT_POPULATION = 12  # the most runs (or trials) trained together as one pop
 
 class SpecError(ConfigError):
     """An experiment spec is missing, malformed or inconsistent."""
-
-
-def layer_values(merged: dict[str, Any], layer: dict[str, Any]) -> dict[str, Any]:
-    """``merged`` updated by ``layer``; a layer naming one budget and not the other replaces it
-    (the rule of :func:`lunar_dqn.config.make_config`)."""
-    out = {**merged, **layer}
-    for key, other in (("episodes", "env_steps"), ("env_steps", "episodes")):
-        if layer.get(key) is not None and other not in layer:
-            out[other] = None
-    return out
 
 
 def format_value(value: Any) -> str:

@@ -195,7 +195,7 @@ class Trainer:
         notes = [note for note in (self.device_note, self.compile_note) if note]
         return TrainResult(self.run_dir, self.configs, tests, self.learner.diverged.tolist(), interrupted,
                            self.state.env_steps.tolist(), self.state.episodes.tolist(),
-                           self.wall_offset + time.monotonic() - started, notes, self.compile_s, resumed_from)
+                           self._wall_s(started), notes, self.compile_s, resumed_from)
 
     def _tick(self, started: float) -> None:
         """One step of each env of every active agent, then learning, syncs and bookkeeping:
@@ -234,7 +234,7 @@ class Trainer:
             release_free_memory()
         if ticks % 1000 == 0:
             rate = (int(self.state.env_steps.sum()) - steps_at_start) / max(time.monotonic() - started, 1e-9)
-            self.logs.writer.add_scalar("charts/steps_per_second", rate, int(self.state.env_steps.max()))
+            self.logs.scalar("charts/steps_per_second", rate, int(self.state.env_steps.max()))
         if progress is not None and throttle.ready():
             progress(self._progress(started, steps_at_start))
         every = self.configs[0].checkpoint_every
@@ -297,7 +297,7 @@ class Trainer:
         self.state.recent[k].append(reward)
         mean100 = float(np.mean(self.state.recent[k]))
         episode = int(self.state.episodes[k])
-        wall = self.wall_offset + time.monotonic() - started
+        wall = self._wall_s(started)
         step = int(self.state.env_steps[k])
         self.logs.episode([k, episode, step, reward, length, epsilon, loss, env, round(wall, 3)], mean100)
         self.state.episodes[k] += 1
@@ -351,7 +351,7 @@ class Trainer:
             "compiled": self.compiled,
             "memory": memory_counters,
             **self.envs.state(self.state.active),
-            "wall_s": self.wall_offset + time.monotonic() - started,
+            "wall_s": self._wall_s(started),
             **self.logs.checkpoint(),
         })
         save_checkpoint(self.run_dir / rundir.CHECKPOINT, tensors, saved)

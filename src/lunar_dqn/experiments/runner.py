@@ -215,6 +215,8 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
             ids = job.payload["run_ids"]
             summary.resumed.update({rid: steps for rid, steps in zip(ids, result["resumed_from"], strict=True)
                                     if steps})
+            if result["interrupted"]:
+                return
             for run in result["runs"]:
                 file_run(out, run["id"], run["files"])
                 summary.trained.append(run["id"])

@@ -32,9 +32,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from lunar_dqn.config import ID_NEUTRAL, Config, check_keys, make_config, parse_yaml, read_yaml
+from lunar_dqn.config import ID_NEUTRAL, Config, check_keys, layer_values, make_config, parse_yaml, read_yaml
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.specfile import SpecError, format_value, layer_values, parse_base, positive_int
+from lunar_dqn.specfile import SpecError, format_value, parse_base, positive_int
 
 SPEC_KEYS = ("name", "title", "description", "paper", "paper_says", "preset", "config", "overrides", "variants",
              "cumulative", "axes", "seeds", "findings", "figures")  # paper_says: its words, quoted in the report

@@ -95,22 +95,23 @@ def run_jobs(jobs: list[Job], work: Work, backend: Backend,
 def submit(todo: list[Job], work: Work, backend: Backend, folder: Path,
            file: Callable[[Job, dict[str, Any]], None], on_progress: OnProgress | None = None) -> bool:
     """The one submit-and-file loop of the experiment runner and the tuner: run ``todo`` on
-    ``backend`` and hand each finished job's result to ``file(job, result)``, then remove the
-    job's own run directory (its results are kept by then). ``folder`` holds the jobs' run
-    directories on a shared disk: a kill's leftovers that no job of ``todo`` continues are removed
-    first, and ``folder`` itself once it is empty. Returns whether a job was interrupted (a signal:
-    its run directory stays, for the next attempt to resume)."""
+    ``backend`` and hand each job's result to ``file(job, result)`` as it ends; a finished job's
+    own run directory is removed then (its results are kept by then), an interrupted one's
+    (``result["interrupted"]``: a signal) stays for the next attempt to resume. ``folder`` holds
+    the jobs' run directories on a shared disk: a kill's leftovers that no job of ``todo``
+    continues are removed first, and ``folder`` itself once it is empty. Returns whether a job was
+    interrupted."""
     remove_stale(folder, todo)
     by_index = {job.index: job for job in todo}
     interrupted = False
     try:
         for result in run_jobs(todo, work, backend, on_progress):
-            if result["interrupted"]:
-                interrupted = True
-                continue
             job = by_index[result["job"]]
             file(job, result)
-            discard(job)
+            if result["interrupted"]:
+                interrupted = True
+            else:
+                discard(job)
     finally:
         with contextlib.suppress(OSError):
             folder.rmdir()  # gone once empty; kept with what a rerun resumes

@@ -31,9 +31,9 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from lunar_dqn.config import Config, check_keys, make_config, read_yaml
+from lunar_dqn.config import Config, check_keys, layer_values, make_config, read_yaml
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.specfile import SpecError, layer_values, parse_base, positive_int
+from lunar_dqn.specfile import SpecError, parse_base, positive_int
 from lunar_dqn.stats import SOLVED_AT
 
 SPEC_KEYS = ("name", "title", "description", "preset", "config", "overrides", "space", "objective", "solved_at",

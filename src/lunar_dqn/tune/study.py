@@ -389,6 +389,8 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
         tally.new_batch({job.index: len(job.payload["trials"]) for job in todo})
 
         def file(job: jobs.Job, result: dict[str, Any], asked: dict[int, Any] = by_number) -> None:
+            if result["interrupted"]:  # its trials are retried when the study goes on
+                return
             for t in result["trials"]:
                 _tell(study, spec, asked[t["number"]], t, result["wall_s"])
                 summary.told.append(t["number"])
