@@ -178,6 +178,28 @@ def test_a_bad_clock_limit_is_refused_in_one_line(extra: dict[str, Any], says: s
         _spec(overrides=dict(CARTPOLE, env_steps=1500, eval_every=500), space={"num_envs": {"choice": [1]}}, **extra)
 
 
+def test_aggregate_mean_makes_a_never_solved_seed_count_where_the_iqm_ignores_it():
+    """With 5 seeds the IQM drops the worst seed, so a trial that misses one seed scores as if it
+    solved them all; ``aggregate: mean`` charges the miss."""
+    from lunar_dqn.tune.study import trial_values
+
+    base = dict(overrides=dict(CARTPOLE, env_steps=1500, eval_every=500), space={"num_envs": {"choice": [1]}},
+                objective="steps_to_solve", solved_at=30)
+    seeds = [{"evaluations": [[500 * (1 + i % 2), 40.0, 1.0]], "budget": 1500} for i in range(4)]
+    seeds.append({"evaluations": [[1500, 10.0, 1.0]], "budget": 1500})  # never solved: 2 x 1500
+    result = {"seeds": seeds}
+    values = [500.0, 1000.0, 500.0, 1000.0, 3000.0]
+    assert _spec(**base).aggregate == "iqm"
+    (by_iqm,), per_seed = trial_values(result, _spec(**base), 9.0)
+    assert per_seed["steps_to_solve"] == values
+    # sorted 500, 500, 1000, 1000, 3000: the middle half weighs them 0, 0.75, 1, 0.75, 0
+    assert by_iqm == pytest.approx((0.75 * 500 + 1000 + 0.75 * 1000) / 2.5)
+    (by_mean,), _ = trial_values(result, _spec(**base, aggregate="mean"), 9.0)
+    assert by_mean == pytest.approx(sum(values) / 5)
+    with pytest.raises(TuneSpecError, match="aggregate='median' is invalid: expected one of iqm, mean"):
+        _spec(**base, aggregate="median")
+
+
 def test_trials_are_grouped_by_shape_and_a_trials_seeds_train_together(tmp_path: Path):
     shapes = [[8], [16], [8], [16]]
     base = {k: v for k, v in CARTPOLE.items() if k != "hidden_sizes"}

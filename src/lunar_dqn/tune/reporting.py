@@ -45,7 +45,8 @@ def write_best(out: Path, spec: TuneSpec, overrides: dict[str, Any], trial: Any)
     config = spec.config(spec.decode(trial.params), overrides)
     values = ", ".join(f"{o} {_num(v)}" for o, v in zip(spec.objectives, trial.values, strict=True))
     seeds = len(trial.user_attrs.get("seeds", [])) or 1
-    header = (f"# best trial {trial.number} of tuning study {spec.name}: {values} (IQM over {seeds} "
+    header = (f"# best trial {trial.number} of tuning study {spec.name}: {values} "
+              f"({spec.aggregate.upper()} over {seeds} "
               f"seed{'s' if seeds != 1 else ''})\n# train it: lunar-dqn train --config {out / BEST}\n")
     path = out / BEST
     rundir.write_atomic(path, (header + yaml.safe_dump(config.to_dict(), sort_keys=False)).encode())
@@ -127,7 +128,8 @@ def _protocol(spec: TuneSpec, meta: dict[str, Any], study: Any, url: str) -> str
     searched = ", ".join(spec.keys)
     sets = meta.get("set") or {}
     base = spec.preset if spec.preset is not None else str(spec.config_file)
-    return (f"Study {spec.name}: {objectives}, each the IQM over {meta['seeds']} seed(s) per trial; searching "
+    return (f"Study {spec.name}: {objectives}, each the {spec.aggregate.upper()} over {meta['seeds']} seed(s) "
+            f"per trial; searching "
             f"{searched} on base {base}" + (f" with overrides {format_value(spec.overrides)}" if spec.overrides else "")
             + (f" and --set {format_value(sets)}" if sets else "")
             + f". Sampler {spec.sampler['name']}, pruner {spec.pruner['name']}. Trials: {counts}. Storage: {url}.")

@@ -34,15 +34,19 @@ from typing import Any
 from lunar_dqn.config import Config, check_keys, layer_values, make_config, read_yaml
 from lunar_dqn.errors import ConfigError
 from lunar_dqn.specfile import SpecError, parse_base, positive_int
-from lunar_dqn.stats import SOLVED_AT
+from lunar_dqn.stats import SOLVED_AT, iqm
 
 SPEC_KEYS = ("name", "title", "description", "preset", "config", "overrides", "space", "objective", "solved_at",
-             "seeds", "trials", "sampler", "pruner", "enqueue", "clock_limit_s")
+             "seeds", "trials", "sampler", "pruner", "enqueue", "clock_limit_s", "aggregate")
 DISTRIBUTIONS = ("log_uniform", "uniform", "int", "choice")
 # objective -> optimisation direction
 OBJECTIVES = {"final_eval": "maximize", "steps_to_solve": "minimize", "seconds_to_solve": "minimize",
               "clock_to_solve": "minimize"}
 SAMPLERS = ("tpe", "random", "nsgaii")
+# how a trial's per-seed values become its objective value: the interquartile mean (robust: with
+# 5 seeds it ignores the best and the worst, so one never-solved seed costs nothing) or the mean
+# (a never-solved seed's penalty weighs 1/S of it: the choice for a study that wants every seed)
+AGGREGATES = ("iqm", "mean")
 PRUNERS = ("none", "median", "percentile", "successive_halving", "hyperband", "threshold")
 DEFAULT_TRIALS = 20
 NEVER_SOLVED_FACTOR = 2.0  # the *_to_solve penalty, in budgets (env steps) or training times (seconds)
@@ -51,6 +55,11 @@ NEVER_SOLVED_FACTOR = 2.0  # the *_to_solve penalty, in budgets (env steps) or t
 # solves): slower than any config measured here (the default: 3,356 µs on a loaded 2-core EPYC)
 CLOCK_NEVER_US = 5_000.0
 DEFAULT_SAMPLER_SEED = 0
+
+
+def combine(aggregate: str, values: list[float]) -> float:
+    """Per-seed values → one value: their IQM or their mean (``aggregate``, one of AGGREGATES)."""
+    return iqm(values) if aggregate == "iqm" else float(sum(values) / len(values))
 
 
 class TuneSpecError(SpecError):
@@ -133,6 +142,11 @@ class TuneSpec:
     enqueue: tuple[dict[str, Any], ...]
     raw: dict[str, Any] = field(default_factory=dict)
     clock_limit_s: float | None = None  # clock_to_solve: a seed past this many seconds is stopped, never solved
+    aggregate: str = "iqm"              # one of AGGREGATES: a trial's value from its seeds' values
+
+    def combine(self, values: list[float]) -> float:
+        """A trial's value of one objective from its seeds' values (``aggregate``)."""
+        return combine(self.aggregate, values)
 
     @property
     def directions(self) -> list[str]:
@@ -226,6 +240,9 @@ def parse_tune_spec(data: Any, default_name: str, folder: Path | None = None) ->
         if "clock_to_solve" not in objectives:
             raise TuneSpecError(f"{where}: clock_limit_s needs the objective clock_to_solve; drop it or "
                                 "set objective: clock_to_solve")
+    aggregate = data.get("aggregate", "iqm")
+    if aggregate not in AGGREGATES:
+        raise TuneSpecError(f"{where}: aggregate={aggregate!r} is invalid: expected one of {', '.join(AGGREGATES)}")
     enqueue_raw = data.get("enqueue") or []
     if not isinstance(enqueue_raw, list) or not all(isinstance(e, dict) for e in enqueue_raw):
         raise TuneSpecError(f"{where}: enqueue must be a list of {{key: value}} mappings of keys in the space")
@@ -239,7 +256,7 @@ def parse_tune_spec(data: Any, default_name: str, folder: Path | None = None) ->
     spec = TuneSpec(name, str(data.get("title") or name), str(data.get("description") or ""), preset, config_file,
                     dict(overrides), space, objectives, float(solved_at), seeds, trials, sampler, pruner,
                     tuple(dict(e) for e in enqueue_raw), data,
-                    None if clock_limit_s is None else float(clock_limit_s))
+                    None if clock_limit_s is None else float(clock_limit_s), aggregate)
     spec.check()
     return spec
 

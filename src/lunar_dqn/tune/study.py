@@ -3,9 +3,9 @@
 Each batch asks for ``population_size × workers`` trials (fewer near the end), groups them by
 shape into populations of at most ``population_size`` trials, each trial with its S seeds side by
 side (S agents), and trains the populations as jobs of :mod:`lunar_dqn.jobs`. A trial's value is
-the IQM over its seeds of each objective (:mod:`lunar_dqn.tune.spec`).
+each objective over its seeds, by the spec's ``aggregate`` (IQM or mean, :mod:`lunar_dqn.tune.spec`).
 
-Pruning: after each periodic evaluation the trainer's ``on_evaluation`` hook reports the IQM of a
+Pruning: after each periodic evaluation the trainer's ``on_evaluation`` hook reports the aggregate of a
 trial's evaluation means to its Optuna trial (step: env steps) and asks the pruner; a pruned
 trial's agents stop stepping while the rest of the population goes on. Workers reach the trial
 through the storage (the study loaded by name, ``optuna.trial.Trial(study, trial_id)``): SQLite
@@ -37,7 +37,7 @@ from lunar_dqn.errors import ConfigError, LunarDQNError, RunDirError
 from lunar_dqn.progress import BatchTally, Progress
 from lunar_dqn.specfile import DEFAULT_POPULATION, what_changed
 from lunar_dqn.stats import iqm
-from lunar_dqn.tune.spec import CLOCK_NEVER_US, NEVER_SOLVED_FACTOR, TuneSpec, TuneSpecError, load_tune_spec
+from lunar_dqn.tune.spec import CLOCK_NEVER_US, NEVER_SOLVED_FACTOR, TuneSpec, TuneSpecError, combine, load_tune_spec
 from lunar_dqn.tune.storage import (
     DATABASE,
     META,
@@ -115,12 +115,13 @@ def seed_value(seed: dict[str, Any], objective: str, solved_at: float, populatio
 
 def trial_values(result: dict[str, Any], spec: TuneSpec, population_wall_s: float) -> tuple[list[float] | None,
                                                                                              dict[str, list]]:
-    """(the IQM over seeds of each objective, or None if a seed could not be measured; per-seed values)."""
+    """(each objective over the seeds, by the spec's aggregate, or None if a seed could not be
+    measured; per-seed values)."""
     per_seed = {o: [seed_value(s, o, spec.solved_at, population_wall_s, spec.clock_limit_s) for s in result["seeds"]]
                 for o in spec.objectives}
     if any(v is None for values in per_seed.values() for v in values):
         return None, per_seed
-    return [iqm(per_seed[o]) for o in spec.objectives], per_seed
+    return [spec.combine(per_seed[o]) for o in spec.objectives], per_seed
 
 
 def train_trials(job: jobs.Job, progress: Callable[[Progress], None] | None = None) -> dict[str, Any]:
@@ -157,7 +158,7 @@ def train_trials(job: jobs.Job, progress: Callable[[Progress], None] | None = No
             by_trial.setdefault(owner[int(k)], []).append((int(s), float(m)))
         for i, items in by_trial.items():
             step = max(s for s, _ in items)
-            handles[i].report(iqm([m for _, m in items]), step)
+            handles[i].report(combine(task["aggregate"], [m for _, m in items]), step)
             if handles[i].should_prune():
                 pruned_at[i] = step
                 stop.extend(k for k in range(len(owner)) if owner[k] == i)
@@ -384,7 +385,7 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 trial.set_user_attr("population", f"{batch_number}-{i}")
             todo.append(jobs.resumable_job(i, configs, out / TMP if where.shares_disk else None, {
                 "trials": trials, "storage": url, "study": spec.name, "pruner": spec.pruner,
-                "objectives": list(spec.objectives), "solved_at": spec.solved_at,
+                "objectives": list(spec.objectives), "solved_at": spec.solved_at, "aggregate": spec.aggregate,
                 "clock_limit_s": spec.clock_limit_s}))
         tally.new_batch({job.index: len(job.payload["trials"]) for job in todo})
 

@@ -1,0 +1,41 @@
+# The clock search again, for a config that solves every seed (issue 27, item 5): tune_envs found
+# the regime (8 envs, a replay ratio of 24-32, 64/64, 2-step returns) but scored a trial by the IQM
+# over 5 seeds, which ignores one seed that never solves: its best (trial 18, the preset `fast`)
+# missed 1 of 5 tuning seeds and 1 of 5 held-out seeds. Here a trial's value is the MEAN of its
+# seeds' clock_to_solve over 8 new tuning seeds (310-317; the held-out seeds are 1000+), so each
+# missed seed adds 1000 s / 8 = 125 s, more than any solve costs; the space is narrowed to that
+# regime (4-16 envs, 64/64 or 128/128, n-step 2-3), and tune_envs' four fastest trials are
+# enqueued first (18 = `fast`, 9, 23, 24). A seed stops at 45 s of one agent's clock (1.5x the goal).
+#   lunar-dqn tune run benchmarks/specs/tune_every_seed.yaml --out runs/tune-every-seed --population-size 1 --workers 1
+#   lunar-dqn tune report runs/tune-every-seed
+name: tune_every_seed
+preset: default
+overrides: {seed: 310, env_steps: 100000, eval_every: 5000, eval_episodes: 30, test_trials: 1, test_episodes: 50}
+space:
+  num_envs: {choice: [4, 8, 16]}
+  train_every: {choice: [4, 8, 16]}
+  gradient_steps: {int: [2, 6]}
+  batch_size: {choice: [64, 128]}
+  learning_rate: {log_uniform: [1.0e-3, 4.0e-3]}
+  n_step: {int: [2, 3]}
+  layer_norm: {choice: [false, true]}
+  dueling: {choice: [false, true]}
+  target_update: {int: [500, 2000], step: 250}
+  hidden_sizes: {choice: [[64, 64], [128, 128]]}
+  epsilon_fraction: {uniform: [0.08, 0.25]}
+objective: clock_to_solve
+aggregate: mean
+clock_limit_s: 45
+seeds: 8
+trials: 24
+sampler: {name: tpe, seed: 0, n_startup_trials: 8}
+pruner: none
+enqueue:
+  - {num_envs: 8, train_every: 8, gradient_steps: 3, batch_size: 64, learning_rate: 2.8338929711715878e-3, n_step: 2,
+     layer_norm: true, dueling: true, target_update: 1250, hidden_sizes: [64, 64], epsilon_fraction: 0.16122554440795056}
+  - {num_envs: 8, train_every: 8, gradient_steps: 4, batch_size: 64, learning_rate: 1.6115481436895383e-3, n_step: 2,
+     layer_norm: false, dueling: true, target_update: 1500, hidden_sizes: [64, 64], epsilon_fraction: 0.15860415638953018}
+  - {num_envs: 8, train_every: 8, gradient_steps: 3, batch_size: 64, learning_rate: 1.9526339628192163e-3, n_step: 2,
+     layer_norm: false, dueling: false, target_update: 1500, hidden_sizes: [64, 64], epsilon_fraction: 0.09377828229962196}
+  - {num_envs: 8, train_every: 8, gradient_steps: 3, batch_size: 64, learning_rate: 1.723701319065599e-3, n_step: 2,
+     layer_norm: true, dueling: false, target_update: 1000, hidden_sizes: [64, 64], epsilon_fraction: 0.21205067294462215}
