@@ -146,16 +146,19 @@ def _interrupted_run(config, run: Path) -> Path:
     return run
 
 
-def test_a_checkpoint_of_another_architecture_is_refused(tiny, tmp_path):
+@pytest.mark.parametrize(("key", "value", "tensor"), [("hidden_sizes", [64, 64], "theta"),
+                                                    ("memory_size", 777, "memory_obs")])
+def test_a_checkpoint_of_another_architecture_is_refused(tiny, tmp_path, key, value, tensor):
+    """config.yaml edited after the checkpoint: the network's or the memory's shape no longer fits."""
     import yaml
 
     from lunar_dqn.errors import RunDirError
 
     run = _interrupted_run(tiny, tmp_path / "run")
     data = yaml.safe_load((run / rundir.CONFIG).read_text())
-    data["agents"][0]["hidden_sizes"] = [64, 64]
+    data["agents"][0][key] = value
     (run / rundir.CONFIG).write_text(yaml.safe_dump(data))
-    with pytest.raises(RunDirError, match=r"theta has shape .* describes"):
+    with pytest.raises(RunDirError, match=rf"{tensor} has shape .* describes"):
         lunar_dqn.resume(run)
 
 

@@ -76,7 +76,7 @@ def test_training_reads_each_stream_with_its_own_counter(tmp_path: Path):
     trainer = Trainer(configs, tmp_path / "run", fresh=True)
     seeds = np.array([c.seed for c in configs])
     ticks, batches, resets = [], [], {0: [], 1: []}
-    greedy_of, step_of, indices_of = trainer._greedy, trainer.envs.step, trainer.memory.indices
+    greedy_of, step_of, indices_of = trainer.acting.greedy, trainer.envs.step, trainer.memory.indices
 
     def greedy(obs):
         out = greedy_of(obs)  # (K,) or, where envs are an axis, (K, E) with E = 1 here
@@ -103,7 +103,7 @@ def test_training_reads_each_stream_with_its_own_counter(tmp_path: Path):
             return _reset(seed=seed, **kwargs)
 
         env.reset = reset
-    trainer._greedy, trainer.envs.step, trainer.memory.indices = greedy, step, indices
+    trainer.acting.greedy, trainer.envs.step, trainer.memory.indices = greedy, step, indices
     assert isinstance(trainer.envs, TrainEnvs)
     result = trainer.run(None)
     assert result.env_steps == [700, 600] and batches

@@ -6,11 +6,13 @@
 # missed seed adds 1000 s / 8 = 125 s, more than any solve costs; the space is narrowed to that
 # regime (4-16 envs, 64/64 or 128/128, n-step 2-3), and tune_envs' four fastest trials are
 # enqueued first (18 = `fast`, 9, 23, 24). A seed stops at 45 s of one agent's clock (1.5x the goal).
+# Evaluations every 10k env steps (as the held-out benchmark's), not 5k: at 5k, 30-episode
+# evaluations of 8 seeds took half of a trial's wall time; 10k is still ~2 s of clock.
 #   lunar-dqn tune run benchmarks/specs/tune_every_seed.yaml --out runs/tune-every-seed --population-size 1 --workers 1
 #   lunar-dqn tune report runs/tune-every-seed
 name: tune_every_seed
 preset: default
-overrides: {seed: 310, env_steps: 100000, eval_every: 5000, eval_episodes: 30, test_trials: 1, test_episodes: 50}
+overrides: {seed: 310, env_steps: 100000, eval_every: 10000, eval_episodes: 30, test_trials: 1, test_episodes: 50}
 space:
   num_envs: {choice: [4, 8, 16]}
   train_every: {choice: [4, 8, 16]}
@@ -27,8 +29,8 @@ objective: clock_to_solve
 aggregate: mean
 clock_limit_s: 45
 seeds: 8
-trials: 24
-sampler: {name: tpe, seed: 0, n_startup_trials: 8}
+trials: 20
+sampler: {name: tpe, seed: 0, n_startup_trials: 6}
 pruner: none
 enqueue:
   - {num_envs: 8, train_every: 8, gradient_steps: 3, batch_size: 64, learning_rate: 2.8338929711715878e-3, n_step: 2,

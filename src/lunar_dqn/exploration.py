@@ -1,11 +1,14 @@
-"""ε schedules, evaluated for K agents at once from their own counters (no hidden state)."""
+"""ε-greedy exploration for K agents at once: ε schedules of their own counters and the two random
+streams that act on them (no hidden state)."""
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
 
+from lunar_dqn import rng
 from lunar_dqn.config import Config
 
 
@@ -37,3 +40,26 @@ class EpsilonSchedule:
             return np.maximum(low, start * decay ** steps)
         progress = (episodes if self.by_episodes else steps) / self.horizon.reshape(shape)
         return start + (low - start) * np.minimum(progress, 1.0)
+
+
+class Explorer:
+    """ε-greedy over greedy actions: agent k's env step t explores when its EXPLORE_COIN draw at
+    counter t is below ε, and then takes its EXPLORE_ACTION draw at t (both streams of
+    :mod:`lunar_dqn.rng`, read in blocks of counters)."""
+
+    def __init__(self, configs: Sequence[Config], n_actions: int):
+        self.schedule = EpsilonSchedule(configs)
+        seeds = np.array([c.seed for c in configs], dtype=np.int64)
+        # (convert refers to no trainer: one in a reference cycle would keep its run's lock until
+        # the garbage collector ran, after a refused resume too)
+        self.coin = rng.Block(seeds, rng.EXPLORE_COIN, convert=rng.to_uniform)
+        self.random_action = rng.Block(seeds, rng.EXPLORE_ACTION,
+                                       convert=functools.partial(rng.to_integers, high=n_actions))
+
+    def __call__(self, greedy: np.ndarray, episodes: np.ndarray, counters: np.ndarray) -> tuple[np.ndarray,
+                                                                                                  np.ndarray]:
+        """(actions, ε), both ``(K, E)``, for the greedy actions ``(K, E)`` of agents with
+        ``episodes`` ``(K,)`` finished, whose env steps are ``counters`` ``(K, E)``."""
+        epsilon = self.schedule(episodes[:, None], counters)
+        explore = self.coin(counters.T).T < epsilon
+        return np.where(explore, self.random_action(counters.T).T, greedy), epsilon

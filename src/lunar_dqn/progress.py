@@ -11,6 +11,7 @@ Only front ends (the CLI, the experiment runner) create displays; the library pr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import sys
@@ -84,6 +85,22 @@ class Throttle:
             self.last = now
             return True
         return False
+
+
+def test_reporter(progress: ProgressFn | None, base: Progress, total: int) -> Callable[[int, int], None] | None:
+    """A callback ``(done, total)`` for a test's episodes that reports ``base`` in phase "test"
+    with those counts about twice a second (its first and last always); it reports (0, ``total``)
+    at once. None without ``progress``."""
+    if progress is None:
+        return None
+    throttle = Throttle()
+
+    def report(done: int, total: int) -> None:
+        if throttle.ready(force=done in (0, total)):
+            progress(dataclasses.replace(base, phase="test", test_done=done, test_total=total))
+
+    report(0, total)
+    return report
 
 
 def format_duration(seconds: float) -> str:

@@ -16,14 +16,19 @@ import os
 import shutil
 import sys
 import sysconfig
+import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import torch
 
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError
 from lunar_dqn.learner import Learner, StepFn, gradient_steps
+
+if TYPE_CHECKING:
+    from lunar_dqn.memory import ReplayMemory
 
 _threads: int | None = None
 _env_processes: int | None = None
@@ -158,17 +163,20 @@ def step_function(compiled: bool) -> StepFn:
     return compiled_step() if compiled else gradient_steps
 
 
-def build_step(learner: Learner, batches: dict[str, torch.Tensor], required: bool) -> str:
-    """Build ``learner``'s compiled step now, on ``batches`` shaped like the real ones (a sample
-    of the still empty memory); "" if it built. A build that fails (the toolchain: compiler,
-    headers, ...) puts the learner on the eager step, which is always there, and returns why;
-    where ``required`` (``compile: on``) it raises :class:`ConfigError` instead."""
+def build_step(learner: Learner, memory: ReplayMemory, configs: Sequence[Config]) -> tuple[float, str]:
+    """Build ``learner``'s compiled step now, on a sample of the still empty ``memory`` shaped
+    like the real ones (as many gradient steps as a tick can take: a phase every train_every of
+    its E env steps); (seconds it took, "" if it built). A build that fails (the toolchain:
+    compiler, headers, ...) puts the learner on the eager step, which is always there, and says
+    why; under ``compile: on`` it raises :class:`ConfigError` instead."""
+    began = time.monotonic()
+    steps = max(c.gradient_steps * -(-c.num_envs // c.train_every) for c in configs)
     try:
-        learner.warm_up(batches)
+        learner.warm_up(memory.warm_up_sample(steps))
     except Exception as exc:
         reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
-        if required:
+        if configs[0].compile == "on":
             raise ConfigError(f"compile=on but torch.compile failed ({reason}); use --set compile=off") from None
         learner.step_fn = step_function(False)
-        return f"compile auto: running eager, since torch.compile failed ({reason})"
-    return ""
+        return time.monotonic() - began, f"compile auto: running eager, since torch.compile failed ({reason})"
+    return time.monotonic() - began, ""

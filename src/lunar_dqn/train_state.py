@@ -1,20 +1,33 @@
-"""The counters of one population's training, in one record with one generic save and restore.
+"""The counters of one population's training, in one record, and the checkpoint of a training.
 
 A training's whole state is this record, the learner's tensors and counters, the replay memory's,
-the env pool's episodes in progress and the logs' lengths (the random streams are counter-based,
-so they need nothing saved). :meth:`TrainState.to_json` and :meth:`TrainState.from_json` go over
-the record's fields, so a new counter is one line here and a checkpoint cannot drift from it.
+the best evaluation's weights, the env pool's episodes in progress and the logs' lengths (the
+random streams are counter-based, so they need nothing saved). :meth:`TrainState.to_json` and
+:meth:`TrainState.from_json` go over the record's fields, so a new counter is one line here and a
+checkpoint cannot drift from it; :func:`save_training` and :func:`load_training` write and read
+the whole of it (the file's layout: docs/run-directory.md).
 """
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field, fields
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import torch
 
+from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint
+from lunar_dqn.errors import RunDirError
+from lunar_dqn.memory import FORMAT as MEMORY_FORMAT
+from lunar_dqn.memory import ReplayMemory
+from lunar_dqn.progress import Progress
 from lunar_dqn.stats import MEAN_WINDOW
+
+if TYPE_CHECKING:
+    from lunar_dqn.learner import Learner
 
 
 def _per_agent(dtype: type, missing: Any = None) -> Any:
@@ -54,6 +67,17 @@ class TrainState:
                    best_mean=np.full(k, -np.inf), best_step=np.full(k, -1, dtype=np.int64),
                    recent=[deque(maxlen=MEAN_WINDOW) for _ in range(k)])
 
+    def progress(self, budget: np.ndarray, unit: str, epsilon: np.ndarray, steps_per_s: float) -> Progress:
+        """The progress record of this state: ``budget`` ``(K,)`` in ``unit`` ("episode" or
+        "step"), ``epsilon`` ``(K,)`` (averaged over the agents still training; at the end, all)."""
+        units = self.episodes if unit == "episode" else self.env_steps
+        means = [np.mean(r) for r in self.recent if r]
+        return Progress(episodes=int(self.episodes.sum()), env_steps=int(self.env_steps.sum()),
+                        done_units=int(np.minimum(units, budget).sum()), total_units=int(budget.sum()),
+                        mean_reward=float(np.mean(means)) if means else math.nan,
+                        epsilon=float(np.mean(epsilon[self.active] if self.active.any() else epsilon)),
+                        steps_per_s=steps_per_s, unit=unit, agents=len(self.env_steps))
+
     def to_json(self) -> dict[str, Any]:
         """Every field as plain JSON data (arrays and windows as lists)."""
         out: dict[str, Any] = {}
@@ -78,3 +102,38 @@ class TrainState:
             else:
                 values[f.name] = type(f.default)(data[f.name])
         return cls(**values)
+
+
+def save_training(path: Path, state: TrainState, learner: Learner, memory: ReplayMemory, best_theta: torch.Tensor,
+                  compiled: bool, flat: dict[str, Any]) -> None:
+    """Write a training's checkpoint to ``path``: the learner's tensors under their own names and
+    its counters as "learner", the memory's tensors as ``memory_<name>`` and counters as
+    "memory", ``best_theta`` ``(K, P)``, the record's fields, whether the step was compiled, and
+    ``flat`` (the env pool's episodes in progress, wall_s, the logs' lengths) at the top level."""
+    learner_tensors, learner_counters = learner.state()
+    memory_tensors, memory_counters = memory.state()
+    tensors = {**learner_tensors, **{f"memory_{n}": t for n, t in memory_tensors.items()}, "best_theta": best_theta}
+    save_checkpoint(path, tensors, {**state.to_json(), "learner": learner_counters, "compiled": compiled,
+                                    "memory": memory_counters, **flat})
+
+
+def load_training(run_dir: Path, path: Path, learner: Learner, memory: ReplayMemory, best_theta: torch.Tensor,
+                  k: int) -> tuple[TrainState, dict[str, Any]]:
+    """Read what :func:`save_training` wrote into ``learner``, ``memory`` and ``best_theta``;
+    (the record of ``k`` agents, the whole saved JSON). A checkpoint whose memory format or
+    shapes do not fit this build and config is refused with :class:`RunDirError`."""
+    tensors, saved = load_checkpoint(path)
+    found_format = saved.get("memory", {}).get("format", 1)  # format 1 had no "format" key
+    if found_format != MEMORY_FORMAT:
+        raise RunDirError(f"{run_dir}: its checkpoint holds a replay memory of format {found_format} "
+                          f"(an older lunar-dqn), which this version (format {MEMORY_FORMAT}) cannot resume; "
+                          "train it again")
+    for name, shape in {"theta": learner.theta.shape, "memory_obs": memory.obs.shape}.items():
+        found = tuple(tensors[name].shape) if name in tensors else None
+        if found != tuple(shape):
+            raise RunDirError(f"{run_dir}: the checkpoint's {name} has shape {found} but config.yaml "
+                              f"describes {tuple(shape)}; config.yaml was edited or comes from another run")
+    learner.load_state(tensors, saved["learner"])
+    memory.load_state({n: tensors[f"memory_{n}"] for n in memory.arrays}, saved["memory"])
+    best_theta.copy_(tensors["best_theta"])
+    return TrainState.from_json(saved, k), saved

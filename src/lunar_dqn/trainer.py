@@ -14,7 +14,6 @@ agent; an agent that is done simply stops stepping while the others go on.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 import signal
@@ -27,23 +26,21 @@ from typing import Any
 import numpy as np
 import torch
 
-from lunar_dqn import rng, rundir, runtime
-from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint
+from lunar_dqn import rundir, runtime
 from lunar_dqn.config import Config
 from lunar_dqn.devices import flush_denormals, release_free_memory, resolve_device
 from lunar_dqn.envs import TrainEnvs, probe_env
 from lunar_dqn.errors import RunDirError
-from lunar_dqn.exploration import EpsilonSchedule
+from lunar_dqn.exploration import Explorer
 from lunar_dqn.learner import Learner, done_flags
-from lunar_dqn.memory import FORMAT as MEMORY_FORMAT
 from lunar_dqn.memory import ReplayMemory
 from lunar_dqn.networks import Layout
 from lunar_dqn.policy import Policy
-from lunar_dqn.progress import Progress, ProgressFn, Throttle
+from lunar_dqn.progress import Progress, ProgressFn, Throttle, test_reporter
 from lunar_dqn.run_logs import RunLogs
 from lunar_dqn.scoring import EvaluationFn, Scoring
 from lunar_dqn.stats import MEAN_WINDOW
-from lunar_dqn.train_state import TrainState
+from lunar_dqn.train_state import TrainState, load_training, save_training
 
 BUILDING_NOTE = "building the compiled step (first time 10–60 s, cached after)"
 
@@ -104,15 +101,7 @@ class Trainer:
         self.acting = Policy(self.learner.theta, self.layout.sizes, configs)  # views the live θ
         self.num_envs = first.num_envs
         self.memory = replay_memory(configs, info.obs_dim, self.device)
-        self.compile_s = self._build(progress) if self.compiled else 0.0
-        self.schedule = EpsilonSchedule(configs)
-        self.seeds = np.array([c.seed for c in configs], dtype=np.int64)
-        # the random streams, read in blocks of counters (the same numbers as rng's functions)
-        self.coin = rng.Block(self.seeds, rng.EXPLORE_COIN, convert=rng.to_uniform)
-        # (convert refers to no self: a Trainer in a reference cycle would keep its run's lock
-        # until the garbage collector ran, after a refused resume too)
-        self.random_action = rng.Block(self.seeds, rng.EXPLORE_ACTION,
-                                       convert=functools.partial(rng.to_integers, high=info.n_actions))
+        self.explore = Explorer(configs, info.n_actions)
         self.truncation = first.truncation
         self.budget_kind = first.budget[0]
         self.unit = "episode" if self.budget_kind == "episodes" else "step"  # Progress.unit
@@ -123,6 +112,7 @@ class Trainer:
         self.gradient_steps = np.array([c.gradient_steps for c in configs])
         self.stop_at = np.array([math.inf if c.stop_mean_reward is None else c.stop_mean_reward
                                  for c in configs])
+        self.compile_s = self._build(progress) if self.compiled else 0.0
         # the counters: these, the tensors above and the env pool are the whole state (the RNG is
         # counter-based)
         self.state = TrainState.new(k)
@@ -132,24 +122,16 @@ class Trainer:
         self._stop_signal: int | None = None
 
     def _build(self, progress: ProgressFn | None) -> float:
-        """:meth:`_warm_up`, said first through ``progress`` (a wait of 10-60 s on a cold cache)."""
+        """Build the compiled step now (:func:`runtime.build_step`; under ``compile: auto`` a build
+        that fails runs eager, with a note), said first through ``progress`` (a wait of 10-60 s on
+        a cold cache); seconds it took."""
         if progress is not None:
-            kind = self.configs[0].budget[0]
-            progress(Progress(total_units=sum(c.budget[1] for c in self.configs),
-                              unit="episode" if kind == "episodes" else "step", phase="compile",
+            progress(Progress(total_units=int(self.budget.sum()), unit=self.unit, phase="compile",
                               note=BUILDING_NOTE, agents=self.k))
-        return self._warm_up()
-
-    def _warm_up(self) -> float:
-        """Build the compiled step now (:func:`runtime.build_step`: under ``compile: auto`` a
-        build that fails runs eager, with a note); seconds it took."""
-        began = time.monotonic()
-        # the most gradient steps a tick can take: a phase every train_every of its E env steps
-        steps = max(c.gradient_steps * -(-c.num_envs // c.train_every) for c in self.configs)
-        note = runtime.build_step(self.learner, self.memory.warm_up_sample(steps), self.configs[0].compile == "on")
+        seconds, note = runtime.build_step(self.learner, self.memory, self.configs)
         if note:
             self.compiled, self.compile_note = False, note
-        return time.monotonic() - began
+        return seconds
 
     # ----------------------------------------------------------------------------------------
     def run(self, progress: ProgressFn | None) -> TrainResult:
@@ -171,7 +153,7 @@ class Trainer:
         resumed_from = [0] * self.k if self.fresh else self.state.env_steps.tolist()
         self.wall_offset += self.compile_s  # building the compiled step is part of the wall time (wall_s)
         self.logs.open_events(purge_step=int(self.state.env_steps.max()) or None)
-        handlers = self._catch_signals()
+        handlers = catch_signals(self._on_signal)
         started = time.monotonic()
         steps_at_start = int(self.state.env_steps.sum())
         throttle = Throttle()
@@ -188,8 +170,10 @@ class Trainer:
                 signal.signal(sig, handler)
         tests: list[dict[str, Any] | None] = [None] * self.k
         if not interrupted:
-            tests = self.scoring.final(self.state, functools.partial(self._wall_s, started),
-                                       self._test_progress(progress, started, steps_at_start))
+            first = self.configs[0]
+            report = test_reporter(progress, self._progress(started, steps_at_start),
+                                   first.test_trials * first.test_episodes * int((~self.learner.diverged).sum()))
+            tests = self.scoring.final(self.state, functools.partial(self._wall_s, started), report)
         self.logs.close()
         self.envs.close()  # the evaluator (and its helper process) is closed by run(), however _run ends
         notes = [note for note in (self.device_note, self.compile_note) if note]
@@ -203,11 +187,10 @@ class Trainer:
         e = self.num_envs
         slots = self._live_slots()                               # (J,) slot k·E + e
         obs = self.envs.obs.copy()                               # (K·E, obs_dim)
-        greedy = self._greedy(obs.reshape(self.k, e, -1))        # (K, E)
+        greedy = self.acting.greedy(obs.reshape(self.k, e, -1))  # (K, E), of the online weights
         counters = self.state.env_steps[:, None] + np.arange(e)        # (K, E): the agent's step of each env
-        epsilon = self.schedule(self.state.episodes[:, None], counters)
-        explore = self.coin(counters.T).T < epsilon
-        actions = np.where(explore, self.random_action(counters.T).T, greedy).reshape(-1)[slots]
+        actions, epsilon = self.explore(greedy, self.state.episodes, counters)
+        actions = actions.reshape(-1)[slots]
         next_obs, rewards, terminated, truncated = self.envs.step(slots, actions)
         ended = terminated | truncated
         self.memory.add(slots, obs[slots], actions, rewards, next_obs,
@@ -253,11 +236,6 @@ class Trainer:
         if self.budget_kind == "env_steps":
             envs = np.minimum(envs, self.budget - self.state.env_steps)
         return np.flatnonzero(np.arange(e) < envs[:, None])  # row-major (K, E): k·E + e
-
-    def _greedy(self, obs: np.ndarray) -> np.ndarray:
-        """Greedy actions ``(K, E)`` for E observations per agent ``(K, E, obs_dim)``, of the online
-        weights (:meth:`Policy.greedy <lunar_dqn.policy.Policy.greedy>`)."""
-        return self.acting.greedy(obs)
 
     def _learn(self, before: np.ndarray) -> bool:
         """The gradient steps of the learning phases each agent's env steps passed this tick
@@ -312,87 +290,36 @@ class Trainer:
         """The run's seconds so far: earlier calls' (a resume's) and this one's since ``started``."""
         return self.wall_offset + time.monotonic() - started
 
-    def _progress(self, started: float, steps_at_start: int, phase: str = "train") -> Progress:
-        means = [np.mean(r) for r in self.state.recent if r]
-        units = self.state.episodes if self.budget_kind == "episodes" else self.state.env_steps
-        elapsed = max(time.monotonic() - started, 1e-9)
-        eps = self.schedule(self.state.episodes, self.state.env_steps)  # the agents still training; at the end, all
-        eps = eps[self.state.active] if self.state.active.any() else eps
-        return Progress(episodes=int(self.state.episodes.sum()), env_steps=int(self.state.env_steps.sum()),
-                        done_units=int(np.minimum(units, self.budget).sum()), total_units=int(self.budget.sum()),
-                        mean_reward=float(np.mean(means)) if means else math.nan, epsilon=float(np.mean(eps)),
-                        steps_per_s=(int(self.state.env_steps.sum()) - steps_at_start) / elapsed, unit=self.unit,
-                        phase=phase, agents=self.k)
-
-    def _test_progress(self, progress: ProgressFn | None, started: float,
-                       steps_at_start: int) -> Callable[[int, int], None] | None:
-        """A callback for the final test's episodes that reports ``phase="test"`` about twice a second."""
-        if progress is None:
-            return None
-        base = self._progress(started, steps_at_start, phase="test")
-        throttle = Throttle()
-
-        def report(done: int, total: int) -> None:
-            if throttle.ready(force=done in (0, total)):
-                progress(dataclasses.replace(base, test_done=done, test_total=total))
-
-        first = self.configs[0]
-        report(0, first.test_trials * first.test_episodes * int((~self.learner.diverged).sum()))
-        return report
+    def _progress(self, started: float, steps_at_start: int) -> Progress:
+        rate = (int(self.state.env_steps.sum()) - steps_at_start) / max(time.monotonic() - started, 1e-9)
+        epsilon = self.explore.schedule(self.state.episodes, self.state.env_steps)
+        return self.state.progress(self.budget, self.unit, epsilon, rate)
 
     def _checkpoint(self, started: float) -> None:
-        learner_tensors, learner_counters = self.learner.state()
-        memory_tensors, memory_counters = self.memory.state()
-        tensors = {**learner_tensors, **{f"memory_{n}": t for n, t in memory_tensors.items()},
-                   "best_theta": self.scoring.best_theta}
-        saved = self.state.to_json()
-        saved.update({
-            "learner": learner_counters,
-            "compiled": self.compiled,
-            "memory": memory_counters,
-            **self.envs.state(self.state.active),
-            "wall_s": self._wall_s(started),
-            **self.logs.checkpoint(),
-        })
-        save_checkpoint(self.run_dir / rundir.CHECKPOINT, tensors, saved)
+        flat = {**self.envs.state(self.state.active), "wall_s": self._wall_s(started), **self.logs.checkpoint()}
+        save_training(self.run_dir / rundir.CHECKPOINT, self.state, self.learner, self.memory, self.scoring.best_theta,
+                      self.compiled, flat)
 
     def _restore(self) -> None:
-        tensors, saved = load_checkpoint(self.run_dir / rundir.CHECKPOINT)
-        found_format = saved.get("memory", {}).get("format", 1)  # format 1 had no "format" key
-        if found_format != MEMORY_FORMAT:
-            raise RunDirError(f"{self.run_dir}: its checkpoint holds a replay memory of format {found_format} "
-                              f"(an older lunar-dqn), which this version (format {MEMORY_FORMAT}) cannot resume; "
-                              "train it again")
-        expected = {"theta": self.learner.theta.shape, "memory_obs": self.memory.obs.shape}
-        for name, shape in expected.items():
-            found = tuple(tensors[name].shape) if name in tensors else None
-            if found != tuple(shape):
-                raise RunDirError(f"{self.run_dir}: the checkpoint's {name} has shape {found} but config.yaml "
-                                  f"describes {tuple(shape)}; config.yaml was edited or comes from another run")
-        self.learner.load_state(tensors, saved["learner"])
+        self.state, saved = load_training(self.run_dir, self.run_dir / rundir.CHECKPOINT, self.learner, self.memory,
+                                          self.scoring.best_theta, self.k)
         if saved.get("compiled", False) != self.compiled:  # resume exactly: the checkpoint's way of stepping
             self.compiled = bool(saved.get("compiled", False))
             self.learner.step_fn = runtime.step_function(self.compiled)
             self.compile_note = ""
             problem = runtime.compile_works(self.device.type) if self.compiled else ""
             if self.compiled and not problem:
-                self.compile_s = self._warm_up()
+                self.compile_s = self._build(None)
             if problem or self.compiled != saved["compiled"]:
                 raise RunDirError(f"{self.run_dir} was trained with a compiled gradient step, but "
                                   f"{problem or self.compile_note}; resume it where torch.compile works")
-        self.memory.load_state({n: tensors[f"memory_{n}"] for n in self.memory.arrays}, saved["memory"])
-        self.state = TrainState.from_json(saved, self.k)
         self.wall_offset = float(saved["wall_s"])
-        self.scoring.best_theta.copy_(tensors["best_theta"])
         self.logs = RunLogs(self.run_dir, self.k, saved)
         self.envs.restore(saved, self.state.active, self.state.episodes)
 
-    def _catch_signals(self) -> dict[int, Any]:
-        """Turn SIGINT/SIGTERM into a flag the loop checks between ticks (then it checkpoints)."""
-        def handler(signum: int, _frame: Any) -> None:
-            self._stop_signal = signum
-
-        return catch_signals(handler)
+    def _on_signal(self, signum: int, _frame: Any) -> None:
+        """SIGINT/SIGTERM: a flag the loop checks between ticks (then it checkpoints)."""
+        self._stop_signal = signum
 
 
 def replay_memory(configs: Sequence[Config], obs_dim: int, device: torch.device) -> ReplayMemory:
