@@ -4,11 +4,14 @@
 # missed 1 of 5 tuning seeds and 1 of 5 held-out seeds. Here a trial's value is the MEAN of its
 # seeds' clock_to_solve over 8 new tuning seeds (310-317; the held-out seeds are 1000+), so each
 # missed seed adds 1000 s / 8 = 125 s, more than any solve costs; the space is narrowed to that
-# regime (4-16 envs, 64/64 or 128/128, n-step 2-3), and tune_envs' four fastest trials are
-# enqueued first (18 = `fast`, 9, 23, 24). A seed stops at 45 s of one agent's clock (1.5x the goal).
-# Evaluations every 10k env steps (as the held-out benchmark's), not 5k: at 5k, 30-episode
-# evaluations of 8 seeds took half of a trial's wall time; 10k is still ~2 s of clock.
-#   lunar-dqn tune run benchmarks/specs/tune_every_seed.yaml --out runs/tune-every-seed --population-size 1 --workers 1
+# regime (4-16 envs, 64/64 or 128/128, n-step 2-3). Evaluations every 10k env steps (as the
+# held-out benchmark's), not 5k: at 5k, 30-episode evaluations of 8 seeds took half of a trial's
+# wall time; 10k is still ~2-3 s of clock. No clock_limit_s: a first run with a 45 s limit cut
+# seeds at 43k-70k env steps where the calibration, taken beside a loaded sibling core, came out
+# 2-3x its quiet value (a solve/no-solve must not hang on that noise), so every seed trains its
+# whole budget unless it solves. Enqueued first: `fast` (tune_envs' trial 18), and the two
+# configs of the limited run that solved seeds in the fewest env steps (its trials 9 and 6).
+#   lunar-dqn tune run benchmarks/specs/tune_every_seed.yaml --out runs/tune-every-seed --population-size 1 --workers 1  (55 min here; docs/tuning.md)
 #   lunar-dqn tune report runs/tune-every-seed
 name: tune_every_seed
 preset: default
@@ -27,17 +30,14 @@ space:
   epsilon_fraction: {uniform: [0.08, 0.25]}
 objective: clock_to_solve
 aggregate: mean
-clock_limit_s: 45
 seeds: 8
-trials: 20
-sampler: {name: tpe, seed: 0, n_startup_trials: 6}
+trials: 10
+sampler: {name: tpe, seed: 0, n_startup_trials: 3}
 pruner: none
 enqueue:
   - {num_envs: 8, train_every: 8, gradient_steps: 3, batch_size: 64, learning_rate: 2.8338929711715878e-3, n_step: 2,
      layer_norm: true, dueling: true, target_update: 1250, hidden_sizes: [64, 64], epsilon_fraction: 0.16122554440795056}
-  - {num_envs: 8, train_every: 8, gradient_steps: 4, batch_size: 64, learning_rate: 1.6115481436895383e-3, n_step: 2,
-     layer_norm: false, dueling: true, target_update: 1500, hidden_sizes: [64, 64], epsilon_fraction: 0.15860415638953018}
-  - {num_envs: 8, train_every: 8, gradient_steps: 3, batch_size: 64, learning_rate: 1.9526339628192163e-3, n_step: 2,
-     layer_norm: false, dueling: false, target_update: 1500, hidden_sizes: [64, 64], epsilon_fraction: 0.09377828229962196}
-  - {num_envs: 8, train_every: 8, gradient_steps: 3, batch_size: 64, learning_rate: 1.723701319065599e-3, n_step: 2,
-     layer_norm: true, dueling: false, target_update: 1000, hidden_sizes: [64, 64], epsilon_fraction: 0.21205067294462215}
+  - {num_envs: 8, train_every: 8, gradient_steps: 5, batch_size: 64, learning_rate: 2.3316122773066723e-3, n_step: 3,
+     layer_norm: false, dueling: true, target_update: 750, hidden_sizes: [64, 64], epsilon_fraction: 0.1264287972197424}
+  - {num_envs: 8, train_every: 8, gradient_steps: 5, batch_size: 64, learning_rate: 3.7641816975886567e-3, n_step: 2,
+     layer_norm: true, dueling: true, target_update: 2000, hidden_sizes: [64, 64], epsilon_fraction: 0.23398861289981876}
