@@ -5,6 +5,10 @@ A test marked ``@pytest.mark.ci_required("faults")`` may skip where it cannot ru
 rights, no Chromium), but when ``LUNAR_DQN_CI_REQUIRE`` names its group (``.ci/run`` sets
 ``faults,chromium,ray``, installing the ``ray`` extra), its skip fails the run instead, with the
 skip's reason. CUDA tests carry no such mark: CI has no GPU.
+
+The property tests (Hypothesis) draw the same examples on every run (``derandomize``), so that a
+stop's CI cannot turn red by the luck of a draw; ``HYPOTHESIS_PROFILE=explore`` draws new ones
+(``make test`` with it is how to look for new failures; one found is a fixed example's test).
 """
 
 from __future__ import annotations
@@ -18,10 +22,14 @@ from pathlib import Path
 
 import pytest
 import torch
+from hypothesis import settings
 
 from lunar_dqn.config import Config, make_config
 
 torch.set_num_threads(1)
+settings.register_profile("ci", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 TINY = dict(hidden_sizes=[32, 32], env_steps=2500, learning_starts=200, memory_size=2000, batch_size=32,
             test_trials=1, test_episodes=3, eval_every=1000, eval_episodes=2, checkpoint_every=4,

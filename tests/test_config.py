@@ -255,3 +255,10 @@ def test_python_tags_in_a_file_given_on_the_command_line_are_one_line_exit_2(com
     proc = run_cli(*command, path, *out, cwd=tmp_path)
     assert proc.returncode == 2 and "not valid YAML" in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
     assert not made.exists() and not (tmp_path / "out").exists()
+
+
+def test_a_config_file_name_with_a_line_break_still_gives_a_one_line_error():
+    """Found by the spec property test: a missing file named "\\n" broke the one-line rule."""
+    with pytest.raises(ConfigError) as info:
+        make_config(None, Path("no\nsuch.yaml"))
+    assert "\n" not in str(info.value) and "no\\nsuch.yaml does not exist" in str(info.value)

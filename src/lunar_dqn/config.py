@@ -361,7 +361,9 @@ def parse_yaml(text: str, where: str, error: type[ConfigError] = ConfigError) ->
 
 def read_yaml(path: Path, what: str, error: type[ConfigError] = ConfigError) -> Any:
     """The YAML document of the file ``path``, safely (:func:`parse_yaml`); ``what`` names it in the
-    one-line ``error`` of a missing, unreadable or malformed file ("config file x.yaml")."""
+    one-line ``error`` of a missing, unreadable or malformed file ("config file x.yaml"; a line
+    break in a file's name is shown as ``\\n``, so the error stays one line)."""
+    what = what.replace("\r", "\\r").replace("\n", "\\n")
     if not path.is_file():
         raise error(f"{what} does not exist; give the path to a YAML file")
     try:
