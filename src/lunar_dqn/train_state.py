@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
+from lunar_dqn import rundir
 from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint
 from lunar_dqn.errors import RunDirError
 from lunar_dqn.memory import FORMAT as MEMORY_FORMAT
@@ -104,25 +105,26 @@ class TrainState:
         return cls(**values)
 
 
-def save_training(path: Path, state: TrainState, learner: Learner, memory: ReplayMemory, best_theta: torch.Tensor,
+def save_training(run_dir: Path, state: TrainState, learner: Learner, memory: ReplayMemory, best_theta: torch.Tensor,
                   compiled: bool, flat: dict[str, Any]) -> None:
-    """Write a training's checkpoint to ``path``: the learner's tensors under their own names and
-    its counters as "learner", the memory's tensors as ``memory_<name>`` and counters as
-    "memory", ``best_theta`` ``(K, P)``, the record's fields, whether the step was compiled, and
-    ``flat`` (the env pool's episodes in progress, wall_s, the logs' lengths) at the top level."""
+    """Write a training's checkpoint in ``run_dir`` (``rundir.CHECKPOINT``): the learner's tensors
+    under their own names and its counters as "learner", the memory's tensors as ``memory_<name>``
+    and counters as "memory", ``best_theta`` ``(K, P)``, the record's fields, whether the step was
+    compiled, and ``flat`` (the env pool's episodes in progress, wall_s, the logs' lengths) at the
+    top level."""
     learner_tensors, learner_counters = learner.state()
     memory_tensors, memory_counters = memory.state()
     tensors = {**learner_tensors, **{f"memory_{n}": t for n, t in memory_tensors.items()}, "best_theta": best_theta}
-    save_checkpoint(path, tensors, {**state.to_json(), "learner": learner_counters, "compiled": compiled,
-                                    "memory": memory_counters, **flat})
+    saved = {**state.to_json(), "learner": learner_counters, "compiled": compiled, "memory": memory_counters, **flat}
+    save_checkpoint(run_dir / rundir.CHECKPOINT, tensors, saved)
 
 
-def load_training(run_dir: Path, path: Path, learner: Learner, memory: ReplayMemory, best_theta: torch.Tensor,
+def load_training(run_dir: Path, learner: Learner, memory: ReplayMemory, best_theta: torch.Tensor,
                   k: int) -> tuple[TrainState, dict[str, Any]]:
     """Read what :func:`save_training` wrote into ``learner``, ``memory`` and ``best_theta``;
     (the record of ``k`` agents, the whole saved JSON). A checkpoint whose memory format or
     shapes do not fit this build and config is refused with :class:`RunDirError`."""
-    tensors, saved = load_checkpoint(path)
+    tensors, saved = load_checkpoint(run_dir / rundir.CHECKPOINT)
     found_format = saved.get("memory", {}).get("format", 1)  # format 1 had no "format" key
     if found_format != MEMORY_FORMAT:
         raise RunDirError(f"{run_dir}: its checkpoint holds a replay memory of format {found_format} "

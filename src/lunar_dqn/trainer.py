@@ -297,12 +297,10 @@ class Trainer:
 
     def _checkpoint(self, started: float) -> None:
         flat = {**self.envs.state(self.state.active), "wall_s": self._wall_s(started), **self.logs.checkpoint()}
-        save_training(self.run_dir / rundir.CHECKPOINT, self.state, self.learner, self.memory, self.scoring.best_theta,
-                      self.compiled, flat)
+        save_training(self.run_dir, self.state, self.learner, self.memory, self.scoring.best_theta, self.compiled, flat)
 
     def _restore(self) -> None:
-        self.state, saved = load_training(self.run_dir, self.run_dir / rundir.CHECKPOINT, self.learner, self.memory,
-                                          self.scoring.best_theta, self.k)
+        self.state, saved = load_training(self.run_dir, self.learner, self.memory, self.scoring.best_theta, self.k)
         if saved.get("compiled", False) != self.compiled:  # resume exactly: the checkpoint's way of stepping
             self.compiled = bool(saved.get("compiled", False))
             self.learner.step_fn = runtime.step_function(self.compiled)
