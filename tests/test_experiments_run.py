@@ -296,8 +296,8 @@ def _dies_once_mid_population(job, progress=None):
         marker.write_text(str(os.getpid()))
         original = Trainer._tick
 
-        def tick(self, started):
-            original(self, started)
+        def tick(self):
+            original(self)
             if self.state.env_steps.max() >= 50:
                 os.kill(os.getpid(), signal.SIGKILL)
 

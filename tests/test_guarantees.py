@@ -89,8 +89,8 @@ def test_a_rerun_whose_grouping_changed_trains_every_population_from_its_own_sta
     monkeypatch.setattr("lunar_dqn.plots.learning_curve", lambda episodes, out, *args: Path(out).write_bytes(b""))
     original = Trainer._tick
 
-    def cut(self: Trainer, started: float) -> None:
-        original(self, started)
+    def cut(self: Trainer) -> None:
+        original(self)
         if self.state.episodes.min() >= 2:
             self._stop_signal = signal.SIGINT
 

@@ -145,8 +145,8 @@ def _stop_at(condition):
     stops as if it had received a SIGINT (a deterministic point, unlike a signal's timing)."""
     original = Trainer._tick
 
-    def tick(self: Trainer, started: float) -> None:
-        original(self, started)
+    def tick(self: Trainer) -> None:
+        original(self)
         if condition(self):
             self._stop_signal = signal.SIGINT
 

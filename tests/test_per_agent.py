@@ -102,8 +102,8 @@ def test_a_cut_before_the_stop_rule_fires_resumes_to_the_same_run(population: Pa
 
     original = Trainer._tick
 
-    def tick(self: Trainer, started: float) -> None:
-        original(self, started)
+    def tick(self: Trainer) -> None:
+        original(self)
         if self.state.episodes[1] == 60 and self.envs.length[1] == 3:  # mid-episode
             self._stop_signal = signal.SIGINT
 

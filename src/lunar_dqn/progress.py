@@ -87,6 +87,26 @@ class Throttle:
         return False
 
 
+class RunClock:
+    """A run's clock: ``wall_s()`` is the seconds of earlier calls (``offset``: a resume's, the
+    compiled step's build) plus this call's since :meth:`start`; ``rate(steps)`` its env steps per
+    second since then."""
+
+    def __init__(self, offset: float = 0.0):
+        self.offset, self.started, self.steps_at_start = offset, time.monotonic(), 0
+
+    def start(self, steps: int) -> None:
+        """Start this call's seconds now, at ``steps`` env steps (the whole population's)."""
+        self.started, self.steps_at_start = time.monotonic(), steps
+
+    def wall_s(self) -> float:
+        return self.offset + time.monotonic() - self.started
+
+    def rate(self, steps: int) -> float:
+        """Env steps per second since :meth:`start`, given the population's ``steps`` now."""
+        return (steps - self.steps_at_start) / max(time.monotonic() - self.started, 1e-9)
+
+
 def test_reporter(progress: ProgressFn | None, base: Progress, total: int) -> Callable[[int, int], None] | None:
     """A callback ``(done, total)`` for a test's episodes that reports ``base`` in phase "test"
     with those counts about twice a second (its first and last always); it reports (0, ``total``)
@@ -95,9 +115,9 @@ def test_reporter(progress: ProgressFn | None, base: Progress, total: int) -> Ca
         return None
     throttle = Throttle()
 
-    def report(done: int, total: int) -> None:
-        if throttle.ready(force=done in (0, total)):
-            progress(dataclasses.replace(base, phase="test", test_done=done, test_total=total))
+    def report(done: int, of: int) -> None:
+        if throttle.ready(force=done in (0, of)):
+            progress(dataclasses.replace(base, phase="test", test_done=done, test_total=of))
 
     report(0, total)
     return report

@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from lunar_dqn import rundir
+from lunar_dqn.budget import Budget
 from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint
 from lunar_dqn.errors import RunDirError
 from lunar_dqn.memory import FORMAT as MEMORY_FORMAT
@@ -68,16 +69,25 @@ class TrainState:
                    best_mean=np.full(k, -np.inf), best_step=np.full(k, -1, dtype=np.int64),
                    recent=[deque(maxlen=MEAN_WINDOW) for _ in range(k)])
 
-    def progress(self, budget: np.ndarray, unit: str, epsilon: np.ndarray, steps_per_s: float) -> Progress:
-        """The progress record of this state: ``budget`` ``(K,)`` in ``unit`` ("episode" or
-        "step"), ``epsilon`` ``(K,)`` (averaged over the agents still training; at the end, all)."""
-        units = self.episodes if unit == "episode" else self.env_steps
+    def progress(self, budget: Budget, epsilon: np.ndarray, steps_per_s: float) -> Progress:
+        """The progress record of this state against ``budget``, ``epsilon`` ``(K,)`` (averaged over
+        the agents still training; at the end, all)."""
         means = [np.mean(r) for r in self.recent if r]
         return Progress(episodes=int(self.episodes.sum()), env_steps=int(self.env_steps.sum()),
-                        done_units=int(np.minimum(units, budget).sum()), total_units=int(budget.sum()),
+                        done_units=budget.done_units(self.episodes, self.env_steps), total_units=budget.total,
                         mean_reward=float(np.mean(means)) if means else math.nan,
                         epsilon=float(np.mean(epsilon[self.active] if self.active.any() else epsilon)),
-                        steps_per_s=steps_per_s, unit=unit, agents=len(self.env_steps))
+                        steps_per_s=steps_per_s, unit=budget.unit, agents=len(self.env_steps))
+
+    def end_episode(self, k: int, reward: float) -> tuple[int, float, float]:
+        """Count agent ``k``'s episode of return ``reward`` as finished: (its index, the mean of
+        its last 100 returns, its mean loss since the last episode, NaN if it took no step)."""
+        loss = self.loss_sum[k] / self.loss_n[k] if self.loss_n[k] else math.nan
+        self.loss_sum[k], self.loss_n[k] = 0.0, 0
+        self.recent[k].append(reward)
+        episode = int(self.episodes[k])
+        self.episodes[k] += 1
+        return episode, float(np.mean(self.recent[k])), float(loss)
 
     def to_json(self) -> dict[str, Any]:
         """Every field as plain JSON data (arrays and windows as lists)."""

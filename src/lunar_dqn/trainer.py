@@ -14,10 +14,8 @@ agent; an agent that is done simply stops stepping while the others go on.
 
 from __future__ import annotations
 
-import functools
 import math
 import signal
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +25,7 @@ import numpy as np
 import torch
 
 from lunar_dqn import rundir, runtime
+from lunar_dqn.budget import Budget
 from lunar_dqn.config import Config
 from lunar_dqn.devices import flush_denormals, release_free_memory, resolve_device
 from lunar_dqn.envs import TrainEnvs, probe_env
@@ -36,7 +35,7 @@ from lunar_dqn.learner import Learner, done_flags
 from lunar_dqn.memory import ReplayMemory
 from lunar_dqn.networks import Layout
 from lunar_dqn.policy import Policy
-from lunar_dqn.progress import Progress, ProgressFn, Throttle, test_reporter
+from lunar_dqn.progress import Progress, ProgressFn, RunClock, Throttle, test_reporter
 from lunar_dqn.run_logs import RunLogs
 from lunar_dqn.scoring import EvaluationFn, Scoring
 from lunar_dqn.stats import MEAN_WINDOW
@@ -103,9 +102,7 @@ class Trainer:
         self.memory = replay_memory(configs, info.obs_dim, self.device)
         self.explore = Explorer(configs, info.n_actions)
         self.truncation = first.truncation
-        self.budget_kind = first.budget[0]
-        self.unit = "episode" if self.budget_kind == "episodes" else "step"  # Progress.unit
-        self.budget = np.array([c.budget[1] for c in configs], dtype=np.int64)
+        self.budget = Budget.of(configs)
         self.learning_starts = np.array([c.learning_starts for c in configs])
         self.memory_batch = first.batch_size
         self.train_every = np.array([c.train_every for c in configs])
@@ -116,7 +113,7 @@ class Trainer:
         # the counters: these, the tensors above and the env pool are the whole state (the RNG is
         # counter-based)
         self.state = TrainState.new(k)
-        self.wall_offset = 0.0
+        self.clock = RunClock()
         self.scoring = Scoring(configs, run_dir, self.learner, self.device, on_evaluation)
         self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs], first.num_envs)
         self._stop_signal: int | None = None
@@ -126,7 +123,7 @@ class Trainer:
         that fails runs eager, with a note), said first through ``progress`` (a wait of 10-60 s on
         a cold cache); seconds it took."""
         if progress is not None:
-            progress(Progress(total_units=int(self.budget.sum()), unit=self.unit, phase="compile",
+            progress(Progress(total_units=self.budget.total, unit=self.budget.unit, phase="compile",
                               note=BUILDING_NOTE, agents=self.k))
         seconds, note = runtime.build_step(self.learner, self.memory, self.configs)
         if note:
@@ -151,41 +148,40 @@ class Trainer:
         else:
             self._restore()
         resumed_from = [0] * self.k if self.fresh else self.state.env_steps.tolist()
-        self.wall_offset += self.compile_s  # building the compiled step is part of the wall time (wall_s)
+        self.clock.offset += self.compile_s  # building the compiled step is part of the wall time (wall_s)
         self.logs.open_events(purge_step=int(self.state.env_steps.max()) or None)
         handlers = catch_signals(self._on_signal)
-        started = time.monotonic()
-        steps_at_start = int(self.state.env_steps.sum())
+        self.clock.start(int(self.state.env_steps.sum()))
         throttle = Throttle()
         ticks = 0
         try:
             while self.state.active.any() and self._stop_signal is None:
-                self._tick(started)
+                self._tick()
                 ticks += 1
-                self._between_ticks(ticks, started, steps_at_start, progress, throttle)
+                self._between_ticks(ticks, progress, throttle)
             interrupted = bool(self.state.active.any())  # a signal stopped agents that had steps left
-            self._checkpoint(started)
+            self._checkpoint()
         finally:
             for sig, handler in handlers.items():
                 signal.signal(sig, handler)
         tests: list[dict[str, Any] | None] = [None] * self.k
         if not interrupted:
             first = self.configs[0]
-            report = test_reporter(progress, self._progress(started, steps_at_start),
+            report = test_reporter(progress, self._progress(),
                                    first.test_trials * first.test_episodes * int((~self.learner.diverged).sum()))
-            tests = self.scoring.final(self.state, functools.partial(self._wall_s, started), report)
+            tests = self.scoring.final(self.state, self.clock.wall_s, report)
         self.logs.close()
         self.envs.close()  # the evaluator (and its helper process) is closed by run(), however _run ends
         notes = [note for note in (self.device_note, self.compile_note) if note]
         return TrainResult(self.run_dir, self.configs, tests, self.learner.diverged.tolist(), interrupted,
                            self.state.env_steps.tolist(), self.state.episodes.tolist(),
-                           self._wall_s(started), notes, self.compile_s, resumed_from)
+                           self.clock.wall_s(), notes, self.compile_s, resumed_from)
 
-    def _tick(self, started: float) -> None:
+    def _tick(self) -> None:
         """One step of each env of every active agent, then learning, syncs and bookkeeping:
         array operations but for the env steps themselves and the episodes that ended."""
         e = self.num_envs
-        slots = self._live_slots()                               # (J,) slot k·E + e
+        slots = live_slots(self.state.active, e, self.budget.steps_left(self.state.env_steps))  # (J,) k·E + e
         obs = self.envs.obs.copy()                               # (K·E, obs_dim)
         greedy = self.acting.greedy(obs.reshape(self.k, e, -1))  # (K, E), of the online weights
         counters = self.state.env_steps[:, None] + np.arange(e)        # (K, E): the agent's step of each env
@@ -204,38 +200,26 @@ class Trainer:
         for slot in slots[ended].tolist():
             k = slot // e
             if self.state.active[k]:
-                self._end_episode(slot, float(epsilon.reshape(-1)[slot]), started)
-        self.scoring.periodic(self.state, before, self.logs, functools.partial(self._wall_s, started))
-        if self.budget_kind == "env_steps":
-            self.state.active &= self.state.env_steps < self.budget
+                self._end_episode(slot, float(epsilon.reshape(-1)[slot]))
+        self.scoring.periodic(self.state, before, self.logs, self.clock.wall_s)
+        if not self.budget.by_episodes:
+            self.state.active &= self.state.env_steps < self.budget.limit
 
-    def _between_ticks(self, ticks: int, started: float, steps_at_start: int, progress: ProgressFn | None,
-                       throttle: Throttle) -> None:
+    def _between_ticks(self, ticks: int, progress: ProgressFn | None, throttle: Throttle) -> None:
         """Housekeeping after tick number ``ticks``: free memory, the steps/s scalar, the progress
         record (about twice a second), and a checkpoint every ``checkpoint_every`` episodes."""
         if ticks % TRIM_EVERY == 0:
             release_free_memory()
         if ticks % 1000 == 0:
-            rate = (int(self.state.env_steps.sum()) - steps_at_start) / max(time.monotonic() - started, 1e-9)
+            rate = self.clock.rate(int(self.state.env_steps.sum()))
             self.logs.scalar("charts/steps_per_second", rate, int(self.state.env_steps.max()))
         if progress is not None and throttle.ready():
-            progress(self._progress(started, steps_at_start))
+            progress(self._progress())
         every = self.configs[0].checkpoint_every
         mark = int(self.state.episodes.max()) // every if every else 0
         if mark > self.state.checkpoint_mark:
             self.state.checkpoint_mark = mark
-            self._checkpoint(started)
-
-    def _live_slots(self) -> np.ndarray:
-        """The slots that step this tick ``(J,)``: every env of an active agent, but no more
-        than its env-step budget has left."""
-        e = self.num_envs
-        if e == 1:
-            return np.nonzero(self.state.active)[0]
-        envs = np.where(self.state.active, e, 0)
-        if self.budget_kind == "env_steps":
-            envs = np.minimum(envs, self.budget - self.state.env_steps)
-        return np.flatnonzero(np.arange(e) < envs[:, None])  # row-major (K, E): k·E + e
+            self._checkpoint()
 
     def _learn(self, before: np.ndarray) -> bool:
         """The gradient steps of the learning phases each agent's env steps passed this tick
@@ -254,7 +238,7 @@ class Trainer:
         wanted = self.gradient_steps * phases
         steps = int(wanted[due].max())
         mask = due & (wanted > np.arange(steps)[:, None])  # (G, K)
-        done = (self.state.episodes if self.budget_kind == "episodes" else self.state.env_steps) / self.budget  # (K,)
+        done = self.budget.fraction(self.state.episodes, self.state.env_steps)  # (K,)
         sample = self.memory.sample(self.state.updates + np.arange(steps)[:, None], done)
         self.state.updates += mask.sum(axis=0)
         self.learner.set_learning_rates(done)
@@ -265,38 +249,27 @@ class Trainer:
         self.state.loss_n += ok.sum(axis=0)
         return True
 
-    def _end_episode(self, slot: int, epsilon: float, started: float) -> None:
+    def _end_episode(self, slot: int, epsilon: float) -> None:
         """Log the episode that ended in ``slot`` (env e of agent k), then start the agent's next
         one there, unless the agent is done."""
         k, env = divmod(slot, self.num_envs)
         reward, length = float(self.envs.ret[slot]), int(self.envs.length[slot])
-        loss = self.state.loss_sum[k] / self.state.loss_n[k] if self.state.loss_n[k] else math.nan
-        self.state.loss_sum[k], self.state.loss_n[k] = 0.0, 0
-        self.state.recent[k].append(reward)
-        mean100 = float(np.mean(self.state.recent[k]))
-        episode = int(self.state.episodes[k])
-        wall = self._wall_s(started)
-        step = int(self.state.env_steps[k])
-        self.logs.episode([k, episode, step, reward, length, epsilon, loss, env, round(wall, 3)], mean100)
-        self.state.episodes[k] += 1
-        if self.budget_kind == "episodes" and self.state.episodes[k] >= self.budget[k]:
+        episode, mean100, loss = self.state.end_episode(k, reward)
+        self.logs.episode([k, episode, int(self.state.env_steps[k]), reward, length, epsilon, loss, env,
+                           round(self.clock.wall_s(), 3)], mean100)
+        if self.budget.by_episodes and self.state.episodes[k] >= self.budget.limit[k]:
             self.state.active[k] = False
         elif len(self.state.recent[k]) >= MEAN_WINDOW and mean100 >= self.stop_at[k]:
             self.state.active[k] = False
         else:
             self.envs.start(slot)
 
-    def _wall_s(self, started: float) -> float:
-        """The run's seconds so far: earlier calls' (a resume's) and this one's since ``started``."""
-        return self.wall_offset + time.monotonic() - started
-
-    def _progress(self, started: float, steps_at_start: int) -> Progress:
-        rate = (int(self.state.env_steps.sum()) - steps_at_start) / max(time.monotonic() - started, 1e-9)
+    def _progress(self) -> Progress:
         epsilon = self.explore.schedule(self.state.episodes, self.state.env_steps)
-        return self.state.progress(self.budget, self.unit, epsilon, rate)
+        return self.state.progress(self.budget, epsilon, self.clock.rate(int(self.state.env_steps.sum())))
 
-    def _checkpoint(self, started: float) -> None:
-        flat = {**self.envs.state(self.state.active), "wall_s": self._wall_s(started), **self.logs.checkpoint()}
+    def _checkpoint(self) -> None:
+        flat = {**self.envs.state(self.state.active), "wall_s": self.clock.wall_s(), **self.logs.checkpoint()}
         save_training(self.run_dir, self.state, self.learner, self.memory, self.scoring.best_theta, self.compiled, flat)
 
     def _restore(self) -> None:
@@ -311,13 +284,24 @@ class Trainer:
             if problem or self.compiled != saved["compiled"]:
                 raise RunDirError(f"{self.run_dir} was trained with a compiled gradient step, but "
                                   f"{problem or self.compile_note}; resume it where torch.compile works")
-        self.wall_offset = float(saved["wall_s"])
+        self.clock.offset = float(saved["wall_s"])
         self.logs = RunLogs(self.run_dir, self.k, saved)
         self.envs.restore(saved, self.state.active, self.state.episodes)
 
     def _on_signal(self, signum: int, _frame: Any) -> None:
         """SIGINT/SIGTERM: a flag the loop checks between ticks (then it checkpoints)."""
         self._stop_signal = signum
+
+
+def live_slots(active: np.ndarray, num_envs: int, steps_left: np.ndarray | None) -> np.ndarray:
+    """The slots ``k·E + e`` that step this tick ``(J,)``, ascending: every env of each ``active``
+    agent ``(K,)``, but no more than its ``steps_left`` ``(K,)`` (None: no limit in env steps)."""
+    if num_envs == 1:
+        return np.nonzero(active)[0]
+    envs = np.where(active, num_envs, 0)
+    if steps_left is not None:
+        envs = np.minimum(envs, steps_left)
+    return np.flatnonzero(np.arange(num_envs) < envs[:, None])  # row-major (K, E)
 
 
 def replay_memory(configs: Sequence[Config], obs_dim: int, device: torch.device) -> ReplayMemory:

@@ -27,6 +27,7 @@ from typing import Any
 import torch
 
 from lunar_dqn import rundir
+from lunar_dqn.budget import Budget
 from lunar_dqn.config import Config
 from lunar_dqn.errors import LunarDQNError, RunDirError
 from lunar_dqn.jobs.backends import JobsFailed, LocalBackend, check_spawnable, run_jobs
@@ -159,21 +160,16 @@ def _any_checkpoint(run_dir: Path, shares: int) -> bool:
 
 def _finished_progress(configs: Sequence[Config], result: dict[str, Any]) -> Progress:
     """What a share finished before this resume contributes to the progress display."""
-    units = result["episodes"] if configs[0].budget[0] == "episodes" else result["env_steps"]
-    budget = [c.budget[1] for c in configs]
+    budget = Budget.of(configs)
     return Progress(episodes=sum(result["episodes"]), env_steps=sum(result["env_steps"]),
-                    done_units=sum(min(u, b) for u, b in zip(units, budget, strict=True)), total_units=sum(budget),
-                    unit=_unit(configs), phase="test", agents=len(configs))
-
-
-def _unit(configs: Sequence[Config]) -> str:
-    return "episode" if configs[0].budget[0] == "episodes" else "step"
+                    done_units=budget.done_units(result["episodes"], result["env_steps"]),
+                    total_units=budget.total, unit=budget.unit, phase="test", agents=len(configs))
 
 
 def _sum_progress(latest: dict[int, Progress], bounds: list[tuple[int, int]], configs: list[Config]) -> Progress:
     """One :class:`Progress` for the whole population from each worker's latest."""
-    return Progress.combine(list(latest.values()), total_units=sum(c.budget[1] for c in configs),
-                            unit=_unit(configs), expected=len(bounds))
+    budget = Budget.of(configs)
+    return Progress.combine(list(latest.values()), total_units=budget.total, unit=budget.unit, expected=len(bounds))
 
 
 def merge(run_dir: Path, bounds: list[tuple[int, int]], configs: list[Config]) -> dict[str, Any]:

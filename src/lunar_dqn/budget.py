@@ -1,0 +1,53 @@
+"""A population's budget: each agent's limit, in episodes or in env steps, and how much of it is spent.
+
+One place for what the trainer, its progress record and a sharded run's progress read off the
+budget (``Config.budget``: ``("episodes", n)`` or ``("env_steps", n)``, one kind per population).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from lunar_dqn.config import Config
+
+
+@dataclass(frozen=True)
+class Budget:
+    """``limit`` ``(K,)``: each agent's budget, in episodes when ``by_episodes``, else in env steps."""
+
+    by_episodes: bool
+    limit: np.ndarray
+
+    @classmethod
+    def of(cls, configs: Sequence[Config]) -> Budget:
+        """The budget of a population's ``configs`` (their kind is one, :func:`config.check_population`)."""
+        return cls(configs[0].budget[0] == "episodes", np.array([c.budget[1] for c in configs], dtype=np.int64))
+
+    @property
+    def unit(self) -> str:
+        """The unit of progress: "episode" or "step" (:class:`~lunar_dqn.progress.Progress`)."""
+        return "episode" if self.by_episodes else "step"
+
+    @property
+    def total(self) -> int:
+        """The whole population's budget, in its unit."""
+        return int(self.limit.sum())
+
+    def spent(self, episodes: np.ndarray, env_steps: np.ndarray) -> np.ndarray:
+        """``(K,)``: each agent's budget spent so far, given its finished episodes and env steps ``(K,)``."""
+        return np.asarray(episodes if self.by_episodes else env_steps)
+
+    def fraction(self, episodes: np.ndarray, env_steps: np.ndarray) -> np.ndarray:
+        """``(K,)``: the fraction of each agent's budget spent (the clock of the schedules over it)."""
+        return self.spent(episodes, env_steps) / self.limit
+
+    def done_units(self, episodes: Sequence[int] | np.ndarray, env_steps: Sequence[int] | np.ndarray) -> int:
+        """The population's progress in its unit, each agent counted up to its own limit."""
+        return int(np.minimum(self.spent(np.asarray(episodes), np.asarray(env_steps)), self.limit).sum())
+
+    def steps_left(self, env_steps: np.ndarray) -> np.ndarray | None:
+        """``(K,)``: the env steps each agent's budget has left; None for a budget in episodes."""
+        return None if self.by_episodes else self.limit - env_steps
