@@ -146,6 +146,10 @@ def test_clock_to_solve_is_the_env_steps_to_solve_times_one_agents_measured_cost
         never = 2 * 1500 * CLOCK_NEVER_US / 1e6  # the same for every trial, whatever its cost
         steps = t.value / cost * 1e6  # else an evaluation's env step (every 500)
         assert t.value == pytest.approx(never) or min(abs(steps - s) for s in (500, 1000, 1500)) < 1e-6 * steps
+        # a seed stopped at its solve is not tested: test_iqm is over the seeds that never solved
+        solved = t.value != pytest.approx(never)
+        assert t.user_attrs["tested_seeds"] == (0 if solved else 1)
+        assert ("test_iqm" in t.user_attrs) == (not solved)
     from lunar_dqn.tune.study import seed_value
 
     seed = {"evaluations": [[500, 10.0, 1.0], [1000, 40.0, 2.0]], "budget": 1500, "us_per_step": 200.0}

@@ -65,16 +65,16 @@ def _num(x: Any) -> str:
 
 def trial_table(study: Any, spec: TuneSpec) -> tuple[list[str], list[list[Any]]]:
     """(header, rows): one row per trial of the database, values as stored (params decoded)."""
-    header = ["number", "state", *spec.objectives, *spec.keys, "test_iqm", "env_steps", "pruned_at", "retry_of",
-              "population", "note"]
+    header = ["number", "state", *spec.objectives, *spec.keys, "test_iqm", "tested_seeds", "env_steps",
+              "pruned_at", "retry_of", "population", "note"]
+    attrs = ("test_iqm", "tested_seeds", "env_steps", "pruned_at", "retry_of", "population")
     rows = []
     for t in study.get_trials(deepcopy=False):
         values = list(t.values) if t.values is not None else [None] * len(spec.objectives)
         params = spec.decode(t.params)
         note = t.user_attrs.get("error") or ("interrupted" if t.user_attrs.get("interrupted") else "")
         rows.append([t.number, t.state.name, *values, *[params.get(k) for k in spec.keys],
-                     t.user_attrs.get("test_iqm"), t.user_attrs.get("env_steps"), t.user_attrs.get("pruned_at"),
-                     t.user_attrs.get("retry_of"), t.user_attrs.get("population"), note])
+                     *[t.user_attrs.get(a) for a in attrs], note])
     return header, rows
 
 
