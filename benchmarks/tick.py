@@ -20,6 +20,7 @@ the rest of ``Trainer._tick`` (episode ends, syncs, budget and evaluation tests)
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import subprocess
@@ -107,20 +108,38 @@ def child(preset: str, k: int, warm: int, ticks: int) -> dict[str, float]:
     run = Path(tempfile.mkdtemp()) / "run"
     run.mkdir()  # the caller takes the run directory
     trainer = Trainer(configs, run, fresh=True)
-    trainer.episode_log = rundir.CsvLog(run / rundir.EPISODES, rundir.EPISODE_COLUMNS)
-    trainer.eval_log = rundir.CsvLog(run / rundir.EVALUATIONS, rundir.EVALUATION_COLUMNS)
-    from torch.utils.tensorboard import SummaryWriter
+    try:  # today's tree: the logs are one part, opened by the loop, which this skips
+        from lunar_dqn.run_logs import RunLogs
 
-    trainer.writer = SummaryWriter(str(run))
-    for i in range(k):
-        trainer.envs.start(i, 0)
+        trainer.logs = RunLogs(run, k)
+        trainer.logs.open_events(purge_step=None)
+    except ModuleNotFoundError:  # the base tree: the trainer's own attributes
+        from torch.utils.tensorboard import SummaryWriter
+
+        trainer.episode_log = rundir.CsvLog(run / rundir.EPISODES, rundir.EPISODE_COLUMNS)
+        trainer.eval_log = rundir.CsvLog(run / rundir.EVALUATIONS, rundir.EVALUATION_COLUMNS)
+        trainer.writer = SummaryWriter(str(run))
+    if hasattr(trainer, "num_envs"):  # today's tree: every env of every agent, at its next episode
+        for slot in range(k * trainer.num_envs):
+            trainer.envs.start(slot)
+    else:
+        for i in range(k):
+            trainer.envs.start(i, 0)
+    if hasattr(trainer, "clock"):  # today's tree: the run's clock, which the loop starts
+        trainer.clock.start(0)
+    # the base tree's tick takes the loop's start time, today's reads the trainer's clock; looked up
+    # at each call, so that the timing wrapper _instrument puts on Trainer._tick is the one called
+    started = (0.0,) if "started" in inspect.signature(trainer._tick).parameters else ()
+
+    def tick() -> None:
+        trainer._tick(*started)
     totals: dict[str, float] = {}
     with flush_denormals():
         for _ in range(warm):
-            trainer._tick(0.0)
+            tick()
         _instrument(totals)
         for _ in range(ticks):
-            trainer._tick(0.0)
+            tick()
     per = {name: 1e6 * value / ticks for name, value in totals.items()}
     per["bookkeeping"] = per.pop("tick", 0.0)  # the tick's own exclusive time
     per["total"] = sum(per.values())

@@ -14,7 +14,7 @@ import numpy as np
 from lunar_dqn.config import Config
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Budget:
     """``limit`` ``(K,)``: each agent's budget, in episodes when ``by_episodes``, else in env steps."""
 

@@ -81,7 +81,7 @@ class TrainState:
 
     def end_episode(self, k: int, reward: float) -> tuple[int, float, float]:
         """Count agent ``k``'s episode of return ``reward`` as finished: (its index, the mean of
-        its last 100 returns, its mean loss since the last episode, NaN if it took no step)."""
+        its last 100 returns, its mean loss since the last episode, NaN if it took no gradient step)."""
         loss = self.loss_sum[k] / self.loss_n[k] if self.loss_n[k] else math.nan
         self.loss_sum[k], self.loss_n[k] = 0.0, 0
         self.recent[k].append(reward)

@@ -181,7 +181,8 @@ class Trainer:
         """One step of each env of every active agent, then learning, syncs and bookkeeping:
         array operations but for the env steps themselves and the episodes that ended."""
         e = self.num_envs
-        slots = live_slots(self.state.active, e, self.budget.steps_left(self.state.env_steps))  # (J,) k·E + e
+        left = self.budget.steps_left(self.state.env_steps) if e > 1 else None  # E = 1: the tick's end cuts
+        slots = live_slots(self.state.active, e, left)           # (J,) slot k·E + e
         obs = self.envs.obs.copy()                               # (K·E, obs_dim)
         greedy = self.acting.greedy(obs.reshape(self.k, e, -1))  # (K, E), of the online weights
         counters = self.state.env_steps[:, None] + np.arange(e)        # (K, E): the agent's step of each env

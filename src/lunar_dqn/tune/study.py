@@ -439,7 +439,7 @@ def _tell(study: Any, spec: TuneSpec, trial: Any, result: dict[str, Any], popula
         trial.set_user_attr("us_per_step", result["seeds"][0]["us_per_step"])
     if any(s["resumed_from"] for s in result["seeds"]):  # a retry that went on from a kill's checkpoint
         trial.set_user_attr("resumed_from", [s["resumed_from"] for s in result["seeds"]])
-    # a seed stopped at its solve (a *_to_solve objective) is not tested: test_iqm is over the others
+    # a seed stopped at its solve (a *_to_solve objective) or diverged is not tested: test_iqm is over the others
     trial.set_user_attr("tested_seeds", len(tests))
     if tests:
         trial.set_user_attr("test_iqm", iqm(tests))
