@@ -1,10 +1,11 @@
-"""The budget's bookkeeping (budget.Budget) and the slots a tick steps (trainer.live_slots)."""
+"""The budget's bookkeeping (budget.Budget), the learning phases a tick is due for (budget.Phases)
+and the slots a tick steps (trainer.live_slots)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from lunar_dqn.budget import Budget
+from lunar_dqn.budget import Budget, Phases
 from lunar_dqn.config import make_config
 from lunar_dqn.trainer import live_slots
 
@@ -35,3 +36,27 @@ def test_live_slots_step_every_env_of_an_active_agent_but_no_more_than_its_budge
     np.testing.assert_array_equal(live_slots(active, 3, np.array([2, 5, 10])), [0, 1, 6, 7, 8])
     np.testing.assert_array_equal(live_slots(active, 3, None), [0, 1, 2, 6, 7, 8])
     np.testing.assert_array_equal(live_slots(active, 1, np.array([0, 0, 0])), [0, 2])  # E = 1: the tick's end stops it
+
+
+def test_phases_give_each_agent_its_gradient_steps_for_every_period_its_env_steps_crossed():
+    configs = [make_config(overrides={"train_every": t, "gradient_steps": g, "learning_starts": 100, "batch_size": 32})
+               for t, g in ((4, 3), (8, 1), (16, 2))]
+    phases = Phases.of(configs)
+    before, after = np.array([100, 100, 100]), np.array([108, 108, 108])  # a tick of E = 8 env steps
+    active, stored = np.array([True, True, True]), np.array([500, 500, 500])
+    mask = phases.due(after, before, active, stored)
+    # agent 0 crossed 104 and 108 (2 phases x 3 steps), agent 1 crossed 104 (1 x 1), agent 2 none (112 is next)
+    np.testing.assert_array_equal(mask.sum(axis=0), [6, 1, 0])
+    assert mask.shape == (6, 3) and mask[:, 0].all() and mask[0, 1] and not mask[1:, 1].any()
+
+
+def test_phases_wait_for_learning_starts_a_full_batch_and_an_active_agent():
+    configs = [make_config(overrides={"train_every": 4, "gradient_steps": 1, "learning_starts": 100, "batch_size": 32})
+               for _ in range(3)]
+    phases = Phases.of(configs)
+    before, after = np.array([96, 100, 100]), np.array([100, 104, 104])
+    # agent 0 reaches learning_starts exactly; agent 1 holds 31 rows < one batch; agent 2 is done
+    mask = phases.due(after, before, np.array([True, True, False]), np.array([100, 31, 500]))
+    np.testing.assert_array_equal(mask, [[True, False, False]])
+    assert phases.due(np.array([99, 99, 99]), np.array([95, 95, 95]), np.ones(3, bool), np.full(3, 500)) is None
+    assert phases.due(np.array([101, 101, 101]), np.array([100, 100, 100]), np.ones(3, bool), np.full(3, 500)) is None

@@ -1,4 +1,5 @@
-"""A population's budget: each agent's limit, in episodes or in env steps, and how much of it is spent.
+"""A population's budget (each agent's limit, in episodes or in env steps, and how much of it is
+spent) and its learning phases (which gradient steps a tick's env steps are due for).
 
 One place for what the trainer, its progress record and a sharded run's progress read off the
 budget (``Config.budget``: ``("episodes", n)`` or ``("env_steps", n)``, one kind per population).
@@ -51,3 +52,37 @@ class Budget:
     def steps_left(self, env_steps: np.ndarray) -> np.ndarray | None:
         """``(K,)``: the env steps each agent's budget has left; None for a budget in episodes."""
         return None if self.by_episodes else self.limit - env_steps
+
+
+@dataclass(frozen=True, eq=False)
+class Phases:
+    """When each agent learns: a phase of ``gradient_steps`` ``(K,)`` every ``train_every`` ``(K,)``
+    of its env steps, from ``learning_starts`` ``(K,)`` env steps on (the paper: once 64
+    transitions were stored) and never before its memory holds one batch of ``batch_size`` rows
+    (the paper's "no replay" keeps only 32)."""
+
+    learning_starts: np.ndarray
+    train_every: np.ndarray
+    gradient_steps: np.ndarray
+    batch_size: int
+
+    @classmethod
+    def of(cls, configs: Sequence[Config]) -> Phases:
+        """The learning phases of a population's ``configs``."""
+        return cls(np.array([c.learning_starts for c in configs]), np.array([c.train_every for c in configs]),
+                   np.array([c.gradient_steps for c in configs]), configs[0].batch_size)
+
+    def due(self, env_steps: np.ndarray, before: np.ndarray, active: np.ndarray,
+            stored: np.ndarray) -> np.ndarray | None:
+        """``(G, K)``: whether agent k takes gradient step g this tick, for the phases its env steps
+        passed from ``before`` to ``env_steps`` ``(K,)`` (``active`` agents whose memory holds
+        ``stored`` ``(K,)`` rows); None when no agent learns."""
+        phases = env_steps // self.train_every - before // self.train_every  # (K,)
+        due = active & (phases > 0)
+        if not due.any():  # the cheap tests first: most ticks end here when train_every > E
+            return None
+        due &= (env_steps >= self.learning_starts) & (stored >= self.batch_size)
+        if not due.any():
+            return None
+        wanted = self.gradient_steps * phases
+        return due & (wanted > np.arange(int(wanted[due].max()))[:, None])

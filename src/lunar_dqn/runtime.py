@@ -180,3 +180,17 @@ def build_step(learner: Learner, memory: ReplayMemory, configs: Sequence[Config]
         learner.step_fn = step_function(False)
         return time.monotonic() - began, f"compile auto: running eager, since torch.compile failed ({reason})"
     return time.monotonic() - began, ""
+
+
+def step_as_saved(compiled: bool, learner: Learner, memory: ReplayMemory,
+                  configs: Sequence[Config]) -> tuple[float, str]:
+    """Put ``learner`` on the way of stepping that a checkpoint was trained with (``compiled`` or
+    eager), so that a resume goes on exactly, building the compiled step if it must; (seconds the
+    build took, why the step cannot be compiled here: "" if it can or need not be)."""
+    learner.step_fn = step_function(compiled)
+    if not compiled:
+        return 0.0, ""
+    problem = compile_works(learner.device.type)
+    if problem:
+        return 0.0, problem
+    return build_step(learner, memory, configs)

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from lunar_dqn import rundir, runtime
-from lunar_dqn.budget import Budget
+from lunar_dqn.budget import Budget, Phases
 from lunar_dqn.config import Config
 from lunar_dqn.devices import flush_denormals, release_free_memory, resolve_device
 from lunar_dqn.envs import TrainEnvs, probe_env
@@ -103,10 +103,7 @@ class Trainer:
         self.explore = Explorer(configs, info.n_actions)
         self.truncation = first.truncation
         self.budget = Budget.of(configs)
-        self.learning_starts = np.array([c.learning_starts for c in configs])
-        self.memory_batch = first.batch_size
-        self.train_every = np.array([c.train_every for c in configs])
-        self.gradient_steps = np.array([c.gradient_steps for c in configs])
+        self.phases = Phases.of(configs)
         self.stop_at = np.array([math.inf if c.stop_mean_reward is None else c.stop_mean_reward
                                  for c in configs])
         self.compile_s = self._build(progress) if self.compiled else 0.0
@@ -223,24 +220,15 @@ class Trainer:
             self._checkpoint()
 
     def _learn(self, before: np.ndarray) -> bool:
-        """The gradient steps of the learning phases each agent's env steps passed this tick
-        (from ``before`` ``(K,)``: one phase every ``train_every``); whether any agent learned
-        (only then can one diverge)."""
-        # learning starts after `learning_starts` env steps (the paper: once 64 transitions were
-        # stored), and never before the memory holds one batch (its "no replay" keeps only 32)
-        phases = self.state.env_steps // self.train_every - before // self.train_every  # (K,)
-        due = self.state.active & (phases > 0)
-        if not due.any():  # the cheap tests first: most ticks end here when train_every > E
-            return False
-        due &= (self.state.env_steps >= self.learning_starts) & (self.memory.count >= self.memory_batch)
-        if not due.any():
+        """The gradient steps of the learning phases each agent's env steps passed this tick (from
+        ``before`` ``(K,)``, :class:`~lunar_dqn.budget.Phases`); whether any agent learned (only
+        then can one diverge)."""
+        mask = self.phases.due(self.state.env_steps, before, self.state.active, self.memory.count)  # (G, K)
+        if mask is None:
             return False
         # all of this tick's batches at once: step g of agent k draws with counter updates[k] + g
-        wanted = self.gradient_steps * phases
-        steps = int(wanted[due].max())
-        mask = due & (wanted > np.arange(steps)[:, None])  # (G, K)
         done = self.budget.fraction(self.state.episodes, self.state.env_steps)  # (K,)
-        sample = self.memory.sample(self.state.updates + np.arange(steps)[:, None], done)
+        sample = self.memory.sample(self.state.updates + np.arange(len(mask))[:, None], done)
         self.state.updates += mask.sum(axis=0)
         self.learner.set_learning_rates(done)
         loss, td_errors = self.learner.learn(sample.batch, mask)  # (G, K), (G, K, B)
@@ -276,15 +264,12 @@ class Trainer:
     def _restore(self) -> None:
         self.state, saved = load_training(self.run_dir, self.learner, self.memory, self.scoring.best_theta, self.k)
         if saved.get("compiled", False) != self.compiled:  # resume exactly: the checkpoint's way of stepping
-            self.compiled = bool(saved.get("compiled", False))
-            self.learner.step_fn = runtime.step_function(self.compiled)
-            self.compile_note = ""
-            problem = runtime.compile_works(self.device.type) if self.compiled else ""
-            if self.compiled and not problem:
-                self.compile_s = self._build(None)
-            if problem or self.compiled != saved["compiled"]:
-                raise RunDirError(f"{self.run_dir} was trained with a compiled gradient step, but "
-                                  f"{problem or self.compile_note}; resume it where torch.compile works")
+            self.compiled, self.compile_note = bool(saved.get("compiled", False)), ""
+            seconds, problem = runtime.step_as_saved(self.compiled, self.learner, self.memory, self.configs)
+            self.compile_s += seconds
+            if problem:
+                raise RunDirError(f"{self.run_dir} was trained with a compiled gradient step, but {problem}; "
+                                  "resume it where torch.compile works")
         self.clock.offset = float(saved["wall_s"])
         self.logs = RunLogs(self.run_dir, self.k, saved)
         self.envs.restore(saved, self.state.active, self.state.episodes)
