@@ -85,9 +85,18 @@ def _config_args(p: argparse.ArgumentParser) -> None:
     options.add_set(p, "override one config key (repeatable), e.g. --set gamma=0.99")
 
 
-def _model_args(p: argparse.ArgumentParser) -> None:
+def _model_args(p: argparse.ArgumentParser, episodes: int, episodes_help: str, agent: int | None,
+                agent_help: str, epsilon_help: str | None = None) -> None:
+    """What evaluate, record and watch share: the model and the episodes to play with it (with
+    ``epsilon_help``, also ``--epsilon`` and ``--no-progress``)."""
     p.add_argument("model", nargs="?", metavar="RUN_DIR|MODEL_FILE", help="a run directory or a model file")
     p.add_argument("--pretrained", action="store_true", help="the lander shipped with the package")
+    p.add_argument("--episodes", type=int, default=episodes, help=f"{episodes_help} (default {episodes})")
+    p.add_argument("--seed", type=int, default=0, help="which fixed set of unseen env seeds (default 0)")
+    p.add_argument("--agent", type=int, default=agent, help=agent_help)
+    if epsilon_help is not None:
+        p.add_argument("--epsilon", type=float, default=0.0, help=f"{epsilon_help} (default 0)")
+        options.add_no_progress(p)
 
 
 def _model(args: argparse.Namespace) -> str:
@@ -125,41 +134,30 @@ def build_parser() -> argparse.ArgumentParser:
                    help="episodes per trial of the final test (config key test_episodes; default 100). For a "
                         "quick try: --test-trials 1 --test-episodes 10 (an untrained lander hovers to the "
                         "1,000-step limit, so the paper's 1,000 test episodes take minutes)")
-    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    options.add_no_progress(t)
 
+    one_agent = "which agent of a population (default 0)"
     e = sub.add_parser("evaluate", help="test a trained model: trials x greedy episodes on unseen seeds")
-    _model_args(e)
+    _model_args(e, 100, "episodes per trial", None, "evaluate only this agent of a population",
+                "exploration during the test")
     e.add_argument("--trials", type=int, default=10, help="trials (default 10)")
-    e.add_argument("--episodes", type=int, default=100, help="episodes per trial (default 100)")
-    e.add_argument("--epsilon", type=float, default=0.0, help="exploration during the test (default 0)")
-    e.add_argument("--seed", type=int, default=0, help="which fixed set of test seeds (default 0)")
-    e.add_argument("--agent", type=int, help="evaluate only this agent of a population")
     e.add_argument("--json", action="store_true", help="print the results as JSON")
-    e.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     rec = sub.add_parser("record", help="write greedy episodes to a GIF or MP4 (headless)")
-    _model_args(rec)
+    _model_args(rec, 1, "episodes", 0, one_agent, "exploration")
     rec.add_argument("--out", required=True, metavar="FILE.gif|FILE.mp4", help="the video to write")
-    rec.add_argument("--episodes", type=int, default=1, help="episodes (default 1)")
-    rec.add_argument("--seed", type=int, default=0, help="which fixed set of unseen seeds (default 0)")
-    rec.add_argument("--epsilon", type=float, default=0.0, help="exploration (default 0)")
     rec.add_argument("--fps", type=int, default=30, help="frames per second (default 30)")
-    rec.add_argument("--agent", type=int, default=0, help="which agent of a population (default 0)")
     rec.add_argument("--force", action="store_true", help="overwrite the --out file if it exists")
-    rec.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     w = sub.add_parser("watch", help="play greedy episodes in a live window")
-    _model_args(w)
-    w.add_argument("--episodes", type=int, default=3, help="episodes (default 3)")
-    w.add_argument("--seed", type=int, default=0, help="which fixed set of unseen seeds (default 0)")
-    w.add_argument("--agent", type=int, default=0, help="which agent of a population (default 0)")
+    _model_args(w, 3, "episodes", 0, one_agent)
 
     r = sub.add_parser("resume", help="continue an interrupted run from its last checkpoint",
                        description="Continue a run stopped by Ctrl-C, SIGTERM or a crash from its last checkpoint, "
                                    "exactly as if it had never stopped (the same episodes.csv, wall time aside), "
                                    "then test it. A finished run is refused.")
     r.add_argument("run_dir", metavar="RUN_DIR", help="the run directory given to train --out")
-    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    options.add_no_progress(r)
 
     c = sub.add_parser("config", help="show the resolved config, or list the presets")
     csub = c.add_subparsers(dest="config_command", required=True, parser_class=_Parser)
