@@ -1,0 +1,56 @@
+# best trial 4 of tuning study tune_steady: steps_to_solve 7.667e+04 (MEAN over 12 seeds)
+# train it: lunar-dqn train --config runs/tune-steady/best.yaml
+env_id: LunarLander-v3
+env_kwargs: {}
+seed: 320
+num_envs: 8
+hidden_sizes:
+- 64
+- 64
+layer_norm: true
+dueling: true
+learning_rate: 0.0028338929711715878
+learning_rate_schedule: constant
+learning_rate_floor: 0.1
+adam_betas:
+- 0.9
+- 0.999
+adam_eps: 1.0e-08
+gamma: 0.99
+epsilon_schedule: linear
+epsilon_start: 1.0
+epsilon_min: 0.1
+epsilon_decay: 0.998
+epsilon_fraction: 0.16122554440795056
+memory_size: 50000
+batch_size: 64
+learning_starts: 1000
+train_every: 8
+gradient_steps: 3
+n_step: 2
+replay: uniform
+priority_alpha: 0.6
+priority_beta: 0.4
+priority_eps: 1.0e-06
+target_update: 1250
+target_tau: 1.0
+double_dqn: true
+loss: huber
+divergence_loss: 10000000000.0
+max_grad_norm: 10.0
+truncation: bootstrap
+episodes: null
+env_steps: 100000
+stop_mean_reward: null
+eval_every: 10000
+eval_episodes: 30
+keep_best: true
+eval_average: 0.002
+eval_epsilon: 0.0
+test_trials: 1
+test_episodes: 50
+capture_video: false
+video_every: 1
+checkpoint_every: 50
+device: auto
+compile: auto
