@@ -487,3 +487,19 @@ def test_an_experiment_that_fails_to_start_leaves_its_directory_as_it_was(tmp_pa
         runner.run_experiments(spec, held, workers=1)
     assert [p.name for p in held.iterdir()] == [runner.MANIFEST]
     assert (held / runner.MANIFEST).read_text() == "experiments: {}\n"
+
+
+def test_a_run_solves_at_the_episode_whose_100_episode_mean_first_reaches_200(tmp_path):
+    from lunar_dqn import rundir
+    from lunar_dqn.experiments.verdicts import load_run
+
+    rewards = [150.0] * 60 + [250.0] * 200  # the mean over episodes k-99..k is 90 + k: 200 first at k = 110
+    rundir.save_configs(tmp_path, [make_config("paper", overrides={"seed": 0})])
+    rundir.write_json(tmp_path / rundir.TEST, {"wall_s": 1.0, "agents": [
+        {"agent": 0, "seed": 0, "diverged": False, "mean": 250.0, "rewards": [[250.0]], "env_steps": 2500}]})
+    rows = [",".join(rundir.EPISODE_COLUMNS)] + [f"0,{i + 1},{10 * (i + 1)},{r},10,0.1,0.0,0,{i}.0"
+                                                for i, r in enumerate(rewards)]
+    (tmp_path / rundir.EPISODES).write_text("\n".join(rows) + "\n")
+    run = load_run(tmp_path, 0)
+    assert (run.solve_episode, run.solve_steps) == (110.0, 1100.0)
+    assert run.last100 == 250.0 and run.test_mean == 250.0 and run.env_steps == 2500

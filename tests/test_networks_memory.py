@@ -33,6 +33,34 @@ def test_init_matches_nn_linear_ranges_and_depends_on_the_seed_only():
     assert w1.abs().max() > 0.9 / np.sqrt(8)
 
 
+def test_the_dueling_head_is_the_value_plus_the_centred_advantage():
+    torch.manual_seed(1)
+    plain, dueling = Layout((8, 32, 5)), Layout((8, 32, 4), dueling=True)  # the same parameters: V and A's 4
+    assert plain.size == dueling.size
+    theta = torch.randn(2, plain.size)
+    x = torch.randn(2, 6, 8)
+    raw = plain.forward(plain.unpack(theta), x)                  # (K, B, 1 + A): V, then A
+    q = dueling.forward(dueling.unpack(theta), x)                # (K, B, A)
+    value, advantage = raw[..., :1], raw[..., 1:]
+    torch.testing.assert_close(q, value + advantage - advantage.mean(dim=-1, keepdim=True))
+    torch.testing.assert_close(q.mean(dim=-1), value[..., 0])   # identifiable: the mean Q is V
+
+
+def test_layer_norm_layers_equal_torchs_layer_norm_with_their_gain_and_shift():
+    torch.manual_seed(2)
+    layout = Layout((8, 32, 16, 4), layer_norm=True)
+    theta = torch.randn(3, layout.size)  # random gains and shifts too, not their initial 1 and 0
+    x = torch.randn(3, 5, 8)
+    layers = layout.unpack(theta)
+    expected = x
+    for i, layer in enumerate(layers):
+        expected = torch.baddbmm(layer[1], expected, layer[0])
+        if i < len(layers) - 1:
+            width = expected.shape[-1]
+            expected = torch.relu(torch.nn.functional.layer_norm(expected, (width,), eps=1e-5) * layer[2] + layer[3])
+    torch.testing.assert_close(layout.forward(layers, x), expected, rtol=1e-5, atol=1e-5)
+
+
 def _add(mem: ReplayMemory, agents: np.ndarray, value: float) -> None:
     """One step per agent in ``agents``: obs = reward = value, next obs value + 1, no episode end."""
     j = len(agents)

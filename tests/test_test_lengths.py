@@ -8,6 +8,7 @@ import importlib.util
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import TINY
 
@@ -59,3 +60,14 @@ def test_lengths_are_backfilled_only_where_the_replayed_test_matches(run: Path, 
     assert "lengths" not in rundir.read_test(old)["agents"][0]  # left as it was
     (old / rundir.MODEL).unlink()
     assert "no model.safetensors" in backfill_tool.backfill(old)
+
+
+def test_the_share_at_the_time_limit_counts_only_the_episodes_that_reached_it():
+    from lunar_dqn.evaluate import summarize_test
+
+    rewards = np.array([[10.0, 20.0, 30.0, 40.0]])
+    lengths = np.array([[1000, 999, 500, 1000]])  # two hovered to the limit; 999 landed just before it
+    summary = summarize_test(rewards, lengths, epsilon=0.0, seed=0, time_limit=1000)
+    assert summary["at_time_limit"] == 0.5 and summary["time_limit"] == 1000
+    assert summary["mean_length"] == 874.75 and summary["mean"] == 25.0
+    assert "at_time_limit" not in summarize_test(rewards, lengths, epsilon=0.0, seed=0)  # no limit: no share

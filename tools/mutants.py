@@ -276,6 +276,43 @@ MUTATIONS = (
              "another_architecture"),
     Mutation("ray_task_not_retried", "jobs/backends.py", "max_retries=1", "max_retries=0", ("test_experiments_run.py",),
              "ray"),
+    # statistics, the network's head and norms, time limits, the verdicts, the rate's schedules
+    Mutation("iqm_is_the_mean", "stats.py", "lo, hi = 0.25 * n, 0.75 * n", "lo, hi = 0.0, float(n)",
+             ("test_stats.py", "test_experiments.py")),
+    Mutation("bootstrap_interval_one_sided", "stats.py", "alpha = (1 - confidence) / 2", "alpha = 1 - confidence",
+             ("test_stats.py", "test_experiments.py")),
+    Mutation("dueling_advantage_not_centred", "networks.py",
+             "return value + (advantage - advantage.mean(dim=-1, keepdim=True))", "return value + advantage",
+             ("test_networks_memory.py",)),
+    Mutation("layer_norm_not_centred", "networks.py", "centred = z - mean", "centred = z + 0 * mean",
+             ("test_networks_memory.py",)),
+    Mutation("time_limit_one_step_late", "envs.py", "if self.limit is not None and self.length[slot] >= self.limit:",
+             "if self.limit is not None and self.length[slot] > self.limit:",
+             ("test_envs_axis.py", "test_test_lengths.py", "test_train.py")),
+    Mutation("at_time_limit_counts_one_short", "evaluate.py", "(lengths >= time_limit).mean()",
+             "(lengths >= time_limit - 1).mean()", ("test_test_lengths.py",), "share"),
+    Mutation("test_seeds_are_the_evaluation_seeds", "evaluate.py", "base = rng.TEST_SEED_BASE + seed * 10_000_000",
+             "base = rng.EVAL_SEED_BASE + seed * 10_000_000", ("test_rng.py", "test_train.py", "test_guarantees.py")),
+    Mutation("solved_verdict_by_the_upper_end", "experiments/verdicts.py",
+             "if all(by[n].ci[0] >= SOLVED_AT for n in items):", "if all(by[n].ci[1] >= SOLVED_AT for n in items):",
+             ("test_experiments.py",)),
+    Mutation("winner_despite_overlap", "experiments/verdicts.py",
+             "overlapping = [v for v in rest if v.ci[1] >= top.ci[0]]", "overlapping = []", ("test_experiments.py",)),
+    Mutation("claims_from_two_seeds", "experiments/verdicts.py", "MIN_SEEDS_CLAIM = 3", "MIN_SEEDS_CLAIM = 2",
+             ("test_experiments.py",)),
+    Mutation("solve_episode_counted_from_0", "experiments/verdicts.py",
+             "solve_episode, solve_steps = float(hit[0] + 1), float(steps[hit[0]])",
+             "solve_episode, solve_steps = float(hit[0]), float(steps[hit[0]])", ("test_experiments.py",)),
+    Mutation("cosine_rate_a_quarter_wave", "learner.py",
+             "return floor + (1.0 - floor) * 0.5 * (1.0 + np.cos(math.pi * f))",
+             "return floor + (1.0 - floor) * 0.5 * (1.0 + np.cos(0.5 * math.pi * f))",
+             ("test_per_agent.py", "test_config.py")),
+    Mutation("linear_rate_without_its_floor", "learner.py", "return 1.0 - (1.0 - floor) * f", "return 1.0 - f",
+             ("test_per_agent.py", "test_config.py")),
+    Mutation("target_never_synced", "learner.py",
+             "        if not mask.any():\n            return\n        with torch.no_grad():",
+             "        if True:\n            return\n        with torch.no_grad():",
+             ("test_learner.py", "test_per_agent.py")),
 )
 
 
@@ -321,7 +358,7 @@ def main() -> int:
     survivors = []
     with tempfile.TemporaryDirectory(prefix="lunar-dqn-mutants-") as tmp:
         work = Path(tmp)
-        for part in ("src", "tests", "pyproject.toml"):
+        for part in ("src", "tests", "tools", "pyproject.toml"):
             copy = shutil.copytree if (ROOT / part).is_dir() else shutil.copy2
             copy(ROOT / part, work / part)
         for m in chosen:
