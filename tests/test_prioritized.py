@@ -246,3 +246,16 @@ def test_a_prioritized_run_cut_mid_episode_resumes_exactly(population: Path, tmp
         assert torch.equal(lunar_dqn.load(cut, agent=k).theta, lunar_dqn.load(population, agent=k).theta)
     final = load_checkpoint(cut / rundir.CHECKPOINT)[0]["memory_priority"]
     assert torch.equal(final, load_checkpoint(population / rundir.CHECKPOINT)[0]["memory_priority"])
+
+
+def test_the_sum_tree_maps_each_prefix_sum_to_the_leaf_whose_half_open_span_holds_it():
+    from lunar_dqn.prioritized import SumTree
+
+    tree = SumTree(2, 4)
+    tree.set(np.array([0, 0, 0, 0, 1, 1, 1, 1]), np.array([0, 1, 2, 3, 0, 1, 2, 3]),
+             np.array([1.0, 1.0, 1.0, 1.0, 0.0, 2.0, 0.0, 3.0]))
+    np.testing.assert_array_equal(tree.total, [4.0, 5.0])
+    # agent 0's spans: [0, 1) [1, 2) [2, 3) [3, 4): a boundary belongs to the leaf that starts there;
+    # agent 1's: leaf 0 and 2 are empty, leaf 1 spans [0, 2), leaf 3 [2, 5)
+    values = np.array([[0.0, 1.0, 2.0, 3.0, 3.999], [0.0, 1.999, 2.0, 4.0, 4.999]])
+    np.testing.assert_array_equal(tree.find(values), [[0, 1, 2, 3, 3], [1, 1, 3, 3, 3]])
