@@ -211,3 +211,17 @@ def test_the_last_progress_record_shows_the_epsilon_the_agents_ended_with(tiny: 
     lunar_dqn.train(tiny.replace(env_steps=600, eval_every=0, test_episodes=1), tmp_path / "run",
                     progress=records.append)
     assert records[-1].epsilon == pytest.approx(tiny.epsilon_min) and tiny.epsilon_min > 0
+
+
+def test_with_averaged_evaluation_weights_the_best_weights_kept_and_tested_are_the_average(tmp_path: Path):
+    from lunar_dqn.checkpoint import load_checkpoint
+    from lunar_dqn.policy import load
+
+    # one evaluation, at the last env step: the best evaluation's weights are the weights evaluated there
+    config = make_config("default", overrides={**TINY, "env_steps": 1200, "eval_every": 1200, "eval_average": 0.05,
+                                               "test_episodes": 1, "compile": "off"})
+    lunar_dqn.train(config, tmp_path / "run")
+    tensors, _ = load_checkpoint(tmp_path / "run" / rundir.CHECKPOINT)
+    assert not torch.equal(tensors["average"], tensors["theta"])
+    assert torch.equal(tensors["best_theta"], tensors["average"])
+    assert torch.equal(load(tmp_path / "run").theta, tensors["average"])  # the model file: what was tested

@@ -340,6 +340,22 @@ MUTATIONS = (
     Mutation("stratified_draws_all_in_the_first_part", "prioritized.py",
              "leaf = self.sums.find((np.arange(b) + u) / b * total)", "leaf = self.sums.find(u / b * total)",
              ("test_prioritized.py",)),
+    # evaluations and the final test: who is evaluated and tested, with which weights and ε; losses; Adam compiled
+    Mutation("stopped_agents_tested", "scoring.py", "ok = ~self.learner.diverged & ~state.stopped",
+             "ok = ~self.learner.diverged", ("test_tune.py", "test_train.py")),
+    Mutation("best_weights_are_the_online_ones", "scoring.py",
+             "self.best_theta[k] = self.learner.evaluated[k].detach()",
+             "self.best_theta[k] = self.learner.theta[k].detach()", ("test_train.py",), "averaged_evaluation"),
+    Mutation("keep_best_off_ignored", "scoring.py", "use_best = (state.best_step >= 0) & first.keep_best",
+             "use_best = state.best_step >= 0", ("test_train.py", "test_resume_cuts.py")),
+    Mutation("test_explores_at_epsilon_min", "scoring.py",
+             "first.eval_epsilon, 0, self.device, ok, on_test_episode)",
+             "first.epsilon_min, 0, self.device, ok, on_test_episode)", ("test_train.py", "test_guarantees.py")),
+    Mutation("huber_loss_value_off_by_half", "learner.py", "0.5 * error.square(), absolute - 0.5)",
+             "0.5 * error.square(), absolute - 1.0)", ("test_learner.py",)),
+    Mutation("compiled_adam_without_bias_correction", "learner.py",
+             "new_theta = theta - hyper[\"lr\"] / (1.0 - power1) * new_m / denom",
+             "new_theta = theta - hyper[\"lr\"] * new_m / denom", ("test_runtime.py", "test_learner.py")),
 )
 
 
