@@ -37,6 +37,8 @@ def lines(run: Path, name: str, drop: int) -> list[str]:
 def test_agents_to_workers():
     assert jobs.even_split(5, 2) == [(0, 3), (3, 5)]
     assert jobs.even_split(3, 3) == [(0, 1), (1, 2), (2, 3)]
+    assert jobs.even_split(8, 3) == [(0, 3), (3, 6), (6, 8)]  # sizes differ by at most one, the larger first
+    assert jobs.even_split(2, 3) == [(0, 1), (1, 2), (2, 2)]
     assert jobs.resolve_workers(8, 3) == 3  # never more workers than agents
     assert jobs.resolve_workers(None, 1) == 1
     assert jobs.resolve_workers(None, 64) == min(os.cpu_count() or 1, 64)
@@ -260,3 +262,13 @@ def test_split_and_merge_are_one_pair_of_inverses(one_process: tuple[Path, lunar
     assert test["agents"] == rundir.read_test(run)["agents"]
     for k in range(3):
         assert torch.equal(lunar_dqn.load(merged / rundir.MODEL, agent=k).theta, lunar_dqn.load(run, agent=k).theta)
+
+
+def test_configs_of_another_budget_kind_never_share_a_population():
+    by_steps = make_config("default", overrides={"env_steps": 1000})
+    by_episodes = make_config("default", overrides={"env_steps": None, "episodes": 10})
+    other_seed = by_steps.replace(seed=7)
+    assert jobs.shape_key(by_steps) == jobs.shape_key(other_seed)
+    assert jobs.shape_key(by_steps) != jobs.shape_key(by_episodes)
+    groups = jobs.group_by_shape([by_steps, by_episodes, other_seed], lambda c: c, max_size=8)
+    assert sorted(len(g) for g in groups) == [1, 2]

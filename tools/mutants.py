@@ -356,6 +356,18 @@ MUTATIONS = (
     Mutation("compiled_adam_without_bias_correction", "learner.py",
              "new_theta = theta - hyper[\"lr\"] / (1.0 - power1) * new_m / denom",
              "new_theta = theta - hyper[\"lr\"] * new_m / denom", ("test_runtime.py", "test_learner.py")),
+    # episode seeds, population shapes and shares, overrides
+    Mutation("train_seeds_ignore_the_agent", "envs.py",
+             "return int(rng.integers(rng.TRAIN_SEED_LIMIT, agent_seed, rng.EPISODE_SEED, episode)[()])",
+             "return int(rng.integers(rng.TRAIN_SEED_LIMIT, 0, rng.EPISODE_SEED, episode)[()])",
+             ("test_streams.py", "test_rng.py", "test_envs_axis.py")),
+    Mutation("shares_of_uneven_sizes", "jobs/job.py", "stop = start + size + (1 if i < extra else 0)",
+             "stop = start + size + (extra if i == 0 else 0)", ("test_parallel.py",), "agents_to_workers"),
+    Mutation("shape_key_ignores_the_budget_kind", "jobs/job.py", "    shared[\"budget\"] = config.budget[0]\n", "",
+             ("test_parallel.py",), "budget_kind"),
+    Mutation("random_actions_one_short", "rng.py", "return (raw % np.asarray(high, dtype=np.uint64)).astype(np.int64)",
+             "return (raw % (np.asarray(high, dtype=np.uint64) - np.uint64(1))).astype(np.int64)",
+             ("test_rng.py", "test_exploration.py", "test_streams.py")),
 )
 
 
