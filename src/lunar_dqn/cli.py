@@ -85,7 +85,7 @@ def _config_args(p: argparse.ArgumentParser) -> None:
     options.add_set(p, "override one config key (repeatable), e.g. --set gamma=0.99")
 
 
-def _model_args(p: argparse.ArgumentParser, episodes: int, episodes_help: str, agent: int | None,
+def _model_args(p: argparse.ArgumentParser, *, episodes: int, episodes_help: str, agent: int | None,
                 agent_help: str, epsilon_help: str | None = None) -> None:
     """What evaluate, record and watch share: the model and the episodes to play with it (with
     ``epsilon_help``, also ``--epsilon`` and ``--no-progress``)."""
@@ -138,19 +138,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     one_agent = "which agent of a population (default 0)"
     e = sub.add_parser("evaluate", help="test a trained model: trials x greedy episodes on unseen seeds")
-    _model_args(e, 100, "episodes per trial", None, "evaluate only this agent of a population",
-                "exploration during the test")
+    _model_args(e, episodes=100, episodes_help="episodes per trial", agent=None,
+                agent_help="evaluate only this agent of a population", epsilon_help="exploration during the test")
     e.add_argument("--trials", type=int, default=10, help="trials (default 10)")
     e.add_argument("--json", action="store_true", help="print the results as JSON")
 
     rec = sub.add_parser("record", help="write greedy episodes to a GIF or MP4 (headless)")
-    _model_args(rec, 1, "episodes", 0, one_agent, "exploration")
+    _model_args(rec, episodes=1, episodes_help="episodes", agent=0, agent_help=one_agent, epsilon_help="exploration")
     rec.add_argument("--out", required=True, metavar="FILE.gif|FILE.mp4", help="the video to write")
     rec.add_argument("--fps", type=int, default=30, help="frames per second (default 30)")
     rec.add_argument("--force", action="store_true", help="overwrite the --out file if it exists")
 
     w = sub.add_parser("watch", help="play greedy episodes in a live window")
-    _model_args(w, 3, "episodes", 0, one_agent)
+    _model_args(w, episodes=3, episodes_help="episodes", agent=0, agent_help=one_agent)
 
     r = sub.add_parser("resume", help="continue an interrupted run from its last checkpoint",
                        description="Continue a run stopped by Ctrl-C, SIGTERM or a crash from its last checkpoint, "
