@@ -197,3 +197,19 @@ def test_the_synopsis_parser_sees_a_wrong_option():
         "lunar-dqn train --seeds 3 --out x", "lunar-dqn resume R"]
     with pytest.raises(SystemExit), contextlib.redirect_stderr(io.StringIO()):
         build_parser().parse_args(["trian"])
+
+
+def test_the_readme_states_the_committed_reproduction_as_it_is():
+    """The README's row on the paper at full scale counts the runs committed under
+    docs/reproduction/ and quotes the headline that the committed report and the runs give, so a
+    run committed without the README or the report regenerated fails here."""
+    from lunar_dqn.experiments.report import findings_headline
+    from lunar_dqn.experiments.verdicts import collect
+
+    folder = ROOT / "docs" / "reproduction"
+    done = sum((run / rundir.TEST).is_file() for run in (folder / "runs").iterdir())
+    readme = _text(README)
+    assert f"{done} of 128 trainings" in readme
+    headline, _ = findings_headline(collect(folder))
+    assert headline in _text(folder / "report.md")
+    assert headline in readme

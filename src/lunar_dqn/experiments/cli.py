@@ -144,6 +144,8 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     written = write_report(args.out)
     print(f"wrote {written['markdown']} and {written['html']} ({len(written['figures'])} figures)")
+    if written["headline"]:
+        print(written["headline"])
     return 0
 
 

@@ -18,6 +18,9 @@ import numpy as np
 from lunar_dqn import rundir
 from lunar_dqn.experiments.runner import RUNS
 from lunar_dqn.experiments.verdicts import (
+    CANNOT_TELL,
+    DOES_NOT_HOLD,
+    HOLDS,
     MIN_SEEDS_CLAIM,
     RunResult,
     VariantStats,
@@ -64,13 +67,37 @@ def summary_paragraph(name: str, spec: dict[str, Any], variants: list[VariantSta
     if spec.get("paper_says"):
         lines.append(f"The paper says: “{spec['paper_says']}”")
     source = "The paper's findings" if spec.get("paper") else "Our expectations"
-    findings = spec.get("findings") or []
-    if findings:
+    checked = judged_findings(spec, variants)
+    if checked:
         lines.append(f"{source}, checked against these numbers:")
-        for finding in findings:
-            verdict, evidence = check_finding(finding, variants)
-            lines.append(f"- {finding['claim']}: **{verdict}** ({evidence}).")
+        lines += [f"- {claim}: **{verdict}** ({evidence})." for claim, verdict, evidence in checked]
     return lines
+
+
+def judged_findings(spec: dict[str, Any], variants: list[VariantStats]) -> list[tuple[str, str, str]]:
+    """Each of the spec's claims as (claim, verdict, evidence), in the spec's order."""
+    return [(finding["claim"], *check_finding(finding, variants)) for finding in spec.get("findings") or []]
+
+
+VERDICT_ORDER = (HOLDS, DOES_NOT_HOLD, CANNOT_TELL)
+
+
+def findings_headline(data: dict[str, dict[str, Any]]) -> tuple[str, dict[str, int]]:
+    """One sentence counting the paper's findings by verdict over every paper experiment in
+    ``data`` (:func:`collect`'s), e.g. "Of the paper's 25 findings, 3 hold here, 1 does not hold
+    and 21 cannot tell.", and the counts {verdict: n}; ("", {}) without a paper experiment."""
+    verdicts = [verdict for item in data.values() if item["entry"].get("spec", {}).get("paper")
+                for _, verdict, _ in judged_findings(item["entry"]["spec"], item["variants"])]
+    if not verdicts:
+        return "", {}
+    counts = {v: verdicts.count(v) for v in VERDICT_ORDER}
+    words = {HOLDS: ("holds", "hold"), DOES_NOT_HOLD: ("does not hold", "do not hold"),
+             CANNOT_TELL: ("cannot tell", "cannot tell")}
+    parts = [f"{counts[HOLDS]} {words[HOLDS][counts[HOLDS] != 1]} here",
+             f"{counts[DOES_NOT_HOLD]} {words[DOES_NOT_HOLD][counts[DOES_NOT_HOLD] != 1]}",
+             f"{counts[CANNOT_TELL]} cannot tell"]
+    n = len(verdicts)
+    return f"Of the paper's {n} finding{'s' if n != 1 else ''}, {parts[0]}, {parts[1]} and {parts[2]}.", counts
 
 
 def _plt():
@@ -254,9 +281,26 @@ def write_report(out: str | Path) -> dict[str, Any]:
         sections.append((name, title, description, [header(variants), *table_rows(variants)],
                          summary_paragraph(name, spec, variants), figs))
     protocol = _protocol(out, data)
-    rundir.write_atomic(out / "report.md", _markdown(out, sections, protocol).encode())
-    rundir.write_atomic(out / "report.html", _html(sections, protocol).encode())
-    return {"markdown": out / "report.md", "html": out / "report.html", "figures": figures}
+    headline, counts = findings_headline(data)
+    glance = (headline, _glance_rows(data))
+    rundir.write_atomic(out / "report.md", _markdown(out, sections, protocol, glance).encode())
+    rundir.write_atomic(out / "report.html", _html(sections, protocol, glance).encode())
+    return {"markdown": out / "report.md", "html": out / "report.html", "figures": figures,
+            "headline": headline, "verdicts": counts}
+
+
+GLANCE_TITLE = "The paper's findings at a glance"
+
+
+def _glance_rows(data: dict[str, dict[str, Any]]) -> list[list[str]]:
+    """[experiment, claim, verdict] for each finding of each paper experiment, header first."""
+    rows = [["experiment", "the paper's finding", "verdict here"]]
+    for name, item in data.items():
+        spec = item["entry"].get("spec", {})
+        if spec.get("paper"):
+            rows += [[section_title(item["entry"], name), claim, verdict]
+                     for claim, verdict, _ in judged_findings(spec, item["variants"])]
+    return rows
 
 
 def _protocol(out: Path, data: dict[str, dict[str, Any]]) -> str:
@@ -352,19 +396,34 @@ def _hovering(out: Path, runs: list[RunResult]) -> str:
                    "lengths, not counted." if unrecorded else ".")
 
 
-def _markdown(out: Path, sections: list[Any], protocol: str) -> str:
+def _markdown(out: Path, sections: list[Any], protocol: str, glance: tuple[str, list[list[str]]]) -> str:
     lines = ["# Experiment report", "", f"Directory `{out}`, written {datetime.now():%Y-%m-%d %H:%M}.", "",
              protocol, ""]
+    headline, table = glance
+    if headline:
+        lines += [f"## {GLANCE_TITLE}", "", headline + " The evidence for each is in its experiment's section.", "",
+                  *_md_table(table), ""]
     for name, title, description, rows, paragraph, figs in sections:
         lines += [f"## {title}", "", f"`{name}`: {description}" if description else f"`{name}`", ""]
-        head, *rows = rows
-        lines.append("| " + " | ".join(head) + " |")
-        lines.append("|" + "|".join(" --- " for _ in head) + "|")
-        lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows]
-        lines += [""] + paragraph + [""]
+        lines += _md_table(rows) + [""] + paragraph + [""]
         for path, caption in figs:
             lines += [f"![{caption}]({path.relative_to(out).as_posix()})", "", f"*{caption}*", ""]
     return "\n".join(lines)
+
+
+def _md_table(rows: list[list[str]]) -> list[str]:
+    """A Markdown table's lines; the first row is the header."""
+    head, *rows = rows
+    return (["| " + " | ".join(head) + " |", "|" + "|".join(" --- " for _ in head) + "|"]
+            + ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows])
+
+
+def _html_table(rows: list[list[str]]) -> str:
+    """A table whose first row is the header, every cell escaped."""
+    columns, *rows = rows
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in columns)
+    body = ["<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows]
+    return f"<table><thead><tr>{head}</tr></thead><tbody>" + "".join(body) + "</tbody></table>"
 
 
 def _inline(text: str) -> str:
@@ -373,18 +432,17 @@ def _inline(text: str) -> str:
     return "".join(f"<b>{p}</b>" if i % 2 else p for i, p in enumerate(parts))
 
 
-def _html(sections: list[Any], protocol: str) -> str:
+def _html(sections: list[Any], protocol: str, glance: tuple[str, list[list[str]]]) -> str:
     body = ["<h1>Experiment report</h1>", f"<p>{html.escape(protocol)}</p>"]
+    headline, table = glance
+    if headline:
+        body.append(f'<section id="findings"><h2>{html.escape(GLANCE_TITLE)}</h2><p>{html.escape(headline)}</p>')
+        body.append(_html_table(table) + "</section>")
     for name, title, description, rows, paragraph, figs in sections:
         body.append(f'<section id="{html.escape(name)}"><h2>{html.escape(title)}</h2>')
         if description:
             body.append(f"<p><code>{html.escape(name)}</code>: {html.escape(description)}</p>")
-        columns, *rows = rows
-        head = "".join(f"<th>{html.escape(h)}</th>" for h in columns)
-        body.append(f"<table><thead><tr>{head}</tr></thead><tbody>")
-        for row in rows:
-            body.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>")
-        body.append("</tbody></table>")
+        body.append(_html_table(rows))
         items = [line for line in paragraph if line.startswith("- ")]
         for line in paragraph:
             if not line.startswith("- "):

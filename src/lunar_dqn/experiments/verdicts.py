@@ -127,6 +127,8 @@ def collect(out: Path) -> dict[str, dict[str, Any]]:
 # seeds a percentile interval spans about the seeds' range, so "holds" means every seed agrees.
 MIN_SEEDS_CLAIM = 3
 MIN_SEEDS_WINNER = 3  # as for a claim: from 2 seeds a bootstrap interval is only their range
+HOLDS = "holds"
+DOES_NOT_HOLD = "does not hold"
 CANNOT_TELL = "cannot tell"
 
 
@@ -249,9 +251,9 @@ Verdict = tuple[str, str]  # (verdict, evidence)
 def _solved(by: dict[str, VariantStats], items: list[str], _involved: list[VariantStats], _f: dict) -> Verdict:
     evidence = "; ".join(_ci_text(by[n]) for n in items)
     if all(by[n].ci[0] >= SOLVED_AT for n in items):
-        return "holds", evidence + " (every interval at or above 200)"
+        return HOLDS, evidence + " (every interval at or above 200)"
     if any(by[n].ci[1] < SOLVED_AT for n in items):
-        return "does not hold", evidence + " (an interval below 200)"
+        return DOES_NOT_HOLD, evidence + " (an interval below 200)"
     return CANNOT_TELL, evidence + " (an interval straddles 200)"
 
 
@@ -260,8 +262,8 @@ def _never_solved(by: dict[str, VariantStats], items: list[str], _involved: list
         f"{_ci_text(by[n])}, best test mean {num_text(by[n].test.max())}, "
         f"{by[n].reached}/{len(by[n].runs)} reached 200 in training" for n in items)
     if any(by[n].ever_solved for n in items):
-        return "does not hold", evidence
-    return "holds", evidence + " (no run reached 200)"
+        return DOES_NOT_HOLD, evidence
+    return HOLDS, evidence + " (no run reached 200)"
 
 
 def _best(by: dict[str, VariantStats], items: list[str], involved: list[VariantStats], _f: dict) -> Verdict:
@@ -269,20 +271,20 @@ def _best(by: dict[str, VariantStats], items: list[str], involved: list[VariantS
     inside = [by[n] for n in items]
     evidence = "; ".join(_ci_text(v) for v in sorted(involved, key=lambda v: v.iqm, reverse=True)[:4])
     if not outside:
-        return "holds", evidence + " (no other variant)"
+        return HOLDS, evidence + " (no other variant)"
     if any(all(_above(v.ci, o.ci) for o in outside) for v in inside):
-        return "holds", evidence + " (an interval above every other variant's)"
+        return HOLDS, evidence + " (an interval above every other variant's)"
     if any(all(_above(o.ci, v.ci) for v in inside) for o in outside):
-        return "does not hold", evidence + " (another variant's interval lies above)"
+        return DOES_NOT_HOLD, evidence + " (another variant's interval lies above)"
     return CANNOT_TELL, evidence + " (the intervals overlap)"
 
 
 def _better(by: dict[str, VariantStats], items: list[list[str]], _involved: list[VariantStats], _f: dict) -> Verdict:
     evidence = "; ".join(f"{_ci_text(by[a])} vs {_ci_text(by[b])}" for a, b in items)
     if all(_above(by[a].ci, by[b].ci) for a, b in items):
-        return "holds", evidence
+        return HOLDS, evidence
     if any(_above(by[b].ci, by[a].ci) for a, b in items):
-        return "does not hold", evidence + " (an interval of the second lies above the first's)"
+        return DOES_NOT_HOLD, evidence + " (an interval of the second lies above the first's)"
     return CANNOT_TELL, evidence + " (the intervals overlap or tie)"
 
 
@@ -302,17 +304,17 @@ def _faster(by: dict[str, VariantStats], items: list[list[str]], _involved: list
             verdicts.append(True if ca[1] < cb[0] else False if cb[1] < ca[0] else None)
     evidence = "; ".join(parts) + " (median until the 100-episode mean reached 200, 95% interval)"
     if all(v is True for v in verdicts):
-        return "holds", evidence
+        return HOLDS, evidence
     if any(v is False for v in verdicts):
-        return "does not hold", evidence
+        return DOES_NOT_HOLD, evidence
     return CANNOT_TELL, evidence + " (the intervals overlap, or neither reached 200)"
 
 
 def _similar(by: dict[str, VariantStats], items: list[list[str]], _involved: list[VariantStats], _f: dict) -> Verdict:
     evidence = "; ".join(f"{_ci_text(by[a])} vs {_ci_text(by[b])}" for a, b in items)
     if all(not _above(by[a].ci, by[b].ci) and not _above(by[b].ci, by[a].ci) for a, b in items):
-        return "holds", evidence + " (the intervals overlap: no difference detected)"
-    return "does not hold", evidence + " (disjoint intervals)"
+        return HOLDS, evidence + " (the intervals overlap: no difference detected)"
+    return DOES_NOT_HOLD, evidence + " (disjoint intervals)"
 
 
 # one rule per finding kind of lunar_dqn.experiments.specs.FINDING_KINDS (tests check they agree)
