@@ -120,8 +120,12 @@ def test_rerun_skips_completed_runs_and_a_changed_spec_is_refused(experiment, tm
     again = runner.run_experiments([load_spec(spec)], out, workers=1)
     assert again.trained == [] and len(again.skipped) == 8
     assert snapshot(out / runner.RUNS) == before
+    manifest = (out / runner.MANIFEST).read_bytes()
+    fewer = runner.run_experiments([load_spec(spec)], out, seeds=1, workers=1)  # the record stays whole
+    assert fewer.trained == [] and len(fewer.skipped) == 4
+    assert (out / runner.MANIFEST).read_bytes() == manifest and snapshot(out / runner.RUNS) == before
     with pytest.raises(RunDirError, match="already holds experiment tiny with other runs"):
-        runner.run_experiments([load_spec(spec)], out, seeds=1)  # fewer seeds: runs would go missing
+        runner.run_experiments([load_spec(spec)], out, seeds=1, overrides={"epsilon_min": 0.05})  # fewer and --set
     changed = write_spec(tmp_path, axes={"gamma": [0.9, 0.95]}, findings=[], figures=None)
     with pytest.raises(RunDirError, match="spec, --seeds or --set changed"):
         runner.run_experiments([load_spec(changed)], out)

@@ -99,8 +99,10 @@ def read_manifest(out: Path) -> dict[str, Any]:
 
 def record(out: Path, expansions: list[Expansion]) -> None:
     """Add the experiments to DIR/experiment.yaml, refusing one recorded there with other runs,
-    unless only ``--seeds`` grew (the same spec and ``--set``: the recorded runs are all still
-    there, and the new seeds' runs join them)."""
+    unless only ``--seeds`` changed (the same spec and ``--set``): more seeds extend the record
+    (the recorded runs are all still there, and the new seeds' runs join them); fewer keep it
+    whole (e.g. the paper's 2 seeds rerun on a folder where an experiment was given a third: its
+    recorded runs stay in the report, and only the missing runs of the fewer seeds train)."""
     manifest = read_manifest(out)
     known = manifest["experiments"]
     for exp in expansions:
@@ -108,8 +110,11 @@ def record(out: Path, expansions: list[Expansion]) -> None:
                  "runs": [{"id": r.id, "variant": r.variant, "seed": r.seed} for r in exp.runs]}
         old = known.get(exp.spec.name)
         ids, old_ids = [r["id"] for r in entry["runs"]], [r["id"] for r in (old or {}).get("runs", [])]
-        extended = (old is not None and exp.seeds > old.get("seeds", exp.seeds) and set(old_ids) < set(ids)
-                    and (old.get("set") or {}) == (entry["set"] or {}) and old.get("spec") == entry["spec"])
+        same = (old is not None and (old.get("set") or {}) == (entry["set"] or {})
+                and old.get("spec") == entry["spec"])
+        extended = same and exp.seeds > old.get("seeds", exp.seeds) and set(old_ids) < set(ids)
+        if same and exp.seeds < old.get("seeds", exp.seeds) and set(ids) < set(old_ids):
+            continue  # fewer seeds than recorded: the record stays whole
         if old is not None and old_ids != ids and not extended:
             raise RunDirError(
                 f"{out} already holds experiment {exp.spec.name} with other runs ({len(old.get('runs', []))} "
