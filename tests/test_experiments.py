@@ -526,3 +526,25 @@ def test_the_headline_counts_each_paper_finding_once_by_its_verdict():
     one = {"x": {"entry": {"spec": {"paper": True, "findings": paper["findings"][1:2]}}, "variants": v}}
     assert findings_headline(one)[0] == "Of the paper's 1 finding, 0 hold here, 1 does not hold and 0 cannot tell."
     assert findings_headline({"y": data["y"]}) == ("", {})
+
+
+def test_the_papers_numbers_are_set_beside_ours_with_where_they_lie():
+    """A best of the paper's against our range, a range of the paper's counted over our runs;
+    runs without the measure (never reached 200, diverged) said, not averaged in."""
+    from lunar_dqn.experiments.paper_numbers import PaperNumber, compare, rows
+
+    v = _variant("256/128", [250.0, 270.0, None], solve=[900.0, np.inf, 1100.0])
+    best = compare(PaperNumber("netsize", "256/128", "test", 283.0, "text"), v)
+    assert best[2] == "283.0 (text)"
+    assert best[3] == "250.0 – 270.0, median 260.0 (2 runs, and 1 without one)"
+    assert best[4] == "above our best (270.0) by 13.0"
+    assert compare(PaperNumber("netsize", "256/128", "test", 260.0, "t"), v)[4] == "inside our range (our best 270.0)"
+    assert compare(PaperNumber("netsize", "256/128", "test", 240.0, "t"), v)[4] == "below our worst (250.0) by 10.0"
+    ranged = compare(PaperNumber("netsize", "256/128", "solve_episode", (830.0, 1012.0), "logs"), v)
+    assert ranged[2] == "830 – 1,012 (logs)" and ranged[4] == "1 of 2 of ours inside its range"
+    assert compare(PaperNumber("netsize", "256/128", "test", 283.0, "t"), _variant("256/128", []))[3:] == \
+        ["no run has it yet", "cannot compare"]
+    table = rows("netsize", [v, _variant("32/16", [100.0])])
+    assert table[0] == ["variant", "measure", "the paper", "ours", "here"]
+    assert {r[0] for r in table[1:]} == {"256/128"} and len(table) > 2   # the paper gives no number for 32/16
+    assert rows("gamma", [v]) == []

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from lunar_dqn import rundir
+from lunar_dqn.experiments import paper_numbers
 from lunar_dqn.experiments.runner import RUNS
 from lunar_dqn.experiments.verdicts import (
     CANNOT_TELL,
@@ -246,7 +247,7 @@ def write_report(out: str | Path) -> dict[str, Any]:
     out = Path(out)
     data = collect(out)
     figures: list[Path] = []
-    sections = []   # (name, title, description, rows, paragraph lines, [(figure path, caption)])
+    sections = []   # (name, title, description, rows, paragraph lines, [(figure path, caption)], paper's rows)
     for name, item in data.items():
         entry, variants = item["entry"], item["variants"]
         spec = entry.get("spec", {})
@@ -279,7 +280,8 @@ def write_report(out: str | Path) -> dict[str, Any]:
                 figs.append((path, caption))
         description = ". ".join(x for x in (spec.get("description", "").rstrip(". "), counts_line(variants)) if x)
         sections.append((name, title, description, [header(variants), *table_rows(variants)],
-                         summary_paragraph(name, spec, variants), figs))
+                         summary_paragraph(name, spec, variants), figs,
+                         paper_numbers.rows(name, variants) if spec.get("paper") else []))
     protocol = _protocol(out, data)
     headline, counts = findings_headline(data)
     glance = (headline, _glance_rows(data))
@@ -290,6 +292,7 @@ def write_report(out: str | Path) -> dict[str, Any]:
 
 
 GLANCE_TITLE = "The paper's findings at a glance"
+PAPER_NUMBERS_TITLE = "The paper's own numbers for these variants, beside ours:"
 
 
 def _glance_rows(data: dict[str, dict[str, Any]]) -> list[list[str]]:
@@ -403,9 +406,12 @@ def _markdown(out: Path, sections: list[Any], protocol: str, glance: tuple[str, 
     if headline:
         lines += [f"## {GLANCE_TITLE}", "", headline + " The evidence for each is in its experiment's section.", "",
                   *_md_table(table), ""]
-    for name, title, description, rows, paragraph, figs in sections:
+    for name, title, description, rows, paragraph, figs, beside in sections:
         lines += [f"## {title}", "", f"`{name}`: {description}" if description else f"`{name}`", ""]
-        lines += _md_table(rows) + [""] + paragraph + [""]
+        lines += _md_table(rows) + [""]
+        if beside:
+            lines += [PAPER_NUMBERS_TITLE, "", *_md_table(beside), ""]
+        lines += paragraph + [""]
         for path, caption in figs:
             lines += [f"![{caption}]({path.relative_to(out).as_posix()})", "", f"*{caption}*", ""]
     return "\n".join(lines)
@@ -438,11 +444,13 @@ def _html(sections: list[Any], protocol: str, glance: tuple[str, list[list[str]]
     if headline:
         body.append(f'<section id="findings"><h2>{html.escape(GLANCE_TITLE)}</h2><p>{html.escape(headline)}</p>')
         body.append(_html_table(table) + "</section>")
-    for name, title, description, rows, paragraph, figs in sections:
+    for name, title, description, rows, paragraph, figs, beside in sections:
         body.append(f'<section id="{html.escape(name)}"><h2>{html.escape(title)}</h2>')
         if description:
             body.append(f"<p><code>{html.escape(name)}</code>: {html.escape(description)}</p>")
         body.append(_html_table(rows))
+        if beside:
+            body += [f"<p>{html.escape(PAPER_NUMBERS_TITLE)}</p>", _html_table(beside)]
         items = [line for line in paragraph if line.startswith("- ")]
         for line in paragraph:
             if not line.startswith("- "):
