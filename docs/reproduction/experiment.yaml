@@ -1,7 +1,7 @@
 experiments:
   gamma:
     title: Discount factor γ (paper Fig 4)
-    seeds: 2
+    seeds: 3
     set: {}
     spec:
       name: gamma
@@ -46,36 +46,54 @@ experiments:
     - id: 3c7ed2dbf1b2
       variant: '0.87'
       seed: 1
+    - id: 5db83a3e3a29
+      variant: '0.87'
+      seed: 2
     - id: 776244ace159
       variant: '0.93'
       seed: 0
     - id: 097aeedabc5e
       variant: '0.93'
       seed: 1
+    - id: b0d4b3428891
+      variant: '0.93'
+      seed: 2
     - id: d467ecb15294
       variant: '0.96'
       seed: 0
     - id: 04fee4aebef0
       variant: '0.96'
       seed: 1
+    - id: c3bba4b3bfd9
+      variant: '0.96'
+      seed: 2
     - id: 4cfe7cf3b429
       variant: '0.99'
       seed: 0
     - id: 127206ebe316
       variant: '0.99'
       seed: 1
+    - id: 58b5aede869d
+      variant: '0.99'
+      seed: 2
     - id: f6d0839d4a5c
       variant: '0.995'
       seed: 0
     - id: cd81cf8914b3
       variant: '0.995'
       seed: 1
+    - id: eea72bb0f74c
+      variant: '0.995'
+      seed: 2
     - id: 2dcd1d2e1cec
       variant: '0.999'
       seed: 0
     - id: 4b04c7dfecd7
       variant: '0.999'
       seed: 1
+    - id: f1ed9e92fc9d
+      variant: '0.999'
+      seed: 2
   epsilon_start:
     title: Initial exploration ε_start (paper Fig 5)
     seeds: 2
@@ -293,7 +311,7 @@ experiments:
       seed: 1
   learning_rate:
     title: Learning rate α (paper Fig 8)
-    seeds: 2
+    seeds: 3
     set: {}
     spec:
       name: learning_rate
@@ -336,36 +354,54 @@ experiments:
     - id: 8058734f8153
       variant: '0.01'
       seed: 1
+    - id: 7d031b791d7f
+      variant: '0.01'
+      seed: 2
     - id: bea040650614
       variant: 1e-3
       seed: 0
     - id: 6eeec895ed24
       variant: 1e-3
       seed: 1
+    - id: 440faeb461f0
+      variant: 1e-3
+      seed: 2
     - id: 05cce1f8f8ee
       variant: 5e-4
       seed: 0
     - id: 17385e07d2a9
       variant: 5e-4
       seed: 1
+    - id: a8ea984416dc
+      variant: 5e-4
+      seed: 2
     - id: 4cfe7cf3b429
       variant: 1e-4
       seed: 0
     - id: 127206ebe316
       variant: 1e-4
       seed: 1
+    - id: 58b5aede869d
+      variant: 1e-4
+      seed: 2
     - id: f9e33f9bc51e
       variant: 5e-5
       seed: 0
     - id: 73cc2572a94b
       variant: 5e-5
       seed: 1
+    - id: 1a6bc7b38f8c
+      variant: 5e-5
+      seed: 2
     - id: 505368a4b173
       variant: 1e-5
       seed: 0
     - id: c111a7281094
       variant: 1e-5
       seed: 1
+    - id: d8f137e07d92
+      variant: 1e-5
+      seed: 2
   memory_size:
     title: Replay memory size
     seeds: 2
