@@ -200,14 +200,18 @@ def test_the_synopsis_parser_sees_a_wrong_option():
 
 
 def test_the_readme_states_the_committed_reproduction_as_it_is():
-    """The README's row on the paper at full scale counts the runs committed under
-    docs/reproduction/ and quotes the headline that the committed report and the runs give, so a
+    """The README's row on the paper at full scale counts the runs of the paper's 128 (its grids at
+    its seeds; extra seeds are not counted) committed under docs/reproduction/ and quotes the headline that the committed report and the runs give, so a
     run committed without the README or the report regenerated fails here."""
+    from lunar_dqn.experiments.cli import _paper_names
     from lunar_dqn.experiments.report import findings_headline
+    from lunar_dqn.experiments.specs import load_spec
     from lunar_dqn.experiments.verdicts import collect
 
     folder = ROOT / "docs" / "reproduction"
-    done = sum((run / rundir.TEST).is_file() for run in (folder / "runs").iterdir())
+    grid = {run.id for name in _paper_names() for run in load_spec(name).expand()}  # the paper's seeds
+    assert len(grid) == 128
+    done = sum((folder / "runs" / run_id / rundir.TEST).is_file() for run_id in grid)
     readme = _text(README)
     assert f"{done} of 128 trainings" in readme
     headline, _ = findings_headline(collect(folder))
