@@ -200,9 +200,10 @@ def test_the_synopsis_parser_sees_a_wrong_option():
 
 
 def test_the_readme_states_the_committed_reproduction_as_it_is():
-    """The README's row on the paper at full scale counts the runs of the paper's 128 (its grids at
-    its seeds; extra seeds are not counted) committed under docs/reproduction/ and quotes the headline that the committed report and the runs give, so a
-    run committed without the README or the report regenerated fails here."""
+    """The README's row on the paper at full scale counts the runs of the paper's 128 (its
+    grids at its seeds; extra seeds are not counted) committed under docs/reproduction/ and
+    quotes the headline that the committed report and the runs give, so a run committed without
+    the README or the report regenerated fails here."""
     from lunar_dqn.experiments.cli import _paper_names
     from lunar_dqn.experiments.report import findings_headline
     from lunar_dqn.experiments.specs import load_spec
