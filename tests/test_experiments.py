@@ -508,7 +508,7 @@ def test_a_run_solves_at_the_episode_whose_100_episode_mean_first_reaches_200(tm
 def test_the_headline_counts_each_paper_finding_once_by_its_verdict():
     """The report's (and the README's) headline: every finding of every paper experiment, by
     verdict; an experiment of one's own is not the paper's and is left out."""
-    from lunar_dqn.experiments.report import _glance_rows, findings_headline
+    from lunar_dqn.experiments.report import findings_headline, paper_findings
 
     v = [_variant("a", [260.0, 270.0, 280.0]), _variant("b", [-50.0, -40.0, -30.0]), _variant("c", [250.0])]
     paper = {"paper": True, "findings": [{"claim": "a solves", "solved": ["a"]},
@@ -521,8 +521,8 @@ def test_the_headline_counts_each_paper_finding_once_by_its_verdict():
     headline, counts = findings_headline(data)
     assert counts == {"holds": 2, "does not hold": 1, "cannot tell": 1}
     assert headline == "Of the paper's 4 findings, 2 hold here, 1 does not hold and 1 cannot tell."
-    assert _glance_rows(data)[1:] == [["X", "a solves", "holds"], ["X", "b solves", "does not hold"],
-                                      ["X", "b never solves", "holds"], ["X", "c solves", "cannot tell"]]
+    assert paper_findings(data) == [("X", "a solves", "holds"), ("X", "b solves", "does not hold"),
+                                    ("X", "b never solves", "holds"), ("X", "c solves", "cannot tell")]
     one = {"x": {"entry": {"spec": {"paper": True, "findings": paper["findings"][1:2]}}, "variants": v}}
     assert findings_headline(one)[0] == "Of the paper's 1 finding, 0 hold here, 1 does not hold and 0 cannot tell."
     assert findings_headline({"y": data["y"]}) == ("", {})

@@ -83,17 +83,24 @@ def judged_findings(spec: dict[str, Any], variants: list[VariantStats]) -> list[
 VERDICT_ORDER = (HOLDS, DOES_NOT_HOLD, CANNOT_TELL)
 
 
-def findings_headline(data: dict[str, dict[str, Any]]) -> tuple[str, dict[str, int]]:
-    """One sentence counting the paper's findings by verdict over every paper experiment in
-    ``data`` (:func:`collect`'s), e.g. "Of the paper's 25 findings, 3 hold here, 1 does not hold
-    and 21 cannot tell.", and the counts {verdict: n}; ("", {}) without a paper experiment."""
-    verdicts = [verdict for item in data.values() if item["entry"].get("spec", {}).get("paper")
-                for _, verdict, _ in judged_findings(item["entry"]["spec"], item["variants"])]
+def paper_findings(data: dict[str, dict[str, Any]]) -> list[tuple[str, str, str]]:
+    """(experiment title, claim, verdict) for each finding of each paper experiment in ``data``
+    (:func:`collect`'s), in the report's order; one's own experiments are left out."""
+    return [(section_title(item["entry"], name), claim, verdict) for name, item in data.items()
+            if item["entry"].get("spec", {}).get("paper")
+            for claim, verdict, _ in judged_findings(item["entry"]["spec"], item["variants"])]
+
+
+def findings_headline(data: dict[str, dict[str, Any]],
+                      findings: list[tuple[str, str, str]] | None = None) -> tuple[str, dict[str, int]]:
+    """One sentence counting the paper's findings by verdict (``findings``: :func:`paper_findings`
+    of ``data``, if already judged), e.g. "Of the paper's 25 findings, 3 hold here, 1 does not
+    hold and 21 cannot tell.", and the counts {verdict: n}; ("", {}) without a paper experiment."""
+    verdicts = [verdict for _, _, verdict in (paper_findings(data) if findings is None else findings)]
     if not verdicts:
         return "", {}
     counts = {v: verdicts.count(v) for v in VERDICT_ORDER}
-    words = {HOLDS: ("holds", "hold"), DOES_NOT_HOLD: ("does not hold", "do not hold"),
-             CANNOT_TELL: ("cannot tell", "cannot tell")}
+    words = {HOLDS: ("holds", "hold"), DOES_NOT_HOLD: ("does not hold", "do not hold")}
     parts = [f"{counts[HOLDS]} {words[HOLDS][counts[HOLDS] != 1]} here",
              f"{counts[DOES_NOT_HOLD]} {words[DOES_NOT_HOLD][counts[DOES_NOT_HOLD] != 1]}",
              f"{counts[CANNOT_TELL]} cannot tell"]
@@ -283,8 +290,9 @@ def write_report(out: str | Path) -> dict[str, Any]:
                          summary_paragraph(name, spec, variants), figs,
                          paper_numbers.rows(name, variants) if spec.get("paper") else []))
     protocol = _protocol(out, data)
-    headline, counts = findings_headline(data)
-    glance = (headline, _glance_rows(data))
+    findings = paper_findings(data)
+    headline, counts = findings_headline(data, findings)
+    glance = (headline, [["experiment", "the paper's finding", "verdict here"], *map(list, findings)])
     rundir.write_atomic(out / "report.md", _markdown(out, sections, protocol, glance).encode())
     rundir.write_atomic(out / "report.html", _html(sections, protocol, glance).encode())
     return {"markdown": out / "report.md", "html": out / "report.html", "figures": figures,
@@ -293,17 +301,6 @@ def write_report(out: str | Path) -> dict[str, Any]:
 
 GLANCE_TITLE = "The paper's findings at a glance"
 PAPER_NUMBERS_TITLE = "The paper's own numbers for these variants, beside ours:"
-
-
-def _glance_rows(data: dict[str, dict[str, Any]]) -> list[list[str]]:
-    """[experiment, claim, verdict] for each finding of each paper experiment, header first."""
-    rows = [["experiment", "the paper's finding", "verdict here"]]
-    for name, item in data.items():
-        spec = item["entry"].get("spec", {})
-        if spec.get("paper"):
-            rows += [[section_title(item["entry"], name), claim, verdict]
-                     for claim, verdict, _ in judged_findings(spec, item["variants"])]
-    return rows
 
 
 def _protocol(out: Path, data: dict[str, dict[str, Any]]) -> str:
