@@ -85,7 +85,6 @@ def test_the_lazy_package_attributes_are_the_api():
 
 
 def test_reproduce_names_the_paper_specs_without_expanding_them():
-    from lunar_dqn.experiments.cli import _paper_names
-    from lunar_dqn.experiments.specs import load_spec, shipped_names
+    from lunar_dqn.experiments.specs import load_spec, paper_names, shipped_names
 
-    assert _paper_names() == [n for n in shipped_names() if load_spec(n).paper]
+    assert paper_names() == [n for n in shipped_names() if load_spec(n).paper]

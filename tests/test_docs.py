@@ -204,13 +204,12 @@ def test_the_readme_states_the_committed_reproduction_as_it_is():
     grids at its seeds; extra seeds are not counted) committed under docs/reproduction/ and
     quotes the headline that the committed report and the runs give, so a run committed without
     the README or the report regenerated fails here."""
-    from lunar_dqn.experiments.cli import _paper_names
     from lunar_dqn.experiments.report import findings_headline
-    from lunar_dqn.experiments.specs import load_spec
+    from lunar_dqn.experiments.specs import load_spec, paper_names
     from lunar_dqn.experiments.verdicts import collect
 
     folder = ROOT / "docs" / "reproduction"
-    grid = {run.id for name in _paper_names() for run in load_spec(name).expand()}  # the paper's seeds
+    grid = {run.id for name in paper_names() for run in load_spec(name).expand()}  # the paper's seeds
     assert len(grid) == 128
     done = sum((folder / "runs" / run_id / rundir.TEST).is_file() for run_id in grid)
     readme = _text(README)

@@ -6,10 +6,11 @@
     write_report("experiments/gamma")                    # report.md, report.html, figures/
 """
 
-from lunar_dqn.experiments.specs import Run, Spec, load_spec, shipped_names
+from lunar_dqn.experiments.specs import Run, Spec, load_spec, paper_names, shipped_names
 from lunar_dqn.specfile import SpecError
 
-__all__ = ["Run", "Spec", "SpecError", "load_spec", "shipped_names", "run_experiments", "plan", "write_report"]
+__all__ = ["Run", "Spec", "SpecError", "load_spec", "shipped_names", "paper_names", "run_experiments", "plan",
+           "write_report"]
 
 
 def __getattr__(name: str):  # the runner and the report import torch / matplotlib: load them on use

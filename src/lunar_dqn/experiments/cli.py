@@ -8,14 +8,11 @@ from __future__ import annotations
 
 import argparse
 import sys
-from importlib import resources
 from typing import Any
-
-import yaml
 
 from lunar_dqn import options
 from lunar_dqn.experiments import runner
-from lunar_dqn.experiments.specs import Spec, load_spec, shipped_names
+from lunar_dqn.experiments.specs import Spec, load_spec, paper_names, shipped_names
 from lunar_dqn.options import EXIT_INTERRUPTED, all_cores_unless, set_overrides
 from lunar_dqn.specfile import DEFAULT_POPULATION, SpecError
 
@@ -44,7 +41,7 @@ def add_commands(subparsers: Any) -> None:
     rp = subparsers.add_parser("reproduce", help="run every paper experiment, then write the report")
     rp.add_argument("--out", metavar="DIR", required=True, help="the experiment directory")
     rp.add_argument("--experiments", metavar="A,B",
-                    help=f"only these, comma-separated (default: {', '.join(_paper_names())})")
+                    help=f"only these, comma-separated (default: {', '.join(paper_names())})")
     rp.add_argument("--seeds", type=int, metavar="N", help="repeats per variant instead of the paper's")
     options.add_set(rp, "override a config key in every run (repeatable), e.g. --set episodes=500")
     options.add_population_size(rp, DEFAULT_POPULATION)
@@ -66,13 +63,6 @@ def _backend_args(p: argparse.ArgumentParser) -> None:
         options.add_device(p, "for every run")
     options.add_backend(p)
     options.add_no_progress(p)
-
-
-def _paper_names() -> list[str]:
-    """The shipped specs marked ``paper: true``, read from their files' top-level keys only (no
-    preset parsing or grid expansion: the parser lists them in ``reproduce --help``)."""
-    folder, loader = resources.files("lunar_dqn.experiments") / "specs", getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-    return [n for n in shipped_names() if (yaml.load((folder / f"{n}.yaml").read_text(), loader) or {}).get("paper")]
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
@@ -150,7 +140,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    names = _paper_names() if not args.experiments else [n.strip() for n in args.experiments.split(",") if n.strip()]
+    names = paper_names() if not args.experiments else [n.strip() for n in args.experiments.split(",") if n.strip()]
     if not names:
         raise SpecError("--experiments names no experiment; e.g. --experiments gamma,netsize")
     return _run([load_spec(n) for n in names], args, report=True)

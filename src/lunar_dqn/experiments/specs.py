@@ -32,6 +32,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from lunar_dqn.config import ID_NEUTRAL, Config, check_keys, layer_values, make_config, parse_yaml, read_yaml
 from lunar_dqn.errors import ConfigError
 from lunar_dqn.specfile import SpecError, format_value, parse_base, positive_int
@@ -119,6 +121,14 @@ def shipped_names() -> list[str]:
     names = [p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml")]
     order = {name: i for i, name in enumerate(PAPER_ORDER)}
     return sorted(names, key=lambda n: (order.get(n, len(order)), n))
+
+
+def paper_names() -> list[str]:
+    """The shipped specs marked ``paper: true`` (what ``reproduce`` runs), in the paper's order;
+    read from their files' top-level keys only (no preset parsing or grid expansion: the parser
+    lists them in ``reproduce --help``)."""
+    folder, loader = resources.files("lunar_dqn.experiments") / "specs", getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    return [n for n in shipped_names() if (yaml.load((folder / f"{n}.yaml").read_text(), loader) or {}).get("paper")]
 
 
 PAPER_ORDER = ("replay", "netsize", "gamma", "epsilon_start", "epsilon_decay", "epsilon_min", "learning_rate",
