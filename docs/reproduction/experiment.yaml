@@ -96,7 +96,7 @@ experiments:
       seed: 2
   epsilon_start:
     title: Initial exploration ε_start (paper Fig 5)
-    seeds: 2
+    seeds: 3
     set: {}
     spec:
       name: epsilon_start
@@ -139,39 +139,57 @@ experiments:
     - id: ccc98c150794
       variant: '0.01'
       seed: 1
+    - id: fdec368805ba
+      variant: '0.01'
+      seed: 2
     - id: 73fbda4e96f5
       variant: '0.2'
       seed: 0
     - id: 38749d2dbdd2
       variant: '0.2'
       seed: 1
+    - id: 0e856d81681e
+      variant: '0.2'
+      seed: 2
     - id: 46954f8773ca
       variant: '0.5'
       seed: 0
     - id: efc2c024b4e0
       variant: '0.5'
       seed: 1
+    - id: a83460258c42
+      variant: '0.5'
+      seed: 2
     - id: ee157bc5961f
       variant: '0.7'
       seed: 0
     - id: 91fbfa272f45
       variant: '0.7'
       seed: 1
+    - id: 4045c80be865
+      variant: '0.7'
+      seed: 2
     - id: c4b0dbf1ed5e
       variant: '0.9'
       seed: 0
     - id: d33264057cb7
       variant: '0.9'
       seed: 1
+    - id: 16d1d69ae7c2
+      variant: '0.9'
+      seed: 2
     - id: 4cfe7cf3b429
       variant: '1'
       seed: 0
     - id: 127206ebe316
       variant: '1'
       seed: 1
+    - id: 58b5aede869d
+      variant: '1'
+      seed: 2
   epsilon_min:
     title: Exploration floor ε_min (paper Fig 7)
-    seeds: 2
+    seeds: 3
     set: {}
     spec:
       name: epsilon_min
@@ -205,39 +223,57 @@ experiments:
     - id: 127206ebe316
       variant: '0'
       seed: 1
+    - id: 58b5aede869d
+      variant: '0'
+      seed: 2
     - id: 19ff350b4aa1
       variant: '0.01'
       seed: 0
     - id: 83faf52b1b3e
       variant: '0.01'
       seed: 1
+    - id: c0f99e912597
+      variant: '0.01'
+      seed: 2
     - id: 055235c0f731
       variant: '0.03'
       seed: 0
     - id: 62456c733d3a
       variant: '0.03'
       seed: 1
+    - id: 1b394c74a34e
+      variant: '0.03'
+      seed: 2
     - id: 3ebb6fbc9b19
       variant: '0.05'
       seed: 0
     - id: eb64a6806940
       variant: '0.05'
       seed: 1
+    - id: 1f4c54b9bb48
+      variant: '0.05'
+      seed: 2
     - id: 81897ccb0026
       variant: '0.1'
       seed: 0
     - id: 3dc2a0b48365
       variant: '0.1'
       seed: 1
+    - id: f621058f26bf
+      variant: '0.1'
+      seed: 2
     - id: 7b968efadbf0
       variant: '0.2'
       seed: 0
     - id: 2698bcd8d1a3
       variant: '0.2'
       seed: 1
+    - id: 768dcb105529
+      variant: '0.2'
+      seed: 2
   epsilon_decay:
     title: Exploration decay ε_decay (paper Fig 6)
-    seeds: 2
+    seeds: 3
     set: {}
     spec:
       name: epsilon_decay
@@ -279,36 +315,54 @@ experiments:
     - id: 7872d0f82b48
       variant: '0.9'
       seed: 1
+    - id: d7e5d6e880f5
+      variant: '0.9'
+      seed: 2
     - id: ecc0dafc3ca6
       variant: '0.95'
       seed: 0
     - id: ab760fed9151
       variant: '0.95'
       seed: 1
+    - id: df4ea7235cf3
+      variant: '0.95'
+      seed: 2
     - id: 21cc6ec15794
       variant: '0.97'
       seed: 0
     - id: fee757aa7cd4
       variant: '0.97'
       seed: 1
+    - id: e3d74ca3f4ca
+      variant: '0.97'
+      seed: 2
     - id: f851f821a05d
       variant: '0.99'
       seed: 0
     - id: efa7ce00838a
       variant: '0.99'
       seed: 1
+    - id: 8299ae131029
+      variant: '0.99'
+      seed: 2
     - id: 9061d9e6cc23
       variant: '0.994'
       seed: 0
     - id: 22413b680a14
       variant: '0.994'
       seed: 1
+    - id: d9caa4c85354
+      variant: '0.994'
+      seed: 2
     - id: 4cfe7cf3b429
       variant: '0.998'
       seed: 0
     - id: 127206ebe316
       variant: '0.998'
       seed: 1
+    - id: 58b5aede869d
+      variant: '0.998'
+      seed: 2
   learning_rate:
     title: Learning rate α (paper Fig 8)
     seeds: 3
