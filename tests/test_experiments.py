@@ -16,7 +16,7 @@ from lunar_dqn.errors import RunDirError
 from lunar_dqn.experiments import runner
 from lunar_dqn.experiments.report import counts_line, summary_paragraph
 from lunar_dqn.experiments.specs import load_spec, shipped_names
-from lunar_dqn.experiments.verdicts import RunResult, VariantStats, check_finding, rank, winner
+from lunar_dqn.experiments.verdicts import RunResult, VariantStats, alike_variants, check_finding, rank, winner
 from lunar_dqn.progress import Progress
 from lunar_dqn.specfile import SpecError, format_value
 from lunar_dqn.stats import bootstrap_ci, iqm
@@ -300,6 +300,28 @@ def _curves_variant(label: str, seeds: int = 3, episodes: int = 7) -> VariantSta
                       rng.normal(-100, 50, episodes), np.arange(1, episodes + 1) * 100.0, -90.0, np.inf, np.inf,
                       1.0, 700, False) for i in range(seeds)]
     return VariantStats(label, runs, seeds)
+
+
+def test_variants_whose_runs_trained_alike_are_named_as_no_seeds_can_tell_them_apart():
+    """ε_min 0 and 0.01 at the paper's per-episode decay: ε never falls below 0.018 in 2,000
+    episodes, so the two train alike; the report says so rather than leave a tie to more seeds."""
+    a, b, c = _curves_variant("0"), _curves_variant("0"), _curves_variant("0")
+    b.label, c.label = "0.01", "0.2"
+    for r in c.runs[1:]:
+        r.train_rewards = r.train_rewards + 1.0                      # two of three seeds differ
+    d = _curves_variant("0")
+    d.label, d.runs = "0.03", d.runs[:2]
+    d.runs[1].test_rewards = [[0.0]]                                 # one test episode differs
+    e = _curves_variant("0")
+    e.label = "0.05"
+    for r in e.runs:
+        r.seed += 10                                                 # no seed in common
+    assert alike_variants([a, b, c, d, e]) == [("0", "0.01", [0, 1, 2])]
+    empty = [_variant("x", [1.0]), _variant("y", [1.0])]             # no training episodes: not evidence
+    assert alike_variants(empty) == []
+    paragraph = summary_paragraph("epsilon_min", {"paper": True, "findings": []}, [a, b, c])
+    assert any(line.startswith("Trained alike: 0 and 0.01") and "(0, 1, 2)" in line for line in paragraph)
+    assert not any("Trained alike" in line for line in summary_paragraph("x", {}, [a, c]))
 
 
 def test_report_figures_keep_legends_off_the_data_whole_ticks_and_no_repeated_title(

@@ -25,6 +25,7 @@ from lunar_dqn.experiments.verdicts import (
     MIN_SEEDS_CLAIM,
     RunResult,
     VariantStats,
+    alike_variants,
     check_finding,
     collect,
     num_text,
@@ -72,6 +73,11 @@ def summary_paragraph(name: str, spec: dict[str, Any], variants: list[VariantSta
     if checked:
         lines.append(f"{source}, checked against these numbers:")
         lines += [f"- {claim}: **{verdict}** ({evidence})." for claim, verdict, evidence in checked]
+    for x, y, seeds in alike_variants(variants):
+        lines.append(f"Trained alike: {x} and {y} ran the same training and test, episode for episode, on "
+                     f"{'each seed' if len(seeds) > 1 else 'the seed'} both have ({', '.join(map(str, seeds))}): "
+                     "the setting between them never took effect in these runs, so no number of seeds can tell "
+                     "them apart.")
     return lines
 
 

@@ -119,6 +119,28 @@ def collect(out: Path) -> dict[str, dict[str, Any]]:
     return result
 
 
+def alike(a: RunResult, b: RunResult) -> bool:
+    """Whether two runs trained and tested alike, episode for episode (rewards of every training
+    episode, env steps, and every test episode's reward); runs without training episodes never are."""
+    return (len(a.train_rewards) > 0 and np.array_equal(a.train_rewards, b.train_rewards)
+            and np.array_equal(a.episode_steps, b.episode_steps) and a.test_rewards == b.test_rewards)
+
+
+def alike_variants(variants: list[VariantStats]) -> list[tuple[str, str, list[int]]]:
+    """(a, b, seeds) for each pair of variants, in their order, whose runs of every seed they both
+    have trained and tested alike (:func:`alike`): the setting between them never took effect in
+    those runs (e.g. an ε floor below where ε's decay reaches), so no number of seeds tells them apart."""
+    pairs = []
+    for i, a in enumerate(variants):
+        for b in variants[i + 1:]:
+            mine = {r.seed: r for r in a.runs}
+            shared = sorted(r.seed for r in b.runs if r.seed in mine)
+            theirs = {r.seed: r for r in b.runs}
+            if shared and all(alike(mine[seed], theirs[seed]) for seed in shared):
+                pairs.append((a.label, b.label, shared))
+    return pairs
+
+
 # A verdict needs evidence. A claim about variants is judged only when each of them has at least
 # MIN_SEEDS_CLAIM completed (non-diverged) seeds, a winner is named only when every variant has at
 # least MIN_SEEDS_WINNER, and then only from 95% bootstrap intervals (over seeds) that lie wholly on
