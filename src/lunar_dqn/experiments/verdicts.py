@@ -8,6 +8,7 @@ spec's findings by one rule per kind (:data:`VERDICTS`), with the evidence in wo
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -130,14 +131,12 @@ def alike_variants(variants: list[VariantStats]) -> list[tuple[str, str, list[in
     """(a, b, seeds) for each pair of variants, in their order, whose runs of every seed they both
     have trained and tested alike (:func:`alike`): the setting between them never took effect in
     those runs (e.g. an ε floor below where ε's decay reaches), so no number of seeds tells them apart."""
+    by_seed = [({r.seed: r for r in v.runs}, v.label) for v in variants]
     pairs = []
-    for i, a in enumerate(variants):
-        for b in variants[i + 1:]:
-            mine = {r.seed: r for r in a.runs}
-            shared = sorted(r.seed for r in b.runs if r.seed in mine)
-            theirs = {r.seed: r for r in b.runs}
-            if shared and all(alike(mine[seed], theirs[seed]) for seed in shared):
-                pairs.append((a.label, b.label, shared))
+    for (mine, a), (theirs, b) in itertools.combinations(by_seed, 2):
+        shared = sorted(mine.keys() & theirs.keys())
+        if shared and all(alike(mine[seed], theirs[seed]) for seed in shared):
+            pairs.append((a, b, shared))
     return pairs
 
 
