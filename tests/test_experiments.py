@@ -467,6 +467,24 @@ def test_a_claim_too_few_seeds_can_judge_says_what_its_runs_show():
     assert verdict == "cannot tell" and "what the runs" not in evidence  # a comparison: no run-by-run count
 
 
+def test_a_diverged_run_counts_as_a_seed_that_never_solved():
+    """γ = 0.999 and α = 1e-2 at full scale: 3 seeds each, most diverged (stopped, no test). For
+    "never solved" a diverged run is a seed that did not work; every other claim counts tested seeds."""
+    v = [_variant("0.999", [None, None, -120.0]), _variant("0.01", [None, None, None]),
+         _variant("0.99", [None, 270.0, 275.0])]
+    verdict, evidence = check_finding({"claim": "", "never_solved": ["0.999", "0.01"]}, v)
+    assert verdict == "holds", evidence
+    assert "0.999: IQM" in evidence and "best test mean -120.0, 2 of 3 diverged, 0/3 reached 200" in evidence
+    assert "0.01: no test, 3 of 3 diverged, 0/3 reached 200 in training" in evidence
+    reached = [_variant("x", [None, None, -50.0], [900, np.inf, np.inf])]  # reached 200, then diverged: it worked
+    assert check_finding({"claim": "", "never_solved": ["x"]}, reached)[0] == "does not hold"
+    verdict, evidence = check_finding({"claim": "", "never_solved": ["y"]}, [_variant("y", [None, -80.0])])
+    assert verdict == "cannot tell" and "(y: 2)" in evidence
+    verdict, evidence = check_finding({"claim": "", "solved": ["0.99"]}, v)
+    assert verdict == "cannot tell" and "(0.99: 2)" in evidence
+    assert rank(v)[0] is None and "0.99: 2" in rank(v)[1]
+
+
 def test_the_report_counts_the_256_128_runs_that_hover_in_part_of_their_test(tmp_path):
     from lunar_dqn import rundir
     from lunar_dqn.experiments.report import RUNS, _hovering

@@ -141,7 +141,8 @@ def alike_variants(variants: list[VariantStats]) -> list[tuple[str, str, list[in
 
 
 # A verdict needs evidence. A claim about variants is judged only when each of them has at least
-# MIN_SEEDS_CLAIM completed (non-diverged) seeds, a winner is named only when every variant has at
+# MIN_SEEDS_CLAIM completed (non-diverged) seeds (for "never solved" a diverged run counts as well:
+# it stopped without ever working, which is what that claim says), a winner is named only when every variant has at
 # least MIN_SEEDS_WINNER, and then only from 95% bootstrap intervals (over seeds) that lie wholly on
 # one side: of the 200 threshold ("solved", "never solved") or of each other ("better", "faster",
 # "best", the winner). Anything else, ties included, is "cannot tell", with the reason. With few
@@ -157,12 +158,19 @@ def seeds_text(n: int) -> str:
     return f"{n} seed{'s' if n != 1 else ''}"
 
 
-def _too_few(variants: list[VariantStats], need: int) -> str | None:
-    """Why ``variants`` cannot carry a verdict (None when each has ``need`` tested seeds)."""
-    short = [v for v in variants if len(v.test) < need]
+def _counted(v: VariantStats, kind: str = "") -> int:
+    """The seeds of ``v`` that a claim of ``kind`` can judge: its tested runs, and for "never_solved"
+    its diverged runs too (a diverged agent stopped without working; it has no test to count)."""
+    return len(v.runs) if kind == "never_solved" else len(v.test)
+
+
+def _too_few(variants: list[VariantStats], need: int, kind: str = "") -> str | None:
+    """Why ``variants`` cannot carry a verdict of ``kind`` (None when each has ``need`` seeds that
+    count, see :func:`_counted`)."""
+    short = [v for v in variants if _counted(v, kind) < need]
     if not short:
         return None
-    listed = ", ".join(f"{v.label}: {len(v.test)}" for v in short)
+    listed = ", ".join(f"{v.label}: {_counted(v, kind)}" for v in short)
     return f"needs at least {seeds_text(need)} per variant ({listed}); rerun with --seeds {need} or more"
 
 
@@ -241,7 +249,7 @@ def check_finding(finding: dict[str, Any], variants: list[VariantStats]) -> tupl
         if unfinished:
             return CANNOT_TELL, unfinished
         involved = [v for v in variants if v.runs]
-    short = _too_few(involved, MIN_SEEDS_CLAIM)
+    short = _too_few(involved, MIN_SEEDS_CLAIM, kind)
     if short:
         runs = _what_the_runs_show(kind, [by[n] for n in dict.fromkeys(names)])
         return CANNOT_TELL, f"a verdict {short}" + (f"; what the runs there are show: {runs}" if runs else "")
@@ -279,12 +287,18 @@ def _solved(by: dict[str, VariantStats], items: list[str], _involved: list[Varia
 
 
 def _never_solved(by: dict[str, VariantStats], items: list[str], _involved: list[VariantStats], _f: dict) -> Verdict:
-    evidence = "; ".join(
-        f"{_ci_text(by[n])}, best test mean {num_text(by[n].test.max())}, "
-        f"{by[n].reached}/{len(by[n].runs)} reached 200 in training" for n in items)
+    evidence = "; ".join(_never_text(by[n]) for n in items)
     if any(by[n].ever_solved for n in items):
         return DOES_NOT_HOLD, evidence
     return HOLDS, evidence + " (no run reached 200)"
+
+
+def _never_text(v: VariantStats) -> str:
+    """A variant's evidence for "never solved": its test, its diverged runs, how many reached 200."""
+    diverged = f"{v.diverged} of {len(v.runs)} diverged, " if v.diverged else ""
+    tested = (f"{_ci_text(v)}, best test mean {num_text(v.test.max())}, " if len(v.test)
+              else f"{v.label}: no test, ")
+    return f"{tested}{diverged}{v.reached}/{len(v.runs)} reached 200 in training"
 
 
 def _best(by: dict[str, VariantStats], items: list[str], involved: list[VariantStats], _f: dict) -> Verdict:
