@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -175,6 +176,30 @@ def test_the_saved_weights_score_the_best_evaluation_on_the_evaluation_seeds(ref
         assert rewards[k].mean() == pytest.approx(max(m for _, m in evaluations[k]), abs=1e-3)
 
 
+def test_an_agent_that_finished_first_never_holds_back_the_checkpoints(tiny, tmp_path, monkeypatch):
+    """A population whose agent 1 (greedy from the start: short episodes) ends its 7 episodes while
+    agent 0 has 4 of its 6: each episode agent 0 ends afterwards is still checkpointed (the mark
+    once followed the furthest agent, so a run's checkpoints stopped when its first agent finished:
+    a kill then lost all the rest)."""
+    from lunar_dqn import trainer
+
+    seen: list[tuple[list[int], list[bool]]] = []
+    save = trainer.save_training
+
+    def spy(run_dir: Path, state: Any, *args: Any) -> None:
+        seen.append((state.episodes.tolist(), state.active.tolist()))
+        save(run_dir, state, *args)
+
+    monkeypatch.setattr(trainer, "save_training", spy)
+    base = dict(env_steps=None, eval_every=0, checkpoint_every=1, test_episodes=1)
+    lunar_dqn.train([tiny.replace(**base, seed=1, episodes=6),
+                     tiny.replace(**base, seed=0, episodes=7, epsilon_start=0.0, epsilon_min=0.0)], tmp_path / "r")
+    after = [episodes for episodes, active in seen if active == [True, False]]  # agent 1 done, agent 0 training
+    assert after and all(e[1] == 7 for e in after) and after[0][0] < 6, seen  # agent 1 finished ahead
+    assert [e[0] for e in after][-2:] == [4, 5], seen  # agent 0's episodes 4 and 5 each checkpointed
+    assert seen[-1] == ([6, 7], [False, False])  # and the last, at the end
+
+
 def test_the_train_state_saves_and_restores_every_field():
     """TrainState's one generic save and restore: every field round-trips through JSON with its
     dtype, and a field an older checkpoint lacks (``stopped``) takes its stated value."""
@@ -187,7 +212,8 @@ def test_the_train_state_saves_and_restores_every_field():
     state.active[1] = False
     state.best_mean[2] = 212.5
     state.recent[0].extend([1.0, 2.0])
-    state.eval_s, state.eval_count, state.checkpoint_mark = 1.5, 4, 2
+    state.checkpointed_at[:] = [4, 0, 4]
+    state.eval_s, state.eval_count = 1.5, 4
     data = json.loads(json.dumps(state.to_json()))
     back = TrainState.from_json(data, 3)
     for name, value in vars(state).items():

@@ -43,8 +43,8 @@ class TrainState:
     """Per agent ``(K,)``: env steps, episodes and gradient updates so far, whether it still trains
     (``active``) or was stopped by an ``on_evaluation`` hook (``stopped``: not tested), the loss sum
     and count since its last episode, its best periodic evaluation's mean and env step; the last
-    100 training returns of each agent (``recent``); and the population's seconds in periodic
-    evaluations, their count and the last checkpoint's mark (episodes // checkpoint_every)."""
+    100 training returns of each agent (``recent``), its episodes at the last checkpoint
+    (``checkpointed_at``); and the population's seconds in periodic evaluations and their count."""
 
     env_steps: np.ndarray = _per_agent(np.int64)
     episodes: np.ndarray = _per_agent(np.int64)
@@ -55,10 +55,10 @@ class TrainState:
     loss_n: np.ndarray = _per_agent(np.int64)
     best_mean: np.ndarray = _per_agent(np.float64)
     best_step: np.ndarray = _per_agent(np.int64)
+    checkpointed_at: np.ndarray = _per_agent(np.int64, missing=0)  # older checkpoints: one more checkpoint soon
     recent: list[deque[float]] = field(default_factory=list)
     eval_s: float = 0.0
     eval_count: int = 0
-    checkpoint_mark: int = 0
 
     @classmethod
     def new(cls, k: int) -> TrainState:
@@ -67,7 +67,7 @@ class TrainState:
                    updates=np.zeros(k, dtype=np.int64), active=np.ones(k, dtype=bool),
                    stopped=np.zeros(k, dtype=bool), loss_sum=np.zeros(k), loss_n=np.zeros(k, dtype=np.int64),
                    best_mean=np.full(k, -np.inf), best_step=np.full(k, -1, dtype=np.int64),
-                   recent=[deque(maxlen=MEAN_WINDOW) for _ in range(k)])
+                   checkpointed_at=np.zeros(k, dtype=np.int64), recent=[deque(maxlen=MEAN_WINDOW) for _ in range(k)])
 
     def progress(self, budget: Budget, epsilon: np.ndarray, steps_per_s: float) -> Progress:
         """The progress record of this state against ``budget``, ``epsilon`` ``(K,)`` (averaged over
@@ -88,6 +88,12 @@ class TrainState:
         episode = int(self.episodes[k])
         self.episodes[k] += 1
         return episode, float(np.mean(self.recent[k])), float(loss)
+
+    def checkpoint_due(self, every: int) -> bool:
+        """Whether an agent has ended ``every`` episodes (0: never) since the last checkpoint.
+        Counted per agent, so that agents that stopped early (their episodes done, or diverged)
+        never hold back the checkpoints of those still training."""
+        return bool(every) and bool((self.episodes - self.checkpointed_at >= every).any())
 
     def to_json(self) -> dict[str, Any]:
         """Every field as plain JSON data (arrays and windows as lists)."""

@@ -205,7 +205,8 @@ class Trainer:
 
     def _between_ticks(self, ticks: int, progress: ProgressFn | None, throttle: Throttle) -> None:
         """Housekeeping after tick number ``ticks``: free memory, the steps/s scalar, the progress
-        record (about twice a second), and a checkpoint every ``checkpoint_every`` episodes."""
+        record (about twice a second), and a checkpoint every ``checkpoint_every`` episodes of an agent still
+        training (:meth:`TrainState.checkpoint_due`)."""
         if ticks % TRIM_EVERY == 0:
             release_free_memory()
         if ticks % 1000 == 0:
@@ -213,10 +214,7 @@ class Trainer:
             self.logs.scalar("charts/steps_per_second", rate, int(self.state.env_steps.max()))
         if progress is not None and throttle.ready():
             progress(self._progress())
-        every = self.configs[0].checkpoint_every
-        mark = int(self.state.episodes.max()) // every if every else 0
-        if mark > self.state.checkpoint_mark:
-            self.state.checkpoint_mark = mark
+        if self.state.checkpoint_due(self.configs[0].checkpoint_every):
             self._checkpoint()
 
     def _learn(self, before: np.ndarray) -> bool:
@@ -258,6 +256,7 @@ class Trainer:
         return self.state.progress(self.budget, epsilon, self.clock.rate(int(self.state.env_steps.sum())))
 
     def _checkpoint(self) -> None:
+        self.state.checkpointed_at = self.state.episodes.copy()
         flat = {**self.envs.state(self.state.active), "wall_s": self.clock.wall_s(), **self.logs.checkpoint()}
         save_training(self.run_dir, self.state, self.learner, self.memory, self.scoring.best_theta, self.compiled, flat)
 
