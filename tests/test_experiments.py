@@ -474,7 +474,8 @@ def test_a_diverged_run_counts_as_a_seed_that_never_solved():
          _variant("0.99", [None, 270.0, 275.0])]
     verdict, evidence = check_finding({"claim": "", "never_solved": ["0.999", "0.01"]}, v)
     assert verdict == "holds", evidence
-    assert "0.999: IQM" in evidence and "best test mean -120.0, 2 of 3 diverged, 0/3 reached 200" in evidence
+    assert "0.999: IQM -120.0 (1 seed: no interval), best test mean -120.0, 2 of 3 diverged, 0/3 reached 200" \
+        in evidence
     assert "0.01: no test, 3 of 3 diverged, 0/3 reached 200 in training" in evidence
     reached = [_variant("x", [None, None, -50.0], [900, np.inf, np.inf])]  # reached 200, then diverged: it worked
     assert check_finding({"claim": "", "never_solved": ["x"]}, reached)[0] == "does not hold"

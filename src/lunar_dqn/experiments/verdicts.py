@@ -186,6 +186,8 @@ def _unfinished(variants: list[VariantStats]) -> str | None:
 
 
 def _ci_text(v: VariantStats) -> str:
+    if len(v.test) == 1:  # as the report's tables say it
+        return f"{v.label}: IQM {num_text(v.iqm)} (1 seed: no interval)"
     lo, hi = v.ci
     return f"{v.label}: IQM {num_text(v.iqm)} [{num_text(lo)}, {num_text(hi)}]"
 
