@@ -226,4 +226,29 @@ def test_the_train_state_saves_and_restores_every_field():
             assert got == value and type(got) is type(value), name
     del data["stopped"]  # a checkpoint written before on_evaluation could stop an agent
     assert TrainState.from_json(data, 3).stopped.tolist() == [False] * 3
+    del data["checkpointed_at"]  # written before checkpoints were counted per agent: one comes at once
+    assert TrainState.from_json(data, 3).checkpointed_at.tolist() == [0] * 3
     assert set(state.to_json()) == set(vars(state))  # nothing left out of the checkpoint
+
+
+def test_shares_checkpointed_by_two_versions_still_merge():
+    """A sharded run upgraded mid-way: one share finished under the old checkpoint format (a scalar
+    ``checkpoint_mark``, no ``checkpointed_at``), the other resumed and finished under this one.
+    The merge fills what the old share lacked and leaves out the key only it has."""
+    import json
+
+    from lunar_dqn.jobs.shares import _as_current, _merge_state
+    from lunar_dqn.train_state import TrainState
+
+    new = TrainState.new(2)
+    new.episodes[:] = [9, 8]
+    new.checkpointed_at[:] = [9, 8]
+    old = json.loads(json.dumps(TrainState.new(1).to_json()))
+    del old["checkpointed_at"]
+    old["checkpoint_mark"] = 3
+    shares = [(old, 1), (json.loads(json.dumps(new.to_json())), 2)]
+    for order in (shares, shares[::-1]):
+        merged = _merge_state([_as_current(saved, k) for saved, k in order])
+        assert "checkpoint_mark" not in merged
+        back = TrainState.from_json(merged, 3)
+        assert sorted(back.checkpointed_at.tolist()) == [0, 8, 9]

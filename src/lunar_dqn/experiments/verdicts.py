@@ -142,11 +142,12 @@ def alike_variants(variants: list[VariantStats]) -> list[tuple[str, str, list[in
 
 # A verdict needs evidence. A claim about variants is judged only when each of them has at least
 # MIN_SEEDS_CLAIM completed (non-diverged) seeds (for "never solved" a diverged run counts as well:
-# it stopped without ever working, which is what that claim says), a winner is named only when every variant has at
-# least MIN_SEEDS_WINNER, and then only from 95% bootstrap intervals (over seeds) that lie wholly on
-# one side: of the 200 threshold ("solved", "never solved") or of each other ("better", "faster",
-# "best", the winner). Anything else, ties included, is "cannot tell", with the reason. With few
-# seeds a percentile interval spans about the seeds' range, so "holds" means every seed agrees.
+# it stopped without ever working, which is what that claim says), a winner is named only when
+# every variant has at least MIN_SEEDS_WINNER, and then only from 95% bootstrap intervals (over
+# seeds) that lie wholly on one side: of the 200 threshold ("solved") or of each other ("better",
+# "faster", "best", the winner); "never solved" holds when no run reached 200, in training or the
+# test. Anything else, ties included, is "cannot tell", with the reason. With few seeds a
+# percentile interval spans about the seeds' range, so "holds" means every seed agrees.
 MIN_SEEDS_CLAIM = 3
 MIN_SEEDS_WINNER = 3  # as for a claim: from 2 seeds a bootstrap interval is only their range
 HOLDS = "holds"
@@ -161,7 +162,7 @@ def seeds_text(n: int) -> str:
 def _counted(v: VariantStats, kind: str = "") -> int:
     """The seeds of ``v`` that a claim of ``kind`` can judge: its tested runs, and for "never_solved"
     its diverged runs too (a diverged agent stopped without working; it has no test to count)."""
-    return len(v.runs) if kind == "never_solved" else len(v.test)
+    return len(v.test) + v.diverged if kind == "never_solved" else len(v.test)
 
 
 def _too_few(variants: list[VariantStats], need: int, kind: str = "") -> str | None:

@@ -185,7 +185,7 @@ def merge(run_dir: Path, bounds: list[tuple[int, int]], configs: list[Config]) -
     shares = widen_rings([c[0] for c in checkpoints], "memory_")  # side rings of differing widths
     tensors = {name: torch.cat([share[name] for share in shares]) if t.dim() else t
                for name, t in shares[0].items()}
-    state = _merge_state([c[1] for c in checkpoints])
+    state = _merge_state([_as_current(c[1], b - a) for c, (a, b) in zip(checkpoints, bounds, strict=True)])
     state["episodes_csv_bytes"], state["evaluations_csv_bytes"] = sizes[rundir.EPISODES], sizes[rundir.EVALUATIONS]
     save_checkpoint(run_dir / rundir.CHECKPOINT, tensors, state)
     _merge_events(run_dir, dirs, offsets, bounds)
@@ -196,12 +196,22 @@ def merge(run_dir: Path, bounds: list[tuple[int, int]], configs: list[Config]) -
     return test
 
 
+def _as_current(saved: dict[str, Any], k: int) -> dict[str, Any]:
+    """A share's checkpoint JSON (``k`` agents) with the train state's fields as this version
+    writes them: a share checkpointed by an older lunar-dqn (one finished before an upgrade, the
+    others resumed after it) has a field it lacked filled, so that the shares merge."""
+    from lunar_dqn.train_state import TrainState
+
+    return {**saved, **TrainState.from_json(saved, k).to_json()}
+
+
 def _merge_state(states: list[Any]) -> Any:
-    """Per-agent lists joined in agent order, dicts merged key by key, other values the shares'
-    common value (or the largest, for counters such as wall_s)."""
+    """Per-agent lists joined in agent order, dicts merged key by key (a key that not every share
+    has, e.g. one a newer version dropped, is left out), other values the shares' common value (or
+    the largest, for counters such as wall_s)."""
     head = states[0]
     if isinstance(head, dict):
-        return {key: _merge_state([s[key] for s in states]) for key in head}
+        return {key: _merge_state([s[key] for s in states]) for key in head if all(key in s for s in states)}
     if isinstance(head, list):
         return [v for s in states for v in s]
     return head if all(s == head for s in states) else max(states)
