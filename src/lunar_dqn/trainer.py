@@ -205,8 +205,8 @@ class Trainer:
 
     def _between_ticks(self, ticks: int, progress: ProgressFn | None, throttle: Throttle) -> None:
         """Housekeeping after tick number ``ticks``: free memory, the steps/s scalar, the progress
-        record (about twice a second), and a checkpoint every ``checkpoint_every`` episodes of an agent still
-        training (:meth:`TrainState.checkpoint_due`)."""
+        record (about twice a second), and a checkpoint every ``checkpoint_every`` episodes of any agent
+        since the last (:meth:`TrainState.checkpoint_due`)."""
         if ticks % TRIM_EVERY == 0:
             release_free_memory()
         if ticks % 1000 == 0:
