@@ -92,6 +92,19 @@ def test_seeds_and_set_override():
         load_spec("replay").expand(overrides={"memory_size": 32, "batch_size": 32, "learning_starts": 32})
 
 
+def test_variant_seeds_give_one_variant_more_seeds_and_the_others_keep_theirs():
+    runs = load_spec("learning_rate").expand(seeds=3, variant_seeds={"5e-4": 5})
+    per = {label: [r.seed for r in runs if r.variant == label] for label in dict.fromkeys(r.variant for r in runs)}
+    assert per["5e-4"] == [0, 1, 2, 3, 4] and all(seeds == [0, 1, 2] for label, seeds in per.items() if label != "5e-4")
+    plain = {r.id for r in load_spec("learning_rate").expand(seeds=3)}
+    assert plain < {r.id for r in runs} and len(runs) == len(plain) + 2  # the same runs, and two more
+    assert [r.seed for r in load_spec("gamma").expand(variant_seeds={"0.99": 1}) if r.variant == "0.99"] == [0]
+    with pytest.raises(SpecError, match="no variant '0.0005'.*5e-4"):
+        load_spec("learning_rate").expand(variant_seeds={"0.0005": 5})
+    with pytest.raises(SpecError, match="single experiment"):
+        runner.plan([load_spec("gamma"), load_spec("learning_rate")], variant_seeds={"5e-4": 5})
+
+
 def test_run_ids_are_content_hashes_shared_across_experiments():
     gamma = {(r.variant, r.seed): r.id for r in load_spec("gamma").expand()}
     netsize = {(r.variant, r.seed): r.id for r in load_spec("netsize").expand()}

@@ -146,6 +146,25 @@ def test_more_seeds_extend_a_recorded_experiment_and_train_only_the_new_seeds(tm
         runner.run_experiments([load_spec(spec)], out, seeds=3, overrides={"episodes": 4})
 
 
+def test_variant_seeds_extend_one_variant_and_a_plain_rerun_keeps_the_record(tmp_path: Path):
+    spec = write_spec(tmp_path, "uneven", variants=[{"label": "replay", "set": {}}], findings=[], figures=None,
+                      seeds=1, overrides={**TINY, "episodes": 2})
+    out = tmp_path / "out"
+    first = runner.run_experiments([load_spec(spec)], out, workers=1)
+    grown = runner.run_experiments([load_spec(spec)], out, workers=1, variant_seeds={"replay, 0.9": 3})
+    assert grown.skipped == first.trained and len(grown.trained) == 2
+    entry = runner.read_manifest(out)["experiments"]["uneven"]
+    assert entry["seeds"] == 1 and entry["variant_seeds"] == {"replay, 0.9": 3}
+    assert [(r["variant"], r["seed"]) for r in entry["runs"]] == [("replay, 0.9", 0), ("replay, 0.9", 1),
+                                                                   ("replay, 0.9", 2), ("replay, 0.99", 0)]
+    again = runner.run_experiments([load_spec(spec)], out, workers=1)  # without them: nothing lost, nothing trained
+    assert again.trained == [] and runner.read_manifest(out)["experiments"]["uneven"] == entry
+    write_report(out)
+    assert "| replay, 0.9 | 3/3 |" in (out / "report.md").read_text()
+    with pytest.raises(RunDirError, match=r"--variant-seeds replay, 0.9=3 → replay, 0.99=2"):
+        runner.run_experiments([load_spec(spec)], out, variant_seeds={"replay, 0.99": 2})
+
+
 def test_runs_kept_as_their_small_files_only_count_as_finished_and_report_the_same(experiment, tmp_path: Path):
     """What docs/reproduction/ commits of a run (config.yaml, episodes.csv, evaluations.csv,
     test.json; not the model or the curve): a rerun on that folder trains none of them again, and

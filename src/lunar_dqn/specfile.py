@@ -57,12 +57,18 @@ def positive_int(value: Any, key: str, where: str, error: type[SpecError] = Spec
     return value
 
 
+def _pairs(mapping: dict[str, Any] | None) -> str:
+    return " ".join(f"{k}={v}" for k, v in (mapping or {}).items()) or "none"
+
+
 def what_changed(old: dict[str, Any], new: dict[str, Any]) -> str:
     """Which options differ between a recorded manifest entry and a new one, e.g.
     "--seeds 2 → 3; --set episodes: 5 → 10; spec key axes"."""
     parts = []
     if old.get("seeds") != new.get("seeds"):
         parts.append(f"--seeds {old.get('seeds')} → {new.get('seeds')}")
+    if (old.get("variant_seeds") or {}) != (new.get("variant_seeds") or {}):
+        parts.append(f"--variant-seeds {_pairs(old.get('variant_seeds'))} → {_pairs(new.get('variant_seeds'))}")
     before, after = old.get("set") or {}, new.get("set") or {}
     for key in sorted(set(before) | set(after)):
         if before.get(key, "unset") != after.get(key, "unset"):

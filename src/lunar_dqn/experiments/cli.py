@@ -43,6 +43,7 @@ def add_commands(subparsers: Any) -> None:
     rp.add_argument("--experiments", metavar="A,B",
                     help=f"only these, comma-separated (default: {', '.join(paper_names())})")
     rp.add_argument("--seeds", type=int, metavar="N", help="repeats per variant instead of the paper's")
+    _variant_seeds_arg(rp, "with a single --experiments NAME")
     options.add_set(rp, "override a config key in every run (repeatable), e.g. --set episodes=500")
     options.add_population_size(rp, DEFAULT_POPULATION)
     _backend_args(rp)
@@ -51,10 +52,28 @@ def add_commands(subparsers: Any) -> None:
 def _spec_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("spec", metavar="SPEC", help="a shipped experiment (lunar-dqn experiment list) or a spec YAML file")
     p.add_argument("--seeds", type=int, metavar="N", help="repeats per variant instead of the spec's")
+    _variant_seeds_arg(p)
     options.add_set(p, "override a config key of the base (repeatable), e.g. --set episodes=500")
     options.add_population_size(p, DEFAULT_POPULATION)
     options.add_workers(p)
     options.add_device(p, "for every run")
+
+
+def _variant_seeds_arg(p: argparse.ArgumentParser, scope: str = "") -> None:
+    p.add_argument("--variant-seeds", dest="variant_seeds", action="append", default=[], metavar="LABEL=N",
+                   help="N repeats for the variant LABEL instead of --seeds (repeatable; more seeds where one "
+                        f"variant's seeds disagree){', ' + scope if scope else ''}, e.g. --variant-seeds 5e-4=5")
+
+
+def variant_seeds(items: list[str]) -> dict[str, int]:
+    """``["5e-4=5"]`` → ``{"5e-4": 5}`` (a label may hold ``=``: the count is after the last)."""
+    out: dict[str, int] = {}
+    for item in items:
+        label, sep, text = item.rpartition("=")
+        if not sep or not label.strip() or not text.strip().isdigit():
+            raise SpecError(f"--variant-seeds {item!r} is malformed: write LABEL=N, e.g. --variant-seeds 5e-4=5")
+        out[label.strip()] = int(text)
+    return out
 
 
 def _backend_args(p: argparse.ArgumentParser) -> None:
@@ -82,7 +101,8 @@ def cmd_list(args: argparse.Namespace) -> int:
 def cmd_plan(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
     workers = all_cores_unless(args.workers)
-    the_plan = runner.plan([spec], args.out, args.seeds, set_overrides(args), args.population_size, workers)
+    the_plan = runner.plan([spec], args.out, args.seeds, set_overrides(args), args.population_size, workers,
+                           variant_seeds(args.variant_seeds))
     _print_plan(the_plan)
     _print_estimate(the_plan, workers)
     return 0
@@ -103,8 +123,9 @@ def _print_estimate(the_plan: runner.Plan, workers: int) -> None:
 def _print_plan(the_plan: runner.Plan) -> None:
     for exp in the_plan.experiments:
         keys = ", ".join(exp.spec.varied) or "nothing"
+        more = "".join(f"; {label}: {n}" for label, n in exp.variant_seeds.items())
         print(f"experiment {exp.spec.name}: {exp.spec.title} ({len(exp.spec.variants)} variants varying {keys}, "
-              f"{exp.seeds} seed{'s' if exp.seeds != 1 else ''} each)")
+              f"{exp.seeds} seed{'s' if exp.seeds != 1 else ''} each{more})")
         for run in exp.runs:
             budget, n = run.config.budget
             print(f"  {run.id}  {run.variant:28s} seed {run.seed}  ({budget} {n})")
@@ -148,6 +169,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _run(specs: list[Spec], args: argparse.Namespace, report: bool) -> int:
     summary = runner.run_experiments(specs, args.out, seeds=args.seeds, overrides=set_overrides(args),
+                                     variant_seeds=variant_seeds(args.variant_seeds),
                                      backend=args.backend, workers=all_cores_unless(args.workers), address=args.address,
                                      population_size=args.population_size,
                                      progress=not args.no_progress)

@@ -34,7 +34,7 @@ from lunar_dqn.errors import LunarDQNError, RunDirError
 from lunar_dqn.experiments.specs import Run, Spec
 from lunar_dqn.jobs.split import split_run
 from lunar_dqn.progress import BatchTally, Progress, ProgressDisplay
-from lunar_dqn.specfile import DEFAULT_POPULATION, what_changed
+from lunar_dqn.specfile import DEFAULT_POPULATION, SpecError, what_changed
 
 MANIFEST = "experiment.yaml"
 RUNS = "runs"
@@ -50,6 +50,7 @@ class Expansion:
     runs: list[Run]
     seeds: int
     overrides: dict[str, Any]
+    variant_seeds: dict[str, int] = field(default_factory=dict)  # label -> repeats, where not ``seeds``
 
 
 @dataclass
@@ -75,10 +76,15 @@ class RunSummary:
 
 def plan(specs: list[Spec], out: str | Path | None = None, seeds: int | None = None,
          overrides: dict[str, Any] | None = None, population_size: int = DEFAULT_POPULATION,
-         workers: int = 1) -> Plan:
-    """Expand ``specs`` and group the runs not yet complete in ``out`` (all runs without ``out``)."""
-    expansions = [Expansion(spec, spec.expand(seeds, overrides), spec.seeds if seeds is None else seeds,
-                            dict(overrides or {})) for spec in specs]
+         workers: int = 1, variant_seeds: dict[str, int] | None = None) -> Plan:
+    """Expand ``specs`` and group the runs not yet complete in ``out`` (all runs without ``out``);
+    ``variant_seeds`` (label -> repeats) needs a single spec, whose variants it names."""
+    variant_seeds = dict(variant_seeds or {})
+    if variant_seeds and len(specs) != 1:
+        raise SpecError(f"--variant-seeds needs a single experiment ({len(specs)} given): name one, e.g. "
+                        "reproduce --experiments learning_rate --variant-seeds 5e-4=5")
+    expansions = [Expansion(spec, spec.expand(seeds, overrides, variant_seeds), spec.seeds if seeds is None else seeds,
+                            dict(overrides or {}), variant_seeds) for spec in specs]
     unique: dict[str, Run] = {}
     for exp in expansions:
         for run in exp.runs:
@@ -99,28 +105,32 @@ def read_manifest(out: Path) -> dict[str, Any]:
 
 def record(out: Path, expansions: list[Expansion]) -> None:
     """Add the experiments to DIR/experiment.yaml, refusing one recorded there with other runs,
-    unless only ``--seeds`` changed (the same spec and ``--set``): more seeds extend the record
-    (the recorded runs are all still there, and the new seeds' runs join them); fewer keep it
-    whole (e.g. the paper's 2 seeds rerun on a folder where an experiment was given a third: its
-    recorded runs stay in the report, and only the missing runs of the fewer seeds train)."""
+    unless only ``--seeds`` or ``--variant-seeds`` changed (the same spec and ``--set``): more
+    seeds extend the record (the recorded runs are all still there, and the new seeds' runs join
+    them); fewer keep it whole (e.g. the paper's 2 seeds rerun on a folder where an experiment was
+    given a third: its recorded runs stay in the report, and only the missing runs of the fewer
+    seeds train)."""
     manifest = read_manifest(out)
     known = manifest["experiments"]
     for exp in expansions:
-        entry = {"title": exp.spec.title, "seeds": exp.seeds, "set": exp.overrides, "spec": exp.spec.raw,
-                 "runs": [{"id": r.id, "variant": r.variant, "seed": r.seed} for r in exp.runs]}
+        entry: dict[str, Any] = {"title": exp.spec.title, "seeds": exp.seeds}
+        if exp.variant_seeds:
+            entry["variant_seeds"] = dict(exp.variant_seeds)
+        entry.update({"set": exp.overrides, "spec": exp.spec.raw,
+                      "runs": [{"id": r.id, "variant": r.variant, "seed": r.seed} for r in exp.runs]})
         old = known.get(exp.spec.name)
         ids, old_ids = [r["id"] for r in entry["runs"]], [r["id"] for r in (old or {}).get("runs", [])]
         same = (old is not None and (old.get("set") or {}) == (entry["set"] or {})
                 and old.get("spec") == entry["spec"])
-        extended = same and exp.seeds > old.get("seeds", exp.seeds) and set(old_ids) < set(ids)
-        if same and exp.seeds < old.get("seeds", exp.seeds) and set(ids) < set(old_ids):
+        extended = same and set(old_ids) < set(ids)  # only the seeds differ: more of them
+        if same and set(ids) < set(old_ids):
             continue  # fewer seeds than recorded: the record stays whole
         if old is not None and old_ids != ids and not extended:
             raise RunDirError(
                 f"{out} already holds experiment {exp.spec.name} with other runs ({len(old.get('runs', []))} "
                 f"recorded, {len(entry['runs'])} now): its spec, --seeds or --set changed "
                 f"({what_changed(old, entry)}). Use a new --out, or rerun with the same spec and options "
-                "(more --seeds than recorded adds seeds)")
+                "(more --seeds or --variant-seeds than recorded adds seeds)")
         known[exp.spec.name] = entry
     out.mkdir(parents=True, exist_ok=True)
     rundir.write_atomic(out / MANIFEST, yaml.safe_dump(manifest, sort_keys=False, allow_unicode=True).encode())
@@ -187,12 +197,14 @@ class _Bar(BatchTally):
 
 
 def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = None,
-                    overrides: dict[str, Any] | None = None, backend: str = "local", workers: int | None = None,
+                    overrides: dict[str, Any] | None = None, variant_seeds: dict[str, int] | None = None,
+                    backend: str = "local", workers: int | None = None,
                     address: str | None = None, population_size: int = DEFAULT_POPULATION,
                     progress: bool = False) -> RunSummary:
     """Run every run of ``specs`` (:func:`lunar_dqn.experiments.load_spec`) not yet complete in the
     experiment directory ``out`` (created; may hold earlier experiments); resumable, one runner per
-    ``out``. ``seeds``: repeats per variant instead of each spec's own; ``overrides``: config values
+    ``out``. ``seeds``: repeats per variant instead of each spec's own; ``variant_seeds``: repeats
+    for the variants it names (label -> N; a single spec), instead of ``seeds``; ``overrides``: config values
     for every run (``--set``), e.g. a smaller budget; ``backend``: ``local`` (a process pool of
     ``workers``, default the machine's cores; with one worker, this process) or ``ray`` (the
     cluster at ``address``, default a local Ray); ``population_size``: the most runs trained
@@ -201,10 +213,10 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
     out = Path(out)
     began = time.monotonic()
     summary = RunSummary(out)
-    plan(specs, None, seeds, overrides, population_size, 1)  # its refusals before out/ is made and locked
+    plan(specs, None, seeds, overrides, population_size, 1, variant_seeds)  # refusals before out/ is made, locked
     existed = out.exists()
     with rundir.locked(out):
-        the_plan = plan(specs, out, seeds, overrides, population_size, where.workers)
+        the_plan = plan(specs, out, seeds, overrides, population_size, where.workers, variant_seeds)
         manifest_before = (out / MANIFEST).read_bytes() if (out / MANIFEST).is_file() else None
         record(out, the_plan.experiments)
         folder = out / TMP if where.shares_disk else None

@@ -13,7 +13,8 @@ A spec is a YAML file (the paper's experiments ship in ``specs/*.yaml``)::
     cumulative: false                   # true: each variant adds to the previous one's set
     axes:                               # optional: key -> values; several axes form a grid
       gamma: [0.87, 0.93, 0.96, 0.99, 0.995, 0.999]
-    seeds: 2                            # repeats of every variant (seeds base.seed, base.seed + 1, ...)
+    seeds: 2                            # repeats of every variant (seeds base.seed, base.seed + 1, ...;
+                                        # `--variant-seeds LABEL=N` gives one variant more)
     findings: [...]                     # the paper's claims, checked by the report
     figures: [...]                      # which figures the report draws
 
@@ -75,12 +76,23 @@ class Spec:
     figures: list[dict[str, Any]] = field(default_factory=list)
     raw: dict[str, Any] = field(default_factory=dict)
 
-    def expand(self, seeds: int | None = None, overrides: dict[str, Any] | None = None) -> list[Run]:
+    def expand(self, seeds: int | None = None, overrides: dict[str, Any] | None = None,
+               variant_seeds: dict[str, int] | None = None) -> list[Run]:
         """Every run, variant by variant, seed by seed. ``seeds`` replaces the spec's repeats;
-        ``overrides`` (from ``--set``) win over everything but may not set an axis's key."""
+        ``variant_seeds`` (label -> repeats, from ``--variant-seeds``) replaces them for those
+        variants (more seeds where a variant's seeds disagree); ``overrides`` (from ``--set``) win
+        over everything but may not set an axis's key."""
         count = self.seeds if seeds is None else seeds
         if count < 1:
             raise SpecError(f"--seeds {count} is invalid: expected at least 1")
+        variant_seeds = dict(variant_seeds or {})
+        labels = [label for label, _ in self.variants]
+        for label, n in variant_seeds.items():
+            if label not in labels:
+                raise SpecError(f"--variant-seeds {label}={n}: experiment {self.name} has no variant {label!r} "
+                                f"(its variants: {', '.join(labels)})")
+            if n < 1:
+                raise SpecError(f"--variant-seeds {label}={n} is invalid: expected at least 1")
         overrides = dict(overrides or {})
         for key in overrides:
             if key in self.axis_keys:
@@ -96,7 +108,7 @@ class Spec:
                 base = make_config(self.preset, self.config_file, merged)
             except ConfigError as exc:
                 raise SpecError(f"experiment {self.name}, variant {label}: {exc}") from None
-            for i in range(count):
+            for i in range(variant_seeds.get(label, count)):
                 config = base.replace(seed=base.seed + i)
                 rid = run_id(config)
                 if rid in seen:
