@@ -213,7 +213,7 @@ def run_experiments(specs: list[Spec], out: str | Path, *, seeds: int | None = N
     out = Path(out)
     began = time.monotonic()
     summary = RunSummary(out)
-    plan(specs, None, seeds, overrides, population_size, 1, variant_seeds)  # refusals before out/ is made, locked
+    plan(specs, None, seeds, overrides, population_size, 1, variant_seeds)  # its refusals before out/ is made
     existed = out.exists()
     with rundir.locked(out):
         the_plan = plan(specs, out, seeds, overrides, population_size, where.workers, variant_seeds)
