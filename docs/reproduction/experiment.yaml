@@ -366,6 +366,8 @@ experiments:
   learning_rate:
     title: Learning rate α (paper Fig 8)
     seeds: 3
+    variant_seeds:
+      5e-4: 5
     set: {}
     spec:
       name: learning_rate
@@ -429,6 +431,12 @@ experiments:
     - id: a8ea984416dc
       variant: 5e-4
       seed: 2
+    - id: 9144d837d610
+      variant: 5e-4
+      seed: 3
+    - id: 1a719cfaab8c
+      variant: 5e-4
+      seed: 4
     - id: 4cfe7cf3b429
       variant: 1e-4
       seed: 0
