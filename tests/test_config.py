@@ -182,7 +182,7 @@ def test_config_explain_prints_each_keys_help_and_what_the_preset_does_not_use(
     assert main(["config", "explain", "epsilon_fraction", "--preset", "paper"]) == 0
     assert capsys.readouterr().out.splitlines() == [
         "epsilon_fraction: 0.15  (not used: epsilon_schedule is per_episode, not linear)",
-        "    linear schedule: fraction of the budget over which ε falls to ε_min"]
+        "    linear schedule: fraction of the budget over which ε falls to ε_min (when epsilon_steps is null)"]
     paper = {key: why for key, _, _, why in explain(make_config("paper")) if why}
     assert {"target_tau", "double_dqn", "env_steps", "epsilon_fraction"} <= set(paper)
     assert "epsilon_decay" not in paper and "episodes" not in paper

@@ -123,6 +123,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--seeds", type=int, metavar="N",
                    help="train N agents (seeds S..S+N-1), batched, over --workers processes")
     options.add_workers(t, "processes to split the agents over (default: all cores, at most N; 1: one process)", "W")
+    t.add_argument("--until-first-solved", action="store_true",
+                   help="with --seeds N: end the run when its first agent is confirmed solved and ship that one "
+                        "(config key ship_first_solved; one process)")
     t.add_argument("--seed", type=int, metavar="S", help="seed of the first agent (config key seed)")
     t.add_argument("--out", metavar="DIR", help="the run directory (default runs/<preset>-<date>-<time>)")
     options.add_device(t)
@@ -247,6 +250,8 @@ def _resolve(args: argparse.Namespace) -> list[config_mod.Config]:
         value = getattr(args, key, None)
         if value is not None and value is not False:  # not given (--capture-video: store_true)
             overrides[key] = value
+    if getattr(args, "until_first_solved", False):
+        overrides["ship_first_solved"] = True
     return config_mod.make_configs(args.preset, args.config, overrides)
 
 
@@ -261,12 +266,18 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from lunar_dqn.jobs import resolve_workers
 
     resolve_workers(args.workers, 1)  # refuses a bad --workers now
+    workers = all_cores_unless(args.workers)
+    if configs[0].ship_first_solved:
+        if args.workers not in (None, 1):
+            raise config_mod.ConfigError(f"--until-first-solved trains the population in one process: drop "
+                                         f"--workers {args.workers}")
+        workers = 1
     from lunar_dqn.train import default_run_dir, train  # torch: only once the config is valid (seconds)
 
     out = args.out or default_run_dir(args.preset or ("custom" if args.config else "default"))
     with TrainingProgress(not args.no_progress) as show:
         result = train(configs if len(configs) > 1 else configs[0], out, seeds=args.seeds, progress=show,
-                       workers=all_cores_unless(args.workers))
+                       workers=workers)
     return _report(result)
 
 
@@ -290,9 +301,39 @@ def _report(result: Any) -> int:
         return EXIT_INTERRUPTED
     print(f"run directory: {result.run_dir}  ({result.wall_s:.0f} s)")
     _print_tests(result.tests, result.diverged, _tested_weights(result.run_dir))
+    for line in _landed(result):
+        print(line)
     print(f"learning curve: {result.run_dir}/learning_curve.png; "
           f"watch it: {command()} record {result.run_dir} --out {_free_name(Path(result.run_dir) / 'episodes.gif')}")
     return 0
+
+
+def _landed(result: Any) -> list[str]:
+    """In words, per tested agent: whether it landed (its test's mean reached the env's threshold,
+    200 for LunarLander) and, where it did not, what to try next."""
+    from lunar_dqn import rundir
+
+    lines = []
+    entries = rundir.read_test(result.run_dir)["agents"]
+    outrun = [e for e in entries if e.get("stop_reason") == "outrun"]
+    if outrun:
+        first = next(e for e in entries if e.get("stop_reason") == "solved")
+        lines.append(f"{len(entries)} agents in one population: agent {first['agent']} (seed {first['seed']}) was "
+                     f"confirmed solved first, at {first['tested_env_step']:,} env steps, and is the one shipped "
+                     f"and tested; the other {len(outrun)} stopped untested")
+    for k, test in enumerate(result.tests):
+        if test is None:
+            continue
+        who = "the lander" if len(result.tests) == 1 else f"agent {k}"
+        episodes = int(test["trials"]) * int(test["episodes_per_trial"])
+        over = f"a mean of {test['mean']:.1f} over {episodes:,} greedy test episodes on unseen seeds"
+        if test["solved"]:
+            lines.append(f"landed: {who} scored {over} ({test['solved_at']:g} or more counts as landed)")
+        else:
+            lines.append(f"not landed: {who} scored {over}, under the {test['solved_at']:g} that counts as landed; "
+                         "try a higher cap (--set env_steps=400000), another seed (--seed 1), "
+                         "or --preset strong (longer, about 12 min)")
+    return lines
 
 
 def _free_name(path: Path) -> Path:
@@ -329,6 +370,10 @@ def _tested_weights(run_dir: Any) -> list[str]:
             out.append(f"last weights (step {last_step:,})")
             continue
         best = next((m for s, m in evals if s == step), None)
+        if entry.get("stop_reason") == "solved":
+            out.append(f"confirmed solve at step {step:,}, where training stopped (evaluation mean {best:.1f}, "
+                       f"confirmation mean {float(entry['confirm_mean']):.1f} on other episodes)")
+            continue
         text = f"best evaluation at step {step:,}" + (f" (mean {best:.1f} on evaluation seeds)" if best is not None
                                                        else "")
         if evals and evals[-1][0] == last_step:

@@ -52,6 +52,9 @@ SHARED_FIELDS = (
     "eval_episodes",
     "eval_epsilon",
     "keep_best",
+    "stop_when_solved",
+    "confirm_episodes",
+    "ship_first_solved",
     "test_trials",
     "test_episodes",
     "checkpoint_every",
@@ -65,12 +68,15 @@ SHARED_FIELDS = (
 # Keys added after runs were first saved, and the value those runs trained with: a saved config
 # without one of them means this, whatever today's default is (see Config.from_saved).
 REPLAY_KEYS: dict[str, Any] = {"replay": "uniform", "priority_alpha": 0.6, "priority_beta": 0.4, "priority_eps": 1e-6}
-SAVED_BEFORE: dict[str, Any] = {"n_step": 1, "compile": "off", "num_envs": 1, **REPLAY_KEYS}
+# The stop rule and ε counted in env steps (issue 44): off, as every run before them trained.
+SOLVE_KEYS: dict[str, Any] = {"stop_when_solved": False, "solve_threshold": None, "confirm_episodes": 100,
+                              "epsilon_steps": None, "ship_first_solved": False}
+SAVED_BEFORE: dict[str, Any] = {"n_step": 1, "compile": "off", "num_envs": 1, **REPLAY_KEYS, **SOLVE_KEYS}
 
 # Keys added after run ids were first committed (docs/reproduction/), at the value that trains as
 # the code before them did: a run's id (a hash of its config) leaves them out at that value, so
 # the same run keeps its id and a committed result is still found.
-ID_NEUTRAL: dict[str, Any] = {"num_envs": 1, **REPLAY_KEYS}
+ID_NEUTRAL: dict[str, Any] = {"num_envs": 1, **REPLAY_KEYS, **SOLVE_KEYS}
 
 
 @dataclass(frozen=True)
@@ -98,7 +104,8 @@ class Config:
     epsilon_start: float = field(default=1.0, metadata={"help": "ε_start"})
     epsilon_min: float = field(default=0.1, metadata={"help": "ε_min (floor)"})
     epsilon_decay: float = field(default=0.998, metadata={"help": "ε_decay: factor per episode or per step (exponential schedules)"})
-    epsilon_fraction: float = field(default=0.15, metadata={"help": "linear schedule: fraction of the budget over which ε falls to ε_min"})
+    epsilon_fraction: float = field(default=0.15, metadata={"help": "linear schedule: fraction of the budget over which ε falls to ε_min (when epsilon_steps is null)"})
+    epsilon_steps: int | None = field(default=None, metadata={"help": "linear schedule: env steps over which ε falls to ε_min (all of an agent's envs counted), whatever the budget; null = epsilon_fraction of the budget"})
     memory_size: int = field(default=50_000, metadata={"help": "replay memory capacity (transitions)"})
     batch_size: int = field(default=64, metadata={"help": "replay sample size per gradient step"})
     learning_starts: int = field(default=1_000, metadata={"help": "env steps (transitions stored) before learning starts"})
@@ -120,6 +127,10 @@ class Config:
     episodes: int | None = field(default=None, metadata={"help": "budget in episodes (exactly one of episodes, env_steps)"})
     env_steps: int | None = field(default=120_000, metadata={"help": "budget in environment steps"})
     stop_mean_reward: float | None = field(default=None, metadata={"help": "stop once the 100-episode training mean reaches this (paper's early stop); null = never"})
+    stop_when_solved: bool = field(default=False, metadata={"help": "stop an agent once a periodic evaluation reaches solve_threshold and a confirmation of confirm_episodes greedy episodes on other fresh seeds agrees; the confirmed weights are saved and tested (the budget becomes a cap)"})
+    solve_threshold: float | None = field(default=None, metadata={"help": "the mean reward that counts as solved (landed) for stop_when_solved; null = the env's reward_threshold (200 for LunarLander)"})
+    confirm_episodes: int = field(default=100, metadata={"help": "greedy episodes of the confirmation stop_when_solved asks for, on seeds that no evaluation, test or training uses"})
+    ship_first_solved: bool = field(default=False, metadata={"help": "a population as insurance: the first agent confirmed solved ends the whole run and is the one tested; the others stop untested (needs stop_when_solved; train --until-first-solved)"})
     # evaluation, test, checkpoints
     eval_every: int = field(default=10_000, metadata={"help": "env steps between greedy evaluations; 0 = none"})
     eval_episodes: int = field(default=30, metadata={"help": "episodes per periodic evaluation"})
@@ -206,6 +217,9 @@ class Config:
                f"at most epsilon_start ({c.epsilon_start})")
         _check(0 < c.epsilon_decay <= 1, "epsilon_decay", c.epsilon_decay, "in (0, 1]")
         _check(0 < c.epsilon_fraction <= 1, "epsilon_fraction", c.epsilon_fraction, "in (0, 1]")
+        if c.epsilon_steps is not None:
+            _check(c.epsilon_steps >= 1, "epsilon_steps", c.epsilon_steps,
+                   "a positive number of env steps, or null for epsilon_fraction of the budget")
         _check(1 <= c.num_envs <= 256, "num_envs", c.num_envs, "an integer from 1 to 256")
         _check(c.memory_size >= 1, "memory_size", c.memory_size, "at least 1")
         _check(1 <= c.batch_size <= c.memory_size, "batch_size", c.batch_size,
@@ -236,7 +250,13 @@ class Config:
             _check(c.env_steps >= 1, "env_steps", c.env_steps, "at least 1")
         for name in ("eval_every", "checkpoint_every"):
             _check(getattr(c, name) >= 0, name, getattr(c, name), "0 (off) or positive")
-        for name in ("eval_episodes", "test_trials", "test_episodes", "video_every"):
+        if c.ship_first_solved and not c.stop_when_solved:
+            raise ConfigError("ship_first_solved ends a run at its first confirmed solve: set stop_when_solved: true "
+                              "as well, or ship_first_solved: false")
+        if c.stop_when_solved and not c.eval_every:
+            raise ConfigError("stop_when_solved needs periodic evaluations to stop at: set eval_every "
+                              "(e.g. 10000) or stop_when_solved: false")
+        for name in ("eval_episodes", "test_trials", "test_episodes", "video_every", "confirm_episodes"):
             _check(getattr(c, name) >= 1, name, getattr(c, name), "at least 1")
         _check(c.device in DEVICES, "device", c.device, f"one of {', '.join(DEVICES)}")
         _check(c.compile in COMPILE_MODES, "compile", c.compile, f"one of {', '.join(COMPILE_MODES)}")
@@ -522,8 +542,14 @@ def unused_keys(config: Config) -> dict[str, str]:
     unused: dict[str, str] = {}
     if config.epsilon_schedule == "linear":
         unused["epsilon_decay"] = "epsilon_schedule is linear"
+        if config.epsilon_steps is not None:
+            unused["epsilon_fraction"] = "epsilon_steps is set (ε falls over env steps, not a fraction of the budget)"
     else:
         unused["epsilon_fraction"] = f"epsilon_schedule is {config.epsilon_schedule}, not linear"
+        unused["epsilon_steps"] = f"epsilon_schedule is {config.epsilon_schedule}, not linear"
+    if not config.stop_when_solved:
+        for key in ("solve_threshold", "confirm_episodes", "ship_first_solved"):
+            unused[key] = "stop_when_solved is false"
     if config.target_update == 0:
         no_target = "target_update is 0 (no target network: the online net bootstraps)"
         unused["target_tau"] = no_target
@@ -531,7 +557,7 @@ def unused_keys(config: Config) -> dict[str, str]:
     unused["env_steps" if config.episodes is not None else "episodes"] = (
         "the budget is " + ("episodes" if config.episodes is not None else "env_steps"))
     if config.eval_every == 0:
-        for key in ("eval_episodes", "keep_best", "capture_video"):
+        for key in ("eval_episodes", "keep_best", "capture_video", "stop_when_solved"):
             unused[key] = "eval_every is 0 (no periodic evaluations)"
     if not config.capture_video:
         unused["video_every"] = "capture_video is false"

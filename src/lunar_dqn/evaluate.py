@@ -43,6 +43,14 @@ def eval_seeds(episodes: int) -> np.ndarray:
     return rng.EVAL_SEED_BASE + np.arange(episodes)
 
 
+def confirm_seeds(episodes: int) -> np.ndarray:
+    """Reset seeds ``(episodes,)`` of the confirmation that ``stop_when_solved`` asks for before it
+    stops an agent: disjoint from training, from the periodic evaluations (which only proposed
+    the weights), from :func:`validation_seeds` and from the test, which then tests the confirmed
+    weights on episodes neither choice saw."""
+    return rng.EVAL_SEED_BASE + 2**26 + np.arange(episodes)
+
+
 def validation_seeds(episodes: int) -> np.ndarray:
     """Reset seeds ``(episodes,)`` for choosing among trained agents (e.g. the pretrained one):
     disjoint from training, from every periodic evaluation and from the test, so neither the

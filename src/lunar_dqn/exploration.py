@@ -17,8 +17,9 @@ class EpsilonSchedule:
 
     * ``per_episode``: ε = max(ε_min, ε_start · ε_decay^episodes) — the paper's code.
     * ``per_step``:    ε = max(ε_min, ε_start · ε_decay^steps) — the paper's text.
-    * ``linear``:      from ε_start to ε_min over ``epsilon_fraction`` of the budget (measured
-      in the budget's own unit, episodes or env steps), then ε_min.
+    * ``linear``:      from ε_start to ε_min over ``epsilon_steps`` env steps, or where that is
+      null over ``epsilon_fraction`` of the budget (measured in the budget's own unit, episodes
+      or env steps), then ε_min. In env steps, a larger budget (a cap) leaves the schedule as it is.
     """
 
     def __init__(self, configs: Sequence[Config]):
@@ -26,8 +27,10 @@ class EpsilonSchedule:
         self.start = np.array([c.epsilon_start for c in configs])
         self.min = np.array([c.epsilon_min for c in configs])
         self.decay = np.array([c.epsilon_decay for c in configs])
-        self.by_episodes = configs[0].budget[0] == "episodes"
-        self.horizon = np.array([max(c.epsilon_fraction * c.budget[1], 1.0) for c in configs])
+        # per agent: whether its horizon counts episodes (a fraction of a budget in episodes)
+        self.by_episodes = np.array([c.epsilon_steps is None and c.budget[0] == "episodes" for c in configs])
+        self.horizon = np.array([float(c.epsilon_steps) if c.epsilon_steps is not None
+                                 else max(c.epsilon_fraction * c.budget[1], 1.0) for c in configs])
 
     def __call__(self, episodes: np.ndarray, steps: np.ndarray) -> np.ndarray:
         """ε ``(K,)`` given finished episodes ``(K,)`` and env steps taken ``(K,)``; or ``(K, E)``
@@ -38,7 +41,8 @@ class EpsilonSchedule:
             return np.maximum(low, start * decay ** episodes)
         if self.kind == "per_step":
             return np.maximum(low, start * decay ** steps)
-        progress = (episodes if self.by_episodes else steps) / self.horizon.reshape(shape)
+        done = np.where(self.by_episodes.reshape(shape), episodes, steps)
+        progress = done / self.horizon.reshape(shape)
         return start + (low - start) * np.minimum(progress, 1.0)
 
 

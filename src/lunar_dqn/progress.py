@@ -46,6 +46,7 @@ class Progress:
     test_total: int = 0          # final test: episodes to play, all tested agents (0 while training)
     note: str = ""               # phase "compile": a line for the user before a wait (the library never prints)
     agents: int = 1              # how many agents the record covers (weights the means in combine)
+    solved: int = 0              # agents that stop_when_solved stopped, confirmed solved (their budget counts as done)
 
     @staticmethod
     def combine(parts: Sequence[Progress], *, total_units: int, unit: str, expected: int) -> Progress:
@@ -65,7 +66,7 @@ class Progress:
             steps_per_s=sum(p.steps_per_s for p in training), unit=unit, phase="test" if testing else "train",
             test_done=sum(p.test_done for p in parts) if testing else 0,
             test_total=sum(p.test_total for p in parts) if testing else 0,
-            agents=sum(p.agents for p in parts))
+            agents=sum(p.agents for p in parts), solved=sum(p.solved for p in parts))
 
 
 ProgressFn = Callable[[Progress], None]
@@ -373,6 +374,8 @@ class TrainingProgress:
                 window = min(MEAN_WINDOW, max(1, p.episodes // max(p.agents, 1)))
                 postfix[f"mean{window}"] = round(p.mean_reward, 1)
             postfix.update({"eps": round(p.epsilon, 3), "steps/s": round(p.steps_per_s)})
+            if p.solved:
+                postfix["solved"] = f"{p.solved}/{p.agents}"
         if p.phase != self.phase:
             if self.display is not None:
                 self.display.close()

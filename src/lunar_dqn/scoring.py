@@ -2,7 +2,10 @@
 
 Every ``eval_every`` env steps an agent plays ``eval_episodes`` greedy episodes on the evaluation
 seeds; the best of these keeps its weights (``keep_best``), a video is recorded now and then, and
-``on_evaluation`` (the tuner's pruner) may stop agents. At the end the model file gets the tested
+``on_evaluation`` (the tuner's pruner) may stop agents. With ``stop_when_solved`` an evaluation
+that reaches the solve threshold is confirmed on ``confirm_episodes`` other fresh episodes
+(:func:`~lunar_dqn.evaluate.confirm_seeds`); where the confirmation agrees, the agent stops and
+its confirmed weights are the ones saved and tested. At the end the model file gets the tested
 weights (the best evaluation's, or the last), the paper's test plays them on the test seeds, and
 test.json and the learning curve are written. One env pool (:class:`~lunar_dqn.evaluate.Evaluator`)
 plays both, started on the first evaluation.
@@ -10,6 +13,7 @@ plays both, started on the first evaluation.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -21,10 +25,11 @@ import torch
 from lunar_dqn import rundir
 from lunar_dqn.checkpoint import save_model
 from lunar_dqn.config import Config
-from lunar_dqn.evaluate import Evaluator, eval_seeds, in_flight, run_test
+from lunar_dqn.evaluate import Evaluator, confirm_seeds, eval_seeds, in_flight, run_test
 from lunar_dqn.learner import Learner
 from lunar_dqn.policy import Policy
 from lunar_dqn.run_logs import RunLogs
+from lunar_dqn.stats import solved_threshold
 from lunar_dqn.train_state import TrainState
 
 # on_evaluation(agents (n,), env_steps (n,), means (n,)) -> agents to stop, or None. Called after
@@ -32,6 +37,17 @@ from lunar_dqn.train_state import TrainState
 # agent takes no more steps and is not tested (its test entry is None), while the others go on
 # exactly as if it were still there (pruning, e.g. by lunar_dqn.tune).
 EvaluationFn = Callable[[np.ndarray, np.ndarray, np.ndarray], "Sequence[int] | np.ndarray | None"]
+
+
+# Why an agent's training ended, as test.json's ``stop_reason`` says it.
+STOP_REASONS = {
+    "solved": "a periodic evaluation reached the solve threshold and its confirmation agreed (stop_when_solved)",
+    "budget": "its budget (episodes or env_steps) was spent",
+    "mean_reward": "its 100-episode training mean reached stop_mean_reward",
+    "diverged": "its TD loss stopped being finite (or passed divergence_loss)",
+    "pruned": "an on_evaluation hook stopped it (the tuner's pruner); it is not tested",
+    "outrun": "another agent of its population was confirmed solved first (ship_first_solved); it is not tested",
+}
 
 
 class Scoring:
@@ -45,6 +61,9 @@ class Scoring:
         self.on_evaluation = on_evaluation
         self.best_theta = learner.theta.detach().clone()
         self._evaluator: Evaluator | None = None
+        env_threshold = solved_threshold(configs[0].env_id) if configs[0].stop_when_solved else math.nan
+        self.solve_at = np.array([env_threshold if c.solve_threshold is None else c.solve_threshold
+                                  for c in configs])  # (K,)
 
     @property
     def evaluator(self) -> Evaluator:
@@ -91,11 +110,39 @@ class Scoring:
             if mean > state.best_mean[k]:
                 state.best_mean[k], state.best_step[k] = mean, int(state.env_steps[k])
                 self.best_theta[k] = self.learner.evaluated[k].detach()
+        if first.stop_when_solved:
+            self._confirm(state, agents, rewards[agents].mean(axis=1), evaluated, logs)
         if self.on_evaluation is not None:
             stop = self.on_evaluation(agents, state.env_steps[agents].copy(), rewards[agents].mean(axis=1))
             for k in [] if stop is None else stop:
                 state.active[k] = False
                 state.stopped[k] = True
+
+    def _confirm(self, state: TrainState, agents: np.ndarray, means: np.ndarray, evaluated: Policy,
+                 logs: RunLogs) -> None:
+        """Confirm the ``agents`` ``(n,)`` whose evaluation ``means`` ``(n,)`` reached their solve
+        threshold on the confirmation seeds; stop each one whose confirmation agrees, its
+        evaluated weights kept as the ones to save and test (as its best evaluation's)."""
+        reached = agents[means >= self.solve_at[agents]]
+        if not len(reached):
+            return
+        first = self.configs[0]
+        began = time.monotonic()
+        wanted = np.zeros(len(self.configs), bool)
+        wanted[reached] = True
+        rewards, _ = self.evaluator.run(evaluated.batched_q, confirm_seeds(first.confirm_episodes),
+                                        first.eval_epsilon, self.device, wanted)
+        state.eval_s += time.monotonic() - began
+        for k in reached.tolist():
+            confirmed, step = float(rewards[k].mean()), int(state.env_steps[k])
+            logs.scalar(logs.tag("confirm_mean_reward", k), confirmed, step)
+            if confirmed < self.solve_at[k]:
+                continue
+            state.solved_step[k], state.solved_mean[k] = step, confirmed
+            state.best_mean[k], state.best_step[k] = float(means[agents == k][0]), step
+            self.best_theta[k] = self.learner.evaluated[k].detach()
+            state.active[k] = False
+            logs.scalar(logs.tag("solved", k), 1.0, step)
 
     def _video(self, k: int, env_steps: int) -> None:
         """A greedy episode of agent ``k`` as it is now, to videos/agent<k>-step<env_steps>.mp4."""
@@ -106,12 +153,14 @@ class Scoring:
         policy = Policy(self.learner.evaluated[k:k + 1].detach().cpu().clone(), self.sizes, [self.configs[k]])
         record(policy, folder / f"agent{k}-step{env_steps:08d}.mp4", episodes=1, overwrite=True)
 
-    def final(self, state: TrainState, wall_s: Callable[[], float],
+    def final(self, state: TrainState, wall_s: Callable[[], float], reasons: Sequence[str],
               on_test_episode: Callable[[int, int], None] | None = None) -> list[dict[str, Any] | None]:
         """Model file, the paper's test for every agent that did not diverge, test.json, plot;
-        each agent's test summary (None where it was not tested)."""
+        each agent's test summary (None where it was not tested). ``reasons`` ``(K,)``: why each
+        agent stopped (:data:`STOP_REASONS`), for test.json."""
         first, k_all = self.configs[0], len(self.configs)
-        use_best = (state.best_step >= 0) & first.keep_best
+        solved = state.solved_step >= 0
+        use_best = ((state.best_step >= 0) & first.keep_best) | solved
         tested = torch.where(torch.as_tensor(use_best, device=self.device).view(-1, 1), self.best_theta,
                              self.learner.evaluated.detach())
         save_model(self.run_dir / rundir.MODEL, tested, self.sizes, self.configs)
@@ -123,12 +172,18 @@ class Scoring:
         for k, test in enumerate(tests):
             entry = {"agent": k, "seed": self.configs[k].seed, "diverged": bool(self.learner.diverged[k]),
                      "episodes": int(state.episodes[k]), "env_steps": int(state.env_steps[k]),
-                     "tested_weights": (f"best periodic evaluation (env step {state.best_step[k]}, "
-                                        f"mean {state.best_mean[k]:.1f} on evaluation seeds)") if use_best[k]
+                     "stop_reason": reasons[k],
+                     "tested_weights": (f"confirmed solved (env step {state.solved_step[k]}, evaluation mean "
+                                        f"{state.best_mean[k]:.1f}, confirmation mean {state.solved_mean[k]:.1f} "
+                                        f"over {first.confirm_episodes} other episodes)") if solved[k]
+                     else (f"best periodic evaluation (env step {state.best_step[k]}, "
+                           f"mean {state.best_mean[k]:.1f} on evaluation seeds)") if use_best[k]
                      else "last",
                      "tested_env_step": int(state.best_step[k]) if use_best[k] else int(state.env_steps[k])}
             if test is not None:
                 entry.update(test)
+            if solved[k]:
+                entry["confirm_mean"] = float(state.solved_mean[k])
             if state.stopped[k]:
                 entry["stopped"] = True
             agents.append(entry)

@@ -59,6 +59,9 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
     check_population(configs)
     count = jobs.resolve_workers(1 if workers is None else workers, len(configs))
     run_dir = Path(out) if out is not None else default_run_dir(None)
+    if count > 1 and configs[0].ship_first_solved:
+        raise ConfigError("ship_first_solved (--until-first-solved) ends the whole population at its first solve, "
+                          "so it trains in one process: use workers=1 (--workers 1)")
     if count > 1 and on_evaluation is None:  # the hook is called in this process
         return shares.train_sharded(configs, run_dir, count, progress)
     with rundir.claimed(run_dir, fresh=True):

@@ -42,7 +42,8 @@ def _per_agent(dtype: type, missing: Any = None) -> Any:
 class TrainState:
     """Per agent ``(K,)``: env steps, episodes and gradient updates so far, whether it still trains
     (``active``) or was stopped by an ``on_evaluation`` hook (``stopped``: not tested), the loss sum
-    and count since its last episode, its best periodic evaluation's mean and env step; the last
+    and count since its last episode, its best periodic evaluation's mean and env step, the env
+    step at which ``stop_when_solved`` confirmed it solved (-1: not) and that confirmation's mean; the last
     100 training returns of each agent (``recent``), its episodes at the last checkpoint
     (``checkpointed_at``); and the population's seconds in periodic evaluations and their count."""
 
@@ -55,6 +56,8 @@ class TrainState:
     loss_n: np.ndarray = _per_agent(np.int64)
     best_mean: np.ndarray = _per_agent(np.float64)
     best_step: np.ndarray = _per_agent(np.int64)
+    solved_step: np.ndarray = _per_agent(np.int64, missing=-1)  # env step of the confirmed solve; -1: none
+    solved_mean: np.ndarray = _per_agent(np.float64, missing=math.nan)  # its confirmation's mean reward
     checkpointed_at: np.ndarray = _per_agent(np.int64, missing=0)  # older checkpoints: one more checkpoint soon
     recent: list[deque[float]] = field(default_factory=list)
     eval_s: float = 0.0
@@ -67,14 +70,18 @@ class TrainState:
                    updates=np.zeros(k, dtype=np.int64), active=np.ones(k, dtype=bool),
                    stopped=np.zeros(k, dtype=bool), loss_sum=np.zeros(k), loss_n=np.zeros(k, dtype=np.int64),
                    best_mean=np.full(k, -np.inf), best_step=np.full(k, -1, dtype=np.int64),
+                   solved_step=np.full(k, -1, dtype=np.int64), solved_mean=np.full(k, np.nan),
                    checkpointed_at=np.zeros(k, dtype=np.int64), recent=[deque(maxlen=MEAN_WINDOW) for _ in range(k)])
 
     def progress(self, budget: Budget, epsilon: np.ndarray, steps_per_s: float) -> Progress:
         """The progress record of this state against ``budget``, ``epsilon`` ``(K,)`` (averaged over
         the agents still training; at the end, all)."""
         means = [np.mean(r) for r in self.recent if r]
+        solved = self.solved_step >= 0  # done: the rest of a solved agent's budget is never spent
+        rest = budget.limit - np.minimum(budget.spent(self.episodes, self.env_steps), budget.limit)
         return Progress(episodes=int(self.episodes.sum()), env_steps=int(self.env_steps.sum()),
-                        done_units=budget.done_units(self.episodes, self.env_steps), total_units=budget.total,
+                        done_units=budget.done_units(self.episodes, self.env_steps) + int(rest[solved].sum()),
+                        total_units=budget.total, solved=int(solved.sum()),
                         mean_reward=float(np.mean(means)) if means else math.nan,
                         epsilon=float(np.mean(epsilon[self.active] if self.active.any() else epsilon)),
                         steps_per_s=steps_per_s, unit=budget.unit, agents=len(self.env_steps))

@@ -62,7 +62,8 @@ class TrainResult:
 
 
 # test.json's per-agent keys that are bookkeeping, not the test summary that TrainResult.tests holds
-ENTRY_KEYS = ("agent", "seed", "diverged", "episodes", "env_steps", "tested_weights", "tested_env_step", "stopped")
+ENTRY_KEYS = ("agent", "seed", "diverged", "episodes", "env_steps", "tested_weights", "tested_env_step", "stopped",
+              "stop_reason", "confirm_mean")
 
 
 def result_from_test(run_dir: Path, configs: list[Config]) -> TrainResult:
@@ -102,6 +103,7 @@ class Trainer:
         self.memory = replay_memory(configs, info.obs_dim, self.device)
         self.explore = Explorer(configs, info.n_actions)
         self.truncation = first.truncation
+        self.ship_first = first.ship_first_solved
         self.budget = Budget.of(configs)
         self.phases = Phases.of(configs)
         self.stop_at = np.array([math.inf if c.stop_mean_reward is None else c.stop_mean_reward
@@ -112,7 +114,8 @@ class Trainer:
         self.state = TrainState.new(k)
         self.clock = RunClock()
         self.scoring = Scoring(configs, run_dir, self.learner, self.device, on_evaluation)
-        self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs], first.num_envs)
+        processes = runtime.env_processes(k * first.num_envs, runtime.TRAIN_ENV_PROCESS_MIN_SLOTS)
+        self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs], first.num_envs, processes)
         self._stop_signal: int | None = None
 
     def _build(self, progress: ProgressFn | None) -> float:
@@ -135,6 +138,7 @@ class Trainer:
                 return self._run(progress)
             finally:  # after a crash or a refusal too: no helper process outlives the run
                 self.scoring.close()
+                self.envs.close()
 
     def _run(self, progress: ProgressFn | None) -> TrainResult:
         if self.fresh:
@@ -166,7 +170,7 @@ class Trainer:
             first = self.configs[0]
             report = test_reporter(progress, self._progress(),
                                    first.test_trials * first.test_episodes * int((~self.learner.diverged).sum()))
-            tests = self.scoring.final(self.state, self.clock.wall_s, report)
+            tests = self.scoring.final(self.state, self.clock.wall_s, self._stop_reasons(), report)
         self.logs.close()
         self.envs.close()  # the evaluator (and its helper process) is closed by run(), however _run ends
         notes = [note for note in (self.device_note, self.compile_note) if note]
@@ -200,6 +204,9 @@ class Trainer:
             if self.state.active[k]:
                 self._end_episode(slot, float(epsilon.reshape(-1)[slot]))
         self.scoring.periodic(self.state, before, self.logs, self.clock.wall_s)
+        if self.ship_first and (self.state.solved_step >= 0).any():  # one landed: the others stop untested
+            self.state.stopped |= self.state.active
+            self.state.active[:] = False
         if not self.budget.by_episodes:
             self.state.active &= self.state.env_steps < self.budget.limit
 
@@ -250,6 +257,18 @@ class Trainer:
             self.state.active[k] = False
         else:
             self.envs.start(slot)
+
+    def _stop_reasons(self) -> list[str]:
+        """Why each agent stopped (a key of :data:`lunar_dqn.scoring.STOP_REASONS`)."""
+        spent = self.budget.spent(self.state.episodes, self.state.env_steps)
+        reasons = []
+        for k in range(self.k):
+            outrun = self.ship_first and self.state.stopped[k] and (self.state.solved_step >= 0).any()
+            reasons.append("diverged" if self.learner.diverged[k] else "outrun" if outrun
+                           else "pruned" if self.state.stopped[k]
+                           else "solved" if self.state.solved_step[k] >= 0
+                           else "budget" if spent[k] >= self.budget.limit[k] else "mean_reward")
+        return reasons
 
     def _progress(self) -> Progress:
         epsilon = self.explore.schedule(self.state.episodes, self.state.env_steps)

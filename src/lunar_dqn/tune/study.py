@@ -96,11 +96,15 @@ def seed_value(seed: dict[str, Any], objective: str, solved_at: float, populatio
                clock_limit_s: float | None = None) -> float | None:
     """One seed's objective from its periodic evaluations ``[[env_steps, mean, wall_s], ...]``
     (None: no evaluation to measure it on); a clock_to_solve over ``clock_limit_s`` seconds counts
-    as never solved."""
+    as never solved. A seed of a trial with ``stop_when_solved`` carries ``solved_step`` (the env
+    step its solve was confirmed at, None: never): it solved there, not at an earlier evaluation
+    >= ``solved_at`` whose confirmation failed."""
     evals = seed["evaluations"]
     if objective == "final_eval":
         return float(evals[-1][1]) if evals else None
     first = next((e for e in evals if e[1] >= solved_at), None)
+    if "solved_step" in seed:  # stop_when_solved: the evaluation whose confirmation agreed, not the first >= 200
+        first = next((e for e in evals if e[0] == seed["solved_step"]), None)
     if objective == "steps_to_solve":
         return float(first[0]) if first is not None else NEVER_SOLVED_FACTOR * float(seed["budget"])
     if objective == "seconds_to_solve":
@@ -142,7 +146,9 @@ def train_trials(job: jobs.Job, progress: Callable[[Progress], None] | None = No
         study = optuna.load_study(study_name=task["study"], storage=open_storage(task["storage"]),
                                   pruner=make_pruner(task["pruner"]))
         handles = [optuna.trial.Trial(study, t["id"]) for t in task["trials"]]
-    stop_on_solve = all(o.endswith("_to_solve") for o in task["objectives"])
+    # a *_to_solve objective stops a seed at its solve; with stop_when_solved the trainer does, once confirmed
+    confirming = configs[0].stop_when_solved
+    stop_on_solve = all(o.endswith("_to_solve") for o in task["objectives"]) and not confirming
     pruned_at: dict[int, int] = {}
     costs = _calibrate(task, configs, owner) if "clock_to_solve" in task["objectives"] else []
     limit = task.get("clock_limit_s")
@@ -167,6 +173,7 @@ def train_trials(job: jobs.Job, progress: Callable[[Progress], None] | None = No
     with jobs.train_job(job, progress, on_evaluation) as done:
         result = done.result
         logged = rundir.read_evaluations(done.run_dir)
+        entries = rundir.read_test(done.run_dir)["agents"] if confirming and not result.interrupted else []
     evaluations: list[list[list[float]]] = [[] for _ in configs]
     for k, ev in logged.items():
         evaluations[k] = [[int(s), float(m), float(w)]
@@ -180,6 +187,9 @@ def train_trials(job: jobs.Job, progress: Callable[[Progress], None] | None = No
                           "test_mean": None if test is None else float(test["mean"]),
                           "diverged": bool(result.diverged[k]), "env_steps": int(result.env_steps[k]),
                           "budget": configs[k].budget[1], "resumed_from": int(result.resumed_from[k])})
+            if entries:
+                solved = entries[k].get("stop_reason") == "solved"
+                seeds[-1]["solved_step"] = int(entries[k]["tested_env_step"]) if solved else None
         if costs:
             for seed in seeds:
                 seed["us_per_step"] = costs[i]
