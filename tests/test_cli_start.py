@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from importlib import metadata
 
 import pytest
 
@@ -77,9 +78,15 @@ def test_the_lazy_package_attributes_are_the_api():
     assert lunar_dqn.evaluate is policy.evaluate and lunar_dqn.load is policy.load
     assert train_mod is lunar_dqn.train  # `from lunar_dqn import train` is the function, as before
     assert lunar_dqn.make_config is config.make_config and lunar_dqn.LunarDQNError is errors.LunarDQNError
-    for name in lunar_dqn.__all__:
-        assert getattr(lunar_dqn, name) is not None
+    api = {"Config": config.Config, "make_config": config.make_config, "make_configs": config.make_configs,
+           "LunarDQNError": errors.LunarDQNError, "Policy": policy.Policy, "evaluate": policy.evaluate,
+           "load": policy.load, "TrainResult": sys.modules["lunar_dqn.train"].TrainResult,
+           "resume": sys.modules["lunar_dqn.train"].resume, "train": sys.modules["lunar_dqn.train"].train}
+    assert sorted(lunar_dqn.__all__) == sorted([*api, "__version__"])  # no name more or less than the API
+    for name, defined in api.items():
+        assert getattr(lunar_dqn, name) is defined, name  # each name is the object its module defines
         assert name in dir(lunar_dqn)
+    assert lunar_dqn.__version__ == metadata.version("lunar-dqn")
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         lunar_dqn.nope  # noqa: B018
 

@@ -5,6 +5,7 @@ checkpoint."""
 
 from __future__ import annotations
 
+import os
 import signal
 from pathlib import Path
 
@@ -75,7 +76,7 @@ def test_a_rerun_whose_grouping_changed_trains_every_population_from_its_own_sta
     every run equals the same experiment run uncut with populations of one."""
     from lunar_dqn.experiments import runner
     from lunar_dqn.experiments.specs import load_spec
-    from lunar_dqn.trainer import Trainer
+    from lunar_dqn.run_logs import RunLogs
 
     spec_path = tmp_path / "g.yaml"
     spec_path.write_text(yaml.safe_dump({
@@ -87,16 +88,20 @@ def test_a_rerun_whose_grouping_changed_trains_every_population_from_its_own_sta
     spec = load_spec(spec_path)
     # no figures (about 1 s each here; nothing here reads them): an empty learning_curve.png
     monkeypatch.setattr("lunar_dqn.plots.learning_curve", lambda episodes, out, *args: Path(out).write_bytes(b""))
-    original = Trainer._tick
+    # Ctrl-C (a real SIGINT, caught by the training loop) once each agent has logged 2 of its 4 episodes
+    logged = RunLogs.episode
+    ended: list[int] = []
 
-    def cut(self: Trainer) -> None:
-        original(self)
-        if self.state.episodes.min() >= 2:
-            self._stop_signal = signal.SIGINT
+    def episode(self: RunLogs, row: list, mean100: float) -> None:
+        logged(self, row, mean100)
+        ended.append(int(row[0]))
+        if ended.count(0) >= 2 and ended.count(1) >= 2 and not hasattr(episode, "sent"):
+            episode.sent = True
+            os.kill(os.getpid(), signal.SIGINT)
 
-    monkeypatch.setattr(Trainer, "_tick", cut)
+    monkeypatch.setattr(RunLogs, "episode", episode)
     first = runner.run_experiments([spec], tmp_path / "out", workers=1, population_size=2)
-    monkeypatch.setattr(Trainer, "_tick", original)
+    monkeypatch.setattr(RunLogs, "episode", logged)
     assert first.interrupted and not first.trained
     left = [p.parent.parent for p in (tmp_path / "out" / runner.TMP).glob(f"*/{rundir.CHECKPOINT}")]
     assert len(left) == 1 and len(rundir.load_configs(left[0])) == 2  # the cut population of two

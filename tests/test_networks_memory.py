@@ -81,40 +81,42 @@ def test_ring_buffer_wraps_around_per_agent():
 
 
 def test_sampling_is_uniform_over_filled_slots_and_per_agent():
-    mem = ReplayMemory(2, capacity=10, obs_dim=2)
+    mem = ReplayMemory(2, capacity=10, obs_dim=2, seeds=[1, 2], batch_size=8)
     for v in range(10):
         _add(mem, np.array([0]) if v >= 4 else np.array([0, 1]), float(v))
-    counts = np.zeros((2, 10))
-    for c in range(2000):
-        idx = mem.sample_indices(8, np.array([1, 2]), np.array([c, c]))
-        for k in range(2):
-            counts[k] += np.bincount(idx[k], minlength=10)
-    assert counts[1, 4:].sum() == 0                      # agent 1 holds 4 transitions only
+    sample = mem.sample(np.arange(2000)[:, None].repeat(2, axis=1))  # 2000 batches of 8 per agent
+    rewards = sample.batch["reward"].numpy()                         # (2000, 2, 8): reward = the step stored
+    counts = [np.bincount(rewards[:, k].astype(int).ravel(), minlength=10) for k in range(2)]
+    assert counts[1][4:].sum() == 0                      # agent 1 holds 4 transitions only
     assert np.all(np.abs(counts[0] - 1600) < 200)
-    assert np.all(np.abs(counts[1, :4] - 4000) < 300)
-    batch = mem.gather(mem.sample_indices(8, np.array([1, 2]), np.array([0, 0])))
-    assert batch["obs"].shape == (2, 8, 2) and batch["action"].shape == (2, 8)
-    assert set(batch["reward"][1].tolist()) <= {0.0, 1.0, 2.0, 3.0}
+    assert np.all(np.abs(counts[1][:4] - 4000) < 300)
+    assert sample.batch["obs"].shape == (2000, 2, 8, 2) and sample.batch["action"].shape == (2000, 2, 8)
+    assert np.array_equal(sample.batch["obs"][..., 0].numpy(), rewards)  # each field from the same step
+    assert np.array_equal(sample.batch["next_obs"][..., 0].numpy(), rewards + 1)
+    assert np.all(sample.weights == 1.0) and sample.indices.shape == (2000, 2, 8)
 
 
 def test_sample_depends_on_the_agents_seed_and_counter_only():
-    mem = ReplayMemory(3, capacity=50, obs_dim=2)
+    mem = ReplayMemory(3, capacity=50, obs_dim=2, seeds=[5, 6, 7], batch_size=16)
+    alone = ReplayMemory(1, capacity=50, obs_dim=2, seeds=[6], batch_size=16)
     for v in range(50):
         _add(mem, np.arange(3), float(v))
-    alone = ReplayMemory(1, capacity=50, obs_dim=2)
-    for v in range(50):
         _add(alone, np.arange(1), float(v))
-    a = mem.sample_indices(16, np.array([5, 6, 7]), np.array([9, 9, 9]))[1]
-    b = alone.sample_indices(16, np.array([6]), np.array([9]))[0]
-    assert np.array_equal(a, b)
+    a = mem.sample(np.array([[9, 3, 9]])).batch
+    b = alone.sample(np.array([[3]])).batch
+    for name in a:
+        assert torch.equal(a[name][0, 1], b[name][0, 0]), name
+    assert not torch.equal(a["reward"][0, 0], a["reward"][0, 2])  # seeds 5 and 7 draw other batches
+    again = mem.sample(np.array([[9, 4, 9]])).batch
+    assert not torch.equal(a["reward"][0, 1], again["reward"][0, 1])  # another counter, another batch
 
 
 def test_no_replay_memory_trains_on_exactly_the_last_transitions():
-    mem = ReplayMemory(1, capacity=4, obs_dim=2)
+    mem = ReplayMemory(1, capacity=4, obs_dim=2, seeds=[0], batch_size=4)
     for v in range(6):
         _add(mem, np.array([0]), float(v))
-    idx = mem.sample_indices(4, np.array([0]), np.array([0]))
-    assert sorted(mem.gather(idx)["reward"][0].tolist()) == [2.0, 3.0, 4.0, 5.0]
+    for counter in range(3):  # every batch: the last 4 transitions, each once
+        assert sorted(mem.sample(np.array([[counter]])).batch["reward"][0, 0].tolist()) == [2.0, 3.0, 4.0, 5.0]
 
 
 def test_training_steps_the_base_env_with_the_same_episodes_as_gymnasium_make():

@@ -93,11 +93,12 @@ def test_one_step_memory_bootstraps_from_the_next_row_or_the_final_obs():
 
 
 def test_no_replay_trains_on_exactly_the_last_windows_each_once():
-    mem = ReplayMemory(1, capacity=4, obs_dim=2, n_step=2, gammas=[1.0])
+    mem = ReplayMemory(1, capacity=4, obs_dim=2, n_step=2, gammas=[1.0], seeds=[0], batch_size=4)
     _play(mem, [(t, t, t + 1, "") for t in range(7)])  # windows of transitions 0..5 are complete
-    idx = mem.sample_indices(4, np.array([0]), np.array([0]))
-    assert idx.tolist() == [[0, 1, 2, 3]]
-    assert sorted(mem.gather(idx)["obs"][0, :, 0].tolist()) == [2.0, 3.0, 4.0, 5.0]
+    for counter in range(3):
+        sample = mem.sample(np.array([[counter]]))
+        assert sample.indices.tolist() == [[[0, 1, 2, 3]]]
+        assert sorted(sample.batch["obs"][0, 0, :, 0].tolist()) == [2.0, 3.0, 4.0, 5.0]
 
 
 def test_the_side_ring_of_final_observations_grows_when_episodes_are_short():

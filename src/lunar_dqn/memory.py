@@ -223,12 +223,6 @@ class ReplayMemory:
             batch["weight"] = torch.ones(batch["reward"].shape, device=self.device)
         return batch
 
-    def sample_indices(self, batch_size: int, seeds: np.ndarray, counters: np.ndarray) -> np.ndarray:
-        """Slots ``(*counters.shape, batch_size)``, uniform with replacement over each agent's
-        held transitions, drawn from (seed, counter) per agent; ``counters`` is ``(K,)``, or
-        ``(G, K)`` for G batches at once (see :meth:`indices`)."""
-        return self.indices(rng.bits(seeds[:, None], rng.REPLAY, counters[..., None], np.arange(batch_size)))
-
     def gather(self, idx: np.ndarray) -> dict[str, torch.Tensor]:
         """Batches for slots ``(..., K, B)``: ``obs``/``next_obs`` ``(..., K, B, obs_dim)``,
         ``action`` (int64), ``reward``, ``done`` (float32) and, with n > 1, ``horizon`` m
