@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 TORCH := torch==2.13.0
 ARGS ?=
 
-.PHONY: install install-ray train test lint mutants clean
+.PHONY: install install-ray train test lint mutants mutation clean
 
 $(BIN)/lunar-dqn: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -37,6 +37,11 @@ lint: install
 # named mutations of the core against the tests that should catch them; lists survivors (not CI)
 mutants: install install-ray
 	$(BIN)/python tools/mutants.py $(ARGS)
+
+# a mutation score per module (mutmut, the dev extra), each against its own tests: make mutation MODULE="rng stats" (not CI)
+MODULE ?=
+mutation: install
+	$(BIN)/python tools/mutation.py $(MODULE)
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info

@@ -87,3 +87,39 @@ def test_training_episode_seeds_stay_below_the_limit_by_construction(monkeypatch
         assert 0 <= seed < limit, f"bits {int(bits)} give seed {seed}"
     monkeypatch.setattr(rng, "bits", lambda *args: np.asarray(2**64 - 1, dtype=np.uint64))
     assert envs.train_episode_seed(0, 0) == limit - 1  # the bound is reached, not just respected
+
+
+MASK = 2**64 - 1
+
+
+def _splitmix64_finaliser(z: int) -> int:
+    """SplitMix64's finaliser in Python integers, by its published constants."""
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK
+    return z ^ (z >> 31)
+
+
+def _bits_by_hand(seed: int, stream: int, counter: int, index: int) -> int:
+    golden = 0x9E3779B97F4A7C15
+    x = _splitmix64_finaliser((seed * golden + stream) & MASK)
+    x = _splitmix64_finaliser(x ^ ((counter * golden) & MASK))
+    return _splitmix64_finaliser(x ^ ((index * golden + 0x632BE59BD9B4E019) & MASK))
+
+
+def test_every_stream_is_splitmix64_of_seed_stream_counter_and_index_bit_for_bit():
+    """The numbers themselves are pinned: every committed run (docs/reproduction/) is a function of
+    them, so a changed shift, constant or combination would change every run."""
+    seeds, counters, indices = [0, 1, 7, 2**31 + 5, 2**40], [0, 1, 2**20 + 3, 2**33], [0, 1, 63]
+    for stream in (rng.EXPLORE_COIN, rng.REPLAY, rng.EVAL_ACTION):
+        got = rng.bits(np.array(seeds)[:, None, None], stream, np.array(counters)[None, :, None],
+                       np.array(indices)[None, None, :])
+        want = [[[_bits_by_hand(s, stream, c, i) for i in indices] for c in counters] for s in seeds]
+        assert got.tolist() == want, stream
+
+
+def test_uniform_and_integers_are_the_bits_of_their_own_index():
+    counters, index = np.arange(5)[:, None], np.arange(8)
+    raw = rng.bits(3, rng.REPLAY, counters, index)
+    assert np.array_equal(rng.uniform(3, rng.REPLAY, counters, index), (raw >> np.uint64(11)) / 2.0**53)
+    assert np.array_equal(rng.integers(10, 3, rng.REPLAY, counters, index), (raw % np.uint64(10)).astype(np.int64))
+    assert len(np.unique(rng.integers(2**40, 3, rng.REPLAY, 0, index))) == 8  # each index its own number

@@ -1,0 +1,144 @@
+"""A mutation score per module (mutmut 3, the ``dev`` extra): every mutant mutmut makes of one
+module, run against that module's own test files, so that a module takes minutes, not the suite.
+
+Each run works in ``build/mutation/<module>/``: a copy of ``src/``, ``tests/`` and
+``pyproject.toml`` with a ``setup.cfg`` naming the module's file and tests for mutmut, which
+writes its mutants under ``mutants/`` there; the working tree is never touched. The score is
+killed / (all − equivalent): :data:`EQUIVALENT` names, per module, the mutants that cannot change
+behaviour and why (docs/tests.md lists them); every other survivor is a gap (write the test
+that kills it). ``tools/mutants.py`` keeps the named faults that span modules.
+
+    python tools/mutation.py rng stats        # those modules (make mutation MODULE="rng stats")
+    python tools/mutation.py --list           # the modules and their test files
+    python tools/mutation.py rng --show       # each survivor's diff too
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+WORK = ROOT / "build" / "mutation"
+
+# module -> (its file under src/lunar_dqn, the test files that pin it)
+MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
+    "rng": ("rng.py", ("test_rng.py", "test_streams.py")),
+    "stats": ("stats.py", ("test_stats.py",)),
+    "budget": ("budget.py", ("test_budget.py",)),
+    "exploration": ("exploration.py", ("test_exploration.py",)),
+    "networks": ("networks.py", ("test_networks_memory.py", "test_learner.py")),
+    "memory": ("memory.py", ("test_networks_memory.py", "test_nstep.py", "test_axes_meet.py",
+                             "test_replay_properties.py")),
+    "prioritized": ("prioritized.py", ("test_prioritized.py", "test_replay_properties.py")),  # noqa: E501
+    "learner": ("learner.py", ("test_learner.py",)),
+    "envs": ("envs.py", ("test_envs_axis.py", "test_env_processes.py")),
+    "train_state": ("train_state.py", ("test_resume_cuts.py",)),
+    "verdicts": ("experiments/verdicts.py", ("test_experiments.py",)),
+    "shares": ("jobs/shares.py", ("test_parallel.py",)),
+}
+
+# module -> {mutant name: why it cannot change behaviour}; excluded from the score
+_CACHE = ("when the block cache refills, or evaluates counters directly: Block's values are bits() of the "
+          "counters either way, only its speed changes")
+EQUIVALENT: dict[str, dict[str, str]] = {
+    "rng": {
+        "lunar_dqn.rng.x_bits__mutmut_2": "np.errstate(over=None): NumPy never checks integer array overflow, "
+                                          "so the wrapping product is the same and nothing warns",
+        "lunar_dqn.rng.x_to_uniform__mutmut_2": "astype(None) is astype(float64)",
+        **{f"lunar_dqn.rng.x\u01c1Block\u01c1__call____mutmut_{n}": _CACHE for n in (4, 5, 15, 19, 22, 57, 59)},
+        **{f"lunar_dqn.rng.x\u01c1Block\u01c1__init____mutmut_{n}": _CACHE for n in (1, 21, 24)},
+        **{f"lunar_dqn.rng.x\u01c1Block\u01c1__init____mutmut_{n}": "np.asarray/np.full of Python ints is int64 "
+           "without the dtype" for n in (4, 6, 17, 20)},
+        "lunar_dqn.rng.x\u01c1Block\u01c1__call____mutmut_43": "reshape(-2, ...) is reshape(-1, ...) to NumPy",
+        "lunar_dqn.rng.x\u01c1Block\u01c1_fill__mutmut_30": "reshape(-2, ...) is reshape(-1, ...) to NumPy",
+    },
+}
+
+MUTANT_NAME = re.compile(r"^\s*(\S+__mutmut_\d+): (\w+)")
+
+
+def _prepare(module: str) -> Path:
+    source, tests = MODULES[module]
+    work = WORK / module
+    shutil.rmtree(work, ignore_errors=True)
+    work.mkdir(parents=True)
+    shutil.copytree(ROOT / "src", work / "src", ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+    shutil.copytree(ROOT / "tests", work / "tests", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "pyproject.toml", work / "pyproject.toml")
+    selection = "\n    ".join(f"tests/{t}" for t in tests)
+    (work / "setup.cfg").write_text(
+        "[mutmut]\nsource_paths = src\n"
+        f"only_mutate = src/lunar_dqn/{source}\n"
+        f"pytest_add_cli_args_test_selection =\n    {selection}\n"
+        "pytest_add_cli_args = -p no:randomly -x -q -p no:cacheprovider\n")
+    return work
+
+
+def _results(work: Path, env: dict[str, str]) -> dict[str, str]:
+    done = subprocess.run([sys.executable, "-m", "mutmut", "results", "--all", "true"], cwd=work, env=env,
+                          capture_output=True, text=True)
+    out: dict[str, str] = {}
+    for line in done.stdout.splitlines():
+        match = MUTANT_NAME.match(line)
+        if match:
+            out[match.group(1)] = match.group(2)
+    return out
+
+
+def run(module: str, show: bool) -> dict[str, object]:
+    work = _prepare(module)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # the mutated copy, not this tree
+    env.update(OMP_NUM_THREADS="1", MPLBACKEND="Agg", HYPOTHESIS_PROFILE="ci")
+    began = time.monotonic()
+    subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", "1"], cwd=work, env=env,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    results = _results(work, env)
+    equivalent = EQUIVALENT.get(module, {})
+    counted = {name: status for name, status in results.items() if name not in equivalent}
+    killed = [n for n, s in counted.items() if s == "killed"]
+    survived = sorted(n for n, s in counted.items() if s != "killed")
+    score = len(killed) / len(counted) if counted else float("nan")
+    summary = {"module": module, "mutants": len(results), "equivalent": len(equivalent), "killed": len(killed),
+               "score": round(100 * score, 1), "survivors": {n: counted[n] for n in survived},
+               "minutes": round((time.monotonic() - began) / 60, 1)}
+    print(f"{module}: {len(killed)} of {len(counted)} killed ({summary['score']}%), "
+          f"{len(equivalent)} equivalent excluded, {summary['minutes']} min")
+    for name in survived:
+        print(f"  {counted[name]:<10} {name}")
+        if show:
+            diff = subprocess.run([sys.executable, "-m", "mutmut", "show", name], cwd=work, env=env,
+                                  capture_output=True, text=True).stdout
+            print("    " + diff.strip().replace("\n", "\n    "))
+    (WORK / f"{module}.json").write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("modules", nargs="*", help=f"of: {', '.join(MODULES)}")
+    parser.add_argument("--list", action="store_true", help="list the modules and their tests")
+    parser.add_argument("--show", action="store_true", help="print each survivor's diff")
+    args = parser.parse_args(argv)
+    if args.list or not args.modules:
+        for name, (source, tests) in MODULES.items():
+            print(f"{name:<12} src/lunar_dqn/{source:<24} {' '.join(tests)}")
+        return 0
+    unknown = [m for m in args.modules if m not in MODULES]
+    if unknown:
+        parser.error(f"unknown modules {unknown}; known: {', '.join(MODULES)}")
+    survivors = 0
+    for module in args.modules:
+        survivors += len(run(module, args.show)["survivors"])
+    return 1 if survivors else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
