@@ -23,8 +23,8 @@ def _plays(draw):
     capacity = draw(st.integers(e, 4 * e))
     gammas = [0.9, 0.5][:k] if draw(st.booleans()) else [1.0, 0.5][:k]  # the agents' γ differ
     # each step: (ring, reward, how it ends: "" / "terminated" / "truncated")
-    steps = draw(st.lists(st.tuples(st.integers(0, k * e - 1), st.integers(-3, 9),
-                                    st.sampled_from(["", "", "", "", "terminated", "truncated"])), min_size=4, max_size=50))
+    ends = st.sampled_from(["", "", "", "", "terminated", "truncated"])
+    steps = draw(st.lists(st.tuples(st.integers(0, k * e - 1), st.integers(-3, 9), ends), min_size=4, max_size=50))
     return k, e, n, capacity, gammas, steps
 
 
