@@ -60,3 +60,25 @@ def test_phases_wait_for_learning_starts_a_full_batch_and_an_active_agent():
     np.testing.assert_array_equal(mask, [[True, False, False]])
     assert phases.due(np.array([99, 99, 99]), np.array([95, 95, 95]), np.ones(3, bool), np.full(3, 500)) is None
     assert phases.due(np.array([101, 101, 101]), np.array([100, 100, 100]), np.ones(3, bool), np.full(3, 500)) is None
+
+
+def test_an_agent_alone_has_the_budget_of_its_own_kind():
+    for overrides, unit, limit in (({"env_steps": 300}, "step", 300),
+                                   ({"episodes": 12, "env_steps": None}, "episode", 12)):
+        budget = Budget.of([make_config(overrides=overrides)])
+        assert (budget.unit, budget.total, budget.limit.tolist()) == (unit, limit, [limit])
+
+
+def test_a_memory_holding_exactly_one_batch_learns():
+    config = make_config(overrides={"learning_starts": 64, "batch_size": 64, "train_every": 1, "gradient_steps": 1})
+    phases = Phases.of([config])
+    due = phases.due(np.array([64]), np.array([63]), np.array([True]), np.array([64]))
+    assert due is not None and due.tolist() == [[True]]
+    assert phases.due(np.array([64]), np.array([63]), np.array([True]), np.array([63])) is None
+
+
+def test_a_tick_that_crosses_a_period_takes_that_phase_whole():
+    config = make_config(overrides={"learning_starts": 64, "train_every": 4, "gradient_steps": 2})
+    phases = Phases.of([config])
+    assert phases.due(np.array([66]), np.array([63]), np.array([True]), np.array([100])).tolist() == [[True], [True]]
+    assert phases.due(np.array([67]), np.array([64]), np.array([True]), np.array([100])) is None  # 64 was before

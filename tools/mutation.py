@@ -60,6 +60,8 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         "lunar_dqn.rng.x\u01c1Block\u01c1__call____mutmut_43": "reshape(-2, ...) is reshape(-1, ...) to NumPy",
         "lunar_dqn.rng.x\u01c1Block\u01c1_fill__mutmut_30": "reshape(-2, ...) is reshape(-1, ...) to NumPy",
     },
+    "budget": {f"lunar_dqn.budget.x\u01c1Budget\u01c1of__mutmut_{n}": "np.array of Python ints is int64 without "
+               "the dtype" for n in (11, 13)},
 }
 
 MUTANT_NAME = re.compile(r"^\s*(\S+__mutmut_\d+): (\w+)")
