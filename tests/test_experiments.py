@@ -582,6 +582,87 @@ def test_the_headline_counts_each_paper_finding_once_by_its_verdict():
     assert findings_headline({"y": data["y"]}) == ("", {})
 
 
+def _fake_run(out: Path, run_id: str, seed: int, hidden: list[int], test: float, rewards: list[float]) -> None:
+    """A finished run as docs/reproduction/ keeps it: config.yaml, episodes.csv and test.json."""
+    import json
+
+    from lunar_dqn import rundir
+
+    folder = out / "runs" / run_id
+    folder.mkdir(parents=True)
+    rundir.save_configs(folder, [make_config("paper", overrides={"seed": seed, "hidden_sizes": hidden})])
+    rows = [",".join(rundir.EPISODE_COLUMNS)] + [f"0,{e + 1},{300 * (e + 1)},{r},300,0.1,0.0,0,{e}.0"
+                                                for e, r in enumerate(rewards)]
+    (folder / rundir.EPISODES).write_text("\n".join(rows) + "\n")
+    (folder / rundir.TEST).write_text(json.dumps({"wall_s": 1.0, "agents": [{
+        "agent": 0, "seed": seed, "diverged": False, "mean": test, "rewards": [[test]], "env_steps": 300 * len(rewards),
+        "trials": 1, "episodes_per_trial": 1, "epsilon": 0.0}]}))
+
+
+def _fake_experiments(out: Path) -> None:
+    """Two paper experiments (the network sizes, 3 seeds of 256/128 and 512/256; γ with 2 seeds)
+    and one of one's own, their findings judged: 2 hold, 1 does not, 1 cannot tell (too few seeds)."""
+    import yaml
+
+    solving = [150.0] * 60 + [250.0] * 90   # the 100-episode mean first reaches 200 at episode 110
+    experiments = {}
+    for name, spec, variants in (
+            ("netsize", {"paper": True, "findings": [
+                {"claim": "256/128 solves", "solved": ["256/128"]},
+                {"claim": "512/256 solves", "solved": ["512/256"]},
+                {"claim": "256/128 beats 512/256", "better": [["256/128", "512/256"]]}]},
+             {"256/128": ([256, 128], [270.0, 275.0, 280.0], solving), "512/256": ([512, 256], [-50.0, -40.0, -30.0],
+                                                                                  [-50.0] * 150)}),
+            ("gamma", {"paper": True, "findings": [{"claim": "0.99 solves", "solved": ["0.99"]}]},
+             {"0.99": ([64, 64], [260.0, 265.0], solving)}),
+            ("mine", {"findings": [{"claim": "mine solves", "solved": ["x"]}]},
+             {"x": ([64, 64], [260.0, 265.0, 270.0], solving)})):
+        runs = []
+        for label, (hidden, tests, rewards) in variants.items():
+            for seed, test in enumerate(tests):
+                run_id = f"{name}-{label.replace('/', '_')}-{seed}"
+                _fake_run(out, run_id, seed, hidden, test, rewards)
+                runs.append({"id": run_id, "variant": label, "seed": seed})
+        experiments[name] = {"title": name.title(), "seeds": len(tests), "spec": spec, "runs": runs}
+    manifest = yaml.safe_dump({"experiments": experiments}, sort_keys=False, allow_unicode=True)
+    (out / "experiment.yaml").write_text(manifest)
+
+
+def test_the_report_opens_with_a_figure_of_the_papers_findings_that_counts_as_its_headline(tmp_path: Path):
+    """The top of the report: the headline, the findings figure (DIR/figures/findings.png, its
+    cells counted by verdict as the headline counts them; one's own experiment left out) and the
+    numbers the paper states beside ours, all before the first experiment's section, in report.md
+    and report.html."""
+    import html
+    import json
+
+    from PIL import Image
+
+    from lunar_dqn.experiments.report import COUNTS_KEY, GLANCE_NUMBERS, write_report
+
+    _fake_experiments(tmp_path)
+    written = write_report(tmp_path)
+    assert written["verdicts"] == {"holds": 2, "does not hold": 1, "cannot tell": 1}
+    figure = tmp_path / "figures" / "findings.png"
+    assert written["figures"][0] == figure and figure.stat().st_size > 5000
+    with Image.open(figure) as image:
+        assert json.loads(image.text[COUNTS_KEY]) == written["verdicts"]
+    md = written["markdown"].read_text()
+    top = md[:md.index("## Netsize")]
+    assert written["headline"] in top and top.index(written["headline"]) < top.index("](figures/findings.png)")
+    assert "(2 green: holds; 1 red: does not hold; 1 grey: cannot tell)" in top
+    beside = top[top.index(GLANCE_NUMBERS):]
+    assert "| 256/128: test mean (10 × 100 episodes, ε = 0) | 283.0 (its text: the best of 6 trainings) | " \
+           "IQM 275.0 [270.0, 280.0], best 280.0 (3 seeds) | above our best (280.0) by 3.0 |" in beside
+    assert "| 256/128: episode when the 100-episode training mean first reached 200 | 830 – 1,012" in beside
+    assert "| 110 – 110, median 110 (3 runs) | 0 of 3 of ours inside its range |" in beside
+    assert "| 512/256: test mean (10 × 100 episodes, ε = 0) | 284.0" in beside
+    assert "| 4 | Gamma | 0.99 solves | cannot tell |" in top and "mine solves" not in top
+    page = written["html"].read_text()
+    assert page.index(html.escape(written["headline"])) < page.index("data:image/png;base64,") < page.index(
+        'id="netsize"')
+
+
 def test_the_papers_numbers_are_set_beside_ours_with_where_they_lie():
     """A best of the paper's against our range, a range of the paper's counted over our runs;
     runs without the measure (never reached 200, diverged) said, not averaged in."""

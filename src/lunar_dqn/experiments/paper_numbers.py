@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lunar_dqn.experiments.verdicts import RunResult, VariantStats, num_text, steps_text
+from lunar_dqn.experiments.verdicts import MIN_SEEDS_CLAIM, RunResult, VariantStats, num_text, seeds_text, steps_text
 
 
 @dataclass(frozen=True)
@@ -24,6 +24,7 @@ class PaperNumber:
     measure: str                          # a key of MEASURES
     value: float | tuple[float, float]    # a single number (its best run) or (low, high) over its runs
     source: str                           # where the paper gives it
+    glance: bool = False                  # also set beside ours at the top of the report
 
 
 # measure: (what it is, in words; a run's value; how to print it)
@@ -38,13 +39,13 @@ MEASURES = {
 
 LOGS = "its logs, the 256/128 default's trainings"
 PAPER_NUMBERS = (
-    PaperNumber("netsize", "256/128", "test", 283.0, "its text: the best of 6 trainings"),
+    PaperNumber("netsize", "256/128", "test", 283.0, "its text: the best of 6 trainings", glance=True),
     PaperNumber("netsize", "256/128", "test", (229.0, 283.0), LOGS),
     PaperNumber("netsize", "256/128", "last100", (261.0, 279.0), LOGS),
-    PaperNumber("netsize", "256/128", "solve_episode", (830.0, 1012.0), LOGS),
+    PaperNumber("netsize", "256/128", "solve_episode", (830.0, 1012.0), LOGS, glance=True),
     PaperNumber("netsize", "256/128", "solve_steps", (364_000.0, 463_000.0), LOGS),
     PaperNumber("netsize", "256/128", "env_steps", (690_000.0, 770_000.0), LOGS),
-    PaperNumber("netsize", "512/256", "test", 284.0, "its text: the best of 6 trainings"),
+    PaperNumber("netsize", "512/256", "test", 284.0, "its text: the best of 6 trainings", glance=True),
     PaperNumber("netsize", "512/256", "test", (270.0, 284.0), "its logs"),
     PaperNumber("replay", "replay", "test", 283.0, "Fig 1: its best 256/128 training"),
 )
@@ -91,3 +92,32 @@ def rows(experiment: str, variants: list[VariantStats]) -> list[list[str]]:
     by = {v.label: v for v in variants}
     found = [compare(p, by[p.variant]) for p in PAPER_NUMBERS if p.experiment == experiment and p.variant in by]
     return [list(HEADER), *found] if found else []
+
+
+GLANCE_HEADER = ("", "the paper", "ours", "here")
+
+
+def _ours_at_a_glance(number: PaperNumber, variant: VariantStats, row: list[str]) -> str:
+    """Ours in one cell: for the test, the IQM over seeds (with its 95% interval from
+    :data:`MIN_SEEDS_CLAIM` seeds on) and our best; otherwise :func:`compare`'s range and median."""
+    if number.measure != "test" or not len(variant.test):
+        return row[3]
+    n = len(variant.test)
+    lo, hi = variant.ci
+    interval = f" [{num_text(lo)}, {num_text(hi)}]" if n >= MIN_SEEDS_CLAIM else ""
+    return f"IQM {num_text(variant.iqm)}{interval}, best {num_text(float(variant.test.max()))} ({seeds_text(n)})"
+
+
+def glance_rows(variants: dict[str, list[VariantStats]]) -> list[list[str]]:
+    """The few numbers the paper states that the report's top sets beside ours (those marked
+    ``glance``), header first, from ``variants`` ({experiment: its variants}, paper experiments
+    only); [] where none of their variants is there."""
+    found = []
+    for number in PAPER_NUMBERS:
+        variant = next((v for v in variants.get(number.experiment, []) if v.label == number.variant), None)
+        if not number.glance or variant is None:
+            continue
+        row = compare(number, variant)
+        found.append([f"{number.variant}: {MEASURES[number.measure][0]}", row[2],
+                      _ours_at_a_glance(number, variant, row), row[4]])
+    return [list(GLANCE_HEADER), *found] if found else []

@@ -1,8 +1,10 @@
 """The experiment report: DIR/report.md and a self-contained DIR/report.html (figures inline).
 
-Per experiment: a table with a row per variant (:func:`header`), the paper-style figures, and a
-paragraph that names the winner and checks each of the paper's claims against the numbers (the
-rules: :mod:`lunar_dqn.experiments.verdicts`).
+The top: the paper's findings at a glance (:func:`_glance`: the headline, one figure of them, the
+numbers the paper states beside ours, and a table of the findings). Per experiment: a table with a
+row per variant (:func:`header`), the paper-style figures, and a paragraph that names the winner
+and checks each of the paper's claims against the numbers (the rules:
+:mod:`lunar_dqn.experiments.verdicts`).
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import html
 import math
 from datetime import datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -112,6 +114,46 @@ def findings_headline(data: dict[str, dict[str, Any]],
              f"{counts[CANNOT_TELL]} cannot tell"]
     n = len(verdicts)
     return f"Of the paper's {n} finding{'s' if n != 1 else ''}, {parts[0]}, {parts[1]} and {parts[2]}.", counts
+
+
+VERDICT_COLOURS = {HOLDS: "#2e8b3e", DOES_NOT_HOLD: "#c8302c", CANNOT_TELL: "#c4c4c4"}
+VERDICT_TEXT = {HOLDS: "white", DOES_NOT_HOLD: "white", CANNOT_TELL: "#222222"}
+COUNTS_KEY = "lunar-dqn verdicts"  # the PNG text chunk that says what the findings figure counts
+
+
+def fig_findings(findings: list[tuple[str, str, str]], headline: str, path: Path) -> dict[str, int]:
+    """The paper's findings at a glance: a row per experiment, a cell per finding coloured by its
+    verdict and numbered as the findings table below it; the headline on top, a legend with the
+    counts. Returns the counts drawn {verdict: n}, which the PNG also keeps (``COUNTS_KEY``)."""
+    import json
+
+    plt = _plt()
+    titles = list(dict.fromkeys(title for title, _, _ in findings))
+    widest = max(sum(t == title for t, _, _ in findings) for title in titles)
+    fig, ax = plt.subplots(figsize=(10, 0.42 * len(titles) + 1.5), layout="constrained")
+    drawn = dict.fromkeys(VERDICT_ORDER, 0)
+    placed = dict.fromkeys(titles, 0)
+    for number, (title, _, verdict) in enumerate(findings, start=1):
+        row, col = titles.index(title), placed[title]
+        placed[title] += 1
+        drawn[verdict] += 1
+        ax.barh(row, 0.92, left=col + 0.04, height=0.78, color=VERDICT_COLOURS[verdict])
+        ax.text(col + 0.5, row, str(number), ha="center", va="center", fontsize=10, color=VERDICT_TEXT[verdict])
+    for row, title in enumerate(titles):
+        held = sum(t == title and v == HOLDS for t, _, v in findings)
+        ax.text(widest + 0.15, row, f"{held} of {placed[title]} hold", va="center", fontsize=9, color="#444444")
+    ax.set_yticks(range(len(titles)), titles, fontsize=9)
+    ax.set_ylim(len(titles) - 0.5, -0.5)
+    ax.set_xlim(0, widest + 1.3)
+    ax.set_xticks([])
+    for side in ("top", "right", "bottom", "left"):
+        ax.spines[side].set_visible(False)
+    ax.tick_params(axis="y", length=0)
+    handles = [plt.Rectangle((0, 0), 1, 1, color=VERDICT_COLOURS[v]) for v in VERDICT_ORDER]
+    fig.legend(handles, [f"{v} ({drawn[v]})" for v in VERDICT_ORDER], loc="outside upper center", ncol=3,
+               fontsize=9, frameon=False, title=headline, title_fontsize=10)
+    save_figure(fig, path, dpi=100, metadata={COUNTS_KEY: json.dumps(drawn)})
+    return drawn
 
 
 def _plt():
@@ -296,17 +338,50 @@ def write_report(out: str | Path) -> dict[str, Any]:
                          summary_paragraph(name, spec, variants), figs,
                          paper_numbers.rows(name, variants) if spec.get("paper") else []))
     protocol = _protocol(out, data)
-    findings = paper_findings(data)
-    headline, counts = findings_headline(data, findings)
-    glance = (headline, [["experiment", "the paper's finding", "verdict here"], *map(list, findings)])
+    glance = _glance(out, data)
     rundir.write_atomic(out / "report.md", _markdown(out, sections, protocol, glance).encode())
     rundir.write_atomic(out / "report.html", _html(sections, protocol, glance).encode())
-    return {"markdown": out / "report.md", "html": out / "report.html", "figures": figures,
-            "headline": headline, "verdicts": counts}
+    return {"markdown": out / "report.md", "html": out / "report.html",
+            "figures": ([glance.figure[0]] if glance.figure else []) + figures,
+            "headline": glance.headline, "verdicts": glance.counts}
 
 
 GLANCE_TITLE = "The paper's findings at a glance"
+GLANCE_FIGURE = "findings.png"
+GLANCE_NUMBERS = "The numbers the paper states, beside ours:"
+
+
+class Glance(NamedTuple):
+    """The top of the report: the headline, its counts, the findings table (header first), the
+    findings figure (path, caption) and the paper's stated numbers beside ours (header first)."""
+
+    headline: str
+    counts: dict[str, int]
+    table: list[list[str]]
+    figure: tuple[Path, str] | None
+    beside: list[list[str]]
+
+
+def _glance(out: Path, data: dict[str, dict[str, Any]]) -> Glance:
+    """The paper's findings judged, counted, drawn (DIR/figures/findings.png) and tabled, with the
+    numbers the paper states (:func:`paper_numbers.glance_rows`); empty without a paper experiment."""
+    findings = paper_findings(data)
+    headline, counts = findings_headline(data, findings)
+    if not headline:
+        return Glance("", {}, [], None, [])
+    path = out / FIGURES / GLANCE_FIGURE
+    drawn = fig_findings(findings, headline, path)
+    caption = (f"The paper's {len(findings)} findings by experiment, a cell each coloured by its verdict here "
+               f"({drawn[HOLDS]} green: holds; {drawn[DOES_NOT_HOLD]} red: does not hold; {drawn[CANNOT_TELL]} "
+               "grey: cannot tell) and numbered as in the table below")
+    table = [["#", "experiment", "the paper's finding", "verdict here"],
+             *([str(i), *row] for i, row in enumerate(findings, start=1))]
+    paper = {name: item["variants"] for name, item in data.items() if item["entry"].get("spec", {}).get("paper")}
+    return Glance(headline, counts, table, (path, caption), paper_numbers.glance_rows(paper))
+
+
 PAPER_NUMBERS_TITLE = "The paper's own numbers for these variants, beside ours:"
+PROTOCOL_TITLE = "How every run was tested"
 
 
 def _protocol(out: Path, data: dict[str, dict[str, Any]]) -> str:
@@ -402,13 +477,18 @@ def _hovering(out: Path, runs: list[RunResult]) -> str:
                    "lengths, not counted." if unrecorded else ".")
 
 
-def _markdown(out: Path, sections: list[Any], protocol: str, glance: tuple[str, list[list[str]]]) -> str:
-    lines = ["# Experiment report", "", f"Directory `{out}`, written {datetime.now():%Y-%m-%d %H:%M}.", "",
-             protocol, ""]
-    headline, table = glance
-    if headline:
-        lines += [f"## {GLANCE_TITLE}", "", headline + " The evidence for each is in its experiment's section.", "",
-                  *_md_table(table), ""]
+def _markdown(out: Path, sections: list[Any], protocol: str, glance: Glance) -> str:
+    lines = ["# Experiment report", "", f"Directory `{out}`, written {datetime.now():%Y-%m-%d %H:%M}.", ""]
+    if glance.headline:
+        lines += [f"## {GLANCE_TITLE}", "", glance.headline + " The evidence for each is in its experiment's section.",
+                  ""]
+        if glance.figure:
+            path, caption = glance.figure
+            lines += [f"![{caption}]({path.relative_to(out).as_posix()})", "", f"*{caption}*", ""]
+        if glance.beside:
+            lines += [GLANCE_NUMBERS, "", *_md_table(glance.beside), ""]
+        lines += [*_md_table(glance.table), "", f"## {PROTOCOL_TITLE}", ""]
+    lines += [protocol, ""]
     for name, title, description, rows, paragraph, figs, beside in sections:
         lines += [f"## {title}", "", f"`{name}`: {description}" if description else f"`{name}`", ""]
         lines += _md_table(rows) + [""]
@@ -441,12 +521,22 @@ def _inline(text: str) -> str:
     return "".join(f"<b>{p}</b>" if i % 2 else p for i, p in enumerate(parts))
 
 
-def _html(sections: list[Any], protocol: str, glance: tuple[str, list[list[str]]]) -> str:
-    body = ["<h1>Experiment report</h1>", f"<p>{html.escape(protocol)}</p>"]
-    headline, table = glance
-    if headline:
-        body.append(f'<section id="findings"><h2>{html.escape(GLANCE_TITLE)}</h2><p>{html.escape(headline)}</p>')
-        body.append(_html_table(table) + "</section>")
+def _html_glance(glance: Glance, protocol: str) -> list[str]:
+    """The top of report.html: the findings at a glance (where a paper experiment is), then the protocol."""
+    if not glance.headline:
+        return [f"<p>{html.escape(protocol)}</p>"]
+    body = [f'<section id="findings"><h2>{html.escape(GLANCE_TITLE)}</h2><p>{html.escape(glance.headline)} The '
+            "evidence for each is in its experiment's section.</p>"]
+    if glance.figure:
+        body.append(figure_html(*glance.figure))
+    if glance.beside:
+        body += [f"<p>{html.escape(GLANCE_NUMBERS)}</p>", _html_table(glance.beside)]
+    return body + [_html_table(glance.table) + "</section>",
+                   f"<h2>{html.escape(PROTOCOL_TITLE)}</h2><p>{html.escape(protocol)}</p>"]
+
+
+def _html(sections: list[Any], protocol: str, glance: Glance) -> str:
+    body = ["<h1>Experiment report</h1>", *_html_glance(glance, protocol)]
     for name, title, description, rows, paragraph, figs, beside in sections:
         body.append(f'<section id="{html.escape(name)}"><h2>{html.escape(title)}</h2>')
         if description:
