@@ -34,7 +34,11 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 TINY = dict(hidden_sizes=[32, 32], env_steps=2500, learning_starts=200, memory_size=2000, batch_size=32,
             test_trials=1, test_episodes=3, eval_every=1000, eval_episodes=2, checkpoint_every=4,
             epsilon_fraction=0.3, target_update=100, gradient_steps=2, epsilon_min=0.05,
-            n_step=1)  # one-step targets: the tests' setups were sized on them; test_nstep.py covers n > 1
+            n_step=1,  # one-step targets: the tests' setups were sized on them; test_nstep.py covers n > 1
+            # the regime the tests were sized on (the default before issue 44): one env, a plain
+            # network, no averaged weights, no stop at a solve, ε over a fraction of the budget
+            num_envs=1, train_every=4, layer_norm=False, dueling=False, learning_rate=1e-3, eval_average=0.0,
+            stop_when_solved=False, epsilon_steps=None)
 
 REQUIRE = "LUNAR_DQN_CI_REQUIRE"
 GROUPS = ("faults", "chromium", "ray")  # the groups a ci_required mark may name

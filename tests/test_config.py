@@ -15,22 +15,34 @@ def test_presets_ship_default_and_paper():
     assert {"default", "paper", "strong"} <= set(preset_names())
 
 
-def test_strong_is_the_default_with_the_changes_its_file_names():
+# the default of before issue 44, which strong pins (its file's first keys) now that the
+# default is the fast regime
+OLD_DEFAULT = {"num_envs": 1, "hidden_sizes": [256, 128], "layer_norm": False, "dueling": False, "train_every": 4,
+               "gradient_steps": 4, "n_step": 3, "target_update": 500, "epsilon_steps": None, "eval_average": 0.0,
+               "stop_when_solved": False}
+
+
+def test_strong_is_the_old_default_with_the_changes_its_file_names():
     strong, default = make_config("strong").to_dict(), make_config("default").to_dict()
     changed = {key for key in strong if strong[key] != default[key]}
-    assert changed == {"env_steps", "learning_rate", "epsilon_min", "memory_size", "eval_every", "eval_episodes"}
-    assert strong["env_steps"] == 400_000 and strong["learning_rate"] == default["learning_rate"] / 2
+    assert changed == {"env_steps", "learning_rate", "epsilon_min", "memory_size", "eval_every", "eval_episodes",
+                       *OLD_DEFAULT} - {k for k, v in OLD_DEFAULT.items() if v == default[k]}
+    assert {key: strong[key] for key in OLD_DEFAULT} == OLD_DEFAULT
+    assert strong["env_steps"] == 400_000 and strong["learning_rate"] == 5e-4
 
 
-def test_fast_is_the_default_with_the_study_winners_changes():
-    """presets/fast.yaml: trial 18 of tune_envs (docs/tuning/tune_envs/best.yaml) on the default's
-    budget, evaluations and test; nothing else differs from the default."""
-    fast, default = make_config("fast").to_dict(), make_config("default").to_dict()
-    changed = {key for key in fast if fast[key] != default[key]}
-    assert changed == {"num_envs", "train_every", "gradient_steps", "hidden_sizes", "layer_norm", "dueling",
-                       "n_step", "learning_rate", "target_update", "epsilon_fraction"}
+def test_the_default_is_the_fast_regime_made_to_stop_once_landed_and_fast_is_its_alias():
+    """The default is tune_envs' trial 18 (docs/tuning/tune_envs/best.yaml), with averaged
+    evaluation weights, ε over 16k env steps and a stop at a confirmed solve (issue 44); the
+    ``fast`` preset is an alias of it."""
+    assert make_config("fast") == make_config("default")
+    default = make_config("default").to_dict()
     best = yaml.safe_load((Path(__file__).parent.parent / "docs" / "tuning" / "tune_envs" / "best.yaml").read_text())
-    assert {key: fast[key] for key in changed} == {key: best[key] for key in changed}
+    trial = ("num_envs", "train_every", "gradient_steps", "hidden_sizes", "layer_norm", "dueling", "n_step",
+             "learning_rate", "target_update")
+    assert {key: default[key] for key in trial} == {key: best[key] for key in trial}
+    assert (default["eval_average"], default["epsilon_steps"], default["stop_when_solved"]) == (0.002, 16_000, True)
+    assert default["env_steps"] == 200_000 and default["confirm_episodes"] == 100
 
 
 def test_paper_preset_follows_the_papers_code():
@@ -122,7 +134,7 @@ def test_population_must_share_shapes():
     a = Config()
     check_population([a, a.replace(seed=1, learning_rate=5e-4, gamma=0.9)])
     with pytest.raises(ConfigError, match="hidden_sizes"):
-        check_population([a, a.replace(hidden_sizes=[64, 64])])
+        check_population([a, a.replace(hidden_sizes=[128, 64])])
 
 
 def test_a_populations_run_config_gives_every_agent(tmp_path):
@@ -178,7 +190,8 @@ def test_config_explain_prints_each_keys_help_and_what_the_preset_does_not_use(
     for f in fields(Config):
         assert f"\n{f.name}: " in f"\n{out}" and f"    {f.metadata['help']}\n" in out
     assert "epsilon_decay: 0.998  (not used: epsilon_schedule is linear)" in out
-    assert "epsilon_fraction: 0.15\n" in out                                # used by the linear schedule
+    assert "epsilon_steps: 16000\n" in out                                  # used by the linear schedule
+    assert "epsilon_fraction: 0.15  (not used: epsilon_steps is set" in out
     assert main(["config", "explain", "epsilon_fraction", "--preset", "paper"]) == 0
     assert capsys.readouterr().out.splitlines() == [
         "epsilon_fraction: 0.15  (not used: epsilon_schedule is per_episode, not linear)",

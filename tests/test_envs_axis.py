@@ -162,9 +162,9 @@ def test_num_envs_is_checked_shared_and_leaves_old_run_ids_alone():
     import hashlib
     import json
 
-    from lunar_dqn.config import REPLAY_KEYS
+    from lunar_dqn.config import REPLAY_KEYS, SOLVE_KEYS
 
-    old = {k: v for k, v in base.to_dict().items() if k != "num_envs" and k not in REPLAY_KEYS}
+    old = {k: v for k, v in base.to_dict().items() if k != "num_envs" and k not in {**REPLAY_KEYS, **SOLVE_KEYS}}
     assert run_id(base) == hashlib.sha256(json.dumps(old, sort_keys=True, separators=(",", ":")).encode()
                                           ).hexdigest()[:12]
     # a config saved before num_envs existed trains one env per agent, whatever the default

@@ -107,7 +107,8 @@ def test_every_run_split_from_its_population_equals_the_run_alone(experiment, tm
 def test_default_preset_runs_split_from_a_population_equal_the_run_alone(tmp_path: Path):
     # the default preset's learner (target network, double DQN, Huber, clipping), populations of 4
     spec = write_spec(tmp_path, "tiny_default", preset="default",
-                      overrides={**TINY, "learning_starts": 64, "target_update": 50, "episodes": 4})
+                      overrides={**TINY, "learning_starts": 64, "target_update": 50, "episodes": 4,
+                                 "stop_when_solved": False})  # no evaluations to stop at
     out = tmp_path / "out"
     runner.run_experiments([load_spec(spec)], out, workers=1, population_size=4)
     for i, run in enumerate(load_spec(spec).expand()):

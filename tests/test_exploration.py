@@ -26,11 +26,12 @@ def test_per_step_decays_every_transition():
 
 
 def test_linear_over_a_fraction_of_the_budget():
-    c = Config(epsilon_schedule="linear", epsilon_start=1.0, epsilon_min=0.1, epsilon_fraction=0.5, env_steps=1000)
+    c = Config(epsilon_schedule="linear", epsilon_start=1.0, epsilon_min=0.1, epsilon_fraction=0.5, env_steps=1000,
+               epsilon_steps=None)
     eps = EpsilonSchedule([c])
     np.testing.assert_allclose(eps(np.zeros(4), np.array([0, 250, 500, 900])), [1.0, 0.55, 0.1, 0.1])
     e = Config(epsilon_schedule="linear", epsilon_start=1.0, epsilon_min=0.0, epsilon_fraction=0.1,
-               episodes=100, env_steps=None)
+               episodes=100, env_steps=None, epsilon_steps=None)
     assert EpsilonSchedule([e])(np.array([5]), np.array([10**6]))[0] == pytest.approx(0.5)
 
 
@@ -44,7 +45,7 @@ def test_each_agent_has_its_own_parameters():
 def test_every_agent_follows_its_own_schedule_in_a_population_whose_agents_differ(kind: str):
     """Each agent's ε, at points where agents' parameters give different values, equals the same
     agent's ε alone: start, floor, decay, fraction and budget are all per agent."""
-    base = Config(epsilon_schedule=kind, env_steps=1000)
+    base = Config(epsilon_schedule=kind, env_steps=1000, epsilon_steps=None)
     agents = [base, base.replace(seed=1, epsilon_start=0.5, epsilon_min=0.2, epsilon_decay=0.9, env_steps=10_000,
                                  epsilon_fraction=0.5),
               base.replace(seed=2, epsilon_start=0.9, epsilon_min=0.05, epsilon_decay=0.99, env_steps=3000,
@@ -59,7 +60,8 @@ def test_every_agent_follows_its_own_schedule_in_a_population_whose_agents_diffe
 def test_the_linear_horizon_is_each_agents_own_budget():
     # issue 30: budgets of 1,000 and 10,000 steps: at step 500 the first agent is at its floor, the
     # second a tenth of the way down
-    a = Config(epsilon_schedule="linear", epsilon_start=1.0, epsilon_min=0.0, epsilon_fraction=0.5, env_steps=1000)
+    a = Config(epsilon_schedule="linear", epsilon_start=1.0, epsilon_min=0.0, epsilon_fraction=0.5, env_steps=1000,
+               epsilon_steps=None)
     eps = EpsilonSchedule([a, a.replace(env_steps=10_000)])
     np.testing.assert_allclose(eps(np.array([10, 10]), np.array([500, 500])), [0.0, 0.9])
     b = a.replace(episodes=40, env_steps=None)  # a budget in episodes: the horizon in episodes

@@ -20,7 +20,9 @@ def test_cartpole_learns_within_10k_steps(tmp_path):
     config = lunar_dqn.make_config("default", overrides=dict(
         env_id="CartPole-v1", hidden_sizes=[64, 64], learning_rate=1e-3, batch_size=64, memory_size=20_000,
         learning_starts=1000, train_every=2, gradient_steps=1, target_update=250, env_steps=10_000,
-        epsilon_fraction=0.5, epsilon_min=0.02, eval_every=0, test_trials=1, test_episodes=10))
+        epsilon_fraction=0.5, epsilon_min=0.02, eval_every=0, test_trials=1, test_episodes=10,
+        # the regime this test was sized on (the default before issue 44): one env, a plain network
+        num_envs=1, layer_norm=False, dueling=False, n_step=3, eval_average=0.0, epsilon_steps=None))
     untrained = lunar_dqn.evaluate(_untrained(config, tmp_path), trials=1, episodes=10)[0]["mean"]
     result = lunar_dqn.train(config, tmp_path / "run", seeds=3, workers=1)
     means = np.array([t["mean"] for t in result.tests])

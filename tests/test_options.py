@@ -93,7 +93,8 @@ def _batch(k: int, seed: int) -> dict[str, torch.Tensor]:
 
 
 def test_a_scheduled_learning_rate_steps_as_that_rate_would_and_the_average_follows_its_formula():
-    base = Config(hidden_sizes=(16,), batch_size=16, learning_starts=16)
+    base = Config(hidden_sizes=(16,), batch_size=16, learning_starts=16, learning_rate=1e-3, layer_norm=False,
+                  dueling=False, eval_average=0.0)
     scheduled = base.replace(learning_rate_schedule="linear", learning_rate_floor=0.5, eval_average=0.25)
     layout = Layout((8, 16, 4))
     # agent 0 scheduled and averaged, agent 1 neither: at half the budget agent 0 steps at 0.75 α

@@ -20,7 +20,7 @@ def test_pretrained_loads_and_its_config_matches_the_files():
     policy = lunar_dqn.load("pretrained")
     assert policy.num_agents == 1
     shipped = yaml.safe_load((FOLDER / "config.yaml").read_text())["agents"][0]
-    assert policy.config == Config.from_dict(shipped)
+    assert policy.config == Config.from_saved(shipped)  # keys added since: the values it trained with
     test = json.loads((FOLDER / "test.json").read_text())["agents"][0]
     assert test["trials"] == 10 and test["episodes_per_trial"] == 100 and test["epsilon"] == 0.0
     assert test["mean"] >= 270, test["mean"]  # the bar for the shipped lander (it scores 281.3)

@@ -67,6 +67,7 @@ RANGES = {
     "target_update": _at_least(0), "env_steps": _at_least(1), "episodes": _at_least(1), "eval_every": _at_least(0),
     "checkpoint_every": _at_least(0), "eval_episodes": _at_least(1), "test_trials": _at_least(1),
     "test_episodes": _at_least(1), "video_every": _at_least(1), "seed": _at_least(0),
+    "epsilon_steps": _at_least(1), "confirm_episodes": _at_least(1),
     "hidden_sizes": (st.lists(st.integers(1, 4096), min_size=1, max_size=4),
                      st.lists(st.integers(-100, 0), min_size=1, max_size=3).map(lambda bad: [8, *bad])),
     "adam_betas": (st.lists(st.floats(0.0, 1.0, exclude_max=True), min_size=2, max_size=2),
@@ -113,7 +114,8 @@ def test_the_ranges_cover_every_numeric_and_categorical_key():
     from lunar_dqn.config import Config
 
     free = {"env_id", "env_kwargs", "layer_norm", "dueling", "double_dqn", "keep_best", "capture_video",
-            "stop_mean_reward"}  # strings and mappings, booleans, any finite number or null
+            "stop_mean_reward", "stop_when_solved", "ship_first_solved",
+            "solve_threshold"}  # strings and mappings, booleans, any finite number or null
     assert set(Config().to_dict()) - free == set(RANGES)
 
 

@@ -15,7 +15,7 @@ from lunar_dqn import cli
 from lunar_dqn.progress import ProgressDisplay, TrainingProgress
 
 QUICK = ["--set", "env_steps=300", "--set", "learning_starts=64", "--set", "batch_size=32", "--set", "eval_every=0",
-         "--set", "compile=off"]
+         "--set", "compile=off", "--set", "stop_when_solved=false"]
 
 
 def test_train_takes_the_size_of_its_final_test():

@@ -34,6 +34,9 @@ VALUES = [
     ("eval_epsilon", "2", "eval_epsilon"), ("epsilon_decay", "0", "epsilon_decay"),
     ("epsilon_decay", "1.5", "epsilon_decay"), ("epsilon_fraction", "0", "epsilon_fraction"),
     ("epsilon_fraction", "1.5", "epsilon_fraction"), ("memory_size", "0", "memory_size"),
+    ("epsilon_steps", "0", "epsilon_steps"), ("epsilon_steps", "2.5", "epsilon_steps"),
+    ("confirm_episodes", "0", "confirm_episodes"), ("stop_when_solved", "maybe", "stop_when_solved"),
+    ("solve_threshold", "high", "solve_threshold"), ("ship_first_solved", "2", "ship_first_solved"),
     ("batch_size", "0", "batch_size"), ("train_every", "0", "train_every"),
     ("gradient_steps", "0", "gradient_steps"), ("n_step", "0", "n_step"), ("n_step", "101", "n_step"),
     ("replay", "ranked", "replay"), ("priority_alpha", "1.5", "priority_alpha"),
@@ -58,6 +61,8 @@ VALUES = [
 # refusals that take two values together
 PAIRS = [
     ("epsilon_above_start", ["epsilon_start=0.1", "epsilon_min=0.2"], "at most epsilon_start"),
+    ("ship_first_without_a_solve_stop", ["stop_when_solved=false", "ship_first_solved=true"],
+     "set stop_when_solved: true"),
     ("learning_starts_below_batch", ["batch_size=64", "learning_starts=10"], "at least batch_size"),
     ("batch_above_memory", ["memory_size=50", "batch_size=64", "learning_starts=64"], "between 1 and memory_size"),
     ("no_budget", ["episodes=null", "env_steps=null"], "exactly one budget"),

@@ -219,7 +219,7 @@ def test_the_train_state_saves_and_restores_every_field():
     for name, value in vars(state).items():
         got = getattr(back, name)
         if isinstance(value, np.ndarray):
-            assert got.dtype == value.dtype and np.array_equal(got, value), name
+            assert got.dtype == value.dtype and np.array_equal(got, value, equal_nan=got.dtype.kind == "f"), name
         elif name == "recent":
             assert [list(r) for r in got] == [list(r) for r in value] and got[0].maxlen == 100
         else:

@@ -123,9 +123,10 @@ def test_the_paper_preset_never_stops_on_a_solve():
     assert not paper.stop_when_solved and paper.epsilon_steps is None
 
 
-def test_a_solve_stop_without_evaluations_is_refused_in_words():
-    with pytest.raises(ConfigError, match="stop_when_solved needs periodic evaluations"):
-        _config(eval_every=0)
+def test_without_evaluations_nothing_stops_a_training_before_its_budget(tmp_path: Path):
+    result = lunar_dqn.train(_config(solve_threshold=ALWAYS, eval_every=0, env_steps=1500), tmp_path / "run")
+    assert result.env_steps == [1500] and _entries(tmp_path / "run")[0]["stop_reason"] == "budget"
+    assert "stop_when_solved" in lunar_dqn.config.unused_keys(_config(eval_every=0))
     with pytest.raises(ConfigError, match="epsilon_steps=0 is invalid"):
         _config(epsilon_steps=0)
 

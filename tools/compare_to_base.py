@@ -27,6 +27,13 @@ import torch
 
 ROOT = Path(__file__).resolve().parent.parent
 SHORT = {"test_trials": 1, "test_episodes": 2, "eval_episodes": 2, "compile": "off"}
+# the "default" cases train the default of before issue 44 (one env, 256/128, 3-step returns, no
+# stop at a solve), pinned here so that a base commit on either side of it trains the same
+# config; a key the base does not know yet is dropped there (the child below), so each must
+# be set at the value that trains as the code before it did
+OLD_DEFAULT = {"num_envs": 1, "hidden_sizes": [256, 128], "layer_norm": False, "dueling": False, "learning_rate": 1e-3,
+               "train_every": 4, "gradient_steps": 4, "n_step": 3, "target_update": 500, "eval_average": 0.0,
+               "stop_when_solved": False, "epsilon_steps": None}
 # name: (preset, overrides, seeds); budgets of a few thousand env steps, time limits short
 # enough that episodes truncate
 CASES: dict[str, tuple[str, dict, int]] = {
@@ -50,7 +57,11 @@ CASES: dict[str, tuple[str, dict, int]] = {
 CHILD = """
 import sys, lunar_dqn
 from lunar_dqn.config import make_config
+from dataclasses import fields
+from lunar_dqn.config import Config
 preset, overrides, seeds, out = sys.argv[1], __import__("json").loads(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+known = {f.name for f in fields(Config)}
+overrides = {k: v for k, v in overrides.items() if k in known}
 lunar_dqn.train(make_config(preset, overrides=overrides), out, seeds=seeds, workers=1)
 """
 
@@ -58,6 +69,8 @@ lunar_dqn.train(make_config(preset, overrides=overrides), out, seeds=seeds, work
 def train(tree: Path, case: tuple[str, dict, int], out: Path) -> None:
     """Train ``case`` with ``tree``'s code into ``out``, in a fresh process."""
     preset, overrides, seeds = case
+    if preset == "default":
+        overrides = {**OLD_DEFAULT, **overrides}
     env = {**os.environ, "PYTHONPATH": str(tree / "src"), "OMP_NUM_THREADS": "1"}
     subprocess.run([sys.executable, "-c", CHILD, preset, json.dumps({**SHORT, **overrides}), str(seeds), str(out)],
                    env=env, check=True, stdout=subprocess.DEVNULL)

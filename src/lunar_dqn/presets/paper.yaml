@@ -4,7 +4,10 @@
 #  - the 1000-step time limit counts as terminal (old gym `done`).
 # The code's MSE averages over all 4 outputs with non-taken actions targeting themselves, i.e.
 # our per-sample squared TD error divided by 4; with Adam that constant factor only rescales ε_adam.
+num_envs: 1
 hidden_sizes: [256, 128]
+layer_norm: false
+dueling: false
 learning_rate: 1.0e-4
 adam_betas: [0.9, 0.98]
 adam_eps: 1.0e-8
@@ -27,5 +30,8 @@ truncation: terminal
 episodes: 2000
 env_steps: null
 eval_every: 0             # the paper evaluated only at the end
+stop_when_solved: false   # and trained its whole budget
+eval_average: 0.0
+epsilon_steps: null       # (unused: ε decays per episode)
 keep_best: false          # and tested its last weights
 checkpoint_every: 100

@@ -50,3 +50,7 @@ video_every: 1
 checkpoint_every: 50
 device: auto
 compile: auto
+# keys added after it was trained, at the values it trained with (the defaults changed since)
+num_envs: 1
+epsilon_steps: null
+stop_when_solved: false
