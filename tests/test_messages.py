@@ -109,7 +109,8 @@ def test_a_library_hint_is_rewritten_to_the_form_that_runs(tmp_path: Path, monke
 
 
 def test_watch_without_a_display_names_the_model_it_was_given(monkeypatch: pytest.MonkeyPatch,
-                                                              capsys: pytest.CaptureFixture[str]):
+                                                              capsys: pytest.CaptureFixture[str], tmp_path: Path):
+    monkeypatch.chdir(tmp_path)  # the hint's file name depends on the folder's files: not the checkout's
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     monkeypatch.setattr("sys.platform", "linux")

@@ -27,6 +27,7 @@ from lunar_dqn.tune.cli import add_command as add_tune_command
 from lunar_dqn.tune.cli import upgrade_argv
 
 EXIT_BAD_INPUT = 2
+QUICK_TEST_EPISODES = 20  # the quick try's --test-episodes: the README, docs/cli.md and train --help
 
 
 _ARGV: list[str] = []  # the arguments being parsed, for messages that name the fix
@@ -132,8 +133,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="trials of the final test (config key test_trials; default 10, the paper's)")
     t.add_argument("--test-episodes", type=int, metavar="N",
                    help="episodes per trial of the final test (config key test_episodes; default 100). For a "
-                        "quick try: --test-trials 1 --test-episodes 10 (an untrained lander hovers to the "
-                        "1,000-step limit, so the paper's 1,000 test episodes take minutes)")
+                        f"quick try: --test-trials 1 --test-episodes {QUICK_TEST_EPISODES} (an untrained lander "
+                        "hovers to the 1,000-step limit, so the paper's 1,000 test episodes take minutes)")
     options.add_no_progress(t)
 
     one_agent = "which agent of a population (default 0)"

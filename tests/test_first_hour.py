@@ -1,0 +1,64 @@
+"""What a new user meets in the first hour, from the README alone (issue 46): the README's tries
+write under ``runs/`` (git-ignored) and leave the test suite passing, one quick-try test size
+everywhere."""
+
+from __future__ import annotations
+
+import os
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+from lunar_dqn import cli
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+
+
+def _section(text: str, heading: str) -> str:
+    start = text.index(heading)
+    end = text.find("\n## ", start + len(heading))
+    return text[start:end if end >= 0 else None]
+
+
+def _try_it_lines() -> list[str]:
+    block = re.search(r"```sh\n(.*?)```", _section(README, "## Try it"), re.S)[1]
+    return [re.sub(r"\s+#.*$", "", line) for line in block.splitlines() if line.startswith("lunar-dqn")]
+
+
+def test_the_readme_tries_write_under_runs_which_git_ignores():
+    outs = []
+    for line in _try_it_lines():
+        words = shlex.split(line)
+        outs += [words[i + 1] for i, word in enumerate(words) if word == "--out"]
+    assert outs, "the README's Try it writes nothing?"
+    for out in outs:
+        assert out.startswith("runs/"), f"the README's Try it writes {out} outside runs/"
+    assert "/runs/" in (ROOT / ".gitignore").read_text().splitlines()
+
+
+def test_a_test_does_not_depend_on_the_files_of_the_working_directory(tmp_path: Path):
+    """The README's record writes a GIF; run the hint's test where such files lie: it still passes."""
+    for name in ("landing.gif", "landing-2.gif", "episodes.gif"):
+        (tmp_path / name).write_bytes(b"GIF89a")
+    test = ROOT / "tests" / "test_messages.py"
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--rootdir", str(ROOT),
+                           f"{test}::test_watch_without_a_display_names_the_model_it_was_given"],
+                          cwd=tmp_path, capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stdout[-3000:]
+
+
+def _quick_sizes(text: str) -> set[str]:
+    return set(re.findall(r"--test-trials 1 --test-episodes (\d+)", text))
+
+
+def test_the_quick_try_has_one_test_size_everywhere():
+    train = cli.build_parser()._subparsers._group_actions[0].choices["train"]
+    help_text = next(a.help for a in train._actions if "--test-episodes" in a.option_strings)
+    size = {str(cli.QUICK_TEST_EPISODES)}
+    assert _quick_sizes(help_text) == size
+    assert _quick_sizes(README) == size
+    assert _quick_sizes((ROOT / "docs" / "cli.md").read_text()) == size
