@@ -79,7 +79,20 @@ def load_model(path: Path) -> tuple[torch.Tensor, tuple[int, ...], list[Config]]
     if theta.ndim != 2 or theta.shape[1] != expected or theta.shape[0] != len(configs):
         raise ModelFileError(f"model file {path}: weights of shape {tuple(theta.shape)} do not fit "
                              f"layers {list(sizes)} for {len(configs)} agents")
+    bad = non_finite_rows(theta)
+    if bad:
+        raise ModelFileError(f"model file {path} holds weights that are not finite (NaN or inf) for agent"
+                             f"{'s' if len(bad) > 1 else ''} {', '.join(map(str, bad))}; it cannot act: "
+                             "retrain, or point at an intact copy")
     return theta, sizes, configs
+
+
+def non_finite_rows(tensor: torch.Tensor) -> list[int]:
+    """The agents (rows of a ``(K, ...)`` float tensor) holding a NaN or an infinity."""
+    if not tensor.is_floating_point() or tensor.ndim == 0:
+        return []
+    finite = torch.isfinite(tensor).reshape(tensor.shape[0], -1).all(dim=1)
+    return [int(k) for k in torch.nonzero(~finite).flatten()]
 
 
 def save_checkpoint(path: Path, tensors: dict[str, torch.Tensor], state: dict[str, Any]) -> None:

@@ -21,7 +21,7 @@ import torch
 
 from lunar_dqn import rundir
 from lunar_dqn.budget import Budget
-from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint
+from lunar_dqn.checkpoint import load_checkpoint, non_finite_rows, save_checkpoint
 from lunar_dqn.errors import RunDirError
 from lunar_dqn.memory import FORMAT as MEMORY_FORMAT
 from lunar_dqn.memory import ReplayMemory
@@ -135,6 +135,30 @@ def save_training(run_dir: Path, state: TrainState, learner: Learner, memory: Re
     save_checkpoint(run_dir / rundir.CHECKPOINT, tensors, saved)
 
 
+def check_tensors(run_dir: Path, tensors: dict[str, torch.Tensor], learner: Learner, memory: ReplayMemory,
+                  best_theta: torch.Tensor) -> None:
+    """Refuse (:class:`RunDirError`) a checkpoint's ``tensors`` whose weights, Adam moments or
+    replay memory have another shape than this config's, or whose weights or moments hold a NaN
+    or an infinity (a training never writes one: a diverged agent keeps its last finite weights)."""
+    learner_tensors, _ = learner.state()
+    expected = {**{name: t.shape for name, t in learner_tensors.items()}, "best_theta": best_theta.shape,
+                "memory_obs": memory.obs.shape}
+    for name, shape in expected.items():
+        if name not in tensors and (name.startswith("adam_beta") or name == "average"):
+            continue  # an older checkpoint: load_state derives them
+        found = tuple(tensors[name].shape) if name in tensors else None
+        if found != tuple(shape):
+            raise RunDirError(f"{run_dir}: the checkpoint's {name} has shape {found} but config.yaml "
+                              f"describes {tuple(shape)}; config.yaml was edited or comes from another run")
+    for name in expected:
+        if name in tensors and not name.startswith("memory_"):
+            bad = non_finite_rows(tensors[name])
+            if bad:
+                raise RunDirError(f"{run_dir}: the checkpoint's {name} holds values that are not finite (NaN or "
+                                  f"inf) for agent{'s' if len(bad) > 1 else ''} {', '.join(map(str, bad))}; it "
+                                  "cannot be resumed: train it again, or restore an intact checkpoint/")
+
+
 def load_training(run_dir: Path, learner: Learner, memory: ReplayMemory, best_theta: torch.Tensor,
                   k: int) -> tuple[TrainState, dict[str, Any]]:
     """Read what :func:`save_training` wrote into ``learner``, ``memory`` and ``best_theta``;
@@ -146,11 +170,7 @@ def load_training(run_dir: Path, learner: Learner, memory: ReplayMemory, best_th
         raise RunDirError(f"{run_dir}: its checkpoint holds a replay memory of format {found_format} "
                           f"(an older lunar-dqn), which this version (format {MEMORY_FORMAT}) cannot resume; "
                           "train it again")
-    for name, shape in {"theta": learner.theta.shape, "memory_obs": memory.obs.shape}.items():
-        found = tuple(tensors[name].shape) if name in tensors else None
-        if found != tuple(shape):
-            raise RunDirError(f"{run_dir}: the checkpoint's {name} has shape {found} but config.yaml "
-                              f"describes {tuple(shape)}; config.yaml was edited or comes from another run")
+    check_tensors(run_dir, tensors, learner, memory, best_theta)
     learner.load_state(tensors, saved["learner"])
     memory.load_state({n: tensors[f"memory_{n}"] for n in memory.arrays}, saved["memory"])
     best_theta.copy_(tensors["best_theta"])
