@@ -56,7 +56,12 @@ LIGHT_REFUSALS = [["train", "--set", "no_such_key=1"], ["train", "--set", "gamma
                   ["train", "--config", "nope.yaml"], ["train", "--set", "=3"],
                   ["evaluate", "--pretrained", "--trials", "0"], ["evaluate", "--pretrained", "--epsilon", "2"],
                   ["evaluate"], ["resume", "nowhere"], ["experiment", "plan", "nope"],
-                  ["experiment", "plan", "gamma", "--set", "gamma=0.5"], ["tune", "run", "nope.yaml", "--out", "x"]]
+                  ["experiment", "plan", "gamma", "--set", "gamma=0.5"], ["tune", "run", "nope.yaml", "--out", "x"],
+                  # a model's path, format and agent, a video's name: told from names and a file's header (issue 46)
+                  ["evaluate", "runs/nosuchdir"], ["evaluate", "nosuch.safetensors"], ["record", "runs/nosuchdir",
+                  "--out", "x.gif"], ["record", "--pretrained", "--out", "x.avi"], ["evaluate", "--pretrained",
+                  "--agent", "3"], ["record", "--pretrained", "--agent", "-1", "--out", "x.gif"],
+                  ["watch", "--pretrained", "--agent", "3"], ["watch", "runs/nosuchdir"]]
 
 
 @pytest.mark.parametrize("argv", LIGHT_REFUSALS, ids=lambda a: " ".join(a))
@@ -88,3 +93,25 @@ def test_reproduce_names_the_paper_specs_without_expanding_them():
     from lunar_dqn.experiments.specs import load_spec, paper_names, shipped_names
 
     assert paper_names() == [n for n in shipped_names() if load_spec(n).paper]
+
+
+def _seconds(argv: list[str]) -> float:
+    """Wall seconds of ``lunar-dqn ARGV`` in a fresh interpreter, the best of two."""
+    import time
+
+    times = []
+    for _ in range(2):
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "lunar_dqn.cli", *argv], capture_output=True, timeout=120)
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def test_a_model_or_video_refusal_takes_no_longer_than_a_light_one():
+    """Issue 46: ``evaluate runs/nosuchdir`` took 1.97 s (torch first) while ``resume
+    runs/nosuchdir`` took 0.17 s. A refusal may take at most 1 s more than ``--version``: importing
+    torch and gymnasium takes 2 s and more here, so the margin is generous on a busy machine."""
+    base = _seconds(["--version"])
+    for argv in (["evaluate", "runs/nosuchdir"], ["record", "--pretrained", "--out", "x.avi"],
+                 ["evaluate", "--pretrained", "--agent", "3"]):
+        assert _seconds(argv) < base + 1.0, f"{argv} took over 1 s more than --version ({base:.2f} s)"

@@ -44,10 +44,10 @@ def test_every_command_that_loads_a_model_refuses_nan_weights_in_one_line(tmp_pa
                                                                           monkeypatch: pytest.MonkeyPatch):
     from conftest import run_cli
 
-    from lunar_dqn import render
+    from lunar_dqn import cli
 
     path = _spoilt_model(tmp_path, float("nan"))
-    monkeypatch.setattr(render, "require_display", lambda _hint: None)  # as if a display were there
+    monkeypatch.setattr(cli, "require_display", lambda _hint: None)  # as if a display were there
     for args in (["evaluate", path, "--trials", "1", "--episodes", "1"],
                  ["record", path, "--out", tmp_path / "x.gif"],
                  ["watch", path, "--episodes", "1"]):

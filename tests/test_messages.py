@@ -110,7 +110,13 @@ def test_a_library_hint_is_rewritten_to_the_form_that_runs(tmp_path: Path, monke
 
 def test_watch_without_a_display_names_the_model_it_was_given(monkeypatch: pytest.MonkeyPatch,
                                                               capsys: pytest.CaptureFixture[str], tmp_path: Path):
+    import shutil
+
+    from lunar_dqn.policy import model_path
+
     monkeypatch.chdir(tmp_path)  # the hint's file name depends on the folder's files: not the checkout's
+    (tmp_path / "runs" / "my-run").mkdir(parents=True)  # a model that loads: watch checks it before the display
+    shutil.copy(model_path("pretrained"), tmp_path / "runs" / "my-run" / "model.safetensors")
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     monkeypatch.setattr("sys.platform", "linux")
@@ -119,6 +125,8 @@ def test_watch_without_a_display_names_the_model_it_was_given(monkeypatch: pytes
     assert err.endswith("write a video instead: lunar-dqn record runs/my-run --out landing.gif")
     assert main(["watch", "--pretrained"]) == 2
     assert capsys.readouterr().err.strip().endswith("record --pretrained --out landing.gif")
+    assert main(["watch", "runs/no-such-run"]) == 2  # no model there: said before the display
+    assert "runs/no-such-run does not exist" in capsys.readouterr().err
 
 
 def test_a_record_hint_names_a_file_that_does_not_exist_yet(monkeypatch: pytest.MonkeyPatch,

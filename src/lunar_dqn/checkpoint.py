@@ -21,10 +21,10 @@ from safetensors.torch import load_file, save
 
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError, ModelFileError
+from lunar_dqn.model_files import MODEL_FORMAT
 from lunar_dqn.networks import Layout
 from lunar_dqn.rundir import write_atomic
 
-MODEL_FORMAT = "lunar-dqn-model/1"
 CHECKPOINT_FORMAT = "lunar-dqn-checkpoint/1"
 
 

@@ -20,11 +20,13 @@ from lunar_dqn import options
 from lunar_dqn.errors import LunarDQNError
 from lunar_dqn.experiments.cli import COMMANDS as EXPERIMENT_COMMANDS  # experiment, reproduce
 from lunar_dqn.experiments.cli import add_commands
+from lunar_dqn.model_files import check_model
 from lunar_dqn.options import EXIT_INTERRUPTED, all_cores_unless  # one --workers default
 from lunar_dqn.progress import TrainingProgress
 from lunar_dqn.tune.cli import COMMANDS as TUNE_COMMANDS  # tune
 from lunar_dqn.tune.cli import add_command as add_tune_command
 from lunar_dqn.tune.cli import upgrade_argv
+from lunar_dqn.video_files import check_output, require_display
 
 EXIT_BAD_INPUT = 2
 QUICK_TEST_EPISODES = 20  # the quick try's --test-episodes: the README, docs/cli.md and train --help
@@ -379,6 +381,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise config_mod.ConfigError(f"--seed {args.seed} is invalid: expected a non-negative integer")
     model = _model(args)
+    check_model(model, args.agent)  # a missing model, a wrong --agent: refused before torch loads (seconds)
     from lunar_dqn.policy import evaluate, load  # torch: only once the options are valid
     from lunar_dqn.progress import ProgressDisplay
 
@@ -396,12 +399,13 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_record(args: argparse.Namespace) -> int:
+    check_output(args.out, args.force)  # before loading: a bad or used file name fails fast
+    model = check_model(_model(args), args.agent)  # and before torch loads (seconds)
     from lunar_dqn.policy import load
     from lunar_dqn.progress import ProgressDisplay
-    from lunar_dqn.render import check_output, record
+    from lunar_dqn.render import record
 
-    check_output(args.out, args.force)  # before loading: a bad or used file name fails fast
-    policy = load(_model(args), agent=args.agent)  # before the bar, as record's own checks: a refusal is one line
+    policy = load(model, agent=args.agent)  # before the bar, as record's own checks: a refusal is one line
     bar = ProgressDisplay(args.episodes, "episode", not args.no_progress, desc="record")  # "0/1 episode (40%)"
 
     def show(episodes: float, note: str) -> None:
@@ -421,12 +425,13 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
 
 def _cmd_watch(args: argparse.Namespace) -> int:
-    from lunar_dqn.policy import load
-    from lunar_dqn.render import require_display, watch
-
     model = _model(args)  # a missing model first: the hint below names it
+    check_model(model, args.agent)
     require_display(f"{command()} record {'--pretrained' if args.pretrained else model} "
                     f"--out {_free_name(Path('landing.gif'))}")
+    from lunar_dqn.policy import load
+    from lunar_dqn.render import watch
+
     rewards = watch(load(model, agent=args.agent), args.episodes, args.seed)  # the display checked before loading
     print("episode rewards: " + ", ".join(f"{r:.1f}" for r in rewards))
     return 0

@@ -2,20 +2,19 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from lunar_dqn import rundir, runtime
+from lunar_dqn import runtime
 from lunar_dqn.checkpoint import load_model
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ModelFileError
 from lunar_dqn.evaluate import Evaluator, in_flight, run_test, validation_seeds
+from lunar_dqn.model_files import PRETRAINED, model_path  # noqa: F401 (the API)
 from lunar_dqn.networks import Layout
 
 
@@ -84,33 +83,6 @@ class Policy:
         if self.num_agents != 1:
             raise ModelFileError(f"this model holds {self.num_agents} agents; pick one with "
                                  "policy.agent(k) or load(path, agent=k)")
-
-
-PRETRAINED = "pretrained"
-
-
-def model_path(path: str | Path) -> Path:
-    """A run directory's model file, the model shipped in the package for ``"pretrained"``, or
-    the path itself."""
-    if not isinstance(path, str | os.PathLike):  # an open file, bytes: read by name only, never unpickled
-        raise ModelFileError(f"a model is loaded from a file name, not a path-less {type(path).__name__}: "
-                             "give a run directory, the path of a model.safetensors file, or \"pretrained\"")
-    if str(path) == PRETRAINED:
-        return Path(str(resources.files("lunar_dqn") / "pretrained" / rundir.MODEL))
-    path = Path(path)
-    if path.is_dir():
-        if not (path / rundir.MODEL).exists():
-            what = ("a run directory whose training has not finished (resume it first)"
-                    if (path / rundir.CONFIG).is_file() else "a directory, not a run directory")
-            raise ModelFileError(f"{path} has no {rundir.MODEL}: it is {what}; give a finished run's "
-                                 "directory or a .safetensors file")
-        return path / rundir.MODEL
-    if not path.exists() and not path.suffix:
-        raise ModelFileError(f"{path} does not exist; give a run directory (made by `lunar-dqn train`) "
-                             "or a .safetensors file")
-    if path.name == rundir.CONFIG and (path.parent / rundir.MODEL).is_file():
-        raise ModelFileError(f"{path} is a run's config, not a model; pass the run directory {path.parent}")
-    return path
 
 
 def load(path: str | Path, agent: int | None = None) -> Policy:

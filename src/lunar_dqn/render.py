@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import functools
 import os
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,8 +20,8 @@ from lunar_dqn.envs import make_env
 from lunar_dqn.errors import LunarDQNError
 from lunar_dqn.evaluate import explore, test_seeds
 from lunar_dqn.policy import Policy
+from lunar_dqn.video_files import FORMATS, check_output, has_display, require_display  # noqa: F401 (the API)
 
-FORMATS = (".gif", ".mp4")
 ACTION_NAMES = {0: "noop", 1: "left engine", 2: "main engine", 3: "right engine"}
 
 
@@ -34,23 +33,6 @@ class Recording:
     frames: int
     rewards: list[float]
     size: tuple[int, int]  # (height, width) of every frame
-
-
-def check_output(path: str | Path, overwrite: bool = False) -> Path:
-    """The output path, or a clear error when its format is unknown, its folder unwritable, or it
-    exists already (unless ``overwrite``)."""
-    path = Path(path)
-    if path.suffix.lower() not in FORMATS:
-        raise LunarDQNError(f"cannot write {path.name}: unknown video format {path.suffix or '(none)'!r}; "
-                            "use a .gif or .mp4 file name")
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise LunarDQNError(f"cannot write {path}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise LunarDQNError(f"cannot write {path}: folder {folder} is not writable")
-    if path.exists() and not overwrite:
-        raise LunarDQNError(f"{path} exists already; choose another --out, or add --force to overwrite it")
-    return path
 
 
 OVERLAY_FONT_PX = 16   # the overlay's text height on a 400 x 600 frame
@@ -183,21 +165,6 @@ def write_video(path: Path, frames: list[np.ndarray], fps: int) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-
-
-def has_display() -> bool:
-    """Whether a window can open (an X11 or Wayland display on Linux; assumed elsewhere)."""
-    if sys.platform.startswith("linux"):
-        return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-    return True
-
-
-def require_display(instead: str = "lunar_dqn.render.record(policy, 'landing.gif')") -> None:
-    """Raise a one-line error pointing at ``instead`` (how to write a video of the same policy)
-    where no window can open."""
-    if not has_display():
-        raise LunarDQNError(f"no display found (DISPLAY is not set), so no window can open; "
-                            f"write a video instead: {instead}")
 
 
 def watch(policy: Policy, episodes: int = 3, seed: int = 0) -> list[float]:
