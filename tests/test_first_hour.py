@@ -62,3 +62,41 @@ def test_the_quick_try_has_one_test_size_everywhere():
     assert _quick_sizes(help_text) == size
     assert _quick_sizes(README) == size
     assert _quick_sizes((ROOT / "docs" / "cli.md").read_text()) == size
+
+
+# --- wording (item 8) ------------------------------------------------------------------------
+
+def test_an_unknown_env_id_names_the_nearest_and_how_to_list_them():
+    import pytest
+
+    from lunar_dqn.envs import make_env
+    from lunar_dqn.errors import ConfigError
+
+    with pytest.raises(ConfigError) as caught:
+        make_env("NoSuchEnv-v0")
+    message = str(caught.value)
+    assert ".;" not in message and ".." not in message  # gymnasium's own sentence is not pasted in
+    assert message == ("unknown env_id 'NoSuchEnv-v0': Gymnasium has no such environment; this project's env is "
+                       "'LunarLander-v3'; list the ids with python -c 'import gymnasium; print(*gymnasium.registry)'")
+    with pytest.raises(ConfigError, match=r"did you mean 'LunarLander-v3'\?"):
+        make_env("lunarlandr-v3")
+
+
+def test_config_presets_gives_each_description_whole(capsys):
+    assert cli.main(["config", "presets"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    fast = next(line for line in lines if line.startswith("fast "))
+    assert fast.endswith(".") and "for the clock" in fast  # the comment's first sentence, over two lines
+    assert all(line.endswith(".") for line in lines), lines
+
+
+def test_the_experiment_report_says_1_trial_not_1_trials(tmp_path: Path):
+    from lunar_dqn.experiments import report
+
+    (tmp_path / "runs" / "r").mkdir(parents=True)
+    (tmp_path / "runs" / "r" / "test.json").write_text(
+        '{"agents": [{"trials": 1, "episodes_per_trial": 10, "epsilon": 0.0}]}')
+    run = type("Run", (), {"id": "r"})()
+    variant = type("Variant", (), {"runs": [run]})()
+    text = report._protocol(tmp_path, {"x": {"variants": [variant], "entry": {"spec": {}}}})
+    assert text.startswith("Test of every run: 1 trial × 10 episodes at ")

@@ -86,7 +86,8 @@ def test_hints_name_the_venv_path_when_lunar_dqn_is_not_on_path(tmp_path: Path, 
     monkeypatch.setenv("PATH", f"{script.parent}:/usr/bin:/bin")
     assert cli.command() == "lunar-dqn"            # installed on PATH (pipx, a user install)
     monkeypatch.setenv("VIRTUAL_ENV", str(tmp_path / ".venv"))
-    assert cli.command() == ".venv/bin/lunar-dqn"  # on PATH only because this shell activated the venv
+    assert cli.command() == "lunar-dqn"            # this shell activated the venv: the hint is typed there (issue 46)
+    monkeypatch.setenv("PATH", "/usr/bin:/bin")    # not on PATH again
     (tmp_path / "elsewhere").mkdir()
     monkeypatch.chdir(tmp_path / "elsewhere")
     assert cli.command() == str(script)            # outside the checkout: the absolute path

@@ -36,7 +36,8 @@ def test_a_quick_train_tests_as_asked_and_says_the_test_is_small(tmp_path: Path,
     assert "(from 2 episodes only; the paper's test is 10 x 100)" in out
     assert "test: 1 trial x 2 episodes" in out  # one trial, not "1 trials"
     run = tmp_path / "run"
-    assert f"watch it: lunar-dqn record {run} --out {run / 'episodes.gif'}" in out  # a name record will take
+    assert f"a GIF of it: lunar-dqn record {run} --out {run / 'episodes.gif'}" in out  # a name record will take
+    assert "watch it" not in out  # it names record, not watch (issue 46)
     assert not (run / ".lock").exists()  # a finished run keeps no lock file
 
 

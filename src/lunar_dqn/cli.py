@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import difflib
 import json
-import os
 import re
 import sys
 from collections.abc import Sequence
@@ -191,9 +190,10 @@ def _describe(sub: Any) -> None:
 
 
 def command() -> str:
-    """How to run this command again, as printed in hints: ``lunar-dqn`` where a fresh shell finds
-    this very script on PATH, else its path (``.venv/bin/lunar-dqn`` after ``make install``: the venv
-    is not active in a fresh shell), or ``python -m lunar_dqn.cli`` when run that way."""
+    """How to run this command again, as printed in hints: ``lunar-dqn`` where this shell finds this
+    very script on PATH (installed, or its venv activated: the user types the hint where the venv is
+    active), else its path (``.venv/bin/lunar-dqn`` from ``make train``, the venv not active), or
+    ``python -m lunar_dqn.cli`` when run that way."""
     import shutil
     from pathlib import Path
 
@@ -209,9 +209,7 @@ def command() -> str:
     if script is None or script.suffix == ".py" or not script.is_file():
         return "lunar-dqn"  # called from Python (tests, a notebook): the installed name
     found = shutil.which("lunar-dqn")
-    venv = os.environ.get("VIRTUAL_ENV")
-    activated = venv is not None and script.absolute().parent == Path(venv).absolute() / "bin"  # a fresh shell lacks it
-    if found is not None and Path(found).resolve() == script.resolve() and not activated:
+    if found is not None and Path(found).resolve() == script.resolve():  # on PATH: installed, or the venv active
         return "lunar-dqn"
     return shown(script)
 
@@ -294,7 +292,7 @@ def _report(result: Any) -> int:
     print(f"run directory: {result.run_dir}  ({result.wall_s:.0f} s)")
     _print_tests(result.tests, result.diverged, _tested_weights(result.run_dir))
     print(f"learning curve: {result.run_dir}/learning_curve.png; "
-          f"watch it: {command()} record {result.run_dir} --out {_free_name(Path(result.run_dir) / 'episodes.gif')}")
+          f"a GIF of it: {command()} record {result.run_dir} --out {_free_name(Path(result.run_dir) / 'episodes.gif')}")
     return 0
 
 

@@ -333,10 +333,16 @@ def preset_names() -> list[str]:
 
 
 def preset_description(name: str) -> str:
-    """The first comment line of a preset file."""
+    """The first sentence of a preset file's leading comment (it may wrap over several lines)."""
     text = (resources.files("lunar_dqn") / "presets" / f"{name}.yaml").read_text()
-    first = text.splitlines()[0] if text else ""
-    return first.lstrip("# ").strip()
+    words: list[str] = []
+    for line in text.splitlines():
+        if not line.startswith("#") or (words and line.lstrip("# ").startswith("-")):
+            break
+        words.append(line.lstrip("# ").strip())
+        if words[-1].endswith("."):
+            break
+    return " ".join(words)
 
 
 def _preset_values(name: str) -> dict[str, Any]:

@@ -9,6 +9,7 @@ the episode's actions (Box2D is deterministic for the same seed and actions).
 from __future__ import annotations
 
 import contextlib
+import difflib
 import mmap
 import signal
 import warnings
@@ -42,12 +43,25 @@ def make_env(env_id: str, env_kwargs: dict[str, Any] | None = None, render_mode:
             return gym.make(env_id, **kwargs)
     except gym.error.DeprecatedEnv as exc:
         raise ConfigError(f"env_id '{env_id}' is deprecated ({exc}); use LunarLander-v3") from None
-    except gym.error.Error as exc:
-        raise ConfigError(f"unknown env_id '{env_id}': {exc}; see gymnasium.registry for ids") from None
+    except gym.error.Error:
+        raise ConfigError(unknown_env_message(env_id)) from None
     except (TypeError, ValueError, AssertionError) as exc:  # LunarLander asserts its kwargs' ranges
         raise ConfigError(f"env_kwargs {kwargs} do not fit {env_id}: {exc}") from None
     except ImportError as exc:
         raise ConfigError(f"{env_id} needs an extra: {exc}; pip install 'gymnasium[box2d]'") from None
+
+
+LIST_IDS = "python -c 'import gymnasium; print(*gymnasium.registry)'"  # how a user lists the ids
+
+
+def unknown_env_message(env_id: str) -> str:
+    """One line for an ``env_id`` Gymnasium does not know: the nearest registered id (by name,
+    ignoring case), else this project's env, and how to list them all."""
+    ids = sorted(str(i) for i in gym.registry)
+    lowered = {i.lower(): i for i in ids}
+    close = difflib.get_close_matches(env_id.lower(), list(lowered), n=1, cutoff=0.6)
+    nearest = f"did you mean '{lowered[close[0]]}'?" if close else "this project's env is 'LunarLander-v3';"
+    return f"unknown env_id '{env_id}': Gymnasium has no such environment; {nearest} list the ids with {LIST_IDS}"
 
 
 def env_info(env: gym.Env, env_id: str, env_kwargs: dict[str, Any] | None = None) -> EnvInfo:

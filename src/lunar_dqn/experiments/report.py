@@ -315,7 +315,8 @@ def _protocol(out: Path, data: dict[str, dict[str, Any]]) -> str:
             for r in v.runs:
                 test = rundir.read_test(out / RUNS / r.id)["agents"][0]
                 if "trials" in test:
-                    return (f"Test of every run: {test['trials']} trials × {test['episodes_per_trial']} episodes at "
+                    trials = f"{test['trials']} trial{'s' if test['trials'] != 1 else ''}"  # not "1 trials"
+                    return (f"Test of every run: {trials} × {test['episodes_per_trial']} episodes at "
                             f"ε = {test['epsilon']:g} on environment seeds that training never used. Statistics "
                             "over seeds: interquartile mean (IQM) with a 95% bootstrap interval (2000 resamples of "
                             "the seeds; one task, so stratified = plain). Episodes to 200: median over runs until "
