@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from lunar_dqn.errors import ConfigError, LunarDQNError
+from lunar_dqn.errors import ConfigError, LunarDQNError, one_line_if_uncaught
 from lunar_dqn.jobs.job import Job, OnProgress, Work, discard, remove_stale
 from lunar_dqn.progress import Progress
 
@@ -161,9 +161,10 @@ def check_spawnable() -> None:
 
     main_file = getattr(sys.modules.get("__main__"), "__file__", None)
     if main_file is not None and not Path(main_file).exists():
-        raise ConfigError(f"worker processes cannot start from a script read from {main_file} (each re-reads the "
-                          "script from its file); save it to a file and run that, or leave out workers= "
-                          "(or pass workers=1) to train in this process")
+        raise one_line_if_uncaught(ConfigError(
+            f"worker processes cannot start from a script read from {main_file} (each re-reads the script from "
+            "its file); save it to a file and run that, or leave out workers= (or pass workers=1) to train in "
+            "this process"))
 
 
 def resolve_workers(workers: int | None, jobs: int) -> int:

@@ -29,8 +29,8 @@ import torch
 from lunar_dqn import rundir
 from lunar_dqn.budget import Budget
 from lunar_dqn.config import Config
-from lunar_dqn.errors import LunarDQNError, RunDirError
-from lunar_dqn.jobs.backends import JobsFailed, LocalBackend, check_spawnable, run_jobs
+from lunar_dqn.errors import LunarDQNError, RunDirError, one_line_if_uncaught
+from lunar_dqn.jobs.backends import NO_GUARD, JobsFailed, LocalBackend, check_spawnable, run_jobs
 from lunar_dqn.jobs.job import Job, even_split, train_job
 from lunar_dqn.jobs.split import merge_runs
 from lunar_dqn.progress import Progress, ProgressFn, Throttle
@@ -135,7 +135,8 @@ def _run(configs: list[Config], run_dir: Path, bounds: list[tuple[int, int]],
         if exc.death:  # decided once every worker has stopped; a share without a checkpoint starts again
             hint = (f"; `lunar-dqn resume {run_dir}` continues from the last checkpoints"
                     if _any_checkpoint(run_dir, len(bounds)) else "; nothing was checkpointed yet, so train again")
-        raise LunarDQNError(str(exc) + hint) from None
+        error = LunarDQNError(str(exc) + hint)
+        raise (one_line_if_uncaught(error) if NO_GUARD in str(exc) else error) from None
     notes = list(dict.fromkeys(n for r in results.values() for n in r.get("notes", [])))
     # a worker that ended before it could report (a signal while it started) trained nothing yet
     blank = {"env_steps": 0, "episodes": 0, "diverged": False, "resumed_from": 0}
