@@ -100,3 +100,46 @@ def test_the_experiment_report_says_1_trial_not_1_trials(tmp_path: Path):
     variant = type("Variant", (), {"runs": [run]})()
     text = report._protocol(tmp_path, {"x": {"variants": [variant], "entry": {"spec": {}}}})
     assert text.startswith("Test of every run: 1 trial × 10 episodes at ")
+
+
+# --- a run that is still training (item 5) ----------------------------------------------------
+
+HOLDER = """
+import sys, time
+from pathlib import Path
+from lunar_dqn.rundir import RunLock
+lock = RunLock(Path(sys.argv[1]))
+print("held", flush=True)
+time.sleep(120)
+"""
+
+
+def test_a_run_still_training_is_said_to_be_by_evaluate_record_resume_and_train(tmp_path: Path):
+    """Issue 46: evaluate said `has no model.safetensors ... (resume it first)` and resume `is in
+    use by process 9654`: each hint was refused when followed."""
+    from conftest import run_cli
+
+    from lunar_dqn import rundir
+    from lunar_dqn.config import make_config
+
+    run = tmp_path / "run"
+    run.mkdir()
+    rundir.save_configs(run, [make_config("default")])
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(run)], stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        said = f"{run} is still training (process {holder.pid}); its progress shows in the terminal that started it"
+        for args in (["evaluate", run], ["record", run, "--out", tmp_path / "x.gif"], ["resume", run, "--no-progress"],
+                     ["train", "--out", run, "--no-progress"]):
+            proc = run_cli(*args, cwd=tmp_path)
+            assert proc.returncode == 2, (args, proc.stderr)
+            assert len(proc.stderr.strip().splitlines()) == 1 and said in proc.stderr, (args, proc.stderr)
+            assert f"tensorboard --logdir {run}" in proc.stderr
+            assert "resume it first" not in proc.stderr and "in use by" not in proc.stderr
+    finally:
+        holder.kill()
+        holder.wait()
+    assert sorted(p.name for p in run.iterdir()) == sorted([rundir.LOCK, rundir.CONFIG])  # nothing written
+    proc = run_cli("evaluate", run, cwd=tmp_path)  # the holder gone: the run is unfinished, not training
+    assert proc.returncode == 2 and "still training" not in proc.stderr and "resume it first" in proc.stderr

@@ -30,6 +30,9 @@ def model_path(path: str | Path) -> Path:
     path = Path(path)
     if path.is_dir():
         if not (path / rundir.MODEL).exists():
+            holder = rundir.RunLock.holder(path) if (path / rundir.CONFIG).is_file() else None
+            if holder is not None:
+                raise ModelFileError(rundir.still_training(path, holder))
             what = ("a run directory whose training has not finished (resume it first)"
                     if (path / rundir.CONFIG).is_file() else "a directory, not a run directory")
             raise ModelFileError(f"{path} has no {rundir.MODEL}: it is {what}; give a finished run's "

@@ -106,6 +106,8 @@ class RunLock:
                 self.handle.seek(0)
                 holder = self.handle.read().strip() or "another process"
                 self.handle.close()
+                if (run_dir / CONFIG).is_file():  # a run: its training is what holds it
+                    raise RunDirError(still_training(run_dir, holder)) from None
                 raise RunDirError(f"{run_dir} is in use by process {holder}; wait for it to finish or stop it "
                                   "first") from None
             try:
@@ -119,6 +121,24 @@ class RunLock:
         self.handle.write(str(os.getpid()))
         self.handle.flush()
 
+    @staticmethod
+    def holder(run_dir: Path) -> str | None:
+        """The process that holds ``run_dir``'s lock now (its PID as written, or "another
+        process"), or None where no process holds it: a look that takes no lock."""
+        import fcntl
+
+        try:
+            handle = (run_dir / LOCK).open("r")
+        except OSError:
+            return None
+        with handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return handle.read().strip() or "another process"
+            fcntl.flock(handle, fcntl.LOCK_UN)
+        return None
+
     def release(self, remove: bool = False) -> None:
         """Unlock, then close (an explicit unlock also frees the lock where a forked process, an env
         pool's helper, still holds a copy of the descriptor); ``remove``: delete the lock file
@@ -130,6 +150,15 @@ class RunLock:
                 self.path.unlink(missing_ok=True)
             fcntl.flock(self.handle, fcntl.LOCK_UN)
         self.handle.close()
+
+
+def still_training(run_dir: Path, holder: str) -> str:
+    """Why a run held by process ``holder`` cannot be evaluated or resumed now, and where to follow
+    it: the terminal that started it, and its TensorBoard events."""
+    pid = f"process {holder}" if holder.isdigit() else holder
+    return (f"{run_dir} is still training ({pid}); its progress shows in the terminal that started it and in "
+            f"`tensorboard --logdir {run_dir}`; wait for it to finish (or stop it with Ctrl-C there, then "
+            f"`lunar-dqn resume {run_dir}`)")
 
 
 def remove_unstarted(folder: Path, files: Sequence[str], folders: Sequence[str], existed: bool) -> None:
@@ -156,6 +185,9 @@ def claimed(run_dir: Path, *, fresh: bool, resumes_from: str = CHECKPOINT) -> It
     (test.json exists), and a new run that wrote nothing but the lock before the ``with`` raised
     (a bad env, device or compile) leaves no folder that it made (``runs/`` too)."""
     made = [p for p in (run_dir, *run_dir.parents) if not p.exists()]  # innermost first
+    holder = RunLock.holder(run_dir) if (run_dir / CONFIG).is_file() else None
+    if holder is not None:  # before the hints below, which would be refused: say what is going on
+        raise RunDirError(still_training(run_dir, holder))
     if fresh:
         prepare_new(run_dir)
     elif not run_dir.is_dir():
