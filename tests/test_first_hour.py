@@ -4,6 +4,7 @@ everywhere."""
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shlex
@@ -143,3 +144,79 @@ def test_a_run_still_training_is_said_to_be_by_evaluate_record_resume_and_train(
     assert sorted(p.name for p in run.iterdir()) == sorted([rundir.LOCK, rundir.CONFIG])  # nothing written
     proc = run_cli("evaluate", run, cwd=tmp_path)  # the holder gone: the run is unfinished, not training
     assert proc.returncode == 2 and "still training" not in proc.stderr and "resume it first" in proc.stderr
+
+
+# --- the first seconds and the last of a training (item 4) ------------------------------------
+
+_FIRST_WRITE = """
+import json, sys
+from lunar_dqn.cli import main
+
+class Stderr:
+    def __init__(self):
+        self.first = None
+    def write(self, text):
+        if self.first is None and text.strip():
+            self.first = {"text": text, "torch": "torch" in sys.modules}
+        return len(text)
+    def flush(self):
+        pass
+    def isatty(self):
+        return False
+
+err = sys.stderr = Stderr()
+code = main(["train", "--set", "env_steps=300", "--set", "learning_starts=64", "--set", "batch_size=32",
+             "--set", "eval_every=0", "--set", "compile=off", "--test-trials", "1", "--test-episodes", "1",
+             "--out", sys.argv[1]])
+sys.stdout.write(json.dumps({"code": code, **err.first}) + "\\n")
+"""
+
+
+def test_train_says_it_is_starting_before_torch_loads(tmp_path: Path):
+    """Issue 46: `--seeds 2` was silent for 8.9 s before its first line."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src"), "OMP_NUM_THREADS": "1"}
+    done = subprocess.run([sys.executable, "-c", _FIRST_WRITE, str(tmp_path / "run")], capture_output=True,
+                          text=True, env=env, timeout=300)
+    first = json.loads(done.stdout.strip().splitlines()[-1])
+    assert first["code"] == 0
+    assert first["text"].startswith("train: starting 1 agent") and not first["torch"], first
+
+
+def test_the_test_s_end_says_the_files_are_written_next():
+    import io
+
+    from lunar_dqn.progress import WRITING_NOTE, Progress, TrainingProgress
+
+    stream = io.StringIO()
+    show = TrainingProgress(stream=stream, every=0.0)
+    show(Progress(phase="test", test_done=3, test_total=10, total_units=100))
+    assert WRITING_NOTE not in stream.getvalue()
+    show(Progress(phase="test", test_done=10, test_total=10, total_units=100))
+    show(Progress(phase="test", test_done=10, test_total=10, total_units=100))  # a late worker's record
+    lines = stream.getvalue().splitlines()
+    assert lines[-1] == WRITING_NOTE and lines.count(WRITING_NOTE) == 1 and len(lines) == 3, lines
+
+
+def test_the_summary_counts_the_command_s_own_seconds(tmp_path: Path, capsys, monkeypatch):
+    """Issue 46: the summary said `(14 s)` for a run that took 30 s of wall time."""
+    import sys
+    import time
+
+    import lunar_dqn.train  # noqa: F401  (the module, bound in sys.modules)
+
+    train_mod = sys.modules["lunar_dqn.train"]
+    real = train_mod.train
+
+    def slow_train(*args, **kwargs):
+        time.sleep(3)  # the start, the test and the files, outside the run's wall_s
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(train_mod, "train", slow_train)
+    began = time.monotonic()
+    assert cli.main(["train", "--set", "env_steps=300", "--set", "learning_starts=64", "--set", "batch_size=32",
+                     "--set", "eval_every=0", "--set", "compile=off", "--test-trials", "1", "--test-episodes", "1",
+                     "--out", str(tmp_path / "run"), "--no-progress"]) == 0
+    took = time.monotonic() - began
+    shown = int(re.search(r"run directory: \S+  \((\d+) s\)", capsys.readouterr().out)[1])
+    wall = json.loads((tmp_path / "run" / "test.json").read_text()).get("wall_s")
+    assert shown >= 3 and abs(shown - took) <= 1, (shown, took, wall)

@@ -7,6 +7,7 @@ import difflib
 import json
 import re
 import sys
+import time
 from collections.abc import Sequence
 from dataclasses import fields as dataclasses_fields
 from pathlib import Path
@@ -261,14 +262,24 @@ def _cmd_train(args: argparse.Namespace) -> int:
                                      f"{seeds}) and reruns as it is: drop --seeds")
     from lunar_dqn.jobs import resolve_workers
 
-    resolve_workers(args.workers, 1)  # refuses a bad --workers now
-    from lunar_dqn.train import default_run_dir, train  # torch: only once the config is valid (seconds)
-
-    out = args.out or default_run_dir(args.preset or ("custom" if args.config else "default"))
+    started = time.monotonic()
+    agents = len(configs) if len(configs) > 1 else (args.seeds or 1)
+    workers = resolve_workers(all_cores_unless(args.workers), agents)  # refuses a bad --workers now
     with TrainingProgress(not args.no_progress) as show:
+        show.say(_starting(agents, workers))  # before torch loads: the first seconds are not silent
+        from lunar_dqn.train import default_run_dir, train  # torch: only once the config is valid (seconds)
+
+        out = args.out or default_run_dir(args.preset or ("custom" if args.config else "default"))
         result = train(configs if len(configs) > 1 else configs[0], out, seeds=args.seeds, progress=show,
                        workers=all_cores_unless(args.workers))
-    return _report(result)
+    return _report(result, time.monotonic() - started)
+
+
+def _starting(agents: int, workers: int) -> str:
+    """The line a training prints first: what starts, and the wait before its first step."""
+    who = f"{agents} agents" if agents > 1 else "1 agent"
+    where = f" in {workers} worker processes" if workers > 1 else ""
+    return f"train: starting {who}{where} (loading torch and the envs takes a few seconds)…"
 
 
 def _cmd_resume(args: argparse.Namespace) -> int:
@@ -277,19 +288,22 @@ def _cmd_resume(args: argparse.Namespace) -> int:
     rundir.load_configs(Path(args.run_dir))  # no run there, or a corrupt one: refused before torch loads
     from lunar_dqn.train import resume
 
+    started = time.monotonic()
     with TrainingProgress(not args.no_progress) as show:
         result = resume(args.run_dir, progress=show)
-    return _report(result)
+    return _report(result, time.monotonic() - started)
 
 
-def _report(result: Any) -> int:
+def _report(result: Any, took_s: float) -> int:
+    """Print a training's notes and results; ``took_s``: the command's own wall seconds (the run's
+    ``wall_s`` counts its training only, without the start, the test and the files)."""
     for note in result.notes:
         print(_hints(note))
     if result.interrupted:
         print(f"interrupted: checkpoint saved in {result.run_dir}; continue with "
               f"`{command()} resume {result.run_dir}`")
         return EXIT_INTERRUPTED
-    print(f"run directory: {result.run_dir}  ({result.wall_s:.0f} s)")
+    print(f"run directory: {result.run_dir}  ({took_s:.0f} s)")
     _print_tests(result.tests, result.diverged, _tested_weights(result.run_dir))
     print(f"learning curve: {result.run_dir}/learning_curve.png; "
           f"a GIF of it: {command()} record {result.run_dir} --out {_free_name(Path(result.run_dir) / 'episodes.gif')}")

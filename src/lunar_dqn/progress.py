@@ -339,6 +339,9 @@ class BatchTally:
                   self.env_steps + sum(v[1] for v in self.live.values()), len(self.testing))
 
 
+WRITING_NOTE = "writing the run's files (model, logs, learning curve)…"
+
+
 class TrainingProgress:
     """A callback for ``train(..., progress=)`` / ``resume``: a bar over the budget while training,
     then one over the final test's episodes (``Progress.phase == "test"``); nothing unless
@@ -352,15 +355,25 @@ class TrainingProgress:
         self.started = clock()  # the training bar's elapsed counts from here (a compile comes first)
         self.said: list[str] = []
 
+    def say(self, note: str) -> None:
+        """Print ``note`` on its own line, once (the same note again prints nothing), where a wait
+        begins that no bar covers: the start before the first step, the compile, the writing of
+        the run's files after its test."""
+        if not self.enabled or not note or note in self.said:
+            return
+        self.said.append(note)
+        if self.display is not None and self.display.tty:
+            self.display.close()  # the note below the bar, not through it
+        print(note, file=self.stream if self.stream is not None else sys.stderr, flush=True)
+
     def __call__(self, p: Progress) -> None:
         """Show one :class:`Progress`."""
         if not self.enabled:
             return
         if p.phase == "compile":  # a wait before the first step: say what it is, once
-            note = p.note
-            if note and note not in self.said:
-                self.said.append(note)
-                print(note, file=self.stream if self.stream is not None else sys.stderr, flush=True)
+            self.say(p.note)
+            return
+        if p.phase == "test" and WRITING_NOTE in self.said:  # a worker's late record of the test's end
             return
         if p.phase == "test":
             total, done, unit = p.test_total, p.test_done, "episode"
@@ -383,6 +396,9 @@ class TrainingProgress:
                                            started=self.started if first and p.phase == "train" else None)
         assert self.display is not None
         self.display.update(done, postfix)
+        if p.phase == "test" and done >= total > 0:  # the test is over: the run's files come next (seconds)
+            self.display.close()
+            self.say(WRITING_NOTE)
 
     def close(self) -> None:
         if self.display is not None:
