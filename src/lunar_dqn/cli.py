@@ -16,7 +16,7 @@ from typing import Any, NoReturn
 import yaml
 
 from lunar_dqn import config as config_mod
-from lunar_dqn import options
+from lunar_dqn import options, stopping
 from lunar_dqn.errors import LunarDQNError
 from lunar_dqn.experiments.cli import COMMANDS as EXPERIMENT_COMMANDS  # experiment, reproduce
 from lunar_dqn.experiments.cli import add_commands
@@ -265,7 +265,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     started = time.monotonic()
     agents = len(configs) if len(configs) > 1 else (args.seeds or 1)
     workers = resolve_workers(all_cores_unless(args.workers), agents)  # refuses a bad --workers now
-    with TrainingProgress(not args.no_progress) as show:
+    with TrainingProgress(not args.no_progress) as show, stopping.acknowledge(not args.no_progress):
         show.say(_starting(agents, workers))  # before torch loads: the first seconds are not silent
         from lunar_dqn.train import default_run_dir, train  # torch: only once the config is valid (seconds)
 
@@ -289,7 +289,7 @@ def _cmd_resume(args: argparse.Namespace) -> int:
     from lunar_dqn.train import resume
 
     started = time.monotonic()
-    with TrainingProgress(not args.no_progress) as show:
+    with TrainingProgress(not args.no_progress) as show, stopping.acknowledge(not args.no_progress):
         result = resume(args.run_dir, progress=show)
     return _report(result, time.monotonic() - started)
 

@@ -24,6 +24,7 @@ from lunar_dqn.stats import MEAN_WINDOW
 
 PLAIN_EVERY_S = 10.0  # seconds between plain lines when the stream is not a terminal
 REPORT_EVERY_S = 0.5  # seconds between progress records: "about twice a second"
+BATCH_ETA_AFTER = 0.02  # share of an experiment's runs (a study's trials) done before its bar estimates the time left
 
 
 @dataclass(kw_only=True)
@@ -167,12 +168,15 @@ class ProgressDisplay:
     fractional, e.g. runs partly trained); ``clock``: seconds, monotonic (for tests); ``started``:
     when the phase's wait began (``clock``'s time) if before the first update (e.g. a compile before
     the first step), for the elapsed time. The estimate of the time left is (time since the first
-    update) × (left / done since then)."""
+    update) × (left / done since then), shown once ``eta_after`` of the total is done since then
+    (a batch's first minutes, a compile and the short early episodes, say little of its pace: issue
+    46's first estimate was ``about 122:13:16 left``)."""
 
     def __init__(self, total: float, unit: str, enabled: bool = True, *, desc: str = "", decimals: int = 0,
                  every: float = PLAIN_EVERY_S, stream: IO[str] | None = None,
-                 clock: Callable[[], float] = time.monotonic, started: float | None = None):
+                 clock: Callable[[], float] = time.monotonic, started: float | None = None, eta_after: float = 0.0):
         self.total, self.unit, self.enabled, self.desc = total, unit, enabled, desc
+        self.eta_after = eta_after
         self.started = started
         self.decimals, self.every, self.clock = decimals, every, clock
         self._stream = stream
@@ -242,7 +246,18 @@ class ProgressDisplay:
         moved, left = self.done - d0, max(self.total - self.done, 0.0)
         if left == 0:
             return 0.0
-        return float("nan") if moved <= 0 or now <= t0 else (now - t0) * left / moved
+        if moved <= 0 or now <= t0 or moved < self.eta_after * self.total:
+            return float("nan")
+        return (now - t0) * left / moved
+
+    def note(self, text: str) -> None:
+        """Print ``text`` on its own line (above a bar, which stays), where ``enabled``."""
+        if not self.enabled:
+            return
+        if self._bar is not None:
+            self._bar.write(text, file=self.stream)
+        else:
+            print(text, file=self.stream, flush=True)
 
     def line(self, now: float | None = None) -> str:
         """The plain progress line, e.g. ``train: 12,000/120,000 steps (10%), 0:21 elapsed, about

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from lunar_dqn import rundir, runtime
+from lunar_dqn import rundir, runtime, stopping
 from lunar_dqn.budget import Budget, Phases
 from lunar_dqn.config import Config
 from lunar_dqn.devices import flush_denormals, release_free_memory, resolve_device
@@ -274,8 +274,10 @@ class Trainer:
         self.envs.restore(saved, self.state.active, self.state.episodes)
 
     def _on_signal(self, signum: int, _frame: Any) -> None:
-        """SIGINT/SIGTERM: a flag the loop checks between ticks (then it checkpoints)."""
+        """SIGINT/SIGTERM: a flag the loop checks between ticks (then it checkpoints); the front end
+        says at once that it heard (:mod:`lunar_dqn.stopping`)."""
         self._stop_signal = signum
+        stopping.requested(signum)
 
 
 def live_slots(active: np.ndarray, num_envs: int, steps_left: np.ndarray | None) -> np.ndarray:

@@ -109,15 +109,20 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 def _print_estimate(the_plan: runner.Plan, workers: int) -> None:
+    print(_estimate(the_plan, workers))
+
+
+def _estimate(the_plan: runner.Plan, workers: int) -> str:
+    """The plan's time estimate in words (``estimate: about 39 min of training on 2 workers, ...``)."""
     from lunar_dqn.experiments import estimate
 
     populations = [[r.config for r in pop] for pop in the_plan.populations]
     seconds = estimate.plan_seconds(populations, workers)
     fewest, most = estimate.test_seconds(populations, workers)
-    print(f"estimate: {estimate.describe(seconds)} of training on {workers} worker{'s' if workers != 1 else ''}, "
-          f"from the {estimate.SOURCE}; a slower machine takes longer. The tests add "
-          f"{estimate.describe(fewest)} (landers that land) to {estimate.describe(most)} (landers that hover "
-          f"to the time limit)")
+    return (f"estimate: {estimate.describe(seconds)} of training on {workers} worker{'s' if workers != 1 else ''}, "
+            f"from the {estimate.SOURCE}; a slower machine takes longer. The tests add "
+            f"{estimate.describe(fewest)} (landers that land) to {estimate.describe(most)} (landers that hover "
+            f"to the time limit)")
 
 
 def _print_plan(the_plan: runner.Plan) -> None:
@@ -168,11 +173,18 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _run(specs: list[Spec], args: argparse.Namespace, report: bool) -> int:
-    summary = runner.run_experiments(specs, args.out, seeds=args.seeds, overrides=set_overrides(args),
-                                     variant_seeds=variant_seeds(args.variant_seeds),
-                                     backend=args.backend, workers=all_cores_unless(args.workers), address=args.address,
-                                     population_size=args.population_size,
-                                     progress=not args.no_progress)
+    from lunar_dqn import stopping
+
+    workers = all_cores_unless(args.workers)
+    if not args.no_progress and args.backend == "local" and workers >= 1:  # plan's estimate, before it starts
+        the_plan = runner.plan(specs, args.out, args.seeds, set_overrides(args), args.population_size, workers,
+                               variant_seeds(args.variant_seeds))
+        pending = sum(len(p) for p in the_plan.populations)
+        if pending:
+            print(f"{pending} runs to train in {len(the_plan.populations)} populations; "
+                  f"{_estimate(the_plan, workers)}", file=sys.stderr, flush=True)
+    with stopping.acknowledge(not args.no_progress):
+        summary = _run_experiments(specs, args)
     print(f"{args.out}: {len(summary.trained)} runs trained, {len(summary.skipped)} already complete "
           f"({summary.wall_s:.0f} s)")
     if summary.interrupted:
@@ -182,6 +194,13 @@ def _run(specs: list[Spec], args: argparse.Namespace, report: bool) -> int:
         return cmd_report(argparse.Namespace(out=args.out))
     print(f"report: lunar-dqn experiment report {args.out}")
     return 0
+
+
+def _run_experiments(specs: list[Spec], args: argparse.Namespace) -> runner.RunSummary:
+    return runner.run_experiments(specs, args.out, seeds=args.seeds, overrides=set_overrides(args),
+                                  variant_seeds=variant_seeds(args.variant_seeds), backend=args.backend,
+                                  workers=all_cores_unless(args.workers), address=args.address,
+                                  population_size=args.population_size, progress=not args.no_progress)
 
 
 COMMANDS = {"experiment": cmd_experiment, "reproduce": cmd_reproduce}

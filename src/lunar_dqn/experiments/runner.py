@@ -33,7 +33,7 @@ from lunar_dqn import jobs, rundir
 from lunar_dqn.errors import LunarDQNError, RunDirError
 from lunar_dqn.experiments.specs import Run, Spec
 from lunar_dqn.jobs.split import split_run
-from lunar_dqn.progress import BatchTally, Progress, ProgressDisplay
+from lunar_dqn.progress import BATCH_ETA_AFTER, BatchTally, Progress, ProgressDisplay
 from lunar_dqn.specfile import DEFAULT_POPULATION, SpecError, what_changed
 
 MANIFEST = "experiment.yaml"
@@ -180,8 +180,9 @@ class _Bar(BatchTally):
     and how many populations are in their final test (trained, so counted as done, but not ended)."""
 
     def __init__(self, total: int, done: int, steps: int, enabled: bool):
-        self.display = ProgressDisplay(total, "run", enabled, decimals=1)
+        self.display = ProgressDisplay(total, "run", enabled, decimals=1, eta_after=BATCH_ETA_AFTER)
         self.enabled = enabled
+        self.said: set[str] = set()
 
         def show(runs: float, env_steps: int, testing: int) -> None:
             postfix: dict[str, Any] = {"env steps": env_steps}
@@ -191,6 +192,15 @@ class _Bar(BatchTally):
 
         super().__init__(show, done, steps)
         self._show()
+
+    def training(self, job: int, p: Progress) -> None:
+        """A population's record; a compile's note is said once (every worker builds its step)."""
+        if p.phase == "compile":
+            if p.note and p.note not in self.said:
+                self.said.add(p.note)
+                self.display.note(p.note)
+            return
+        super().training(job, p)
 
     def close(self) -> None:
         self.display.close()

@@ -21,6 +21,7 @@ from typing import Any, Protocol
 from lunar_dqn.errors import ConfigError, LunarDQNError, one_line_if_uncaught
 from lunar_dqn.jobs.job import Job, OnProgress, Work, discard, remove_stale
 from lunar_dqn.progress import Progress
+from lunar_dqn.stopping import requested
 
 BACKENDS = ("local", "ray")
 
@@ -235,6 +236,7 @@ def _run_processes(jobs: list[Job], work: Work, workers: int,
 
     def handler(signum: int, _frame: Any) -> None:
         stopping.append(signum)
+        requested(signum)  # the front end says it heard, at once (the workers stop at their next step)
         pass_on()
 
     def start_more() -> None:

@@ -65,19 +65,28 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from lunar_dqn.tune import run_study
 
     overrides = set_overrides(args)
-    from lunar_dqn.progress import ProgressDisplay
+    from lunar_dqn import stopping
+    from lunar_dqn.progress import BATCH_ETA_AFTER, ProgressDisplay
 
     display: list[ProgressDisplay] = []  # made at the first update, when the study's total is known
+    said: set[str] = set()
 
     def show(update: dict[str, Any]) -> None:
         if not display:
-            display.append(ProgressDisplay(update["total"], "trial", not args.no_progress, desc="tune", decimals=1))
+            display.append(ProgressDisplay(update["total"], "trial", not args.no_progress, desc="tune", decimals=1,
+                                           eta_after=BATCH_ETA_AFTER))
+        if update.get("note"):  # a compile: said once, no progress in it
+            if update["note"] not in said:
+                said.add(update["note"])
+                display[0].note(update["note"])
+            return
         display[0].update(update["done"], {"best": update["best"]} if update["best"] is not None else None)
 
     try:
-        summary = run_study(args.spec, args.out, trials=args.trials, population_size=args.population_size,
-                            workers=all_cores_unless(args.workers), backend=args.backend, seeds=args.seeds,
-                            overrides=overrides, storage=args.storage, address=args.address, progress=show)
+        with stopping.acknowledge(not args.no_progress):
+            summary = run_study(args.spec, args.out, trials=args.trials, population_size=args.population_size,
+                                workers=all_cores_unless(args.workers), backend=args.backend, seeds=args.seeds,
+                                overrides=overrides, storage=args.storage, address=args.address, progress=show)
     finally:
         if display:
             display[0].close()

@@ -355,6 +355,13 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
             progress({"done": min(done, total), "total": total, "best": best[0]})
 
     tally = BatchTally(show, counted(study))
+
+    def on_record(job: int, p: Progress) -> None:
+        if p.phase == "compile":  # a wait before the first step: the front end says what it is
+            if progress is not None and p.note:
+                progress({"done": tally.done, "total": total, "best": best[0], "note": p.note})
+            return
+        tally.training(job, p)
     batch_number = 0
     retries = len(summary.retried)  # asked first (they were enqueued), grouped as they trained before
     while (done := counted(study)) < total:
@@ -400,7 +407,7 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
                 tally.finished(job.index, 0, done=counted(study))
 
         summary.interrupted = jobs.submit(todo, train_trials, where, out / TMP, file,
-                                          tally.training if progress else None)
+                                          on_record if progress else None)
         if summary.interrupted:
             return
         batch_number += 1
