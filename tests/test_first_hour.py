@@ -220,3 +220,57 @@ def test_the_summary_counts_the_command_s_own_seconds(tmp_path: Path, capsys, mo
     shown = int(re.search(r"run directory: \S+  \((\d+) s\)", capsys.readouterr().out)[1])
     wall = json.loads((tmp_path / "run" / "test.json").read_text()).get("wall_s")
     assert shown >= 3 and abs(shown - took) <= 1, (shown, took, wall)
+
+
+# --- no silence over 2 s (item 9) --------------------------------------------------------------
+
+def test_the_python_api_s_train_says_it_is_compiling(tmp_path: Path, monkeypatch, capsys):
+    """Issue 46: the Python API's train printed nothing for about 13 s, its compile."""
+    import lunar_dqn
+    from lunar_dqn import runtime
+    from lunar_dqn.learner import gradient_steps
+    from lunar_dqn.trainer import BUILDING_NOTE
+
+    monkeypatch.setattr(runtime, "compile_works", lambda device="cpu": "")
+    monkeypatch.setattr(runtime, "step_function", lambda compiled: gradient_steps)  # no real build: quick
+    config = lunar_dqn.make_config(overrides={"env_steps": 300, "learning_starts": 64, "batch_size": 32,
+                                              "eval_every": 0, "test_trials": 1, "test_episodes": 1,
+                                              "compile": "on"})
+    lunar_dqn.train(config, tmp_path / "run")
+    err = capsys.readouterr().err
+    assert err.count(BUILDING_NOTE) == 1, err
+    lunar_dqn.train(config, tmp_path / "quiet", progress=None)  # None: silent, as asked
+    assert capsys.readouterr().err == ""
+
+
+_TUNE_REPORT = """
+import json, sys
+from lunar_dqn.cli import main
+
+class Stderr:
+    first = None
+    def write(self, text):
+        if self.first is None and text.strip():
+            self.first = {"text": text, "optuna": "optuna" in sys.modules, "matplotlib": "matplotlib" in sys.modules}
+        return len(text)
+    def flush(self):
+        pass
+
+err = sys.stderr = Stderr()
+code = main(["tune", "report", sys.argv[1]])
+sys.stdout.write(json.dumps({"code": code, **(err.first or {})}) + "\\n")
+"""
+
+
+def test_tune_report_says_what_it_is_doing_before_loading_optuna(tmp_path: Path):
+    """Issue 46: `tune report` was silent for 3.2 s (Optuna and the figures)."""
+    import shutil
+
+    study = tmp_path / "study"
+    shutil.copytree(ROOT / "docs" / "tuning" / "tune_tick", study)
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src"), "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+    done = subprocess.run([sys.executable, "-c", _TUNE_REPORT, str(study)], capture_output=True, text=True, env=env,
+                          timeout=300)
+    first = json.loads(done.stdout.strip().splitlines()[-1])
+    assert first["code"] == 0, done.stderr
+    assert first["text"].startswith("tune report: reading the study") and not first["optuna"], first

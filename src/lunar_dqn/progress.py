@@ -108,6 +108,20 @@ class RunClock:
         return (steps - self.steps_at_start) / max(time.monotonic() - self.started, 1e-9)
 
 
+def notes_only(stream: IO[str] | None = None) -> ProgressFn:
+    """A ``progress`` callback that prints only the notes of waits (phase "compile": the compiled
+    step's build, 10–60 s) on ``stream`` (default stderr), each once: the Python API's default, so
+    that a script's ``train`` is not silent through its compile (issue 46)."""
+    said: set[str] = set()
+
+    def show(p: Progress) -> None:
+        if p.phase == "compile" and p.note and p.note not in said:
+            said.add(p.note)
+            print(p.note, file=stream if stream is not None else sys.stderr, flush=True)
+
+    return show
+
+
 def test_reporter(progress: ProgressFn | None, base: Progress, total: int) -> Callable[[int, int], None] | None:
     """A callback ``(done, total)`` for a test's episodes that reports ``base`` in phase "test"
     with those counts about twice a second (its first and last always); it reports (0, ``total``)

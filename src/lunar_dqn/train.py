@@ -13,7 +13,7 @@ from lunar_dqn import jobs, rundir
 from lunar_dqn.config import Config, check_population
 from lunar_dqn.errors import ConfigError
 from lunar_dqn.jobs import shares
-from lunar_dqn.progress import ProgressFn
+from lunar_dqn.progress import ProgressFn, notes_only
 from lunar_dqn.scoring import EvaluationFn
 from lunar_dqn.trainer import Trainer, TrainResult
 
@@ -25,8 +25,19 @@ def default_run_dir(preset: str | None) -> Path:
     return Path("runs") / f"{preset or 'custom'}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
 
 
+NOTES = "notes"  # progress=NOTES: print only the notes of waits (a compile) on stderr, the API's default
+
+
+def _progress(progress: ProgressFn | str | None) -> ProgressFn | None:
+    if progress == NOTES:
+        return notes_only()
+    if isinstance(progress, str):
+        raise ConfigError(f"progress={progress!r} is invalid: give a callable, None (silent) or {NOTES!r}")
+    return progress
+
+
 def train(config: Config | Sequence[Config], out: str | Path | None = None, *, seeds: int | None = None,
-          progress: ProgressFn | None = None, on_evaluation: EvaluationFn | None = None,
+          progress: ProgressFn | str | None = NOTES, on_evaluation: EvaluationFn | None = None,
           workers: int | None = None) -> TrainResult:
     """Train one agent, or a population, and test it the paper's way.
 
@@ -35,7 +46,8 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
             :data:`lunar_dqn.config.SHARED_FIELDS`).
         out: the run directory to create (must be new or empty); default ``runs/custom-<time>``.
         seeds: with one config, train this many agents with seeds ``seed, seed+1, ...``.
-        progress: called with a :class:`Progress` about twice a second.
+        progress: called with a :class:`Progress` about twice a second; default ``"notes"``:
+            only a wait's note (the compiled step's build, 10–60 s) on stderr; None: silent.
         on_evaluation: called after each periodic evaluation; returns the agents to stop
             (see :data:`EvaluationFn`). With it, training runs in this process.
         workers: processes to split the agents over (never more than the agents), see
@@ -49,6 +61,7 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
         learning_curve.png.
     """
     jobs.stop_if_reimported()
+    progress = _progress(progress)
     if isinstance(config, Config):
         agents = 1 if seeds is None else seeds
         if agents < 1:
@@ -65,8 +78,10 @@ def train(config: Config | Sequence[Config], out: str | Path | None = None, *, s
         return Trainer(configs, run_dir, fresh=True, on_evaluation=on_evaluation, progress=progress).run(progress)
 
 
-def resume(run_dir: str | Path, progress: ProgressFn | None = None) -> TrainResult:
-    """Continue an interrupted run from its last checkpoint, exactly as if never stopped."""
+def resume(run_dir: str | Path, progress: ProgressFn | str | None = NOTES) -> TrainResult:
+    """Continue an interrupted run from its last checkpoint, exactly as if never stopped
+    (``progress`` as for :func:`train`)."""
+    progress = _progress(progress)
     run_dir = Path(run_dir)
     if shares.is_sharded(run_dir):
         return shares.resume_sharded(run_dir, progress)

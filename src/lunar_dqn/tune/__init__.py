@@ -9,6 +9,7 @@ Optuna is an optional dependency (``pip install 'lunar-dqn[tune]'``); it is impo
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -18,9 +19,9 @@ from lunar_dqn.tune.study import StudySummary, run_study
 __all__ = ["StudySummary", "TuneSpec", "TuneSpecError", "load_tune_spec", "parse_tune_spec", "report", "run_study"]
 
 
-def report(out: str | Path, storage: str | None = None) -> dict[str, Any]:
+def report(out: str | Path, storage: str | None = None, say: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Write DIR/best.yaml, trials.csv, report.md, report.html and figures/ for the study in ``out``
     (see :func:`lunar_dqn.tune.reporting.report`)."""
     from lunar_dqn.tune.reporting import report as write_report
 
-    return write_report(out, storage)
+    return write_report(out, storage, say)

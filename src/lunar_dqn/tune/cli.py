@@ -58,7 +58,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if args.tune_command == "report":
         from lunar_dqn.tune import report
 
-        written = report(args.out, args.storage)
+        def say(text: str) -> None:
+            print(f"tune report: {text}", file=sys.stderr, flush=True)
+
+        written = report(args.out, args.storage, say)
         print(f"wrote {written['markdown']}, {written['html']} and {written['trials_csv']} "
               f"({len(written['figures'])} figures)" + (f"; best config: {written['best']}" if written["best"] else ""))
         return 0

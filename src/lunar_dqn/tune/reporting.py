@@ -85,16 +85,18 @@ def _cell(value: Any) -> str:
     return json.dumps(value) if isinstance(value, list | tuple | dict) else str(value)
 
 
-def report(out: str | Path, storage: str | None = None) -> dict[str, Any]:
+def report(out: str | Path, storage: str | None = None, say: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Write the report of the study in the tuning directory ``out`` (``storage``: the study's
     SQLAlchemy URL if not the one DIR/tune.yaml records); returns what was written: ``{"markdown",
-    "html", "trials_csv", "best" (path or None), "figures": [paths]}``."""
+    "html", "trials_csv", "best" (path or None), "figures": [paths]}``. ``say`` is told, once the
+    directory checks out, what the seconds of loading Optuna and drawing are for."""
     out = Path(out)
     meta = read_meta(out)
     spec = spec_of(meta)
-    optuna = import_optuna()
-
     url = storage or meta.get("storage") or default_storage(out)
+    if say is not None:
+        say(f"reading the study {spec.name!r} and drawing its figures (a few seconds)…")
+    optuna = import_optuna()
     try:
         study = optuna.load_study(study_name=spec.name, storage=open_storage(url))
     except KeyError:
