@@ -114,3 +114,25 @@ def test_ctrl_c_is_acknowledged_within_a_second_by_a_population_over_workers(tmp
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_tune_run_prints_an_estimate_before_its_first_trial_trains(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                                   capsys: pytest.CaptureFixture[str]):
+    pytest.importorskip("optuna")
+    from lunar_dqn.tune import study
+
+    spec = tmp_path / "spec.yaml"
+    spec.write_text("preset: default\noverrides: {env_steps: 6000, test_trials: 1, test_episodes: 5}\n"
+                    "space:\n  learning_rate: {log_uniform: [1.0e-4, 3.0e-3]}\nobjective: final_eval\nseeds: 2\n"
+                    "trials: 8\n")
+    seen: list[str] = []
+
+    def not_trained(*_args, **_kwargs):
+        seen.append(capsys.readouterr().err)
+
+    monkeypatch.setattr(study, "_loop", not_trained)
+    assert main(["tune", "run", str(spec), "--out", str(tmp_path / "t"), "--workers", "2",
+                 "--population-size", "4"]) == 0
+    assert len(seen) == 1
+    assert "8 trials to train, 2 seeds each, in 2 populations; estimate: about" in seen[0], seen
+    assert "on 2 workers" in seen[0]

@@ -315,6 +315,10 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
             for item in spec.enqueue:
                 by_name = {p.name: p for p in spec.space}
                 study.enqueue_trial({k: by_name[k].encode_value(v) for k, v in item.items()})
+        left = total - counted(study)
+        if progress is not None and left > 0:  # what is coming, before it starts (issue 46)
+            progress({"done": total - left, "total": total, "best": _best_value(study),
+                      "note": estimate_note(spec, overrides, left, seeds, population_size, where.workers)})
         try:
             _loop(study, spec, out, url, total, population_size, workers, where, seeds, overrides,
                   progress, summary)
@@ -333,6 +337,26 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
             write_best(out, spec, overrides, best)
     summary.wall_s = time.monotonic() - began
     return summary
+
+
+def estimate_note(spec: TuneSpec, overrides: dict[str, Any], trials: int, seeds: int, population_size: int,
+                  workers: int) -> str:
+    """``trials`` trials of ``seeds`` seeds each, in populations of ``population_size`` trials, in
+    words with a rough time (the spec's base config at every trial: the searched values change
+    the rate; :mod:`lunar_dqn.experiments.estimate`)."""
+    from lunar_dqn.experiments import estimate
+
+    try:
+        base = spec.config({}, overrides)
+    except ConfigError:  # the base alone is no valid config: only the count
+        return f"{trials} trials to train, {seeds} seed{'s' if seeds != 1 else ''} each"
+    sizes = [min(population_size, trials - i) for i in range(0, trials, population_size)]
+    populations = [[base] * (n * seeds) for n in sizes]
+    seconds = estimate.plan_seconds(populations, workers)
+    return (f"{trials} trials to train, {seeds} seed{'s' if seeds != 1 else ''} each, in {len(sizes)} "
+            f"population{'s' if len(sizes) != 1 else ''}; estimate: {estimate.describe(seconds)} of training on "
+            f"{workers} worker{'s' if workers != 1 else ''} at the spec's base values, from the {estimate.SOURCE}; "
+            "a slower machine, or larger searched values, take longer")
 
 
 def _trained_any(study: Any) -> bool:
