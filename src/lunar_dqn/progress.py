@@ -6,7 +6,8 @@ is the one "about twice a second". :class:`ProgressDisplay` shows ``done / total
 a tqdm bar on a terminal or, where the stream is not one (``| tee``, a log file, a CI job), as a
 plain line every ``every`` seconds, so that a redirected run is not silent for minutes. It never
 computes a rate of its own: a caller that wants one passes it in the postfix, so it shows once.
-Only front ends (the CLI, the experiment runner) create displays; the library proper never prints.
+Only front ends (the CLI, the experiment runner) create displays; the library proper never prints,
+except :func:`notes_only`, the Python API's default ``progress``, which says a wait's note (a compile).
 """
 
 from __future__ import annotations
