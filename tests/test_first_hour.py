@@ -131,8 +131,8 @@ def test_a_run_still_training_is_said_to_be_by_evaluate_record_resume_and_train(
     try:
         assert holder.stdout.readline().strip() == "held"
         said = f"{run} is still training (process {holder.pid}); its progress shows in the terminal that started it"
-        for args in (["evaluate", run], ["record", run, "--out", tmp_path / "x.gif"], ["resume", run, "--no-progress"],
-                     ["train", "--out", run, "--no-progress"]):
+        for args in (["evaluate", run], ["record", run, "--out", tmp_path / "x.gif"], ["resume", run],
+                     ["train", "--out", run]):  # with progress on: no note before the refusal
             proc = run_cli(*args, cwd=tmp_path)
             assert proc.returncode == 2, (args, proc.stderr)
             assert len(proc.stderr.strip().splitlines()) == 1 and said in proc.stderr, (args, proc.stderr)
@@ -274,3 +274,17 @@ def test_tune_report_says_what_it_is_doing_before_loading_optuna(tmp_path: Path)
     first = json.loads(done.stdout.strip().splitlines()[-1])
     assert first["code"] == 0, done.stderr
     assert first["text"].startswith("tune report: reading the study") and not first["optuna"], first
+
+
+def test_a_bad_env_or_out_is_refused_in_one_line_before_the_starting_note(tmp_path: Path):
+    from conftest import run_cli
+
+    (tmp_path / "used").mkdir()
+    (tmp_path / "used" / "notes.txt").write_text("mine")
+    for args, says in ((["--set", "env_id=NoSuchEnv-v0"], "unknown env_id"),
+                       (["--set", "env_kwargs={gravity: -99}"], "gravity"),
+                       (["--out", tmp_path / "used"], "already holds other files")):
+        proc = run_cli("train", "--set", "env_steps=300", *args, cwd=tmp_path)  # progress on
+        assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and says in proc.stderr, \
+            proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["used"]

@@ -265,11 +265,19 @@ def _cmd_train(args: argparse.Namespace) -> int:
     started = time.monotonic()
     agents = len(configs) if len(configs) > 1 else (args.seeds or 1)
     workers = resolve_workers(all_cores_unless(args.workers), agents)  # refuses a bad --workers now
+    from lunar_dqn import rundir
+    from lunar_dqn.envs import probe_env  # gymnasium, not torch: a bad env or --out is one line, at once
+
+    for env_id, env_kwargs in {(c.env_id, json.dumps(c.env_kwargs, sort_keys=True)) for c in configs}:
+        probe_env(env_id, json.loads(env_kwargs))
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        rundir.check_new(out)
     with TrainingProgress(not args.no_progress) as show, stopping.acknowledge(not args.no_progress):
         show.say(_starting(agents, workers))  # before torch loads: the first seconds are not silent
         from lunar_dqn.train import default_run_dir, train  # torch: only once the config is valid (seconds)
 
-        out = args.out or default_run_dir(args.preset or ("custom" if args.config else "default"))
+        out = out or default_run_dir(args.preset or ("custom" if args.config else "default"))
         result = train(configs if len(configs) > 1 else configs[0], out, seeds=args.seeds, progress=show,
                        workers=all_cores_unless(args.workers))
     return _report(result, time.monotonic() - started)
@@ -286,10 +294,13 @@ def _cmd_resume(args: argparse.Namespace) -> int:
     from lunar_dqn import rundir
 
     rundir.load_configs(Path(args.run_dir))  # no run there, or a corrupt one: refused before torch loads
-    from lunar_dqn.train import resume
-
+    rundir.check_resumable(Path(args.run_dir))  # still training, or complete: the same
     started = time.monotonic()
     with TrainingProgress(not args.no_progress) as show, stopping.acknowledge(not args.no_progress):
+        show.say(f"resume: continuing {args.run_dir} from its checkpoint (loading torch and the envs takes a few "
+                 "seconds)…")
+        from lunar_dqn.train import resume
+
         result = resume(args.run_dir, progress=show)
     return _report(result, time.monotonic() - started)
 

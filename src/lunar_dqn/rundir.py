@@ -62,8 +62,12 @@ def write_json(path: Path, data: Any) -> None:
     write_atomic(path, (json.dumps(data, indent=1) + "\n").encode())
 
 
-def prepare_new(run_dir: Path) -> None:
-    """Refuse a directory that already holds files; create it otherwise."""
+def check_new(run_dir: Path) -> None:
+    """Refuse (:class:`RunDirError`) a ``--out`` for a new run that a training holds or that
+    already holds files; writes nothing (what :func:`prepare_new` checks, before torch loads)."""
+    holder = RunLock.holder(run_dir) if (run_dir / CONFIG).is_file() else None
+    if holder is not None:
+        raise RunDirError(still_training(run_dir, holder))
     if run_dir.exists() and (not run_dir.is_dir() or any(p.name != LOCK for p in run_dir.iterdir())):
         if (run_dir / TEST).exists():  # finished: there is nothing to resume
             raise RunDirError(f"output directory {run_dir} already holds a finished run; choose a new --out, "
@@ -73,6 +77,21 @@ def prepare_new(run_dir: Path) -> None:
                               f"or `lunar-dqn resume {run_dir}` to continue it")
         raise RunDirError(f"output directory {run_dir} already holds other files (not a run); choose a new "
                           "--out, or an empty directory")
+
+
+def check_resumable(run_dir: Path) -> None:
+    """Refuse (:class:`RunDirError`) to resume a run that a training holds or that is complete;
+    writes nothing (what :func:`claimed` checks first, before torch loads)."""
+    holder = RunLock.holder(run_dir) if (run_dir / CONFIG).is_file() else None
+    if holder is not None:
+        raise RunDirError(still_training(run_dir, holder))
+    if (run_dir / TEST).exists():
+        raise RunDirError(f"{run_dir} is already complete ({TEST} exists); nothing to resume")
+
+
+def prepare_new(run_dir: Path) -> None:
+    """Refuse a directory that already holds files; create it otherwise."""
+    check_new(run_dir)
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
         probe = run_dir / ".write-test"
@@ -185,17 +204,14 @@ def claimed(run_dir: Path, *, fresh: bool, resumes_from: str = CHECKPOINT) -> It
     (test.json exists), and a new run that wrote nothing but the lock before the ``with`` raised
     (a bad env, device or compile) leaves no folder that it made (``runs/`` too)."""
     made = [p for p in (run_dir, *run_dir.parents) if not p.exists()]  # innermost first
-    holder = RunLock.holder(run_dir) if (run_dir / CONFIG).is_file() else None
-    if holder is not None:  # before the hints below, which would be refused: say what is going on
-        raise RunDirError(still_training(run_dir, holder))
     if fresh:
-        prepare_new(run_dir)
+        prepare_new(run_dir)  # a run still training first: the hints after it would be refused
     elif not run_dir.is_dir():
         raise RunDirError(f"{run_dir} is not a run directory; give a directory made by `lunar-dqn train`")
-    elif (run_dir / TEST).exists():
-        raise RunDirError(f"{run_dir} is already complete ({TEST} exists); nothing to resume")
-    elif not (run_dir / resumes_from).exists():
-        raise RunDirError(f"{run_dir} has no checkpoint to resume from; start it again with `lunar-dqn train`")
+    else:
+        check_resumable(run_dir)
+        if not (run_dir / resumes_from).exists():
+            raise RunDirError(f"{run_dir} has no checkpoint to resume from; start it again with `lunar-dqn train`")
     lock = RunLock(run_dir)
     try:
         yield lock
