@@ -59,9 +59,17 @@ def test_same_seed_same_video_and_unknown_format(policy, tmp_path):
 def test_watch_without_a_display_exits_2_with_one_line(tmp_path, monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    proc = run_cli("watch", tmp_path / "none.safetensors")
+    import shutil
+
+    from lunar_dqn.policy import model_path
+
+    model = tmp_path / "m.safetensors"
+    shutil.copy(model_path("pretrained"), model)  # a model that loads: watch checks it before the display
+    proc = run_cli("watch", model)
     assert proc.returncode == 2
     assert len(proc.stderr.splitlines()) == 1 and "no display" in proc.stderr and "record" in proc.stderr
+    proc = run_cli("watch", tmp_path / "none.safetensors")  # no model there: said first, in one line
+    assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1 and "does not exist" in proc.stderr
     proc = run_cli("record", tmp_path, "--out", tmp_path / "x.webm")
     assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1 and ".gif or .mp4" in proc.stderr
 

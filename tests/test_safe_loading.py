@@ -115,13 +115,14 @@ def test_a_payload_in_place_of_the_pretrained_model_runs_nothing(tmp_path: Path,
     """An attacker who replaced the package's shipped lander."""
     from conftest import run_cli
 
-    from lunar_dqn import policy
+    from lunar_dqn import model_files
 
     marker = tmp_path / "MARKER"
     package = tmp_path / "package"
-    shutil.copytree(Path(str(policy.resources.files("lunar_dqn") / "pretrained")), package / "pretrained")
+    shutil.copytree(Path(str(model_files.resources.files("lunar_dqn") / "pretrained")), package / "pretrained")
     write_payload(package / "pretrained" / rundir.MODEL, kind, marker)
-    monkeypatch.setattr(policy, "resources", SimpleNamespace(files=lambda name: package))  # policy's view only
+    # where "pretrained" is found (model_files.model_path), and only there
+    monkeypatch.setattr(model_files, "resources", SimpleNamespace(files=lambda name: package))
     _refused(lambda: lunar_dqn.load("pretrained"), marker)
     proc = run_cli("evaluate", "--pretrained", "--trials", "1", "--episodes", "1", "--no-progress", cwd=tmp_path)
     assert proc.returncode == 2 and "not a safetensors file" in proc.stderr and not marker.exists(), proc.stderr
