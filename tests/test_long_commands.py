@@ -43,6 +43,9 @@ def test_experiment_run_prints_the_plan_s_estimate_before_it_starts(tmp_path: Pa
     assert estimate in seen[0]  # the very words of plan
     assert main(["experiment", "run", "gamma", "--out", str(tmp_path / "exp"), "--no-progress"]) == 0
     assert "estimate" not in seen[-1]
+    assert main(["experiment", "run", "gamma", "--out", str(tmp_path / "exp"), "--workers", "1",
+                 "--population-size", "12"]) == 0
+    assert "12 runs to train in 1 population; estimate" in seen[-1]  # not "1 populations"
 
 
 def test_a_compile_is_announced_once_by_the_experiment_bar():

@@ -181,7 +181,9 @@ def _run(specs: list[Spec], args: argparse.Namespace, report: bool) -> int:
                                variant_seeds(args.variant_seeds))
         pending = sum(len(p) for p in the_plan.populations)
         if pending:
-            print(f"{pending} runs to train in {len(the_plan.populations)} populations; "
+            groups = len(the_plan.populations)
+            print(f"{pending} run{'s' if pending != 1 else ''} to train in {groups} "
+                  f"population{'s' if groups != 1 else ''}; "
                   f"{_estimate(the_plan, workers)}", file=sys.stderr, flush=True)
     with stopping.acknowledge(not args.no_progress):
         summary = _run_experiments(specs, args)
