@@ -86,7 +86,8 @@ def test_hints_name_the_venv_path_when_lunar_dqn_is_not_on_path(tmp_path: Path, 
     monkeypatch.setenv("PATH", f"{script.parent}:/usr/bin:/bin")
     assert cli.command() == "lunar-dqn"            # installed on PATH (pipx, a user install)
     monkeypatch.setenv("VIRTUAL_ENV", str(tmp_path / ".venv"))
-    assert cli.command() == ".venv/bin/lunar-dqn"  # on PATH only because this shell activated the venv
+    assert cli.command() == "lunar-dqn"            # this shell activated the venv: the hint is typed there (issue 46)
+    monkeypatch.setenv("PATH", "/usr/bin:/bin")    # not on PATH again
     (tmp_path / "elsewhere").mkdir()
     monkeypatch.chdir(tmp_path / "elsewhere")
     assert cli.command() == str(script)            # outside the checkout: the absolute path
@@ -109,7 +110,14 @@ def test_a_library_hint_is_rewritten_to_the_form_that_runs(tmp_path: Path, monke
 
 
 def test_watch_without_a_display_names_the_model_it_was_given(monkeypatch: pytest.MonkeyPatch,
-                                                              capsys: pytest.CaptureFixture[str]):
+                                                              capsys: pytest.CaptureFixture[str], tmp_path: Path):
+    import shutil
+
+    from lunar_dqn.policy import model_path
+
+    monkeypatch.chdir(tmp_path)  # the hint's file name depends on the folder's files: not the checkout's
+    (tmp_path / "runs" / "my-run").mkdir(parents=True)  # a model that loads: watch checks it before the display
+    shutil.copy(model_path("pretrained"), tmp_path / "runs" / "my-run" / "model.safetensors")
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     monkeypatch.setattr("sys.platform", "linux")
@@ -118,6 +126,8 @@ def test_watch_without_a_display_names_the_model_it_was_given(monkeypatch: pytes
     assert err.endswith("write a video instead: lunar-dqn record runs/my-run --out landing.gif")
     assert main(["watch", "--pretrained"]) == 2
     assert capsys.readouterr().err.strip().endswith("record --pretrained --out landing.gif")
+    assert main(["watch", "runs/no-such-run"]) == 2  # no model there: said before the display
+    assert "runs/no-such-run does not exist" in capsys.readouterr().err
 
 
 def test_a_record_hint_names_a_file_that_does_not_exist_yet(monkeypatch: pytest.MonkeyPatch,

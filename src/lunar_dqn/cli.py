@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import difflib
 import json
-import os
 import re
 import sys
+import time
 from collections.abc import Sequence
 from dataclasses import fields as dataclasses_fields
 from pathlib import Path
@@ -16,17 +16,20 @@ from typing import Any, NoReturn
 import yaml
 
 from lunar_dqn import config as config_mod
-from lunar_dqn import options
+from lunar_dqn import options, stopping
 from lunar_dqn.errors import LunarDQNError
 from lunar_dqn.experiments.cli import COMMANDS as EXPERIMENT_COMMANDS  # experiment, reproduce
 from lunar_dqn.experiments.cli import add_commands
+from lunar_dqn.model_files import check_model
 from lunar_dqn.options import EXIT_INTERRUPTED, all_cores_unless  # one --workers default
 from lunar_dqn.progress import TrainingProgress
 from lunar_dqn.tune.cli import COMMANDS as TUNE_COMMANDS  # tune
 from lunar_dqn.tune.cli import add_command as add_tune_command
 from lunar_dqn.tune.cli import upgrade_argv
+from lunar_dqn.video_files import check_output, require_display
 
 EXIT_BAD_INPUT = 2
+QUICK_TEST_EPISODES = 20  # the quick try's --test-episodes: the README, docs/cli.md and train --help
 
 
 _ARGV: list[str] = []  # the arguments being parsed, for messages that name the fix
@@ -135,8 +138,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="trials of the final test (config key test_trials; default 10, the paper's)")
     t.add_argument("--test-episodes", type=int, metavar="N",
                    help="episodes per trial of the final test (config key test_episodes; default 100). For a "
-                        "quick try: --test-trials 1 --test-episodes 10 (an untrained lander hovers to the "
-                        "1,000-step limit, so the paper's 1,000 test episodes take minutes)")
+                        f"quick try: --test-trials 1 --test-episodes {QUICK_TEST_EPISODES} (an untrained lander "
+                        "hovers to the 1,000-step limit, so the paper's 1,000 test episodes take minutes)")
     options.add_no_progress(t)
 
     one_agent = "which agent of a population (default 0)"
@@ -191,9 +194,10 @@ def _describe(sub: Any) -> None:
 
 
 def command() -> str:
-    """How to run this command again, as printed in hints: ``lunar-dqn`` where a fresh shell finds
-    this very script on PATH, else its path (``.venv/bin/lunar-dqn`` after ``make install``: the venv
-    is not active in a fresh shell), or ``python -m lunar_dqn.cli`` when run that way."""
+    """How to run this command again, as printed in hints: ``lunar-dqn`` where this shell finds this
+    very script on PATH (installed, or its venv activated: the user types the hint where the venv is
+    active), else its path (``.venv/bin/lunar-dqn`` from ``make train``, the venv not active), or
+    ``python -m lunar_dqn.cli`` when run that way."""
     import shutil
     from pathlib import Path
 
@@ -209,9 +213,7 @@ def command() -> str:
     if script is None or script.suffix == ".py" or not script.is_file():
         return "lunar-dqn"  # called from Python (tests, a notebook): the installed name
     found = shutil.which("lunar-dqn")
-    venv = os.environ.get("VIRTUAL_ENV")
-    activated = venv is not None and script.absolute().parent == Path(venv).absolute() / "bin"  # a fresh shell lacks it
-    if found is not None and Path(found).resolve() == script.resolve() and not activated:
+    if found is not None and Path(found).resolve() == script.resolve():  # on PATH: installed, or the venv active
         return "lunar-dqn"
     return shown(script)
 
@@ -265,46 +267,69 @@ def _cmd_train(args: argparse.Namespace) -> int:
                                      f"{seeds}) and reruns as it is: drop --seeds")
     from lunar_dqn.jobs import resolve_workers
 
-    resolve_workers(args.workers, 1)  # refuses a bad --workers now
-    workers = all_cores_unless(args.workers)
+    started = time.monotonic()
+    agents = len(configs) if len(configs) > 1 else (args.seeds or 1)
+    workers = resolve_workers(all_cores_unless(args.workers), agents)  # refuses a bad --workers now
     if configs[0].ship_first_solved:
         if args.workers not in (None, 1):
             raise config_mod.ConfigError(f"--until-first-solved trains the population in one process: drop "
                                          f"--workers {args.workers}")
         workers = 1
-    from lunar_dqn.train import default_run_dir, train  # torch: only once the config is valid (seconds)
+    from lunar_dqn import rundir
+    from lunar_dqn.envs import probe_env  # gymnasium, not torch: a bad env or --out is one line, at once
 
-    out = args.out or default_run_dir(args.preset or ("custom" if args.config else "default"))
-    with TrainingProgress(not args.no_progress) as show:
+    for env_id, env_kwargs in {(c.env_id, json.dumps(c.env_kwargs, sort_keys=True)) for c in configs}:
+        probe_env(env_id, json.loads(env_kwargs))
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        rundir.check_new(out)
+    with TrainingProgress(not args.no_progress) as show, stopping.acknowledge(not args.no_progress):
+        show.say(_starting(agents, workers))  # before torch loads: the first seconds are not silent
+        from lunar_dqn.train import default_run_dir, train  # torch: only once the config is valid (seconds)
+
+        out = out or default_run_dir(args.preset or ("custom" if args.config else "default"))
         result = train(configs if len(configs) > 1 else configs[0], out, seeds=args.seeds, progress=show,
                        workers=workers)
-    return _report(result)
+    return _report(result, time.monotonic() - started)
+
+
+def _starting(agents: int, workers: int) -> str:
+    """The line a training prints first: what starts, and the wait before its first step."""
+    who = f"{agents} agents" if agents > 1 else "1 agent"
+    where = f" in {workers} worker processes" if workers > 1 else ""
+    return f"train: starting {who}{where} (loading torch and the envs takes a few seconds)…"
 
 
 def _cmd_resume(args: argparse.Namespace) -> int:
     from lunar_dqn import rundir
 
     rundir.load_configs(Path(args.run_dir))  # no run there, or a corrupt one: refused before torch loads
-    from lunar_dqn.train import resume
+    rundir.check_resumable(Path(args.run_dir))  # still training, or complete: the same
+    started = time.monotonic()
+    with TrainingProgress(not args.no_progress) as show, stopping.acknowledge(not args.no_progress):
+        show.say(f"resume: continuing {args.run_dir} from its checkpoint (loading torch and the envs takes a few "
+                 "seconds)…")
+        from lunar_dqn.train import resume
 
-    with TrainingProgress(not args.no_progress) as show:
         result = resume(args.run_dir, progress=show)
-    return _report(result)
+    return _report(result, time.monotonic() - started)
 
 
-def _report(result: Any) -> int:
+def _report(result: Any, took_s: float) -> int:
+    """Print a training's notes and results; ``took_s``: the command's own wall seconds (the run's
+    ``wall_s`` counts its training only, without the start, the test and the files)."""
     for note in result.notes:
         print(_hints(note))
     if result.interrupted:
         print(f"interrupted: checkpoint saved in {result.run_dir}; continue with "
               f"`{command()} resume {result.run_dir}`")
         return EXIT_INTERRUPTED
-    print(f"run directory: {result.run_dir}  ({result.wall_s:.0f} s)")
+    print(f"run directory: {result.run_dir}  ({took_s:.0f} s)")
     _print_tests(result.tests, result.diverged, _tested_weights(result.run_dir))
     for line in _landed(result):
         print(line)
     print(f"learning curve: {result.run_dir}/learning_curve.png; "
-          f"watch it: {command()} record {result.run_dir} --out {_free_name(Path(result.run_dir) / 'episodes.gif')}")
+          f"a GIF of it: {command()} record {result.run_dir} --out {_free_name(Path(result.run_dir) / 'episodes.gif')}")
     return 0
 
 
@@ -423,6 +448,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise config_mod.ConfigError(f"--seed {args.seed} is invalid: expected a non-negative integer")
     model = _model(args)
+    check_model(model, args.agent)  # a missing model, a wrong --agent: refused before torch loads (seconds)
     from lunar_dqn.policy import evaluate, load  # torch: only once the options are valid
     from lunar_dqn.progress import ProgressDisplay
 
@@ -440,12 +466,13 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_record(args: argparse.Namespace) -> int:
+    check_output(args.out, args.force)  # before loading: a bad or used file name fails fast
+    model = check_model(_model(args), args.agent)  # and before torch loads (seconds)
     from lunar_dqn.policy import load
     from lunar_dqn.progress import ProgressDisplay
-    from lunar_dqn.render import check_output, record
+    from lunar_dqn.render import record
 
-    check_output(args.out, args.force)  # before loading: a bad or used file name fails fast
-    policy = load(_model(args), agent=args.agent)  # before the bar, as record's own checks: a refusal is one line
+    policy = load(model, agent=args.agent)  # before the bar, as record's own checks: a refusal is one line
     bar = ProgressDisplay(args.episodes, "episode", not args.no_progress, desc="record")  # "0/1 episode (40%)"
 
     def show(episodes: float, note: str) -> None:
@@ -465,12 +492,13 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
 
 def _cmd_watch(args: argparse.Namespace) -> int:
-    from lunar_dqn.policy import load
-    from lunar_dqn.render import require_display, watch
-
     model = _model(args)  # a missing model first: the hint below names it
+    check_model(model, args.agent)
     require_display(f"{command()} record {'--pretrained' if args.pretrained else model} "
                     f"--out {_free_name(Path('landing.gif'))}")
+    from lunar_dqn.policy import load
+    from lunar_dqn.render import watch
+
     rewards = watch(load(model, agent=args.agent), args.episodes, args.seed)  # the display checked before loading
     print("episode rewards: " + ", ".join(f"{r:.1f}" for r in rewards))
     return 0

@@ -6,7 +6,8 @@ is the one "about twice a second". :class:`ProgressDisplay` shows ``done / total
 a tqdm bar on a terminal or, where the stream is not one (``| tee``, a log file, a CI job), as a
 plain line every ``every`` seconds, so that a redirected run is not silent for minutes. It never
 computes a rate of its own: a caller that wants one passes it in the postfix, so it shows once.
-Only front ends (the CLI, the experiment runner) create displays; the library proper never prints.
+Only front ends (the CLI, the experiment runner) create displays; the library proper never prints,
+except :func:`notes_only`, the Python API's default ``progress``, which says a wait's note (a compile).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from lunar_dqn.stats import MEAN_WINDOW
 
 PLAIN_EVERY_S = 10.0  # seconds between plain lines when the stream is not a terminal
 REPORT_EVERY_S = 0.5  # seconds between progress records: "about twice a second"
+BATCH_ETA_AFTER = 0.02  # share of an experiment's runs (a study's trials) done before its bar estimates the time left
 
 
 @dataclass(kw_only=True)
@@ -108,6 +110,20 @@ class RunClock:
         return (steps - self.steps_at_start) / max(time.monotonic() - self.started, 1e-9)
 
 
+def notes_only(stream: IO[str] | None = None) -> ProgressFn:
+    """A ``progress`` callback that prints only the notes of waits (phase "compile": the compiled
+    step's build, 10–60 s) on ``stream`` (default stderr), each once: the Python API's default, so
+    that a script's ``train`` is not silent through its compile (issue 46)."""
+    said: set[str] = set()
+
+    def show(p: Progress) -> None:
+        if p.phase == "compile" and p.note and p.note not in said:
+            said.add(p.note)
+            print(p.note, file=stream if stream is not None else sys.stderr, flush=True)
+
+    return show
+
+
 def test_reporter(progress: ProgressFn | None, base: Progress, total: int) -> Callable[[int, int], None] | None:
     """A callback ``(done, total)`` for a test's episodes that reports ``base`` in phase "test"
     with those counts about twice a second (its first and last always); it reports (0, ``total``)
@@ -168,12 +184,15 @@ class ProgressDisplay:
     fractional, e.g. runs partly trained); ``clock``: seconds, monotonic (for tests); ``started``:
     when the phase's wait began (``clock``'s time) if before the first update (e.g. a compile before
     the first step), for the elapsed time. The estimate of the time left is (time since the first
-    update) × (left / done since then)."""
+    update) × (left / done since then), shown once ``eta_after`` of the total is done since then
+    (a batch's first minutes, a compile and the short early episodes, say little of its pace: issue
+    46's first estimate was ``about 122:13:16 left``)."""
 
     def __init__(self, total: float, unit: str, enabled: bool = True, *, desc: str = "", decimals: int = 0,
                  every: float = PLAIN_EVERY_S, stream: IO[str] | None = None,
-                 clock: Callable[[], float] = time.monotonic, started: float | None = None):
+                 clock: Callable[[], float] = time.monotonic, started: float | None = None, eta_after: float = 0.0):
         self.total, self.unit, self.enabled, self.desc = total, unit, enabled, desc
+        self.eta_after = eta_after
         self.started = started
         self.decimals, self.every, self.clock = decimals, every, clock
         self._stream = stream
@@ -243,7 +262,18 @@ class ProgressDisplay:
         moved, left = self.done - d0, max(self.total - self.done, 0.0)
         if left == 0:
             return 0.0
-        return float("nan") if moved <= 0 or now <= t0 else (now - t0) * left / moved
+        if moved <= 0 or now <= t0 or moved < self.eta_after * self.total:
+            return float("nan")
+        return (now - t0) * left / moved
+
+    def note(self, text: str) -> None:
+        """Print ``text`` on its own line (above a bar, which stays), where ``enabled``."""
+        if not self.enabled:
+            return
+        if self._bar is not None:
+            self._bar.write(text, file=self.stream)
+        else:
+            print(text, file=self.stream, flush=True)
 
     def line(self, now: float | None = None) -> str:
         """The plain progress line, e.g. ``train: 12,000/120,000 steps (10%), 0:21 elapsed, about
@@ -340,6 +370,9 @@ class BatchTally:
                   self.env_steps + sum(v[1] for v in self.live.values()), len(self.testing))
 
 
+WRITING_NOTE = "writing the run's files (model, logs, learning curve)…"
+
+
 class TrainingProgress:
     """A callback for ``train(..., progress=)`` / ``resume``: a bar over the budget while training,
     then one over the final test's episodes (``Progress.phase == "test"``); nothing unless
@@ -353,15 +386,25 @@ class TrainingProgress:
         self.started = clock()  # the training bar's elapsed counts from here (a compile comes first)
         self.said: list[str] = []
 
+    def say(self, note: str) -> None:
+        """Print ``note`` on its own line, once (the same note again prints nothing), where a wait
+        begins that no bar covers: the start before the first step, the compile, the writing of
+        the run's files after its test."""
+        if not self.enabled or not note or note in self.said:
+            return
+        self.said.append(note)
+        if self.display is not None and self.display.tty:
+            self.display.close()  # the note below the bar, not through it
+        print(note, file=self.stream if self.stream is not None else sys.stderr, flush=True)
+
     def __call__(self, p: Progress) -> None:
         """Show one :class:`Progress`."""
         if not self.enabled:
             return
         if p.phase == "compile":  # a wait before the first step: say what it is, once
-            note = p.note
-            if note and note not in self.said:
-                self.said.append(note)
-                print(note, file=self.stream if self.stream is not None else sys.stderr, flush=True)
+            self.say(p.note)
+            return
+        if p.phase == "test" and WRITING_NOTE in self.said:  # a worker's late record of the test's end
             return
         if p.phase == "test":
             total, done, unit = p.test_total, p.test_done, "episode"
@@ -386,6 +429,9 @@ class TrainingProgress:
                                            started=self.started if first and p.phase == "train" else None)
         assert self.display is not None
         self.display.update(done, postfix)
+        if p.phase == "test" and done >= total > 0:  # the test is over: the run's files come next (seconds)
+            self.display.close()
+            self.say(WRITING_NOTE)
 
     def close(self) -> None:
         if self.display is not None:

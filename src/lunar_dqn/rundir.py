@@ -62,8 +62,12 @@ def write_json(path: Path, data: Any) -> None:
     write_atomic(path, (json.dumps(data, indent=1) + "\n").encode())
 
 
-def prepare_new(run_dir: Path) -> None:
-    """Refuse a directory that already holds files; create it otherwise."""
+def check_new(run_dir: Path) -> None:
+    """Refuse (:class:`RunDirError`) a ``--out`` for a new run that a training holds or that
+    already holds files; writes nothing (what :func:`prepare_new` checks, before torch loads)."""
+    holder = RunLock.holder(run_dir) if (run_dir / CONFIG).is_file() else None
+    if holder is not None:
+        raise RunDirError(still_training(run_dir, holder))
     if run_dir.exists() and (not run_dir.is_dir() or any(p.name != LOCK for p in run_dir.iterdir())):
         if (run_dir / TEST).exists():  # finished: there is nothing to resume
             raise RunDirError(f"output directory {run_dir} already holds a finished run; choose a new --out, "
@@ -73,6 +77,21 @@ def prepare_new(run_dir: Path) -> None:
                               f"or `lunar-dqn resume {run_dir}` to continue it")
         raise RunDirError(f"output directory {run_dir} already holds other files (not a run); choose a new "
                           "--out, or an empty directory")
+
+
+def check_resumable(run_dir: Path) -> None:
+    """Refuse (:class:`RunDirError`) to resume a run that a training holds or that is complete;
+    writes nothing (what :func:`claimed` checks first, before torch loads)."""
+    holder = RunLock.holder(run_dir) if (run_dir / CONFIG).is_file() else None
+    if holder is not None:
+        raise RunDirError(still_training(run_dir, holder))
+    if (run_dir / TEST).exists():
+        raise RunDirError(f"{run_dir} is already complete ({TEST} exists); nothing to resume")
+
+
+def prepare_new(run_dir: Path) -> None:
+    """Refuse a directory that already holds files; create it otherwise."""
+    check_new(run_dir)
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
         probe = run_dir / ".write-test"
@@ -106,6 +125,8 @@ class RunLock:
                 self.handle.seek(0)
                 holder = self.handle.read().strip() or "another process"
                 self.handle.close()
+                if (run_dir / CONFIG).is_file():  # a run: its training is what holds it
+                    raise RunDirError(still_training(run_dir, holder)) from None
                 raise RunDirError(f"{run_dir} is in use by process {holder}; wait for it to finish or stop it "
                                   "first") from None
             try:
@@ -119,6 +140,24 @@ class RunLock:
         self.handle.write(str(os.getpid()))
         self.handle.flush()
 
+    @staticmethod
+    def holder(run_dir: Path) -> str | None:
+        """The process that holds ``run_dir``'s lock now (its PID as written, or "another
+        process"), or None where no process holds it: a look that takes no lock."""
+        import fcntl
+
+        try:
+            handle = (run_dir / LOCK).open("r")
+        except OSError:
+            return None
+        with handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return handle.read().strip() or "another process"
+            fcntl.flock(handle, fcntl.LOCK_UN)
+        return None
+
     def release(self, remove: bool = False) -> None:
         """Unlock, then close (an explicit unlock also frees the lock where a forked process, an env
         pool's helper, still holds a copy of the descriptor); ``remove``: delete the lock file
@@ -130,6 +169,15 @@ class RunLock:
                 self.path.unlink(missing_ok=True)
             fcntl.flock(self.handle, fcntl.LOCK_UN)
         self.handle.close()
+
+
+def still_training(run_dir: Path, holder: str) -> str:
+    """Why a run held by process ``holder`` cannot be evaluated or resumed now, and where to follow
+    it: the terminal that started it, and its TensorBoard events."""
+    pid = f"process {holder}" if holder.isdigit() else holder
+    return (f"{run_dir} is still training ({pid}); its progress shows in the terminal that started it and in "
+            f"`tensorboard --logdir {run_dir}`; wait for it to finish (or stop it with Ctrl-C there, then "
+            f"`lunar-dqn resume {run_dir}`)")
 
 
 def remove_unstarted(folder: Path, files: Sequence[str], folders: Sequence[str], existed: bool) -> None:
@@ -157,13 +205,13 @@ def claimed(run_dir: Path, *, fresh: bool, resumes_from: str = CHECKPOINT) -> It
     (a bad env, device or compile) leaves no folder that it made (``runs/`` too)."""
     made = [p for p in (run_dir, *run_dir.parents) if not p.exists()]  # innermost first
     if fresh:
-        prepare_new(run_dir)
+        prepare_new(run_dir)  # a run still training first: the hints after it would be refused
     elif not run_dir.is_dir():
         raise RunDirError(f"{run_dir} is not a run directory; give a directory made by `lunar-dqn train`")
-    elif (run_dir / TEST).exists():
-        raise RunDirError(f"{run_dir} is already complete ({TEST} exists); nothing to resume")
-    elif not (run_dir / resumes_from).exists():
-        raise RunDirError(f"{run_dir} has no checkpoint to resume from; start it again with `lunar-dqn train`")
+    else:
+        check_resumable(run_dir)
+        if not (run_dir / resumes_from).exists():
+            raise RunDirError(f"{run_dir} has no checkpoint to resume from; start it again with `lunar-dqn train`")
     lock = RunLock(run_dir)
     try:
         yield lock

@@ -18,9 +18,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from lunar_dqn.errors import ConfigError, LunarDQNError
+from lunar_dqn.errors import ConfigError, LunarDQNError, one_line_if_uncaught
 from lunar_dqn.jobs.job import Job, OnProgress, Work, discard, remove_stale
 from lunar_dqn.progress import Progress
+from lunar_dqn.stopping import requested
 
 BACKENDS = ("local", "ray")
 
@@ -161,9 +162,10 @@ def check_spawnable() -> None:
 
     main_file = getattr(sys.modules.get("__main__"), "__file__", None)
     if main_file is not None and not Path(main_file).exists():
-        raise ConfigError(f"worker processes cannot start from a script read from {main_file} (each re-reads the "
-                          "script from its file); save it to a file and run that, or leave out workers= "
-                          "(or pass workers=1) to train in this process")
+        raise one_line_if_uncaught(ConfigError(
+            f"worker processes cannot start from a script read from {main_file} (each re-reads the script from "
+            "its file); save it to a file and run that, or leave out workers= (or pass workers=1) to train in "
+            "this process"))
 
 
 def resolve_workers(workers: int | None, jobs: int) -> int:
@@ -234,6 +236,7 @@ def _run_processes(jobs: list[Job], work: Work, workers: int,
 
     def handler(signum: int, _frame: Any) -> None:
         stopping.append(signum)
+        requested(signum)  # the front end says it heard, at once (the workers stop at their next step)
         pass_on()
 
     def start_more() -> None:
