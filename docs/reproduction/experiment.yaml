@@ -467,6 +467,9 @@ experiments:
   memory_size:
     title: Replay memory size
     seeds: 2
+    variant_seeds:
+      '100': 5
+      '10000': 5
     set: {}
     spec:
       name: memory_size
@@ -501,6 +504,15 @@ experiments:
     - id: 6136158e756f
       variant: '100'
       seed: 1
+    - id: b54f7466bac4
+      variant: '100'
+      seed: 2
+    - id: 07a5fd09fb7a
+      variant: '100'
+      seed: 3
+    - id: 8fcf009c07a5
+      variant: '100'
+      seed: 4
     - id: b4ff972c2347
       variant: '1000'
       seed: 0
@@ -519,6 +531,15 @@ experiments:
     - id: 478abdd99152
       variant: '10000'
       seed: 1
+    - id: a0a56ad33194
+      variant: '10000'
+      seed: 2
+    - id: 3ff432b060c9
+      variant: '10000'
+      seed: 3
+    - id: aeb6aa1244cf
+      variant: '10000'
+      seed: 4
     - id: a69f82f5fbb7
       variant: '30000'
       seed: 0
@@ -533,7 +554,7 @@ experiments:
       seed: 1
   sample_size:
     title: Replay sample size (batch size)
-    seeds: 2
+    seeds: 3
     set: {}
     spec:
       name: sample_size
@@ -564,12 +585,18 @@ experiments:
     - id: 127206ebe316
       variant: '32'
       seed: 1
+    - id: 58b5aede869d
+      variant: '32'
+      seed: 2
     - id: 275c9e0ba9b0
       variant: '64'
       seed: 0
     - id: 538a95543cc7
       variant: '64'
       seed: 1
+    - id: 2c6f7dc61209
+      variant: '64'
+      seed: 2
   netsize:
     title: Network size (paper Fig 3)
     seeds: 6

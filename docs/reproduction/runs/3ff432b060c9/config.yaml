@@ -1,0 +1,56 @@
+lunar_dqn_version: 0.1.0
+agents:
+- env_id: LunarLander-v3
+  env_kwargs: {}
+  seed: 3
+  num_envs: 1
+  hidden_sizes:
+  - 256
+  - 128
+  layer_norm: false
+  dueling: false
+  learning_rate: 0.0001
+  learning_rate_schedule: constant
+  learning_rate_floor: 0.1
+  adam_betas:
+  - 0.9
+  - 0.98
+  adam_eps: 1.0e-08
+  gamma: 0.99
+  epsilon_schedule: per_episode
+  epsilon_start: 1.0
+  epsilon_min: 0.0
+  epsilon_decay: 0.998
+  epsilon_fraction: 0.15
+  memory_size: 10000
+  batch_size: 32
+  learning_starts: 64
+  train_every: 1
+  gradient_steps: 1
+  n_step: 1
+  replay: uniform
+  priority_alpha: 0.6
+  priority_beta: 0.4
+  priority_eps: 1.0e-06
+  target_update: 0
+  target_tau: 1.0
+  double_dqn: false
+  loss: mse
+  divergence_loss: 10000000000.0
+  max_grad_norm: 0.0
+  truncation: terminal
+  episodes: 2000
+  env_steps: null
+  stop_mean_reward: null
+  eval_every: 0
+  eval_episodes: 30
+  keep_best: false
+  eval_average: 0.0
+  eval_epsilon: 0.0
+  test_trials: 10
+  test_episodes: 100
+  capture_video: false
+  video_every: 1
+  checkpoint_every: 100
+  device: auto
+  compile: auto
