@@ -46,11 +46,11 @@ def one(seed: int, sets: list[str], out: Path) -> dict:
             "train_wall_s": float(json.loads((out / "test.json").read_text())["wall_s"])}
 
 
-def table(rows: list[dict]) -> str:
-    """The markdown block of the runs ``rows``."""
+def table(rows: list[dict], label: str = "") -> str:
+    """The markdown block of the runs ``rows`` (``label``: a heading of its own)."""
     walls = [r["wall_s"] for r in rows]
     landed = sum(r["mean"] >= 200 for r in rows)
-    lines = [f"## {TITLE}", "", f"`{command_line()}` on {machine()}.", "",
+    lines = [f"## {TITLE}" + (f", {label}" if label else ""), "", f"`{command_line()}` on {machine()}.", "",
              f"**{landed} of {len(rows)} landed** (the paper's test of the weights each run ships, >= 200); "
              f"wall per run: median {statistics.median(walls):.0f} s, max {max(walls):.0f} s "
              f"(the whole command: start-up, compile, training, evaluations, confirmation, the 10 x 100 test).", "",
@@ -69,6 +69,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--no-write", action="store_true", help="print the table only")
+    parser.add_argument("--label", default="", help="a table of its own, e.g. 'both cores' (its heading says it)")
     args = parser.parse_args()
     rows = []
     for i in range(args.seeds):
@@ -76,7 +77,7 @@ def main() -> None:
         r = rows[-1]
         print(f"seed {r['seed']}: {r['wall_s']:.0f} s, {r['stop_reason']} at {r['env_steps']:,}, "
               f"test {r['mean']:.1f}", flush=True)
-    publish(table(rows), write=not args.no_write)
+    publish(table(rows, args.label), write=not args.no_write)
 
 
 if __name__ == "__main__":

@@ -124,7 +124,8 @@ def test_training_stores_each_episode_end_as_the_env_ended_it(tmp_path: Path, tr
     config = make_config("default", overrides=dict(env_steps=900, learning_starts=1000 - 64, memory_size=1000,
                                                    hidden_sizes=[8], eval_every=0, checkpoint_every=0,
                                                    test_trials=1, test_episodes=1, epsilon_min=1.0, n_step=1,
-                                                   env_kwargs={"max_episode_steps": 90}, truncation=truncation))
+                                                   env_kwargs={"max_episode_steps": 90}, truncation=truncation,
+                                                   num_envs=1, train_every=4, layer_norm=False, dueling=False))
     (tmp_path / "run").mkdir()  # the caller takes the run directory (rundir.claimed); here, a bare one
     trainer = Trainer([config], tmp_path / "run", fresh=True)
     ends: list[tuple[int, bool]] = []  # (env step, terminated) of every episode end

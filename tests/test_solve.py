@@ -21,7 +21,6 @@ from lunar_dqn.errors import ConfigError
 from lunar_dqn.evaluate import confirm_seeds, eval_seeds, validation_seeds
 from lunar_dqn.evaluate import test_seeds as seeds_of_the_test
 from lunar_dqn.exploration import EpsilonSchedule
-from lunar_dqn.progress import Progress
 
 ALWAYS, NEVER = -1e9, 1e9  # solve thresholds every evaluation reaches, and none
 
@@ -146,13 +145,18 @@ def test_epsilon_over_env_steps_does_not_depend_on_the_cap():
     assert np.array_equal(both[0], short(zero, steps)) and np.array_equal(both[1], a(zero, steps))
 
 
-def test_progress_counts_a_solved_agents_budget_as_done(tmp_path: Path):
-    seen: list[Progress] = []
-    pop = [_config(solve_threshold=ALWAYS), _config(seed=1, solve_threshold=NEVER)]
-    lunar_dqn.train(pop, tmp_path / "pop", workers=1, progress=seen.append)
-    training = [p for p in seen if p.phase == "train"]
-    assert training[-1].solved == 1 and training[-1].done_units == training[-1].total_units == 6000
-    assert all(p.solved == 0 for p in training if p.env_steps < 1000 * 2)
+def test_progress_counts_a_solved_agents_budget_as_done():
+    from lunar_dqn.budget import Budget
+    from lunar_dqn.train_state import TrainState
+
+    state = TrainState.new(2)
+    state.env_steps[:] = [1000, 2500]
+    state.solved_step[0] = 1000  # agent 0 stopped, solved, at 1,000 of its 3,000: the rest is done too
+    budget = Budget(False, np.array([3000, 3000]))
+    p = state.progress(budget, np.zeros(2), 0.0)
+    assert (p.solved, p.done_units, p.total_units) == (1, 3000 + 2500, 6000)
+    state.solved_step[0] = -1  # not solved: only what it stepped counts
+    assert state.progress(budget, np.zeros(2), 0.0).done_units == 1000 + 2500
 
 
 def test_the_first_confirmed_solve_ends_a_population_that_ships_it(tmp_path: Path):
