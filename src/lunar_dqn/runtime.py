@@ -36,10 +36,6 @@ _env_processes: int | None = None
 # a second process for an env pool from this many slots: below it the pipe's round trip (~40 µs a
 # step here) outweighs half the env steps (docs/benchmarks.md, "the second core")
 ENV_PROCESS_MIN_SLOTS = 32
-# a training's envs (K agents x E envs, all stepped every tick) go to two processes from this many
-# slots: half of them step in the helper while this process steps the rest (docs/benchmarks.md,
-# "both cores for one training")
-TRAIN_ENV_PROCESS_MIN_SLOTS = 8
 
 # `compile: auto` compiles when an agent's budget holds at least this many gradient steps: a cold
 # compile costs 10-30 s here and saves about 0.3-0.5 ms a step (docs/benchmarks.md, learner step)
@@ -81,7 +77,7 @@ def set_env_processes(count: int | None) -> None:
     _env_processes = count
 
 
-def env_processes(slots: int, min_slots: int | None = None) -> int:
+def env_processes(slots: int) -> int:
     """Processes to step an evaluation pool of ``slots`` envs in: 2 on Linux where this process may
     run on two cores or more (its CPU affinity: ``taskset -c 0`` gives 1), a core looks free (the
     1-minute load average, this process included, under cores − 0.5) and the pool has at least
@@ -95,8 +91,7 @@ def env_processes(slots: int, min_slots: int | None = None) -> int:
         wanted = int(env)
     if wanted is not None:
         return wanted if slots >= 2 else 1
-    fewest = ENV_PROCESS_MIN_SLOTS if min_slots is None else min_slots
-    if slots < fewest or not sys.platform.startswith("linux"):  # the helper is forked
+    if slots < ENV_PROCESS_MIN_SLOTS or not sys.platform.startswith("linux"):  # the helper is forked
         return 1
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float(cores)

@@ -114,8 +114,9 @@ class Trainer:
         self.state = TrainState.new(k)
         self.clock = RunClock()
         self.scoring = Scoring(configs, run_dir, self.learner, self.device, on_evaluation)
-        processes = runtime.env_processes(k * first.num_envs, runtime.TRAIN_ENV_PROCESS_MIN_SLOTS)
-        self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs], first.num_envs, processes)
+        # one process: a second for half the training envs measured 0.89x at E = 8 and 0.98-1.00x at
+        # E = 16-32 (docs/benchmarks.md, "Both cores for one training"); the evaluations and the test use it
+        self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs], first.num_envs)
         self._stop_signal: int | None = None
 
     def _build(self, progress: ProgressFn | None) -> float:
