@@ -67,7 +67,7 @@ RANGES = {
     "target_update": _at_least(0), "env_steps": _at_least(1), "episodes": _at_least(1), "eval_every": _at_least(0),
     "checkpoint_every": _at_least(0), "eval_episodes": _at_least(1), "test_trials": _at_least(1),
     "test_episodes": _at_least(1), "video_every": _at_least(1), "seed": _at_least(0),
-    "epsilon_steps": _at_least(1), "confirm_episodes": _at_least(1),
+    "epsilon_steps": _at_least(1), "confirm_episodes": _at_least(1), "confirm_margin": NON_NEGATIVE_FLOAT,
     "hidden_sizes": (st.lists(st.integers(1, 4096), min_size=1, max_size=4),
                      st.lists(st.integers(-100, 0), min_size=1, max_size=3).map(lambda bad: [8, *bad])),
     "adam_betas": (st.lists(st.floats(0.0, 1.0, exclude_max=True), min_size=2, max_size=2),

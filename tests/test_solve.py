@@ -81,6 +81,13 @@ def test_an_evaluation_whose_confirmation_disagrees_does_not_stop_the_agent(tmp_
     assert len(_evaluations(tmp_path / "between")) > 1
 
 
+def test_a_confirmation_must_clear_the_threshold_by_its_margin(tmp_path: Path):
+    far = lunar_dqn.train(_config(solve_threshold=ALWAYS, confirm_margin=2 * NEVER), tmp_path / "far")
+    assert far.env_steps == [3000] and _entries(tmp_path / "far")[0]["stop_reason"] == "budget"
+    near = lunar_dqn.train(_config(solve_threshold=ALWAYS, confirm_margin=1.0), tmp_path / "near")
+    assert near.env_steps == [1000]  # any confirmation clears -1e9 + 1
+
+
 def test_a_solved_agent_stops_while_the_others_of_its_population_go_on(tmp_path: Path):
     pop = [_config(solve_threshold=ALWAYS), _config(seed=1, solve_threshold=NEVER)]
     result = lunar_dqn.train(pop, tmp_path / "pop", workers=1)

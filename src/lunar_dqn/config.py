@@ -70,7 +70,7 @@ SHARED_FIELDS = (
 REPLAY_KEYS: dict[str, Any] = {"replay": "uniform", "priority_alpha": 0.6, "priority_beta": 0.4, "priority_eps": 1e-6}
 # The stop rule and ε counted in env steps (issue 44): off, as every run before them trained.
 SOLVE_KEYS: dict[str, Any] = {"stop_when_solved": False, "solve_threshold": None, "confirm_episodes": 100,
-                              "epsilon_steps": None, "ship_first_solved": False}
+                              "epsilon_steps": None, "ship_first_solved": False, "confirm_margin": 0.0}
 SAVED_BEFORE: dict[str, Any] = {"n_step": 1, "compile": "off", "num_envs": 1, **REPLAY_KEYS, **SOLVE_KEYS}
 
 # Keys added after run ids were first committed (docs/reproduction/), at the value that trains as
@@ -130,6 +130,7 @@ class Config:
     stop_when_solved: bool = field(default=True, metadata={"help": "stop an agent once a periodic evaluation reaches solve_threshold and a confirmation of confirm_episodes greedy episodes on other fresh seeds agrees; the confirmed weights are saved and tested (the budget becomes a cap; with eval_every 0 nothing stops it)"})
     solve_threshold: float | None = field(default=None, metadata={"help": "the mean reward that counts as solved (landed) for stop_when_solved; null = the env's reward_threshold (200 for LunarLander)"})
     confirm_episodes: int = field(default=100, metadata={"help": "greedy episodes of the confirmation stop_when_solved asks for, on seeds that no evaluation, test or training uses"})
+    confirm_margin: float = field(default=0.0, metadata={"help": "the confirmation must reach solve_threshold plus this margin (a 100-episode mean's standard error is about 10 on LunarLander), so that a lander just under the threshold is less often let through"})
     ship_first_solved: bool = field(default=False, metadata={"help": "a population as insurance: the first agent confirmed solved ends the whole run and is the one tested; the others stop untested (needs stop_when_solved; train --until-first-solved)"})
     # evaluation, test, checkpoints
     eval_every: int = field(default=10_000, metadata={"help": "env steps between greedy evaluations; 0 = none"})
@@ -250,6 +251,7 @@ class Config:
             _check(c.env_steps >= 1, "env_steps", c.env_steps, "at least 1")
         for name in ("eval_every", "checkpoint_every"):
             _check(getattr(c, name) >= 0, name, getattr(c, name), "0 (off) or positive")
+        _check(c.confirm_margin >= 0, "confirm_margin", c.confirm_margin, "0 or a positive reward margin, e.g. 20")
         if c.ship_first_solved and not c.stop_when_solved:
             raise ConfigError("ship_first_solved ends a run at its first confirmed solve: set stop_when_solved: true "
                               "as well, or ship_first_solved: false")
@@ -551,7 +553,7 @@ def unused_keys(config: Config) -> dict[str, str]:
         unused["epsilon_fraction"] = f"epsilon_schedule is {config.epsilon_schedule}, not linear"
         unused["epsilon_steps"] = f"epsilon_schedule is {config.epsilon_schedule}, not linear"
     if not config.stop_when_solved:
-        for key in ("solve_threshold", "confirm_episodes", "ship_first_solved"):
+        for key in ("solve_threshold", "confirm_episodes", "ship_first_solved", "confirm_margin"):
             unused[key] = "stop_when_solved is false"
     if config.target_update == 0:
         no_target = "target_update is 0 (no target network: the online net bootstraps)"

@@ -64,6 +64,7 @@ class Scoring:
         env_threshold = solved_threshold(configs[0].env_id) if configs[0].stop_when_solved else math.nan
         self.solve_at = np.array([env_threshold if c.solve_threshold is None else c.solve_threshold
                                   for c in configs])  # (K,)
+        self.confirm_at = self.solve_at + np.array([c.confirm_margin for c in configs])  # (K,)
 
     @property
     def evaluator(self) -> Evaluator:
@@ -121,7 +122,8 @@ class Scoring:
     def _confirm(self, state: TrainState, agents: np.ndarray, means: np.ndarray, evaluated: Policy,
                  logs: RunLogs) -> None:
         """Confirm the ``agents`` ``(n,)`` whose evaluation ``means`` ``(n,)`` reached their solve
-        threshold on the confirmation seeds; stop each one whose confirmation agrees, its
+        threshold on the confirmation seeds; stop each one whose confirmation agrees (reaches the
+        threshold plus its ``confirm_margin``), its
         evaluated weights kept as the ones to save and test (as its best evaluation's)."""
         reached = agents[means >= self.solve_at[agents]]
         if not len(reached):
@@ -136,7 +138,7 @@ class Scoring:
         for k in reached.tolist():
             confirmed, step = float(rewards[k].mean()), int(state.env_steps[k])
             logs.scalar(logs.tag("confirm_mean_reward", k), confirmed, step)
-            if confirmed < self.solve_at[k]:
+            if confirmed < self.confirm_at[k]:
                 continue
             state.solved_step[k], state.solved_mean[k] = step, confirmed
             state.best_mean[k], state.best_step[k] = float(means[agents == k][0]), step
