@@ -19,7 +19,7 @@ def test_presets_ship_default_and_paper():
 # default is the fast regime
 OLD_DEFAULT = {"num_envs": 1, "hidden_sizes": [256, 128], "layer_norm": False, "dueling": False, "train_every": 4,
                "gradient_steps": 4, "n_step": 3, "target_update": 500, "epsilon_steps": None, "eval_average": 0.0,
-               "stop_when_solved": False}
+               "stop_when_solved": False, "confirm_margin": 0.0}
 
 
 def test_strong_is_the_old_default_with_the_changes_its_file_names():
@@ -42,7 +42,7 @@ def test_the_default_is_the_fast_regime_made_to_stop_once_landed_and_fast_is_its
              "learning_rate", "target_update")
     assert {key: default[key] for key in trial} == {key: best[key] for key in trial}
     assert (default["eval_average"], default["epsilon_steps"], default["stop_when_solved"]) == (0.002, 16_000, True)
-    assert default["env_steps"] == 200_000 and default["confirm_episodes"] == 100
+    assert default["env_steps"] == 200_000 and default["confirm_episodes"] == 100 and default["confirm_margin"] == 20
 
 
 def test_paper_preset_follows_the_papers_code():

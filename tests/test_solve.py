@@ -27,7 +27,8 @@ ALWAYS, NEVER = -1e9, 1e9  # solve thresholds every evaluation reaches, and none
 
 def _config(**changes) -> Config:
     values = {**TINY, "stop_when_solved": True, "confirm_episodes": 2, "env_steps": 3000, "checkpoint_every": 2,
-              "epsilon_steps": 750}  # ε in env steps: a run capped at 1000 explores as one capped at 3000
+              "epsilon_steps": 750,  # ε in env steps: a run capped at 1000 explores as one capped at 3000
+              "confirm_margin": 0.0}
     return make_config("default", overrides={**values, **changes})
 
 

@@ -33,7 +33,7 @@ SHORT = {"test_trials": 1, "test_episodes": 2, "eval_episodes": 2, "compile": "o
 # be set at the value that trains as the code before it did
 OLD_DEFAULT = {"num_envs": 1, "hidden_sizes": [256, 128], "layer_norm": False, "dueling": False, "learning_rate": 1e-3,
                "train_every": 4, "gradient_steps": 4, "n_step": 3, "target_update": 500, "eval_average": 0.0,
-               "stop_when_solved": False, "epsilon_steps": None}
+               "stop_when_solved": False, "epsilon_steps": None, "confirm_margin": 0.0}
 # name: (preset, overrides, seeds); budgets of a few thousand env steps, time limits short
 # enough that episodes truncate
 CASES: dict[str, tuple[str, dict, int]] = {

@@ -130,7 +130,7 @@ class Config:
     stop_when_solved: bool = field(default=True, metadata={"help": "stop an agent once a periodic evaluation reaches solve_threshold and a confirmation of confirm_episodes greedy episodes on other fresh seeds agrees; the confirmed weights are saved and tested (the budget becomes a cap; with eval_every 0 nothing stops it)"})
     solve_threshold: float | None = field(default=None, metadata={"help": "the mean reward that counts as solved (landed) for stop_when_solved; null = the env's reward_threshold (200 for LunarLander)"})
     confirm_episodes: int = field(default=100, metadata={"help": "greedy episodes of the confirmation stop_when_solved asks for, on seeds that no evaluation, test or training uses"})
-    confirm_margin: float = field(default=0.0, metadata={"help": "the confirmation must reach solve_threshold plus this margin (a 100-episode mean's standard error is about 10 on LunarLander), so that a lander just under the threshold is less often let through"})
+    confirm_margin: float = field(default=20.0, metadata={"help": "the confirmation must reach solve_threshold plus this margin (a 100-episode mean's standard error is about 10 on LunarLander), so that a lander just under the threshold is less often let through"})
     ship_first_solved: bool = field(default=False, metadata={"help": "a population as insurance: the first agent confirmed solved ends the whole run and is the one tested; the others stop untested (needs stop_when_solved; train --until-first-solved)"})
     # evaluation, test, checkpoints
     eval_every: int = field(default=10_000, metadata={"help": "env steps between greedy evaluations; 0 = none"})

@@ -4,6 +4,7 @@
 # it is the fast regime (tune_envs' trial 18, docs/tuning.md) made reliable: evaluated on an
 # average of the weights (eval_average 0.002, tune_steady's 12-of-12), ε falling over 16k env
 # steps whatever the cap (epsilon_steps), and training that stops at the first periodic
-# evaluation >= 200 that 100 other fresh episodes confirm (stop_when_solved); the confirmed
-# weights are the ones saved and tested. The search and its held-out check: docs/tuning.md.
+# evaluation >= 200 that 100 other fresh episodes confirm at 220 or more (stop_when_solved,
+# confirm_margin 20: a 100-episode mean's standard error is about 10); the confirmed weights are
+# the ones saved and tested. The search and its held-out check: docs/tuning.md.
 {}

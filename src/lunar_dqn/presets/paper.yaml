@@ -31,6 +31,7 @@ episodes: 2000
 env_steps: null
 eval_every: 0             # the paper evaluated only at the end
 stop_when_solved: false   # and trained its whole budget
+confirm_margin: 0.0       # (unused: no stop at a solve)
 eval_average: 0.0
 epsilon_steps: null       # (unused: ε decays per episode)
 keep_best: false          # and tested its last weights

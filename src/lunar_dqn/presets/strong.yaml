@@ -20,6 +20,7 @@ target_update: 500
 epsilon_steps: null
 eval_average: 0.0
 stop_when_solved: false
+confirm_margin: 0.0
 env_steps: 400000
 learning_rate: 5.0e-4
 epsilon_min: 0.01

@@ -54,3 +54,4 @@ compile: auto
 num_envs: 1
 epsilon_steps: null
 stop_when_solved: false
+confirm_margin: 0.0
