@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from conftest import sigint_at
+from conftest import stop_at_evaluation
 
 import lunar_dqn
 from lunar_dqn.config import Config
@@ -176,7 +176,8 @@ def test_n_step_training_resumes_exactly_and_does_not_depend_on_the_population(t
     assert torch.equal(lunar_dqn.load(tmp_path / "alone").theta, lunar_dqn.load(tmp_path / "full", agent=1).theta)
     one_step = lunar_dqn.train(tiny.replace(n_step=1), tmp_path / "one-step", seeds=2, workers=1)
     assert not torch.equal(lunar_dqn.load(tmp_path / "full").theta, lunar_dqn.load(one_step.run_dir).theta)
-    cut = lunar_dqn.train(config, tmp_path / "cut", seeds=2, workers=1, progress=sigint_at(3))
+    # cut at the second evaluation (env step 2,000 of 2,500): a known step, not a progress report's time
+    cut = lunar_dqn.train(config, tmp_path / "cut", seeds=2, workers=1, on_evaluation=stop_at_evaluation(2))
     assert cut.interrupted
     lunar_dqn.resume(tmp_path / "cut")
     assert torch.equal(lunar_dqn.load(tmp_path / "cut").theta, lunar_dqn.load(tmp_path / "full").theta)
@@ -190,7 +191,7 @@ def test_a_checkpoint_of_memory_format_1_is_refused_with_one_clear_line(tiny: Co
     from lunar_dqn.errors import RunDirError
 
     run = tmp_path / "old"
-    assert lunar_dqn.train(tiny, run, workers=1, progress=sigint_at(2)).interrupted
+    assert lunar_dqn.train(tiny, run, workers=1, on_evaluation=stop_at_evaluation(1)).interrupted
     tensors, state = load_checkpoint(run / rundir.CHECKPOINT)
     k, n, d = tensors["memory_obs"].shape
     old = {name: t for name, t in tensors.items() if not name.startswith("memory_")}
