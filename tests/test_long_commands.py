@@ -73,13 +73,13 @@ def test_no_estimate_until_a_share_of_the_batch_is_done():
 
 
 def test_the_training_loop_s_stop_is_acknowledged_at_once(tiny, tmp_path: Path):
-    from conftest import sigint_at
+    from conftest import stop_at_evaluation
 
     import lunar_dqn
 
     stream = io.StringIO()
-    with stopping.acknowledge(stream=stream):
-        result = lunar_dqn.train(tiny, tmp_path / "run", progress=sigint_at(2))
+    with stopping.acknowledge(stream=stream):  # a SIGINT at a known step (the first evaluation), not a report's time
+        result = lunar_dqn.train(tiny, tmp_path / "run", on_evaluation=stop_at_evaluation(1))
     assert result.interrupted
     assert stream.getvalue() == stopping.STOPPING_NOTE + "\n"
 
