@@ -111,10 +111,11 @@ class Scoring:
             if mean > state.best_mean[k]:
                 state.best_mean[k], state.best_step[k] = mean, int(state.env_steps[k])
                 self.best_theta[k] = self.learner.evaluated[k].detach()
+        means = rewards[agents].mean(axis=1)  # (n,)
         if first.stop_when_solved:
-            self._confirm(state, agents, rewards[agents].mean(axis=1), evaluated, logs)
+            self._confirm(state, agents, means, evaluated, logs)
         if self.on_evaluation is not None:
-            stop = self.on_evaluation(agents, state.env_steps[agents].copy(), rewards[agents].mean(axis=1))
+            stop = self.on_evaluation(agents, state.env_steps[agents].copy(), means)
             for k in [] if stop is None else stop:
                 state.active[k] = False
                 state.stopped[k] = True
@@ -123,9 +124,10 @@ class Scoring:
                  logs: RunLogs) -> None:
         """Confirm the ``agents`` ``(n,)`` whose evaluation ``means`` ``(n,)`` reached their solve
         threshold on the confirmation seeds; stop each one whose confirmation agrees (reaches the
-        threshold plus its ``confirm_margin``), its
-        evaluated weights kept as the ones to save and test (as its best evaluation's)."""
-        reached = agents[means >= self.solve_at[agents]]
+        threshold plus its ``confirm_margin``), its evaluated weights kept as the ones to save and
+        test (as its best evaluation's)."""
+        proposed = means >= self.solve_at[agents]
+        reached, evaluated_means = agents[proposed], means[proposed]
         if not len(reached):
             return
         first = self.configs[0]
@@ -135,13 +137,13 @@ class Scoring:
         rewards, _ = self.evaluator.run(evaluated.batched_q, confirm_seeds(first.confirm_episodes),
                                         first.eval_epsilon, self.device, wanted)
         state.eval_s += time.monotonic() - began
-        for k in reached.tolist():
+        for k, evaluation in zip(reached.tolist(), evaluated_means.tolist(), strict=True):
             confirmed, step = float(rewards[k].mean()), int(state.env_steps[k])
             logs.scalar(logs.tag("confirm_mean_reward", k), confirmed, step)
             if confirmed < self.confirm_at[k]:
                 continue
             state.solved_step[k], state.solved_mean[k] = step, confirmed
-            state.best_mean[k], state.best_step[k] = float(means[agents == k][0]), step
+            state.best_mean[k], state.best_step[k] = evaluation, step
             self.best_theta[k] = self.learner.evaluated[k].detach()
             state.active[k] = False
             logs.scalar(logs.tag("solved", k), 1.0, step)
