@@ -25,10 +25,11 @@ import torch
 from _report import command_line, machine, publish
 
 import lunar_dqn
-from lunar_dqn import runtime
+from lunar_dqn import compiling, runtime
 from lunar_dqn.devices import flush_denormals
 from lunar_dqn.learner import Learner
 from lunar_dqn.networks import Layout
+from lunar_dqn.population import learner_spec
 from lunar_dqn.tune.clock import us_per_env_step
 
 
@@ -48,8 +49,8 @@ def env_configs(envs: list[int]) -> list[tuple[str, lunar_dqn.Config]]:
 def step_us(batch: int, per_call: int, calls: int) -> float:
     """µs per gradient step of the compiled default step at ``batch``, ``per_call`` steps a call."""
     config = lunar_dqn.make_config("default", overrides={"batch_size": batch, "learning_starts": max(1000, batch)})
-    layout = Layout.for_config((8, *config.hidden_sizes, 4), config)
-    learner = Learner(layout, [config], "cpu", runtime.step_function(True))
+    layout = Layout((8, *config.hidden_sizes, 4), layer_norm=config.layer_norm, dueling=config.dueling)
+    learner = Learner(layout, learner_spec([config]), "cpu", compiling.step_function(True))
     gen = torch.Generator().manual_seed(0)
     data = {"obs": torch.randn(per_call, 1, batch, 8, generator=gen),
             "action": torch.randint(0, 4, (per_call, 1, batch), generator=gen),

@@ -25,10 +25,11 @@ import torch
 from _report import command_line, publish
 
 import lunar_dqn
-from lunar_dqn import runtime
+from lunar_dqn import compiling, runtime
 from lunar_dqn.devices import flush_denormals
 from lunar_dqn.learner import Learner
 from lunar_dqn.networks import Layout
+from lunar_dqn.population import learner_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = [("default", 1), ("paper", 1), ("paper", 6), ("paper", 12), ("paper", 24)]
@@ -101,10 +102,10 @@ def main() -> None:
             data = batches(k, config.batch_size, 8)
             per_call = config.gradient_steps
             began = time.monotonic()
-            compiled = Learner(layout, configs, step_fn=runtime.step_function(True))
+            compiled = Learner(layout, learner_spec(configs), step_fn=compiling.step_function(True))
             compiled.warm_up({name: torch.stack([b[name] for b in data[:per_call]]) for name in data[0]})
             build_s = time.monotonic() - began
-            learners = {"baseline": old_learner(layout, configs), "eager": Learner(layout, configs),
+            learners = {"baseline": old_learner(layout, configs), "eager": Learner(layout, learner_spec(configs)),
                         "compiled": compiled}
             times: dict[str, list[float]] = {name: [] for name in learners}
             for _ in range(args.rounds):

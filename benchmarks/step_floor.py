@@ -32,10 +32,11 @@ from _report import command_line, machine, publish
 from learner_step import batches, per_step_us
 
 import lunar_dqn
-from lunar_dqn import runtime
+from lunar_dqn import compiling, runtime
 from lunar_dqn.devices import flush_denormals
 from lunar_dqn.learner import Learner
 from lunar_dqn.networks import Layout
+from lunar_dqn.population import learner_spec
 
 CASES = [("default", 1), ("default", 12), ("paper", 1), ("paper", 12)]
 # elementwise FLOPs per weight after the backward: the gradient norm (square, add) and the clip
@@ -143,9 +144,9 @@ def main() -> None:
                 for b in data:
                     b["horizon"] = torch.full_like(b["reward"], float(config.n_step))
             per_call = config.gradient_steps
-            compiled = Learner(layout, configs, step_fn=runtime.step_function(True))
+            compiled = Learner(layout, learner_spec(configs), step_fn=compiling.step_function(True))
             compiled.warm_up({name: torch.stack([b[name] for b in data[:per_call]]) for name in data[0]})
-            learners = {"eager": Learner(layout, configs), "compiled": compiled}
+            learners = {"eager": Learner(layout, learner_spec(configs)), "compiled": compiled}
             flops = step_flops(sizes, config.batch_size, config.double_dqn)
             total = k * (flops["matmul"] + flops["elementwise"])
             times: dict[str, list[float]] = {name: [] for name in (*learners, "bmm")}

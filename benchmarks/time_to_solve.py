@@ -346,7 +346,7 @@ def run_ours(seed: int, args: argparse.Namespace, load: Load, config_file: Path 
             first = (int(env_steps), train_s)
         if mean > best_mean:
             best_mean, best_step = float(mean), int(env_steps)
-    policy = lunar_dqn.Policy(tensors["theta"], shipped.layout.sizes, shipped.configs)
+    policy = lunar_dqn.Policy(tensors["theta"], shipped.layout, shipped.configs)
     last = lunar_dqn.evaluate(policy, trials=args.trials, episodes=100)[0]["mean"]
     best = test["mean"] if test["tested_weights"] != "last" else last
     return Run(first, train_s, last, best, best_step, others)

@@ -19,7 +19,7 @@ import torch
 from _report import command_line, machine, publish
 from throughput import training_steps_per_s
 
-from lunar_dqn import rundir, runtime
+from lunar_dqn import compiling, rundir
 from lunar_dqn.experiments.runner import RUNS, read_manifest
 from lunar_dqn.stats import SOLVED_AT, iqm
 
@@ -54,7 +54,7 @@ def main() -> None:
         tests = [rundir.read_test(r)["agents"][0]["mean"] for r in runs]
         config = rundir.load_configs(runs[0])[0]
         # the cost per step the real budget trains at: compiled where `compile: auto` compiles it
-        compiled, _ = runtime.resolve_compile([config], torch.device("cpu"))
+        compiled, _ = compiling.resolve_compile([config], torch.device("cpu"))
         rate = training_steps_per_s(config.replace(compile="on" if compiled else "off"), 1, args.steps)
         hit = [s for s in solved if s is not None]
         median = float(np.median(hit)) if hit else float("nan")

@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 import torch
 
+from lunar_dqn.population import learner_spec
+
 _PATH = Path(__file__).resolve().parent.parent / "benchmarks" / "_report.py"
 _spec = importlib.util.spec_from_file_location("bench_report", _PATH)
 report = importlib.util.module_from_spec(_spec)
@@ -145,7 +147,7 @@ def test_step_floor_matmuls_are_the_ones_the_step_makes(monkeypatch):
     for preset in ("default", "paper"):
         config = lunar_dqn.make_config(preset)
         sizes = (8, *config.hidden_sizes, 4)
-        learner = Learner(Layout(sizes), [config])
+        learner = Learner(Layout(sizes), learner_spec([config]))
         b = config.batch_size
         gen = torch.Generator().manual_seed(0)
         batch = {"obs": torch.randn(1, b, 8, generator=gen), "next_obs": torch.randn(1, b, 8, generator=gen),

@@ -5,14 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from lunar_dqn.budget import Budget, Phases
 from lunar_dqn.config import make_config
+from lunar_dqn.population import budget_of, phases_of
 from lunar_dqn.trainer import live_slots
 
 
 def test_a_budget_in_env_steps_counts_each_agent_up_to_its_own_limit():
     configs = [make_config(overrides={"env_steps": n}) for n in (100, 300)]
-    budget = Budget.of(configs)
+    budget = budget_of(configs)
     episodes, steps = np.array([7, 9]), np.array([150, 60])
     assert (budget.unit, budget.total) == ("step", 400)
     assert budget.done_units(episodes, steps) == 100 + 60  # agent 0 past its limit counts 100
@@ -22,7 +22,7 @@ def test_a_budget_in_env_steps_counts_each_agent_up_to_its_own_limit():
 
 def test_a_budget_in_episodes_counts_episodes_and_leaves_env_steps_unlimited():
     configs = [make_config(overrides={"episodes": n, "env_steps": None}) for n in (10, 40)]
-    budget = Budget.of(configs)
+    budget = budget_of(configs)
     episodes, steps = np.array([5, 50]), np.array([900, 100])
     assert (budget.unit, budget.total) == ("episode", 50)
     assert budget.done_units(episodes, steps) == 5 + 40
@@ -41,7 +41,7 @@ def test_live_slots_step_every_env_of_an_active_agent_but_no_more_than_its_budge
 def test_phases_give_each_agent_its_gradient_steps_for_every_period_its_env_steps_crossed():
     configs = [make_config(overrides={"train_every": t, "gradient_steps": g, "learning_starts": 100, "batch_size": 32})
                for t, g in ((4, 3), (8, 1), (16, 2))]
-    phases = Phases.of(configs)
+    phases = phases_of(configs)
     before, after = np.array([100, 100, 100]), np.array([108, 108, 108])  # a tick of E = 8 env steps
     active, stored = np.array([True, True, True]), np.array([500, 500, 500])
     mask = phases.due(after, before, active, stored)
@@ -53,7 +53,7 @@ def test_phases_give_each_agent_its_gradient_steps_for_every_period_its_env_step
 def test_phases_wait_for_learning_starts_a_full_batch_and_an_active_agent():
     configs = [make_config(overrides={"train_every": 4, "gradient_steps": 1, "learning_starts": 100, "batch_size": 32})
                for _ in range(3)]
-    phases = Phases.of(configs)
+    phases = phases_of(configs)
     before, after = np.array([96, 100, 100]), np.array([100, 104, 104])
     # agent 0 reaches learning_starts exactly; agent 1 holds 31 rows < one batch; agent 2 is done
     mask = phases.due(after, before, np.array([True, True, False]), np.array([100, 31, 500]))
@@ -65,13 +65,13 @@ def test_phases_wait_for_learning_starts_a_full_batch_and_an_active_agent():
 def test_an_agent_alone_has_the_budget_of_its_own_kind():
     for overrides, unit, limit in (({"env_steps": 300}, "step", 300),
                                    ({"episodes": 12, "env_steps": None}, "episode", 12)):
-        budget = Budget.of([make_config(overrides=overrides)])
+        budget = budget_of([make_config(overrides=overrides)])
         assert (budget.unit, budget.total, budget.limit.tolist()) == (unit, limit, [limit])
 
 
 def test_a_memory_holding_exactly_one_batch_learns():
     config = make_config(overrides={"learning_starts": 64, "batch_size": 64, "train_every": 1, "gradient_steps": 1})
-    phases = Phases.of([config])
+    phases = phases_of([config])
     due = phases.due(np.array([64]), np.array([63]), np.array([True]), np.array([64]))
     assert due is not None and due.tolist() == [[True]]
     assert phases.due(np.array([64]), np.array([63]), np.array([True]), np.array([63])) is None
@@ -79,6 +79,6 @@ def test_a_memory_holding_exactly_one_batch_learns():
 
 def test_a_tick_that_crosses_a_period_takes_that_phase_whole():
     config = make_config(overrides={"learning_starts": 64, "train_every": 4, "gradient_steps": 2})
-    phases = Phases.of([config])
+    phases = phases_of([config])
     assert phases.due(np.array([66]), np.array([63]), np.array([True]), np.array([100])).tolist() == [[True], [True]]
     assert phases.due(np.array([67]), np.array([64]), np.array([True]), np.array([100])) is None  # 64 was before

@@ -15,6 +15,7 @@ from lunar_dqn.devices import flush_denormals, resolve_device
 from lunar_dqn.errors import ConfigError
 from lunar_dqn.learner import Learner
 from lunar_dqn.networks import Layout
+from lunar_dqn.population import learner_spec
 
 
 def test_cpu_and_auto_without_a_gpu(monkeypatch):
@@ -40,7 +41,7 @@ def test_learner_steps_on_cuda_match_the_cpu_in_value():
     config = make_config("default", overrides={"hidden_sizes": [64, 32], "batch_size": 32})
     layout = Layout((8, 64, 32, 4))
     configs = [config, config.replace(seed=1, learning_rate=3e-4)]
-    cpu, gpu = Learner(layout, configs, "cpu"), Learner(layout, configs, "cuda")
+    cpu, gpu = Learner(layout, learner_spec(configs), "cpu"), Learner(layout, learner_spec(configs), "cuda")
     assert torch.equal(cpu.theta.detach(), gpu.theta.detach().cpu())
     g = torch.Generator().manual_seed(0)
     for step in range(30):

@@ -227,12 +227,12 @@ def test_the_summary_counts_the_command_s_own_seconds(tmp_path: Path, capsys, mo
 def test_the_python_api_s_train_says_it_is_compiling(tmp_path: Path, monkeypatch, capsys):
     """Issue 46: the Python API's train printed nothing for about 13 s, its compile."""
     import lunar_dqn
-    from lunar_dqn import runtime
+    from lunar_dqn import compiling
     from lunar_dqn.learner import gradient_steps
     from lunar_dqn.trainer import BUILDING_NOTE
 
-    monkeypatch.setattr(runtime, "compile_works", lambda device="cpu": "")
-    monkeypatch.setattr(runtime, "step_function", lambda compiled: gradient_steps)  # no real build: quick
+    monkeypatch.setattr(compiling, "compile_works", lambda device="cpu": "")
+    monkeypatch.setattr(compiling, "step_function", lambda compiled: gradient_steps)  # no real build: quick
     config = lunar_dqn.make_config(overrides={"env_steps": 300, "learning_starts": 64, "batch_size": 32,
                                               "eval_every": 0, "test_trials": 1, "test_episodes": 1,
                                               "compile": "on"})

@@ -9,6 +9,7 @@ import torch
 from lunar_dqn.config import Config
 from lunar_dqn.learner import Learner, done_flags, td_loss, td_targets
 from lunar_dqn.networks import Layout
+from lunar_dqn.population import learner_spec
 
 T = torch.tensor
 
@@ -90,7 +91,7 @@ def test_per_agent_learning_rates_equal_one_adam_per_agent():
     configs = [base.replace(seed=0, learning_rate=1e-3), base.replace(seed=1, learning_rate=3e-2, gamma=0.5),
                base.replace(seed=2, learning_rate=1e-4, adam_betas=[0.5, 0.9], max_grad_norm=0)]
     layout = Layout((8, 16, 8, 4))
-    learner = Learner(layout, configs)
+    learner = Learner(layout, learner_spec(configs))
     refs = []
     for k, c in enumerate(configs):
         net = _sequential(layout, learner.theta[k].detach().clone())
@@ -110,7 +111,7 @@ def test_per_agent_learning_rates_equal_one_adam_per_agent():
 
 def test_masked_agents_do_not_move_and_diverged_agents_stay_out():
     configs = [Config(seed=s, hidden_sizes=(8,), batch_size=4, learning_starts=4) for s in range(3)]
-    learner = Learner(Layout((8, 8, 4)), configs)
+    learner = Learner(Layout((8, 8, 4)), learner_spec(configs))
     before = learner.theta.detach().clone()
     batch = _batch(3, 4)
     batch["reward"][2, 0] = float("nan")  # agent 2's loss is NaN
@@ -126,7 +127,7 @@ def test_masked_agents_do_not_move_and_diverged_agents_stay_out():
 
 def test_target_sync_hard_and_polyak_per_agent():
     configs = [Config(seed=0, target_update=10, target_tau=1.0), Config(seed=1, target_update=5, target_tau=0.5)]
-    learner = Learner(Layout((8, 4, 4)), configs)
+    learner = Learner(Layout((8, 4, 4)), learner_spec(configs))
     with torch.no_grad():
         learner.theta.add_(1.0)
     old_target = learner.target.clone()
@@ -140,7 +141,8 @@ def test_target_sync_hard_and_polyak_per_agent():
 
 def test_double_dqn_changes_the_update():
     a = Config(seed=0, hidden_sizes=(8,), batch_size=4, learning_starts=4, double_dqn=True, target_update=100)
-    la, lb = Learner(Layout((8, 8, 4)), [a]), Learner(Layout((8, 8, 4)), [a.replace(double_dqn=False)])
+    layout = Layout((8, 8, 4))
+    la, lb = Learner(layout, learner_spec([a])), Learner(layout, learner_spec([a.replace(double_dqn=False)]))
     with torch.no_grad():  # make online and target differ so that double DQN matters
         la.target.mul_(-1.0)
         lb.target.mul_(-1.0)
@@ -168,20 +170,21 @@ def test_double_dqn_without_a_target_network_is_vanilla_dqn_exactly():
     # a' = argmax of θ's Q(s′), valued by θ: max Q(s′) of θ, so the same floats as vanilla DQN,
     # although the stale target row (never synced under target_update 0) differs from θ
     a = Config(seed=0, hidden_sizes=(8,), batch_size=4, learning_starts=4, double_dqn=True, target_update=0)
-    la, lb = Learner(Layout((8, 8, 4)), [a]), Learner(Layout((8, 8, 4)), [a.replace(double_dqn=False)])
+    layout = Layout((8, 8, 4))
+    la, lb = Learner(layout, learner_spec([a])), Learner(layout, learner_spec([a.replace(double_dqn=False)]))
     with torch.no_grad():
         la.target.mul_(-1.0)
         lb.target.mul_(-1.0)
     for seed in range(5):
         batch = _batch(1, 4, seed=seed)
         assert la.step(batch, np.ones(1, bool))[0] == lb.step(batch, np.ones(1, bool))[0]
-    assert torch.equal(la.theta, lb.theta) and not torch.equal(la.theta, Learner(Layout((8, 8, 4)), [a]).theta)
+    assert torch.equal(la.theta, lb.theta) and not torch.equal(la.theta, Learner(layout, learner_spec([a])).theta)
 
 
 def test_polyak_sync_with_tau_0_1_by_hand():
     # target <- 0.1 * theta + 0.9 * target, for the agent in the mask only
     configs = [Config(seed=0, target_update=5, target_tau=0.1), Config(seed=1, target_update=5, target_tau=0.1)]
-    learner = Learner(Layout((8, 4, 4)), configs)
+    learner = Learner(Layout((8, 4, 4)), learner_spec(configs))
     with torch.no_grad():
         learner.theta.fill_(2.0)
         learner.target.fill_(1.0)
@@ -199,7 +202,7 @@ def _linear_learner(double: bool) -> Learner:
     config = Config(seed=0, hidden_sizes=(4,), batch_size=2, learning_starts=2, double_dqn=double,
                     target_update=100, loss="huber", max_grad_norm=0.0, learning_rate=0.01, gamma=0.5)
     layout = Layout((8, 4))
-    learner = Learner(layout, [config])
+    learner = Learner(layout, learner_spec([config]))
     with torch.no_grad():
         learner.theta.zero_()
         learner.target.zero_()
@@ -255,7 +258,7 @@ def test_the_default_presets_whole_step_equals_a_reference_built_from_torch_nn()
     assert base.loss == "huber" and base.double_dqn and base.target_update > 0 and base.max_grad_norm == 10
     configs = [base.replace(seed=0), base.replace(seed=1, learning_rate=3e-3)]
     layout = Layout((8, 32, 16, 4))
-    learner = Learner(layout, configs)
+    learner = Learner(layout, learner_spec(configs))
     refs = []
     for k, c in enumerate(configs):
         net = _sequential(layout, learner.theta[k].detach().clone())
@@ -292,7 +295,7 @@ def test_a_non_finite_gradient_with_a_finite_loss_marks_only_that_agent_diverged
     # gradient, hidden activation (~1e20) x 2 x error, overflows to inf
     config = Config(seed=0, hidden_sizes=(8,), batch_size=1, learning_starts=1, loss="mse", max_grad_norm=0.0,
                     target_update=0, double_dqn=False, divergence_loss=1e39)
-    learner = Learner(Layout((8, 8, 4)), [config, config.replace(seed=1)])
+    learner = Learner(Layout((8, 8, 4)), learner_spec([config, config.replace(seed=1)]))
     obs = torch.full((2, 1, 8), 1e20)
     obs[1] = 0.5  # agent 1: an ordinary batch
     q = learner.q_values(obs)[:, 0, 0]  # action 0 taken; done = 1, so the target is the reward
@@ -315,7 +318,7 @@ def test_a_finite_loss_above_divergence_loss_marks_only_that_agent_diverged():
     # (agent 1's error of 1 stays below): agent 0 is marked and not stepped, agent 1 steps
     config = Config(seed=0, hidden_sizes=(8,), batch_size=1, learning_starts=1, loss="mse", max_grad_norm=0.0,
                     target_update=0, double_dqn=False, divergence_loss=1e4)
-    learner = Learner(Layout((8, 8, 4)), [config, config.replace(seed=1)])
+    learner = Learner(Layout((8, 8, 4)), learner_spec([config, config.replace(seed=1)]))
     obs = torch.full((2, 1, 8), 0.5)
     q = learner.q_values(obs)[:, 0, 0]  # action 0 taken; done = 1, so the target is the reward
     reward = torch.stack([q[0] - 1e3, q[1] + 1.0]).view(2, 1)
@@ -331,12 +334,12 @@ def test_a_finite_loss_above_divergence_loss_marks_only_that_agent_diverged():
 
 def test_a_checkpoint_without_beta_powers_gets_them_from_the_step_count():
     configs = [Config(seed=0, hidden_sizes=(8,), batch_size=4, learning_starts=4, adam_betas=(0.9, 0.99))]
-    learner = Learner(Layout((8, 8, 4)), configs)
+    learner = Learner(Layout((8, 8, 4)), learner_spec(configs))
     for step in range(3):
         learner.step(_batch(1, 4, seed=step), np.ones(1, bool))
     tensors, counters = learner.state()
     old = {name: t for name, t in tensors.items() if "power" not in name}  # written before they existed
-    restored = Learner(Layout((8, 8, 4)), configs)
+    restored = Learner(Layout((8, 8, 4)), learner_spec(configs))
     restored.load_state(old, counters)
     assert torch.equal(restored.theta, learner.theta) and restored.steps.tolist() == [3]
     torch.testing.assert_close(restored.tensors["adam_beta1_power"], torch.tensor([0.9 ** 3]))

@@ -16,12 +16,13 @@ import torch
 from conftest import TINY, stop_at_evaluation
 
 import lunar_dqn
-from lunar_dqn import rundir, runtime
+from lunar_dqn import compiling, rundir
 from lunar_dqn.checkpoint import load_checkpoint
 from lunar_dqn.config import Config, make_config
 from lunar_dqn.errors import ConfigError
 from lunar_dqn.learner import Learner, learning_rate_factor
 from lunar_dqn.networks import Layout
+from lunar_dqn.population import learner_spec
 
 ALL_ON = dict(layer_norm=True, dueling=True, learning_rate_schedule="cosine", learning_rate_floor=0.2,
               eval_average=0.05)
@@ -98,8 +99,8 @@ def test_a_scheduled_learning_rate_steps_as_that_rate_would_and_the_average_foll
     scheduled = base.replace(learning_rate_schedule="linear", learning_rate_floor=0.5, eval_average=0.25)
     layout = Layout((8, 16, 4))
     # agent 0 scheduled and averaged, agent 1 neither: at half the budget agent 0 steps at 0.75 α
-    learner = Learner(layout, [scheduled, base.replace(seed=1)])
-    fixed = Learner(layout, [base.replace(learning_rate=0.75e-3), base.replace(seed=1)])
+    learner = Learner(layout, learner_spec([scheduled, base.replace(seed=1)]))
+    fixed = Learner(layout, learner_spec([base.replace(learning_rate=0.75e-3), base.replace(seed=1)]))
     learner.set_learning_rates(np.array([0.5, 0.5]))
     torch.testing.assert_close(learner.hyper["lr"].view(-1), torch.tensor([0.75e-3, 1e-3]))
     average = learner.theta.clone()
@@ -114,18 +115,19 @@ def test_a_scheduled_learning_rate_steps_as_that_rate_would_and_the_average_foll
 
 
 def test_the_options_compiled_equal_them_eager():
-    if runtime.compile_works():
-        pytest.skip(f"torch.compile does not work here: {runtime.compile_works()}")
+    if compiling.compile_works():
+        pytest.skip(f"torch.compile does not work here: {compiling.compile_works()}")
     # the smallest graph with every option's code: one hidden layer, one gradient step per call
     base = Config(hidden_sizes=(16,), batch_size=16, learning_starts=16, **ALL_ON)
     configs = [base, base.replace(seed=1, eval_average=0.0, learning_rate_schedule="constant")]
-    layout = Layout.for_config((8, 16, 4), base)
-    eager, compiled = Learner(layout, configs), Learner(layout, configs, step_fn=runtime.compiled_step())
+    layout = Layout((8, 16, 4), layer_norm=base.layer_norm, dueling=base.dueling)
+    spec = learner_spec(configs)
+    eager, compiled = Learner(layout, spec), Learner(layout, spec, step_fn=compiling.compiled_step())
     for step in range(3):
         for learner in (eager, compiled):
             learner.set_learning_rates(np.array([step / 3, step / 3]))
             learner.step(_batch(2, step), np.ones(2, bool))
-    assert not torch.equal(eager.theta, Learner(layout, configs).theta)
+    assert not torch.equal(eager.theta, Learner(layout, learner_spec(configs)).theta)
     torch.testing.assert_close(compiled.theta, eager.theta, rtol=1e-5, atol=1e-6)
     torch.testing.assert_close(compiled.evaluated, eager.evaluated, rtol=1e-5, atol=1e-6)
 

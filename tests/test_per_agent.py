@@ -18,7 +18,7 @@ from conftest import TINY
 import lunar_dqn
 from lunar_dqn import rundir
 from lunar_dqn.config import Config, make_config
-from lunar_dqn.exploration import EpsilonSchedule
+from lunar_dqn.population import epsilon_schedule
 
 # short episodes (a time limit of 8 steps: every episode a truncation), so that 100-episode
 # windows and stop rules are reached in a few thousand env steps; n-step returns, the options of
@@ -79,7 +79,7 @@ def test_each_agents_epsilon_is_its_own_schedule(population: Path):
         rows = _rows(population, rundir.EPISODES, k)
         column = [c for c in header if c not in ("wall_s", "eval_s", "agent")].index("epsilon")
         logged = np.array([float(r[column]) for r in rows])
-        want = EpsilonSchedule([config])(np.arange(len(rows)), np.zeros(len(rows)))
+        want = epsilon_schedule([config])(np.arange(len(rows)), np.zeros(len(rows)))
         np.testing.assert_allclose(logged, want, rtol=1e-5, atol=1e-6)  # the log keeps 6 digits
 
 

@@ -48,7 +48,7 @@ def test_a_bad_test_size_is_one_line(capsys: pytest.CaptureFixture[str]):
 
 def test_the_compiled_step_is_announced_before_it_is_built(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     import lunar_dqn
-    from lunar_dqn import runtime
+    from lunar_dqn import compiling
     from lunar_dqn.learner import gradient_steps
     from lunar_dqn.trainer import BUILDING_NOTE, Trainer
 
@@ -58,8 +58,8 @@ def test_the_compiled_step_is_announced_before_it_is_built(tmp_path: Path, monke
         events.append("build")
         return gradient_steps(*args)
 
-    monkeypatch.setattr(runtime, "compile_works", lambda device="cpu": "")
-    monkeypatch.setattr(runtime, "step_function", lambda compiled: step if compiled else gradient_steps)
+    monkeypatch.setattr(compiling, "compile_works", lambda device="cpu": "")
+    monkeypatch.setattr(compiling, "step_function", lambda compiled: step if compiled else gradient_steps)
     config = lunar_dqn.make_config(overrides={"env_steps": 300, "learning_starts": 64, "batch_size": 32,
                                               "compile": "on"})
     Trainer([config], tmp_path / "run", fresh=True, progress=lambda p: events.append(f"{p.phase}: {p.note}"))

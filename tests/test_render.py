@@ -18,7 +18,7 @@ from lunar_dqn.render import record
 def policy() -> Policy:
     """An untrained lander policy (it crashes quickly, which keeps episodes short)."""
     sizes = (8, 16, 4)
-    return Policy(Layout(sizes).init([0]), sizes, [Config(hidden_sizes=(16,), layer_norm=False, dueling=False)])
+    return Policy(Layout(sizes).init([0]), Layout(sizes), [Config(hidden_sizes=(16,), layer_norm=False, dueling=False)])
 
 
 def _check_frames(frames: list[np.ndarray], expected: int) -> None:

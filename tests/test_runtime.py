@@ -12,12 +12,13 @@ import torch
 from conftest import stop_at_evaluation
 
 import lunar_dqn
-from lunar_dqn import rundir, runtime
+from lunar_dqn import compiling, rundir, runtime
 from lunar_dqn.checkpoint import load_checkpoint
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError
 from lunar_dqn.learner import Learner, gradient_steps
 from lunar_dqn.networks import Layout
+from lunar_dqn.population import compile_spec, learner_spec
 from lunar_dqn.trainer import Trainer
 
 LAYOUT = Layout((8, 32, 32, 4))  # the tiny fixture's network: one compiled graph per K for the whole file
@@ -59,16 +60,16 @@ def test_the_library_chooses_one_thread_and_can_be_told_otherwise(tiny: Config, 
 
 
 def test_compile_auto_compiles_only_where_the_budget_repays_it(tiny: Config, monkeypatch):
-    assert runtime.resolve_compile([tiny], torch.device("cpu")) == (False, "")  # 2,500 steps: eager
+    assert compiling.resolve_compile(compile_spec([tiny]), torch.device("cpu")) == (False, "")  # 2,500 steps: eager
     long = tiny.replace(env_steps=500_000)
-    assert runtime.resolve_compile([long.replace(compile="off")], torch.device("cpu")) == (False, "")
-    monkeypatch.setattr(runtime, "compile_works", lambda device="cpu": "")
-    assert runtime.resolve_compile([long], torch.device("cpu")) == (True, "")
-    monkeypatch.setattr(runtime, "compile_works", lambda device="cpu": "torch.compile needs a C++ compiler")
-    compiled, note = runtime.resolve_compile([long], torch.device("cpu"))
+    assert compiling.resolve_compile(compile_spec([long.replace(compile="off")]), torch.device("cpu")) == (False, "")
+    monkeypatch.setattr(compiling, "compile_works", lambda device="cpu": "")
+    assert compiling.resolve_compile(compile_spec([long]), torch.device("cpu")) == (True, "")
+    monkeypatch.setattr(compiling, "compile_works", lambda device="cpu": "torch.compile needs a C++ compiler")
+    compiled, note = compiling.resolve_compile(compile_spec([long]), torch.device("cpu"))
     assert not compiled and note == "compile auto: running eager, since torch.compile needs a C++ compiler"
     with pytest.raises(ConfigError, match="compile=on but torch.compile needs a C\\+\\+ compiler"):
-        runtime.resolve_compile([long.replace(compile="on")], torch.device("cpu"))
+        compiling.resolve_compile(compile_spec([long.replace(compile="on")]), torch.device("cpu"))
     with pytest.raises(ConfigError, match="compile='fast' is invalid"):
         tiny.replace(compile="fast")
 
@@ -77,8 +78,8 @@ def test_a_failing_build_falls_back_to_eager_with_a_note(tiny: Config, tmp_path:
     def broken(*args):
         raise RuntimeError("CppCompileError: g++ exploded\nmore lines")
 
-    monkeypatch.setattr(runtime, "compile_works", lambda device="cpu": "")
-    monkeypatch.setattr(runtime, "step_function", lambda compiled: broken if compiled else gradient_steps)
+    monkeypatch.setattr(compiling, "compile_works", lambda device="cpu": "")
+    monkeypatch.setattr(compiling, "step_function", lambda compiled: broken if compiled else gradient_steps)
     config = tiny.replace(env_steps=400_000)
     trainer = Trainer([config], tmp_path / "run", fresh=True)
     assert not trainer.compiled and trainer.learner.step_fn is gradient_steps
@@ -90,8 +91,8 @@ def test_a_failing_build_falls_back_to_eager_with_a_note(tiny: Config, tmp_path:
 
 def test_the_compiled_step_computes_what_the_eager_step_does(tiny: Config):
     configs = _population(tiny)
-    eager = Learner(LAYOUT, configs)
-    compiled = Learner(LAYOUT, configs, step_fn=runtime.step_function(True))
+    eager = Learner(LAYOUT, learner_spec(configs))
+    compiled = Learner(LAYOUT, learner_spec(configs), step_fn=compiling.step_function(True))
     batches = _batches(2, 25)
     for batch in batches:
         mask = np.array([True, bool(batch["done"][0, 0] < 0.5)])  # agent 1 skips some steps
@@ -99,16 +100,16 @@ def test_the_compiled_step_computes_what_the_eager_step_does(tiny: Config):
         np.testing.assert_allclose(loss_c, loss_e, rtol=1e-4, atol=1e-6)
     torch.testing.assert_close(compiled.theta, eager.theta, rtol=1e-4, atol=1e-5)
     assert compiled.steps.tolist() == eager.steps.tolist() and 0 < eager.steps[1] < 25
-    assert not torch.equal(compiled.theta, Learner(LAYOUT, configs).theta)  # it did learn
+    assert not torch.equal(compiled.theta, Learner(LAYOUT, learner_spec(configs)).theta)  # it did learn
 
 
 def test_compiled_an_agents_weights_do_not_depend_on_its_population(tiny: Config):
     configs = _population(tiny)
     batches = _batches(2, 30)
-    together = Learner(LAYOUT, configs, step_fn=runtime.step_function(True))
+    together = Learner(LAYOUT, learner_spec(configs), step_fn=compiling.step_function(True))
     _train(together, batches, slice(0, 2))
     for k in range(2):
-        alone = Learner(LAYOUT, configs[k:k + 1], step_fn=runtime.step_function(True))
+        alone = Learner(LAYOUT, learner_spec(configs[k:k + 1]), step_fn=compiling.step_function(True))
         _train(alone, batches, slice(k, k + 1))
         assert torch.equal(alone.theta[0], together.theta[k])
         assert torch.equal(alone.tensors["adam_v"][0], together.tensors["adam_v"][k])
@@ -137,8 +138,8 @@ def test_compiled_training_is_deterministic_and_resumes_exactly(tiny: Config, tm
     # resumed where this config resolves to eager (compile: auto on a machine without a compiler):
     # the checkpoint's compiled step cannot be rebuilt there, so resume refuses in one line
     with monkeypatch.context() as m:
-        m.setattr(runtime, "resolve_compile", lambda configs, device: (False, "compile auto: running eager"))
-        m.setattr(runtime, "compile_works", lambda device="cpu": "torch.compile needs a C++ compiler (test)")
+        m.setattr(compiling, "resolve_compile", lambda spec, device: (False, "compile auto: running eager"))
+        m.setattr(compiling, "compile_works", lambda device="cpu": "torch.compile needs a C++ compiler (test)")
         from lunar_dqn.cli import main
 
         assert main(["resume", str(tmp_path / "cut"), "--no-progress"]) == 2
@@ -157,9 +158,9 @@ def test_an_eager_checkpoint_resumes_eager_where_the_config_would_compile(tiny: 
     lunar_dqn.train(config, tmp_path / "full", seeds=2, workers=1)
     lunar_dqn.train(config, tmp_path / "cut", seeds=2, workers=1, on_evaluation=stop_at_evaluation(1))
     steps_with = []
-    real = runtime.step_function
-    monkeypatch.setattr(runtime, "resolve_compile", lambda configs, device: (True, ""))  # e.g. compile: auto here
-    monkeypatch.setattr(runtime, "step_function", lambda compiled: steps_with.append(compiled) or real(compiled))
+    real = compiling.step_function
+    monkeypatch.setattr(compiling, "resolve_compile", lambda spec, device: (True, ""))  # e.g. compile: auto here
+    monkeypatch.setattr(compiling, "step_function", lambda compiled: steps_with.append(compiled) or real(compiled))
     lunar_dqn.resume(tmp_path / "cut")
     assert steps_with[-1] is False  # it steps the way the checkpoint was trained: eager
     assert torch.equal(lunar_dqn.load(tmp_path / "cut").theta, lunar_dqn.load(tmp_path / "full").theta)
@@ -168,8 +169,8 @@ def test_an_eager_checkpoint_resumes_eager_where_the_config_would_compile(tiny: 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA GPU here (the compiled CUDA path runs where one is)")
 def test_the_compiled_step_on_cuda_matches_the_cpu(tiny: Config):
     configs = _population(tiny)
-    cpu = Learner(LAYOUT, configs)
-    gpu = Learner(LAYOUT, configs, device="cuda", step_fn=runtime.step_function(True))
+    cpu = Learner(LAYOUT, learner_spec(configs))
+    gpu = Learner(LAYOUT, learner_spec(configs), device="cuda", step_fn=compiling.step_function(True))
     for batch in _batches(2, 10):
         loss_cpu = cpu.step(batch, np.ones(2, bool))
         loss_gpu = gpu.step({n: v.cuda() for n, v in batch.items()}, np.ones(2, bool))
@@ -182,7 +183,7 @@ def test_compiled_kernels_are_cached_in_the_users_cache_folder(tmp_path: Path):
     import subprocess
     import sys
 
-    code = ("from lunar_dqn import runtime; runtime.compiled_step(); "
+    code = ("from lunar_dqn import compiling; compiling.compiled_step(); "
             "from torch._inductor.runtime.cache_dir_utils import cache_dir; print(cache_dir())")
     env = {k: v for k, v in os.environ.items() if k != "TORCHINDUCTOR_CACHE_DIR"}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,

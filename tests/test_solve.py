@@ -20,7 +20,7 @@ from lunar_dqn.config import Config, make_config
 from lunar_dqn.errors import ConfigError
 from lunar_dqn.evaluate import confirm_seeds, eval_seeds, validation_seeds
 from lunar_dqn.evaluate import test_seeds as seeds_of_the_test
-from lunar_dqn.exploration import EpsilonSchedule
+from lunar_dqn.population import epsilon_schedule
 
 ALWAYS, NEVER = -1e9, 1e9  # solve thresholds every evaluation reaches, and none
 
@@ -140,15 +140,15 @@ def test_without_evaluations_nothing_stops_a_training_before_its_budget(tmp_path
 
 def test_epsilon_over_env_steps_does_not_depend_on_the_cap():
     steps = np.array([0, 500, 1000, 5000, 50_000])
-    short, long = (EpsilonSchedule([_config(env_steps=cap, epsilon_steps=1000)]) for cap in (3000, 300_000))
+    short, long = (epsilon_schedule([_config(env_steps=cap, epsilon_steps=1000)]) for cap in (3000, 300_000))
     zero = np.zeros_like(steps)
     assert np.array_equal(short(zero, steps), long(zero, steps))
     assert np.allclose(short(zero, steps), [1.0, 1.0 - 0.5 * 0.95, 0.05, 0.05, 0.05])
     # without epsilon_steps the horizon is a fraction of the budget, so the cap moves it
-    a, b = (EpsilonSchedule([_config(env_steps=cap, epsilon_steps=None)]) for cap in (3000, 300_000))
+    a, b = (epsilon_schedule([_config(env_steps=cap, epsilon_steps=None)]) for cap in (3000, 300_000))
     assert not np.array_equal(a(zero, steps), b(zero, steps))
     # and a population may mix the two
-    mixed = EpsilonSchedule([_config(env_steps=3000, epsilon_steps=1000), _config(env_steps=3000, epsilon_steps=None)])
+    mixed = epsilon_schedule([_config(env_steps=3000, epsilon_steps=1000), _config(env_steps=3000, epsilon_steps=None)])
     both = mixed(np.zeros((2, 5), int), np.tile(steps, (2, 1)))
     assert np.array_equal(both[0], short(zero, steps)) and np.array_equal(both[1], a(zero, steps))
 

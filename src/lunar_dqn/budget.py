@@ -12,8 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lunar_dqn.config import Config
-
 
 @dataclass(frozen=True, eq=False)
 class Budget:
@@ -21,11 +19,6 @@ class Budget:
 
     by_episodes: bool
     limit: np.ndarray
-
-    @classmethod
-    def of(cls, configs: Sequence[Config]) -> Budget:
-        """The budget of a population's ``configs`` (their kind is one, :func:`config.check_population`)."""
-        return cls(configs[0].budget[0] == "episodes", np.array([c.budget[1] for c in configs], dtype=np.int64))
 
     @property
     def unit(self) -> str:
@@ -65,12 +58,6 @@ class Phases:
     train_every: np.ndarray
     gradient_steps: np.ndarray
     batch_size: int
-
-    @classmethod
-    def of(cls, configs: Sequence[Config]) -> Phases:
-        """The learning phases of a population's ``configs``."""
-        return cls(np.array([c.learning_starts for c in configs]), np.array([c.train_every for c in configs]),
-                   np.array([c.gradient_steps for c in configs]), configs[0].batch_size)
 
     def due(self, env_steps: np.ndarray, before: np.ndarray, active: np.ndarray,
             stored: np.ndarray) -> np.ndarray | None:

@@ -75,7 +75,7 @@ def load_model(path: Path) -> tuple[torch.Tensor, tuple[int, ...], list[Config]]
         theta = tensors["theta"]
     except (KeyError, TypeError, ValueError, ConfigError):
         raise ModelFileError(f"model file {path} has corrupt metadata") from None
-    expected = Layout.for_config(sizes, configs[0]).size if configs else -1
+    expected = Layout(sizes, layer_norm=configs[0].layer_norm, dueling=configs[0].dueling).size if configs else -1
     if theta.ndim != 2 or theta.shape[1] != expected or theta.shape[0] != len(configs):
         raise ModelFileError(f"model file {path}: weights of shape {tuple(theta.shape)} do not fit "
                              f"layers {list(sizes)} for {len(configs)} agents")

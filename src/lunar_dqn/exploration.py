@@ -4,33 +4,33 @@ streams that act on them (no hidden state)."""
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from lunar_dqn import rng
-from lunar_dqn.config import Config
 
 
+@dataclass(frozen=True, eq=False)
 class EpsilonSchedule:
     """ε for each agent as a pure function of its finished episodes and its env steps.
 
     * ``per_episode``: ε = max(ε_min, ε_start · ε_decay^episodes) — the paper's code.
     * ``per_step``:    ε = max(ε_min, ε_start · ε_decay^steps) — the paper's text.
-    * ``linear``:      from ε_start to ε_min over ``epsilon_steps`` env steps, or where that is
-      null over ``epsilon_fraction`` of the budget (measured in the budget's own unit, episodes
-      or env steps), then ε_min. In env steps, a larger budget (a cap) leaves the schedule as it is.
+    * ``linear``:      from ε_start to ε_min over ``horizon``, counted in episodes where
+      ``by_episodes``, else in env steps, then ε_min (the builder,
+      :func:`lunar_dqn.population.epsilon_schedule`, sets the horizon: ``epsilon_steps`` env steps,
+      or ``epsilon_fraction`` of the budget in its own unit).
+
+    Every array is ``(K,)``, one value per agent.
     """
 
-    def __init__(self, configs: Sequence[Config]):
-        self.kind = configs[0].epsilon_schedule
-        self.start = np.array([c.epsilon_start for c in configs])
-        self.min = np.array([c.epsilon_min for c in configs])
-        self.decay = np.array([c.epsilon_decay for c in configs])
-        # per agent: whether its horizon counts episodes (a fraction of a budget in episodes)
-        self.by_episodes = np.array([c.epsilon_steps is None and c.budget[0] == "episodes" for c in configs])
-        self.horizon = np.array([float(c.epsilon_steps) if c.epsilon_steps is not None
-                                 else max(c.epsilon_fraction * c.budget[1], 1.0) for c in configs])
+    kind: str
+    start: np.ndarray
+    min: np.ndarray
+    decay: np.ndarray
+    by_episodes: np.ndarray  # bool: the linear horizon counts episodes
+    horizon: np.ndarray      # in episodes or env steps
 
     def __call__(self, episodes: np.ndarray, steps: np.ndarray) -> np.ndarray:
         """ε ``(K,)`` given finished episodes ``(K,)`` and env steps taken ``(K,)``; or ``(K, E)``
@@ -51,9 +51,10 @@ class Explorer:
     counter t is below ε, and then takes its EXPLORE_ACTION draw at t (both streams of
     :mod:`lunar_dqn.rng`, read in blocks of counters)."""
 
-    def __init__(self, configs: Sequence[Config], n_actions: int):
-        self.schedule = EpsilonSchedule(configs)
-        seeds = np.array([c.seed for c in configs], dtype=np.int64)
+    def __init__(self, schedule: EpsilonSchedule, seeds: np.ndarray, n_actions: int):
+        """``seeds`` ``(K,)``: the agents' seeds, which key their two streams."""
+        self.schedule = schedule
+        seeds = np.asarray(seeds, dtype=np.int64)
         # (convert refers to no trainer: one in a reference cycle would keep its run's lock until
         # the garbage collector ran, after a refused resume too)
         self.coin = rng.Block(seeds, rng.EXPLORE_COIN, convert=rng.to_uniform)

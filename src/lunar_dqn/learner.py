@@ -15,14 +15,13 @@ flags. :func:`gradient_steps` runs G of them in a row, and :class:`Learner` call
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 from torch.optim.adam import adam
 
-from lunar_dqn.config import Config
 from lunar_dqn.networks import Layout
 
 
@@ -216,63 +215,89 @@ StepFn = Callable[[Rules, dict[str, torch.Tensor], dict[str, torch.Tensor], dict
                   tuple[torch.Tensor, torch.Tensor]]
 
 
+@dataclass(frozen=True, eq=False)
+class LearnerSpec:
+    """What the learner takes, per agent ``(K,)`` unless said: the builder
+    (:func:`lunar_dqn.population.learner_spec`) reads it off the configs."""
+
+    seeds: np.ndarray            # (K,) int: each agent's initial weights
+    learning_rate: np.ndarray    # (K,) the base rate
+    lr_schedule: tuple[tuple[str, float], ...]  # (K,) of (schedule, floor): learning_rate_factor's
+    adam_betas: np.ndarray       # (K, 2) β1, β2
+    adam_eps: np.ndarray         # (K,)
+    gamma: np.ndarray            # (K,)
+    max_grad_norm: np.ndarray    # (K,) 0: no clip
+    divergence_loss: np.ndarray  # (K,) a loss above it marks the agent diverged
+    target_update: np.ndarray    # (K,) int env steps between target syncs; 0: no target network
+    target_tau: np.ndarray       # (K,) 1: a hard copy
+    eval_average: np.ndarray     # (K,) Polyak rate of the evaluated weights; 0: θ itself
+    double_dqn: bool
+    loss: str                    # "mse" or "huber"
+
+    @property
+    def k(self) -> int:
+        """The number of agents."""
+        return len(self.seeds)
+
+
 class Learner:
     """Online and target parameters of K agents, their Adam state, and the gradient step.
 
     Args:
         layout: the network's layout.
-        configs: one config per agent (they share :data:`lunar_dqn.config.SHARED_FIELDS`).
+        spec: the agents' values (:class:`LearnerSpec`).
         device: where the tensors live.
         step_fn: :func:`gradient_steps` itself (eager) or its compiled form
-            (:func:`lunar_dqn.runtime.compiled_step`).
+            (:func:`lunar_dqn.compiling.compiled_step`).
     """
 
-    def __init__(self, layout: Layout, configs: Sequence[Config], device: torch.device | str = "cpu",
+    def __init__(self, layout: Layout, spec: LearnerSpec, device: torch.device | str = "cpu",
                  step_fn: StepFn = gradient_steps):
         self.layout = layout
         self.device = torch.device(device)
-        k = len(configs)
+        k = spec.k
 
-        def column(values: list[float]) -> torch.Tensor:
-            return torch.tensor(values, dtype=torch.float32, device=self.device).view(k, 1)
+        def column(values: np.ndarray) -> torch.Tensor:
+            return torch.tensor(np.asarray(values, dtype=np.float64), dtype=torch.float32,
+                                device=self.device).view(k, 1)
 
-        theta = layout.init([c.seed for c in configs], self.device)
+        theta = layout.init(spec.seeds.tolist(), self.device)
         # Adam's step count is a float tensor: the fused kernel counts in it; exact to 2^24 steps
         self.tensors = {"theta": theta, "target": theta.clone(), "adam_m": torch.zeros_like(theta),
-                      "adam_v": torch.zeros_like(theta), "adam_step": torch.zeros(k, device=self.device),
-                      "adam_beta1_power": torch.ones(k, device=self.device),
-                      "adam_beta2_power": torch.ones(k, device=self.device),
-                      "diverged": torch.zeros(k, dtype=torch.bool, device=self.device)}
-        self.target_period = np.array([c.target_update for c in configs], dtype=np.int64)
+                        "adam_v": torch.zeros_like(theta), "adam_step": torch.zeros(k, device=self.device),
+                        "adam_beta1_power": torch.ones(k, device=self.device),
+                        "adam_beta2_power": torch.ones(k, device=self.device),
+                        "diverged": torch.zeros(k, dtype=torch.bool, device=self.device)}
+        self.target_period = np.asarray(spec.target_update, dtype=np.int64)
         no_target = self.target_period == 0
         groups: dict[tuple[float, float, float, float], list[int]] = {}
-        for i, c in enumerate(configs):
-            groups.setdefault((c.learning_rate, *c.adam_betas, c.adam_eps), []).append(i)
-        self.schedules = [(c.learning_rate_schedule, c.learning_rate_floor) for c in configs]
-        self.base_lr = np.array([c.learning_rate for c in configs])
+        for i, key in enumerate(zip(spec.learning_rate.tolist(), spec.adam_betas[:, 0].tolist(),
+                                    spec.adam_betas[:, 1].tolist(), spec.adam_eps.tolist(), strict=True)):
+            groups.setdefault(key, []).append(i)
+        self.schedules = spec.lr_schedule
+        self.base_lr = np.asarray(spec.learning_rate, dtype=np.float64)
         scheduled = any(kind != "constant" for kind, _ in self.schedules)
-        average = any(c.eval_average > 0 for c in configs)
+        average = bool((spec.eval_average > 0).any())
         if average:
             self.tensors["average"] = theta.clone()
-        self.rules = Rules(layout, configs[0].double_dqn, configs[0].loss,
+        self.rules = Rules(layout, spec.double_dqn, spec.loss,
                            "online" if no_target.all() else "target" if not no_target.any() else "mixed",
                            tuple((key, tuple(rows)) for key, rows in groups.items()), scheduled, average)
         self.hyper = {
-            "lr": column([c.learning_rate for c in configs]),
-            "beta1": column([c.adam_betas[0] for c in configs]),
-            "beta2": column([c.adam_betas[1] for c in configs]),
-            "eps": column([c.adam_eps for c in configs]),
-            "gamma": column([c.gamma for c in configs]),
-            "max_norm": torch.tensor([c.max_grad_norm for c in configs], device=self.device),
-            "loss_limit": torch.tensor([c.divergence_loss for c in configs], device=self.device),
+            "lr": column(spec.learning_rate),
+            "beta1": column(spec.adam_betas[:, 0]),
+            "beta2": column(spec.adam_betas[:, 1]),
+            "eps": column(spec.adam_eps),
+            "gamma": column(spec.gamma),
+            "max_norm": column(spec.max_grad_norm).view(k),
+            "loss_limit": column(spec.divergence_loss).view(k),
             "no_target": torch.as_tensor(no_target, device=self.device).view(k, 1),
         }
         if average:
-            self.hyper["average_rate"] = column([c.eval_average for c in configs])
-        self._averaged = column([float(c.eval_average > 0) for c in configs]).bool()
-        self.n_step = configs[0].n_step
-        self.tau = column([c.target_tau for c in configs])
-        self._hard_sync = all(c.target_tau >= 1.0 for c in configs)
+            self.hyper["average_rate"] = column(spec.eval_average)
+        self._averaged = torch.as_tensor(spec.eval_average > 0, device=self.device).view(k, 1)
+        self.tau = column(spec.target_tau)
+        self._hard_sync = bool((spec.target_tau >= 1.0).all())
         self.step_fn = step_fn
 
     @property

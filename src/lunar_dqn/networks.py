@@ -16,12 +16,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 import torch
-
-if TYPE_CHECKING:
-    from lunar_dqn.config import Config
 
 LN_EPS = 1e-5  # nn.LayerNorm's default
 
@@ -59,11 +55,6 @@ class Layout:
                 self.norms.append((slice(offset, offset + fan_out), slice(offset + fan_out, offset + 2 * fan_out)))
                 offset += 2 * fan_out
         self.size = offset
-
-    @classmethod
-    def for_config(cls, sizes: Sequence[int], config: Config) -> Layout:
-        """The layout of ``sizes`` with a config's ``layer_norm`` and ``dueling``."""
-        return cls(sizes, layer_norm=config.layer_norm, dueling=config.dueling)
 
     def init(self, seeds: Sequence[int], device: torch.device | str = "cpu") -> torch.Tensor:
         """Initial ``theta`` ``(K, P)``: per agent, PyTorch's ``nn.Linear`` default

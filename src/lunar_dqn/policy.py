@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -30,10 +30,12 @@ class Policy:
     and the model file's users (:meth:`batched_q`).
     """
 
-    def __init__(self, theta: torch.Tensor, sizes: tuple[int, ...], configs: list[Config]):
+    def __init__(self, theta: torch.Tensor, layout: Layout, configs: Sequence[Config]):
+        """``theta`` ``(K, P)`` in ``layout``; ``configs`` ``(K,)`` are the agents' as the model file
+        holds them (what :func:`evaluate` and ``record`` read their env from)."""
         self.theta = theta.detach().float()
-        self.layout = Layout.for_config(sizes, configs[0])
-        self.configs = configs
+        self.layout = layout
+        self.configs = list(configs)
         self._layers = self.layout.unpack(self.theta)  # views of theta: they follow in-place updates
 
     @property
@@ -49,7 +51,7 @@ class Policy:
         """The policy of agent ``k`` alone."""
         if not 0 <= k < self.num_agents:
             raise ModelFileError(f"agent {k} does not exist: this model holds agents 0..{self.num_agents - 1}")
-        return Policy(self.theta[k:k + 1], self.layout.sizes, [self.configs[k]])
+        return Policy(self.theta[k:k + 1], self.layout, [self.configs[k]])
 
     def batched_q(self, obs: torch.Tensor) -> torch.Tensor:
         """Q-values ``(K, B, A)`` for ``obs`` ``(K, B, obs_dim)`` (a tensor)."""
@@ -90,7 +92,7 @@ def load(path: str | Path, agent: int | None = None) -> Policy:
     lander shipped in the package). Weights only: loading never executes code. ``agent`` picks
     one agent of a population."""
     theta, sizes, configs = load_model(model_path(path))
-    policy = Policy(theta, sizes, configs)
+    policy = Policy(theta, Layout(sizes, layer_norm=configs[0].layer_norm, dueling=configs[0].dueling), configs)
     return policy if agent is None else policy.agent(agent)
 
 

@@ -13,9 +13,9 @@ plays both, started on the first evaluation.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +29,6 @@ from lunar_dqn.evaluate import Evaluator, confirm_seeds, eval_seeds, in_flight, 
 from lunar_dqn.learner import Learner
 from lunar_dqn.policy import Policy
 from lunar_dqn.run_logs import RunLogs
-from lunar_dqn.stats import solved_threshold
 from lunar_dqn.train_state import TrainState
 
 # on_evaluation(agents (n,), env_steps (n,), means (n,)) -> agents to stop, or None. Called after
@@ -50,28 +49,49 @@ STOP_REASONS = {
 }
 
 
-class Scoring:
-    """The evaluations and the test of one population of ``len(configs)`` agents whose weights
-    are ``learner``'s; ``best_theta`` ``(K, P)`` holds each agent's best evaluated weights so far."""
+@dataclass(frozen=True, eq=False)
+class ScoringSpec:
+    """What scoring takes (the builder, :func:`lunar_dqn.population.scoring_spec`, reads it off the
+    configs): the env, the periodic evaluations (every ``eval_every`` env steps, 0: none), the solve
+    confirmation (``solve_at``, ``confirm_at`` ``(K,)``: NaN where ``stop_when_solved`` is off), the
+    videos and the final test."""
 
-    def __init__(self, configs: list[Config], run_dir: Path, learner: Learner, device: torch.device,
-                 on_evaluation: EvaluationFn | None = None):
-        self.configs, self.run_dir, self.learner, self.device = configs, run_dir, learner, device
-        self.sizes = learner.layout.sizes
+    env_id: str
+    env_kwargs: dict[str, Any]
+    seeds: np.ndarray            # (K,) for test.json
+    eval_every: int
+    eval_episodes: int
+    eval_epsilon: float
+    stop_when_solved: bool
+    solve_at: np.ndarray         # (K,) an evaluation mean that asks for a confirmation
+    confirm_at: np.ndarray       # (K,) a confirmation mean that agrees
+    confirm_episodes: int
+    capture_video: bool
+    video_every: int             # evaluations between videos
+    keep_best: bool
+    test_trials: int
+    test_episodes: int
+
+
+class Scoring:
+    """The evaluations and the test of one population of ``len(spec.seeds)`` agents whose weights
+    are ``learner``'s; ``best_theta`` ``(K, P)`` holds each agent's best evaluated weights so far.
+    ``configs`` go into the model file and its policies as they are (nothing here reads them)."""
+
+    def __init__(self, spec: ScoringSpec, configs: Sequence[Config], run_dir: Path, learner: Learner,
+                 device: torch.device, on_evaluation: EvaluationFn | None = None):
+        self.spec, self.configs, self.run_dir, self.learner, self.device = spec, list(configs), run_dir, learner, device
+        self.k = len(spec.seeds)
         self.on_evaluation = on_evaluation
         self.best_theta = learner.theta.detach().clone()
         self._evaluator: Evaluator | None = None
-        env_threshold = solved_threshold(configs[0].env_id) if configs[0].stop_when_solved else math.nan
-        self.solve_at = np.array([env_threshold if c.solve_threshold is None else c.solve_threshold
-                                  for c in configs])  # (K,)
-        self.confirm_at = self.solve_at + np.array([c.confirm_margin for c in configs])  # (K,)
 
     @property
     def evaluator(self) -> Evaluator:
         if self._evaluator is None:
-            first = self.configs[0]
-            parallel = in_flight(max(first.eval_episodes, first.test_episodes))
-            self._evaluator = Evaluator(first.env_id, first.env_kwargs, len(self.configs), parallel)
+            spec = self.spec
+            parallel = in_flight(max(spec.eval_episodes, spec.test_episodes))
+            self._evaluator = Evaluator(spec.env_id, spec.env_kwargs, self.k, parallel)
         return self._evaluator
 
     def close(self) -> None:
@@ -84,10 +104,10 @@ class Scoring:
         """Evaluate the agents whose env steps passed a multiple of ``eval_every`` since ``before``
         ``(K,)``; log each, keep the best's weights, maybe record a video, ask ``on_evaluation``.
         ``wall_s()``: the run's seconds so far, for the log."""
-        first = self.configs[0]
-        if not first.eval_every:
+        spec = self.spec
+        if not spec.eval_every:
             return
-        due = state.env_steps // first.eval_every > before // first.eval_every
+        due = state.env_steps // spec.eval_every > before // spec.eval_every
         due &= state.active  # agents that stopped this tick are tested at the end instead
         if not due.any():
             return
@@ -95,24 +115,24 @@ class Scoring:
         if not due.any():
             return
         began = time.monotonic()
-        evaluated = Policy(self.learner.evaluated, self.sizes, self.configs)
-        rewards, _ = self.evaluator.run(evaluated.batched_q, eval_seeds(first.eval_episodes),
-                                        first.eval_epsilon, self.device, due)
+        evaluated = Policy(self.learner.evaluated, self.learner.layout, self.configs)
+        rewards, _ = self.evaluator.run(evaluated.batched_q, eval_seeds(spec.eval_episodes),
+                                        spec.eval_epsilon, self.device, due)
         state.eval_s += time.monotonic() - began
         state.eval_count += 1
         agents = np.nonzero(due)[0]
-        if first.capture_video and state.eval_count % first.video_every == 0:
+        if spec.capture_video and state.eval_count % spec.video_every == 0:
             self._video(int(agents[0]), int(state.env_steps[agents[0]]))
         wall = wall_s()
         for k in agents:
             mean, std = float(rewards[k].mean()), float(rewards[k].std())
             logs.evaluation([int(k), int(state.env_steps[k]), int(state.episodes[k]), mean, std,
-                             first.eval_epsilon, round(wall, 3), round(state.eval_s, 3)])
+                             spec.eval_epsilon, round(wall, 3), round(state.eval_s, 3)])
             if mean > state.best_mean[k]:
                 state.best_mean[k], state.best_step[k] = mean, int(state.env_steps[k])
                 self.best_theta[k] = self.learner.evaluated[k].detach()
         means = rewards[agents].mean(axis=1)  # (n,)
-        if first.stop_when_solved:
+        if spec.stop_when_solved:
             self._confirm(state, agents, means, evaluated, logs)
         if self.on_evaluation is not None:
             stop = self.on_evaluation(agents, state.env_steps[agents].copy(), means)
@@ -126,21 +146,20 @@ class Scoring:
         threshold on the confirmation seeds; stop each one whose confirmation agrees (reaches the
         threshold plus its ``confirm_margin``), its evaluated weights kept as the ones to save and
         test (as its best evaluation's)."""
-        proposed = means >= self.solve_at[agents]
+        proposed = means >= self.spec.solve_at[agents]
         reached, evaluated_means = agents[proposed], means[proposed]
         if not len(reached):
             return
-        first = self.configs[0]
         began = time.monotonic()
-        wanted = np.zeros(len(self.configs), bool)
+        wanted = np.zeros(self.k, bool)
         wanted[reached] = True
-        rewards, _ = self.evaluator.run(evaluated.batched_q, confirm_seeds(first.confirm_episodes),
-                                        first.eval_epsilon, self.device, wanted)
+        rewards, _ = self.evaluator.run(evaluated.batched_q, confirm_seeds(self.spec.confirm_episodes),
+                                        self.spec.eval_epsilon, self.device, wanted)
         state.eval_s += time.monotonic() - began
         for k, evaluation in zip(reached.tolist(), evaluated_means.tolist(), strict=True):
             confirmed, step = float(rewards[k].mean()), int(state.env_steps[k])
             logs.scalar(logs.tag("confirm_mean_reward", k), confirmed, step)
-            if confirmed < self.confirm_at[k]:
+            if confirmed < self.spec.confirm_at[k]:
                 continue
             state.solved_step[k], state.solved_mean[k] = step, confirmed
             state.best_mean[k], state.best_step[k] = evaluation, step
@@ -154,7 +173,8 @@ class Scoring:
 
         folder = self.run_dir / rundir.VIDEOS
         folder.mkdir(exist_ok=True)
-        policy = Policy(self.learner.evaluated[k:k + 1].detach().cpu().clone(), self.sizes, [self.configs[k]])
+        policy = Policy(self.learner.evaluated[k:k + 1].detach().cpu().clone(), self.learner.layout,
+                        [self.configs[k]])
         record(policy, folder / f"agent{k}-step{env_steps:08d}.mp4", episodes=1, overwrite=True)
 
     def final(self, state: TrainState, wall_s: Callable[[], float], reasons: Sequence[str],
@@ -162,24 +182,24 @@ class Scoring:
         """Model file, the paper's test for every agent that did not diverge, test.json, plot;
         each agent's test summary (None where it was not tested). ``reasons`` ``(K,)``: why each
         agent stopped (:data:`STOP_REASONS`), for test.json."""
-        first, k_all = self.configs[0], len(self.configs)
+        spec, k_all = self.spec, self.k
         solved = state.solved_step >= 0
-        use_best = ((state.best_step >= 0) & first.keep_best) | solved
+        use_best = ((state.best_step >= 0) & spec.keep_best) | solved
         tested = torch.where(torch.as_tensor(use_best, device=self.device).view(-1, 1), self.best_theta,
                              self.learner.evaluated.detach())
-        save_model(self.run_dir / rundir.MODEL, tested, self.sizes, self.configs)
+        save_model(self.run_dir / rundir.MODEL, tested, self.learner.layout.sizes, self.configs)
         ok = ~self.learner.diverged & ~state.stopped
-        q_fn = Policy(tested, self.sizes, self.configs).batched_q
-        tests = run_test(self.evaluator, q_fn, first.test_trials, first.test_episodes,
-                         first.eval_epsilon, 0, self.device, ok, on_test_episode) if ok.any() else [None] * k_all
+        q_fn = Policy(tested, self.learner.layout, self.configs).batched_q
+        tests = run_test(self.evaluator, q_fn, spec.test_trials, spec.test_episodes,
+                         spec.eval_epsilon, 0, self.device, ok, on_test_episode) if ok.any() else [None] * k_all
         agents = []
         for k, test in enumerate(tests):
-            entry = {"agent": k, "seed": self.configs[k].seed, "diverged": bool(self.learner.diverged[k]),
+            entry = {"agent": k, "seed": int(spec.seeds[k]), "diverged": bool(self.learner.diverged[k]),
                      "episodes": int(state.episodes[k]), "env_steps": int(state.env_steps[k]),
                      "stop_reason": reasons[k],
                      "tested_weights": (f"confirmed solved (env step {state.solved_step[k]}, evaluation mean "
                                         f"{state.best_mean[k]:.1f}, confirmation mean {state.solved_mean[k]:.1f} "
-                                        f"over {first.confirm_episodes} other episodes)") if solved[k]
+                                        f"over {spec.confirm_episodes} other episodes)") if solved[k]
                      else (f"best periodic evaluation (env step {state.best_step[k]}, "
                            f"mean {state.best_mean[k]:.1f} on evaluation seeds)") if use_best[k]
                      else "last",

@@ -14,27 +14,23 @@ agent; an agent that is done simply stops stepping while the others go on.
 
 from __future__ import annotations
 
-import math
 import signal
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
-from lunar_dqn import rundir, runtime, stopping
-from lunar_dqn.budget import Budget, Phases
+from lunar_dqn import compiling, rundir, runtime, stopping
 from lunar_dqn.config import Config
 from lunar_dqn.devices import flush_denormals, release_free_memory, resolve_device
-from lunar_dqn.envs import TrainEnvs, probe_env
+from lunar_dqn.envs import TrainEnvs
 from lunar_dqn.errors import RunDirError
 from lunar_dqn.exploration import Explorer
 from lunar_dqn.learner import Learner, done_flags
-from lunar_dqn.memory import ReplayMemory
-from lunar_dqn.networks import Layout
 from lunar_dqn.policy import Policy
+from lunar_dqn.population import build, make_replay
 from lunar_dqn.progress import Progress, ProgressFn, RunClock, Throttle, test_reporter
 from lunar_dqn.run_logs import RunLogs
 from lunar_dqn.scoring import EvaluationFn, Scoring
@@ -84,49 +80,43 @@ class Trainer:
 
     def __init__(self, configs: list[Config], run_dir: Path, fresh: bool,
                  on_evaluation: EvaluationFn | None = None, progress: ProgressFn | None = None):
-        """``progress`` hears of the compiled step's build (phase "compile") before it starts;
-        the same callback goes to :meth:`run`."""
-        self.configs = configs
+        """``configs`` are read once, into a :class:`~lunar_dqn.population.Population` (the env is
+        probed before anything is written); ``progress`` hears of the compiled step's build (phase
+        "compile") before it starts; the same callback goes to :meth:`run`."""
+        pop = self.population = build(configs)
+        self.configs = list(configs)
         self.run_dir = run_dir
-        first = configs[0]
-        k = self.k = len(configs)
-        info = probe_env(first.env_id, first.env_kwargs)  # validates before anything is written
-        self.n_actions = info.n_actions
-        self.device, self.device_note = resolve_device(first.device, first.hidden_sizes, k)
+        k = self.k = pop.k
+        self.device, self.device_note = resolve_device(pop.device, pop.layout.sizes[1:-1], k)
         runtime.apply_threads()
-        self.compiled, self.compile_note = runtime.resolve_compile(configs, self.device)
+        self.compiled, self.compile_note = compiling.resolve_compile(pop.compile, self.device)
         self.fresh = fresh
-        self.layout = Layout.for_config((info.obs_dim, *first.hidden_sizes, info.n_actions), first)
-        self.learner = Learner(self.layout, configs, self.device, runtime.step_function(self.compiled))
-        self.acting = Policy(self.learner.theta, self.layout.sizes, configs)  # views the live θ
-        self.num_envs = first.num_envs
-        self.memory = replay_memory(configs, info.obs_dim, self.device)
-        self.explore = Explorer(configs, info.n_actions)
-        self.truncation = first.truncation
-        self.ship_first = first.ship_first_solved
-        self.budget = Budget.of(configs)
-        self.phases = Phases.of(configs)
-        self.stop_at = np.array([math.inf if c.stop_mean_reward is None else c.stop_mean_reward
-                                 for c in configs])
+        self.layout = pop.layout
+        self.learner = Learner(pop.layout, pop.learner, self.device, compiling.step_function(self.compiled))
+        self.acting = Policy(self.learner.theta, pop.layout, self.configs)  # views the live θ
+        self.num_envs = pop.num_envs
+        self.memory = make_replay(pop.replay, pop.obs_dim, self.device)
+        self.explore = Explorer(pop.epsilon, pop.seeds, pop.n_actions)
+        self.budget, self.phases = pop.budget, pop.phases
         self.compile_s = self._build(progress) if self.compiled else 0.0
         # the counters: these, the tensors above and the env pool are the whole state (the RNG is
         # counter-based)
         self.state = TrainState.new(k)
         self.clock = RunClock()
-        self.scoring = Scoring(configs, run_dir, self.learner, self.device, on_evaluation)
+        self.scoring = Scoring(pop.scoring, self.configs, run_dir, self.learner, self.device, on_evaluation)
         # one process: a second for half the training envs measured 0.89x at E = 8 and 0.98-1.00x at
         # E = 16-32 (docs/benchmarks.md, "Both cores for one training"); the evaluations and the test use it
-        self.envs = TrainEnvs(first.env_id, first.env_kwargs, [c.seed for c in configs], first.num_envs)
+        self.envs = TrainEnvs(pop.env_id, pop.env_kwargs, pop.seeds.tolist(), pop.num_envs)
         self._stop_signal: int | None = None
 
     def _build(self, progress: ProgressFn | None) -> float:
-        """Build the compiled step now (:func:`runtime.build_step`; under ``compile: auto`` a build
+        """Build the compiled step now (:func:`compiling.build_step`; under ``compile: auto`` a build
         that fails runs eager, with a note), said first through ``progress`` (a wait of 10-60 s on
         a cold cache); seconds it took."""
         if progress is not None:
             progress(Progress(total_units=self.budget.total, unit=self.budget.unit, phase="compile",
                               note=BUILDING_NOTE, agents=self.k))
-        seconds, note = runtime.build_step(self.learner, self.memory, self.configs)
+        seconds, note = compiling.build_step(self.learner, self.memory, self.population.compile)
         if note:
             self.compiled, self.compile_note = False, note
         return seconds
@@ -168,9 +158,9 @@ class Trainer:
                 signal.signal(sig, handler)
         tests: list[dict[str, Any] | None] = [None] * self.k
         if not interrupted:
-            first = self.configs[0]
+            spec = self.population.scoring
             report = test_reporter(progress, self._progress(),
-                                   first.test_trials * first.test_episodes * int((~self.learner.diverged).sum()))
+                                   spec.test_trials * spec.test_episodes * int((~self.learner.diverged).sum()))
             tests = self.scoring.final(self.state, self.clock.wall_s, self._stop_reasons(), report)
         self.logs.close()
         self.envs.close()  # the evaluator (and its helper process) is closed by run(), however _run ends
@@ -193,7 +183,7 @@ class Trainer:
         next_obs, rewards, terminated, truncated = self.envs.step(slots, actions)
         ended = terminated | truncated
         self.memory.add(slots, obs[slots], actions, rewards, next_obs,
-                        done_flags(terminated, truncated, self.truncation), ended)
+                        done_flags(terminated, truncated, self.population.truncation), ended)
         before = self.state.env_steps.copy()
         self.state.env_steps += np.bincount(slots // e, minlength=self.k)
         learned = self._learn(before)
@@ -205,7 +195,7 @@ class Trainer:
             if self.state.active[k]:
                 self._end_episode(slot, float(epsilon.reshape(-1)[slot]))
         self.scoring.periodic(self.state, before, self.logs, self.clock.wall_s)
-        if self.ship_first and (self.state.solved_step >= 0).any():  # one landed: the others stop untested
+        if self.population.ship_first_solved and (self.state.solved_step >= 0).any():  # one landed: others untested
             self.state.stopped |= self.state.active
             self.state.active[:] = False
         if not self.budget.by_episodes:
@@ -222,7 +212,7 @@ class Trainer:
             self.logs.scalar("charts/steps_per_second", rate, int(self.state.env_steps.max()))
         if progress is not None and throttle.ready():
             progress(self._progress())
-        if self.state.checkpoint_due(self.configs[0].checkpoint_every):
+        if self.state.checkpoint_due(self.population.checkpoint_every):
             self._checkpoint()
 
     def _learn(self, before: np.ndarray) -> bool:
@@ -254,7 +244,7 @@ class Trainer:
                            round(self.clock.wall_s(), 3)], mean100)
         if self.budget.by_episodes and self.state.episodes[k] >= self.budget.limit[k]:
             self.state.active[k] = False
-        elif len(self.state.recent[k]) >= MEAN_WINDOW and mean100 >= self.stop_at[k]:
+        elif len(self.state.recent[k]) >= MEAN_WINDOW and mean100 >= self.population.stop_at[k]:
             self.state.active[k] = False
         else:
             self.envs.start(slot)
@@ -264,7 +254,7 @@ class Trainer:
         spent = self.budget.spent(self.state.episodes, self.state.env_steps)
         reasons = []
         for k in range(self.k):
-            outrun = self.ship_first and self.state.stopped[k] and (self.state.solved_step >= 0).any()
+            outrun = self.population.ship_first_solved and self.state.stopped[k] and (self.state.solved_step >= 0).any()
             reasons.append("diverged" if self.learner.diverged[k] else "outrun" if outrun
                            else "pruned" if self.state.stopped[k]
                            else "solved" if self.state.solved_step[k] >= 0
@@ -284,7 +274,8 @@ class Trainer:
         self.state, saved = load_training(self.run_dir, self.learner, self.memory, self.scoring.best_theta, self.k)
         if saved.get("compiled", False) != self.compiled:  # resume exactly: the checkpoint's way of stepping
             self.compiled, self.compile_note = bool(saved.get("compiled", False)), ""
-            seconds, problem = runtime.step_as_saved(self.compiled, self.learner, self.memory, self.configs)
+            seconds, problem = compiling.step_as_saved(self.compiled, self.learner, self.memory,
+                                                       self.population.compile)
             self.compile_s += seconds
             if problem:
                 raise RunDirError(f"{self.run_dir} was trained with a compiled gradient step, but {problem}; "
@@ -309,19 +300,6 @@ def live_slots(active: np.ndarray, num_envs: int, steps_left: np.ndarray | None)
     if steps_left is not None:
         envs = np.minimum(envs, steps_left)
     return np.flatnonzero(np.arange(num_envs) < envs[:, None])  # row-major (K, E)
-
-
-def replay_memory(configs: Sequence[Config], obs_dim: int, device: torch.device) -> ReplayMemory:
-    """The replay memory of a population (``replay``: uniform or prioritized), with its REPLAY stream."""
-    first = configs[0]
-    shape = dict(num_agents=len(configs), capacity=first.memory_size, obs_dim=obs_dim, device=device,
-                 n_step=first.n_step, gammas=[c.gamma for c in configs], num_envs=first.num_envs,
-                 seeds=[c.seed for c in configs], batch_size=first.batch_size)
-    if first.replay == "uniform":
-        return ReplayMemory(**shape)
-    from lunar_dqn.prioritized import PrioritizedMemory
-
-    return PrioritizedMemory(**shape, alpha=first.priority_alpha, beta=first.priority_beta, eps=first.priority_eps)
 
 
 def catch_signals(handler: Callable[[int, Any], None]) -> dict[int, Any]:

@@ -27,12 +27,12 @@ from typing import Any
 import torch
 
 from lunar_dqn import rundir
-from lunar_dqn.budget import Budget
 from lunar_dqn.config import Config
 from lunar_dqn.errors import LunarDQNError, RunDirError, one_line_if_uncaught
 from lunar_dqn.jobs.backends import NO_GUARD, JobsFailed, LocalBackend, check_spawnable, run_jobs
 from lunar_dqn.jobs.job import Job, even_split, train_job
 from lunar_dqn.jobs.split import merge_runs
+from lunar_dqn.population import budget_of
 from lunar_dqn.progress import Progress, ProgressFn, Throttle
 from lunar_dqn.trainer import TrainResult, result_from_test
 
@@ -161,7 +161,7 @@ def _any_checkpoint(run_dir: Path, shares: int) -> bool:
 
 def _finished_progress(configs: Sequence[Config], result: dict[str, Any]) -> Progress:
     """What a share finished before this resume contributes to the progress display."""
-    budget = Budget.of(configs)
+    budget = budget_of(configs)
     return Progress(episodes=sum(result["episodes"]), env_steps=sum(result["env_steps"]),
                     done_units=budget.done_units(result["episodes"], result["env_steps"]),
                     total_units=budget.total, unit=budget.unit, phase="test", agents=len(configs))
@@ -169,7 +169,7 @@ def _finished_progress(configs: Sequence[Config], result: dict[str, Any]) -> Pro
 
 def _sum_progress(latest: dict[int, Progress], bounds: list[tuple[int, int]], configs: list[Config]) -> Progress:
     """One :class:`Progress` for the whole population from each worker's latest."""
-    budget = Budget.of(configs)
+    budget = budget_of(configs)
     return Progress.combine(list(latest.values()), total_units=budget.total, unit=budget.unit, expected=len(bounds))
 
 

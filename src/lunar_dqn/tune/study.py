@@ -201,12 +201,13 @@ def _calibrate(task: dict[str, Any], configs: list[Config], owner: list[int]) ->
     """clock_to_solve's cost per trial of a population job: µs per env step of its config alone,
     stepped as the population will step it (compiled or eager), measured before the population
     trains so that ``clock_limit_s`` can stop a seed on the clock."""
+    from lunar_dqn.compiling import resolve_compile
     from lunar_dqn.devices import resolve_device
-    from lunar_dqn.runtime import resolve_compile
+    from lunar_dqn.population import compile_spec
     from lunar_dqn.tune.clock import us_per_env_step
 
     device, _ = resolve_device(configs[0].device, configs[0].hidden_sizes, len(configs))
-    compiled, _ = resolve_compile(configs, device)
+    compiled, _ = resolve_compile(compile_spec(configs), device)
     return [us_per_env_step(configs[owner.index(i)].replace(compile="on" if compiled else "off"))
             for i in range(len(task["trials"]))]
 
