@@ -27,7 +27,7 @@ from _report import command_line, machine, publish
 import lunar_dqn
 from lunar_dqn import rundir
 from lunar_dqn.config import parse_overrides
-from lunar_dqn.policy import validate
+from lunar_dqn.evaluate import validate
 from lunar_dqn.stats import SOLVED_AT, bootstrap_ci, iqm
 
 

@@ -76,16 +76,17 @@ def test_the_lazy_package_attributes_are_the_api():
     import lunar_dqn
     import lunar_dqn.evaluate  # noqa: F401  (binding the submodules must not hide the functions)
     import lunar_dqn.train  # noqa: F401
-    from lunar_dqn import config, errors, policy
+    from lunar_dqn import checkpoint, config, errors, policy
     from lunar_dqn import train as train_mod
 
+    evaluate_mod = sys.modules["lunar_dqn.evaluate"]
     assert lunar_dqn.train is sys.modules["lunar_dqn.train"].train
-    assert lunar_dqn.evaluate is policy.evaluate and lunar_dqn.load is policy.load
+    assert lunar_dqn.evaluate is evaluate_mod.evaluate and lunar_dqn.load is checkpoint.load
     assert train_mod is lunar_dqn.train  # `from lunar_dqn import train` is the function, as before
     assert lunar_dqn.make_config is config.make_config and lunar_dqn.LunarDQNError is errors.LunarDQNError
     api = {"Config": config.Config, "make_config": config.make_config, "make_configs": config.make_configs,
-           "LunarDQNError": errors.LunarDQNError, "Policy": policy.Policy, "evaluate": policy.evaluate,
-           "load": policy.load, "TrainResult": sys.modules["lunar_dqn.train"].TrainResult,
+           "LunarDQNError": errors.LunarDQNError, "Policy": policy.Policy, "evaluate": evaluate_mod.evaluate,
+           "load": checkpoint.load, "TrainResult": sys.modules["lunar_dqn.train"].TrainResult,
            "resume": sys.modules["lunar_dqn.train"].resume, "train": sys.modules["lunar_dqn.train"].train}
     assert sorted(lunar_dqn.__all__) == sorted([*api, "__version__"])  # no name more or less than the API
     for name, defined in api.items():

@@ -19,15 +19,15 @@ import lunar_dqn
 from lunar_dqn import rundir
 from lunar_dqn.checkpoint import load_model, save_model
 from lunar_dqn.errors import ModelFileError, RunDirError
-from lunar_dqn.policy import model_path
+from lunar_dqn.model_files import model_path
 
 
 def _spoilt_model(where: Path, value: float) -> Path:
-    theta, sizes, configs = load_model(model_path("pretrained"))
+    theta, layout, configs = load_model(model_path("pretrained"))
     theta = theta.clone()
     theta[0, 5] = value
     path = where / "model.safetensors"
-    save_model(path, theta, sizes, configs)
+    save_model(path, theta, layout.sizes, configs)
     return path
 
 
@@ -59,9 +59,9 @@ def test_every_command_that_loads_a_model_refuses_nan_weights_in_one_line(tmp_pa
 
 
 def test_wrong_shapes_for_the_config_are_refused(tmp_path: Path):
-    theta, sizes, configs = load_model(model_path("pretrained"))
+    theta, layout, configs = load_model(model_path("pretrained"))
     path = tmp_path / "model.safetensors"
-    save_model(path, theta[:, :-4], sizes, configs)
+    save_model(path, theta[:, :-4], layout.sizes, configs)
     with pytest.raises(ModelFileError, match="do not fit"):
         lunar_dqn.load(path)
 

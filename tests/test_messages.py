@@ -113,7 +113,7 @@ def test_watch_without_a_display_names_the_model_it_was_given(monkeypatch: pytes
                                                               capsys: pytest.CaptureFixture[str], tmp_path: Path):
     import shutil
 
-    from lunar_dqn.policy import model_path
+    from lunar_dqn.model_files import model_path
 
     monkeypatch.chdir(tmp_path)  # the hint's file name depends on the folder's files: not the checkout's
     (tmp_path / "runs" / "my-run").mkdir(parents=True)  # a model that loads: watch checks it before the display

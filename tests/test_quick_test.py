@@ -117,7 +117,7 @@ def test_evaluate_shows_its_progress(capsys: pytest.CaptureFixture[str]):
 
 
 def test_record_reports_each_episode_and_the_write(tmp_path: Path):
-    from lunar_dqn.policy import load
+    from lunar_dqn.checkpoint import load
     from lunar_dqn.render import record
 
     calls: list[tuple[float, str]] = []

@@ -61,7 +61,7 @@ def test_watch_without_a_display_exits_2_with_one_line(tmp_path, monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     import shutil
 
-    from lunar_dqn.policy import model_path
+    from lunar_dqn.model_files import model_path
 
     model = tmp_path / "m.safetensors"
     shutil.copy(model_path("pretrained"), model)  # a model that loads: watch checks it before the display

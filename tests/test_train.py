@@ -214,8 +214,7 @@ def test_the_last_progress_record_shows_the_epsilon_the_agents_ended_with(tiny: 
 
 
 def test_with_averaged_evaluation_weights_the_best_weights_kept_and_tested_are_the_average(tmp_path: Path):
-    from lunar_dqn.checkpoint import load_checkpoint
-    from lunar_dqn.policy import load
+    from lunar_dqn.checkpoint import load, load_checkpoint
 
     # one evaluation, at the last env step: the best evaluation's weights are the weights evaluated there
     config = make_config("default", overrides={**TINY, "env_steps": 1200, "eval_every": 1200, "eval_average": 0.05,

@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from lunar_dqn import rundir, runtime
+from lunar_dqn.checkpoint import load
 from lunar_dqn.evaluate import Evaluator, in_flight, test_seeds
-from lunar_dqn.policy import load
 
 
 def backfill(run: Path) -> str:

@@ -20,7 +20,7 @@ import yaml
 import lunar_dqn
 from lunar_dqn import __version__, rundir
 from lunar_dqn.checkpoint import save_model
-from lunar_dqn.policy import validate
+from lunar_dqn.evaluate import validate
 
 DEST = Path(__file__).resolve().parent.parent / "src" / "lunar_dqn" / "pretrained"
 TRAIN = "train.yaml"  # every config value of the shipped agent, for `lunar-dqn train --config`

@@ -25,7 +25,7 @@ __version__ = "0.1.0"
 _LAZY = {  # public name -> the module that defines it
     "Config": "lunar_dqn.config", "make_config": "lunar_dqn.config", "make_configs": "lunar_dqn.config",
     "LunarDQNError": "lunar_dqn.errors",
-    "Policy": "lunar_dqn.policy", "evaluate": "lunar_dqn.policy", "load": "lunar_dqn.policy",
+    "Policy": "lunar_dqn.policy", "evaluate": "lunar_dqn.evaluate", "load": "lunar_dqn.checkpoint",
     "TrainResult": "lunar_dqn.train", "resume": "lunar_dqn.train", "train": "lunar_dqn.train",
 }
 
@@ -33,9 +33,11 @@ __all__ = ["Config", "LunarDQNError", "Policy", "TrainResult", "evaluate", "load
            "make_configs", "resume", "train", "__version__"]
 
 if TYPE_CHECKING:
+    from lunar_dqn.checkpoint import load
     from lunar_dqn.config import Config, make_config, make_configs
     from lunar_dqn.errors import LunarDQNError
-    from lunar_dqn.policy import Policy, evaluate, load
+    from lunar_dqn.evaluate import evaluate
+    from lunar_dqn.policy import Policy
     from lunar_dqn.train import TrainResult, resume, train
 
 

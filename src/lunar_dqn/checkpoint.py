@@ -21,8 +21,9 @@ from safetensors.torch import load_file, save
 
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError, ModelFileError
-from lunar_dqn.model_files import MODEL_FORMAT
+from lunar_dqn.model_files import MODEL_FORMAT, model_path
 from lunar_dqn.networks import Layout
+from lunar_dqn.policy import Policy
 from lunar_dqn.rundir import write_atomic
 
 CHECKPOINT_FORMAT = "lunar-dqn-checkpoint/1"
@@ -66,8 +67,8 @@ def save_model(path: Path, theta: torch.Tensor, sizes: tuple[int, ...], configs:
     _write(path, {"theta": theta}, MODEL_FORMAT, meta)
 
 
-def load_model(path: Path) -> tuple[torch.Tensor, tuple[int, ...], list[Config]]:
-    """Read a model file: ``theta`` ``(K, P)``, layer sizes, the agents' configs."""
+def load_model(path: Path) -> tuple[torch.Tensor, Layout, list[Config]]:
+    """Read a model file: ``theta`` ``(K, P)``, its layout, the agents' configs."""
     tensors, meta = _read(path, MODEL_FORMAT, "model file")
     try:
         sizes = tuple(int(s) for s in meta["sizes"])
@@ -75,8 +76,8 @@ def load_model(path: Path) -> tuple[torch.Tensor, tuple[int, ...], list[Config]]
         theta = tensors["theta"]
     except (KeyError, TypeError, ValueError, ConfigError):
         raise ModelFileError(f"model file {path} has corrupt metadata") from None
-    expected = Layout(sizes, layer_norm=configs[0].layer_norm, dueling=configs[0].dueling).size if configs else -1
-    if theta.ndim != 2 or theta.shape[1] != expected or theta.shape[0] != len(configs):
+    layout = Layout(sizes, layer_norm=configs[0].layer_norm, dueling=configs[0].dueling) if configs else None
+    if theta.ndim != 2 or layout is None or theta.shape[1] != layout.size or theta.shape[0] != len(configs):
         raise ModelFileError(f"model file {path}: weights of shape {tuple(theta.shape)} do not fit "
                              f"layers {list(sizes)} for {len(configs)} agents")
     bad = non_finite_rows(theta)
@@ -84,7 +85,15 @@ def load_model(path: Path) -> tuple[torch.Tensor, tuple[int, ...], list[Config]]
         raise ModelFileError(f"model file {path} holds weights that are not finite (NaN or inf) for agent"
                              f"{'s' if len(bad) > 1 else ''} {', '.join(map(str, bad))}; it cannot act: "
                              "retrain, or point at an intact copy")
-    return theta, sizes, configs
+    return theta, layout, configs
+
+
+def load(path: str | Path, agent: int | None = None) -> Policy:
+    """Load the policy in a run directory, a ``model.safetensors`` file, or ``"pretrained"`` (the
+    lander shipped in the package). Weights only: loading never executes code. ``agent`` picks
+    one agent of a population."""
+    policy = Policy(*load_model(model_path(path)))
+    return policy if agent is None else policy.agent(agent)
 
 
 def non_finite_rows(tensor: torch.Tensor) -> list[int]:

@@ -449,7 +449,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         raise config_mod.ConfigError(f"--seed {args.seed} is invalid: expected a non-negative integer")
     model = _model(args)
     check_model(model, args.agent)  # a missing model, a wrong --agent: refused before torch loads (seconds)
-    from lunar_dqn.policy import evaluate, load  # torch: only once the options are valid
+    from lunar_dqn.checkpoint import load  # torch: only once the options are valid
+    from lunar_dqn.evaluate import evaluate
     from lunar_dqn.progress import ProgressDisplay
 
     policy = load(model, agent=args.agent)
@@ -468,7 +469,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def _cmd_record(args: argparse.Namespace) -> int:
     check_output(args.out, args.force)  # before loading: a bad or used file name fails fast
     model = check_model(_model(args), args.agent)  # and before torch loads (seconds)
-    from lunar_dqn.policy import load
+    from lunar_dqn.checkpoint import load
     from lunar_dqn.progress import ProgressDisplay
     from lunar_dqn.render import record
 
@@ -496,7 +497,7 @@ def _cmd_watch(args: argparse.Namespace) -> int:
     check_model(model, args.agent)
     require_display(f"{command()} record {'--pretrained' if args.pretrained else model} "
                     f"--out {_free_name(Path('landing.gif'))}")
-    from lunar_dqn.policy import load
+    from lunar_dqn.checkpoint import load
     from lunar_dqn.render import watch
 
     rewards = watch(load(model, agent=args.agent), args.episodes, args.seed)  # the display checked before loading

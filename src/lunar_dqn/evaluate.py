@@ -9,7 +9,7 @@ one that training draws. With ε > 0, the coin and the random action of step ``t
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -17,6 +17,9 @@ import torch
 from lunar_dqn import rng, runtime
 from lunar_dqn.envs import EnvPool
 from lunar_dqn.stats import SOLVED_AT, solved_threshold
+
+if TYPE_CHECKING:
+    from lunar_dqn.policy import Policy
 
 QFunction = Callable[[torch.Tensor], torch.Tensor]  # obs (K, B, obs_dim) -> Q (K, B, A)
 
@@ -180,3 +183,33 @@ def run_test(evaluator: Evaluator, q_fn: QFunction, trials: int, episodes: int, 
                                   lengths[k].reshape(trials, episodes), epsilon, seed, solved_at,
                                   evaluator.pool.limit))
     return out
+
+
+def evaluate(policy: Policy, trials: int = 10, episodes: int = 100, epsilon: float = 0.0,
+             seed: int = 0, on_episode: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
+    """The paper's test for every agent of ``policy``: ``trials`` × ``episodes`` episodes on
+    fixed seeds no training ever draws, at exploration ``epsilon``. Returns one summary per agent
+    (mean, std, trial_means, share_at_least_200, solved, solved_at, rewards, ...). ``on_episode``
+    is called with (episodes finished, episodes in all, all agents) after each episode."""
+    runtime.apply_threads()
+    first = policy.config
+    evaluator = Evaluator(first.env_id, first.env_kwargs, policy.num_agents, in_flight(episodes))
+    try:
+        results = run_test(evaluator, policy.batched_q, trials, episodes, epsilon, seed, on_episode=on_episode)
+    finally:
+        evaluator.close()
+    return [r for r in results if r is not None]
+
+
+def validate(policy: Policy, episodes: int = 500) -> np.ndarray:
+    """Greedy mean reward ``(K,)`` of every agent over ``episodes`` validation episodes: seeds
+    disjoint from training, the periodic evaluations and the test, for choosing among trained
+    agents (the shipped lander was chosen on 500) without touching the test."""
+    runtime.apply_threads()
+    config = policy.config
+    evaluator = Evaluator(config.env_id, config.env_kwargs, policy.num_agents, min(16, episodes))
+    try:
+        rewards, _ = evaluator.run(policy.batched_q, validation_seeds(episodes))
+    finally:
+        evaluator.close()
+    return rewards.mean(axis=1)

@@ -1,21 +1,19 @@
-"""Trained agents as policies: load a model file (or a run directory) and act with it."""
+"""Trained agents as policies: the greedy actions of K agents' weights (loaded by
+:func:`lunar_dqn.checkpoint.load`, tested by :func:`lunar_dqn.evaluate.evaluate`)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from pathlib import Path
-from typing import Any
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
-from lunar_dqn import runtime
-from lunar_dqn.checkpoint import load_model
-from lunar_dqn.config import Config
 from lunar_dqn.errors import ModelFileError
-from lunar_dqn.evaluate import Evaluator, in_flight, run_test, validation_seeds
-from lunar_dqn.model_files import PRETRAINED, model_path  # noqa: F401 (the API)
 from lunar_dqn.networks import Layout
+
+if TYPE_CHECKING:
+    from lunar_dqn.config import Config
 
 
 class Policy:
@@ -85,42 +83,3 @@ class Policy:
         if self.num_agents != 1:
             raise ModelFileError(f"this model holds {self.num_agents} agents; pick one with "
                                  "policy.agent(k) or load(path, agent=k)")
-
-
-def load(path: str | Path, agent: int | None = None) -> Policy:
-    """Load the policy in a run directory, a ``model.safetensors`` file, or ``"pretrained"`` (the
-    lander shipped in the package). Weights only: loading never executes code. ``agent`` picks
-    one agent of a population."""
-    theta, sizes, configs = load_model(model_path(path))
-    policy = Policy(theta, Layout(sizes, layer_norm=configs[0].layer_norm, dueling=configs[0].dueling), configs)
-    return policy if agent is None else policy.agent(agent)
-
-
-def evaluate(policy: Policy, trials: int = 10, episodes: int = 100, epsilon: float = 0.0,
-             seed: int = 0, on_episode: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
-    """The paper's test for every agent of ``policy``: ``trials`` × ``episodes`` episodes on
-    fixed seeds no training ever draws, at exploration ``epsilon``. Returns one summary per agent
-    (mean, std, trial_means, share_at_least_200, solved, solved_at, rewards, ...). ``on_episode``
-    is called with (episodes finished, episodes in all, all agents) after each episode."""
-    runtime.apply_threads()
-    first = policy.config
-    evaluator = Evaluator(first.env_id, first.env_kwargs, policy.num_agents, in_flight(episodes))
-    try:
-        results = run_test(evaluator, policy.batched_q, trials, episodes, epsilon, seed, on_episode=on_episode)
-    finally:
-        evaluator.close()
-    return [r for r in results if r is not None]
-
-
-def validate(policy: Policy, episodes: int = 500) -> np.ndarray:
-    """Greedy mean reward ``(K,)`` of every agent over ``episodes`` validation episodes: seeds
-    disjoint from training, the periodic evaluations and the test, for choosing among trained
-    agents (the shipped lander was chosen on 500) without touching the test."""
-    runtime.apply_threads()
-    config = policy.config
-    evaluator = Evaluator(config.env_id, config.env_kwargs, policy.num_agents, min(16, episodes))
-    try:
-        rewards, _ = evaluator.run(policy.batched_q, validation_seeds(episodes))
-    finally:
-        evaluator.close()
-    return rewards.mean(axis=1)

@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import sys
-from collections.abc import Iterator
-from typing import IO
+from collections.abc import Callable, Iterator
+from typing import IO, Any
 
 STOPPING_NOTE = "stopping after the current step… (runs checkpoint first; that can take a moment)"
 
@@ -55,3 +56,15 @@ def acknowledge(enabled: bool = True, note: str = STOPPING_NOTE, stream: IO[str]
     finally:
         _listeners.pop()
         _said.clear()
+
+
+def catch_signals(handler: Callable[[int, Any], None]) -> dict[int, Any]:
+    """Install ``handler`` for SIGINT and SIGTERM; returns the handlers it replaced (none outside
+    the main thread, where signals are left alone)."""
+    old = {}
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old[sig] = signal.signal(sig, handler)
+    except ValueError:  # not the main thread
+        pass
+    return old

@@ -15,7 +15,6 @@ agent; an agent that is done simply stops stepping while the others go on.
 from __future__ import annotations
 
 import signal
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -142,7 +141,7 @@ class Trainer:
         resumed_from = [0] * self.k if self.fresh else self.state.env_steps.tolist()
         self.clock.offset += self.compile_s  # building the compiled step is part of the wall time (wall_s)
         self.logs.open_events(purge_step=int(self.state.env_steps.max()) or None)
-        handlers = catch_signals(self._on_signal)
+        handlers = stopping.catch_signals(self._on_signal)
         self.clock.start(int(self.state.env_steps.sum()))
         throttle = Throttle()
         ticks = 0
@@ -300,15 +299,3 @@ def live_slots(active: np.ndarray, num_envs: int, steps_left: np.ndarray | None)
     if steps_left is not None:
         envs = np.minimum(envs, steps_left)
     return np.flatnonzero(np.arange(num_envs) < envs[:, None])  # row-major (K, E)
-
-
-def catch_signals(handler: Callable[[int, Any], None]) -> dict[int, Any]:
-    """Install ``handler`` for SIGINT and SIGTERM; returns the handlers it replaced (none outside
-    the main thread, where signals are left alone)."""
-    old = {}
-    try:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            old[sig] = signal.signal(sig, handler)
-    except ValueError:  # not the main thread
-        pass
-    return old

@@ -211,7 +211,7 @@ def _run_processes(jobs: list[Job], work: Work, workers: int,
     import queue as queue_mod
     import time
 
-    from lunar_dqn.trainer import catch_signals
+    from lunar_dqn.stopping import catch_signals
 
     ctx = mp.get_context("spawn")
     messages = ctx.Queue()

@@ -34,8 +34,8 @@ def split_run(source: Path, start: int, stop: int, dest: Path) -> None:
     agents = [dict(entry, agent=entry["agent"] - start) for entry in test["agents"][start:stop]]
     rundir.write_json(dest / rundir.TEST, {"wall_s": test["wall_s"], "population_size": len(configs),
                                            "agents": agents})
-    theta, sizes, _ = load_model(source / rundir.MODEL)
-    save_model(dest / rundir.MODEL, theta[start:stop].clone(), sizes, configs[start:stop])
+    theta, layout, _ = load_model(source / rundir.MODEL)
+    save_model(dest / rundir.MODEL, theta[start:stop].clone(), layout.sizes, configs[start:stop])
     learning_curve(dest / rundir.EPISODES, dest / rundir.CURVE)
 
 
@@ -51,7 +51,7 @@ def merge_runs(dest: Path, sources: Sequence[Path], offsets: Sequence[int],
 
     sizes = {name: rundir.merge_csv(dest / name, [s / name for s in sources], offsets) for name in LOGS}
     models = [load_model(s / rundir.MODEL) for s in sources]
-    save_model(dest / rundir.MODEL, torch.cat([m[0] for m in models]), models[0][1], list(configs))
+    save_model(dest / rundir.MODEL, torch.cat([m[0] for m in models]), models[0][1].sizes, list(configs))
     tests = [rundir.read_test(s) for s in sources]
     agents = [dict(entry, agent=offset + entry["agent"])
               for t, offset in zip(tests, offsets, strict=True) for entry in t["agents"]]
