@@ -9,7 +9,7 @@ sampled transition. Appends both tables to docs/benchmarks.md.
     python benchmarks/env_axis.py --part step         # the gradient step only
 
 (1) trains each config alone for ``learning_starts`` + 1,000 + ``--steps`` env steps and times the
-last ``--steps`` from the episode log (:func:`lunar_dqn.tune.clock.us_per_env_step`: no
+last ``--steps`` from the episode log (:func:`lunar_dqn.apps.tune.clock.us_per_env_step`: no
 evaluations; the compiled step's build excluded), in one process, one thread, one after another.
 """
 
@@ -25,12 +25,13 @@ import torch
 from _report import command_line, machine, publish
 
 import lunar_dqn
-from lunar_dqn import compiling, runtime
-from lunar_dqn.devices import flush_denormals
-from lunar_dqn.learner import Learner
-from lunar_dqn.networks import Layout
-from lunar_dqn.population import learner_spec
-from lunar_dqn.tune.clock import us_per_env_step
+from lunar_dqn.apps.tune.clock import us_per_env_step
+from lunar_dqn.core import runtime
+from lunar_dqn.core.devices import flush_denormals
+from lunar_dqn.core.learner import Learner
+from lunar_dqn.core.networks import Layout
+from lunar_dqn.training import compiling
+from lunar_dqn.training.population import learner_spec
 
 
 def env_configs(envs: list[int]) -> list[tuple[str, lunar_dqn.Config]]:

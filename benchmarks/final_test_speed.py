@@ -24,10 +24,10 @@ import torch
 from _report import command_line, cpu_model, publish
 from throughput import raw_env_steps_per_s
 
-from lunar_dqn import runtime
-from lunar_dqn.checkpoint import load
-from lunar_dqn.evaluate import Evaluator, test_seeds
-from lunar_dqn.networks import Layout
+from lunar_dqn.core import runtime
+from lunar_dqn.core.evaluate import Evaluator, test_seeds
+from lunar_dqn.core.networks import Layout
+from lunar_dqn.io.checkpoint import load
 
 
 def time_test(episodes: int, parallel: int, model: str | None, processes: int = 1) -> tuple[float, float]:

@@ -25,19 +25,20 @@ import torch
 from _report import command_line, publish
 
 import lunar_dqn
-from lunar_dqn import compiling, runtime
-from lunar_dqn.devices import flush_denormals
-from lunar_dqn.learner import Learner
-from lunar_dqn.networks import Layout
-from lunar_dqn.population import learner_spec
+from lunar_dqn.core import runtime
+from lunar_dqn.core.devices import flush_denormals
+from lunar_dqn.core.learner import Learner
+from lunar_dqn.core.networks import Layout
+from lunar_dqn.training import compiling
+from lunar_dqn.training.population import learner_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = [("default", 1), ("paper", 1), ("paper", 6), ("paper", 12), ("paper", 24)]
 
 
 def baseline_learner(commit: str) -> type:
-    """The ``Learner`` class of ``src/lunar_dqn/learner.py`` at ``commit``, imported from git."""
-    source = subprocess.run(["git", "show", f"{commit}:src/lunar_dqn/learner.py"], cwd=ROOT, check=True,
+    """The ``Learner`` class of ``src/lunar_dqn/core/learner.py`` at ``commit``, imported from git."""
+    source = subprocess.run(["git", "show", f"{commit}:src/lunar_dqn/core/learner.py"], cwd=ROOT, check=True,
                             capture_output=True, text=True).stdout
     path = Path(tempfile.mkdtemp()) / "baseline_learner.py"
     path.write_text(source)

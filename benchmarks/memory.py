@@ -22,8 +22,8 @@ import torch
 from _report import command_line, machine, publish
 
 import lunar_dqn
-from lunar_dqn.memory import ReplayMemory
-from lunar_dqn.progress import Progress
+from lunar_dqn.core.memory import ReplayMemory
+from lunar_dqn.training.progress import Progress
 
 PAGE = os.sysconf("SC_PAGE_SIZE")
 EVAL_ENVS = 16  # parallel episodes per agent in evaluations and the test (evaluate.Evaluator)

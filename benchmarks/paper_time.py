@@ -24,8 +24,8 @@ from _report import command_line, machine, publish
 from throughput import training_steps_per_s
 
 import lunar_dqn
-from lunar_dqn.experiments import load_spec, plan, run_experiments, shipped_names
-from lunar_dqn.experiments.runner import run_env_steps
+from lunar_dqn.apps.experiments import load_spec, plan, run_experiments, shipped_names
+from lunar_dqn.apps.experiments.runner import run_env_steps
 
 STEPS_PER_RUN = 112_000_000 / 132  # the paper's logs: mean env steps per 2000-episode training
 # The paper's own figure, not measured here: its 132 logged trainings took about 310 hours

@@ -25,10 +25,10 @@ import torch
 from _report import command_line, machine, publish
 
 import lunar_dqn
-from lunar_dqn import rundir
 from lunar_dqn.config import parse_overrides
-from lunar_dqn.evaluate import validate
-from lunar_dqn.stats import SOLVED_AT, bootstrap_ci, iqm
+from lunar_dqn.core.evaluate import validate
+from lunar_dqn.core.stats import SOLVED_AT, bootstrap_ci, iqm
+from lunar_dqn.io import rundir
 
 
 def first_solve(run: Path, agent: int) -> tuple[int | None, float | None]:

@@ -32,11 +32,12 @@ from _report import command_line, machine, publish
 from learner_step import batches, per_step_us
 
 import lunar_dqn
-from lunar_dqn import compiling, runtime
-from lunar_dqn.devices import flush_denormals
-from lunar_dqn.learner import Learner
-from lunar_dqn.networks import Layout
-from lunar_dqn.population import learner_spec
+from lunar_dqn.core import runtime
+from lunar_dqn.core.devices import flush_denormals
+from lunar_dqn.core.learner import Learner
+from lunar_dqn.core.networks import Layout
+from lunar_dqn.training import compiling
+from lunar_dqn.training.population import learner_spec
 
 CASES = [("default", 1), ("default", 12), ("paper", 1), ("paper", 12)]
 # elementwise FLOPs per weight after the backward: the gradient norm (square, add) and the clip
@@ -70,7 +71,7 @@ def forward_passes(double_dqn: bool) -> int:
 
 
 def step_matmuls(sizes: tuple[int, ...], batch: int, double_dqn: bool) -> list[Matmul]:
-    """Every matmul of one gradient step (:func:`lunar_dqn.learner.gradient_step`) for a network of
+    """Every matmul of one gradient step (:func:`lunar_dqn.core.learner.gradient_step`) for a network of
     layer ``sizes`` (obs_dim, *hidden, n_actions) and batch size ``batch``."""
     passes = forward_passes(double_dqn)
     layers = list(zip(sizes[:-1], sizes[1:], strict=True))

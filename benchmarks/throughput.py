@@ -21,8 +21,8 @@ import torch
 from _report import command_line, machine, publish
 
 import lunar_dqn
-from lunar_dqn import rundir
-from lunar_dqn.envs import make_env
+from lunar_dqn.core.envs import make_env
+from lunar_dqn.io import rundir
 
 
 def raw_env_steps_per_s(steps: int) -> float:

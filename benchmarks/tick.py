@@ -40,20 +40,20 @@ BASE = "b6924f2"  # main before the tick work (issue 18)
 # the child: one (tree, preset, K) measurement, printed as JSON
 
 def _trainer_module():
-    """The module of ``Trainer`` in the tree measured: ``lunar_dqn.trainer``, or ``lunar_dqn.train``
+    """The module of ``Trainer`` in the tree measured: ``lunar_dqn.training.trainer``, or ``lunar_dqn.apps.train``
     before the loop had a module of its own (the package's ``train`` is the function)."""
     import importlib
 
     try:
-        return importlib.import_module("lunar_dqn.trainer")
+        return importlib.import_module("lunar_dqn.training.trainer")
     except ModuleNotFoundError:
-        return importlib.import_module("lunar_dqn.train")
+        return importlib.import_module("lunar_dqn.apps.train")
 
 
 def _instrument(totals: dict[str, float]) -> None:
     """Wrap the functions of each part (those that exist in this tree) with exclusive timers."""
 
-    from lunar_dqn import envs, exploration, learner, memory, rng
+    from lunar_dqn.core import envs, exploration, learner, memory, rng
 
     train = _trainer_module()
 
@@ -96,8 +96,8 @@ def child(preset: str, k: int, warm: int, ticks: int) -> dict[str, float]:
     import torch
 
     import lunar_dqn
-    from lunar_dqn import rundir
-    from lunar_dqn.devices import flush_denormals
+    from lunar_dqn.core.devices import flush_denormals
+    from lunar_dqn.io import rundir
     Trainer = _trainer_module().Trainer  # noqa: N806
 
     torch.set_num_threads(1)
@@ -109,7 +109,7 @@ def child(preset: str, k: int, warm: int, ticks: int) -> dict[str, float]:
     run.mkdir()  # the caller takes the run directory
     trainer = Trainer(configs, run, fresh=True)
     try:  # today's tree: the logs are one part, opened by the loop, which this skips
-        from lunar_dqn.run_logs import RunLogs
+        from lunar_dqn.io.run_logs import RunLogs
 
         trainer.logs = RunLogs(run, k)
         trainer.logs.open_events(purge_step=None)

@@ -5,7 +5,7 @@ script puts the seconds beside it. For every completed trial of a tuning directo
 agent alone (K = 1, one thread, the compiled step as the trial had it) on the trial's config for
 ``learning_starts`` + 1,000 + ``--steps`` env steps without evaluations and measures the wall time
 per env step over the last ``--steps``, from the episode log's clock (the step's build and warm-up
-excluded): :func:`lunar_dqn.tune.clock.us_per_env_step`, which the tuner's ``clock_to_solve``
+excluded): :func:`lunar_dqn.apps.tune.clock.us_per_env_step`, which the tuner's ``clock_to_solve``
 objective runs after every trial. The modelled seconds to solve are the trial's IQM of env steps to
 solve times that cost: what one agent alone would take, the number ``time_to_solve.py`` then
 measures for the winner. Trials measured one after another, in one process, on a quiet machine.
@@ -24,8 +24,8 @@ from pathlib import Path
 import torch
 from _report import command_line, machine, publish
 
-from lunar_dqn.tune.clock import us_per_env_step
-from lunar_dqn.tune.storage import default_storage, import_optuna, read_meta, spec_of
+from lunar_dqn.apps.tune.clock import us_per_env_step
+from lunar_dqn.apps.tune.storage import default_storage, import_optuna, read_meta, spec_of
 
 
 def main() -> None:

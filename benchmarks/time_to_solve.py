@@ -15,14 +15,14 @@ The protocol, the same for every side:
   on seeds 0-2 (``benchmarks/tune_speed.py``) and earlier runs of this benchmark used seeds 0-4,
   so no choice ever saw these;
 * a greedy evaluation every ``--eval-every`` env steps over ``--eval-episodes`` episodes on the
-  evaluation seeds (``lunar_dqn.evaluate.eval_seeds``: no training draws them; a side that steps
+  evaluation seeds (``lunar_dqn.core.evaluate.eval_seeds``: no training draws them; a side that steps
   16 envs at a time evaluates at the first collect boundary at or past each multiple, and its
   budget may end up to 15 env steps past ``--steps``); the time to solve
   is the training seconds (evaluations and best-model saves excluded) until the first evaluation
   mean >= 200, and a seed that never gets there counts as its whole budget's training seconds
   (censored, marked "never"), so the median is over all seeds;
 * the final test, ``--trials`` x 100 greedy episodes on the test seeds
-  (``lunar_dqn.evaluate.test_seeds``, never used by any choice), of both the last weights and
+  (``lunar_dqn.core.evaluate.test_seeds``, never used by any choice), of both the last weights and
   the weights of the best periodic evaluation (ours: ``keep_best``; the peers: a callback that
   saves the best model on the same evaluation seeds, as SB3's ``EvalCallback`` does).
 
@@ -64,10 +64,10 @@ from _report import _COMMIT_AT_START, ROOT, Load, command_line, machine, publish
 from throughput import raw_env_steps_per_s
 
 import lunar_dqn
-from lunar_dqn import rundir
-from lunar_dqn.checkpoint import load_checkpoint
-from lunar_dqn.evaluate import eval_seeds, test_seeds
-from lunar_dqn.stats import SOLVED_AT, bootstrap_ci, iqm
+from lunar_dqn.core.evaluate import eval_seeds, test_seeds
+from lunar_dqn.core.stats import SOLVED_AT, bootstrap_ci, iqm
+from lunar_dqn.io import rundir
+from lunar_dqn.io.checkpoint import load_checkpoint
 
 TORCH = "torch==2.13.0"  # as the Makefile pins it: any other torch request pulls a CUDA build
 GYM = "gymnasium[box2d]>=1.1,<2"
@@ -467,7 +467,7 @@ def table(sides: dict[str, list[Run]], seeds: list[int], args: argparse.Namespac
             f"test of the best periodic evaluation's weights, for every side alike (the default preset ships "
             f"with `keep_best`); the last weights' test is beside it. Ratio: the side's median over lunar-dqn's, "
             f"> 1 means lunar-dqn is faster; intervals are percentile bootstraps over the "
-            f"{len(seeds)} seed pairs (`lunar_dqn.stats.bootstrap_ci`). Test: {args.trials} x 100 greedy "
+            f"{len(seeds)} seed pairs (`lunar_dqn.core.stats.bootstrap_ci`). Test: {args.trials} x 100 greedy "
             f"episodes, epsilon 0, on test seeds no choice used. Machine load: other processes used "
             f"{others.mean():.2f} cores on average (max {others.max():.2f} over a run) of {os.cpu_count()}."]
     return lines + out

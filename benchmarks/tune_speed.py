@@ -19,9 +19,10 @@ import torch
 from _report import command_line, machine, publish
 from throughput import training_steps_per_s
 
-from lunar_dqn import compiling, rundir
-from lunar_dqn.experiments.runner import RUNS, read_manifest
-from lunar_dqn.stats import SOLVED_AT, iqm
+from lunar_dqn.apps.experiments.runner import RUNS, read_manifest
+from lunar_dqn.core.stats import SOLVED_AT, iqm
+from lunar_dqn.io import rundir
+from lunar_dqn.training import compiling
 
 
 def first_solved(run: Path, threshold: float = SOLVED_AT) -> int | None:

@@ -100,7 +100,7 @@ def sigint_at(report: int):
 
 
 def stop_at_evaluation(n: int, sig: int | None = None):
-    """An ``on_evaluation`` hook (see :func:`lunar_dqn.train`) that sends this process ``sig``
+    """An ``on_evaluation`` hook (see :func:`lunar_dqn.apps.train`) that sends this process ``sig``
     (default SIGINT) at the run's ``n``-th periodic evaluation: a cut at a known env step
     (``n * eval_every``), usually mid-episode. The hook runs inside the training loop, where
     SIGINT/SIGTERM reach the loop's own handler (the run finishes that tick, checkpoints and

@@ -12,17 +12,17 @@ import torch
 from conftest import TINY, stop_at_evaluation
 
 import lunar_dqn
-from lunar_dqn import rundir
-from lunar_dqn.checkpoint import load_checkpoint
 from lunar_dqn.config import make_config
-from lunar_dqn.memory import ReplayMemory
+from lunar_dqn.core.memory import ReplayMemory
+from lunar_dqn.io import rundir
+from lunar_dqn.io.checkpoint import load_checkpoint
 
 
 @pytest.fixture(scope="module", autouse=True)
 def _no_learning_curves():
     """The runs here leave no learning_curve.png (nothing reads it back)."""
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr("lunar_dqn.plots.learning_curve", lambda *args, **kwargs: None)
+        patch.setattr("lunar_dqn.io.plots.learning_curve", lambda *args, **kwargs: None)
         yield
 
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import torch
 
-from lunar_dqn.population import learner_spec
+from lunar_dqn.training.population import learner_spec
 
 _PATH = Path(__file__).resolve().parent.parent / "benchmarks" / "_report.py"
 _spec = importlib.util.spec_from_file_location("bench_report", _PATH)
@@ -130,8 +130,8 @@ def test_step_floor_counts_the_flops_of_a_tiny_step_as_by_hand():
 def test_step_floor_matmuls_are_the_ones_the_step_makes(monkeypatch):
     """The counted shapes equal the bmm/baddbmm calls of one eager gradient step."""
     import lunar_dqn
-    from lunar_dqn.learner import Learner
-    from lunar_dqn.networks import Layout
+    from lunar_dqn.core.learner import Learner
+    from lunar_dqn.core.networks import Layout
 
     floor = _script("step_floor")
     seen = []

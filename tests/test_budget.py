@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from lunar_dqn.config import make_config
-from lunar_dqn.population import budget_of, phases_of
-from lunar_dqn.trainer import live_slots
+from lunar_dqn.training.population import budget_of, phases_of
+from lunar_dqn.training.trainer import live_slots
 
 
 def test_a_budget_in_env_steps_counts_each_agent_up_to_its_own_limit():

@@ -141,8 +141,8 @@ def test_version(tmp_path: Path) -> None:
 
 
 def test_a_population_config_reruns_every_agent_or_refuses(tmp_path: Path) -> None:
-    from lunar_dqn import rundir
     from lunar_dqn.config import make_config
+    from lunar_dqn.io import rundir
 
     run = tmp_path / "run"
     run.mkdir()
@@ -200,7 +200,7 @@ def test_train_writes_the_run_directory(trained: tuple[Path, subprocess.Complete
 
     import numpy as np
 
-    from lunar_dqn.stats import bootstrap_ci, iqm
+    from lunar_dqn.core.stats import bootstrap_ci, iqm
 
     means = np.array([a["mean"] for a in json.loads((run_dir / "test.json").read_text())["agents"]])
     found = re.search(r"over 2 agents: IQM (\S+) \(95% bootstrap CI (\S+) to (\S+)\), median (\S+), min (\S+), "

@@ -74,20 +74,22 @@ def test_a_refusal_comes_before_torch_loads(argv):
 
 def test_the_lazy_package_attributes_are_the_api():
     import lunar_dqn
-    import lunar_dqn.evaluate  # noqa: F401  (binding the submodules must not hide the functions)
-    import lunar_dqn.train  # noqa: F401
-    from lunar_dqn import checkpoint, config, errors, policy
+    import lunar_dqn.apps.train  # noqa: F401
+    import lunar_dqn.core.evaluate  # noqa: F401  (binding the submodules must not hide the functions)
+    from lunar_dqn import config, errors
     from lunar_dqn import train as train_mod
+    from lunar_dqn.core import policy
+    from lunar_dqn.io import checkpoint
 
-    evaluate_mod = sys.modules["lunar_dqn.evaluate"]
-    assert lunar_dqn.train is sys.modules["lunar_dqn.train"].train
+    evaluate_mod = sys.modules["lunar_dqn.core.evaluate"]
+    assert lunar_dqn.train is sys.modules["lunar_dqn.apps.train"].train
     assert lunar_dqn.evaluate is evaluate_mod.evaluate and lunar_dqn.load is checkpoint.load
     assert train_mod is lunar_dqn.train  # `from lunar_dqn import train` is the function, as before
     assert lunar_dqn.make_config is config.make_config and lunar_dqn.LunarDQNError is errors.LunarDQNError
     api = {"Config": config.Config, "make_config": config.make_config, "make_configs": config.make_configs,
            "LunarDQNError": errors.LunarDQNError, "Policy": policy.Policy, "evaluate": evaluate_mod.evaluate,
-           "load": checkpoint.load, "TrainResult": sys.modules["lunar_dqn.train"].TrainResult,
-           "resume": sys.modules["lunar_dqn.train"].resume, "train": sys.modules["lunar_dqn.train"].train}
+           "load": checkpoint.load, "TrainResult": sys.modules["lunar_dqn.apps.train"].TrainResult,
+           "resume": sys.modules["lunar_dqn.apps.train"].resume, "train": sys.modules["lunar_dqn.apps.train"].train}
     assert sorted(lunar_dqn.__all__) == sorted([*api, "__version__"])  # no name more or less than the API
     for name, defined in api.items():
         assert getattr(lunar_dqn, name) is defined, name  # each name is the object its module defines
@@ -98,7 +100,7 @@ def test_the_lazy_package_attributes_are_the_api():
 
 
 def test_reproduce_names_the_paper_specs_without_expanding_them():
-    from lunar_dqn.experiments.specs import load_spec, paper_names, shipped_names
+    from lunar_dqn.apps.experiments.specs import load_spec, paper_names, shipped_names
 
     assert paper_names() == [n for n in shipped_names() if load_spec(n).paper]
 

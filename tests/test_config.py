@@ -138,8 +138,8 @@ def test_population_must_share_shapes():
 
 
 def test_a_populations_run_config_gives_every_agent(tmp_path):
-    from lunar_dqn import rundir
     from lunar_dqn.config import make_configs
+    from lunar_dqn.io import rundir
 
     agents = [make_config(overrides={"seed": s, "env_steps": 3000, "learning_rate": lr})
               for s, lr in ((4, 1e-3), (5, 5e-4))]
@@ -214,11 +214,11 @@ def _tagged(where) -> str:
 
 
 def _yaml_loaders():
-    from lunar_dqn import rundir
-    from lunar_dqn.experiments import runner
-    from lunar_dqn.experiments.specs import load_spec
-    from lunar_dqn.tune import storage
-    from lunar_dqn.tune.spec import load_tune_spec
+    from lunar_dqn.apps.experiments import runner
+    from lunar_dqn.apps.experiments.specs import load_spec
+    from lunar_dqn.apps.tune import storage
+    from lunar_dqn.apps.tune.spec import load_tune_spec
+    from lunar_dqn.io import rundir
 
     def in_file(name: str, text: str, load):
         def call(folder, tag):

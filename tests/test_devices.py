@@ -11,11 +11,11 @@ import torch
 
 import lunar_dqn
 from lunar_dqn.config import make_config
-from lunar_dqn.devices import flush_denormals, resolve_device
+from lunar_dqn.core.devices import flush_denormals, resolve_device
+from lunar_dqn.core.learner import Learner
+from lunar_dqn.core.networks import Layout
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.learner import Learner
-from lunar_dqn.networks import Layout
-from lunar_dqn.population import learner_spec
+from lunar_dqn.training.population import learner_spec
 
 
 def test_cpu_and_auto_without_a_gpu(monkeypatch):
@@ -100,7 +100,7 @@ def test_release_free_memory_hands_freed_heap_pages_back_to_the_os():
     import ctypes
     import os
 
-    from lunar_dqn import devices
+    from lunar_dqn.core import devices
 
     libc = ctypes.CDLL(None)
     libc.malloc.restype, libc.free.argtypes = ctypes.c_void_p, [ctypes.c_void_p]

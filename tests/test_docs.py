@@ -16,9 +16,9 @@ from pathlib import Path
 import pytest
 
 from lunar_dqn import config as config_mod
-from lunar_dqn import rundir
 from lunar_dqn.cli import build_parser
 from lunar_dqn.config import Config
+from lunar_dqn.io import rundir
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -204,9 +204,9 @@ def test_the_readme_states_the_committed_reproduction_as_it_is():
     grids at its seeds; extra seeds are not counted) committed under docs/reproduction/ and
     quotes the headline that the committed report and the runs give, so a run committed without
     the README or the report regenerated fails here."""
-    from lunar_dqn.experiments.report import findings_headline
-    from lunar_dqn.experiments.specs import load_spec, paper_names
-    from lunar_dqn.experiments.verdicts import collect
+    from lunar_dqn.apps.experiments.report import findings_headline
+    from lunar_dqn.apps.experiments.specs import load_spec, paper_names
+    from lunar_dqn.apps.experiments.verdicts import collect
 
     folder = ROOT / "docs" / "reproduction"
     grid = {run.id for name in paper_names() for run in load_spec(name).expand()}  # the paper's seeds

@@ -19,11 +19,12 @@ import torch
 from conftest import TINY
 
 import lunar_dqn
-from lunar_dqn import rundir, runtime
-from lunar_dqn.envs import EnvPool, TrainEnvs
+from lunar_dqn.core import runtime
+from lunar_dqn.core.envs import EnvPool, TrainEnvs
+from lunar_dqn.core.evaluate import Evaluator, run_test
+from lunar_dqn.core.networks import Layout
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.evaluate import Evaluator, run_test
-from lunar_dqn.networks import Layout
+from lunar_dqn.io import rundir
 
 KWARGS = {"max_episode_steps": 60}  # short episodes: many end, so resets in both processes
 
@@ -150,7 +151,7 @@ def test_the_helper_ignores_ctrl_c_and_keeps_stepping():
 
 
 def test_the_helper_ends_with_its_parent(tmp_path):
-    script = ("import time\nfrom lunar_dqn.envs import EnvPool\n"
+    script = ("import time\nfrom lunar_dqn.core.envs import EnvPool\n"
               "pool = EnvPool('LunarLander-v3', {}, 4, processes=2)\n"
               "print(pool._helper.process.pid, flush=True)\ntime.sleep(60)\n")
     parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)

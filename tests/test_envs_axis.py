@@ -15,12 +15,12 @@ import torch
 from conftest import TINY, stop_at_evaluation
 
 import lunar_dqn
-from lunar_dqn import rundir
-from lunar_dqn.checkpoint import load_checkpoint
+from lunar_dqn.apps.experiments.specs import run_id
 from lunar_dqn.config import Config, check_population, make_config
+from lunar_dqn.core.memory import ReplayMemory
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.experiments.specs import run_id
-from lunar_dqn.memory import ReplayMemory
+from lunar_dqn.io import rundir
+from lunar_dqn.io.checkpoint import load_checkpoint
 
 # budget 2,502: not a multiple of E, so the last tick steps only some envs
 AXIS = dict(TINY, num_envs=4, train_every=4, env_steps=2502, eval_every=500, eval_episodes=2,

@@ -11,15 +11,15 @@ import pytest
 from conftest import run_cli
 
 from lunar_dqn import jobs
+from lunar_dqn.apps.experiments import runner
+from lunar_dqn.apps.experiments.report import counts_line, summary_paragraph
+from lunar_dqn.apps.experiments.specs import load_spec, shipped_names
+from lunar_dqn.apps.experiments.verdicts import RunResult, VariantStats, alike_variants, check_finding, rank, winner
+from lunar_dqn.apps.specfile import SpecError, format_value
 from lunar_dqn.config import make_config
+from lunar_dqn.core.stats import bootstrap_ci, iqm
 from lunar_dqn.errors import RunDirError
-from lunar_dqn.experiments import runner
-from lunar_dqn.experiments.report import counts_line, summary_paragraph
-from lunar_dqn.experiments.specs import load_spec, shipped_names
-from lunar_dqn.experiments.verdicts import RunResult, VariantStats, alike_variants, check_finding, rank, winner
-from lunar_dqn.progress import Progress
-from lunar_dqn.specfile import SpecError, format_value
-from lunar_dqn.stats import bootstrap_ci, iqm
+from lunar_dqn.training.progress import Progress
 
 ONE_PARAMETER = {
     "gamma": [0.87, 0.93, 0.96, 0.99, 0.995, 0.999],
@@ -189,7 +189,7 @@ def _variant(label: str, tests: list[float | None], solve: list[float] | None = 
 
 
 def test_every_finding_kind_a_spec_takes_has_one_verdict_rule():
-    from lunar_dqn.experiments import specs, verdicts
+    from lunar_dqn.apps.experiments import specs, verdicts
 
     assert set(verdicts.VERDICTS) == set(specs.FINDING_KINDS)
 
@@ -339,7 +339,7 @@ def test_variants_whose_runs_trained_alike_are_named_as_no_seeds_can_tell_them_a
 
 def test_report_figures_keep_legends_off_the_data_whole_ticks_and_no_repeated_title(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
-    from lunar_dqn.experiments import report
+    from lunar_dqn.apps.experiments import report
 
     figures = []
     monkeypatch.setattr(report, "save_figure", lambda fig, path, **_: figures.append(fig))
@@ -388,8 +388,8 @@ def test_a_report_of_a_short_run_names_its_overrides_and_the_episodes_its_mean_c
 
     import yaml
 
-    from lunar_dqn import rundir
-    from lunar_dqn.experiments.report import write_report
+    from lunar_dqn.apps.experiments.report import write_report
+    from lunar_dqn.io import rundir
 
     out = tmp_path / "exp"
     runs = []
@@ -414,8 +414,8 @@ def test_a_report_of_a_short_run_names_its_overrides_and_the_episodes_its_mean_c
 
 
 def test_the_plan_estimate_comes_from_the_measured_rates():
+    from lunar_dqn.apps.experiments import estimate
     from lunar_dqn.config import make_config
-    from lunar_dqn.experiments import estimate
 
     twelve = [make_config("paper", overrides={"env_steps": 22_070, "episodes": None, "seed": s}) for s in range(12)]
     assert estimate.population_seconds(twelve) == pytest.approx(22_070 * 12 / 2207)   # 120 s at 2,207 agent-steps/s
@@ -447,7 +447,7 @@ def test_a_partial_experiment_names_no_winner_and_no_best():
 
 
 def test_the_report_quotes_what_the_paper_says_of_each_shipped_paper_experiment():
-    from lunar_dqn.experiments.specs import load_spec
+    from lunar_dqn.apps.experiments.specs import load_spec
 
     for name in ("replay", "netsize", "gamma", "epsilon_start", "epsilon_decay", "epsilon_min", "learning_rate",
                  "memory_size", "sample_size"):
@@ -458,7 +458,7 @@ def test_the_report_quotes_what_the_paper_says_of_each_shipped_paper_experiment(
 
 
 def test_a_table_says_when_seeds_are_too_few_for_an_interval():
-    from lunar_dqn.experiments.report import table_rows
+    from lunar_dqn.apps.experiments.report import table_rows
 
     rows = table_rows([_variant("one", [10.0]), _variant("two", [10.0, 20.0]), _variant("three", [10.0, 20.0, 30.0])])
     assert rows[0][2] == "10.0 (1 seed: no interval)"
@@ -500,9 +500,9 @@ def test_a_diverged_run_counts_as_a_seed_that_never_solved():
 
 
 def test_the_report_counts_the_256_128_runs_that_hover_in_part_of_their_test(tmp_path):
-    from lunar_dqn import rundir
-    from lunar_dqn.experiments.report import RUNS, _hovering
-    from lunar_dqn.experiments.verdicts import load_run
+    from lunar_dqn.apps.experiments.report import RUNS, _hovering
+    from lunar_dqn.apps.experiments.verdicts import load_run
+    from lunar_dqn.io import rundir
 
     runs = []
     for i, (hidden, share) in enumerate([([256, 128], 0.0), ([256, 128], 0.036), ([256, 128], None), ([64, 32], 0.5)]):
@@ -544,8 +544,8 @@ def test_an_experiment_that_fails_to_start_leaves_its_directory_as_it_was(tmp_pa
 
 
 def test_a_run_solves_at_the_episode_whose_100_episode_mean_first_reaches_200(tmp_path):
-    from lunar_dqn import rundir
-    from lunar_dqn.experiments.verdicts import load_run
+    from lunar_dqn.apps.experiments.verdicts import load_run
+    from lunar_dqn.io import rundir
 
     rewards = [150.0] * 60 + [250.0] * 200  # the mean over episodes k-99..k is 90 + k: 200 first at k = 110
     rundir.save_configs(tmp_path, [make_config("paper", overrides={"seed": 0})])
@@ -562,7 +562,7 @@ def test_a_run_solves_at_the_episode_whose_100_episode_mean_first_reaches_200(tm
 def test_the_headline_counts_each_paper_finding_once_by_its_verdict():
     """The report's (and the README's) headline: every finding of every paper experiment, by
     verdict; an experiment of one's own is not the paper's and is left out."""
-    from lunar_dqn.experiments.report import findings_headline, paper_findings
+    from lunar_dqn.apps.experiments.report import findings_headline, paper_findings
 
     v = [_variant("a", [260.0, 270.0, 280.0]), _variant("b", [-50.0, -40.0, -30.0]), _variant("c", [250.0])]
     paper = {"paper": True, "findings": [{"claim": "a solves", "solved": ["a"]},
@@ -586,7 +586,7 @@ def _fake_run(out: Path, run_id: str, seed: int, hidden: list[int], test: float,
     """A finished run as docs/reproduction/ keeps it: config.yaml, episodes.csv and test.json."""
     import json
 
-    from lunar_dqn import rundir
+    from lunar_dqn.io import rundir
 
     folder = out / "runs" / run_id
     folder.mkdir(parents=True)
@@ -638,7 +638,7 @@ def test_the_report_opens_with_a_figure_of_the_papers_findings_that_counts_as_it
 
     from PIL import Image
 
-    from lunar_dqn.experiments.report import COUNTS_KEY, GLANCE_NUMBERS, write_report
+    from lunar_dqn.apps.experiments.report import COUNTS_KEY, GLANCE_NUMBERS, write_report
 
     _fake_experiments(tmp_path)
     written = write_report(tmp_path)
@@ -666,7 +666,7 @@ def test_the_report_opens_with_a_figure_of_the_papers_findings_that_counts_as_it
 def test_the_papers_numbers_are_set_beside_ours_with_where_they_lie():
     """A best of the paper's against our range, a range of the paper's counted over our runs;
     runs without the measure (never reached 200, diverged) said, not averaged in."""
-    from lunar_dqn.experiments.paper_numbers import PaperNumber, compare, rows
+    from lunar_dqn.apps.experiments.paper_numbers import PaperNumber, compare, rows
 
     v = _variant("256/128", [250.0, 270.0, None], solve=[900.0, np.inf, 1100.0])
     best = compare(PaperNumber("netsize", "256/128", "test", 283.0, "text"), v)

@@ -18,13 +18,13 @@ import torch
 import yaml
 
 import lunar_dqn
-from lunar_dqn import rundir
-from lunar_dqn.checkpoint import load_checkpoint
+from lunar_dqn.apps.experiments import runner
+from lunar_dqn.apps.experiments.report import write_report
+from lunar_dqn.apps.experiments.runner import train_population as _train_population
+from lunar_dqn.apps.experiments.specs import load_spec
 from lunar_dqn.errors import RunDirError
-from lunar_dqn.experiments import runner
-from lunar_dqn.experiments.report import write_report
-from lunar_dqn.experiments.runner import train_population as _train_population
-from lunar_dqn.experiments.specs import load_spec
+from lunar_dqn.io import rundir
+from lunar_dqn.io.checkpoint import load_checkpoint
 
 TINY = {"hidden_sizes": [16, 16], "episodes": 3, "memory_size": 500, "test_trials": 1, "test_episodes": 2,
         "eval_every": 0, "checkpoint_every": 0}
@@ -215,7 +215,7 @@ def test_resume_after_sigkill_completes_every_run_once(tmp_path: Path):
     spec = write_spec(tmp_path, name="killed", variants=[{"label": "base", "set": {}}], findings=[], figures=None,
                       axes={"gamma": [0.9, 0.95, 0.99]})
     out = tmp_path / "out"
-    code = ("import sys; from lunar_dqn.experiments import load_spec, runner; "
+    code = ("import sys; from lunar_dqn.apps.experiments import load_spec, runner; "
             "runner.run_experiments([load_spec(sys.argv[1])], sys.argv[2], workers=1, population_size=1)")
     proc = subprocess.Popen([sys.executable, "-c", code, str(spec), str(out)], start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -288,7 +288,7 @@ def test_an_experiment_killed_mid_population_resumes_it_from_its_checkpoint(tmp_
     spec = write_spec(tmp_path, name="cut", variants=[{"label": "base", "set": {}}], findings=[], figures=None,
                       axes={"gamma": [0.99]}, seeds=2,
                       overrides={**TINY, "episodes": 10, "checkpoint_every": 2, "eval_every": 500, "eval_episodes": 2})
-    code = ("import sys; from lunar_dqn.experiments import load_spec, runner; runner.run_experiments("
+    code = ("import sys; from lunar_dqn.apps.experiments import load_spec, runner; runner.run_experiments("
             "[load_spec(sys.argv[1])], sys.argv[2], workers=int(sys.argv[3]), population_size=1)")
     out = tmp_path / "out"
     run = _kill_at_first_checkpoint(code, [str(spec), str(out), str(workers)], out)
@@ -313,7 +313,7 @@ KILL_MARKERS = "LUNAR_DQN_TEST_KILL_MARKERS"  # a folder: a task that finds no m
 def _dies_once_mid_population(job, progress=None):
     """The experiment runner's work function, but a job's first attempt SIGKILLs its own worker
     process 50 env steps into the population's training (as an OOM kill or a lost node would)."""
-    from lunar_dqn.trainer import Trainer
+    from lunar_dqn.training.trainer import Trainer
 
     marker = Path(os.environ[KILL_MARKERS]) / f"job{job.index}"
     if not marker.exists():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lunar_dqn.config import Config
-from lunar_dqn.population import epsilon_schedule
+from lunar_dqn.training.population import epsilon_schedule
 
 
 def test_per_episode_decays_once_per_episode_and_floors():

@@ -15,8 +15,8 @@ import pytest
 from conftest import one_error_line
 
 import lunar_dqn
-from lunar_dqn import rundir
-from lunar_dqn.checkpoint import load_checkpoint
+from lunar_dqn.io import rundir
+from lunar_dqn.io.checkpoint import load_checkpoint
 
 pytestmark = pytest.mark.ci_required("faults")  # CI runs as root: these must not skip there
 
@@ -102,7 +102,7 @@ def test_a_read_only_output_folder_is_refused_in_one_line(tmpfs):
 WRITER = """
 import os, signal, sys, torch
 from pathlib import Path
-from lunar_dqn.checkpoint import save_checkpoint
+from lunar_dqn.io.checkpoint import save_checkpoint
 path = Path(sys.argv[1])
 save_checkpoint(path, {"x": torch.full((2_000_000,), 0.0)}, {"i": 0})
 def fsync(fd):  # checkpoint 1's 8 MB are written, not yet synced or renamed: say so, wait for the kill
@@ -165,7 +165,7 @@ def test_a_checkpoint_of_another_architecture_is_refused(tiny, tmp_path, key, va
 HOLDER = """
 import sys, time
 from pathlib import Path
-from lunar_dqn.rundir import RunLock
+from lunar_dqn.io.rundir import RunLock
 lock = RunLock(Path(sys.argv[1]))
 print("held", flush=True)
 time.sleep(60)
@@ -174,7 +174,7 @@ time.sleep(60)
 
 def test_a_busy_directory_names_its_holder_and_a_dead_holders_lock_is_taken_over(tmp_path):
     from lunar_dqn.errors import RunDirError
-    from lunar_dqn.rundir import RunLock, locked
+    from lunar_dqn.io.rundir import RunLock, locked
 
     holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(tmp_path)], stdout=subprocess.PIPE, text=True)
     assert holder.stdout.readline().strip() == "held"
@@ -190,7 +190,7 @@ def test_a_busy_directory_names_its_holder_and_a_dead_holders_lock_is_taken_over
 
 def test_a_finished_runs_lock_file_goes_and_a_lock_on_a_removed_file_is_taken_again(tmp_path, monkeypatch):
     from lunar_dqn.errors import RunDirError
-    from lunar_dqn.rundir import LOCK, RunLock
+    from lunar_dqn.io.rundir import LOCK, RunLock
 
     first = RunLock(tmp_path)
     stale = (tmp_path / LOCK).open("a+")  # a second process opened the file, not yet locked it
@@ -258,7 +258,7 @@ def _writers(tiny):
     """Every file another process or tool reads, each written once as "old" and once as "new"."""
     import torch
 
-    from lunar_dqn.checkpoint import save_checkpoint, save_model
+    from lunar_dqn.io.checkpoint import save_checkpoint, save_model
 
     configs = [tiny, tiny.replace(seed=1)]
     return {

@@ -16,10 +16,10 @@ import torch
 from safetensors.torch import load_file, save_file
 
 import lunar_dqn
-from lunar_dqn import rundir
-from lunar_dqn.checkpoint import load_model, save_model
 from lunar_dqn.errors import ModelFileError, RunDirError
-from lunar_dqn.model_files import model_path
+from lunar_dqn.io import rundir
+from lunar_dqn.io.checkpoint import load_model, save_model
+from lunar_dqn.io.model_files import model_path
 
 
 def _spoilt_model(where: Path, value: float) -> Path:
@@ -44,7 +44,7 @@ def test_every_command_that_loads_a_model_refuses_nan_weights_in_one_line(tmp_pa
                                                                           monkeypatch: pytest.MonkeyPatch):
     from conftest import run_cli
 
-    from lunar_dqn import cli
+    from lunar_dqn.cli import commands as cli
 
     path = _spoilt_model(tmp_path, float("nan"))
     monkeypatch.setattr(cli, "require_display", lambda _hint: None)  # as if a display were there

@@ -12,7 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from lunar_dqn import cli
+from lunar_dqn.cli import commands as cli
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -70,7 +70,7 @@ def test_the_quick_try_has_one_test_size_everywhere():
 def test_an_unknown_env_id_names_the_nearest_and_how_to_list_them():
     import pytest
 
-    from lunar_dqn.envs import make_env
+    from lunar_dqn.core.envs import make_env
     from lunar_dqn.errors import ConfigError
 
     with pytest.raises(ConfigError) as caught:
@@ -92,7 +92,7 @@ def test_config_presets_gives_each_description_whole(capsys):
 
 
 def test_the_experiment_report_says_1_trial_not_1_trials(tmp_path: Path):
-    from lunar_dqn.experiments import report
+    from lunar_dqn.apps.experiments import report
 
     (tmp_path / "runs" / "r").mkdir(parents=True)
     (tmp_path / "runs" / "r" / "test.json").write_text(
@@ -108,7 +108,7 @@ def test_the_experiment_report_says_1_trial_not_1_trials(tmp_path: Path):
 HOLDER = """
 import sys, time
 from pathlib import Path
-from lunar_dqn.rundir import RunLock
+from lunar_dqn.io.rundir import RunLock
 lock = RunLock(Path(sys.argv[1]))
 print("held", flush=True)
 time.sleep(120)
@@ -120,8 +120,8 @@ def test_a_run_still_training_is_said_to_be_by_evaluate_record_resume_and_train(
     use by process 9654`: each hint was refused when followed."""
     from conftest import run_cli
 
-    from lunar_dqn import rundir
     from lunar_dqn.config import make_config
+    from lunar_dqn.io import rundir
 
     run = tmp_path / "run"
     run.mkdir()
@@ -185,7 +185,7 @@ def test_train_says_it_is_starting_before_torch_loads(tmp_path: Path):
 def test_the_test_s_end_says_the_files_are_written_next():
     import io
 
-    from lunar_dqn.progress import WRITING_NOTE, Progress, TrainingProgress
+    from lunar_dqn.training.progress import WRITING_NOTE, Progress, TrainingProgress
 
     stream = io.StringIO()
     show = TrainingProgress(stream=stream, every=0.0)
@@ -202,9 +202,9 @@ def test_the_summary_counts_the_command_s_own_seconds(tmp_path: Path, capsys, mo
     import sys
     import time
 
-    import lunar_dqn.train  # noqa: F401  (the module, bound in sys.modules)
+    import lunar_dqn.apps.train  # noqa: F401  (the module, bound in sys.modules)
 
-    train_mod = sys.modules["lunar_dqn.train"]
+    train_mod = sys.modules["lunar_dqn.apps.train"]
     real = train_mod.train
 
     def slow_train(*args, **kwargs):
@@ -227,9 +227,9 @@ def test_the_summary_counts_the_command_s_own_seconds(tmp_path: Path, capsys, mo
 def test_the_python_api_s_train_says_it_is_compiling(tmp_path: Path, monkeypatch, capsys):
     """Issue 46: the Python API's train printed nothing for about 13 s, its compile."""
     import lunar_dqn
-    from lunar_dqn import compiling
-    from lunar_dqn.learner import gradient_steps
-    from lunar_dqn.trainer import BUILDING_NOTE
+    from lunar_dqn.core.learner import gradient_steps
+    from lunar_dqn.training import compiling
+    from lunar_dqn.training.trainer import BUILDING_NOTE
 
     monkeypatch.setattr(compiling, "compile_works", lambda device="cpu": "")
     monkeypatch.setattr(compiling, "step_function", lambda compiled: gradient_steps)  # no real build: quick

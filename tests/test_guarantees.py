@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 import yaml
 
-from lunar_dqn import jobs, rundir
-from lunar_dqn.learner import done_flags
-from lunar_dqn.memory import ReplayMemory
+from lunar_dqn import jobs
+from lunar_dqn.core.learner import done_flags
+from lunar_dqn.core.memory import ReplayMemory
+from lunar_dqn.io import rundir
 
 
 def _play(mem: ReplayMemory, steps, truncation: str) -> None:
@@ -74,9 +75,9 @@ def test_a_rerun_whose_grouping_changed_trains_every_population_from_its_own_sta
     """Cut an experiment inside its population of two runs (a checkpoint under tmp/), then rerun
     it with populations of one: no new population resumes the old one's checkpoint, and
     every run equals the same experiment run uncut with populations of one."""
-    from lunar_dqn.experiments import runner
-    from lunar_dqn.experiments.specs import load_spec
-    from lunar_dqn.run_logs import RunLogs
+    from lunar_dqn.apps.experiments import runner
+    from lunar_dqn.apps.experiments.specs import load_spec
+    from lunar_dqn.io.run_logs import RunLogs
 
     spec_path = tmp_path / "g.yaml"
     spec_path.write_text(yaml.safe_dump({
@@ -87,7 +88,7 @@ def test_a_rerun_whose_grouping_changed_trains_every_population_from_its_own_sta
         "variants": [{"label": "base", "set": {}}], "axes": {"gamma": [0.99]}, "findings": []}))
     spec = load_spec(spec_path)
     # no figures (about 1 s each here; nothing here reads them): an empty learning_curve.png
-    monkeypatch.setattr("lunar_dqn.plots.learning_curve", lambda episodes, out, *args: Path(out).write_bytes(b""))
+    monkeypatch.setattr("lunar_dqn.io.plots.learning_curve", lambda episodes, out, *args: Path(out).write_bytes(b""))
     # Ctrl-C (a real SIGINT, caught by the training loop) once each agent has logged 2 of its 4 episodes
     logged = RunLogs.episode
     ended: list[int] = []
@@ -119,7 +120,7 @@ def test_training_stores_each_episode_end_as_the_env_ended_it(tmp_path: Path, tr
     before it or hover to it): the memory marks every episode's last step ended and no other, and
     ``done`` is termination, or with ``truncation: terminal`` every end."""
     from lunar_dqn.config import make_config
-    from lunar_dqn.trainer import Trainer
+    from lunar_dqn.training.trainer import Trainer
 
     config = make_config("default", overrides=dict(env_steps=900, learning_starts=1000 - 64, memory_size=1000,
                                                    hidden_sizes=[8], eval_every=0, checkpoint_every=0,

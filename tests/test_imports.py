@@ -64,7 +64,7 @@ def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_the_package_has_no_import_loop():
     graph = _graph()
-    assert "lunar_dqn.trainer" in graph and "lunar_dqn.jobs.shares" in graph["lunar_dqn.train"]
+    assert "lunar_dqn.training.trainer" in graph and "lunar_dqn.jobs.shares" in graph["lunar_dqn.apps.train"]
     loop = _cycle(graph)
     assert loop is None, " -> ".join(loop or [])
 

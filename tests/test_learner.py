@@ -7,9 +7,9 @@ import pytest
 import torch
 
 from lunar_dqn.config import Config
-from lunar_dqn.learner import Learner, done_flags, td_loss, td_targets
-from lunar_dqn.networks import Layout
-from lunar_dqn.population import learner_spec
+from lunar_dqn.core.learner import Learner, done_flags, td_loss, td_targets
+from lunar_dqn.core.networks import Layout
+from lunar_dqn.training.population import learner_spec
 
 T = torch.tensor
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 import lunar_dqn
-from lunar_dqn.stats import iqm
+from lunar_dqn.core.stats import iqm
 
 
 def test_cartpole_learns_within_10k_steps(tmp_path):

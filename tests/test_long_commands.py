@@ -15,16 +15,16 @@ from pathlib import Path
 
 import pytest
 
-from lunar_dqn import stopping
 from lunar_dqn.cli import main
-from lunar_dqn.progress import Progress, ProgressDisplay
+from lunar_dqn.core import stopping
+from lunar_dqn.training.progress import Progress, ProgressDisplay
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_experiment_run_prints_the_plan_s_estimate_before_it_starts(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                                      capsys: pytest.CaptureFixture[str]):
-    from lunar_dqn.experiments import runner
+    from lunar_dqn.apps.experiments import runner
 
     seen: list[str] = []
 
@@ -49,7 +49,7 @@ def test_experiment_run_prints_the_plan_s_estimate_before_it_starts(tmp_path: Pa
 
 
 def test_a_compile_is_announced_once_by_the_experiment_bar():
-    from lunar_dqn.experiments.runner import _Bar
+    from lunar_dqn.apps.experiments.runner import _Bar
 
     bar = _Bar(12, 0, 0, True)
     stream = io.StringIO()
@@ -122,7 +122,7 @@ def test_ctrl_c_is_acknowledged_within_a_second_by_a_population_over_workers(tmp
 def test_tune_run_prints_an_estimate_before_its_first_trial_trains(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                                    capsys: pytest.CaptureFixture[str]):
     pytest.importorskip("optuna")
-    from lunar_dqn.tune import study
+    from lunar_dqn.apps.tune import study
 
     spec = tmp_path / "spec.yaml"
     spec.write_text("preset: default\noverrides: {env_steps: 6000, test_trials: 1, test_episodes: 5}\n"

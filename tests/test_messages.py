@@ -75,7 +75,7 @@ def _script(where: Path) -> Path:
 
 
 def test_hints_name_the_venv_path_when_lunar_dqn_is_not_on_path(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
-    from lunar_dqn import cli
+    from lunar_dqn.cli import commands as cli
 
     script = _script(tmp_path)
     monkeypatch.chdir(tmp_path)
@@ -113,7 +113,7 @@ def test_watch_without_a_display_names_the_model_it_was_given(monkeypatch: pytes
                                                               capsys: pytest.CaptureFixture[str], tmp_path: Path):
     import shutil
 
-    from lunar_dqn.model_files import model_path
+    from lunar_dqn.io.model_files import model_path
 
     monkeypatch.chdir(tmp_path)  # the hint's file name depends on the folder's files: not the checkout's
     (tmp_path / "runs" / "my-run").mkdir(parents=True)  # a model that loads: watch checks it before the display
@@ -146,7 +146,7 @@ def test_a_record_hint_names_a_file_that_does_not_exist_yet(monkeypatch: pytest.
 # --- messages that name what the user set ----------------------------------------------------
 
 def test_a_continuous_env_id_is_told_to_use_the_discrete_one():
-    from lunar_dqn.envs import probe_env
+    from lunar_dqn.core.envs import probe_env
 
     with pytest.raises(ConfigError) as caught:
         probe_env("LunarLanderContinuous-v3", {})
@@ -156,7 +156,7 @@ def test_a_continuous_env_id_is_told_to_use_the_discrete_one():
 
 
 def test_continuous_in_env_kwargs_is_told_to_drop_it():
-    from lunar_dqn.envs import probe_env
+    from lunar_dqn.core.envs import probe_env
 
     with pytest.raises(ConfigError, match="drop continuous from env_kwargs"):
         probe_env("LunarLander-v3", {"continuous": True})
@@ -165,7 +165,7 @@ def test_continuous_in_env_kwargs_is_told_to_drop_it():
 # --- "solved": the env's own threshold, and a warning from a small test -----------------------
 
 def test_the_threshold_is_the_envs_own():
-    from lunar_dqn.stats import SOLVED_AT, solved_threshold
+    from lunar_dqn.core.stats import SOLVED_AT, solved_threshold
 
     assert solved_threshold("LunarLander-v3") == 200.0
     assert solved_threshold("CartPole-v1") == 475.0
@@ -176,7 +176,7 @@ def test_the_threshold_is_the_envs_own():
 def test_a_cartpole_test_is_judged_at_475():
     import torch
 
-    from lunar_dqn.evaluate import Evaluator, run_test
+    from lunar_dqn.core.evaluate import Evaluator, run_test
 
     evaluator = Evaluator("CartPole-v1", {}, 1, parallel=2)
     try:
@@ -192,7 +192,7 @@ def test_a_cartpole_test_is_judged_at_475():
     (1, 1, "yes (from 1 episode only; the paper's test is 10 x 100)"),
 ])
 def test_solved_warns_below_the_papers_test_size(trials: int, episodes: int, text: str):
-    from lunar_dqn.stats import solved_text
+    from lunar_dqn.core.stats import solved_text
 
     assert solved_text({"solved": True, "trials": trials, "episodes_per_trial": episodes}) == text
     assert solved_text({"solved": False, "trials": trials, "episodes_per_trial": episodes}).startswith("no")
@@ -207,7 +207,8 @@ def test_evaluate_of_a_few_episodes_says_so(capsys: pytest.CaptureFixture[str]):
 def test_the_summary_shows_the_last_weights_beside_the_tested_best(tmp_path: Path):
     import json
 
-    from lunar_dqn import cli, rundir
+    from lunar_dqn.cli import commands as cli
+    from lunar_dqn.io import rundir
 
     (tmp_path / rundir.EVALUATIONS).write_text(
         ",".join(rundir.EVALUATION_COLUMNS) + "\n"

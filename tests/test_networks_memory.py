@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from lunar_dqn.memory import ReplayMemory
-from lunar_dqn.networks import Layout
+from lunar_dqn.core.memory import ReplayMemory
+from lunar_dqn.core.networks import Layout
 
 
 def test_batched_network_equals_k_separate_sequential_mlps():
@@ -124,7 +124,7 @@ def test_training_steps_the_base_env_with_the_same_episodes_as_gymnasium_make():
     observations, lengths and truncations are those of the wrapped env."""
     import gymnasium as gym
 
-    from lunar_dqn.envs import TrainEnvs, base_and_limit, make_env, train_episode_seed
+    from lunar_dqn.core.envs import TrainEnvs, base_and_limit, make_env, train_episode_seed
 
     envs = TrainEnvs("LunarLander-v3", {"max_episode_steps": 80}, [3])
     assert envs.limit == 80 and not isinstance(envs.envs[0], gym.Wrapper)

@@ -14,9 +14,9 @@ from conftest import stop_at_evaluation
 
 import lunar_dqn
 from lunar_dqn.config import Config
-from lunar_dqn.learner import done_flags, td_targets
-from lunar_dqn.memory import ARRAYS, ReplayMemory
-from lunar_dqn.trainer import Trainer
+from lunar_dqn.core.learner import done_flags, td_targets
+from lunar_dqn.core.memory import ARRAYS, ReplayMemory
+from lunar_dqn.training.trainer import Trainer
 
 
 def test_n_step_target_discounts_the_bootstrap_by_gamma_to_the_horizon():
@@ -119,7 +119,7 @@ def test_the_side_ring_of_final_observations_grows_when_episodes_are_short():
 
 def test_memories_with_side_rings_of_different_widths_join_into_one(tmp_path: Path):
     """A parallel run's shares grow their side rings apart; joined, each agent samples as before."""
-    from lunar_dqn.memory import widen_rings
+    from lunar_dqn.core.memory import widen_rings
 
     short, long = (ReplayMemory(1, capacity=40, obs_dim=2, n_step=2, gammas=[0.5]) for _ in range(2))
     _play(short, [step for e in range(30)
@@ -186,9 +186,9 @@ def test_n_step_training_resumes_exactly_and_does_not_depend_on_the_population(t
 def test_a_checkpoint_of_memory_format_1_is_refused_with_one_clear_line(tiny: Config, tmp_path: Path):
     """Format 1 stored whole n-step transitions (next_obs, horizon) and pos/count counters: the
     resume says so and what to do, and changes nothing."""
-    from lunar_dqn import rundir
-    from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint
     from lunar_dqn.errors import RunDirError
+    from lunar_dqn.io import rundir
+    from lunar_dqn.io.checkpoint import load_checkpoint, save_checkpoint
 
     run = tmp_path / "old"
     assert lunar_dqn.train(tiny, run, workers=1, on_evaluation=stop_at_evaluation(1)).interrupted

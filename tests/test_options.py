@@ -16,13 +16,14 @@ import torch
 from conftest import TINY, stop_at_evaluation
 
 import lunar_dqn
-from lunar_dqn import compiling, rundir
-from lunar_dqn.checkpoint import load_checkpoint
 from lunar_dqn.config import Config, make_config
+from lunar_dqn.core.learner import Learner, learning_rate_factor
+from lunar_dqn.core.networks import Layout
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.learner import Learner, learning_rate_factor
-from lunar_dqn.networks import Layout
-from lunar_dqn.population import learner_spec
+from lunar_dqn.io import rundir
+from lunar_dqn.io.checkpoint import load_checkpoint
+from lunar_dqn.training import compiling
+from lunar_dqn.training.population import learner_spec
 
 ALL_ON = dict(layer_norm=True, dueling=True, learning_rate_schedule="cosine", learning_rate_floor=0.2,
               eval_average=0.05)

@@ -19,10 +19,11 @@ import torch
 from conftest import TINY, one_error_line, run_cli
 
 import lunar_dqn
-from lunar_dqn import jobs, rundir
-from lunar_dqn.checkpoint import load_checkpoint
+from lunar_dqn import jobs
 from lunar_dqn.config import Config, make_config
 from lunar_dqn.errors import ConfigError
+from lunar_dqn.io import rundir
+from lunar_dqn.io.checkpoint import load_checkpoint
 from lunar_dqn.jobs import shares
 
 ENV = {**os.environ, "OMP_NUM_THREADS": "1"}

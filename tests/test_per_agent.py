@@ -16,9 +16,9 @@ import torch
 from conftest import TINY
 
 import lunar_dqn
-from lunar_dqn import rundir
 from lunar_dqn.config import Config, make_config
-from lunar_dqn.population import epsilon_schedule
+from lunar_dqn.io import rundir
+from lunar_dqn.training.population import epsilon_schedule
 
 # short episodes (a time limit of 8 steps: every episode a truncation), so that 100-episode
 # windows and stop rules are reached in a few thousand env steps; n-step returns, the options of
@@ -57,7 +57,7 @@ def _rows(run: Path, name: str, agent: int) -> list[list[str]]:
 def _no_learning_curves():
     """The runs here leave no learning_curve.png (about 1 s a figure here; nothing reads it back)."""
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr("lunar_dqn.plots.learning_curve", lambda *args, **kwargs: None)
+        patch.setattr("lunar_dqn.io.plots.learning_curve", lambda *args, **kwargs: None)
         yield
 
 
@@ -97,8 +97,8 @@ def test_a_cut_before_the_stop_rule_fires_resumes_to_the_same_run(population: Pa
     """Cut inside episode 61 of the agent whose stop rule fires at its 100th episode (issue 30: the
     100-episode window must come back with the checkpoint, else it stops 60 episodes late), with
     every option on; then the resumed run equals the uncut one, log for log and weight for weight."""
-    from lunar_dqn.checkpoint import load_checkpoint
-    from lunar_dqn.trainer import Trainer
+    from lunar_dqn.io.checkpoint import load_checkpoint
+    from lunar_dqn.training.trainer import Trainer
 
     original = Trainer._tick
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lunar_dqn import rundir
-from lunar_dqn.plots import curve_figure, learning_curve
+from lunar_dqn.io import rundir
+from lunar_dqn.io.plots import curve_figure, learning_curve
 
 
 def _run(folder: Path, episodes: int = 40, tested: str = "best") -> Path:

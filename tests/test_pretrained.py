@@ -64,7 +64,7 @@ def test_pretrained_weights_give_the_stored_test_rewards():
 def test_validate_is_the_greedy_mean_over_the_validation_seeds():
     import gymnasium as gym
 
-    from lunar_dqn.evaluate import validate, validation_seeds
+    from lunar_dqn.core.evaluate import validate, validation_seeds
 
     policy = lunar_dqn.load("pretrained")
     env = gym.make("LunarLander-v3")

@@ -1,4 +1,4 @@
-"""Prioritized replay (lunar_dqn.prioritized): the sum tree against brute force, sampling
+"""Prioritized replay (lunar_dqn.core.prioritized): the sum tree against brute force, sampling
 probabilities p^α / Σ p^α over many draws, importance weights by their formula and β's annealing,
 new transitions at the largest priority, TD errors handed back, the learner's weighted loss; and
 in training: deterministic, an agent alone equal to itself in a population, and an exact resume."""
@@ -13,11 +13,11 @@ import torch
 from conftest import TINY, stop_at_evaluation
 
 import lunar_dqn
-from lunar_dqn import rundir
-from lunar_dqn.checkpoint import load_checkpoint
 from lunar_dqn.config import ConfigError, explain, make_config
-from lunar_dqn.learner import _loss_and_slope
-from lunar_dqn.prioritized import PrioritizedMemory, SumTree
+from lunar_dqn.core.learner import _loss_and_slope
+from lunar_dqn.core.prioritized import PrioritizedMemory, SumTree
+from lunar_dqn.io import rundir
+from lunar_dqn.io.checkpoint import load_checkpoint
 
 
 def _filled(count: int, capacity: int = 16, agents: int = 1, **kwargs) -> PrioritizedMemory:
@@ -56,7 +56,7 @@ def test_the_sum_tree_finds_the_leaf_whose_span_holds_each_prefix_sum():
 
 
 def test_the_sum_trees_two_ways_of_setting_leaves_give_the_same_tree():
-    from lunar_dqn.prioritized import SCALAR_SET
+    from lunar_dqn.core.prioritized import SCALAR_SET
 
     rng = np.random.default_rng(1)
     agents, leaves = rng.integers(0, 3, 40), rng.integers(0, 100, 40)  # repeats included
@@ -249,7 +249,7 @@ def test_a_prioritized_run_cut_mid_episode_resumes_exactly(population: Path, tmp
 
 
 def test_the_sum_tree_maps_each_prefix_sum_to_the_leaf_whose_half_open_span_holds_it():
-    from lunar_dqn.prioritized import SumTree
+    from lunar_dqn.core.prioritized import SumTree
 
     tree = SumTree(2, 4)
     tree.set(np.array([0, 0, 0, 0, 1, 1, 1, 1]), np.array([0, 1, 2, 3, 0, 1, 2, 3]),

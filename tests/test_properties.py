@@ -151,7 +151,7 @@ SPEC_KEYS = ["name", "title", "preset", "config", "overrides", "variants", "axes
     VALUES, st.lists(st.dictionaries(st.sampled_from(["label", "set", "x"]), VALUES, max_size=2), max_size=3),
     st.dictionaries(st.sampled_from(KEYS[:6] + ["nope"]), st.lists(VALUES, max_size=3), max_size=2)), max_size=5))
 def test_any_experiment_spec_parses_or_fails_cleanly(doc):
-    from lunar_dqn.experiments.specs import parse_spec
+    from lunar_dqn.apps.experiments.specs import parse_spec
 
     try:
         spec = parse_spec(doc, "prop", None)

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from lunar_dqn import cli
-from lunar_dqn.progress import ProgressDisplay, TrainingProgress
+from lunar_dqn.cli import commands as cli
+from lunar_dqn.training.progress import ProgressDisplay, TrainingProgress
 
 QUICK = ["--set", "env_steps=300", "--set", "learning_starts=64", "--set", "batch_size=32", "--set", "eval_every=0",
          "--set", "compile=off", "--set", "stop_when_solved=false"]
@@ -48,9 +48,9 @@ def test_a_bad_test_size_is_one_line(capsys: pytest.CaptureFixture[str]):
 
 def test_the_compiled_step_is_announced_before_it_is_built(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     import lunar_dqn
-    from lunar_dqn import compiling
-    from lunar_dqn.learner import gradient_steps
-    from lunar_dqn.trainer import BUILDING_NOTE, Trainer
+    from lunar_dqn.core.learner import gradient_steps
+    from lunar_dqn.training import compiling
+    from lunar_dqn.training.trainer import BUILDING_NOTE, Trainer
 
     events: list[str] = []
 
@@ -68,8 +68,8 @@ def test_the_compiled_step_is_announced_before_it_is_built(tmp_path: Path, monke
 
 
 def test_the_progress_display_prints_the_compile_note_once():
-    from lunar_dqn.progress import Progress
-    from lunar_dqn.trainer import BUILDING_NOTE
+    from lunar_dqn.training.progress import Progress
+    from lunar_dqn.training.trainer import BUILDING_NOTE
 
     stream = io.StringIO()
     show = TrainingProgress(stream=stream)
@@ -80,7 +80,7 @@ def test_the_progress_display_prints_the_compile_note_once():
 
 
 def test_elapsed_counts_the_wait_before_the_first_step():
-    from lunar_dqn.progress import Progress
+    from lunar_dqn.training.progress import Progress
 
     now = [0.0]
     stream = io.StringIO()
@@ -117,8 +117,8 @@ def test_evaluate_shows_its_progress(capsys: pytest.CaptureFixture[str]):
 
 
 def test_record_reports_each_episode_and_the_write(tmp_path: Path):
-    from lunar_dqn.checkpoint import load
-    from lunar_dqn.render import record
+    from lunar_dqn.io.checkpoint import load
+    from lunar_dqn.io.render import record
 
     calls: list[tuple[float, str]] = []
     done = record(load("pretrained"), tmp_path / "x.mp4", episodes=1, fps=4,

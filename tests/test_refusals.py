@@ -91,7 +91,7 @@ def _population(path: Path, *agents: dict) -> None:
 
 
 def _run_dir(path: Path, checkpoint: bool = False) -> None:
-    from lunar_dqn import rundir
+    from lunar_dqn.io import rundir
 
     path.mkdir()
     rundir.save_configs(path, [make_config()])

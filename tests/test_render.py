@@ -8,10 +8,10 @@ import pytest
 from conftest import run_cli
 
 from lunar_dqn.config import Config
+from lunar_dqn.core.networks import Layout
+from lunar_dqn.core.policy import Policy
 from lunar_dqn.errors import LunarDQNError
-from lunar_dqn.networks import Layout
-from lunar_dqn.policy import Policy
-from lunar_dqn.render import record
+from lunar_dqn.io.render import record
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +61,7 @@ def test_watch_without_a_display_exits_2_with_one_line(tmp_path, monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     import shutil
 
-    from lunar_dqn.model_files import model_path
+    from lunar_dqn.io.model_files import model_path
 
     model = tmp_path / "m.safetensors"
     shutil.copy(model_path("pretrained"), model)  # a model that loads: watch checks it before the display
@@ -137,7 +137,7 @@ def test_gif_fps_too_fast_for_browsers_is_refused(policy, tmp_path):
 
 
 def test_the_overlay_text_is_large_enough_to_read():
-    from lunar_dqn.render import _overlay
+    from lunar_dqn.io.render import _overlay
 
     frame = np.full((400, 600, 3), 128, dtype=np.uint8)
     shown = _overlay(frame, ["episode 1/1", "step 12", "reward   -12.3", "action main engine"])

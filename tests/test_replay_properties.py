@@ -11,8 +11,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lunar_dqn.memory import ReplayMemory
-from lunar_dqn.prioritized import SumTree
+from lunar_dqn.core.memory import ReplayMemory
+from lunar_dqn.core.prioritized import SumTree
 
 FINAL = 10_000  # an episode's final observation is [ring, FINAL + t]: never the next episode's first
 

@@ -22,9 +22,9 @@ import torch
 from conftest import TINY, stop_at_evaluation
 
 import lunar_dqn
-from lunar_dqn import rundir
-from lunar_dqn.checkpoint import load_checkpoint
 from lunar_dqn.config import Config, make_config
+from lunar_dqn.io import rundir
+from lunar_dqn.io.checkpoint import load_checkpoint
 
 # 2 agents, 6 evaluations (every 500 steps), a checkpoint every 4 episodes, keep_best on (default)
 CONFIG = dict(TINY, env_steps=3000, eval_every=500, eval_episodes=3)
@@ -135,8 +135,8 @@ def test_keep_best_keeps_each_agents_own_best_not_the_populations(reference: Pat
     import time
     from types import SimpleNamespace
 
-    from lunar_dqn.run_logs import RunLogs
-    from lunar_dqn.trainer import Trainer
+    from lunar_dqn.io.run_logs import RunLogs
+    from lunar_dqn.training.trainer import Trainer
 
     evaluations, tested = _evaluations(reference), _test_json(reference)
     for k in range(2):
@@ -164,7 +164,7 @@ def test_keep_best_keeps_each_agents_own_best_not_the_populations(reference: Pat
 
 
 def test_the_saved_weights_score_the_best_evaluation_on_the_evaluation_seeds(reference: Path):
-    from lunar_dqn.evaluate import Evaluator, eval_seeds
+    from lunar_dqn.core.evaluate import Evaluator, eval_seeds
 
     config = _config()
     policy = lunar_dqn.load(reference)
@@ -181,7 +181,7 @@ def test_an_agent_that_finished_first_never_holds_back_the_checkpoints(tiny, tmp
     agent 0 has 4 of its 6: each episode agent 0 ends afterwards is still checkpointed (the mark
     once followed the furthest agent, so a run's checkpoints stopped when its first agent finished:
     a kill then lost all the rest)."""
-    from lunar_dqn import trainer
+    from lunar_dqn.training import trainer
 
     seen: list[tuple[list[int], list[bool]]] = []
     save = trainer.save_training
@@ -205,7 +205,7 @@ def test_the_train_state_saves_and_restores_every_field():
     dtype, and a field an older checkpoint lacks (``stopped``) takes its stated value."""
     import json
 
-    from lunar_dqn.train_state import TrainState
+    from lunar_dqn.training.train_state import TrainState
 
     state = TrainState.new(3)
     state.env_steps[:] = [5, 6, 7]
@@ -238,7 +238,7 @@ def test_shares_checkpointed_by_two_versions_still_merge():
     import json
 
     from lunar_dqn.jobs.shares import _as_current, _merge_state
-    from lunar_dqn.train_state import TrainState
+    from lunar_dqn.training.train_state import TrainState
 
     new = TrainState.new(2)
     new.episodes[:] = [9, 8]

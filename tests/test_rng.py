@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lunar_dqn import rng
+from lunar_dqn.core import rng
 
 
 def test_pure_function_of_its_arguments():
@@ -25,8 +25,8 @@ def test_ranges_and_uniformity():
 
 
 def test_training_evaluation_validation_and_test_seeds_are_disjoint():
-    from lunar_dqn.envs import train_episode_seed
-    from lunar_dqn.evaluate import eval_seeds, test_seeds, validation_seeds
+    from lunar_dqn.core.envs import train_episode_seed
+    from lunar_dqn.core.evaluate import eval_seeds, test_seeds, validation_seeds
 
     training = np.array([train_episode_seed(agent, episode) for agent in (0, 1, 23, 1000, 2**31)
                          for episode in range(0, 20_000, 7)])
@@ -71,7 +71,7 @@ def test_training_episode_seeds_stay_below_the_limit_by_construction(monkeypatch
     # for that episode reduced modulo TRAIN_SEED_LIMIT, so it lies in [0, TRAIN_SEED_LIMIT) whatever
     # the bits are. Check that identity on real draws, then feed the reduction the bits that give
     # its largest results (every residue's top: L - 1, 2**64 - 1, k*L - 1) and the smallest.
-    from lunar_dqn import envs
+    from lunar_dqn.core import envs
 
     limit = rng.TRAIN_SEED_LIMIT
     assert limit & (limit - 1) == 0 and limit <= rng.EVAL_SEED_BASE < rng.TEST_SEED_BASE  # a power of 2

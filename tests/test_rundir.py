@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lunar_dqn import rundir
 from lunar_dqn.errors import RunDirError
+from lunar_dqn.io import rundir
 
 AGENTS = 5
 

@@ -12,14 +12,16 @@ import torch
 from conftest import stop_at_evaluation
 
 import lunar_dqn
-from lunar_dqn import compiling, rundir, runtime
-from lunar_dqn.checkpoint import load_checkpoint
 from lunar_dqn.config import Config
+from lunar_dqn.core import runtime
+from lunar_dqn.core.learner import Learner, gradient_steps
+from lunar_dqn.core.networks import Layout
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.learner import Learner, gradient_steps
-from lunar_dqn.networks import Layout
-from lunar_dqn.population import compile_spec, learner_spec
-from lunar_dqn.trainer import Trainer
+from lunar_dqn.io import rundir
+from lunar_dqn.io.checkpoint import load_checkpoint
+from lunar_dqn.training import compiling
+from lunar_dqn.training.population import compile_spec, learner_spec
+from lunar_dqn.training.trainer import Trainer
 
 LAYOUT = Layout((8, 32, 32, 4))  # the tiny fixture's network: one compiled graph per K for the whole file
 

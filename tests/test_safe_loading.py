@@ -19,9 +19,9 @@ import pytest
 import torch
 
 import lunar_dqn
-from lunar_dqn import rundir
-from lunar_dqn.checkpoint import load_checkpoint, load_model
 from lunar_dqn.errors import LunarDQNError, ModelFileError
+from lunar_dqn.io import rundir
+from lunar_dqn.io.checkpoint import load_checkpoint, load_model
 
 NAMES = ["model.pt", "model.pth", "pytorch_model.bin", "model", "model.safetensors"]
 KINDS = ["pickle", "torch_zip", "torch_legacy"]
@@ -115,7 +115,7 @@ def test_a_payload_in_place_of_the_pretrained_model_runs_nothing(tmp_path: Path,
     """An attacker who replaced the package's shipped lander."""
     from conftest import run_cli
 
-    from lunar_dqn import model_files
+    from lunar_dqn.io import model_files
 
     marker = tmp_path / "MARKER"
     package = tmp_path / "package"

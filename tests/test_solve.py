@@ -15,12 +15,12 @@ import yaml
 from conftest import TINY, stop_at_evaluation
 
 import lunar_dqn
-from lunar_dqn import rundir
 from lunar_dqn.config import Config, make_config
+from lunar_dqn.core.evaluate import confirm_seeds, eval_seeds, validation_seeds
+from lunar_dqn.core.evaluate import test_seeds as seeds_of_the_test
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.evaluate import confirm_seeds, eval_seeds, validation_seeds
-from lunar_dqn.evaluate import test_seeds as seeds_of_the_test
-from lunar_dqn.population import epsilon_schedule
+from lunar_dqn.io import rundir
+from lunar_dqn.training.population import epsilon_schedule
 
 ALWAYS, NEVER = -1e9, 1e9  # solve thresholds every evaluation reaches, and none
 
@@ -122,7 +122,7 @@ def test_the_confirmation_seeds_are_none_that_anything_else_plays():
     confirm = set(confirm_seeds(1000).tolist())
     for other in (eval_seeds(1000), validation_seeds(1000), seeds_of_the_test(10, 100).ravel()):
         assert not confirm & set(other.tolist())
-    assert min(confirm) >= lunar_dqn.rng.TRAIN_SEED_LIMIT
+    assert min(confirm) >= lunar_dqn.core.rng.TRAIN_SEED_LIMIT
 
 
 def test_the_paper_preset_never_stops_on_a_solve():
@@ -154,8 +154,8 @@ def test_epsilon_over_env_steps_does_not_depend_on_the_cap():
 
 
 def test_progress_counts_a_solved_agents_budget_as_done():
-    from lunar_dqn.budget import Budget
-    from lunar_dqn.train_state import TrainState
+    from lunar_dqn.training.budget import Budget
+    from lunar_dqn.training.train_state import TrainState
 
     state = TrainState.new(2)
     state.env_steps[:] = [1000, 2500]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lunar_dqn.stats import bootstrap_ci, iqm
+from lunar_dqn.core.stats import bootstrap_ci, iqm
 
 
 def test_iqm_is_the_mean_of_the_middle_half_with_fractional_boundaries():

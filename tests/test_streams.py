@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from conftest import TINY
 
-from lunar_dqn import rng
 from lunar_dqn.config import make_config
+from lunar_dqn.core import rng
 
 STREAMS = {name: getattr(rng, name) for name in ("EXPLORE_COIN", "EXPLORE_ACTION", "REPLAY", "EPISODE_SEED",
                                                    "EVAL_COIN", "EVAL_ACTION")}
@@ -45,7 +45,7 @@ def test_a_block_reads_counters_spanning_up_to_and_past_one_block(span: int):
 
 
 def test_evaluation_exploration_reads_the_evaluation_streams_of_the_episode_seed():
-    from lunar_dqn.evaluate import explore
+    from lunar_dqn.core.evaluate import explore
 
     seed, steps, epsilon = 2**30 + 5, np.arange(400), 0.5
     got = np.array([explore(9, seed, int(t), epsilon, 4) for t in steps])
@@ -68,8 +68,8 @@ def test_training_reads_each_stream_with_its_own_counter(tmp_path: Path):
     """Every action, replay batch and episode reset of a population whose agents differ, against
     the pure functions of (agent seed, stream, counter): the coin and the random action at the
     agent's env step, replay indices at its gradient-step count, reset seeds at its episode."""
-    from lunar_dqn.envs import TrainEnvs
-    from lunar_dqn.trainer import Trainer
+    from lunar_dqn.core.envs import TrainEnvs
+    from lunar_dqn.training.trainer import Trainer
 
     configs = _differing_population()
     (tmp_path / "run").mkdir()  # the caller takes the run directory (rundir.claimed); here, a bare one

@@ -13,7 +13,7 @@ import pytest
 from conftest import TINY
 
 import lunar_dqn
-from lunar_dqn import rundir
+from lunar_dqn.io import rundir
 
 _PATH = Path(__file__).resolve().parent.parent / "tools" / "backfill_test_lengths.py"
 _spec = importlib.util.spec_from_file_location("backfill_test_lengths", _PATH)
@@ -63,7 +63,7 @@ def test_lengths_are_backfilled_only_where_the_replayed_test_matches(run: Path, 
 
 
 def test_the_share_at_the_time_limit_counts_only_the_episodes_that_reached_it():
-    from lunar_dqn.evaluate import summarize_test
+    from lunar_dqn.core.evaluate import summarize_test
 
     rewards = np.array([[10.0, 20.0, 30.0, 40.0]])
     lengths = np.array([[1000, 999, 500, 1000]])  # two hovered to the limit; 999 landed just before it

@@ -17,8 +17,8 @@ import torch
 from conftest import TINY
 
 import lunar_dqn
-from lunar_dqn import rundir
 from lunar_dqn.config import Config, make_config
+from lunar_dqn.io import rundir
 
 
 def rows(run: Path, agent: int | None = None, drop_wall: bool = True) -> list[list[str]]:
@@ -169,8 +169,8 @@ def test_the_papers_no_replay_variant_learns_from_the_last_32_transitions(tiny: 
     config = tiny.replace(memory_size=32, batch_size=32, learning_starts=64, env_steps=600, train_every=1,
                           gradient_steps=1)
     lunar_dqn.train(config, tmp_path / "noreplay")
-    from lunar_dqn.checkpoint import load_checkpoint
-    from lunar_dqn.memory import ARRAYS, ReplayMemory
+    from lunar_dqn.core.memory import ARRAYS, ReplayMemory
+    from lunar_dqn.io.checkpoint import load_checkpoint
 
     tensors, state = load_checkpoint(tmp_path / "noreplay" / rundir.CHECKPOINT)
     assert state["env_steps"] == [600]
@@ -187,7 +187,7 @@ def test_the_papers_no_replay_variant_learns_from_the_last_32_transitions(tiny: 
 
 def test_keep_best_off_tests_and_saves_the_last_weights(tiny: Config, tmp_path: Path):
     # keep_best on (each agent's own best evaluation) is tests/test_resume_cuts.py's
-    from lunar_dqn.checkpoint import load_checkpoint
+    from lunar_dqn.io.checkpoint import load_checkpoint
 
     last = lunar_dqn.train(tiny.replace(keep_best=False), tmp_path / "last")
     agent = json.loads((tmp_path / "last" / rundir.TEST).read_text())["agents"][0]
@@ -214,7 +214,7 @@ def test_the_last_progress_record_shows_the_epsilon_the_agents_ended_with(tiny: 
 
 
 def test_with_averaged_evaluation_weights_the_best_weights_kept_and_tested_are_the_average(tmp_path: Path):
-    from lunar_dqn.checkpoint import load, load_checkpoint
+    from lunar_dqn.io.checkpoint import load, load_checkpoint
 
     # one evaluation, at the last env step: the best evaluation's weights are the weights evaluated there
     config = make_config("default", overrides={**TINY, "env_steps": 1200, "eval_every": 1200, "eval_average": 0.05,

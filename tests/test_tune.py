@@ -22,14 +22,14 @@ import torch
 import yaml
 
 import lunar_dqn
-from lunar_dqn import rundir
-from lunar_dqn.checkpoint import load_checkpoint
+from lunar_dqn.apps.tune import parse_tune_spec, report, run_study
+from lunar_dqn.apps.tune.spec import CLOCK_NEVER_US, TuneSpecError
+from lunar_dqn.apps.tune.study import counted, recover
 from lunar_dqn.cli import main
+from lunar_dqn.cli.tune import OLD_FORM_NOTE
 from lunar_dqn.config import Config, make_config
-from lunar_dqn.tune import parse_tune_spec, report, run_study
-from lunar_dqn.tune.cli import OLD_FORM_NOTE
-from lunar_dqn.tune.spec import CLOCK_NEVER_US, TuneSpecError
-from lunar_dqn.tune.study import counted, recover
+from lunar_dqn.io import rundir
+from lunar_dqn.io.checkpoint import load_checkpoint
 
 # CartPole trains in seconds; a spec made of these learns something by 3000 env steps
 CARTPOLE = dict(env_id="CartPole-v1", hidden_sizes=[32, 32], eval_episodes=3, test_trials=1, test_episodes=3,
@@ -150,7 +150,7 @@ def test_clock_to_solve_is_the_env_steps_to_solve_times_one_agents_measured_cost
         solved = t.value != pytest.approx(never)
         assert t.user_attrs["tested_seeds"] == (0 if solved else 1)
         assert ("test_iqm" in t.user_attrs) == (not solved)
-    from lunar_dqn.tune.study import seed_value
+    from lunar_dqn.apps.tune.study import seed_value
 
     seed = {"evaluations": [[500, 10.0, 1.0], [1000, 40.0, 2.0]], "budget": 1500, "us_per_step": 200.0}
     assert seed_value(seed, "clock_to_solve", 30, 9.0) == pytest.approx(1000 * 200e-6)
@@ -185,7 +185,7 @@ def test_a_bad_clock_limit_is_refused_in_one_line(extra: dict[str, Any], says: s
 def test_aggregate_mean_makes_a_never_solved_seed_count_where_the_iqm_ignores_it():
     """With 5 seeds the IQM drops the worst seed, so a trial that misses one seed scores as if it
     solved them all; ``aggregate: mean`` charges the miss."""
-    from lunar_dqn.tune.study import trial_values
+    from lunar_dqn.apps.tune.study import trial_values
 
     base = dict(overrides=dict(CARTPOLE, env_steps=1500, eval_every=500), space={"num_envs": {"choice": [1]}},
                 objective="steps_to_solve", solved_at=30)
@@ -391,7 +391,7 @@ def test_a_rerun_continues_the_study_and_a_changed_spec_is_refused(tmp_path: Pat
 
 
 def test_report_numbers_read_as_numbers():
-    from lunar_dqn.tune.reporting import _num
+    from lunar_dqn.apps.tune.reporting import _num
 
     assert [_num(40_000.0), _num(200_000.0), _num(0.0004778263), _num(205.66826), _num(float("nan")),
             _num(0.00207614104200153), _num(0.98604)] == \
@@ -407,7 +407,7 @@ def test_the_slice_figure_keeps_its_colour_bar_off_the_panels_and_its_log_labels
     import optuna
     from optuna.visualization import matplotlib as ovm
 
-    from lunar_dqn.tune.reporting import tidy_slice
+    from lunar_dqn.apps.tune.reporting import tidy_slice
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
@@ -453,7 +453,7 @@ def test_tune_run_and_report_are_shaped_like_experiment_run_and_report(capsys: p
     tune_run = parser.parse_args(["tune", "run", "s.yaml", "--out", "d"])
     experiment_run = parser.parse_args(["experiment", "run", "gamma", "--out", "d"])
     assert tune_run.workers is None and experiment_run.workers is None   # one default: all cores
-    from lunar_dqn.options import WORKERS_HELP, all_cores_unless
+    from lunar_dqn.cli.options import WORKERS_HELP, all_cores_unless
 
     assert all_cores_unless(None) == (os.cpu_count() or 1) and all_cores_unless(1) == 1
     assert WORKERS_HELP in main_help(parser, ["experiment", "run"])

@@ -19,9 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from lunar_dqn import rundir, runtime
-from lunar_dqn.checkpoint import load
-from lunar_dqn.evaluate import Evaluator, in_flight, test_seeds
+from lunar_dqn.core import runtime
+from lunar_dqn.core.evaluate import Evaluator, in_flight, test_seeds
+from lunar_dqn.io import rundir
+from lunar_dqn.io.checkpoint import load
 
 
 def backfill(run: Path) -> str:

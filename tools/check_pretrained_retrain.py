@@ -19,7 +19,7 @@ from pathlib import Path
 import torch
 
 import lunar_dqn
-from lunar_dqn import rundir
+from lunar_dqn.io import rundir
 
 FOLDER = Path(__file__).resolve().parent.parent / "src" / "lunar_dqn" / "pretrained"
 

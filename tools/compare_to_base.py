@@ -93,8 +93,8 @@ def header(path: Path) -> set[str]:
 
 def differences(a: Path, b: Path) -> list[str]:
     """What differs between two runs' files (empty when the runs are the same)."""
-    from lunar_dqn import rundir
-    from lunar_dqn.checkpoint import load_checkpoint, load_model
+    from lunar_dqn.io import rundir
+    from lunar_dqn.io.checkpoint import load_checkpoint, load_model
 
     found = []
     for name in ("episodes.csv", "evaluations.csv"):

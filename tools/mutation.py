@@ -30,18 +30,18 @@ WORK = ROOT / "build" / "mutation"
 
 # module -> (its file under src/lunar_dqn, the test files that pin it)
 MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
-    "rng": ("rng.py", ("test_rng.py", "test_streams.py")),
-    "stats": ("stats.py", ("test_stats.py",)),
-    "budget": ("budget.py", ("test_budget.py",)),
-    "exploration": ("exploration.py", ("test_exploration.py",)),
-    "networks": ("networks.py", ("test_networks_memory.py", "test_learner.py")),
-    "memory": ("memory.py", ("test_networks_memory.py", "test_nstep.py", "test_axes_meet.py",
+    "rng": ("core/rng.py", ("test_rng.py", "test_streams.py")),
+    "stats": ("core/stats.py", ("test_stats.py",)),
+    "budget": ("training/budget.py", ("test_budget.py",)),
+    "exploration": ("core/exploration.py", ("test_exploration.py",)),
+    "networks": ("core/networks.py", ("test_networks_memory.py", "test_learner.py")),
+    "memory": ("core/memory.py", ("test_networks_memory.py", "test_nstep.py", "test_axes_meet.py",
                              "test_replay_properties.py")),
-    "prioritized": ("prioritized.py", ("test_prioritized.py", "test_replay_properties.py")),  # noqa: E501
-    "learner": ("learner.py", ("test_learner.py",)),
-    "envs": ("envs.py", ("test_envs_axis.py", "test_env_processes.py")),
-    "train_state": ("train_state.py", ("test_resume_cuts.py",)),
-    "verdicts": ("experiments/verdicts.py", ("test_experiments.py",)),
+    "prioritized": ("core/prioritized.py", ("test_prioritized.py", "test_replay_properties.py")),  # noqa: E501
+    "learner": ("core/learner.py", ("test_learner.py",)),
+    "envs": ("core/envs.py", ("test_envs_axis.py", "test_env_processes.py")),
+    "train_state": ("training/train_state.py", ("test_resume_cuts.py",)),
+    "verdicts": ("apps/experiments/verdicts.py", ("test_experiments.py",)),
     "shares": ("jobs/shares.py", ("test_parallel.py",)),
 }
 
@@ -50,18 +50,16 @@ _CACHE = ("when the block cache refills, or evaluates counters directly: Block's
           "counters either way, only its speed changes")
 EQUIVALENT: dict[str, dict[str, str]] = {
     "rng": {
-        "lunar_dqn.rng.x_bits__mutmut_2": "np.errstate(over=None): NumPy never checks integer array overflow, "
+        "lunar_dqn.core.rng.x_bits__mutmut_2": "np.errstate(over=None): NumPy never checks integer array overflow, "
                                           "so the wrapping product is the same and nothing warns",
-        "lunar_dqn.rng.x_to_uniform__mutmut_2": "astype(None) is astype(float64)",
-        **{f"lunar_dqn.rng.x\u01c1Block\u01c1__call____mutmut_{n}": _CACHE for n in (4, 5, 15, 19, 22, 57, 59)},
-        **{f"lunar_dqn.rng.x\u01c1Block\u01c1__init____mutmut_{n}": _CACHE for n in (1, 21, 24)},
-        **{f"lunar_dqn.rng.x\u01c1Block\u01c1__init____mutmut_{n}": "np.asarray/np.full of Python ints is int64 "
+        "lunar_dqn.core.rng.x_to_uniform__mutmut_2": "astype(None) is astype(float64)",
+        **{f"lunar_dqn.core.rng.x\u01c1Block\u01c1__call____mutmut_{n}": _CACHE for n in (4, 5, 15, 19, 22, 57, 59)},
+        **{f"lunar_dqn.core.rng.x\u01c1Block\u01c1__init____mutmut_{n}": _CACHE for n in (1, 21, 24)},
+        **{f"lunar_dqn.core.rng.x\u01c1Block\u01c1__init____mutmut_{n}": "np.asarray/np.full of Python ints is int64 "
            "without the dtype" for n in (4, 6, 17, 20)},
-        "lunar_dqn.rng.x\u01c1Block\u01c1__call____mutmut_43": "reshape(-2, ...) is reshape(-1, ...) to NumPy",
-        "lunar_dqn.rng.x\u01c1Block\u01c1_fill__mutmut_30": "reshape(-2, ...) is reshape(-1, ...) to NumPy",
+        "lunar_dqn.core.rng.x\u01c1Block\u01c1__call____mutmut_43": "reshape(-2, ...) is reshape(-1, ...) to NumPy",
+        "lunar_dqn.core.rng.x\u01c1Block\u01c1_fill__mutmut_30": "reshape(-2, ...) is reshape(-1, ...) to NumPy",
     },
-    "budget": {f"lunar_dqn.budget.x\u01c1Budget\u01c1of__mutmut_{n}": "np.array of Python ints is int64 without "
-               "the dtype" for n in (11, 13)},
 }
 
 MUTANT_NAME = re.compile(r"^\s*(\S+__mutmut_\d+): (\w+)")

@@ -18,9 +18,10 @@ import numpy as np
 import yaml
 
 import lunar_dqn
-from lunar_dqn import __version__, rundir
-from lunar_dqn.checkpoint import save_model
-from lunar_dqn.evaluate import validate
+from lunar_dqn import __version__
+from lunar_dqn.core.evaluate import validate
+from lunar_dqn.io import rundir
+from lunar_dqn.io.checkpoint import save_model
 
 DEST = Path(__file__).resolve().parent.parent / "src" / "lunar_dqn" / "pretrained"
 TRAIN = "train.yaml"  # every config value of the shipped agent, for `lunar-dqn train --config`

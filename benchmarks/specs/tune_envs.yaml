@@ -1,6 +1,6 @@
 # The default searched for the clock once envs are an axis (issue 27, item 5): one agent's seconds
 # to the first greedy evaluation >= 200 (clock_to_solve: env steps to solve x the trial's measured
-# µs per env step alone, lunar_dqn.tune.clock), over E (num_envs), the replay ratio (train_every,
+# µs per env step alone, lunar_dqn.apps.tune.clock), over E (num_envs), the replay ratio (train_every,
 # gradient_steps, batch_size), learning rate, n-step, LayerNorm, dueling, target period, network
 # size and the ε fraction, on a 100k budget (the regime scan's: a config cheap enough per env step
 # may still solve in 30 s at 100k), a seed stopped once its clock passes 60 s, twice the goal

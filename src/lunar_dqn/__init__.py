@@ -16,29 +16,27 @@ line's ``--help``, ``--version``, ``config show`` and its refusals) never pays f
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+from lunar_dqn.version import __version__
 
 _LAZY = {  # public name -> the module that defines it
     "Config": "lunar_dqn.config", "make_config": "lunar_dqn.config", "make_configs": "lunar_dqn.config",
     "LunarDQNError": "lunar_dqn.errors",
-    "Policy": "lunar_dqn.policy", "evaluate": "lunar_dqn.evaluate", "load": "lunar_dqn.checkpoint",
-    "TrainResult": "lunar_dqn.train", "resume": "lunar_dqn.train", "train": "lunar_dqn.train",
+    "Policy": "lunar_dqn.core.policy", "evaluate": "lunar_dqn.core.evaluate", "load": "lunar_dqn.io.checkpoint",
+    "TrainResult": "lunar_dqn.apps.train", "resume": "lunar_dqn.apps.train", "train": "lunar_dqn.apps.train",
 }
 
 __all__ = ["Config", "LunarDQNError", "Policy", "TrainResult", "evaluate", "load", "make_config",
            "make_configs", "resume", "train", "__version__"]
 
 if TYPE_CHECKING:
-    from lunar_dqn.checkpoint import load
+    from lunar_dqn.apps.train import TrainResult, resume, train
     from lunar_dqn.config import Config, make_config, make_configs
+    from lunar_dqn.core.evaluate import evaluate
+    from lunar_dqn.core.policy import Policy
     from lunar_dqn.errors import LunarDQNError
-    from lunar_dqn.evaluate import evaluate
-    from lunar_dqn.policy import Policy
-    from lunar_dqn.train import TrainResult, resume, train
+    from lunar_dqn.io.checkpoint import load
 
 
 def __getattr__(name: str) -> Any:
@@ -53,16 +51,3 @@ def __getattr__(name: str) -> Any:
 
 def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))
-
-
-class _Package(types.ModuleType):
-    """The package's module type: importing the submodule ``lunar_dqn.train`` (or ``.evaluate``)
-    binds it on the package, which would hide the function of the same name; keep the function."""
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name in _LAZY and isinstance(value, types.ModuleType):
-            return
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package

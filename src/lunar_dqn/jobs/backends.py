@@ -18,10 +18,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
+from lunar_dqn.core.stopping import requested
 from lunar_dqn.errors import ConfigError, LunarDQNError, one_line_if_uncaught
 from lunar_dqn.jobs.job import Job, OnProgress, Work, discard, remove_stale
-from lunar_dqn.progress import Progress
-from lunar_dqn.stopping import requested
+from lunar_dqn.training.progress import Progress
 
 BACKENDS = ("local", "ray")
 
@@ -178,7 +178,7 @@ def _worker(job: Job, work: Work, messages: Any, report: bool) -> None:
     no signal reaches the workers) makes the job checkpoint and stop."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # until the Trainer's handler is in place (the parent resends)
     try:
-        from lunar_dqn import runtime
+        from lunar_dqn.core import runtime
 
         runtime.apply_threads()  # one torch thread per worker process (the library's choice)
         runtime.set_env_processes(1)  # and no helper process: the other workers have the cores
@@ -211,7 +211,7 @@ def _run_processes(jobs: list[Job], work: Work, workers: int,
     import queue as queue_mod
     import time
 
-    from lunar_dqn.stopping import catch_signals
+    from lunar_dqn.core.stopping import catch_signals
 
     ctx = mp.get_context("spawn")
     messages = ctx.Queue()
@@ -343,7 +343,7 @@ def _run_ray(jobs: list[Job], work: Work, address: str | None, gpus_per_task: fl
 
 def _ray_task(work: Work, job: Job) -> dict[str, Any]:
     """A job as a Ray task of one CPU: no helper process for its env pools either."""
-    from lunar_dqn import runtime
+    from lunar_dqn.core import runtime
 
     runtime.set_env_processes(1)
     return work(job, None)

@@ -17,14 +17,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
-from lunar_dqn import rundir
 from lunar_dqn.config import SHARED_FIELDS, Config
 from lunar_dqn.errors import ConfigError
-from lunar_dqn.progress import Progress
+from lunar_dqn.io import rundir
+from lunar_dqn.training.progress import Progress
 
 if TYPE_CHECKING:  # the trainer (torch) loads only when a job trains: `--help` stays fast
-    from lunar_dqn.scoring import EvaluationFn
-    from lunar_dqn.trainer import TrainResult
+    from lunar_dqn.training.scoring import EvaluationFn
+    from lunar_dqn.training.trainer import TrainResult
 
 T = TypeVar("T")
 
@@ -112,7 +112,7 @@ def train_job(job: Job, progress: Callable[[Progress], None] | None = None,
     take the finished run a killed attempt left; yields the :class:`JobRun` while its files exist
     (a temporary directory goes after the ``with``; the caller removes a job's own run directory
     once it has filed the results)."""
-    from lunar_dqn.trainer import Trainer, result_from_test
+    from lunar_dqn.training.trainer import Trainer, result_from_test
 
     configs = [Config.from_dict(c) for c in job.configs]
     temporary = job.run_dir is None

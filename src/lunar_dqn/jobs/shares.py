@@ -26,15 +26,15 @@ from typing import Any
 
 import torch
 
-from lunar_dqn import rundir
 from lunar_dqn.config import Config
 from lunar_dqn.errors import LunarDQNError, RunDirError, one_line_if_uncaught
+from lunar_dqn.io import rundir
 from lunar_dqn.jobs.backends import NO_GUARD, JobsFailed, LocalBackend, check_spawnable, run_jobs
 from lunar_dqn.jobs.job import Job, even_split, train_job
 from lunar_dqn.jobs.split import merge_runs
-from lunar_dqn.population import budget_of
-from lunar_dqn.progress import Progress, ProgressFn, Throttle
-from lunar_dqn.trainer import TrainResult, result_from_test
+from lunar_dqn.training.population import budget_of
+from lunar_dqn.training.progress import Progress, ProgressFn, Throttle
+from lunar_dqn.training.trainer import TrainResult, result_from_test
 
 WORKERS = "workers"
 SHARDS = "workers/shards.json"
@@ -42,8 +42,8 @@ SHARDS = "workers/shards.json"
 
 def train_sharded(configs: list[Config], run_dir: Path, workers: int, progress: ProgressFn | None) -> TrainResult:
     """Train ``configs`` (a checked population) into the new ``run_dir`` over ``workers`` processes."""
-    from lunar_dqn.devices import resolve_device
-    from lunar_dqn.envs import probe_env
+    from lunar_dqn.core.devices import resolve_device
+    from lunar_dqn.core.envs import probe_env
 
     first = configs[0]
     check_spawnable()
@@ -175,9 +175,9 @@ def _sum_progress(latest: dict[int, Progress], bounds: list[tuple[int, int]], co
 
 def merge(run_dir: Path, bounds: list[tuple[int, int]], configs: list[Config]) -> dict[str, Any]:
     """Write RUN/'s files from the finished shares (test.json last, then RUN/workers/ goes); the test."""
-    from lunar_dqn.checkpoint import load_checkpoint, save_checkpoint
-    from lunar_dqn.memory import widen_rings
-    from lunar_dqn.plots import learning_curve
+    from lunar_dqn.core.memory import widen_rings
+    from lunar_dqn.io.checkpoint import load_checkpoint, save_checkpoint
+    from lunar_dqn.io.plots import learning_curve
 
     dirs = [_shard_dir(run_dir, w) for w in range(len(bounds))]
     offsets = [a for a, _ in bounds]
@@ -201,7 +201,7 @@ def _as_current(saved: dict[str, Any], k: int) -> dict[str, Any]:
     """A share's checkpoint JSON (``k`` agents) with the train state's fields as this version
     writes them: a share checkpointed by an older lunar-dqn (one finished before an upgrade, the
     others resumed after it) has a field it lacked filled, so that the shares merge."""
-    from lunar_dqn.train_state import TrainState
+    from lunar_dqn.training.train_state import TrainState
 
     return {**saved, **TrainState.from_json(saved, k).to_json()}
 

@@ -12,8 +12,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from lunar_dqn import rundir
 from lunar_dqn.config import Config
+from lunar_dqn.io import rundir
 
 LOGS = (rundir.EPISODES, rundir.EVALUATIONS)
 
@@ -22,8 +22,8 @@ def split_run(source: Path, start: int, stop: int, dest: Path) -> None:
     """Write to ``dest`` the run of agents ``start..stop-1`` of the finished run ``source``, as they
     would have had it alone (agent columns from 0): config.yaml, the CSV logs, test.json, the model
     file and the learning curve."""
-    from lunar_dqn.checkpoint import load_model, save_model
-    from lunar_dqn.plots import learning_curve
+    from lunar_dqn.io.checkpoint import load_model, save_model
+    from lunar_dqn.io.plots import learning_curve
 
     dest.mkdir(parents=True, exist_ok=True)
     configs = rundir.load_configs(source)
@@ -47,7 +47,7 @@ def merge_runs(dest: Path, sources: Sequence[Path], offsets: Sequence[int],
     caller writes last (a run is complete once test.json exists)."""
     import torch
 
-    from lunar_dqn.checkpoint import load_model, save_model
+    from lunar_dqn.io.checkpoint import load_model, save_model
 
     sizes = {name: rundir.merge_csv(dest / name, [s / name for s in sources], offsets) for name in LOGS}
     models = [load_model(s / rundir.MODEL) for s in sources]

@@ -1,0 +1,1 @@
+"""What is built on trainings: the train/resume API, the paper's experiments, tuning."""

@@ -1,0 +1,1 @@
+"""One population's training: the builder, the loop, its state, scoring, compiling and progress."""
