@@ -115,7 +115,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="lunar-dqn", description="Deep Q-Learning on Gymnasium's Lunar Lander.")
     parser.add_argument("--version", action="version", version=f"lunar-dqn {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add_train(sub)
+    _add_model_commands(sub)
+    _add_resume_and_config(sub)
+    add_commands(sub)
+    add_tune_command(sub)
+    _describe(sub)
+    return parser
 
+
+def _add_train(sub: argparse._SubParsersAction) -> None:
     t = sub.add_parser("train", help="train with a preset or config, then test the paper's way",
                        description="Train one agent, or --seeds N agents as one batched population, from a preset "
                                    "or a config file with --set overrides; then test each agent the paper's way "
@@ -143,6 +152,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "hovers to the 1,000-step limit, so the paper's 1,000 test episodes take minutes)")
     options.add_no_progress(t)
 
+
+def _add_model_commands(sub: argparse._SubParsersAction) -> None:
+    """evaluate, record and watch: each takes a model (a run directory, a model file or --pretrained)."""
     one_agent = "which agent of a population (default 0)"
     e = sub.add_parser("evaluate", help="test a trained model: trials x greedy episodes on unseen seeds")
     _model_args(e, episodes=100, episodes_help="episodes per trial", agent=None,
@@ -159,6 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
     w = sub.add_parser("watch", help="play greedy episodes in a live window")
     _model_args(w, episodes=3, episodes_help="episodes", agent=0, agent_help=one_agent)
 
+
+def _add_resume_and_config(sub: argparse._SubParsersAction) -> None:
     r = sub.add_parser("resume", help="continue an interrupted run from its last checkpoint",
                        description="Continue a run stopped by Ctrl-C, SIGTERM or a crash from its last checkpoint, "
                                    "exactly as if it had never stopped (the same episodes.csv, wall time aside), "
@@ -177,10 +191,6 @@ def build_parser() -> argparse.ArgumentParser:
                                           "why (e.g. epsilon_decay under the linear schedule).")
     explain.add_argument("key", nargs="?", metavar="KEY", help="one config key (default: all of them)")
     _config_args(explain)
-    add_commands(sub)
-    add_tune_command(sub)
-    _describe(sub)
-    return parser
 
 
 def _describe(sub: Any) -> None:

@@ -16,15 +16,11 @@ continues every unfinished share in parallel, then merges.
 
 from __future__ import annotations
 
-import os
-import re
 import shutil
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
-
-import torch
 
 from lunar_dqn.config import Config
 from lunar_dqn.errors import LunarDQNError, RunDirError, one_line_if_uncaught
@@ -174,81 +170,10 @@ def _sum_progress(latest: dict[int, Progress], bounds: list[tuple[int, int]], co
 
 
 def merge(run_dir: Path, bounds: list[tuple[int, int]], configs: list[Config]) -> dict[str, Any]:
-    """Write RUN/'s files from the finished shares (test.json last, then RUN/workers/ goes); the test."""
-    from lunar_dqn.core.memory import widen_rings
-    from lunar_dqn.io.checkpoint import load_checkpoint, save_checkpoint
-    from lunar_dqn.io.plots import learning_curve
-
+    """Write RUN/'s files from the finished shares (:func:`lunar_dqn.jobs.split.merge_runs`;
+    test.json last, then RUN/workers/ goes); the test."""
     dirs = [_shard_dir(run_dir, w) for w in range(len(bounds))]
-    offsets = [a for a, _ in bounds]
-    sizes, test = merge_runs(run_dir, dirs, offsets, configs)
-    checkpoints = [load_checkpoint(d / rundir.CHECKPOINT) for d in dirs]
-    shares = widen_rings([c[0] for c in checkpoints], "memory_")  # side rings of differing widths
-    tensors = {name: torch.cat([share[name] for share in shares]) if t.dim() else t
-               for name, t in shares[0].items()}
-    state = _merge_state([_as_current(c[1], b - a) for c, (a, b) in zip(checkpoints, bounds, strict=True)])
-    state["episodes_csv_bytes"], state["evaluations_csv_bytes"] = sizes[rundir.EPISODES], sizes[rundir.EVALUATIONS]
-    save_checkpoint(run_dir / rundir.CHECKPOINT, tensors, state)
-    _merge_events(run_dir, dirs, offsets, bounds)
-    _merge_videos(run_dir, dirs, offsets)
-    learning_curve(run_dir / rundir.EPISODES, run_dir / rundir.CURVE, test)  # test.json is not written yet
+    _, test = merge_runs(run_dir, dirs, [a for a, _ in bounds], configs, training=True)
     rundir.write_json(run_dir / rundir.TEST, test)  # last: the run is complete once it exists
     shutil.rmtree(run_dir / WORKERS, ignore_errors=True)
     return test
-
-
-def _as_current(saved: dict[str, Any], k: int) -> dict[str, Any]:
-    """A share's checkpoint JSON (``k`` agents) with the train state's fields as this version
-    writes them: a share checkpointed by an older lunar-dqn (one finished before an upgrade, the
-    others resumed after it) has a field it lacked filled, so that the shares merge."""
-    from lunar_dqn.training.train_state import TrainState
-
-    return {**saved, **TrainState.from_json(saved, k).to_json()}
-
-
-def _merge_state(states: list[Any]) -> Any:
-    """Per-agent lists joined in agent order, dicts merged key by key (a key that not every share
-    has, e.g. one a newer version dropped, is left out), other values the shares' common value (or
-    the largest, for counters such as wall_s)."""
-    head = states[0]
-    if isinstance(head, dict):
-        return {key: _merge_state([s[key] for s in states]) for key in head if all(key in s for s in states)}
-    if isinstance(head, list):
-        return [v for s in states for v in s]
-    return head if all(s == head for s in states) else max(states)
-
-
-def _merge_events(run_dir: Path, dirs: list[Path], offsets: list[int], bounds: list[tuple[int, int]]) -> None:
-    """The shares' TensorBoard scalars under the whole population's tags (``agent<k>/...``; each
-    worker's steps/s as ``worker<w>/steps_per_second``), in one events file in RUN/."""
-    from tensorboard.backend.event_processing.event_accumulator import SCALARS, EventAccumulator
-    from torch.utils.tensorboard import SummaryWriter
-
-    writer = SummaryWriter(str(run_dir))
-    try:
-        for w, (where, offset) in enumerate(zip(dirs, offsets, strict=True)):
-            alone = bounds[w][1] - bounds[w][0] == 1
-            events = EventAccumulator(str(where), size_guidance={SCALARS: 0})  # all of them, purges applied
-            events.Reload()
-            for tag in events.Tags()[SCALARS]:
-                group, _, name = tag.partition("/")
-                if name == "steps_per_second":
-                    new = f"worker{w}/{name}"
-                elif alone:
-                    new = f"agent{offset}/{name}"
-                else:
-                    new = f"agent{offset + int(group.removeprefix('agent'))}/{name}"
-                for event in events.Scalars(tag):
-                    writer.add_scalar(new, event.value, event.step, walltime=event.wall_time)
-    finally:
-        writer.close()
-
-
-def _merge_videos(run_dir: Path, dirs: list[Path], offsets: list[int]) -> None:
-    """videos/agent<k>-step<n>.mp4 of each share, renamed to the agent's index in the population."""
-    for where, offset in zip(dirs, offsets, strict=True):
-        for video in sorted((where / rundir.VIDEOS).glob("agent*-step*.mp4")):
-            match = re.fullmatch(r"agent(\d+)(-step\d+\.mp4)", video.name)
-            if match:
-                (run_dir / rundir.VIDEOS).mkdir(exist_ok=True)
-                os.replace(video, run_dir / rundir.VIDEOS / f"agent{offset + int(match[1])}{match[2]}")

@@ -86,6 +86,16 @@ class TrainState:
                         epsilon=float(np.mean(epsilon[self.active] if self.active.any() else epsilon)),
                         steps_per_s=steps_per_s, unit=budget.unit, agents=len(self.env_steps))
 
+    def stop_reasons(self, budget: Budget, diverged: np.ndarray, ship_first_solved: bool) -> list[str]:
+        """Why each agent stopped (a key of :data:`lunar_dqn.training.scoring.STOP_REASONS`), given
+        which ``diverged`` ``(K,)`` and whether the population shipped its first solved agent."""
+        spent = budget.spent(self.episodes, self.env_steps)
+        outrun = ship_first_solved and bool((self.solved_step >= 0).any())
+        return ["diverged" if diverged[k] else "outrun" if outrun and self.stopped[k]
+                else "pruned" if self.stopped[k]
+                else "solved" if self.solved_step[k] >= 0
+                else "budget" if spent[k] >= budget.limit[k] else "mean_reward" for k in range(len(self.env_steps))]
+
     def end_episode(self, k: int, reward: float) -> tuple[int, float, float]:
         """Count agent ``k``'s episode of return ``reward`` as finished: (its index, the mean of
         its last 100 returns, its mean loss since the last episode, NaN if it took no gradient step)."""

@@ -92,7 +92,6 @@ class Trainer:
         runtime.apply_threads()
         self.compiled, self.compile_note = compiling.resolve_compile(pop.compile, self.device)
         self.fresh = fresh
-        self.layout = pop.layout
         self.learner = Learner(pop.layout, pop.learner, self.device, compiling.step_function(self.compiled))
         self.acting = Policy(self.learner.theta, pop.layout, self.configs)  # views the live θ
         self.num_envs = pop.num_envs
@@ -100,9 +99,7 @@ class Trainer:
         self.explore = Explorer(pop.epsilon, pop.seeds, pop.n_actions)
         self.budget, self.phases = pop.budget, pop.phases
         self.compile_s = self._build(progress) if self.compiled else 0.0
-        # the counters: these, the tensors above and the env pool are the whole state (the RNG is
-        # counter-based)
-        self.state = TrainState.new(k)
+        self.state = TrainState.new(k)  # the counters: with the tensors and the env pool, the whole state
         self.clock = RunClock()
         self.scoring = Scoring(pop.scoring, self.configs, run_dir, self.learner, self.device, on_evaluation)
         # one process: a second for half the training envs measured 0.89x at E = 8 and 0.98-1.00x at
@@ -122,7 +119,6 @@ class Trainer:
             self.compiled, self.compile_note = False, note
         return seconds
 
-    # ----------------------------------------------------------------------------------------
     def run(self, progress: ProgressFn | None) -> TrainResult:
         """Train to the budget (or a signal), checkpointing as configured, then test."""
         with flush_denormals():
@@ -162,7 +158,8 @@ class Trainer:
             spec = self.population.scoring
             report = test_reporter(progress, self._progress(),
                                    spec.test_trials * spec.test_episodes * int((~self.learner.diverged).sum()))
-            tests = self.scoring.final(self.state, self.clock.wall_s, self._stop_reasons(), report)
+            reasons = self.state.stop_reasons(self.budget, self.learner.diverged, self.population.ship_first_solved)
+            tests = self.scoring.final(self.state, self.clock.wall_s, reasons, report)
         self.logs.close()
         self.envs.close()  # the evaluator (and its helper process) is closed by run(), however _run ends
         notes = [note for note in (self.device_note, self.compile_note) if note]
@@ -249,18 +246,6 @@ class Trainer:
             self.state.active[k] = False
         else:
             self.envs.start(slot)
-
-    def _stop_reasons(self) -> list[str]:
-        """Why each agent stopped (a key of :data:`lunar_dqn.training.scoring.STOP_REASONS`)."""
-        spent = self.budget.spent(self.state.episodes, self.state.env_steps)
-        reasons = []
-        for k in range(self.k):
-            outrun = self.population.ship_first_solved and self.state.stopped[k] and (self.state.solved_step >= 0).any()
-            reasons.append("diverged" if self.learner.diverged[k] else "outrun" if outrun
-                           else "pruned" if self.state.stopped[k]
-                           else "solved" if self.state.solved_step[k] >= 0
-                           else "budget" if spent[k] >= self.budget.limit[k] else "mean_reward")
-        return reasons
 
     def _progress(self) -> Progress:
         epsilon = self.explore.schedule(self.state.episodes, self.state.env_steps)
