@@ -91,7 +91,7 @@ def test_hints_name_the_venv_path_when_lunar_dqn_is_not_on_path(tmp_path: Path, 
     (tmp_path / "elsewhere").mkdir()
     monkeypatch.chdir(tmp_path / "elsewhere")
     assert cli.command() == str(script)            # outside the checkout: the absolute path
-    monkeypatch.setattr("sys.argv", ["/somewhere/lunar_dqn/cli.py"])
+    monkeypatch.setattr("sys.argv", ["/somewhere/lunar_dqn/cli/__main__.py"])
     monkeypatch.setattr("sys.executable", str(tmp_path / ".venv" / "bin" / "python"))
     assert cli.command() == f"{tmp_path}/.venv/bin/python -m lunar_dqn.cli"  # not a bare python: the venv's
 

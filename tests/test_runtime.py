@@ -185,7 +185,7 @@ def test_compiled_kernels_are_cached_in_the_users_cache_folder(tmp_path: Path):
     import subprocess
     import sys
 
-    code = ("from lunar_dqn import compiling; compiling.compiled_step(); "
+    code = ("from lunar_dqn.training import compiling; compiling.compiled_step(); "
             "from torch._inductor.runtime.cache_dir_utils import cache_dir; print(cache_dir())")
     env = {k: v for k, v in os.environ.items() if k != "TORCHINDUCTOR_CACHE_DIR"}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,

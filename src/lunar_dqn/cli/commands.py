@@ -219,7 +219,7 @@ def command() -> str:
             return str(path.absolute())
 
     script = Path(sys.argv[0]) if sys.argv and sys.argv[0] else None
-    if script is not None and script.name == "cli.py":
+    if script is not None and script.name == "__main__.py" and script.parent.name == "cli":
         return f"{shown(Path(sys.executable))} -m lunar_dqn.cli"
     if script is None or script.suffix == ".py" or not script.is_file():
         return "lunar-dqn"  # called from Python (tests, a notebook): the installed name
