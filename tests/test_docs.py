@@ -168,7 +168,7 @@ def test_every_relative_link_resolves(page: Path):
         dest = (page.parent / path).resolve() if path else page
         assert dest.exists(), f"{_name(page)}: link {target} goes nowhere"
         if anchor and dest.suffix == ".md":
-            slugs = {re.sub(r"[^a-z0-9 -]", "", h.lower()).replace(" ", "-")
+            slugs = {re.sub(r"[^\w -]", "", h.lower()).replace(" ", "-")  # GitHub keeps _ and letters
                      for h in re.findall(r"^#+ (.+)$", _text(dest), re.M)}
             assert anchor in slugs, f"{_name(page)}: link {target}: no heading #{anchor}"
 
