@@ -167,3 +167,32 @@ def test_preset_quality_calls_a_paired_difference_only_where_its_interval_exclud
     text = quality._paired("replay=prioritized", (np.array([200.0, 250.0]), [50_000, None]),
                            (np.array([210.0, 240.0]), [40_000, 60_000]), 600)
     assert "cannot tell" in text and "seeds solved 1 -> 2" in text and "50,000 -> 40,000" in text
+
+
+def test_backward_compares_steps_that_make_the_same_update():
+    """benchmarks/backward.py's autograd step gives the learner's losses and TD errors bit for bit
+    and its weights to float32 rounding, with either Adam, on the paths its presets take (layer
+    norm and dueling, double DQN, Huber, n-step; the paper's MSE without a target network)."""
+    import lunar_dqn
+    from lunar_dqn.learner import Learner
+    from lunar_dqn.networks import Layout
+
+    backward = _script("backward")
+    for preset in ("default", "paper"):
+        config = lunar_dqn.make_config(preset).replace(hidden_sizes=(16, 8), batch_size=16, learning_starts=16)
+        configs = [config.replace(seed=s, learning_rate=config.learning_rate * (1 + s)) for s in range(2)]
+        layout = Layout.for_config((8, 16, 8, 4), config)
+        steps = {"hand": None, "fused": backward.autograd_steps(backward._adam),
+                 "one": backward.autograd_steps(backward.one_adam)}
+        learners = {name: Learner(layout, configs) if step is None else Learner(layout, configs, step_fn=step)
+                    for name, step in steps.items()}
+        mask = np.ones((1, 2), dtype=bool)
+        for data in backward.batches(2, config, 2):
+            for g in range(config.gradient_steps):  # one step at a time, each from the same weights
+                batch = {name: value[g:g + 1] for name, value in data.items()}
+                out = {name: learner.learn(batch, mask) for name, learner in learners.items()}
+                for name in ("fused", "one"):
+                    assert all(np.array_equal(a, b) for a, b in zip(out[name], out["hand"], strict=True)), preset
+                    torch.testing.assert_close(learners[name].theta, learners["hand"].theta, rtol=0, atol=1e-6)
+                    assert learners[name].steps.tolist() == learners["hand"].steps.tolist()
+                    learners[name].tensors = {key: value.clone() for key, value in learners["hand"].tensors.items()}

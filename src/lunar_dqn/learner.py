@@ -164,7 +164,8 @@ def _adam(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.T
     ``(K,)``), as TensorFlow's Adam does: compiled, a power of a per-row scalar would be
     recomputed for every element (inductor keeps libm's errno semantics, so the C++ compiler may
     not hoist it), about 60 µs a step at one agent. Eager, PyTorch's fused kernel computes them
-    from the step count."""
+    from the step count; the formula run eager made a paper tick at K = 12 2.4-3x slower
+    (docs/benchmarks.md, "Backward pass: hand-written against autograd")."""
     theta, m, v, step = state["theta"], state["adam_m"], state["adam_v"], state["adam_step"]
     beta1, beta2 = hyper["beta1"], hyper["beta2"]
     row = stepping.unsqueeze(1)

@@ -9,7 +9,9 @@ Two options change the architecture (both off by default, so the paper's network
 MLP): ``layer_norm`` normalises every hidden layer before its ReLU, with a learned gain and shift
 (Ba et al. 2016, ``nn.LayerNorm``'s ε = 1e-5; in value-based RL: Lyle et al. 2024 and
 Gallici et al. 2024's PQN); ``dueling`` makes the last layer output V(s) and A(s, ·) and
-Q = V + A − mean A (Wang et al. 2016). The backward pass is written out for both.
+Q = V + A − mean A (Wang et al. 2016). The backward pass is written out for both: eager it is about
+1.3-1.7x faster than autograd at one agent, compiled they are even (docs/benchmarks.md,
+"Backward pass: hand-written against autograd").
 """
 
 from __future__ import annotations
