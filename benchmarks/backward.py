@@ -5,7 +5,7 @@ in one run, for the shipped presets at K = 1 and K = 12, eager and compiled (``t
 A tick here is what the trainer does when it learns: one ``Learner.learn`` call of the preset's
 ``gradient_steps`` steps on sampled batches (default 3, paper 1, strong 4; strong learns on one
 tick in 4). Three steps, the same learner around each: ``hand`` = this tree's
-:func:`lunar_dqn.learner.gradient_steps`; ``autograd`` = the same step with the gradient by
+:func:`lunar_dqn.core.learner.gradient_steps`; ``autograd`` = the same step with the gradient by
 autograd (defined here: ``torch.autograd.grad`` eager, ``torch.func.grad`` compiled) and one Adam
 formula for both paths (the learner's compiled one); ``autograd, fused Adam`` = autograd's gradient
 with the learner's own Adam (eager only: compiled, the learner's Adam is that formula already).
@@ -30,10 +30,12 @@ from _report import command_line, machine, publish
 from torch.utils._pytree import tree_leaves
 
 import lunar_dqn
-from lunar_dqn import runtime
-from lunar_dqn.devices import flush_denormals
-from lunar_dqn.learner import Learner, Rules, StepFn, _adam, _loss_and_slope, gradient_steps, td_targets
-from lunar_dqn.networks import Layout
+from lunar_dqn.core import runtime
+from lunar_dqn.core.devices import flush_denormals
+from lunar_dqn.core.learner import Learner, Rules, StepFn, _adam, _loss_and_slope, gradient_steps, td_targets
+from lunar_dqn.core.networks import Layout
+from lunar_dqn.training import compiling
+from lunar_dqn.training.population import layout_of, learner_spec
 
 PRESETS = ("default", "paper", "strong")
 POPULATIONS = (1, 12)
@@ -91,7 +93,7 @@ def one_adam(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torc
 
 def autograd_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor],
                   batch: dict[str, torch.Tensor], mask: torch.Tensor, adam: Callable) -> tuple[torch.Tensor, ...]:
-    """:func:`lunar_dqn.learner.gradient_step` with the gradient by autograd and Adam by ``adam``."""
+    """:func:`lunar_dqn.core.learner.gradient_step` with the gradient by autograd and Adam by ``adam``."""
     layout, theta = rules.layout, state["theta"]
     online = layout.unpack(theta)
     if rules.bootstrap == "online":
@@ -121,7 +123,7 @@ def autograd_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str,
 
 
 def autograd_steps(adam: Callable) -> StepFn:
-    """G autograd steps in a row, as :func:`lunar_dqn.learner.gradient_steps` takes them."""
+    """G autograd steps in a row, as :func:`lunar_dqn.core.learner.gradient_steps` takes them."""
     def steps(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor],
               batches: dict[str, torch.Tensor], mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         out = [autograd_step(rules, state, hyper, {name: value[g] for name, value in batches.items()}, mask[g], adam)
@@ -163,7 +165,7 @@ def step_functions(compiled: bool) -> dict[str, StepFn]:
     if not compiled:
         steps["autograd, fused Adam"] = autograd_steps(_adam)
         return steps
-    runtime.compiled_step()  # inductor's settings, as training sets them
+    compiling.compiled_step()  # inductor's settings, as training sets them
     return {name: torch.compile(step, dynamic=False, fullgraph=True) for name, step in steps.items()}
 
 
@@ -171,9 +173,10 @@ def measure(preset: str, k: int, compiled: bool, rounds: int, seconds: float) ->
     """One table row: median µs per tick of each step and hand's speed-up over the others."""
     config = lunar_dqn.make_config(preset)
     configs = [config.replace(seed=i) for i in range(k)]
-    layout = Layout.for_config((8, *config.hidden_sizes, 4), config)
+    layout = layout_of([config], 8, 4)
     data = batches(k, config, 8)
-    learners = {name: Learner(layout, configs, step_fn=step) for name, step in step_functions(compiled).items()}
+    spec = learner_spec(configs)
+    learners = {name: Learner(layout, spec, step_fn=step) for name, step in step_functions(compiled).items()}
     began = time.monotonic()
     for learner in learners.values():
         learner.warm_up(data[0])

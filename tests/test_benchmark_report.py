@@ -176,17 +176,18 @@ def test_backward_compares_steps_that_make_the_same_update():
     and its weights to float32 rounding, with either Adam, on the paths its presets take (layer
     norm and dueling, double DQN, Huber, n-step; the paper's MSE without a target network)."""
     import lunar_dqn
-    from lunar_dqn.learner import Learner
-    from lunar_dqn.networks import Layout
+    from lunar_dqn.core.learner import Learner
+    from lunar_dqn.core.networks import Layout
 
     backward = _script("backward")
     for preset in ("default", "paper"):
         config = lunar_dqn.make_config(preset).replace(hidden_sizes=(16, 8), batch_size=16, learning_starts=16)
         configs = [config.replace(seed=s, learning_rate=config.learning_rate * (1 + s)) for s in range(2)]
-        layout = Layout.for_config((8, 16, 8, 4), config)
+        layout = Layout((8, 16, 8, 4), layer_norm=config.layer_norm, dueling=config.dueling)
         steps = {"hand": None, "fused": backward.autograd_steps(backward._adam),
                  "one": backward.autograd_steps(backward.one_adam)}
-        learners = {name: Learner(layout, configs) if step is None else Learner(layout, configs, step_fn=step)
+        spec = learner_spec(configs)
+        learners = {name: Learner(layout, spec) if step is None else Learner(layout, spec, step_fn=step)
                     for name, step in steps.items()}
         mask = np.ones((1, 2), dtype=bool)
         for data in backward.batches(2, config, 2):
