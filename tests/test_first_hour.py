@@ -185,7 +185,8 @@ def test_train_says_it_is_starting_before_torch_loads(tmp_path: Path):
 def test_the_test_s_end_says_the_files_are_written_next():
     import io
 
-    from lunar_dqn.progress import WRITING_NOTE, Progress, TrainingProgress
+    from lunar_dqn.progress import Progress
+    from lunar_dqn.terminal import WRITING_NOTE, TrainingProgress
 
     stream = io.StringIO()
     show = TrainingProgress(stream=stream, every=0.0)

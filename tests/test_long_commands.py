@@ -17,7 +17,8 @@ import pytest
 
 from lunar_dqn import stopping
 from lunar_dqn.cli import main
-from lunar_dqn.progress import Progress, ProgressDisplay
+from lunar_dqn.progress import Progress
+from lunar_dqn.terminal import ProgressDisplay
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import io
 
-from lunar_dqn.progress import Progress, ProgressDisplay, TrainingProgress, format_duration
+from lunar_dqn.progress import Progress
+from lunar_dqn.terminal import ProgressDisplay, TrainingProgress, format_duration
 
 
 class Clock:
@@ -125,7 +126,7 @@ def test_a_recording_of_one_episode_counts_whole_episodes_and_shows_the_share():
 def test_a_batch_says_how_many_jobs_are_in_their_final_test(capsys):
     """A trained population counts as its runs while it tests: the line says why it sits at 100%."""
     from lunar_dqn.experiments.runner import _Bar
-    from lunar_dqn.progress import BatchTally
+    from lunar_dqn.jobs import BatchTally
 
     seen = []
     tally = BatchTally(lambda done, steps, testing: seen.append((done, steps, testing)))

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from lunar_dqn import cli
-from lunar_dqn.progress import ProgressDisplay, TrainingProgress
+from lunar_dqn.terminal import ProgressDisplay, TrainingProgress
 
 QUICK = ["--set", "env_steps=300", "--set", "learning_starts=64", "--set", "batch_size=32", "--set", "eval_every=0",
          "--set", "compile=off", "--set", "stop_when_solved=false"]

@@ -22,7 +22,7 @@ from lunar_dqn.experiments.cli import COMMANDS as EXPERIMENT_COMMANDS  # experim
 from lunar_dqn.experiments.cli import add_commands
 from lunar_dqn.model_files import check_model
 from lunar_dqn.options import EXIT_INTERRUPTED, all_cores_unless  # one --workers default
-from lunar_dqn.progress import TrainingProgress
+from lunar_dqn.terminal import TrainingProgress
 from lunar_dqn.tune.cli import COMMANDS as TUNE_COMMANDS  # tune
 from lunar_dqn.tune.cli import add_command as add_tune_command
 from lunar_dqn.tune.cli import upgrade_argv
@@ -450,7 +450,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     model = _model(args)
     check_model(model, args.agent)  # a missing model, a wrong --agent: refused before torch loads (seconds)
     from lunar_dqn.policy import evaluate, load  # torch: only once the options are valid
-    from lunar_dqn.progress import ProgressDisplay
+    from lunar_dqn.terminal import ProgressDisplay
 
     policy = load(model, agent=args.agent)
     total = args.trials * args.episodes * policy.num_agents
@@ -469,8 +469,8 @@ def _cmd_record(args: argparse.Namespace) -> int:
     check_output(args.out, args.force)  # before loading: a bad or used file name fails fast
     model = check_model(_model(args), args.agent)  # and before torch loads (seconds)
     from lunar_dqn.policy import load
-    from lunar_dqn.progress import ProgressDisplay
     from lunar_dqn.render import record
+    from lunar_dqn.terminal import ProgressDisplay
 
     policy = load(model, agent=args.agent)  # before the bar, as record's own checks: a refusal is one line
     bar = ProgressDisplay(args.episodes, "episode", not args.no_progress, desc="record")  # "0/1 episode (40%)"

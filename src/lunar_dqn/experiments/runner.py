@@ -33,8 +33,9 @@ from lunar_dqn import jobs, rundir
 from lunar_dqn.errors import LunarDQNError, RunDirError
 from lunar_dqn.experiments.specs import Run, Spec
 from lunar_dqn.jobs.split import split_run
-from lunar_dqn.progress import BATCH_ETA_AFTER, BatchTally, Progress, ProgressDisplay
+from lunar_dqn.progress import Progress
 from lunar_dqn.specfile import DEFAULT_POPULATION, SpecError, what_changed
+from lunar_dqn.terminal import BATCH_ETA_AFTER, ProgressDisplay
 
 MANIFEST = "experiment.yaml"
 RUNS = "runs"
@@ -175,14 +176,13 @@ def train_population(job: jobs.Job, progress: Callable[[Progress], None] | None 
         return answer
 
 
-class _Bar(BatchTally):
+class _Bar(jobs.BatchTally):
     """The whole experiment's progress: runs done (fractional while populations train), env steps,
     and how many populations are in their final test (trained, so counted as done, but not ended)."""
 
     def __init__(self, total: int, done: int, steps: int, enabled: bool):
         self.display = ProgressDisplay(total, "run", enabled, decimals=1, eta_after=BATCH_ETA_AFTER)
         self.enabled = enabled
-        self.said: set[str] = set()
 
         def show(runs: float, env_steps: int, testing: int) -> None:
             postfix: dict[str, Any] = {"env steps": env_steps}
@@ -196,8 +196,7 @@ class _Bar(BatchTally):
     def training(self, job: int, p: Progress) -> None:
         """A population's record; a compile's note is said once (every worker builds its step)."""
         if p.phase == "compile":
-            if p.note and p.note not in self.said:
-                self.said.add(p.note)
+            if p.note:
                 self.display.note(p.note)
             return
         super().training(job, p)

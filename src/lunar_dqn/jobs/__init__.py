@@ -9,7 +9,8 @@ job (:func:`train_job`) and turns its run directory into what the caller keeps, 
 ``ray``. A backend carries its own checks, its worker count and whether its jobs share the
 caller's disk: a job named by its configs (:func:`resumable_job`) in a folder of that disk resumes
 from its last checkpoint after a kill or a Ctrl-C; on Ray, whose nodes need not share a disk,
-jobs work in temporary directories and start over.
+jobs work in temporary directories and start over. :class:`BatchTally` sums a batch's progress
+records into runs (trials) done.
 """
 
 from lunar_dqn.jobs.backends import (
@@ -41,8 +42,9 @@ from lunar_dqn.jobs.job import (
     shape_key,
     train_job,
 )
+from lunar_dqn.jobs.tally import BatchTally
 
-__all__ = ["BACKENDS", "Backend", "Job", "JobRun", "JobsFailed", "LocalBackend", "OnProgress", "RayBackend", "Work",
-           "check_spawnable", "default_workers", "discard", "even_split", "group_by_shape", "import_ray", "job_key",
-           "make_backend", "remove_stale", "resolve_workers", "resumable_job", "run_jobs", "shape_key",
-           "stop_if_reimported", "submit", "train_job"]
+__all__ = ["BACKENDS", "Backend", "BatchTally", "Job", "JobRun", "JobsFailed", "LocalBackend", "OnProgress",
+           "RayBackend", "Work", "check_spawnable", "default_workers", "discard", "even_split", "group_by_shape",
+           "import_ray", "job_key", "make_backend", "remove_stale", "resolve_workers", "resumable_job", "run_jobs",
+           "shape_key", "stop_if_reimported", "submit", "train_job"]

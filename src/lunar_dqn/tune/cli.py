@@ -69,19 +69,16 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     overrides = set_overrides(args)
     from lunar_dqn import stopping
-    from lunar_dqn.progress import BATCH_ETA_AFTER, ProgressDisplay
+    from lunar_dqn.terminal import BATCH_ETA_AFTER, ProgressDisplay
 
     display: list[ProgressDisplay] = []  # made at the first update, when the study's total is known
-    said: set[str] = set()
 
     def show(update: dict[str, Any]) -> None:
         if not display:
             display.append(ProgressDisplay(update["total"], "trial", not args.no_progress, desc="tune", decimals=1,
                                            eta_after=BATCH_ETA_AFTER))
         if update.get("note"):  # a compile: said once, no progress in it
-            if update["note"] not in said:
-                said.add(update["note"])
-                display[0].note(update["note"])
+            display[0].note(update["note"])
             return
         display[0].update(update["done"], {"best": update["best"]} if update["best"] is not None else None)
 

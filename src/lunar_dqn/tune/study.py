@@ -34,7 +34,7 @@ import yaml
 from lunar_dqn import jobs, rundir
 from lunar_dqn.config import Config
 from lunar_dqn.errors import ConfigError, LunarDQNError, RunDirError
-from lunar_dqn.progress import BatchTally, Progress
+from lunar_dqn.progress import Progress
 from lunar_dqn.specfile import DEFAULT_POPULATION, what_changed
 from lunar_dqn.stats import iqm
 from lunar_dqn.tune.spec import CLOCK_NEVER_US, NEVER_SOLVED_FACTOR, TuneSpec, TuneSpecError, combine, load_tune_spec
@@ -388,7 +388,7 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
         if progress is not None:
             progress({"done": min(done, total), "total": total, "best": best[0]})
 
-    tally = BatchTally(show, counted(study))
+    tally = jobs.BatchTally(show, counted(study))
 
     def on_record(job: int, p: Progress) -> None:
         if p.phase == "compile":  # a wait before the first step: the front end says what it is
