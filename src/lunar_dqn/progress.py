@@ -4,17 +4,20 @@
 population) passes to its ``progress`` callback, :meth:`Progress.combine` sums many workers' into
 one, :class:`Throttle` is the one "about twice a second", :func:`test_reporter` reports a final
 test's episodes and :class:`RunClock` is a run's wall time and rate. The records are shown by
-:mod:`lunar_dqn.terminal` (front ends only: the library proper never prints) and tallied over a
-batch of jobs by :class:`lunar_dqn.jobs.BatchTally`.
+:mod:`lunar_dqn.terminal` (front ends only: the library proper never prints, except
+:func:`notes_only`, the Python API's default ``progress``, which says a wait's note: a compile)
+and tallied over a batch of jobs by :class:`lunar_dqn.jobs.BatchTally`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import IO
 
 REPORT_EVERY_S = 0.5  # seconds between progress records: "about twice a second"
 
@@ -99,6 +102,20 @@ class RunClock:
     def rate(self, steps: int) -> float:
         """Env steps per second since :meth:`start`, given the population's ``steps`` now."""
         return (steps - self.steps_at_start) / max(time.monotonic() - self.started, 1e-9)
+
+
+def notes_only(stream: IO[str] | None = None) -> ProgressFn:
+    """A ``progress`` callback that prints only the notes of waits (phase "compile": the compiled
+    step's build, 10–60 s) on ``stream`` (default stderr), each once: the Python API's default, so
+    that a script's ``train`` is not silent through its compile (issue 46)."""
+    said: set[str] = set()
+
+    def show(p: Progress) -> None:
+        if p.phase == "compile" and p.note and p.note not in said:
+            said.add(p.note)
+            print(p.note, file=stream if stream is not None else sys.stderr, flush=True)
+
+    return show
 
 
 def test_reporter(progress: ProgressFn | None, base: Progress, total: int) -> Callable[[int, int], None] | None:

@@ -5,9 +5,7 @@ the stream is not one (``| tee``, a log file, a CI job), a plain line every ``ev
 that a redirected run is not silent for minutes and its log holds no carriage returns (tqdm has
 no such mode: tqdm/tqdm#750). It never computes a rate of its own: a caller that wants one
 passes it in the postfix, so it shows once. :class:`TrainingProgress` shows a training's
-:class:`~lunar_dqn.progress.Progress` records (the training, then its final test). The library
-proper never prints, except :func:`notes_only`, the Python API's default ``progress``, which says
-a wait's note (a compile).
+:class:`~lunar_dqn.progress.Progress` records (the training, then its final test).
 """
 
 from __future__ import annotations
@@ -20,26 +18,12 @@ import time
 from collections.abc import Callable, Mapping
 from typing import IO, Any
 
-from lunar_dqn.progress import Progress, ProgressFn
+from lunar_dqn.progress import Progress
 from lunar_dqn.stats import MEAN_WINDOW
 
 PLAIN_EVERY_S = 10.0  # seconds between plain lines when the stream is not a terminal
 BATCH_ETA_AFTER = 0.02  # share of an experiment's runs (a study's trials) done before its bar estimates the time left
 WRITING_NOTE = "writing the run's files (model, logs, learning curve)…"
-
-
-def notes_only(stream: IO[str] | None = None) -> ProgressFn:
-    """A ``progress`` callback that prints only the notes of waits (phase "compile": the compiled
-    step's build, 10–60 s) on ``stream`` (default stderr), each once: the Python API's default, so
-    that a script's ``train`` is not silent through its compile (issue 46)."""
-    said: set[str] = set()
-
-    def show(p: Progress) -> None:
-        if p.phase == "compile" and p.note and p.note not in said:
-            said.add(p.note)
-            print(p.note, file=stream if stream is not None else sys.stderr, flush=True)
-
-    return show
 
 
 def format_duration(seconds: float) -> str:

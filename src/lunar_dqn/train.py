@@ -13,9 +13,8 @@ from lunar_dqn import jobs, rundir
 from lunar_dqn.config import Config, check_population
 from lunar_dqn.errors import ConfigError
 from lunar_dqn.jobs import shares
-from lunar_dqn.progress import ProgressFn
+from lunar_dqn.progress import ProgressFn, notes_only
 from lunar_dqn.scoring import EvaluationFn
-from lunar_dqn.terminal import notes_only
 from lunar_dqn.trainer import Trainer, TrainResult
 
 __all__ = ["TrainResult", "default_run_dir", "resume", "train"]
