@@ -43,15 +43,14 @@ def learning_curve(episodes_csv: Path, out: Path, test: dict[str, Any] | None = 
     save_figure(curve_figure(episodes_csv, test), out)
 
 
-def figure_html(path: Path, caption: str) -> str:
-    """A ``<figure>`` with the PNG at ``path`` inline (base64) and its caption: a report's HTML
-    stays one self-contained file."""
-    import base64
-    import html
+def pyplot() -> Any:
+    """``matplotlib.pyplot`` on the Agg backend: figures drawn to files, no display needed."""
+    import matplotlib
 
-    data = base64.b64encode(path.read_bytes()).decode()
-    return (f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(caption)}">'
-            f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def save_figure(fig: Any, path: Path, **savefig: Any) -> None:
@@ -91,12 +90,10 @@ def curve_figure(episodes_csv: Path, test: dict[str, Any] | None = None) -> Any:
     blue and purple; several agents each in their own colour, with a legend entry per agent
     (seed and test mean where known) and one for each kind of line. The legend sits below the
     axes, off the data."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
     from matplotlib.ticker import MaxNLocator
+
+    plt = pyplot()
 
     folder = episodes_csv.parent
     data = rundir.read_episodes(folder)

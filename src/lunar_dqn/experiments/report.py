@@ -9,7 +9,6 @@ and checks each of the paper's claims against the numbers (the rules:
 
 from __future__ import annotations
 
-import html
 import math
 from datetime import datetime
 from pathlib import Path
@@ -17,7 +16,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from lunar_dqn import rundir
+from lunar_dqn import reports, rundir
 from lunar_dqn.experiments import paper_numbers
 from lunar_dqn.experiments.runner import RUNS
 from lunar_dqn.experiments.verdicts import (
@@ -35,7 +34,8 @@ from lunar_dqn.experiments.verdicts import (
     seeds_text,
     steps_text,
 )
-from lunar_dqn.plots import figure_html, rolling_mean, save_figure
+from lunar_dqn.plots import pyplot, rolling_mean, save_figure
+from lunar_dqn.reports import Block
 from lunar_dqn.specfile import format_value
 from lunar_dqn.stats import MEAN_WINDOW, SOLVED_AT
 
@@ -127,7 +127,7 @@ def fig_findings(findings: list[tuple[str, str, str]], headline: str, path: Path
     counts. Returns the counts drawn {verdict: n}, which the PNG also keeps (``COUNTS_KEY``)."""
     import json
 
-    plt = _plt()
+    plt = pyplot()
     titles = list(dict.fromkeys(title for title, _, _ in findings))
     widest = max(sum(t == title for t, _, _ in findings) for title in titles)
     fig, ax = plt.subplots(figsize=(10, 0.42 * len(titles) + 1.5), layout="constrained")
@@ -156,15 +156,6 @@ def fig_findings(findings: list[tuple[str, str, str]], headline: str, path: Path
     return drawn
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def fig_run_curve(variant: VariantStats, title: str, path: Path) -> bool:
     """Fig 1 style: the best run's per-episode training reward (grey), its 100-episode mean (red)
     and its first test trial (blue, top axis)."""
@@ -172,7 +163,7 @@ def fig_run_curve(variant: VariantStats, title: str, path: Path) -> bool:
     if not runs:
         return False
     run = max(runs, key=lambda r: r.test_mean if r.test_mean is not None else -math.inf)
-    plt = _plt()
+    plt = pyplot()
     from matplotlib.ticker import MaxNLocator
 
     fig, ax = plt.subplots(figsize=(8, 5), layout="constrained")
@@ -209,7 +200,7 @@ def fig_box(variants: list[VariantStats], extras: list[VariantStats], title: str
     shown = [v for v in variants + extras if v.runs]
     if not shown:
         return False
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(max(8, 0.9 * len(shown) + 4), 4.8), sharey=True, layout="constrained")
     labels = [v.label for v in shown]
     slanted = len(labels) > 4 or sum(len(label) for label in labels) > 40
@@ -237,7 +228,7 @@ def fig_mean_curves(variants: list[VariantStats], title: str, path: Path) -> boo
     shown = [v for v in variants if v.runs]
     if not shown:
         return False
-    plt = _plt()
+    plt = pyplot()
     from matplotlib.ticker import MaxNLocator
 
     fig, ax = plt.subplots(figsize=(8, 5), layout="constrained")
@@ -301,49 +292,63 @@ def write_report(out: str | Path) -> dict[str, Any]:
     """Write DIR/report.md, DIR/report.html and DIR/figures/*.png; return what was written."""
     out = Path(out)
     data = collect(out)
-    figures: list[Path] = []
-    sections = []   # (name, title, description, rows, paragraph lines, [(figure path, caption)], paper's rows)
-    for name, item in data.items():
-        entry, variants = item["entry"], item["variants"]
-        spec = entry.get("spec", {})
-        title = section_title(entry, name)
-        figs = []
-        for i, fig in enumerate(spec.get("figures") or [{"kind": "box"}, {"kind": "mean_curves"}]):
-            kind = fig["kind"]
-            prefix = f"{fig['paper_figure']} — " if fig.get("paper_figure") else ""
-            path = out / FIGURES / f"{name}-{i}-{kind}.png"
-            if kind == "run_curve":
-                variant = next((v for v in variants if v.label == fig.get("variant")), None)
-                caption = f"{prefix}{title}: {fig.get('variant')}, a run's training and test rewards"
-                made = variant is not None and fig_run_curve(variant, caption, path)
-            elif kind == "box":
-                extras = []
-                for extra in fig.get("extra") or []:
-                    other = data.get(extra.get("experiment"), {}).get("variants", [])
-                    extras += [v for v in other if v.label == extra.get("variant") and v.runs]
-                caption = f"{prefix}{title}: {last_label(variants)} training mean and test mean per run"
-                fewest = min((len(v.runs) for v in variants if v.runs), default=0)
-                if 0 < fewest < MIN_SEEDS_CLAIM:
-                    caption += (f" (as few as {fewest} run{'s' if fewest != 1 else ''} a variant: a box of so few "
-                                "points shows them, no spread)")
-                made = fig_box(variants, extras, caption, path)
-            else:
-                caption = f"{title}: learning speed per variant"
-                made = fig_mean_curves(variants, caption, path)
-            if made:
-                figures.append(path)
-                figs.append((path, caption))
-        description = ". ".join(x for x in (spec.get("description", "").rstrip(". "), counts_line(variants)) if x)
-        sections.append((name, title, description, [header(variants), *table_rows(variants)],
-                         summary_paragraph(name, spec, variants), figs,
-                         paper_numbers.rows(name, variants) if spec.get("paper") else []))
-    protocol = _protocol(out, data)
+    sections = [_section(out, data, name, item) for name, item in data.items()]
     glance = _glance(out, data)
-    rundir.write_atomic(out / "report.md", _markdown(out, sections, protocol, glance).encode())
-    rundir.write_atomic(out / "report.html", _html(sections, protocol, glance).encode())
-    return {"markdown": out / "report.md", "html": out / "report.html",
-            "figures": ([glance.figure[0]] if glance.figure else []) + figures,
+    blocks = [("h1", "Experiment report"), ("md", f"Directory `{out}`, written {datetime.now():%Y-%m-%d %H:%M}."),
+              *glance.blocks, ("p", _protocol(out, data)), *(block for block, _ in sections)]
+    return {**reports.write(out, "lunar-dqn experiment report", blocks),
+            "figures": ([glance.figure] if glance.figure else []) + [path for _, figs in sections for path in figs],
             "headline": glance.headline, "verdicts": glance.counts}
+
+
+def _section(out: Path, data: dict[str, dict[str, Any]], name: str, item: dict[str, Any]) -> tuple[Block, list[Path]]:
+    """An experiment's section of the report: its table, the paper's numbers beside ours, the
+    paragraph of its winner and findings, its figures; and the figures drawn."""
+    entry, variants = item["entry"], item["variants"]
+    spec = entry.get("spec", {})
+    title = section_title(entry, name)
+    figures = _figures(out, data, name, spec, title)
+    description = ". ".join(x for x in (spec.get("description", "").rstrip(". "), counts_line(variants)) if x)
+    beside = paper_numbers.rows(name, variants) if spec.get("paper") else []
+    blocks = [("h2", title), ("p", f"`{name}`: {description}" if description else f"`{name}`"),
+              ("table", [list(header(variants)), *table_rows(variants)]),
+              *([("p", PAPER_NUMBERS_TITLE), ("table", beside)] if beside else []),
+              ("p", "\n".join(summary_paragraph(name, spec, variants))),
+              *(("figure", path, caption) for path, caption in figures)]
+    return ("section", name, blocks), [path for path, _ in figures]
+
+
+def _figures(out: Path, data: dict[str, dict[str, Any]], name: str, spec: dict[str, Any],
+             title: str) -> list[tuple[Path, str]]:
+    """The figures the spec of experiment ``name`` asks for (default: the box plot and the
+    learning speed), drawn into DIR/figures/, with their captions; one with nothing to draw is left out."""
+    variants = data[name]["variants"]
+    figures = []
+    for i, fig in enumerate(spec.get("figures") or [{"kind": "box"}, {"kind": "mean_curves"}]):
+        kind = fig["kind"]
+        prefix = f"{fig['paper_figure']} — " if fig.get("paper_figure") else ""
+        path = out / FIGURES / f"{name}-{i}-{kind}.png"
+        if kind == "run_curve":
+            variant = next((v for v in variants if v.label == fig.get("variant")), None)
+            caption = f"{prefix}{title}: {fig.get('variant')}, a run's training and test rewards"
+            made = variant is not None and fig_run_curve(variant, caption, path)
+        elif kind == "box":
+            extras = []
+            for extra in fig.get("extra") or []:
+                other = data.get(extra.get("experiment"), {}).get("variants", [])
+                extras += [v for v in other if v.label == extra.get("variant") and v.runs]
+            caption = f"{prefix}{title}: {last_label(variants)} training mean and test mean per run"
+            fewest = min((len(v.runs) for v in variants if v.runs), default=0)
+            if 0 < fewest < MIN_SEEDS_CLAIM:
+                caption += (f" (as few as {fewest} run{'s' if fewest != 1 else ''} a variant: a box of so few "
+                            "points shows them, no spread)")
+            made = fig_box(variants, extras, caption, path)
+        else:
+            caption = f"{title}: learning speed per variant"
+            made = fig_mean_curves(variants, caption, path)
+        if made:
+            figures.append((path, caption))
+    return figures
 
 
 GLANCE_TITLE = "The paper's findings at a glance"
@@ -352,14 +357,13 @@ GLANCE_NUMBERS = "The numbers the paper states, beside ours:"
 
 
 class Glance(NamedTuple):
-    """The top of the report: the headline, its counts, the findings table (header first), the
-    findings figure (path, caption) and the paper's stated numbers beside ours (header first)."""
+    """The top of the report: the headline, its counts, the findings figure and the blocks that
+    show them (the findings figure, the paper's stated numbers beside ours, the findings table)."""
 
     headline: str
     counts: dict[str, int]
-    table: list[list[str]]
-    figure: tuple[Path, str] | None
-    beside: list[list[str]]
+    figure: Path | None
+    blocks: list[Block]
 
 
 def _glance(out: Path, data: dict[str, dict[str, Any]]) -> Glance:
@@ -368,7 +372,7 @@ def _glance(out: Path, data: dict[str, dict[str, Any]]) -> Glance:
     findings = paper_findings(data)
     headline, counts = findings_headline(data, findings)
     if not headline:
-        return Glance("", {}, [], None, [])
+        return Glance("", {}, None, [])
     path = out / FIGURES / GLANCE_FIGURE
     drawn = fig_findings(findings, headline, path)
     caption = (f"The paper's {len(findings)} findings by experiment, a cell each coloured by its verdict here "
@@ -377,7 +381,13 @@ def _glance(out: Path, data: dict[str, dict[str, Any]]) -> Glance:
     table = [["#", "experiment", "the paper's finding", "verdict here"],
              *([str(i), *row] for i, row in enumerate(findings, start=1))]
     paper = {name: item["variants"] for name, item in data.items() if item["entry"].get("spec", {}).get("paper")}
-    return Glance(headline, counts, table, (path, caption), paper_numbers.glance_rows(paper))
+    beside = paper_numbers.glance_rows(paper)
+    return Glance(headline, counts, path, [
+        ("section", "findings", [("h2", GLANCE_TITLE),
+                                 ("p", f"{headline} The evidence for each is in its experiment's section."),
+                                 ("figure", path, caption),
+                                 *([("p", GLANCE_NUMBERS), ("table", beside)] if beside else []), ("table", table)]),
+        ("h2", PROTOCOL_TITLE)])
 
 
 PAPER_NUMBERS_TITLE = "The paper's own numbers for these variants, beside ours:"
@@ -476,92 +486,3 @@ def _hovering(out: Path, runs: list[RunResult]) -> str:
         else " Hovering in the test: not counted yet"
     return text + (f"; {unrecorded} run{'s' if unrecorded != 1 else ''} tested before test.json kept episode "
                    "lengths, not counted." if unrecorded else ".")
-
-
-def _markdown(out: Path, sections: list[Any], protocol: str, glance: Glance) -> str:
-    lines = ["# Experiment report", "", f"Directory `{out}`, written {datetime.now():%Y-%m-%d %H:%M}.", ""]
-    if glance.headline:
-        lines += [f"## {GLANCE_TITLE}", "", glance.headline + " The evidence for each is in its experiment's section.",
-                  ""]
-        if glance.figure:
-            path, caption = glance.figure
-            lines += [f"![{caption}]({path.relative_to(out).as_posix()})", "", f"*{caption}*", ""]
-        if glance.beside:
-            lines += [GLANCE_NUMBERS, "", *_md_table(glance.beside), ""]
-        lines += [*_md_table(glance.table), "", f"## {PROTOCOL_TITLE}", ""]
-    lines += [protocol, ""]
-    for name, title, description, rows, paragraph, figs, beside in sections:
-        lines += [f"## {title}", "", f"`{name}`: {description}" if description else f"`{name}`", ""]
-        lines += _md_table(rows) + [""]
-        if beside:
-            lines += [PAPER_NUMBERS_TITLE, "", *_md_table(beside), ""]
-        lines += paragraph + [""]
-        for path, caption in figs:
-            lines += [f"![{caption}]({path.relative_to(out).as_posix()})", "", f"*{caption}*", ""]
-    return "\n".join(lines)
-
-
-def _md_table(rows: list[list[str]]) -> list[str]:
-    """A Markdown table's lines; the first row is the header."""
-    head, *rows = rows
-    return (["| " + " | ".join(head) + " |", "|" + "|".join(" --- " for _ in head) + "|"]
-            + ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows])
-
-
-def _html_table(rows: list[list[str]]) -> str:
-    """A table whose first row is the header, every cell escaped."""
-    columns, *rows = rows
-    head = "".join(f"<th>{html.escape(h)}</th>" for h in columns)
-    body = ["<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows]
-    return f"<table><thead><tr>{head}</tr></thead><tbody>" + "".join(body) + "</tbody></table>"
-
-
-def _inline(text: str) -> str:
-    """Markdown **bold** → <b>, everything escaped."""
-    parts = html.escape(text).split("**")
-    return "".join(f"<b>{p}</b>" if i % 2 else p for i, p in enumerate(parts))
-
-
-def _html_glance(glance: Glance, protocol: str) -> list[str]:
-    """The top of report.html: the findings at a glance (where a paper experiment is), then the protocol."""
-    if not glance.headline:
-        return [f"<p>{html.escape(protocol)}</p>"]
-    body = [f'<section id="findings"><h2>{html.escape(GLANCE_TITLE)}</h2><p>{html.escape(glance.headline)} The '
-            "evidence for each is in its experiment's section.</p>"]
-    if glance.figure:
-        body.append(figure_html(*glance.figure))
-    if glance.beside:
-        body += [f"<p>{html.escape(GLANCE_NUMBERS)}</p>", _html_table(glance.beside)]
-    return body + [_html_table(glance.table) + "</section>",
-                   f"<h2>{html.escape(PROTOCOL_TITLE)}</h2><p>{html.escape(protocol)}</p>"]
-
-
-def _html(sections: list[Any], protocol: str, glance: Glance) -> str:
-    body = ["<h1>Experiment report</h1>", *_html_glance(glance, protocol)]
-    for name, title, description, rows, paragraph, figs, beside in sections:
-        body.append(f'<section id="{html.escape(name)}"><h2>{html.escape(title)}</h2>')
-        if description:
-            body.append(f"<p><code>{html.escape(name)}</code>: {html.escape(description)}</p>")
-        body.append(_html_table(rows))
-        if beside:
-            body += [f"<p>{html.escape(PAPER_NUMBERS_TITLE)}</p>", _html_table(beside)]
-        items = [line for line in paragraph if line.startswith("- ")]
-        for line in paragraph:
-            if not line.startswith("- "):
-                body.append(f"<p>{_inline(line)}</p>")
-        if items:
-            body.append("<ul>" + "".join(f"<li>{_inline(line[2:])}</li>" for line in items) + "</ul>")
-        body += [figure_html(path, caption) for path, caption in figs]
-        body.append("</section>")
-    style = ("body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
-             "table{border-collapse:collapse;font-size:0.85em;margin:1em 0}"
-             "th,td{border:1px solid #ccc;padding:0.25em 0.5em;text-align:right}"
-             "th:first-child,td:first-child{text-align:left}img{max-width:100%}"
-             "figcaption{font-size:0.85em;color:#555}")
-    # the script lets a headless browser report whether every figure decoded
-    script = ("window.addEventListener('load',function(){var i=Array.prototype.slice.call(document.images);"
-              "var ok=i.filter(function(x){return x.complete&&x.naturalWidth>0;}).length;"
-              "document.body.setAttribute('data-figures-loaded',ok+'/'+i.length);});")
-    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>lunar-dqn experiment report"
-            f"</title><style>{style}</style></head><body>\n" + "\n".join(body) +
-            f"\n<script>{script}</script>\n</body></html>\n")

@@ -5,7 +5,6 @@ Pareto front of two objectives, intermediate values when pruning)."""
 from __future__ import annotations
 
 import csv
-import html
 import io
 import json
 import math
@@ -16,8 +15,8 @@ from typing import Any
 
 import yaml
 
-from lunar_dqn import rundir
-from lunar_dqn.plots import figure_html, save_figure
+from lunar_dqn import reports, rundir
+from lunar_dqn.plots import pyplot, save_figure
 from lunar_dqn.specfile import format_value
 from lunar_dqn.tune.spec import TuneSpec
 from lunar_dqn.tune.storage import BEST, default_storage, import_optuna, open_storage, read_meta, spec_of
@@ -113,10 +112,10 @@ def report(out: str | Path, storage: str | None = None, say: Callable[[str], Non
     best = best_trial(study)
     best_path = write_best(out, spec, dict(meta.get("set") or {}), best) if best is not None else None
     figures = _figures(study, spec, out / FIGURES)
-    protocol = _protocol(spec, meta, study, url)
-    rundir.write_atomic(out / "report.md", _markdown(spec, protocol, header, rows, best, figures, out).encode())
-    rundir.write_atomic(out / "report.html", _html(spec, protocol, header, rows, best, figures).encode())
-    return {"markdown": out / "report.md", "html": out / "report.html", "trials_csv": out / TRIALS_CSV,
+    blocks = [("h1", f"Tuning report: {spec.title}"), ("p", _protocol(spec, meta, study, url)),
+              ("p", _best_line(spec, best)), ("h2", "Trials"), ("table", [header, *_display(rows)]), ("h2", "Figures"),
+              *(("figure", path, caption) for path, caption in figures)]
+    return {**reports.write(out, f"lunar-dqn tuning report: {spec.name}", blocks), "trials_csv": out / TRIALS_CSV,
             "best": best_path, "figures": [path for path, _ in figures]}
 
 
@@ -140,10 +139,9 @@ def _protocol(spec: TuneSpec, meta: dict[str, Any], study: Any, url: str) -> str
 def _figures(study: Any, spec: TuneSpec, folder: Path) -> list[tuple[Path, str]]:
     """Optuna's matplotlib figures; one that cannot be drawn yet (too few trials) is left out."""
     import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
+
+    plt = pyplot()  # the Agg backend before optuna's module imports pyplot
     from optuna.visualization import matplotlib as ovm
 
     out: list[tuple[Path, str]] = []
@@ -221,38 +219,11 @@ def _display(rows: list[list[Any]]) -> list[list[str]]:
     return [[format_value(c) if isinstance(c, list | tuple) else _num(c) for c in row] for row in rows]
 
 
-def _best_lines(spec: TuneSpec, best: Any) -> list[str]:
+def _best_line(spec: TuneSpec, best: Any) -> str:
     if best is None:
-        return ["No trial has completed yet."]
+        return "No trial has completed yet."
     values = ", ".join(f"{o} **{_num(v)}**" for o, v in zip(spec.objectives, best.values, strict=True))
     params = ", ".join(f"{k} = {format_value(v)}" for k, v in spec.decode(best.params).items())
-    return [f"Best trial {best.number}: {values}; {params}. Its config: `best.yaml` "
-            "(`lunar-dqn train --config best.yaml`)."]
+    return (f"Best trial {best.number}: {values}; {params}. Its config: `best.yaml` "
+            "(`lunar-dqn train --config best.yaml`).")
 
-
-def _markdown(spec: TuneSpec, protocol: str, header: list[str], rows: list[list[Any]], best: Any,
-              figures: list[tuple[Path, str]], out: Path) -> str:
-    lines = [f"# Tuning report: {spec.title}", "", protocol, "", *_best_lines(spec, best), "", "## Trials", "",
-             "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in _display(rows)]
-    lines += ["", "## Figures", ""]
-    for path, caption in figures:
-        lines += [f"![{caption}]({path.relative_to(out)})", "", f"*{caption}*", ""]
-    return "\n".join(lines) + "\n"
-
-
-def _html(spec: TuneSpec, protocol: str, header: list[str], rows: list[list[Any]], best: Any,
-          figures: list[tuple[Path, str]]) -> str:
-    esc = html.escape
-    best_html = esc(_best_lines(spec, best)[0]).replace("**", "")
-    body = [f"<h1>Tuning report: {esc(spec.title)}</h1>", f"<p>{esc(protocol)}</p>", f"<p>{best_html}</p>",
-            "<h2>Trials</h2><table><thead><tr>" + "".join(f"<th>{esc(h)}</th>" for h in header)
-            + "</tr></thead><tbody>"]
-    body += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in _display(rows)]
-    body.append("</tbody></table><h2>Figures</h2>")
-    body += [figure_html(path, caption) for path, caption in figures]
-    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
-             "table{border-collapse:collapse;font-size:90%}td,th{border:1px solid #ccc;padding:2px 6px;"
-             "text-align:right}img{max-width:100%}")
-    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>lunar-dqn tuning report: '
-            f"{esc(spec.name)}</title><style>{style}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
