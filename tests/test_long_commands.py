@@ -15,9 +15,10 @@ from pathlib import Path
 
 import pytest
 
+from lunar_dqn.apps.terminal import ProgressDisplay
 from lunar_dqn.cli import main
 from lunar_dqn.core import stopping
-from lunar_dqn.training.progress import Progress, ProgressDisplay
+from lunar_dqn.training.progress import Progress
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from lunar_dqn.apps.terminal import ProgressDisplay, TrainingProgress
 from lunar_dqn.cli import commands as cli
-from lunar_dqn.training.progress import ProgressDisplay, TrainingProgress
 
 QUICK = ["--set", "env_steps=300", "--set", "learning_starts=64", "--set", "batch_size=32", "--set", "eval_every=0",
          "--set", "compile=off", "--set", "stop_when_solved=false"]

@@ -237,7 +237,7 @@ def test_shares_checkpointed_by_two_versions_still_merge():
     The merge fills what the old share lacked and leaves out the key only it has."""
     import json
 
-    from lunar_dqn.jobs.shares import _as_current, _merge_state
+    from lunar_dqn.jobs.split import _as_current, _merge_state
     from lunar_dqn.training.train_state import TrainState
 
     new = TrainState.new(2)

@@ -16,6 +16,7 @@ from typing import Any, NoReturn
 import yaml
 
 from lunar_dqn import config as config_mod
+from lunar_dqn.apps.terminal import TrainingProgress
 from lunar_dqn.cli import options
 from lunar_dqn.cli.experiment import COMMANDS as EXPERIMENT_COMMANDS  # experiment, reproduce
 from lunar_dqn.cli.experiment import add_commands
@@ -27,7 +28,6 @@ from lunar_dqn.core import stopping
 from lunar_dqn.errors import LunarDQNError
 from lunar_dqn.io.model_files import check_model
 from lunar_dqn.io.video_files import check_output, require_display
-from lunar_dqn.training.progress import TrainingProgress
 
 EXIT_BAD_INPUT = 2
 QUICK_TEST_EPISODES = 20  # the quick try's --test-episodes: the README, docs/cli.md and train --help
@@ -460,9 +460,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         raise config_mod.ConfigError(f"--seed {args.seed} is invalid: expected a non-negative integer")
     model = _model(args)
     check_model(model, args.agent)  # a missing model, a wrong --agent: refused before torch loads (seconds)
-    from lunar_dqn.core.evaluate import evaluate
-    from lunar_dqn.io.checkpoint import load  # torch: only once the options are valid
-    from lunar_dqn.training.progress import ProgressDisplay
+    from lunar_dqn.apps.terminal import ProgressDisplay
+    from lunar_dqn.core.evaluate import evaluate  # torch: only once the options are valid
+    from lunar_dqn.io.checkpoint import load
 
     policy = load(model, agent=args.agent)
     total = args.trials * args.episodes * policy.num_agents
@@ -480,9 +480,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def _cmd_record(args: argparse.Namespace) -> int:
     check_output(args.out, args.force)  # before loading: a bad or used file name fails fast
     model = check_model(_model(args), args.agent)  # and before torch loads (seconds)
+    from lunar_dqn.apps.terminal import ProgressDisplay
     from lunar_dqn.io.checkpoint import load
     from lunar_dqn.io.render import record
-    from lunar_dqn.training.progress import ProgressDisplay
 
     policy = load(model, agent=args.agent)  # before the bar, as record's own checks: a refusal is one line
     bar = ProgressDisplay(args.episodes, "episode", not args.no_progress, desc="record")  # "0/1 episode (40%)"

@@ -32,10 +32,11 @@ import yaml
 from lunar_dqn import jobs
 from lunar_dqn.apps.experiments.specs import Run, Spec
 from lunar_dqn.apps.specfile import DEFAULT_POPULATION, SpecError, what_changed
+from lunar_dqn.apps.terminal import BATCH_ETA_AFTER, ProgressDisplay
 from lunar_dqn.errors import LunarDQNError, RunDirError
 from lunar_dqn.io import rundir
 from lunar_dqn.jobs.split import split_run
-from lunar_dqn.training.progress import BATCH_ETA_AFTER, BatchTally, Progress, ProgressDisplay
+from lunar_dqn.training.progress import Progress
 
 MANIFEST = "experiment.yaml"
 RUNS = "runs"
@@ -176,14 +177,13 @@ def train_population(job: jobs.Job, progress: Callable[[Progress], None] | None 
         return answer
 
 
-class _Bar(BatchTally):
+class _Bar(jobs.BatchTally):
     """The whole experiment's progress: runs done (fractional while populations train), env steps,
     and how many populations are in their final test (trained, so counted as done, but not ended)."""
 
     def __init__(self, total: int, done: int, steps: int, enabled: bool):
         self.display = ProgressDisplay(total, "run", enabled, decimals=1, eta_after=BATCH_ETA_AFTER)
         self.enabled = enabled
-        self.said: set[str] = set()
 
         def show(runs: float, env_steps: int, testing: int) -> None:
             postfix: dict[str, Any] = {"env steps": env_steps}
@@ -197,8 +197,7 @@ class _Bar(BatchTally):
     def training(self, job: int, p: Progress) -> None:
         """A population's record; a compile's note is said once (every worker builds its step)."""
         if p.phase == "compile":
-            if p.note and p.note not in self.said:
-                self.said.add(p.note)
+            if p.note:
                 self.display.note(p.note)
             return
         super().training(job, p)

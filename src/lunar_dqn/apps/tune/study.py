@@ -55,7 +55,7 @@ from lunar_dqn.config import Config
 from lunar_dqn.core.stats import iqm
 from lunar_dqn.errors import ConfigError, LunarDQNError, RunDirError
 from lunar_dqn.io import rundir
-from lunar_dqn.training.progress import BatchTally, Progress
+from lunar_dqn.training.progress import Progress
 
 
 @dataclass
@@ -397,7 +397,7 @@ def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, populatio
         if progress is not None:
             progress({"done": min(done, total), "total": total, "best": best[0]})
 
-    tally = BatchTally(show, counted(study))
+    tally = jobs.BatchTally(show, counted(study))
 
     def on_record(job: int, p: Progress) -> None:
         if p.phase == "compile":  # a wait before the first step: the front end says what it is
