@@ -12,6 +12,7 @@ import functools
 import os
 import re
 import signal
+import time
 import traceback
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -201,98 +202,119 @@ def _worker(job: Job, work: Work, messages: Any, report: bool) -> None:
         messages.put(("crash", job.index, traceback.format_exc()))
 
 
+class _Pool:
+    """The spawned worker processes of one :func:`_run_processes` batch, and what the parent knows of them."""
+
+    def __init__(self, jobs: list[Job], work: Work, workers: int, report: bool):
+        import multiprocessing as mp
+
+        self.ctx = mp.get_context("spawn")
+        self.messages = self.ctx.Queue()
+        self.waiting, self.work, self.workers, self.report = list(jobs), work, workers, report
+        self.procs: dict[int, Any] = {}           # job index -> its worker process
+        self.ended: set[int] = set()              # job indices whose worker said its last word or died
+        self.dead_since: dict[int, float] = {}    # job index -> time.monotonic() its worker was first seen dead
+        self.failures: list[str] = []
+        self.stopping: list[int] = []             # the signals (or stand-ins for a failure) that stop the batch
+        self.first_is_death = False
+        self.last_sent = 0.0                      # time.monotonic() of the last stop passed on
+
+    def live(self) -> list[tuple[int, Any]]:
+        """(job index, process) of every worker that has not ended."""
+        return [(i, p) for i, p in self.procs.items() if i not in self.ended]
+
+    def pass_on(self) -> None:
+        """SIGINT to every live worker: each checkpoints and stops."""
+        self.last_sent = time.monotonic()
+        for _, proc in self.live():
+            if proc.is_alive():
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(proc.pid, signal.SIGINT)
+
+    def stop(self, signum: int) -> None:
+        """Stop the batch for ``signum``: no new job starts, the live workers are told."""
+        self.stopping.append(signum)
+        self.pass_on()
+
+    def start_more(self) -> None:
+        """Start waiting jobs while fewer than ``workers`` run, unless the batch is stopping."""
+        while self.waiting and not self.stopping and len(self.live()) < self.workers:
+            job = self.waiting.pop(0)
+            proc = self.ctx.Process(target=_worker, name=f"lunar-dqn-worker-{job.index}",
+                                    args=(job, self.work, self.messages, self.report))
+            proc.start()
+            self.procs[job.index] = proc
+
+    def fail(self, index: int, message: str) -> None:
+        """Job ``index`` failed (``message``: one line): the others checkpoint and stop."""
+        self.ended.add(index)
+        self.failures.append(message)
+        if not self.stopping:
+            self.stop(signal.SIGINT)
+
+    def tend(self) -> None:
+        """After each wait for a message: end the workers dead for over :data:`DEAD_GRACE_S` (the first
+        death stops the batch as a failure), pass a stop on again every :data:`RESEND_S`, start more jobs."""
+        now = time.monotonic()
+        for index, proc in self.live():
+            if proc.is_alive():
+                continue
+            self.dead_since.setdefault(index, now)
+            if now - self.dead_since[index] > DEAD_GRACE_S:
+                self.ended.add(index)
+                if not self.stopping:
+                    self.first_is_death = not self.failures and proc.exitcode != REIMPORTED_EXIT
+                    self.failures.append(_death(index, proc.exitcode))
+                    self.stop(signal.SIGTERM)
+        if self.stopping and now - self.last_sent > RESEND_S:
+            self.pass_on()
+        self.start_more()
+
+
 def _run_processes(jobs: list[Job], work: Work, workers: int,
                    on_progress: OnProgress | None) -> Iterator[dict[str, Any]]:
     """At most ``workers`` spawned worker processes at a time, one per job. SIGINT and SIGTERM
     are passed on to every worker (each checkpoints and stops; no new job starts); a job that
     fails stops the others and raises :class:`JobsFailed`; a phase-"compile" record is passed
     on once. After a stop, jobs that never started raise ``KeyboardInterrupt`` at the end."""
-    import multiprocessing as mp
-    import queue as queue_mod
-    import time
+    import queue
 
     from lunar_dqn.core.stopping import catch_signals
 
-    ctx = mp.get_context("spawn")
-    messages = ctx.Queue()
-    waiting = list(jobs)
-    procs: dict[int, Any] = {}
-    ended: set[int] = set()
-    failures: list[str] = []
-    stopping: list[int] = []
-    last_sent = [0.0]
-    first_is_death = False
+    pool = _Pool(jobs, work, workers, on_progress is not None)
     compile_said = False
 
-    def live() -> list[tuple[int, Any]]:
-        return [(i, p) for i, p in procs.items() if i not in ended]
-
-    def pass_on() -> None:
-        last_sent[0] = time.monotonic()
-        for _, proc in live():
-            if proc.is_alive():
-                with contextlib.suppress(ProcessLookupError):
-                    os.kill(proc.pid, signal.SIGINT)
-
     def handler(signum: int, _frame: Any) -> None:
-        stopping.append(signum)
         requested(signum)  # the front end says it heard, at once (the workers stop at their next step)
-        pass_on()
-
-    def start_more() -> None:
-        while waiting and not stopping and len(live()) < workers:
-            job = waiting.pop(0)
-            proc = ctx.Process(target=_worker, name=f"lunar-dqn-worker-{job.index}",
-                               args=(job, work, messages, on_progress is not None))
-            proc.start()
-            procs[job.index] = proc
+        pool.stop(signum)
 
     old = catch_signals(handler)
-    dead_since: dict[int, float] = {}
     try:
-        start_more()
-        while live():
+        pool.start_more()
+        while pool.live():
             try:
-                kind, index, payload = messages.get(timeout=0.2)
-            except queue_mod.Empty:
+                kind, index, payload = pool.messages.get(timeout=0.2)
+            except queue.Empty:
                 kind = ""
             if kind == "progress" and on_progress is not None and (payload.phase != "compile" or not compile_said):
                 compile_said |= payload.phase == "compile"  # each worker builds the step: say it once
                 on_progress(index, payload)
             elif kind == "done":
-                ended.add(index)
+                pool.ended.add(index)
                 yield payload
             elif kind in ("error", "crash"):
-                ended.add(index)
-                failures.append(payload if kind == "error" else f"worker {index} failed: {_last_line(payload)}")
-                if not stopping:
-                    stopping.append(signal.SIGINT)  # the others checkpoint and stop
-                    pass_on()
-            now = time.monotonic()
-            for index, proc in live():
-                if proc.is_alive():
-                    continue
-                dead_since.setdefault(index, now)
-                if now - dead_since[index] > DEAD_GRACE_S:
-                    ended.add(index)
-                    if not stopping:
-                        first_is_death = not failures and proc.exitcode != REIMPORTED_EXIT
-                        failures.append(_death(index, proc.exitcode))
-                        stopping.append(signal.SIGTERM)
-                        pass_on()
-            if stopping and now - last_sent[0] > RESEND_S:
-                pass_on()
-            start_more()
+                pool.fail(index, payload if kind == "error" else f"worker {index} failed: {_last_line(payload)}")
+            pool.tend()
     finally:
-        if live():  # the loop failed (e.g. in a progress callback) or the consumer stopped: stop them too
-            pass_on()
-        for proc in procs.values():
+        if pool.live():  # the loop failed (e.g. in a progress callback) or the consumer stopped: stop them too
+            pool.pass_on()
+        for proc in pool.procs.values():
             proc.join()
         for sig, previous in old.items():
             signal.signal(sig, previous)
-    if failures:
-        raise JobsFailed(failures[0], first_is_death)
-    if waiting:  # a signal stopped the batch before these started
+    if pool.failures:
+        raise JobsFailed(pool.failures[0], pool.first_is_death)
+    if pool.waiting:  # a signal stopped the batch before these started
         raise KeyboardInterrupt
 
 

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from lunar_dqn import jobs
@@ -147,62 +148,77 @@ def train_trials(job: jobs.Job, progress: Callable[[Progress], None] | None = No
     task = job.payload
     configs = [Config.from_dict(c) for c in job.configs]
     owner = [i for i, t in enumerate(task["trials"]) for _ in range(t["seeds"])]  # agent -> trial index
-    pruning = task["pruner"]["name"] != "none"
-    handles: list[Any] = []
-    if pruning:
-        optuna = import_optuna()
-        study = optuna.load_study(study_name=task["study"], storage=open_storage(task["storage"]),
-                                  pruner=make_pruner(task["pruner"]))
-        handles = [optuna.trial.Trial(study, t["id"]) for t in task["trials"]]
+    handles = _trial_handles(task) if task["pruner"]["name"] != "none" else []
     # a *_to_solve objective stops a seed at its solve; with stop_when_solved the trainer does, once confirmed
     confirming = configs[0].stop_when_solved
     stop_on_solve = all(o.endswith("_to_solve") for o in task["objectives"]) and not confirming
-    pruned_at: dict[int, int] = {}
     costs = _calibrate(task, configs, owner) if "clock_to_solve" in task["objectives"] else []
     limit = task.get("clock_limit_s")
+    pruned_at: dict[int, int] = {}  # trial index -> the env step it was pruned at
 
-    def on_evaluation(agents: Any, env_steps: Any, means: Any) -> list[int]:
-        stop = [int(k) for k, s, m in zip(agents, env_steps, means, strict=True)
-                if (stop_on_solve and m >= task["solved_at"])
-                or (limit is not None and int(s) * costs[owner[int(k)]] / 1e6 >= limit)]
-        if not pruning:
-            return stop
-        by_trial: dict[int, list[tuple[int, float]]] = {}
-        for k, s, m in zip(agents, env_steps, means, strict=True):
-            by_trial.setdefault(owner[int(k)], []).append((int(s), float(m)))
-        for i, items in by_trial.items():
-            step = max(s for s, _ in items)
-            handles[i].report(combine(task["aggregate"], [m for _, m in items]), step)
-            if handles[i].should_prune():
-                pruned_at[i] = step
-                stop.extend(k for k in range(len(owner)) if owner[k] == i)
-        return stop
+    def on_evaluation(agents: np.ndarray, env_steps: np.ndarray, means: np.ndarray) -> list[int]:
+        """The agents to stop: solved, past the clock limit, or of a trial the pruner prunes."""
+        seen = [(int(k), int(s), float(m)) for k, s, m in zip(agents, env_steps, means, strict=True)]
+        stop = [k for k, s, m in seen if (stop_on_solve and m >= task["solved_at"])
+                or (limit is not None and s * costs[owner[k]] / 1e6 >= limit)]
+        return stop + _pruned(handles, owner, task["aggregate"], seen, pruned_at)
 
     with jobs.train_job(job, progress, on_evaluation) as done:
         result = done.result
         logged = rundir.read_evaluations(done.run_dir)
         entries = rundir.read_test(done.run_dir)["agents"] if confirming and not result.interrupted else []
-    evaluations: list[list[list[float]]] = [[] for _ in configs]
-    for k, ev in logged.items():
-        evaluations[k] = [[int(s), float(m), float(w)]
-                          for s, m, w in zip(ev["env_steps"], ev["mean_reward"], ev["wall_s"], strict=True)]
     trials = []
     for i, t in enumerate(task["trials"]):
-        seeds = []
-        for k in (k for k in range(len(owner)) if owner[k] == i):
-            test = result.tests[k]
-            seeds.append({"seed": configs[k].seed, "evaluations": evaluations[k],
-                          "test_mean": None if test is None else float(test["mean"]),
-                          "diverged": bool(result.diverged[k]), "env_steps": int(result.env_steps[k]),
-                          "budget": configs[k].budget[1], "resumed_from": int(result.resumed_from[k])})
-            if entries:
-                solved = entries[k].get("stop_reason") == "solved"
-                seeds[-1]["solved_step"] = int(entries[k]["tested_env_step"]) if solved else None
-        if costs:
-            for seed in seeds:
-                seed["us_per_step"] = costs[i]
+        seeds = [_seed_result(k, configs[k], result, logged.get(k), entries[k] if entries else None,
+                              costs[i] if costs else None) for k in range(len(owner)) if owner[k] == i]
         trials.append({"id": t["id"], "number": t["number"], "pruned_at": pruned_at.get(i), "seeds": seeds})
     return {"job": job.index, "interrupted": result.interrupted, "wall_s": result.wall_s, "trials": trials}
+
+
+def _trial_handles(task: dict[str, Any]) -> list[Any]:
+    """The Optuna trials of a :func:`train_trials` payload, loaded through the storage (to report to)."""
+    optuna = import_optuna()
+    study = optuna.load_study(study_name=task["study"], storage=open_storage(task["storage"]),
+                              pruner=make_pruner(task["pruner"]))
+    return [optuna.trial.Trial(study, t["id"]) for t in task["trials"]]
+
+
+def _pruned(handles: list[Any], owner: list[int], aggregate: str, seen: list[tuple[int, int, float]],
+            pruned_at: dict[int, int]) -> list[int]:
+    """Report each trial's ``aggregate`` of its agents' means in ``seen`` (agent, env steps, mean) to
+    its Optuna trial in ``handles`` (none: no pruner); return the agents of the trials it prunes."""
+    if not handles:
+        return []
+    by_trial: dict[int, list[tuple[int, float]]] = {}
+    for k, s, m in seen:
+        by_trial.setdefault(owner[k], []).append((s, m))
+    stop = []
+    for i, items in by_trial.items():
+        step = max(s for s, _ in items)
+        handles[i].report(combine(aggregate, [m for _, m in items]), step)
+        if handles[i].should_prune():
+            pruned_at[i] = step
+            stop.extend(k for k in range(len(owner)) if owner[k] == i)
+    return stop
+
+
+def _seed_result(k: int, config: Config, result: Any, logged: dict[str, np.ndarray] | None,
+                 entry: dict[str, Any] | None, us_per_step: float | None) -> dict[str, Any]:
+    """Agent ``k``'s seed in :func:`train_trials`' result (``result``: the population's TrainResult;
+    ``logged``: its evaluations.csv columns; ``entry``: its test.json entry, with stop_when_solved)."""
+    evaluations = []
+    if logged is not None:
+        evaluations = [[int(s), float(m), float(w)]
+                       for s, m, w in zip(logged["env_steps"], logged["mean_reward"], logged["wall_s"], strict=True)]
+    test = result.tests[k]
+    seed = {"seed": config.seed, "evaluations": evaluations, "test_mean": None if test is None else float(test["mean"]),
+            "diverged": bool(result.diverged[k]), "env_steps": int(result.env_steps[k]),
+            "budget": config.budget[1], "resumed_from": int(result.resumed_from[k])}
+    if entry is not None:
+        seed["solved_step"] = int(entry["tested_env_step"]) if entry.get("stop_reason") == "solved" else None
+    if us_per_step is not None:
+        seed["us_per_step"] = us_per_step
+    return seed
 
 
 def _calibrate(task: dict[str, Any], configs: list[Config], owner: list[int]) -> list[float]:
@@ -263,7 +279,7 @@ def _identity(spec: TuneSpec, seeds: int, overrides: dict[str, Any]) -> dict[str
 class Asked:
     """A trial asked of Optuna, with the config its values give (seed: its first seed's)."""
 
-    number: int
+    trial: Any  # an optuna.trial.Trial
     config: Config
 
 
@@ -294,46 +310,22 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
             raise TuneSpecError(f"{name} {value} is invalid: expected at least 1")
     where = jobs.make_backend(backend, workers, address)
     spec.check(overrides, seeds)
-    optuna = import_optuna()
     sampler, pruner = make_sampler(spec.sampler), make_pruner(spec.pruner)
     out = Path(out)
     identity = _identity(spec, seeds, overrides)
-    meta_path = out / META
-    if meta_path.exists():
-        meta = read_meta(out)
-        recorded = _identity(spec_of(meta), int(meta["seeds"]), dict(meta.get("set") or {}))
-        if recorded != identity:
-            raise RunDirError(f"{out} holds a study made with another spec, --seeds or --set "
-                              f"({what_changed(recorded, identity)}); use a new --out, "
-                              "or rerun with the same spec and options")
-        storage = storage or meta.get("storage")
-    elif out.exists() and (not out.is_dir() or any(p.name != rundir.LOCK for p in out.iterdir())):
-        raise RunDirError(f"{out} holds other files; give a new or empty --out")
+    storage = _check_out(out, identity, storage)
     url = storage or default_storage(out)
     if storage is not None:
         open_storage(url)  # a bad URL fails before DIR is made
     began = time.monotonic()
-    fresh, existed = not meta_path.exists(), out.exists()
+    fresh, existed = not (out / META).exists(), out.exists()
     with rundir.locked(out):
-        if not meta_path.exists():
-            meta = {"study": spec.name, "storage": storage, "seeds": seeds, "set": overrides,
-                    "spec": _portable(spec)}
-            rundir.write_atomic(meta_path, yaml.safe_dump(json.loads(json.dumps(meta, default=str)),
-                                                          sort_keys=False).encode())
-        study = optuna.create_study(storage=open_storage(url), study_name=spec.name, directions=spec.directions,
-                                    sampler=sampler, pruner=pruner, load_if_exists=True)
-        if study.user_attrs.get("lunar_dqn") is None:
-            study.set_user_attr("lunar_dqn", identity)
-            study.set_user_attr("objectives", list(spec.objectives))
-        elif study.user_attrs["lunar_dqn"] != identity:
-            raise RunDirError(f"the storage {url} already holds a study {spec.name!r} made with another spec; "
-                              "use another --storage or rename the spec (name: ...)")
-        summary = StudySummary(out, spec.name, url, 0)
-        summary.retried = recover(study, spec.keys)
-        if not study.get_trials(deepcopy=False):
-            for item in spec.enqueue:
-                by_name = {p.name: p for p in spec.space}
-                study.enqueue_trial({k: by_name[k].encode_value(v) for k, v in item.items()})
+        if not (out / META).exists():
+            _write_meta(out, {"study": spec.name, "storage": storage, "seeds": seeds, "set": overrides,
+                              "spec": _portable(spec)})
+        study = _open_study(spec, url, identity, sampler, pruner)
+        summary = StudySummary(out, spec.name, url, 0, retried=recover(study, spec.keys))
+        _enqueue(study, spec)
         left = total - counted(study)
         if progress is not None and left > 0:  # what is coming, before it starts (issue 46)
             progress({"done": total - left, "total": total, "best": _best_value(study),
@@ -348,14 +340,65 @@ def run_study(spec: TuneSpec | str | Path, out: str | Path, *, trials: int | Non
                 rundir.remove_unstarted(out, [META, DATABASE] if storage is None else [META], [TMP], existed)
             raise
         summary.trials = counted(study)
-        from lunar_dqn.apps.tune.reporting import best_trial, write_best
-
-        best = best_trial(study)
-        if best is not None:
-            summary.best = {"number": best.number, "values": list(best.values), "params": spec.decode(best.params)}
-            write_best(out, spec, overrides, best)
+        summary.best = _keep_best(study, spec, out, overrides)
     summary.wall_s = time.monotonic() - began
     return summary
+
+
+def _check_out(out: Path, identity: dict[str, Any], storage: str | None) -> str | None:
+    """Check that ``out`` is new, empty or holds this study (its meta file records ``identity``);
+    return the storage URL to use: ``storage``, else the meta file's (None: the default in ``out``)."""
+    if (out / META).exists():
+        meta = read_meta(out)
+        recorded = _identity(spec_of(meta), int(meta["seeds"]), dict(meta.get("set") or {}))
+        if recorded != identity:
+            raise RunDirError(f"{out} holds a study made with another spec, --seeds or --set "
+                              f"({what_changed(recorded, identity)}); use a new --out, "
+                              "or rerun with the same spec and options")
+        return storage or meta.get("storage")
+    if out.exists() and (not out.is_dir() or any(p.name != rundir.LOCK for p in out.iterdir())):
+        raise RunDirError(f"{out} holds other files; give a new or empty --out")
+    return storage
+
+
+def _write_meta(out: Path, meta: dict[str, Any]) -> None:
+    """Write the tuning directory's meta file (YAML, atomically): what a rerun must repeat."""
+    rundir.write_atomic(out / META, yaml.safe_dump(json.loads(json.dumps(meta, default=str)), sort_keys=False).encode())
+
+
+def _open_study(spec: TuneSpec, url: str, identity: dict[str, Any], sampler: Any, pruner: Any) -> Any:
+    """The Optuna study of ``spec`` in the storage at ``url``, created (recording ``identity`` and
+    the objectives) or loaded; a study of that name made with another spec is refused."""
+    optuna = import_optuna()
+    study = optuna.create_study(storage=open_storage(url), study_name=spec.name, directions=spec.directions,
+                                sampler=sampler, pruner=pruner, load_if_exists=True)
+    if study.user_attrs.get("lunar_dqn") is None:
+        study.set_user_attr("lunar_dqn", identity)
+        study.set_user_attr("objectives", list(spec.objectives))
+    elif study.user_attrs["lunar_dqn"] != identity:
+        raise RunDirError(f"the storage {url} already holds a study {spec.name!r} made with another spec; "
+                          "use another --storage or rename the spec (name: ...)")
+    return study
+
+
+def _enqueue(study: Any, spec: TuneSpec) -> None:
+    """Enqueue the spec's ``enqueue`` trials (values encoded as the space's) in a study that has no trial yet."""
+    if study.get_trials(deepcopy=False):
+        return
+    by_name = {p.name: p for p in spec.space}
+    for item in spec.enqueue:
+        study.enqueue_trial({k: by_name[k].encode_value(v) for k, v in item.items()})
+
+
+def _keep_best(study: Any, spec: TuneSpec, out: Path, overrides: dict[str, Any]) -> dict[str, Any] | None:
+    """The study's best trial as ``{"number", "values", "params"}`` (None: none yet), written to ``out``."""
+    from lunar_dqn.apps.tune.reporting import best_trial, write_best
+
+    best = best_trial(study)
+    if best is None:
+        return None
+    write_best(out, spec, overrides, best)
+    return {"number": best.number, "values": list(best.values), "params": spec.decode(best.params)}
 
 
 def estimate_note(spec: TuneSpec, overrides: dict[str, Any], trials: int, seeds: int, population_size: int,
@@ -388,72 +431,98 @@ def _trained_any(study: Any) -> bool:
 def _loop(study: Any, spec: TuneSpec, out: Path, url: str, total: int, population_size: int, workers: int,
           where: jobs.Backend, seeds: int, overrides: dict[str, Any],
           progress: Callable[[dict[str, Any]], None] | None, summary: StudySummary) -> None:
-    from optuna.trial import TrialState
+    """Ask, train and tell batches of ``population_size × workers`` trials (the retries first, in
+    the populations they trained in) until ``total`` trials count, or a signal stops a batch."""
+    shown = _StudyProgress(study, total, progress) if progress is not None else None
+    folder = out / TMP if where.shares_disk else None
+    common = {"storage": url, "study": spec.name, "pruner": spec.pruner, "objectives": list(spec.objectives),
+              "solved_at": spec.solved_at, "aggregate": spec.aggregate, "clock_limit_s": spec.clock_limit_s}
+    asked: dict[int, Any] = {}  # trial number -> Optuna trial, of the batch in training
 
-    distributions = {p.name: p.distribution() for p in spec.space}
-    best = [_best_value(study)]
-
-    def show(done: float, _env_steps: int, _testing: int) -> None:
-        if progress is not None:
-            progress({"done": min(done, total), "total": total, "best": best[0]})
-
-    tally = BatchTally(show, counted(study))
-
-    def on_record(job: int, p: Progress) -> None:
-        if p.phase == "compile":  # a wait before the first step: the front end says what it is
-            if progress is not None and p.note:
-                progress({"done": tally.done, "total": total, "best": best[0], "note": p.note})
+    def file(job: jobs.Job, result: dict[str, Any]) -> None:
+        if result["interrupted"]:  # its trials are retried when the study goes on
             return
-        tally.training(job, p)
-    batch_number = 0
+        for t in result["trials"]:
+            _tell(study, spec, asked[t["number"]], t, result["wall_s"])
+            summary.told.append(t["number"])
+        if shown is not None:
+            shown.told(job.index)
+
+    batch = 0
     retries = len(summary.retried)  # asked first (they were enqueued), grouped as they trained before
     while (done := counted(study)) < total:
-        wanted = retries or min(total - done, population_size * workers)
-        asked = [study.ask(distributions) for _ in range(wanted)]
-        by_number = {t.number: t for t in asked}
-        runs: list[Asked] = []
-        for trial in asked:
-            values = spec.decode(trial.params)
-            try:
-                config = spec.config(values, overrides)
-            except ConfigError as exc:  # a combination of values no config allows
-                trial.set_user_attr("error", str(exc))
-                study.tell(trial, state=TrialState.FAIL)
-                summary.told.append(trial.number)
-                continue
-            runs.append(Asked(trial.number, config))
+        runs = _ask(study, spec, overrides, retries or min(total - done, population_size * workers), summary.told)
+        asked = {run.trial.number: run.trial for run in runs}
         populations = (_retry_groups(study, runs) if retries
                        else jobs.group_by_shape(runs, lambda r: r.config, population_size, workers))
         retries = 0
-        todo = []
-        for i, pop in enumerate(populations):
-            trials, configs = [], []
-            for run in pop:
-                trial = by_number[run.number]
-                configs += [run.config.replace(seed=run.config.seed + s).to_dict() for s in range(seeds)]
-                trials.append({"id": trial._trial_id, "number": trial.number, "seeds": seeds})
-                trial.set_user_attr("population", f"{batch_number}-{i}")
-            todo.append(jobs.resumable_job(i, configs, out / TMP if where.shares_disk else None, {
-                "trials": trials, "storage": url, "study": spec.name, "pruner": spec.pruner,
-                "objectives": list(spec.objectives), "solved_at": spec.solved_at, "aggregate": spec.aggregate,
-                "clock_limit_s": spec.clock_limit_s}))
-        tally.new_batch({job.index: len(job.payload["trials"]) for job in todo})
-
-        def file(job: jobs.Job, result: dict[str, Any], asked: dict[int, Any] = by_number) -> None:
-            if result["interrupted"]:  # its trials are retried when the study goes on
-                return
-            for t in result["trials"]:
-                _tell(study, spec, asked[t["number"]], t, result["wall_s"])
-                summary.told.append(t["number"])
-            if progress is not None:
-                best[0] = _best_value(study)
-                tally.finished(job.index, 0, done=counted(study))
-
+        todo = _batch_jobs(populations, seeds, batch, folder, common)
+        if shown is not None:
+            shown.new_batch({job.index: len(job.payload["trials"]) for job in todo})
         summary.interrupted = jobs.submit(todo, train_trials, where, out / TMP, file,
-                                          on_record if progress else None)
+                                          None if shown is None else shown.training)
         if summary.interrupted:
             return
-        batch_number += 1
+        batch += 1
+
+
+class _StudyProgress(BatchTally):
+    """The trials done (fractional while populations train), told to :func:`run_study`'s
+    ``progress`` as ``{"done", "total", "best"}`` after every change (``note``: a compile's wait)."""
+
+    def __init__(self, study: Any, total: int, progress: Callable[[dict[str, Any]], None]):
+        self.study, self.total, self.progress = study, total, progress
+        self.best = _best_value(study)
+
+        def show(done: float, _env_steps: int, _testing: int) -> None:
+            progress({"done": min(done, total), "total": total, "best": self.best})
+
+        super().__init__(show, counted(study))
+
+    def training(self, job: int, p: Progress) -> None:
+        """A job's record; a phase-"compile" one is a wait before the first step, said by its note."""
+        if p.phase != "compile":
+            super().training(job, p)
+        elif p.note:
+            self.progress({"done": self.done, "total": self.total, "best": self.best, "note": p.note})
+
+    def told(self, job: int) -> None:
+        """Job ``job``'s trials were told: the best value and the trials that count, read again."""
+        self.best = _best_value(self.study)
+        self.finished(job, 0, done=counted(self.study))
+
+
+def _ask(study: Any, spec: TuneSpec, overrides: dict[str, Any], count: int, told: list[int]) -> list[Asked]:
+    """Ask Optuna for ``count`` trials, each with its config; a trial whose values no config allows
+    is told FAIL at once (its ``error`` user attribute says why; its number added to ``told``)."""
+    from optuna.trial import TrialState
+
+    distributions = {p.name: p.distribution() for p in spec.space}
+    runs = []
+    for trial in [study.ask(distributions) for _ in range(count)]:
+        try:
+            config = spec.config(spec.decode(trial.params), overrides)
+        except ConfigError as exc:  # a combination of values no config allows
+            trial.set_user_attr("error", str(exc))
+            study.tell(trial, state=TrialState.FAIL)
+            told.append(trial.number)
+            continue
+        runs.append(Asked(trial, config))
+    return runs
+
+
+def _batch_jobs(populations: list[list[Asked]], seeds: int, batch: int, folder: Path | None,
+                common: dict[str, Any]) -> list[jobs.Job]:
+    """One job per population of batch ``batch``: its trials' configs, ``seeds`` each (seed, seed + 1,
+    ...), ``common`` in its payload; a trial's ``population`` attribute lets a retry regroup them."""
+    todo = []
+    for i, population in enumerate(populations):
+        configs = [run.config.replace(seed=run.config.seed + s).to_dict() for run in population for s in range(seeds)]
+        trials = [{"id": run.trial._trial_id, "number": run.trial.number, "seeds": seeds} for run in population]
+        for run in population:
+            run.trial.set_user_attr("population", f"{batch}-{i}")
+        todo.append(jobs.resumable_job(i, configs, folder, {"trials": trials, **common}))
+    return todo
 
 
 def _retry_groups(study: Any, runs: list[Asked]) -> list[list[Asked]]:
@@ -462,9 +531,9 @@ def _retry_groups(study: Any, runs: list[Asked]) -> list[list[Asked]]:
     attempts = {t.number: t for t in study.get_trials(deepcopy=False)}
     groups: dict[str, list[Asked]] = {}
     for run in runs:
-        retry = attempts[run.number].user_attrs.get("retry_of")
+        retry = attempts[run.trial.number].user_attrs.get("retry_of")
         first = attempts.get(retry) if retry is not None else None
-        label = first.user_attrs.get("population", run.number) if first is not None else run.number
+        label = first.user_attrs.get("population", run.trial.number) if first is not None else run.trial.number
         groups.setdefault(str(label), []).append(run)
     return list(groups.values())
 
