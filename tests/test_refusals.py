@@ -18,7 +18,7 @@ import pytest
 import yaml
 from conftest import run_cli
 
-from lunar_dqn.config import Config, check_population, make_config, make_configs, parse_overrides, read_config_file
+from lunar_dqn.config import Config, check_population, make_config, make_configs, parse_overrides
 from lunar_dqn.errors import ConfigError
 
 # (key, value as typed after --set key=, fragment of the error line): the value checks of
@@ -235,7 +235,6 @@ def test_every_refusal_is_one_line_exit_2_and_writes_nothing(tmp_path: Path, mon
 API = [
     ("preset_and_config", lambda d: make_configs("paper", _file(d, {"gamma": 0.9})), "not both"),
     ("make_config_of_a_population", lambda d: make_config(config_file=_pop(d)), "use lunar_dqn.make_configs"),
-    ("read_config_file_of_a_population", lambda d: read_config_file(_pop(d)), "population of 2 agents"),
     ("empty_population", lambda d: check_population([]), "at least one agent"),
     ("from_dict_not_a_mapping", lambda d: Config.from_dict([1, 2]), "must be a mapping"),
     ("set_unknown_key", lambda d: make_config(overrides=parse_overrides(["gama=0.9"])), "did you mean 'gamma'"),

@@ -1,0 +1,157 @@
+"""How a config's values are checked: raw YAML values coerced to each key's type, each key's
+valid values (:class:`Range`, named in the schema beside the key), the rules that take two keys,
+and the keys a population must share. Every refusal is one line naming the key, the value and
+what it takes."""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import Field, dataclass, fields
+from typing import TYPE_CHECKING, Any
+
+from lunar_dqn.errors import ConfigError
+
+if TYPE_CHECKING:
+    from lunar_dqn.config.schema import Config
+
+
+@dataclass(frozen=True)
+class Range:
+    """A key's valid values: ``test(value)`` is true for them, ``words`` says which they are."""
+
+    test: Callable[[Any], bool]
+    words: str
+
+
+def interval(ends: str, words: str | None = None) -> Range:
+    """Numbers between two ends written as in maths, each open or closed: ``"(0, 1]"``."""
+    low, high = (float(end) for end in ends[1:-1].split(","))
+    return Range(lambda v: (low < v if ends[0] == "(" else low <= v) and (v < high if ends[-1] == ")" else v <= high),
+                 words or f"in {ends}")
+
+
+def at_least(low: int, words: str | None = None) -> Range:
+    """Numbers from ``low`` up."""
+    return Range(lambda v: v >= low, words or f"at least {low}")
+
+
+def one_of(choices: Sequence[str]) -> Range:
+    """One of the words ``choices``."""
+    return Range(lambda v: v in choices, f"one of {', '.join(choices)}")
+
+
+POSITIVE = Range(lambda v: v > 0, "positive")
+
+
+def check(ok: bool, key: str, value: Any, expected: str) -> None:
+    """A one-line refusal of ``key=value`` unless ``ok``."""
+    if not ok:
+        raise ConfigError(f"{key}={list(value) if isinstance(value, tuple) else value!r} is invalid: "
+                          f"expected {expected}")
+
+
+def validate(config: Config) -> None:
+    """Raise :class:`ConfigError` naming the first invalid value of ``config`` and what
+    it takes: each key's :class:`Range` (``None`` passes: a key that may be null), then the rules
+    that take two keys."""
+    for f in fields(config):
+        valid, value = f.metadata["valid"], getattr(config, f.name)
+        if valid is not None and value is not None:
+            check(valid.test(value), f.name, value, valid.words)
+    c = config  # the rules that take two keys
+    check(c.epsilon_min <= c.epsilon_start, "epsilon_min", c.epsilon_min, f"at most epsilon_start ({c.epsilon_start})")
+    check(1 <= c.batch_size <= c.memory_size, "batch_size", c.batch_size,
+          f"between 1 and memory_size ({c.memory_size})")
+    check(c.batch_size <= c.learning_starts, "learning_starts", c.learning_starts,
+          f"at least batch_size ({c.batch_size})")
+    if (c.episodes is None) == (c.env_steps is None):
+        raise ConfigError("set exactly one budget: episodes or env_steps (set the other to null), "
+                          f"got episodes={c.episodes}, env_steps={c.env_steps}")
+    if c.ship_first_solved and not c.stop_when_solved:
+        raise ConfigError("ship_first_solved ends a run at its first confirmed solve: set stop_when_solved: true "
+                          "as well, or ship_first_solved: false")
+
+
+def check_population(configs: Sequence[Config]) -> None:
+    """Agents of one population must share every key marked ``shared`` in the schema
+    (:data:`lunar_dqn.config.SHARED_FIELDS`) and the kind of their budget."""
+    if not configs:
+        raise ConfigError("a population needs at least one agent")
+    first = configs[0]
+    shared = [f.name for f in fields(first) if f.metadata["shared"]]
+    for other in configs[1:]:
+        for name in shared:
+            if getattr(other, name) != getattr(first, name):
+                raise ConfigError(f"agents of one population must share {name}: "
+                                  f"{getattr(first, name)!r} vs {getattr(other, name)!r}")
+        if first.budget[0] != other.budget[0]:
+            raise ConfigError("agents of one population must all budget in episodes or all in env_steps")
+
+
+def coerce_values(known: dict[str, Field], data: Any) -> dict[str, Any]:
+    """``data``, a mapping of key to raw YAML value, checked against the fields ``known`` (an
+    unknown key is refused naming the closest one) and coerced to each key's type."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"a config must be a mapping of key: value, got {type(data).__name__}")
+    for key in data:
+        if key not in known:
+            close = difflib.get_close_matches(str(key), list(known), n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise ConfigError(f"unknown config key {key!r}{hint}; run `lunar-dqn config show` for the valid keys")
+    return {key: coerce(key, known[key].type, raw) for key, raw in data.items()}
+
+
+# how a user may write a compile mode (YAML 1.1 reads on/off/yes/no unquoted as booleans)
+COMPILE_WORDS = {"on": "on", "true": "on", "yes": "on", "off": "off", "false": "off", "no": "off", "auto": "auto"}
+
+
+def coerce(key: str, annotation: Any, raw: Any, typed: str | None = None) -> Any:
+    """Check one raw YAML value against its field's annotation; return it in the field's type.
+    ``typed``: the text the user wrote (a ``--set`` value), quoted in the error instead of the
+    YAML-parsed value, and taken as it is for a string field YAML read as a number or boolean."""
+    kind = str(annotation)
+    shown = f"--set {key}={typed}" if typed is not None else f"{key}={raw!r}"
+    if key == "compile" and (isinstance(raw, bool) or str(raw).strip().lower() in COMPILE_WORDS):
+        return ("on" if raw else "off") if isinstance(raw, bool) else COMPILE_WORDS[str(raw).strip().lower()]
+    if "None" in kind and raw is None:
+        return None
+    if kind.startswith("tuple"):
+        item = "float" if "float" in kind else "int"
+        if not isinstance(raw, list | tuple) or not raw:
+            raise ConfigError(f"{shown} has the wrong type: expected a list of {item}s")
+        return tuple(coerce(key, item, v, typed) for v in raw)
+    if kind == "str" and typed is not None and isinstance(raw, bool | int | float):  # e.g. --set env_id=yes
+        return typed.strip()
+    value = _as_kind(kind, raw)
+    if value is None:
+        words = next(words for prefix, words in _KIND_WORDS.items() if kind.startswith(prefix))
+        raise ConfigError(f"{shown} has the wrong type: expected {words}")
+    return value
+
+
+_KIND_WORDS = {"int": "an integer", "float": "a finite number", "bool": "true or false", "str": "a string",
+               "dict": "a mapping of keyword: value"}
+
+
+def _as_kind(kind: str, raw: Any) -> Any:
+    """``raw`` as a value of the annotation ``kind`` (int, float, bool, str, a mapping; ``| None``
+    allowed), or None where it is none: numbers may come as strings YAML 1.1 leaves unparsed
+    ('1e-4'), never as booleans."""
+    number = None
+    if isinstance(raw, int | float) and not isinstance(raw, bool):
+        number = raw
+    elif isinstance(raw, str):
+        try:
+            number = float(raw)
+        except ValueError:
+            pass
+    if kind.startswith("int"):
+        return int(number) if number is not None and float(number).is_integer() else None
+    if kind.startswith("float"):
+        return float(number) if number is not None and math.isfinite(number) else None
+    if kind.startswith("dict"):
+        ok = raw is None or (isinstance(raw, dict) and all(isinstance(k, str) for k in raw))
+        return dict(raw or {}) if ok else None
+    return raw if isinstance(raw, bool if kind == "bool" else str) else None
