@@ -112,23 +112,27 @@ def coerce(key: str, annotation: Any, raw: Any, typed: str | None = None) -> Any
     ``typed``: the text the user wrote (a ``--set`` value), quoted in the error instead of the
     YAML-parsed value, and taken as it is for a string field YAML read as a number or boolean."""
     kind = str(annotation)
-    shown = f"--set {key}={typed}" if typed is not None else f"{key}={raw!r}"
-    if key == "compile" and (isinstance(raw, bool) or str(raw).strip().lower() in COMPILE_WORDS):
-        return ("on" if raw else "off") if isinstance(raw, bool) else COMPILE_WORDS[str(raw).strip().lower()]
+    if key == "compile" and str(raw).strip().lower() in COMPILE_WORDS:  # True and False included
+        return COMPILE_WORDS[str(raw).strip().lower()]
     if "None" in kind and raw is None:
         return None
     if kind.startswith("tuple"):
         item = "float" if "float" in kind else "int"
         if not isinstance(raw, list | tuple) or not raw:
-            raise ConfigError(f"{shown} has the wrong type: expected a list of {item}s")
+            raise _wrong_type(key, raw, typed, f"a list of {item}s")
         return tuple(coerce(key, item, v, typed) for v in raw)
     if kind == "str" and typed is not None and isinstance(raw, bool | int | float):  # e.g. --set env_id=yes
         return typed.strip()
     value = _as_kind(kind, raw)
     if value is None:
         words = next(words for prefix, words in _KIND_WORDS.items() if kind.startswith(prefix))
-        raise ConfigError(f"{shown} has the wrong type: expected {words}")
+        raise _wrong_type(key, raw, typed, words)
     return value
+
+
+def _wrong_type(key: str, raw: Any, typed: str | None, expected: str) -> ConfigError:
+    shown = f"--set {key}={typed}" if typed is not None else f"{key}={raw!r}"
+    return ConfigError(f"{shown} has the wrong type: expected {expected}")
 
 
 _KIND_WORDS = {"int": "an integer", "float": "a finite number", "bool": "true or false", "str": "a string",
@@ -139,19 +143,21 @@ def _as_kind(kind: str, raw: Any) -> Any:
     """``raw`` as a value of the annotation ``kind`` (int, float, bool, str, a mapping; ``| None``
     allowed), or None where it is none: numbers may come as strings YAML 1.1 leaves unparsed
     ('1e-4'), never as booleans."""
-    number = None
-    if isinstance(raw, int | float) and not isinstance(raw, bool):
-        number = raw
-    elif isinstance(raw, str):
-        try:
-            number = float(raw)
-        except ValueError:
-            pass
-    if kind.startswith("int"):
-        return int(number) if number is not None and float(number).is_integer() else None
-    if kind.startswith("float"):
+    if kind.startswith(("int", "float")):
+        number = _as_number(raw)
+        if kind.startswith("int"):
+            return int(number) if number is not None and float(number).is_integer() else None
         return float(number) if number is not None and math.isfinite(number) else None
     if kind.startswith("dict"):
         ok = raw is None or (isinstance(raw, dict) and all(isinstance(k, str) for k in raw))
         return dict(raw or {}) if ok else None
     return raw if isinstance(raw, bool if kind == "bool" else str) else None
+
+
+def _as_number(raw: Any) -> float | None:
+    if isinstance(raw, int | float) and not isinstance(raw, bool):
+        return raw
+    try:
+        return float(raw) if isinstance(raw, str) else None
+    except ValueError:
+        return None

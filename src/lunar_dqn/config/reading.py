@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import fields
+from functools import reduce
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -147,7 +148,7 @@ def make_configs(preset: str | None = None, config_file: str | Path | None = Non
         raise ConfigError("give either --preset or --config, not both")
     overrides = dict(overrides or {})
     if config_file is None:
-        return [_merge([_preset_values(preset or "default"), overrides])]
+        return [Config.from_dict(reduce(layer_values, [_preset_values(preset or "default"), overrides], {}))]
     agents = _agent_values(config_file)
     if len(agents) > 1 and "seed" in overrides:
         raise ConfigError(f"config file {config_file} holds a population of {len(agents)} agents with their own "
@@ -157,7 +158,7 @@ def make_configs(preset: str | None = None, config_file: str | Path | None = Non
         values = dict(values)
         base = values.pop("preset", None)
         layers = [_preset_values(str(base))] if base is not None else []
-        configs.append(_merge([*layers, values, overrides]))
+        configs.append(Config.from_dict(reduce(layer_values, [*layers, values, overrides], {})))
     check_population(configs)
     return configs
 
@@ -171,11 +172,4 @@ def layer_values(merged: dict[str, Any], layer: dict[str, Any]) -> dict[str, Any
         if layer.get(key) is not None and other not in layer:
             out[other] = None
     return out
-
-
-def _merge(layers: list[dict[str, Any]]) -> Config:
-    merged: dict[str, Any] = {}
-    for layer in layers:
-        merged = layer_values(merged, layer)
-    return Config.from_dict(merged)
 
