@@ -1,7 +1,7 @@
-"""How a config's values are checked: raw YAML values coerced to each key's type, each key's
-valid values (:class:`Range`, named in the schema beside the key), the rules that take two keys,
-and the keys a population must share. Every refusal is one line naming the key, the value and
-what it takes."""
+"""How a config's values are checked: raw YAML values coerced to each key's type, and each
+key's valid values (:class:`Range`, named in the schema beside the key). Every refusal is one
+line naming the key, the value and what it takes. This module knows no key by name but compile
+(the rules that take two keys are the schema's own)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 from lunar_dqn.errors import ConfigError
 
 if TYPE_CHECKING:
-    from lunar_dqn.config.schema import Config
+    from _typeshed import DataclassInstance
 
 
 @dataclass(frozen=True)
@@ -52,42 +52,13 @@ def check(ok: bool, key: str, value: Any, expected: str) -> None:
                           f"expected {expected}")
 
 
-def validate(config: Config) -> None:
-    """Raise :class:`ConfigError` naming the first invalid value of ``config`` and what
-    it takes: each key's :class:`Range` (``None`` passes: a key that may be null), then the rules
-    that take two keys."""
+def check_ranges(config: DataclassInstance) -> None:
+    """Raise :class:`ConfigError` naming the first value of ``config`` (a Config) outside its
+    key's :class:`Range` (the field's ``valid``; ``None`` passes: a key that may be null)."""
     for f in fields(config):
         valid, value = f.metadata["valid"], getattr(config, f.name)
         if valid is not None and value is not None:
             check(valid.test(value), f.name, value, valid.words)
-    c = config  # the rules that take two keys
-    check(c.epsilon_min <= c.epsilon_start, "epsilon_min", c.epsilon_min, f"at most epsilon_start ({c.epsilon_start})")
-    check(1 <= c.batch_size <= c.memory_size, "batch_size", c.batch_size,
-          f"between 1 and memory_size ({c.memory_size})")
-    check(c.batch_size <= c.learning_starts, "learning_starts", c.learning_starts,
-          f"at least batch_size ({c.batch_size})")
-    if (c.episodes is None) == (c.env_steps is None):
-        raise ConfigError("set exactly one budget: episodes or env_steps (set the other to null), "
-                          f"got episodes={c.episodes}, env_steps={c.env_steps}")
-    if c.ship_first_solved and not c.stop_when_solved:
-        raise ConfigError("ship_first_solved ends a run at its first confirmed solve: set stop_when_solved: true "
-                          "as well, or ship_first_solved: false")
-
-
-def check_population(configs: Sequence[Config]) -> None:
-    """Agents of one population must share every key marked ``shared`` in the schema
-    (:data:`lunar_dqn.config.SHARED_FIELDS`) and the kind of their budget."""
-    if not configs:
-        raise ConfigError("a population needs at least one agent")
-    first = configs[0]
-    shared = [f.name for f in fields(first) if f.metadata["shared"]]
-    for other in configs[1:]:
-        for name in shared:
-            if getattr(other, name) != getattr(first, name):
-                raise ConfigError(f"agents of one population must share {name}: "
-                                  f"{getattr(first, name)!r} vs {getattr(other, name)!r}")
-        if first.budget[0] != other.budget[0]:
-            raise ConfigError("agents of one population must all budget in episodes or all in env_steps")
 
 
 def coerce_values(known: dict[str, Field], data: Any) -> dict[str, Any]:

@@ -13,8 +13,8 @@ from typing import Any
 
 import yaml
 
-from lunar_dqn.config.checks import check_population, coerce
-from lunar_dqn.config.schema import SAVED_BEFORE, Config
+from lunar_dqn.config.checks import coerce
+from lunar_dqn.config.schema import SAVED_BEFORE, Config, check_population
 from lunar_dqn.errors import ConfigError
 
 

@@ -1,5 +1,6 @@
 """The schema: every config key with its type, default, one-line help, valid values and whether
-the agents of one population must share it, in one :class:`Config` field each.
+the agents of one population must share it, in one :class:`Config` field each; the rules that
+take two keys (:meth:`Config.validate`) and the population's (:func:`check_population`).
 
 The dataclass defaults below *are* the ``default`` preset (one place for each default); every
 other preset in ``presets/*.yaml`` lists only what it changes. Names follow the paper where it
@@ -9,10 +10,12 @@ has one (α → ``learning_rate``, γ → ``gamma``, ε_decay → ``epsilon_deca
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from lunar_dqn.config.checks import POSITIVE, Range, at_least, coerce_values, interval, one_of, validate
+from lunar_dqn.config.checks import POSITIVE, Range, at_least, check, check_ranges, coerce_values, interval, one_of
+from lunar_dqn.errors import ConfigError
 
 EPSILON_SCHEDULES = ("per_episode", "per_step", "linear")
 LEARNING_RATE_SCHEDULES = ("constant", "linear", "cosine")
@@ -115,8 +118,23 @@ class Config:
     def from_dict(cls, data: dict[str, Any]) -> Config:
         """Build and validate from a mapping of field name to value (unknown keys rejected)."""
         config = cls(**coerce_values({f.name: f for f in fields(cls)}, data))
-        validate(config)
+        config.validate()
         return config
+
+    def validate(self) -> None:
+        """Raise :class:`ConfigError` naming the first invalid value and what it takes: each key's
+        :class:`Range`, then the rules that take two keys."""
+        check_ranges(self)
+        c = self
+        check(c.epsilon_min <= c.epsilon_start, "epsilon_min", c.epsilon_min, f"at most epsilon_start ({c.epsilon_start})")
+        check(1 <= c.batch_size <= c.memory_size, "batch_size", c.batch_size, f"between 1 and memory_size ({c.memory_size})")
+        check(c.batch_size <= c.learning_starts, "learning_starts", c.learning_starts, f"at least batch_size ({c.batch_size})")
+        if (c.episodes is None) == (c.env_steps is None):
+            raise ConfigError("set exactly one budget: episodes or env_steps (set the other to null), "
+                              f"got episodes={c.episodes}, env_steps={c.env_steps}")
+        if c.ship_first_solved and not c.stop_when_solved:
+            raise ConfigError("ship_first_solved ends a run at its first confirmed solve: set stop_when_solved: true "
+                              "as well, or ship_first_solved: false")
 
     @classmethod
     def from_saved(cls, data: dict[str, Any]) -> Config:
@@ -154,3 +172,18 @@ class Config:
 # Fields that fix tensor shapes or code paths: every agent of one population must share them.
 # Every other field is a number (or a seed) and may differ between agents.
 SHARED_FIELDS = tuple(f.name for f in fields(Config) if f.metadata["shared"])
+
+
+def check_population(configs: Sequence[Config]) -> None:
+    """Agents of one population must share every field in :data:`SHARED_FIELDS` and the kind of
+    their budget."""
+    if not configs:
+        raise ConfigError("a population needs at least one agent")
+    first = configs[0]
+    for other in configs[1:]:
+        for name in SHARED_FIELDS:
+            if getattr(other, name) != getattr(first, name):
+                raise ConfigError(f"agents of one population must share {name}: "
+                                  f"{getattr(first, name)!r} vs {getattr(other, name)!r}")
+        if first.budget[0] != other.budget[0]:
+            raise ConfigError("agents of one population must all budget in episodes or all in env_steps")
