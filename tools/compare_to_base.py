@@ -1,9 +1,10 @@
 """Check that this tree trains bit for bit as a base commit does: the same episodes.csv and
 evaluations.csv rows (wall-clock columns aside), the same test rewards, and the same final
 weights and optimizer state (``torch.equal``), over short runs that cover the presets and the
-paths a change to the tick can touch: ``default`` and ``paper``, n_step 1 and 3, the paper's "no
-replay", truncation bootstrap and terminal, one agent alone and a population, eager and
-compiled, a memory that wraps around.
+paths a change to the tick can touch: ``default`` (as it was before issue 44, and as it is now,
+through its alias ``fast``) and ``paper``, n_step 1 and 3, the paper's "no replay", truncation
+bootstrap and terminal, one agent alone and a population, eager and compiled, a memory that
+wraps around, a stop at a confirmed solve.
 
     git worktree add --detach /tmp/tick-base b6924f2
     OMP_NUM_THREADS=1 python tools/compare_to_base.py --base /tmp/tick-base [--only paper-3]
@@ -50,6 +51,11 @@ CASES: dict[str, tuple[str, dict, int]] = {
     "paper-n3": ("paper", {"episodes": 12, "n_step": 3, "env_kwargs": {"max_episode_steps": 200}}, 1),
     "paper-no-replay": ("paper", {"episodes": 12, "memory_size": 32, "batch_size": 32, "learning_starts": 32,
                                   "env_kwargs": {"max_episode_steps": 200}}, 2),
+    # today's default regime (fast is its alias on both sides of issue 44's change): 8 envs, a LayerNorm
+    # dueling net, averaged evaluation weights, the confirmed stop (a threshold every agent reaches)
+    "default-now-stops": ("fast", {"env_steps": 6000, "learning_starts": 500, "eval_every": 2000,
+                                   "solve_threshold": -1000.0, "confirm_episodes": 4,
+                                   "env_kwargs": {"max_episode_steps": 150}}, 2),
     "default-compiled": ("default", {"env_steps": 2500, "learning_starts": 300, "compile": "on", "eval_every": 1000,
                                      "env_kwargs": {"max_episode_steps": 150}}, 2),
 }
