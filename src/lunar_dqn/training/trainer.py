@@ -88,7 +88,7 @@ class Trainer:
         self.configs = list(configs)
         self.run_dir = run_dir
         k = self.k = pop.k
-        self.device, self.device_note = resolve_device(pop.device, pop.layout.sizes[1:-1], k)
+        self.device, self.device_note = resolve_device(pop.device, pop.layout.sizes[1:-1], k)  # hidden widths
         runtime.apply_threads()
         self.compiled, self.compile_note = compiling.resolve_compile(pop.compile, self.device)
         self.fresh = fresh
