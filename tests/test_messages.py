@@ -162,16 +162,7 @@ def test_continuous_in_env_kwargs_is_told_to_drop_it():
         probe_env("LunarLander-v3", {"continuous": True})
 
 
-# --- "solved": the env's own threshold, and a warning from a small test -----------------------
-
-def test_the_threshold_is_the_envs_own():
-    from lunar_dqn.stats import SOLVED_AT, solved_threshold
-
-    assert solved_threshold("LunarLander-v3") == 200.0
-    assert solved_threshold("CartPole-v1") == 475.0
-    assert solved_threshold("Pendulum-v1") == SOLVED_AT == 200.0  # no reward_threshold: the fallback
-    assert solved_threshold("NoSuchEnv-v0") == SOLVED_AT
-
+# --- "solved": a CartPole test judged at its own threshold (the threshold and the small-test warning: test_stats.py)
 
 def test_a_cartpole_test_is_judged_at_475():
     import torch
@@ -184,18 +175,6 @@ def test_a_cartpole_test_is_judged_at_475():
     finally:
         evaluator.close()
     assert test is not None and test["solved_at"] == 475.0 and not test["solved"]
-
-
-@pytest.mark.parametrize(("trials", "episodes", "text"), [
-    (10, 100, "yes"), (20, 100, "yes"),
-    (1, 5, "yes (from 5 episodes only; the paper's test is 10 x 100)"),
-    (1, 1, "yes (from 1 episode only; the paper's test is 10 x 100)"),
-])
-def test_solved_warns_below_the_papers_test_size(trials: int, episodes: int, text: str):
-    from lunar_dqn.stats import solved_text
-
-    assert solved_text({"solved": True, "trials": trials, "episodes_per_trial": episodes}) == text
-    assert solved_text({"solved": False, "trials": trials, "episodes_per_trial": episodes}).startswith("no")
 
 
 def test_evaluate_of_a_few_episodes_says_so(capsys: pytest.CaptureFixture[str]):

@@ -43,6 +43,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "train_state": ("train_state.py", ("test_resume_cuts.py",)),
     "verdicts": ("experiments/verdicts.py", ("test_experiments.py",)),
     "shares": ("jobs/shares.py", ("test_parallel.py",)),
+    "split": ("jobs/split.py", ("test_parallel.py",)),
 }
 
 # module -> {mutant name: why it cannot change behaviour}; excluded from the score
@@ -59,6 +60,15 @@ EQUIVALENT: dict[str, dict[str, str]] = {
            "without the dtype" for n in (4, 6, 17, 20)},
         "lunar_dqn.rng.x\u01c1Block\u01c1__call____mutmut_43": "reshape(-2, ...) is reshape(-1, ...) to NumPy",
         "lunar_dqn.rng.x\u01c1Block\u01c1_fill__mutmut_30": "reshape(-2, ...) is reshape(-1, ...) to NumPy",
+    },
+    "stats": {
+        **{f"lunar_dqn.stats.x_{f}__mutmut_{n}": 'float("NAN") is float("nan")'
+           for f, n in (("bootstrap_ci", 13), ("bootstrap_ci", 16), ("iqm", 12))},
+        "lunar_dqn.stats.x_bootstrap_ci__mutmut_23": "integers(high) is integers(0, high), the same draws",
+        **{f"lunar_dqn.stats.x_iqm__mutmut_{n}": "a weight is min(i + 1, hi) - max(i, lo) <= 1 already, so "
+           "its upper clip never acts" for n in (23, 39)},
+        **{f"lunar_dqn.stats.x_iqm__mutmut_{n}": "the weights are float64, so their product with the sorted "
+           "values of any dtype is float64 without the dtype" for n in (4, 6)},
     },
     "budget": {f"lunar_dqn.budget.x\u01c1Budget\u01c1of__mutmut_{n}": "np.array of Python ints is int64 without "
                "the dtype" for n in (11, 13)},
