@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -67,3 +69,16 @@ def test_the_linear_horizon_is_each_agents_own_budget():
     b = a.replace(episodes=40, env_steps=None)  # a budget in episodes: the horizon in episodes
     eps = EpsilonSchedule([b, b.replace(episodes=400)])
     np.testing.assert_allclose(eps(np.array([20, 20]), np.array([500, 500])), [0.0, 0.9])
+
+
+def test_a_per_episode_schedule_trains_with_several_envs_and_logs_each_episodes_epsilon(tiny: Config, tmp_path: Path):
+    """Each ended episode logs ε_start · ε_decay^(episodes ended before it), whatever env it ran in
+    (ε of a per_episode schedule is one per agent, broadcast to its E envs)."""
+    import lunar_dqn
+
+    config = tiny.replace(epsilon_schedule="per_episode", epsilon_decay=0.9, epsilon_min=0.0, num_envs=4,
+                          episodes=5, env_steps=None)
+    lunar_dqn.train(config, tmp_path / "run", seeds=2, workers=1, progress=None)
+    rows = np.genfromtxt(tmp_path / "run" / "episodes.csv", delimiter=",", names=True)
+    assert len(rows) == 10 and rows["env"].max() > 0  # episodes of envs other than the first
+    np.testing.assert_allclose(rows["epsilon"], 0.9 ** rows["episode"], rtol=1e-5)

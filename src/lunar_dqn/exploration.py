@@ -64,6 +64,6 @@ class Explorer:
                                                                                                   np.ndarray]:
         """(actions, ε), both ``(K, E)``, for the greedy actions ``(K, E)`` of agents with
         ``episodes`` ``(K,)`` finished, whose env steps are ``counters`` ``(K, E)``."""
-        epsilon = self.schedule(episodes[:, None], counters)
+        epsilon = np.broadcast_to(self.schedule(episodes[:, None], counters), counters.shape)  # per_episode: (K, 1)
         explore = self.coin(counters.T).T < epsilon
         return np.where(explore, self.random_action(counters.T).T, greedy), epsilon
