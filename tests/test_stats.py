@@ -44,6 +44,16 @@ def test_the_interval_is_reproducible_from_its_seed_and_defaults_to_2000_resampl
     assert default != bootstrap_ci(values, seed=1) and default != bootstrap_ci(values, resamples=2001)
 
 
+def test_the_interval_depends_on_the_values_not_their_order():
+    # these five seeds' 2.5% quantile was 200.1 in this order and 197.7 reversed: "solved" holds or
+    # cannot tell by the order the runs were listed in
+    values = np.array([195.0, 204.0, 212.0, 246.0, 243.0])
+    interval = bootstrap_ci(values)
+    for order in ([4, 3, 2, 1, 0], [2, 0, 4, 1, 3], [0, 1, 2, 4, 3]):
+        assert bootstrap_ci(values[order]) == interval
+    assert bootstrap_ci(values[::-1], statistic=np.median) == bootstrap_ci(values, statistic=np.median)
+
+
 def test_the_interval_counts_in_float64_whatever_the_values_dtype():
     # 20 x 5000 overflows float16 (at most 65504); the statistic sees the values as float64
     values = np.full(20, 5000, dtype=np.float16)

@@ -27,10 +27,11 @@ def iqm(values: np.ndarray) -> float:
 
 def bootstrap_ci(values: np.ndarray, statistic=iqm, confidence: float = 0.95, resamples: int = 2000,
                  seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap interval of ``statistic`` over ``values`` (one value per seed)."""
+    """Percentile bootstrap interval of ``statistic`` over ``values`` (one value per seed); a function
+    of the values alone, not of their order (they are sorted before they are resampled)."""
     import numpy as np
 
-    x = np.asarray(values, dtype=np.float64).ravel()
+    x = np.sort(np.asarray(values, dtype=np.float64).ravel())
     if len(x) < 2:
         return (float("nan"), float("nan"))
     gen = np.random.default_rng(seed)
