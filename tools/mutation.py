@@ -41,7 +41,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "learner": ("learner.py", ("test_learner.py",)),
     "envs": ("envs.py", ("test_envs_axis.py", "test_env_processes.py")),
     "train_state": ("train_state.py", ("test_resume_cuts.py",)),
-    "verdicts": ("experiments/verdicts.py", ("test_experiments.py",)),
+    "verdicts": ("experiments/verdicts.py", ("test_experiments.py", "test_verdict_properties.py")),
     "shares": ("jobs/shares.py", ("test_parallel.py",)),
     "split": ("jobs/split.py", ("test_parallel.py",)),
 }
