@@ -4,7 +4,6 @@ guarantees (exact resume mid-episode, one agent alone = in a population) with n_
 
 from __future__ import annotations
 
-import signal
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +15,6 @@ import lunar_dqn
 from lunar_dqn.config import Config
 from lunar_dqn.learner import done_flags, td_targets
 from lunar_dqn.memory import ARRAYS, ReplayMemory
-from lunar_dqn.trainer import Trainer
 
 
 def test_n_step_target_discounts_the_bootstrap_by_gamma_to_the_horizon():
@@ -141,31 +139,22 @@ def test_memories_with_side_rings_of_different_widths_join_into_one(tmp_path: Pa
     assert torch.equal(joined.gather(idx)["next_obs"][1], long.gather(idx[:1])["next_obs"][0])
 
 
-def _stop_at(condition):
-    """Patch for Trainer._tick: after the tick where ``condition(trainer)`` first holds, the loop
-    stops as if it had received a SIGINT (a deterministic point, unlike a signal's timing)."""
-    original = Trainer._tick
-
-    def tick(self: Trainer) -> None:
-        original(self)
-        if condition(self):
-            self._stop_signal = signal.SIGINT
-
-    return tick
-
-
-def test_resume_mid_episode_with_open_windows_is_exact(tiny: Config, tmp_path: Path, monkeypatch):
+def test_resume_mid_episode_with_open_windows_is_exact(tiny: Config, tmp_path: Path):
+    """Cut one step into an episode (its n-step window open) at a step whose next one learns
+    (train_every 4), past learning_starts: the resumed run equals the uncut one. The cut is the
+    first periodic evaluation, placed there by eval_every (evaluations leave training as it is)."""
     config = tiny.replace(n_step=3, env_kwargs={"max_episode_steps": 90})  # truncations too
-    lunar_dqn.train(config, tmp_path / "full", workers=1)
-    # one step of the running episode's window open, and the next tick learns (train_every 4)
-    mid = lambda t: t.state.env_steps[0] > 900 and t.envs.length[0] == 1 and t.state.env_steps[0] % 4 == 3  # noqa: E731
-    monkeypatch.setattr(Trainer, "_tick", _stop_at(mid))
-    cut = lunar_dqn.train(config, tmp_path / "cut", workers=1)
-    assert cut.interrupted and cut.env_steps[0] < 2500
-    monkeypatch.undo()
-    lunar_dqn.resume(tmp_path / "cut")
+    probe = lunar_dqn.train(config, tmp_path / "probe", workers=1, progress=None).run_dir
+    ends = [int(line.split(",")[2]) for line in (probe / "episodes.csv").read_text().splitlines()[1:]]
+    # an episode that ends at step e, with e + 1 = 3 (mod 4) and another episode after it
+    cut_at = next(e + 1 for e, after in zip(ends, ends[1:], strict=False) if e > 900 and e % 4 == 2 and after > e + 1)
+    config = config.replace(eval_every=cut_at)
+    lunar_dqn.train(config, tmp_path / "full", workers=1, progress=None)
+    cut = lunar_dqn.train(config, tmp_path / "cut", workers=1, progress=None, on_evaluation=stop_at_evaluation(1))
+    assert cut.interrupted and cut.env_steps[0] == cut_at
+    lunar_dqn.resume(tmp_path / "cut", progress=None)
     rows = lambda run: [line.rsplit(",", 1)[0] for line in (run / "episodes.csv").read_text().splitlines()]  # noqa: E731
-    assert rows(tmp_path / "cut") == rows(tmp_path / "full")
+    assert rows(tmp_path / "cut") == rows(tmp_path / "full") == rows(probe)
     assert torch.equal(lunar_dqn.load(tmp_path / "cut").theta, lunar_dqn.load(tmp_path / "full").theta)
 
 

@@ -7,13 +7,12 @@ its stop rule can fire and resumed, with every optional feature on, must equal i
 
 from __future__ import annotations
 
-import signal
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-from conftest import TINY
+from conftest import TINY, stop_at_evaluation
 
 import lunar_dqn
 from lunar_dqn import rundir
@@ -93,28 +92,24 @@ def test_every_agent_of_the_population_equals_itself_alone(population: Path, tmp
         assert rundir.read_test(alone)["agents"][0]["rewards"] == rundir.read_test(population)["agents"][k]["rewards"]
 
 
-def test_a_cut_before_the_stop_rule_fires_resumes_to_the_same_run(population: Path, tmp_path: Path, monkeypatch):
-    """Cut inside episode 61 of the agent whose stop rule fires at its 100th episode (issue 30: the
-    100-episode window must come back with the checkpoint, else it stops 60 episodes late), with
-    every option on; then the resumed run equals the uncut one, log for log and weight for weight."""
+def test_a_cut_before_the_stop_rule_fires_resumes_to_the_same_run(population: Path, tmp_path: Path):
+    """Cut inside an episode of the agent whose stop rule fires at its 100th episode (issue 30: the
+    100-episode window must come back with the checkpoint, else it stops that many episodes late),
+    with every option on; then the resumed run equals the uncut one, log for log and weight for
+    weight. The cut is the first periodic evaluation (env step 300) at which that agent is mid-episode."""
     from lunar_dqn.checkpoint import load_checkpoint
-    from lunar_dqn.trainer import Trainer
 
-    original = Trainer._tick
-
-    def tick(self: Trainer) -> None:
-        original(self)
-        if self.state.episodes[1] == 60 and self.envs.length[1] == 3:  # mid-episode
-            self._stop_signal = signal.SIGINT
-
-    monkeypatch.setattr(Trainer, "_tick", tick)
-    cut = lunar_dqn.train(_configs(), tmp_path / "cut", workers=1)
-    monkeypatch.undo()
-    assert cut.interrupted and cut.episodes[1] == 60
+    config = _configs()[0]
+    ends = {int(row[2]) for row in (line.split(",") for line in
+                                    (population / rundir.EPISODES).read_text().splitlines()[1:]) if row[0] == "1"}
+    n = next(n for n in range(1, 4) if n * config.eval_every not in ends)
+    cut = lunar_dqn.train(_configs(), tmp_path / "cut", workers=1, on_evaluation=stop_at_evaluation(n))
+    assert cut.interrupted and cut.env_steps[1] == n * config.eval_every and 0 < cut.episodes[1] < 100
     tensors, state = load_checkpoint(tmp_path / "cut" / rundir.CHECKPOINT)
     in_flight = state["env_actions"] if "env_actions" in state else [[a] for a in state["actions"]]  # per env
-    assert len(state["recent"][1]) == 60 and any(any(a) for a in in_flight)  # what the cut needs: the window, an
-    assert not torch.equal(tensors["average"][1], tensors["theta"][1])  # episode in flight, the averaged weights
+    # what the cut needs: the window, an episode in flight, the averaged weights
+    assert len(state["recent"][1]) == cut.episodes[1] and any(any(a) for a in in_flight)
+    assert not torch.equal(tensors["average"][1], tensors["theta"][1])
     lunar_dqn.resume(tmp_path / "cut")
     for k in range(3):
         for name in (rundir.EPISODES, rundir.EVALUATIONS):
