@@ -264,6 +264,20 @@ def test_split_and_merge_are_one_pair_of_inverses(one_process: tuple[Path, lunar
         assert torch.equal(lunar_dqn.load(merged / rundir.MODEL, agent=k).theta, lunar_dqn.load(run, agent=k).theta)
 
 
+def test_two_workers_write_the_rows_of_one_process_where_a_budget_ends_mid_tick(config: Config, tmp_path: Path):
+    """E = 4 envs and budgets of 1,000 and 998 env steps: agent 1's last tick steps 2 envs (to
+    998) where agent 0's steps 4 (to 1,000), and with 10-step episodes both end episodes there;
+    one process writes agent 0's rows of that tick first, and so must the merge of two workers."""
+    base = config.replace(num_envs=4, env_kwargs={"max_episode_steps": 10}, eval_every=400, test_episodes=1)
+    configs = [base.replace(env_steps=1000), base.replace(seed=1, env_steps=998)]
+    lunar_dqn.train(configs, tmp_path / "one", workers=1, progress=None)
+    lunar_dqn.train(configs, tmp_path / "two", workers=2, progress=None)
+    for name, drop in ((rundir.EPISODES, 1), (rundir.EVALUATIONS, 2)):
+        assert lines(tmp_path / "two", name, drop) == lines(tmp_path / "one", name, drop), name
+    last = [row.split(",")[:3] for row in lines(tmp_path / "one", rundir.EPISODES, 1)[-6:]]
+    assert [(a, s) for a, _, s in last] == [("0", "1000")] * 4 + [("1", "998")] * 2  # the case this is about
+
+
 def test_configs_of_another_budget_kind_never_share_a_population():
     by_steps = make_config("default", overrides={"env_steps": 1000})
     by_episodes = make_config("default", overrides={"env_steps": None, "episodes": 10})

@@ -398,12 +398,14 @@ def split_csv(source: Path, dest: Path, start: int, stop: int) -> int:
     return _write_rows(dest, header, [(agent - start, rest) for agent, rest in rows if start <= agent < stop])
 
 
-def merge_csv(dest: Path, sources: Sequence[Path], offsets: Sequence[int]) -> int:
+def merge_csv(dest: Path, sources: Sequence[Path], offsets: Sequence[int], num_envs: int = 1) -> int:
     """The inverse of :func:`split_csv`: write to ``dest`` the rows of the CSV logs ``sources``,
-    each one's agents shifted by its offset, in a one-process run's order (by env step, then agent:
-    all agents step in lockstep and each tick writes its rows in agent order); its length in bytes."""
+    each one's agents shifted by its offset, in a one-process run's order (by tick, then agent:
+    all agents step their ``num_envs`` envs in lockstep and each tick writes its rows in agent
+    order; a row's tick is its env steps / ``num_envs`` rounded up, as an agent's last tick may
+    step only some of its envs); its length in bytes."""
     parts = [_rows(source) for source in sources]
     rows = [(offset + agent, rest) for (_, share), offset in zip(parts, offsets, strict=True) for agent, rest in share]
     step = parts[0][0].rstrip("\r\n").split(",").index("env_steps") - 1   # its place in a row's rest
-    rows.sort(key=lambda row: (int(row[1].split(",")[step]), row[0]))
+    rows.sort(key=lambda row: (-(-int(row[1].split(",")[step]) // num_envs), row[0]))
     return _write_rows(dest, parts[0][0], rows)

@@ -49,7 +49,8 @@ def merge_runs(dest: Path, sources: Sequence[Path], offsets: Sequence[int],
 
     from lunar_dqn.checkpoint import load_model, save_model
 
-    sizes = {name: rundir.merge_csv(dest / name, [s / name for s in sources], offsets) for name in LOGS}
+    envs = configs[0].num_envs
+    sizes = {name: rundir.merge_csv(dest / name, [s / name for s in sources], offsets, envs) for name in LOGS}
     models = [load_model(s / rundir.MODEL) for s in sources]
     save_model(dest / rundir.MODEL, torch.cat([m[0] for m in models]), models[0][1], list(configs))
     tests = [rundir.read_test(s) for s in sources]
