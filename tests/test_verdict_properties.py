@@ -1,16 +1,29 @@
 """Properties of an experiment's verdicts (Hypothesis, derandomized): a claim's verdict is a
 function of its seeds' numbers, not of the order the runs are listed in or of the seeds' labels;
-and a seed that agrees with a claim that holds never turns it into "does not hold"."""
+and a seed that agrees with a claim that holds never turns it into "does not hold". Then each
+kind's verdict and evidence in words from seeds whose intervals are known by hand, and a run's
+numbers read back from its files."""
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lunar_dqn.experiments.verdicts import DOES_NOT_HOLD, HOLDS, RunResult, VariantStats, check_finding
+from lunar_dqn import rundir
+from lunar_dqn.experiments.verdicts import (
+    DOES_NOT_HOLD,
+    HOLDS,
+    RunResult,
+    VariantStats,
+    check_finding,
+    load_run,
+    num_text,
+)
 
 LABELS = ("a", "b", "c")
 # kind -> the labels it names: one label, a list of them, or an [A, B] pair
@@ -82,3 +95,133 @@ def test_a_seed_that_agrees_never_turns_holds_into_does_not_hold(finding: dict, 
     grown = [runs + [seed] if v == variant else runs for v, runs in enumerate(population)]
     after = check_finding(claim, _variants(grown))[0]
     assert not (before == HOLDS and after == DOES_NOT_HOLD), (before, after)
+
+
+# --- each verdict's evidence in words, from seeds whose intervals are known by hand -------------
+# three equal seeds: IQM and interval are that value; 100, 200, 300: IQM 200 (the middle, and a
+# quarter of each end), interval [100, 300] (all three resampled alike: 1 in 27 > 2.5%)
+
+def _same(label: str, test: float, n: int = 3) -> VariantStats:
+    return _variants_of({label: [(test, math.inf)] * n})[0]
+
+
+def _variants_of(seeds: dict[str, list[tuple[float | None, float]]]) -> list[VariantStats]:
+    return [VariantStats(label, [_run(label, n, t, s) for n, (t, s) in enumerate(runs)], len(runs))
+            for label, runs in seeds.items()]
+
+
+def test_solved_and_never_solved_say_which_intervals_and_runs_decide():
+    spread = _variants_of({"a": [(100.0, math.inf), (200.0, math.inf), (300.0, math.inf)]})[0]
+    by = [_same("hi", 200.0), _same("lo", 150.0), spread]
+    assert check_finding({"solved": ["hi"]}, by) == (
+        HOLDS, "hi: IQM 200.0 [200.0, 200.0] (every interval at or above 200)")
+    assert check_finding({"solved": ["hi", "lo"]}, by) == (
+        DOES_NOT_HOLD, "hi: IQM 200.0 [200.0, 200.0]; lo: IQM 150.0 [150.0, 150.0] (an interval below 200)")
+    assert check_finding({"solved": ["a"]}, by) == (
+        "cannot tell", "a: IQM 200.0 [100.0, 300.0] (an interval straddles 200)")
+    assert check_finding({"solved": ["lo"]}, [_same("lo", 199.9)])[0] == DOES_NOT_HOLD  # just below 200
+    never = _variants_of({"n": [(150.0, math.inf), (None, math.inf), (120.0, math.inf)],
+                          "m": [(150.0, math.inf)] * 3})
+    assert check_finding({"never_solved": ["n", "m"]}, never) == (
+        HOLDS, "n: IQM 135.0 [120.0, 150.0], best test mean 150.0, 1 of 3 diverged, 0/3 reached 200 in training; "
+               "m: IQM 150.0 [150.0, 150.0], best test mean 150.0, 0/3 reached 200 in training (no run reached 200)")
+
+
+def test_best_better_and_similar_name_the_intervals_that_decide():
+    by = [_same("e", 10.0), _same("c", 100.0), _same("a", 300.0), _same("d", 50.0), _same("b", 200.0)]
+    top4 = ("a: IQM 300.0 [300.0, 300.0]; b: IQM 200.0 [200.0, 200.0]; c: IQM 100.0 [100.0, 100.0]; "
+            "d: IQM 50.0 [50.0, 50.0]")  # by IQM, highest first, four of them
+    assert check_finding({"best": ["a"]}, by) == (HOLDS, top4 + " (an interval above every other variant's)")
+    assert check_finding({"best": ["b"]}, by) == (DOES_NOT_HOLD, top4 + " (another variant's interval lies above)")
+    assert check_finding({"best": ["a"]}, by[2:3]) == (HOLDS, "a: IQM 300.0 [300.0, 300.0] (no other variant)")
+    tie = [_same("a", 300.0), _same("b", 300.0)]
+    assert check_finding({"best": ["a"]}, tie)[1].endswith(" (the intervals overlap)")
+    assert check_finding({"better": [["a", "b"], ["c", "d"]]}, by) == (
+        HOLDS, "a: IQM 300.0 [300.0, 300.0] vs b: IQM 200.0 [200.0, 200.0]; "
+               "c: IQM 100.0 [100.0, 100.0] vs d: IQM 50.0 [50.0, 50.0]")
+    assert check_finding({"better": ["d", "c"]}, by) == (
+        DOES_NOT_HOLD, "d: IQM 50.0 [50.0, 50.0] vs c: IQM 100.0 [100.0, 100.0] "
+                       "(an interval of the second lies above the first's)")
+    assert check_finding({"better": ["a", "b"]}, tie)[1].endswith(" (the intervals overlap or tie)")
+    assert check_finding({"similar": [["a", "b"], ["c", "d"]]}, by) == (
+        DOES_NOT_HOLD, "a: IQM 300.0 [300.0, 300.0] vs b: IQM 200.0 [200.0, 200.0]; "
+                       "c: IQM 100.0 [100.0, 100.0] vs d: IQM 50.0 [50.0, 50.0] (disjoint intervals)")
+    assert check_finding({"similar": ["a", "b"]}, tie)[1].endswith(" (the intervals overlap: no difference detected)")
+
+
+def _solving(label: str, episodes: list[float]) -> VariantStats:
+    return _variants_of({label: [(250.0, s) for s in episodes]})[0]
+
+
+def test_faster_compares_median_solves_in_the_unit_it_names():
+    """Medians of 200, 300, 400 episodes: 300, interval [200, 400] (two picks alike in 3: 7 in 27);
+    env steps are 300 per episode here."""
+    fast, slow = _solving("f", [200.0, 300.0, 400.0]), _solving("s", [600.0, 700.0, 800.0])
+    suffix = " (median until the 100-episode mean reached 200, 95% interval)"
+    assert check_finding({"faster": ["f", "s"]}, [fast, slow]) == (
+        HOLDS, "f 300 [200, 400] vs s 700 [600, 800] episodes" + suffix)
+    assert check_finding({"faster": ["s", "f"], "by": "env_steps"}, [fast, slow]) == (
+        DOES_NOT_HOLD, "s 210,000 [180,000, 240,000] vs f 90,000 [60,000, 120,000] env steps" + suffix)
+    never = _solving("n", [math.inf] * 3)
+    assert check_finding({"faster": ["f", "n"]}, [fast, never])[0] == HOLDS  # one that never solves is slower
+    some = _solving("o", [300.0, 400.0, math.inf])  # median 400; 2 of 3 picks never: 7 in 27
+    assert check_finding({"faster": ["f", "o"]}, [fast, some]) == (
+        "cannot tell", "f 300 [200, 400] vs o 400 [300, never] episodes" + suffix
+        + " (the intervals overlap, or neither reached 200)")
+    touching, overlapping = _solving("t", [400.0, 500.0, 600.0]), _solving("v", [300.0, 400.0, 500.0])
+    for other in (touching, overlapping):  # an interval that ends where the other starts, or overlaps it
+        assert check_finding({"faster": ["f", other.label]}, [fast, other])[0] == "cannot tell"
+        assert check_finding({"faster": [other.label, "f"]}, [fast, other])[0] == "cannot tell"
+    outlier = _solving("x", [100.0, 100.0, 100.0, 100.0, 5000.0])  # the median's interval, not the IQM's
+    assert check_finding({"faster": ["x", "s"]}, [outlier, slow])[1].startswith("x 100 [100, 5,000] vs s")
+
+
+def test_too_few_or_unfinished_runs_are_listed():
+    waiting = [VariantStats(label, [_run(label, 0, 250.0, math.inf)], 3) for label in "pqrstu"]
+    verdict, evidence = check_finding({"best": ["p"]}, waiting)
+    assert (verdict, evidence) == ("cannot tell", "not every variant has finished its runs (p: 1 of 3, q: 1 of 3, "
+                                                  "r: 1 of 3, s: 1 of 3 and more)")
+    assert check_finding({"best": ["p"]}, waiting[:4])[1].endswith("s: 1 of 3)")
+    assert check_finding({"solved": ["p", "q"]}, waiting) == (
+        "cannot tell", "a verdict needs at least 3 seeds per variant (p: 1, q: 1); rerun with --seeds 3 or more; "
+                       "what the runs there are show: 2 of 2 tested runs at or above 200")
+    few = _variants_of({"d": [(None, math.inf), (200.0, math.inf)]})
+    assert check_finding({"solved": ["d"]}, few)[1].endswith("1 of 1 tested runs at or above 200, and 1 diverged")
+    assert check_finding({"never_solved": ["d"]}, few)[1].endswith(
+        "what the runs there are show: 1 of 2 runs never reached 200, in training or the test (1 diverged)")
+    assert check_finding({"solved": ["z"]}, few) == ("cannot tell", "no completed runs of z")
+
+
+def _run_dir(where: Path, agent: dict, rewards: list[float]) -> Path:
+    """A run's test.json and episodes.csv as a training writes them; episode i ends at env step
+    10 (i + 1), at wall second (i + 1) / 2."""
+    where.mkdir(parents=True)
+    (where / rundir.TEST).write_text(json.dumps({"agents": [agent]}))
+    rows = [f"0,{i},{10 * (i + 1)},{r},10,0.1,,0,{(i + 1) / 2}\n" for i, r in enumerate(rewards)]
+    (where / rundir.EPISODES).write_text(",".join(rundir.EPISODE_COLUMNS) + "\n" + "".join(rows))
+    return where
+
+
+def test_a_run_reads_back_its_test_its_solve_and_its_last_100_episodes(tmp_path: Path):
+    """100 episodes of 200, then 20 of 100: the 100-episode mean first reaches 200 at episode 100
+    (env step 1,000); the last 100 average (80 x 200 + 20 x 100) / 100 = 180."""
+    agent = {"mean": 231.5, "rewards": [[230.0, 233.0]], "env_steps": 1200}
+    run = load_run(_run_dir(tmp_path / "r1", agent, [200.0] * 100 + [100.0] * 20), 7)
+    assert (run.id, run.seed, run.test_mean, run.test_rewards, run.env_steps) == ("r1", 7, 231.5, [[230.0, 233.0]],
+                                                                                    1200)
+    assert (run.solve_episode, run.solve_steps, run.last100, run.window, run.wall_s) == (100.0, 1000.0, 180.0, 100,
+                                                                                          60.0)
+    np.testing.assert_array_equal(run.episode_steps, 10 * np.arange(1, 121))
+    assert not run.diverged
+    just = load_run(_run_dir(tmp_path / "r2", {"mean": 1.0}, [200.0] * 99 + [300.0]), 0)  # exactly 100 episodes
+    assert (just.solve_episode, just.test_rewards, just.env_steps, just.window) == (100.0, [], 0, 100)
+    short = load_run(_run_dir(tmp_path / "r3", {"mean": 1.0}, [250.0] * 99), 0)  # never 100 episodes: never solved
+    assert math.isinf(short.solve_episode) and math.isinf(short.solve_steps) and short.window == 99
+    diverged = load_run(_run_dir(tmp_path / "r4", {"mean": 5.0, "diverged": True}, []), 0)
+    assert diverged.diverged and diverged.test_mean is None and math.isnan(diverged.last100)
+    assert math.isnan(diverged.wall_s) and len(diverged.train_rewards) == 0 and diverged.window == 0
+
+
+def test_numbers_in_words():
+    assert [num_text(x) for x in (None, math.nan, -math.inf, math.inf, 0.0, -0.04, 12.345)] == [
+        "–", "–", "none", "never", "0.0", "-0.0", "12.3"]
