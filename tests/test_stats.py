@@ -73,6 +73,7 @@ def test_the_threshold_is_the_envs_own():
     (1, 5, "{} (from 5 episodes only; the paper's test is 10 x 100)"),
     (1, 2, "{} (from 2 episodes only; the paper's test is 10 x 100)"),
     (2, 1, "{} (from 2 episodes only; the paper's test is 10 x 100)"),
+    (2, 2, "{} (from 4 episodes only; the paper's test is 10 x 100)"),
     (1, 1, "{} (from 1 episode only; the paper's test is 10 x 100)"),
     (9, 111, "{} (from 999 episodes only; the paper's test is 10 x 100)"),
 ])

@@ -63,12 +63,21 @@ EQUIVALENT: dict[str, dict[str, str]] = {
     },
     "stats": {
         **{f"lunar_dqn.stats.x_{f}__mutmut_{n}": 'float("NAN") is float("nan")'
-           for f, n in (("bootstrap_ci", 13), ("bootstrap_ci", 16), ("iqm", 12))},
-        "lunar_dqn.stats.x_bootstrap_ci__mutmut_23": "integers(high) is integers(0, high), the same draws",
+           for f, n in (("bootstrap_ci", 14), ("bootstrap_ci", 17), ("iqm", 12))},
+        "lunar_dqn.stats.x_bootstrap_ci__mutmut_24": "integers(high) is integers(0, high), the same draws",
         **{f"lunar_dqn.stats.x_iqm__mutmut_{n}": "a weight is min(i + 1, hi) - max(i, lo) <= 1 already, so "
            "its upper clip never acts" for n in (23, 39)},
         **{f"lunar_dqn.stats.x_iqm__mutmut_{n}": "the weights are float64, so their product with the sorted "
            "values of any dtype is float64 without the dtype" for n in (4, 6)},
+    },
+    "exploration": {
+        **{f"lunar_dqn.exploration.x\u01c1EpsilonSchedule\u01c1__call____mutmut_{n}": "every caller passes "
+           "episodes and steps of as many dimensions (the Explorer's (K, 1) and (K, E), the progress line's (K,) "
+           "and (K,)), so either one's ndim gives the shape" for n in (12, 13)},
+        "lunar_dqn.exploration.x\u01c1EpsilonSchedule\u01c1__call____mutmut_4": "reshape(-2, ...) is reshape(-1, ...) "
+                                                                                "to NumPy",
+        **{f"lunar_dqn.exploration.x\u01c1Explorer\u01c1__init____mutmut_{n}": "np.array of Python ints is int64 "
+           "without the dtype" for n in (5, 7)},
     },
     "budget": {f"lunar_dqn.budget.x\u01c1Budget\u01c1of__mutmut_{n}": "np.array of Python ints is int64 without "
                "the dtype" for n in (11, 13)},
