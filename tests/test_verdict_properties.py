@@ -23,6 +23,7 @@ from lunar_dqn.experiments.verdicts import (
     check_finding,
     load_run,
     num_text,
+    rank,
 )
 
 LABELS = ("a", "b", "c")
@@ -225,3 +226,29 @@ def test_a_run_reads_back_its_test_its_solve_and_its_last_100_episodes(tmp_path:
 def test_numbers_in_words():
     assert [num_text(x) for x in (None, math.nan, -math.inf, math.inf, 0.0, -0.04, 12.345)] == [
         "–", "–", "none", "never", "0.0", "-0.0", "12.3"]
+
+
+def test_a_winner_is_named_or_the_reason_none_is_given():
+    assert rank([VariantStats("a", [], 3)]) == (None, "no completed runs yet")
+    top, others = _same("top", 300.0), [_same(label, 290.0) for label in "bcde"]
+    assert rank([top, _same("low", 100.0)]) == (top, "")
+    # equal IQMs are listed faster first (the median solve breaks the tie in the ranking)
+    slow, fast = _solving("slow", [500.0, 500.0, 500.0]), _solving("fast", [100.0, 100.0, 100.0])
+    assert rank([slow, fast]) == (None, "fast, slow are tied at a test IQM of 250.0")
+    spread = _variants_of({"top": [(280.0, math.inf), (300.0, math.inf), (320.0, math.inf)]})[0]  # [280, 320]
+    touching = _same("t", 280.0)  # an interval that ends where the top's starts overlaps it
+    assert rank([spread, touching]) == (None, "the highest, top: IQM 300.0 [280.0, 320.0], overlaps "
+                                              "t: IQM 280.0 [280.0, 280.0]")
+    near = [_same(label, 285.0 - i) for i, label in enumerate("bcd")]
+    three = ("the highest, top: IQM 300.0 [280.0, 320.0], overlaps b: IQM 285.0 [285.0, 285.0], "
+             "c: IQM 284.0 [284.0, 284.0], d: IQM 283.0 [283.0, 283.0]")
+    assert rank([spread, *near]) == (None, three)
+    assert rank([spread, *near, _same("e", 282.0)]) == (None, three + " and more")
+    assert rank([top, *others])[0] is top
+
+
+def test_the_median_solve_counts_episodes_or_env_steps():
+    v = _solving("a", [200.0, 300.0, 400.0, math.inf])
+    assert (v.median_solve(), v.median_solve("episodes"), v.median_solve("env_steps")) == (350.0, 350.0, 105_000.0)
+    assert VariantStats("none", [], 3).median_solve() == math.inf
+    assert list(_variants_of({"d": [(None, math.inf), (250.0, math.inf)]})[0].test) == [250.0]
