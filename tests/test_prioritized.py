@@ -259,3 +259,69 @@ def test_the_sum_tree_maps_each_prefix_sum_to_the_leaf_whose_half_open_span_hold
     # agent 1's: leaf 0 and 2 are empty, leaf 1 spans [0, 2), leaf 3 [2, 5)
     values = np.array([[0.0, 1.0, 2.0, 3.0, 3.999], [0.0, 1.999, 2.0, 4.0, 4.999]])
     np.testing.assert_array_equal(tree.find(values), [[0, 1, 2, 3, 3], [1, 1, 3, 3, 3]])
+
+
+def test_a_trees_width_is_the_power_of_two_at_or_above_its_leaves():
+    # P ≥ leaves, a power of two; the tree (K, 2P) is what a checkpoint stores
+    widths = {leaves: SumTree(3, leaves).tree.shape for leaves in (1, 2, 3, 4, 5, 8, 9)}
+    assert widths == {1: (3, 2), 2: (3, 4), 3: (3, 8), 4: (3, 8), 5: (3, 16), 8: (3, 16), 9: (3, 32)}
+
+
+def test_a_prefix_sum_that_lands_on_a_zero_leaf_moves_to_the_last_positive_leaf_before_it():
+    """Leaves 0.5, 0.5, 0.5, 0 (priorities below 1, as p^α often are): a sum at the total (a
+    rounding's) descends to leaf 3, whose value is 0, and takes leaf 2; an all-zero tree leaf 0."""
+    tree = SumTree(3, 4)
+    tree.set(np.zeros(4, int), np.arange(4), np.ones(4))
+    tree.set(np.ones(4, int), np.arange(4), np.array([0.5, 0.5, 0.5, 0.0]))  # agent 2: all zeros
+    assert tree.find(np.array([[1.0], [1.5], [0.0]])).tolist() == [[1], [2], [0]]
+
+
+def test_a_memory_without_a_stream_refuses_to_sample():
+    mem = PrioritizedMemory(1, 8, obs_dim=2)
+    with pytest.raises(ValueError, match="^this memory was built without seeds and batch_size: it has no stream to "
+                                         "sample with$"):
+        mem.sample(np.array([[0]]))
+
+
+def test_the_defaults_alpha_and_beta_and_each_agents_env_rings_by_hand():
+    """α = 0.6 and β = 0.4 unless given; 2 agents x 2 envs: every sampled row is the transition its
+    leaf names in its own agent's env ring (obs = 100 k + 10 e + t), weights (P_i)^-β / max, and
+    an agent with nothing stored has weights of 1 without a warning."""
+    import warnings
+
+    mem = PrioritizedMemory(3, capacity=8, obs_dim=1, num_envs=2, seeds=[0, 1, 2], batch_size=16)
+    slots = np.array([0, 1, 2, 3])  # agents 0 and 1; agent 2 stores nothing
+    for t in range(3):
+        obs = (100 * (slots // 2) + 10 * (slots % 2) + t).astype(np.float32)[:, None]
+        mem.add(slots, obs, np.zeros(4, np.int64), np.zeros(4, np.float32), obs + 1, np.array([0, 0, 0, t == 2]),
+                np.zeros(4, bool))
+    assert mem.sums.leaf(np.zeros(6, int), np.array([0, 1, 2, 4, 5, 6])).tolist() == [1.0] * 6  # 1 ** α
+    mem.update(np.array([[[0, 4], [1, 6], [0, 0]]]), np.array([[[3.0, 0.5], [2.0, 1.0], [0.0, 0.0]]], np.float32),
+               np.array([[True, True, False]]))
+    p = (np.array([3.0, 0.5, 2.0, 1.0]) + mem.eps) ** 0.6
+    assert mem.sums.leaf(np.array([0, 0, 1, 1]), np.array([0, 4, 1, 6])).tolist() == pytest.approx(p.tolist())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sample = mem.sample(np.array([[5, 5, 5]]))
+    for k in range(2):
+        leaf = sample.indices[0, k]
+        env, t = leaf // mem.ring_capacity, leaf % mem.ring_capacity
+        np.testing.assert_array_equal(sample.batch["obs"][0, k, :, 0].numpy(), 100 * k + 10 * env + t)
+        np.testing.assert_array_equal(sample.batch["done"][0, k].numpy(), (k == 1) & (env == 1) & (t == 2))
+        values = mem.sums.leaf(np.full(16, k), leaf)
+        w = (values / mem.sums.total[k]) ** -0.4
+        np.testing.assert_allclose(sample.weights[0, k], w / w.max(), rtol=1e-6)
+    assert sample.weights[0, 2].tolist() == [1.0] * 16
+    mem.add(np.array([0]), np.zeros((1, 1), np.float32), np.zeros(1, np.int64), np.zeros(1, np.float32),
+            np.ones((1, 1), np.float32), np.zeros(1, bool), np.zeros(1, bool))
+    assert mem.sums.leaf(np.array([0]), np.array([3]))[0] == pytest.approx((3.0 + mem.eps) ** 0.6)  # max p ** α
+
+
+def test_an_episodes_end_enters_each_of_its_open_n_step_windows_at_its_own_slot():
+    mem = PrioritizedMemory(1, capacity=8, obs_dim=1, n_step=3, gammas=[0.9], seeds=[0], batch_size=4, alpha=1.0)
+    for t, ended in ((0, False), (1, True), (2, False), (3, False), (4, False)):  # episodes of 2 and 3+ steps
+        mem.add(np.array([0]), np.full((1, 1), t, np.float32), np.zeros(1, np.int64), np.ones(1, np.float32),
+                np.full((1, 1), t + 1, np.float32), np.array([ended]), np.array([ended]))
+        if t == 1:  # the end completes both of its windows at once, in slots 0 and 1
+            assert np.flatnonzero(mem.sums.leaf(np.zeros(8, int), np.arange(8))).tolist() == [0, 1]
+    assert np.flatnonzero(mem.sums.leaf(np.zeros(8, int), np.arange(8))).tolist() == [0, 1, 2]

@@ -79,6 +79,31 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         **{f"lunar_dqn.exploration.x\u01c1Explorer\u01c1__init____mutmut_{n}": "np.array of Python ints is int64 "
            "without the dtype" for n in (5, 7)},
     },
+    "prioritized": {
+        **{f"lunar_dqn.prioritized.x\u01c1SumTree\u01c1{f}__mutmut_{n}": "zip's strict only raises where lengths "
+           "differ, and these are equal by construction" for f, n in (("set", 9), ("set", 13), ("set", 20),
+                                                                      ("find", 48), ("find", 50), ("find", 52))},
+        **{f"lunar_dqn.prioritized.x\u01c1SumTree\u01c1{f}__mutmut_4": "reshape(-2) is reshape(-1) to NumPy"
+           for f in ("set", "find")},
+        **{f"lunar_dqn.prioritized.x\u01c1SumTree\u01c1__init____mutmut_{n}": "np.zeros is float64 without the "
+           "dtype" for n in (16, 18)},
+        **{f"lunar_dqn.prioritized.x\u01c1SumTree\u01c1set__mutmut_{n}": "values are float64 already (p ** α of "
+           "float64 priorities), and a float32's tolist() is the same float" for n in (17, 19)},
+        "lunar_dqn.prioritized.x\u01c1SumTree\u01c1set__mutmut_5": "which of set's two equal ways (leaf by "
+                                                                   "leaf, or by levels) takes SCALAR_SET leaves: speed",
+        "lunar_dqn.prioritized.x\u01c1SumTree\u01c1find__mutmut_58": "the leaf landed on is 0, so it is never among "
+                                                                     "the positive ones: < and <= pick the same",
+        **{f"lunar_dqn.prioritized.x\u01c1SumTree\u01c1find__mutmut_{n}": "unreachable for sums >= 0: a zero leaf "
+           "is landed on only with a positive leaf before it (or none at all)" for n in (64, 66)},
+        "lunar_dqn.prioritized.x\u01c1PrioritizedMemory\u01c1sample__mutmut_39": "fraction (an agent's progress) is "
+                                                                                 "never below 0",
+        "lunar_dqn.prioritized.x\u01c1PrioritizedMemory\u01c1sample__mutmut_67": "N cancels in w / max w: "
+                                                                                 "(N P_i)^-β / max_j (N P_j)^-β",
+        "lunar_dqn.prioritized.x\u01c1PrioritizedMemory\u01c1sample__mutmut_75": "reshape(-2, 1) is reshape(-1, 1) "
+                                                                                 "to NumPy",
+        **{f"lunar_dqn.prioritized.x\u01c1PrioritizedMemory\u01c1load_state__mutmut_{n}": "np.asarray of a list "
+           "of Python floats is float64 without the dtype" for n in (10, 12)},
+    },
     "budget": {f"lunar_dqn.budget.x\u01c1Budget\u01c1of__mutmut_{n}": "np.array of Python ints is int64 without "
                "the dtype" for n in (11, 13)},
 }
