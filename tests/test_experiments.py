@@ -628,6 +628,21 @@ def _fake_experiments(out: Path) -> None:
     (out / "experiment.yaml").write_text(manifest)
 
 
+def test_collect_reads_each_variants_runs_with_their_seeds_or_says_what_is_missing(tmp_path: Path):
+    from lunar_dqn.experiments.verdicts import collect
+
+    _fake_experiments(tmp_path)
+    found = collect(tmp_path)
+    assert list(found) == ["netsize", "gamma", "mine"]
+    variants = found["netsize"]["variants"]
+    assert [(v.label, [r.seed for r in v.runs], v.expected) for v in variants] == [
+        ("256/128", [0, 1, 2], 3), ("512/256", [0, 1, 2], 3)]
+    assert [r.solve_episode for r in variants[0].runs] == [110.0] * 3
+    with pytest.raises(RunDirError, match=r"^\S+ holds no experiment \(experiment.yaml missing\); give a "
+                                          r"directory made by `lunar-dqn experiment run` or `lunar-dqn reproduce`$"):
+        collect(tmp_path / "runs")
+
+
 def test_the_report_opens_with_a_figure_of_the_papers_findings_that_counts_as_its_headline(tmp_path: Path):
     """The top of the report: the headline, the findings figure (DIR/figures/findings.png, its
     cells counted by verdict as the headline counts them; one's own experiment left out) and the

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ from lunar_dqn.experiments.verdicts import (
     HOLDS,
     RunResult,
     VariantStats,
+    alike,
     check_finding,
     load_run,
     num_text,
@@ -121,6 +123,8 @@ def test_solved_and_never_solved_say_which_intervals_and_runs_decide():
     assert check_finding({"solved": ["a"]}, by) == (
         "cannot tell", "a: IQM 200.0 [100.0, 300.0] (an interval straddles 200)")
     assert check_finding({"solved": ["lo"]}, [_same("lo", 199.9)])[0] == DOES_NOT_HOLD  # just below 200
+    ends = _variants_of({"e": [(100.0, math.inf), (200.0, math.inf), (200.0, math.inf)]})  # [100, 200]
+    assert check_finding({"solved": ["e"]}, ends)[0] == "cannot tell"  # an interval that ends at 200 is not below it
     never = _variants_of({"n": [(150.0, math.inf), (None, math.inf), (120.0, math.inf)],
                           "m": [(150.0, math.inf)] * 3})
     assert check_finding({"never_solved": ["n", "m"]}, never) == (
@@ -164,7 +168,9 @@ def test_faster_compares_median_solves_in_the_unit_it_names():
     assert check_finding({"faster": ["s", "f"], "by": "env_steps"}, [fast, slow]) == (
         DOES_NOT_HOLD, "s 210,000 [180,000, 240,000] vs f 90,000 [60,000, 120,000] env steps" + suffix)
     never = _solving("n", [math.inf] * 3)
-    assert check_finding({"faster": ["f", "n"]}, [fast, never])[0] == HOLDS  # one that never solves is slower
+    assert check_finding({"faster": [["f", "s"], ["f", "n"]]}, [fast, slow, never]) == (
+        HOLDS, "f 300 [200, 400] vs s 700 [600, 800] episodes; f 300 [200, 400] vs n never [never, never] episodes"
+        + suffix)  # one that never solves is slower
     some = _solving("o", [300.0, 400.0, math.inf])  # median 400; 2 of 3 picks never: 7 in 27
     assert check_finding({"faster": ["f", "o"]}, [fast, some]) == (
         "cannot tell", "f 300 [200, 400] vs o 400 [300, never] episodes" + suffix
@@ -182,6 +188,7 @@ def test_too_few_or_unfinished_runs_are_listed():
     verdict, evidence = check_finding({"best": ["p"]}, waiting)
     assert (verdict, evidence) == ("cannot tell", "not every variant has finished its runs (p: 1 of 3, q: 1 of 3, "
                                                   "r: 1 of 3, s: 1 of 3 and more)")
+    assert check_finding({"best": ["p"]}, waiting[:5])[1].endswith("s: 1 of 3 and more)")
     assert check_finding({"best": ["p"]}, waiting[:4])[1].endswith("s: 1 of 3)")
     assert check_finding({"solved": ["p", "q"]}, waiting) == (
         "cannot tell", "a verdict needs at least 3 seeds per variant (p: 1, q: 1); rerun with --seeds 3 or more; "
@@ -190,7 +197,11 @@ def test_too_few_or_unfinished_runs_are_listed():
     assert check_finding({"solved": ["d"]}, few)[1].endswith("1 of 1 tested runs at or above 200, and 1 diverged")
     assert check_finding({"never_solved": ["d"]}, few)[1].endswith(
         "what the runs there are show: 1 of 2 runs never reached 200, in training or the test (1 diverged)")
-    assert check_finding({"solved": ["z"]}, few) == ("cannot tell", "no completed runs of z")
+    assert check_finding({"never_solved": ["p"]}, waiting)[1].endswith(
+        "what the runs there are show: 0 of 1 runs never reached 200, in training or the test")  # none diverged
+    assert check_finding({"better": ["p", "q"]}, waiting) == (  # what the runs show: only for solved, never_solved
+        "cannot tell", "a verdict needs at least 3 seeds per variant (p: 1, q: 1); rerun with --seeds 3 or more")
+    assert check_finding({"better": ["y", "z"]}, few) == ("cannot tell", "no completed runs of y, z")
 
 
 def _run_dir(where: Path, agent: dict, rewards: list[float]) -> Path:
@@ -218,7 +229,9 @@ def test_a_run_reads_back_its_test_its_solve_and_its_last_100_episodes(tmp_path:
     assert (just.solve_episode, just.test_rewards, just.env_steps, just.window) == (100.0, [], 0, 100)
     short = load_run(_run_dir(tmp_path / "r3", {"mean": 1.0}, [250.0] * 99), 0)  # never 100 episodes: never solved
     assert math.isinf(short.solve_episode) and math.isinf(short.solve_steps) and short.window == 99
-    diverged = load_run(_run_dir(tmp_path / "r4", {"mean": 5.0, "diverged": True}, []), 0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a run without episodes reads back without a warning
+        diverged = load_run(_run_dir(tmp_path / "r4", {"mean": 5.0, "diverged": True}, []), 0)
     assert diverged.diverged and diverged.test_mean is None and math.isnan(diverged.last100)
     assert math.isnan(diverged.wall_s) and len(diverged.train_rewards) == 0 and diverged.window == 0
 
@@ -252,3 +265,12 @@ def test_the_median_solve_counts_episodes_or_env_steps():
     assert (v.median_solve(), v.median_solve("episodes"), v.median_solve("env_steps")) == (350.0, 350.0, 105_000.0)
     assert VariantStats("none", [], 3).median_solve() == math.inf
     assert list(_variants_of({"d": [(None, math.inf), (250.0, math.inf)]})[0].test) == [250.0]
+
+
+def test_runs_alike_from_their_first_training_episode():
+    one = _run("a", 0, 100.0, math.inf)
+    one.train_rewards, one.episode_steps = np.array([5.0]), np.array([300])
+    other = _run("b", 0, 100.0, math.inf)
+    other.train_rewards, other.episode_steps = np.array([5.0]), np.array([300])
+    assert alike(one, other)
+    assert not alike(_run("c", 0, 100.0, math.inf), _run("d", 0, 100.0, math.inf))  # no training episodes

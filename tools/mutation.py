@@ -104,6 +104,18 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         **{f"lunar_dqn.prioritized.x\u01c1PrioritizedMemory\u01c1load_state__mutmut_{n}": "np.asarray of a list "
            "of Python floats is float64 without the dtype" for n in (10, 12)},
     },
+    "verdicts": {
+        "lunar_dqn.experiments.verdicts.x__solve_ci__mutmut_2": "1e+300 is the literal 1e300",
+        **{f"lunar_dqn.experiments.verdicts.x__solve_ci__mutmut_{n}": "solves are floats (RunResult's, load_run's "
+           "float()), so the array is float64 without the dtype" for n in (5, 7)},
+        **{f"lunar_dqn.experiments.verdicts.x\u01c1VariantStats\u01c1__post_init____mutmut_{n}": "test means are "
+           "floats (load_run's float()) and an empty list is float64 too" for n in (3, 5)},
+        **{f"lunar_dqn.experiments.verdicts.x_num_text__mutmut_{n}": "reached only for ±inf, where x < 0, x <= 0 "
+           "and x < 1 agree" for n in (11, 12)},
+        **{f"lunar_dqn.experiments.verdicts.x_{f}__mutmut_1": 'a default kind of "XXXX" is, as "", not '
+           '"never_solved"' for f in ("_counted", "_too_few")},
+        "lunar_dqn.experiments.verdicts.x_load_run__mutmut_32": "rolling_mean's default window is MEAN_WINDOW",
+    },
     "budget": {f"lunar_dqn.budget.x\u01c1Budget\u01c1of__mutmut_{n}": "np.array of Python ints is int64 without "
                "the dtype" for n in (11, 13)},
 }
