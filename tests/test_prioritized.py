@@ -325,3 +325,14 @@ def test_an_episodes_end_enters_each_of_its_open_n_step_windows_at_its_own_slot(
         if t == 1:  # the end completes both of its windows at once, in slots 0 and 1
             assert np.flatnonzero(mem.sums.leaf(np.zeros(8, int), np.arange(8))).tolist() == [0, 1]
     assert np.flatnonzero(mem.sums.leaf(np.zeros(8, int), np.arange(8))).tolist() == [0, 1, 2]
+
+
+def test_every_tensor_of_a_sample_is_on_the_memorys_device():
+    # the meta device (shapes, no data) stands in for an accelerator on a machine without one
+    mem = PrioritizedMemory(1, 8, obs_dim=1, device="meta", seeds=[0], batch_size=2)
+    for t in range(3):
+        mem.add(np.array([0]), np.full((1, 1), t, np.float32), np.zeros(1, np.int64), np.zeros(1, np.float32),
+                np.full((1, 1), t + 1, np.float32), np.zeros(1, bool), np.zeros(1, bool))
+    batch = mem.sample(np.array([[0]])).batch
+    assert {name: tensor.device.type for name, tensor in batch.items()} == dict.fromkeys(batch, "meta")
+    assert set(batch) >= {"obs", "weight"}

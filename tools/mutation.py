@@ -97,6 +97,11 @@ EQUIVALENT: dict[str, dict[str, str]] = {
            "is landed on only with a positive leaf before it (or none at all)" for n in (64, 66)},
         "lunar_dqn.prioritized.x\u01c1PrioritizedMemory\u01c1sample__mutmut_39": "fraction (an agent's progress) is "
                                                                                  "never below 0",
+        **{f"lunar_dqn.prioritized.x\u01c1PrioritizedMemory\u01c1sample__mutmut_{n}": "no division by zero "
+           "happens: a leaf found is positive where its total is, and an empty agent's 0 / 0 is invalid, not a "
+           "division by zero" for n in (46, 48)},
+        "lunar_dqn.prioritized.x\u01c1PrioritizedMemory\u01c1sample__mutmut_55": "an agent's total cancels in "
+                                                                                 "w / max w, as N does",
         "lunar_dqn.prioritized.x\u01c1PrioritizedMemory\u01c1sample__mutmut_67": "N cancels in w / max w: "
                                                                                  "(N P_i)^-β / max_j (N P_j)^-β",
         "lunar_dqn.prioritized.x\u01c1PrioritizedMemory\u01c1sample__mutmut_75": "reshape(-2, 1) is reshape(-1, 1) "
