@@ -145,3 +145,21 @@ def test_training_steps_the_base_env_with_the_same_episodes_as_gymnasium_make():
             obs, _ = wrapped.reset(seed=train_episode_seed(3, episode))
     assert ends["truncated"] >= 2 and ends["terminated"] >= 1
     assert base_and_limit(gym.wrappers.RecordEpisodeStatistics(wrapped))[1] is None  # other wrappers: as made
+
+
+def test_a_warm_up_batch_has_the_shapes_dtypes_and_device_of_a_sample():
+    """Built before anything is stored (the compiled step's first call): every array a sample has,
+    shaped (G, K, B, ...); a weighted memory's weights are ones."""
+    from lunar_dqn.prioritized import PrioritizedMemory
+
+    for memory in (ReplayMemory, PrioritizedMemory):
+        mem = memory(2, 16, obs_dim=2, seeds=[0, 1], batch_size=4, device="meta")
+        warm = mem.warm_up_sample(5)
+        for k in range(2):
+            _add(mem, np.array([k]), float(k))
+        real = mem.sample(np.zeros((5, 2), np.int64)).batch
+        assert {n: (t.shape, t.dtype, t.device.type) for n, t in warm.items()} == \
+            {n: (t.shape, t.dtype, "meta") for n, t in real.items()}, memory
+        assert warm["obs"].shape == (5, 2, 4, 2) and ("weight" in warm) == mem.weighted
+    weights = PrioritizedMemory(2, 16, obs_dim=3, seeds=[0, 1], batch_size=4).warm_up_sample(1)["weight"]
+    assert torch.equal(weights, torch.ones(1, 2, 4))

@@ -125,6 +125,8 @@ def test_memories_with_side_rings_of_different_widths_join_into_one(tmp_path: Pa
     _play(long, [(t, t, t + 1, "truncated" if t % 50 == 49 else "") for t in range(120)])
     assert short.final_obs.shape[1] > long.final_obs.shape[1]
     parts = widen_rings([{f"memory_{n}": t for n, t in m.state()[0].items()} for m in (short, long)], "memory_")
+    plain = widen_rings([m.state()[0] for m in (short, long)])  # names without a prefix: the same padding
+    assert all(torch.equal(p[n], q[f"memory_{n}"]) for p, q in zip(plain, parts, strict=True) for n in ARRAYS)
     joined = ReplayMemory(2, capacity=40, obs_dim=2, n_step=2, gammas=[0.5, 0.5])
     counters = {n: [c[n][0] for c in (short.state()[1], long.state()[1])] for n in ("steps", "ep_start", "next_slot")}
     joined.load_state({n: torch.cat([p[f"memory_{n}"] for p in parts]) for n in ARRAYS}, {"format": 2, **counters})

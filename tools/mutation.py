@@ -121,10 +121,21 @@ EQUIVALENT: dict[str, dict[str, str]] = {
            '"never_solved"' for f in ("_counted", "_too_few")},
         "lunar_dqn.experiments.verdicts.x_load_run__mutmut_32": "rolling_mean's default window is MEAN_WINDOW",
     },
+    "memory": {
+        "lunar_dqn.memory.x_widen_rings__mutmut_20": "padding a ring already as wide by 0 slots changes nothing",
+        **{f"lunar_dqn.memory.x_widen_rings__mutmut_{n}": "torch.zeros is float32 without the dtype, as final_obs "
+           "is" for n in (31, 35)},
+        **{f"lunar_dqn.memory.x\u01c1ReplayMemory\u01c1_windows__mutmut_{n}": "np.zeros is float64 without the "
+           "dtype" for n in (27, 29)},
+        **{f"lunar_dqn.memory.x\u01c1ReplayMemory\u01c1load_state__mutmut_{n}": "a checkpoint's counters are lists "
+           "of Python ints: int64 without the dtype" for n in (16, 18, 23, 25, 30, 32)},
+    },
     "budget": {f"lunar_dqn.budget.x\u01c1Budget\u01c1of__mutmut_{n}": "np.array of Python ints is int64 without "
                "the dtype" for n in (11, 13)},
 }
 
+# a mutant whose tests fail, or hang past mutmut's timeout, or crash their process, did not pass them
+CAUGHT = ("killed", "timeout", "segfault")
 MUTANT_NAME = re.compile(r"^\s*(\S+__mutmut_\d+): (\w+)")
 
 
@@ -166,8 +177,8 @@ def run(module: str, show: bool) -> dict[str, object]:
     results = _results(work, env)
     equivalent = EQUIVALENT.get(module, {})
     counted = {name: status for name, status in results.items() if name not in equivalent}
-    killed = [n for n, s in counted.items() if s == "killed"]
-    survived = sorted(n for n, s in counted.items() if s != "killed")
+    killed = [n for n, s in counted.items() if s in CAUGHT]
+    survived = sorted(n for n, s in counted.items() if s not in CAUGHT)
     score = len(killed) / len(counted) if counted else float("nan")
     summary = {"module": module, "mutants": len(results), "equivalent": len(equivalent), "killed": len(killed),
                "score": round(100 * score, 1), "survivors": {n: counted[n] for n in survived},
