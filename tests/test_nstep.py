@@ -195,3 +195,19 @@ def test_a_checkpoint_of_memory_format_1_is_refused_with_one_clear_line(tiny: Co
     with pytest.raises(RunDirError, match=r"replay memory of format 1 .* cannot resume; train it again") as err:
         lunar_dqn.resume(run)
     assert "\n" not in str(err.value) and (run / rundir.CHECKPOINT).read_bytes() == before
+
+
+def test_a_side_ring_doubles_only_while_its_next_slot_holds_an_end_inside_the_rows():
+    """Every step a truncation (n = 2: R = capacity + 2 rows): the ends inside the rows are the
+    last R, so the ring is the smallest 16 · 2^m slots >= R (R = 32, 64, 65: 32, 64, 128), and
+    every held transition still bootstraps from its own final observation; ends every 10 steps
+    need 5 of 42 rows' worth: the first 16 slots."""
+    for capacity, width in ((30, 32), (62, 64), (63, 128)):
+        mem = ReplayMemory(1, capacity=capacity, obs_dim=2, n_step=2, gammas=[0.5])
+        _play(mem, [(t, 1.0, t + 1, "truncated") for t in range(400)])
+        assert mem.final_obs.shape[1] == width, capacity
+        got = _all(mem)
+        assert [n - o for o, n in zip(got["obs"], got["next_obs"], strict=True)] == [1.0] * capacity
+    sparse = ReplayMemory(1, capacity=40, obs_dim=2, n_step=2, gammas=[0.5])
+    _play(sparse, [(t, 1.0, t + 1, "truncated" if t % 10 == 9 else "") for t in range(400)])
+    assert sparse.final_obs.shape[1] == 16
