@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from lunar_dqn.memory import ReplayMemory
@@ -163,3 +164,29 @@ def test_a_warm_up_batch_has_the_shapes_dtypes_and_device_of_a_sample():
         assert warm["obs"].shape == (5, 2, 4, 2) and ("weight" in warm) == mem.weighted
     weights = PrioritizedMemory(2, 16, obs_dim=3, seeds=[0, 1], batch_size=4).warm_up_sample(1)["weight"]
     assert torch.equal(weights, torch.ones(1, 2, 4))
+
+
+def test_no_replay_takes_each_held_transition_once_only_for_an_agent_whose_memory_is_full():
+    mem = ReplayMemory(2, 4, obs_dim=2, seeds=[0, 1], batch_size=4)
+    for t in range(5):
+        _add(mem, np.array([0]), float(t))  # agent 0: full (4 of 4)
+    for t in range(2):
+        _add(mem, np.array([1]), float(t))  # agent 1: 2 of 4, sampled with replacement from its 2
+    idx = mem.sample(np.arange(6).reshape(3, 2)).indices
+    assert (np.sort(idx[:, 0], axis=-1) == np.arange(4)).all()
+    assert set(idx[:, 1].ravel().tolist()) <= {0, 1} and (np.sort(idx[:, 1], axis=-1) != np.arange(4)).any()
+
+
+def test_a_memory_without_a_stream_refuses_to_sample():
+    with pytest.raises(ValueError, match="^this memory was built without seeds and batch_size: it has no stream to "
+                                         "sample with$"):
+        ReplayMemory(1, 8, obs_dim=2).sample(np.array([[0]]))
+
+
+def test_a_memorys_checkpoint_keeps_each_array_in_its_own_dtype():
+    # (K·E, rows) per array, rows = capacity + n_step (here 9); the side ring 16 slots to start
+    tensors, _ = ReplayMemory(1, 8, obs_dim=2).state()
+    assert {name: (str(t.dtype).removeprefix("torch."), tuple(t.shape)) for name, t in tensors.items()} == {
+        "obs": ("float32", (1, 9, 2)), "action": ("int64", (1, 9)), "reward": ("float32", (1, 9)),
+        "done": ("bool", (1, 9)), "ended": ("bool", (1, 9)), "end_slot": ("int32", (1, 9)),
+        "final_obs": ("float32", (1, 16, 2)), "final_step": ("int64", (1, 16))}
