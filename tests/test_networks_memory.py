@@ -181,6 +181,16 @@ def test_a_memory_without_a_stream_refuses_to_sample():
     with pytest.raises(ValueError, match="^this memory was built without seeds and batch_size: it has no stream to "
                                          "sample with$"):
         ReplayMemory(1, 8, obs_dim=2).sample(np.array([[0]]))
+    for half in ({"seeds": [0]}, {"batch_size": 4}):  # both are needed
+        with pytest.raises(ValueError, match="no stream to sample with"):
+            ReplayMemory(1, 8, obs_dim=2, **half).sample(np.array([[0]]))
+
+
+def test_n_step_returns_without_gammas_are_plain_sums():
+    mem = ReplayMemory(1, 8, obs_dim=2, n_step=3)  # γ = 1 for every agent
+    for t in range(4):
+        _add(mem, np.array([0]), float(t + 1))
+    assert mem.gather(np.array([[0, 1]]))["reward"].tolist() == [[1.0 + 2.0 + 3.0, 2.0 + 3.0 + 4.0]]
 
 
 def test_a_memorys_checkpoint_keeps_each_array_in_its_own_dtype():
