@@ -125,8 +125,12 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         "lunar_dqn.memory.x_widen_rings__mutmut_20": "padding a ring already as wide by 0 slots changes nothing",
         **{f"lunar_dqn.memory.x\u01c1ReplayMemory\u01c1__init____mutmut_{n}": "np.array of Python floats is "
            "float64 without the dtype" for n in (82, 84)},
-        "lunar_dqn.memory.x\u01c1ReplayMemory\u01c1__init____mutmut_113": "np.asarray of Python ints is int64 "
-                                                                          "without the dtype",
+        **{f"lunar_dqn.memory.x\u01c1ReplayMemory\u01c1__init____mutmut_{n}": "np.asarray of Python ints is "
+           "int64 without the dtype" for n in (113, 115)},
+        **{f"lunar_dqn.memory.x\u01c1ReplayMemory\u01c1__init____mutmut_{n}": "how many counters the REPLAY "
+           "stream's block holds: " + _CACHE for n in (120, 122, 123, 124)},
+        "lunar_dqn.memory.x\u01c1ReplayMemory\u01c1_ring__mutmut_11": "np.full of a Python int is int64 without "
+                                                                      "the dtype",
         "lunar_dqn.memory.x_free_step__mutmut_3": "any step below -R is older than every window: -R - 2 frees "
                                                   "as -R - 1 does",
         **{f"lunar_dqn.memory.x_widen_rings__mutmut_{n}": "torch.zeros is float32 without the dtype, as final_obs "
