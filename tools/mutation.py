@@ -146,7 +146,7 @@ EQUIVALENT: dict[str, dict[str, str]] = {
 
 # a mutant whose tests fail, or hang past mutmut's timeout, or crash their process, did not pass them
 CAUGHT = ("killed", "timeout", "segfault")
-MUTANT_NAME = re.compile(r"^\s*(\S+__mutmut_\d+): (\w+)")
+MUTANT_NAME = re.compile(r"^\s*(\S+__mutmut_\d+): (\w[\w ]*)$")  # statuses such as "no tests"
 
 
 def _prepare(module: str) -> Path:
