@@ -129,8 +129,10 @@ EQUIVALENT: dict[str, dict[str, str]] = {
            "int64 without the dtype" for n in (113, 115)},
         **{f"lunar_dqn.memory.x\u01c1ReplayMemory\u01c1__init____mutmut_{n}": "how many counters the REPLAY "
            "stream's block holds: " + _CACHE for n in (120, 122, 123, 124)},
-        "lunar_dqn.memory.x\u01c1ReplayMemory\u01c1_ring__mutmut_11": "np.full of a Python int is int64 without "
-                                                                      "the dtype",
+        **{f"lunar_dqn.memory.x\u01c1ReplayMemory\u01c1_ring__mutmut_{n}": "np.full of a Python int is int64 "
+           "without the dtype" for n in (11, 14)},
+        "lunar_dqn.memory.x\u01c1ReplayMemory\u01c1_locate__mutmut_10": "reshape(-2, ...) is reshape(-1, ...) to "
+                                                                        "NumPy",
         "lunar_dqn.memory.x_free_step__mutmut_3": "any step below -R is older than every window: -R - 2 frees "
                                                   "as -R - 1 does",
         **{f"lunar_dqn.memory.x_widen_rings__mutmut_{n}": "torch.zeros is float32 without the dtype, as final_obs "
