@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from lunar_dqn.core.memory import ReplayMemory
@@ -145,3 +146,57 @@ def test_training_steps_the_base_env_with_the_same_episodes_as_gymnasium_make():
             obs, _ = wrapped.reset(seed=train_episode_seed(3, episode))
     assert ends["truncated"] >= 2 and ends["terminated"] >= 1
     assert base_and_limit(gym.wrappers.RecordEpisodeStatistics(wrapped))[1] is None  # other wrappers: as made
+
+
+def test_a_warm_up_batch_has_the_shapes_dtypes_and_device_of_a_sample():
+    """Built before anything is stored (the compiled step's first call): every array a sample has,
+    shaped (G, K, B, ...); a weighted memory's weights are ones."""
+    from lunar_dqn.core.prioritized import PrioritizedMemory
+
+    for memory in (ReplayMemory, PrioritizedMemory):
+        mem = memory(2, 16, obs_dim=2, seeds=[0, 1], batch_size=4, device="meta")
+        warm = mem.warm_up_sample(5)
+        for k in range(2):
+            _add(mem, np.array([k]), float(k))
+        real = mem.sample(np.zeros((5, 2), np.int64)).batch
+        assert {n: (t.shape, t.dtype, t.device.type) for n, t in warm.items()} == \
+            {n: (t.shape, t.dtype, "meta") for n, t in real.items()}, memory
+        assert warm["obs"].shape == (5, 2, 4, 2) and ("weight" in warm) == mem.weighted
+    weights = PrioritizedMemory(2, 16, obs_dim=3, seeds=[0, 1], batch_size=4).warm_up_sample(1)["weight"]
+    assert torch.equal(weights, torch.ones(1, 2, 4))
+
+
+def test_no_replay_takes_each_held_transition_once_only_for_an_agent_whose_memory_is_full():
+    mem = ReplayMemory(2, 4, obs_dim=2, seeds=[0, 1], batch_size=4)
+    for t in range(5):
+        _add(mem, np.array([0]), float(t))  # agent 0: full (4 of 4)
+    for t in range(2):
+        _add(mem, np.array([1]), float(t))  # agent 1: 2 of 4, sampled with replacement from its 2
+    idx = mem.sample(np.arange(6).reshape(3, 2)).indices
+    assert (np.sort(idx[:, 0], axis=-1) == np.arange(4)).all()
+    assert set(idx[:, 1].ravel().tolist()) <= {0, 1} and (np.sort(idx[:, 1], axis=-1) != np.arange(4)).any()
+
+
+def test_a_memory_without_a_stream_refuses_to_sample():
+    with pytest.raises(ValueError, match="^this memory was built without seeds and batch_size: it has no stream to "
+                                         "sample with$"):
+        ReplayMemory(1, 8, obs_dim=2).sample(np.array([[0]]))
+    for half in ({"seeds": [0]}, {"batch_size": 4}):  # both are needed
+        with pytest.raises(ValueError, match="no stream to sample with"):
+            ReplayMemory(1, 8, obs_dim=2, **half).sample(np.array([[0]]))
+
+
+def test_n_step_returns_without_gammas_are_plain_sums():
+    mem = ReplayMemory(1, 8, obs_dim=2, n_step=3)  # γ = 1 for every agent
+    for t in range(4):
+        _add(mem, np.array([0]), float(t + 1))
+    assert mem.gather(np.array([[0, 1]]))["reward"].tolist() == [[1.0 + 2.0 + 3.0, 2.0 + 3.0 + 4.0]]
+
+
+def test_a_memorys_checkpoint_keeps_each_array_in_its_own_dtype():
+    # (K·E, rows) per array, rows = capacity + n_step (here 9); the side ring 16 slots to start
+    tensors, _ = ReplayMemory(1, 8, obs_dim=2).state()
+    assert {name: (str(t.dtype).removeprefix("torch."), tuple(t.shape)) for name, t in tensors.items()} == {
+        "obs": ("float32", (1, 9, 2)), "action": ("int64", (1, 9)), "reward": ("float32", (1, 9)),
+        "done": ("bool", (1, 9)), "ended": ("bool", (1, 9)), "end_slot": ("int32", (1, 9)),
+        "final_obs": ("float32", (1, 16, 2)), "final_step": ("int64", (1, 16))}

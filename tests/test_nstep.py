@@ -4,7 +4,6 @@ guarantees (exact resume mid-episode, one agent alone = in a population) with n_
 
 from __future__ import annotations
 
-import signal
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +15,6 @@ import lunar_dqn
 from lunar_dqn.config import Config
 from lunar_dqn.core.learner import done_flags, td_targets
 from lunar_dqn.core.memory import ARRAYS, ReplayMemory
-from lunar_dqn.training.trainer import Trainer
 
 
 def test_n_step_target_discounts_the_bootstrap_by_gamma_to_the_horizon():
@@ -127,6 +125,8 @@ def test_memories_with_side_rings_of_different_widths_join_into_one(tmp_path: Pa
     _play(long, [(t, t, t + 1, "truncated" if t % 50 == 49 else "") for t in range(120)])
     assert short.final_obs.shape[1] > long.final_obs.shape[1]
     parts = widen_rings([{f"memory_{n}": t for n, t in m.state()[0].items()} for m in (short, long)], "memory_")
+    plain = widen_rings([m.state()[0] for m in (short, long)])  # names without a prefix: the same padding
+    assert all(torch.equal(p[n], q[f"memory_{n}"]) for p, q in zip(plain, parts, strict=True) for n in ARRAYS)
     joined = ReplayMemory(2, capacity=40, obs_dim=2, n_step=2, gammas=[0.5, 0.5])
     counters = {n: [c[n][0] for c in (short.state()[1], long.state()[1])] for n in ("steps", "ep_start", "next_slot")}
     joined.load_state({n: torch.cat([p[f"memory_{n}"] for p in parts]) for n in ARRAYS}, {"format": 2, **counters})
@@ -141,31 +141,22 @@ def test_memories_with_side_rings_of_different_widths_join_into_one(tmp_path: Pa
     assert torch.equal(joined.gather(idx)["next_obs"][1], long.gather(idx[:1])["next_obs"][0])
 
 
-def _stop_at(condition):
-    """Patch for Trainer._tick: after the tick where ``condition(trainer)`` first holds, the loop
-    stops as if it had received a SIGINT (a deterministic point, unlike a signal's timing)."""
-    original = Trainer._tick
-
-    def tick(self: Trainer) -> None:
-        original(self)
-        if condition(self):
-            self._stop_signal = signal.SIGINT
-
-    return tick
-
-
-def test_resume_mid_episode_with_open_windows_is_exact(tiny: Config, tmp_path: Path, monkeypatch):
+def test_resume_mid_episode_with_open_windows_is_exact(tiny: Config, tmp_path: Path):
+    """Cut one step into an episode (its n-step window open) at a step whose next one learns
+    (train_every 4), past learning_starts: the resumed run equals the uncut one. The cut is the
+    first periodic evaluation, placed there by eval_every (evaluations leave training as it is)."""
     config = tiny.replace(n_step=3, env_kwargs={"max_episode_steps": 90})  # truncations too
-    lunar_dqn.train(config, tmp_path / "full", workers=1)
-    # one step of the running episode's window open, and the next tick learns (train_every 4)
-    mid = lambda t: t.state.env_steps[0] > 900 and t.envs.length[0] == 1 and t.state.env_steps[0] % 4 == 3  # noqa: E731
-    monkeypatch.setattr(Trainer, "_tick", _stop_at(mid))
-    cut = lunar_dqn.train(config, tmp_path / "cut", workers=1)
-    assert cut.interrupted and cut.env_steps[0] < 2500
-    monkeypatch.undo()
-    lunar_dqn.resume(tmp_path / "cut")
+    probe = lunar_dqn.train(config, tmp_path / "probe", workers=1, progress=None).run_dir
+    ends = [int(line.split(",")[2]) for line in (probe / "episodes.csv").read_text().splitlines()[1:]]
+    # an episode that ends at step e, with e + 1 = 3 (mod 4) and another episode after it
+    cut_at = next(e + 1 for e, after in zip(ends, ends[1:], strict=False) if e > 900 and e % 4 == 2 and after > e + 1)
+    config = config.replace(eval_every=cut_at)
+    lunar_dqn.train(config, tmp_path / "full", workers=1, progress=None)
+    cut = lunar_dqn.train(config, tmp_path / "cut", workers=1, progress=None, on_evaluation=stop_at_evaluation(1))
+    assert cut.interrupted and cut.env_steps[0] == cut_at
+    lunar_dqn.resume(tmp_path / "cut", progress=None)
     rows = lambda run: [line.rsplit(",", 1)[0] for line in (run / "episodes.csv").read_text().splitlines()]  # noqa: E731
-    assert rows(tmp_path / "cut") == rows(tmp_path / "full")
+    assert rows(tmp_path / "cut") == rows(tmp_path / "full") == rows(probe)
     assert torch.equal(lunar_dqn.load(tmp_path / "cut").theta, lunar_dqn.load(tmp_path / "full").theta)
 
 
@@ -204,3 +195,19 @@ def test_a_checkpoint_of_memory_format_1_is_refused_with_one_clear_line(tiny: Co
     with pytest.raises(RunDirError, match=r"replay memory of format 1 .* cannot resume; train it again") as err:
         lunar_dqn.resume(run)
     assert "\n" not in str(err.value) and (run / rundir.CHECKPOINT).read_bytes() == before
+
+
+def test_a_side_ring_doubles_only_while_its_next_slot_holds_an_end_inside_the_rows():
+    """Every step a truncation (n = 2: R = capacity + 2 rows): the ends inside the rows are the
+    last R, so the ring is the smallest 16 · 2^m slots >= R (R = 32, 64, 65: 32, 64, 128), and
+    every held transition still bootstraps from its own final observation; ends every 10 steps
+    need 5 of 42 rows' worth: the first 16 slots."""
+    for capacity, width in ((30, 32), (62, 64), (63, 128)):
+        mem = ReplayMemory(1, capacity=capacity, obs_dim=2, n_step=2, gammas=[0.5])
+        _play(mem, [(t, 1.0, t + 1, "truncated") for t in range(400)])
+        assert mem.final_obs.shape[1] == width, capacity
+        got = _all(mem)
+        assert [n - o for o, n in zip(got["obs"], got["next_obs"], strict=True)] == [1.0] * capacity
+    sparse = ReplayMemory(1, capacity=40, obs_dim=2, n_step=2, gammas=[0.5])
+    _play(sparse, [(t, 1.0, t + 1, "truncated" if t % 10 == 9 else "") for t in range(400)])
+    assert sparse.final_obs.shape[1] == 16

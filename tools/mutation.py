@@ -37,12 +37,13 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "networks": ("core/networks.py", ("test_networks_memory.py", "test_learner.py")),
     "memory": ("core/memory.py", ("test_networks_memory.py", "test_nstep.py", "test_axes_meet.py",
                              "test_replay_properties.py")),
-    "prioritized": ("core/prioritized.py", ("test_prioritized.py", "test_replay_properties.py")),  # noqa: E501
-    "learner": ("core/learner.py", ("test_learner.py",)),
-    "envs": ("core/envs.py", ("test_envs_axis.py", "test_env_processes.py")),
-    "train_state": ("training/train_state.py", ("test_resume_cuts.py",)),
-    "verdicts": ("apps/experiments/verdicts.py", ("test_experiments.py",)),
+    "prioritized": ("prioritized.py", ("test_prioritized.py", "test_replay_properties.py")),  # noqa: E501
+    "learner": ("learner.py", ("test_learner.py",)),
+    "envs": ("envs.py", ("test_envs_axis.py", "test_env_processes.py")),
+    "train_state": ("train_state.py", ("test_resume_cuts.py",)),
+    "verdicts": ("experiments/verdicts.py", ("test_experiments.py", "test_verdict_properties.py")),
     "shares": ("jobs/shares.py", ("test_parallel.py",)),
+    "split": ("jobs/split.py", ("test_parallel.py",)),
 }
 
 # module -> {mutant name: why it cannot change behaviour}; excluded from the score
@@ -60,9 +61,92 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         "lunar_dqn.core.rng.x\u01c1Block\u01c1__call____mutmut_43": "reshape(-2, ...) is reshape(-1, ...) to NumPy",
         "lunar_dqn.core.rng.x\u01c1Block\u01c1_fill__mutmut_30": "reshape(-2, ...) is reshape(-1, ...) to NumPy",
     },
+    "stats": {
+        **{f"lunar_dqn.core.stats.x_{f}__mutmut_{n}": 'float("NAN") is float("nan")'
+           for f, n in (("bootstrap_ci", 14), ("bootstrap_ci", 17), ("iqm", 12))},
+        "lunar_dqn.core.stats.x_bootstrap_ci__mutmut_24": "integers(high) is integers(0, high), the same draws",
+        **{f"lunar_dqn.core.stats.x_iqm__mutmut_{n}": "a weight is min(i + 1, hi) - max(i, lo) <= 1 already, so "
+           "its upper clip never acts" for n in (23, 39)},
+        **{f"lunar_dqn.core.stats.x_iqm__mutmut_{n}": "the weights are float64, so their product with the sorted "
+           "values of any dtype is float64 without the dtype" for n in (4, 6)},
+    },
+    "exploration": {
+        **{f"lunar_dqn.core.exploration.x\u01c1EpsilonSchedule\u01c1__call____mutmut_{n}": "every caller passes "
+           "episodes and steps of as many dimensions (the Explorer's (K, 1) and (K, E), the progress line's (K,) "
+           "and (K,)), so either one's ndim gives the shape" for n in (12, 13)},
+        "lunar_dqn.core.exploration.x\u01c1EpsilonSchedule\u01c1__call____mutmut_4": "reshape(-2, ...) is reshape(-1, ...) "
+                                                                                "to NumPy",
+        **{f"lunar_dqn.core.exploration.x\u01c1Explorer\u01c1__init____mutmut_{n}": "np.array of Python ints is int64 "
+           "without the dtype" for n in (5, 7)},
+    },
+    "prioritized": {
+        **{f"lunar_dqn.core.prioritized.x\u01c1SumTree\u01c1{f}__mutmut_{n}": "zip's strict only raises where lengths "
+           "differ, and these are equal by construction" for f, n in (("set", 9), ("set", 13), ("set", 20),
+                                                                      ("find", 48), ("find", 50), ("find", 52))},
+        **{f"lunar_dqn.core.prioritized.x\u01c1SumTree\u01c1{f}__mutmut_4": "reshape(-2) is reshape(-1) to NumPy"
+           for f in ("set", "find")},
+        **{f"lunar_dqn.core.prioritized.x\u01c1SumTree\u01c1__init____mutmut_{n}": "np.zeros is float64 without the "
+           "dtype" for n in (16, 18)},
+        **{f"lunar_dqn.core.prioritized.x\u01c1SumTree\u01c1set__mutmut_{n}": "values are float64 already (p ** α of "
+           "float64 priorities), and a float32's tolist() is the same float" for n in (17, 19)},
+        "lunar_dqn.core.prioritized.x\u01c1SumTree\u01c1set__mutmut_5": "which of set's two equal ways (leaf by "
+                                                                   "leaf, or by levels) takes SCALAR_SET leaves: speed",
+        "lunar_dqn.core.prioritized.x\u01c1SumTree\u01c1find__mutmut_58": "the leaf landed on is 0, so it is never among "
+                                                                     "the positive ones: < and <= pick the same",
+        **{f"lunar_dqn.core.prioritized.x\u01c1SumTree\u01c1find__mutmut_{n}": "unreachable for sums >= 0: a zero leaf "
+           "is landed on only with a positive leaf before it (or none at all)" for n in (64, 66)},
+        "lunar_dqn.core.prioritized.x\u01c1PrioritizedMemory\u01c1sample__mutmut_39": "fraction (an agent's progress) is "
+                                                                                 "never below 0",
+        **{f"lunar_dqn.core.prioritized.x\u01c1PrioritizedMemory\u01c1sample__mutmut_{n}": "no division by zero "
+           "happens: a leaf found is positive where its total is, and an empty agent's 0 / 0 is invalid, not a "
+           "division by zero" for n in (46, 48)},
+        "lunar_dqn.core.prioritized.x\u01c1PrioritizedMemory\u01c1sample__mutmut_55": "an agent's total cancels in "
+                                                                                 "w / max w, as N does",
+        "lunar_dqn.core.prioritized.x\u01c1PrioritizedMemory\u01c1sample__mutmut_67": "N cancels in w / max w: "
+                                                                                 "(N P_i)^-β / max_j (N P_j)^-β",
+        "lunar_dqn.core.prioritized.x\u01c1PrioritizedMemory\u01c1sample__mutmut_75": "reshape(-2, 1) is reshape(-1, 1) "
+                                                                                 "to NumPy",
+        **{f"lunar_dqn.core.prioritized.x\u01c1PrioritizedMemory\u01c1load_state__mutmut_{n}": "np.asarray of a list "
+           "of Python floats is float64 without the dtype" for n in (10, 12)},
+    },
+    "verdicts": {
+        "lunar_dqn.apps.experiments.verdicts.x__solve_ci__mutmut_2": "1e+300 is the literal 1e300",
+        **{f"lunar_dqn.apps.experiments.verdicts.x__solve_ci__mutmut_{n}": "solves are floats (RunResult's, load_run's "
+           "float()), so the array is float64 without the dtype" for n in (5, 7)},
+        **{f"lunar_dqn.apps.experiments.verdicts.x\u01c1VariantStats\u01c1__post_init____mutmut_{n}": "test means are "
+           "floats (load_run's float()) and an empty list is float64 too" for n in (3, 5)},
+        **{f"lunar_dqn.apps.experiments.verdicts.x_num_text__mutmut_{n}": "reached only for ±inf, where x < 0, x <= 0 "
+           "and x < 1 agree" for n in (11, 12)},
+        **{f"lunar_dqn.apps.experiments.verdicts.x_{f}__mutmut_1": 'a default kind of "XXXX" is, as "", not '
+           '"never_solved"' for f in ("_counted", "_too_few")},
+        "lunar_dqn.apps.experiments.verdicts.x_load_run__mutmut_32": "rolling_mean's default window is MEAN_WINDOW",
+    },
+    "memory": {
+        "lunar_dqn.core.memory.x_widen_rings__mutmut_20": "padding a ring already as wide by 0 slots changes nothing",
+        **{f"lunar_dqn.core.memory.x\u01c1ReplayMemory\u01c1__init____mutmut_{n}": "np.array of Python floats is "
+           "float64 without the dtype" for n in (82, 84)},
+        **{f"lunar_dqn.core.memory.x\u01c1ReplayMemory\u01c1__init____mutmut_{n}": "np.asarray of Python ints is "
+           "int64 without the dtype" for n in (113, 115)},
+        **{f"lunar_dqn.core.memory.x\u01c1ReplayMemory\u01c1__init____mutmut_{n}": "how many counters the REPLAY "
+           "stream's block holds: " + _CACHE for n in (120, 122, 123, 124)},
+        **{f"lunar_dqn.core.memory.x\u01c1ReplayMemory\u01c1_ring__mutmut_{n}": "np.full of a Python int is int64 "
+           "without the dtype" for n in (11, 14)},
+        "lunar_dqn.core.memory.x\u01c1ReplayMemory\u01c1_locate__mutmut_10": "reshape(-2, ...) is reshape(-1, ...) to "
+                                                                        "NumPy",
+        "lunar_dqn.core.memory.x_free_step__mutmut_3": "any step below -R is older than every window: -R - 2 frees "
+                                                  "as -R - 1 does",
+        **{f"lunar_dqn.core.memory.x_widen_rings__mutmut_{n}": "torch.zeros is float32 without the dtype, as final_obs "
+           "is" for n in (31, 35)},
+        **{f"lunar_dqn.core.memory.x\u01c1ReplayMemory\u01c1_windows__mutmut_{n}": "np.zeros is float64 without the "
+           "dtype" for n in (27, 29)},
+        **{f"lunar_dqn.core.memory.x\u01c1ReplayMemory\u01c1load_state__mutmut_{n}": "a checkpoint's counters are lists "
+           "of Python ints: int64 without the dtype" for n in (16, 18, 23, 25, 30, 32)},
+    },
 }
 
-MUTANT_NAME = re.compile(r"^\s*(\S+__mutmut_\d+): (\w+)")
+# a mutant whose tests fail, or hang past mutmut's timeout, or crash their process, did not pass them
+CAUGHT = ("killed", "timeout", "segfault")
+MUTANT_NAME = re.compile(r"^\s*(\S+__mutmut_\d+): (\w[\w ]*)$")  # statuses such as "no tests"
 
 
 def _prepare(module: str) -> Path:
@@ -103,8 +187,8 @@ def run(module: str, show: bool) -> dict[str, object]:
     results = _results(work, env)
     equivalent = EQUIVALENT.get(module, {})
     counted = {name: status for name, status in results.items() if name not in equivalent}
-    killed = [n for n, s in counted.items() if s == "killed"]
-    survived = sorted(n for n, s in counted.items() if s != "killed")
+    killed = [n for n, s in counted.items() if s in CAUGHT]
+    survived = sorted(n for n, s in counted.items() if s not in CAUGHT)
     score = len(killed) / len(counted) if counted else float("nan")
     summary = {"module": module, "mutants": len(results), "equivalent": len(equivalent), "killed": len(killed),
                "score": round(100 * score, 1), "survivors": {n: counted[n] for n in survived},
