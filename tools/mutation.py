@@ -76,8 +76,8 @@ EQUIVALENT: dict[str, dict[str, str]] = {
            "and (K,)), so either one's ndim gives the shape" for n in (12, 13)},
         "lunar_dqn.core.exploration.x\u01c1EpsilonSchedule\u01c1__call____mutmut_4": "reshape(-2, ...) is reshape(-1, ...) "
                                                                                 "to NumPy",
-        **{f"lunar_dqn.core.exploration.x\u01c1Explorer\u01c1__init____mutmut_{n}": "np.array of Python ints is int64 "
-           "without the dtype" for n in (5, 7)},
+        **{f"lunar_dqn.core.exploration.x\u01c1Explorer\u01c1__init____mutmut_{n}": "np.asarray of int64 seeds (the "
+           "population's) or of Python ints is int64 without the dtype" for n in (4, 6)},
     },
     "prioritized": {
         **{f"lunar_dqn.core.prioritized.x\u01c1SumTree\u01c1{f}__mutmut_{n}": "zip's strict only raises where lengths "
