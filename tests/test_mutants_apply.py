@@ -27,3 +27,15 @@ def test_every_mutation_applies_once(mutation):
     assert mutation.old != mutation.new
     for test in mutation.tests:
         assert (ROOT / "tests" / test).is_file(), test
+
+
+def test_every_module_of_the_mutation_tool_names_files_that_exist():
+    """tools/mutation.py's MODULES: each module's file and test files exist (a stale path after a
+    move makes mutmut mutate nothing, and a score of nothing proves nothing)."""
+    spec = importlib.util.spec_from_file_location("mutation_tool", ROOT / "tools" / "mutation.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    for name, (source, tests) in module.MODULES.items():
+        assert (ROOT / "src" / "lunar_dqn" / source).is_file(), f"{name}: {source}"
+        for test in tests:
+            assert (ROOT / "tests" / test).is_file(), f"{name}: {test}"

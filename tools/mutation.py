@@ -37,11 +37,11 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "networks": ("core/networks.py", ("test_networks_memory.py", "test_learner.py")),
     "memory": ("core/memory.py", ("test_networks_memory.py", "test_nstep.py", "test_axes_meet.py",
                              "test_replay_properties.py")),
-    "prioritized": ("prioritized.py", ("test_prioritized.py", "test_replay_properties.py")),  # noqa: E501
-    "learner": ("learner.py", ("test_learner.py",)),
-    "envs": ("envs.py", ("test_envs_axis.py", "test_env_processes.py")),
-    "train_state": ("train_state.py", ("test_resume_cuts.py",)),
-    "verdicts": ("experiments/verdicts.py", ("test_experiments.py", "test_verdict_properties.py")),
+    "prioritized": ("core/prioritized.py", ("test_prioritized.py", "test_replay_properties.py")),  # noqa: E501
+    "learner": ("core/learner.py", ("test_learner.py",)),
+    "envs": ("core/envs.py", ("test_envs_axis.py", "test_env_processes.py")),
+    "train_state": ("training/train_state.py", ("test_resume_cuts.py",)),
+    "verdicts": ("apps/experiments/verdicts.py", ("test_experiments.py", "test_verdict_properties.py")),
     "shares": ("jobs/shares.py", ("test_parallel.py",)),
     "split": ("jobs/split.py", ("test_parallel.py",)),
 }
