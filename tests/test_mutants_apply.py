@@ -38,4 +38,4 @@ def test_every_module_of_the_mutation_tool_names_files_that_exist():
     for name, (source, tests) in module.MODULES.items():
         assert (ROOT / "src" / "lunar_dqn" / source).is_file(), f"{name}: {source}"
         for test in tests:
-            assert (ROOT / "tests" / test).is_file(), f"{name}: {test}"
+            assert (ROOT / "tests" / test.partition("::")[0]).is_file(), f"{name}: {test}"

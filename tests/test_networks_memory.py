@@ -200,3 +200,22 @@ def test_a_memorys_checkpoint_keeps_each_array_in_its_own_dtype():
         "obs": ("float32", (1, 9, 2)), "action": ("int64", (1, 9)), "reward": ("float32", (1, 9)),
         "done": ("bool", (1, 9)), "ended": ("bool", (1, 9)), "end_slot": ("int32", (1, 9)),
         "final_obs": ("float32", (1, 16, 2)), "final_step": ("int64", (1, 16))}
+
+
+def test_init_draws_weights_and_biases_as_nn_linear_does_and_layer_norm_starts_at_identity():
+    """Each layer's weight and bias: U(-1/sqrt(fan_in), 1/sqrt(fan_in)), both signs near both ends
+    (nn.Linear's default); LayerNorm's gains 1 and shifts 0 (nn.LayerNorm's)."""
+    import math
+
+    layout = Layout((8, 32, 16, 4), layer_norm=True)
+    layers = layout.unpack(layout.init([0, 1]))
+    for i, layer in enumerate(layers):
+        weight, bias = layer[0], layer[1]
+        bound = 1.0 / math.sqrt(weight.shape[1])
+        for values in (weight, bias):
+            assert values.abs().max() <= bound
+            if values.shape[-1] >= 16:  # enough draws that both ends are reached
+                assert values.min() < -bound / 2 and values.max() > bound / 2, i
+        if i < len(layers) - 1:
+            gain, shift = layer[2], layer[3]
+            assert torch.equal(gain, torch.ones_like(gain)) and torch.equal(shift, torch.zeros_like(shift))

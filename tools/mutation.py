@@ -34,7 +34,11 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "stats": ("core/stats.py", ("test_stats.py",)),
     "budget": ("training/budget.py", ("test_budget.py",)),
     "exploration": ("core/exploration.py", ("test_exploration.py",)),
-    "networks": ("core/networks.py", ("test_networks_memory.py", "test_learner.py")),
+    # the backward's layer-norm and dueling branches against autograd (test_options.py's compiled test cannot
+    # trace mutmut's trampolines, so only these two of that file)
+    "networks": ("core/networks.py", ("test_networks_memory.py", "test_learner.py",
+                                      "test_options.py::test_the_written_out_backward_equals_autograd",
+                                      "test_options.py::test_layer_norm_and_dueling_equal_nn_modules")),
     "memory": ("core/memory.py", ("test_networks_memory.py", "test_nstep.py", "test_axes_meet.py",
                              "test_replay_properties.py")),
     "prioritized": ("core/prioritized.py", ("test_prioritized.py", "test_replay_properties.py")),  # noqa: E501
@@ -69,6 +73,13 @@ EQUIVALENT: dict[str, dict[str, str]] = {
            "its upper clip never acts" for n in (23, 39)},
         **{f"lunar_dqn.core.stats.x_iqm__mutmut_{n}": "the weights are float64, so their product with the sorted "
            "values of any dtype is float64 without the dtype" for n in (4, 6)},
+    },
+    "networks": {
+        **{f"lunar_dqn.core.networks.x\u01c1Layout\u01c1{f}__mutmut_{n}": "zip's strict only raises where lengths differ, "
+           "and these are equal by construction" for f, n in (("__init__", 23), ("__init__", 26), ("__init__", 30),
+                                                              ("from_linear", 6), ("from_linear", 10), ("from_linear", 11))},
+        "lunar_dqn.core.networks.x\u01c1Layout\u01c1init__mutmut_37": "to(None) keeps a CPU tensor where it is: only "
+        "a CUDA device tells (tests/test_devices.py, where a GPU is)",
     },
     "exploration": {
         **{f"lunar_dqn.core.exploration.x\u01c1EpsilonSchedule\u01c1__call____mutmut_{n}": "every caller passes "
