@@ -32,7 +32,17 @@ from torch.utils._pytree import tree_leaves
 import lunar_dqn
 from lunar_dqn.core import runtime
 from lunar_dqn.core.devices import flush_denormals
-from lunar_dqn.core.learner import Learner, Rules, StepFn, _adam, _loss_and_slope, gradient_steps, td_targets
+from lunar_dqn.core.learner import (
+    Learner,
+    Rules,
+    StepFn,
+    _adam,
+    _loss_and_slope,
+    adam_formula,
+    apply_gradient,
+    gradient_steps,
+    td_target,
+)
 from lunar_dqn.core.networks import Layout
 from lunar_dqn.training import compiling
 from lunar_dqn.training.population import layout_of, learner_spec
@@ -70,55 +80,13 @@ def autograd_gradient(layout: Layout, theta: torch.Tensor, batch: dict[str, torc
     return torch.cat([g.flatten(1) for g in tree_leaves(grads)], dim=1), loss, error
 
 
-def one_adam(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor], grad: torch.Tensor,
-             stepping: torch.Tensor) -> None:
-    """The learner's compiled Adam formula (per-agent lr, β1, β2, ε; β powers as running
-    products), run eager too: the one-Adam alternative to PyTorch's fused kernel eager."""
-    theta, m, v = state["theta"], state["adam_m"], state["adam_v"]
-    beta1, beta2 = hyper["beta1"], hyper["beta2"]
-    row = stepping.unsqueeze(1)
-    power1 = torch.where(row, state["adam_beta1_power"].unsqueeze(1) * beta1, state["adam_beta1_power"].unsqueeze(1))
-    power2 = torch.where(row, state["adam_beta2_power"].unsqueeze(1) * beta2, state["adam_beta2_power"].unsqueeze(1))
-    state["adam_beta1_power"].copy_(power1.squeeze(1))
-    state["adam_beta2_power"].copy_(power2.squeeze(1))
-    state["adam_step"].add_(stepping.to(state["adam_step"].dtype))
-    new_m = torch.lerp(m, grad, 1.0 - beta1)
-    new_v = v * beta2 + (1.0 - beta2) * grad * grad
-    denom = new_v.sqrt() / (1.0 - power2).sqrt() + hyper["eps"]
-    new_theta = theta - hyper["lr"] / (1.0 - power1) * new_m / denom
-    theta.copy_(torch.where(row, new_theta, theta))
-    m.copy_(torch.where(row, new_m, m))
-    v.copy_(torch.where(row, new_v, v))
-
-
 def autograd_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor],
                   batch: dict[str, torch.Tensor], mask: torch.Tensor, adam: Callable) -> tuple[torch.Tensor, ...]:
     """:func:`lunar_dqn.core.learner.gradient_step` with the gradient by autograd and Adam by ``adam``."""
     layout, theta = rules.layout, state["theta"]
-    online = layout.unpack(theta)
-    if rules.bootstrap == "online":
-        bootstrap = online
-    elif rules.bootstrap == "target":
-        bootstrap = layout.unpack(state["target"])
-    else:
-        bootstrap = layout.unpack(torch.where(hyper["no_target"], theta, state["target"]))
-    next_q = layout.forward(bootstrap, batch["next_obs"])
-    next_online = None
-    if rules.double_dqn:
-        next_online = next_q if rules.bootstrap == "online" else layout.forward(online, batch["next_obs"])
-    y = td_targets(batch["reward"], batch["done"], hyper["gamma"], next_q, next_online, batch.get("horizon"))
+    y = td_target(rules, state, hyper, batch, layout.unpack(theta))
     grad, loss, error = autograd_gradient(layout, theta, batch, y, rules.loss)
-    norm = grad.norm(dim=1)
-    finite = torch.isfinite(loss) & torch.isfinite(norm) & (loss <= hyper["loss_limit"])
-    asked = mask & ~state["diverged"]
-    state["diverged"].logical_or_(asked & ~finite)
-    stepping = asked & finite
-    max_norm = hyper["max_norm"]
-    clip = torch.where(max_norm > 0, (max_norm / (norm + 1e-6)).clamp(max=1.0), 1.0)
-    adam(rules, state, hyper, grad * clip.unsqueeze(1), stepping)
-    if rules.average:
-        average = state["average"]
-        average.copy_(torch.where(stepping.unsqueeze(1), torch.lerp(average, theta, hyper["average_rate"]), average))
+    stepping = apply_gradient(rules, state, hyper, grad, loss, mask, adam)
     return torch.where(stepping, loss, torch.nan), error
 
 
@@ -161,7 +129,7 @@ def per_tick_us(learner, data: list[dict[str, torch.Tensor]], ticks: int) -> flo
 
 def step_functions(compiled: bool) -> dict[str, StepFn]:
     """The steps compared, by name: eager, or each through ``torch.compile`` as the learner's is."""
-    steps = {"hand": gradient_steps, "autograd": autograd_steps(one_adam)}
+    steps = {"hand": gradient_steps, "autograd": autograd_steps(adam_formula)}
     if not compiled:
         steps["autograd, fused Adam"] = autograd_steps(_adam)
         return steps

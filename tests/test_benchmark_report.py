@@ -185,7 +185,7 @@ def test_backward_compares_steps_that_make_the_same_update():
         configs = [config.replace(seed=s, learning_rate=config.learning_rate * (1 + s)) for s in range(2)]
         layout = Layout((8, 16, 8, 4), layer_norm=config.layer_norm, dueling=config.dueling)
         steps = {"hand": None, "fused": backward.autograd_steps(backward._adam),
-                 "one": backward.autograd_steps(backward.one_adam)}
+                 "one": backward.autograd_steps(backward.adam_formula)}
         spec = learner_spec(configs)
         learners = {name: Learner(layout, spec) if step is None else Learner(layout, spec, step_fn=step)
                     for name, step in steps.items()}

@@ -121,9 +121,23 @@ def gradient_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str,
     differs (PyTorch's fused kernel eager; the same formula fused by inductor when compiled).
     """
     layout = rules.layout
-    theta = state["theta"]
-    online = layout.unpack(theta)
+    online = layout.unpack(state["theta"])
     q, inputs = layout.forward_cached(online, batch["obs"])                    # (K, B, A)
+    y = td_target(rules, state, hyper, batch, online)
+    action = batch["action"].unsqueeze(2)
+    error = q.gather(2, action).squeeze(2) - y                                 # (K, B)
+    loss, slope = _loss_and_slope(error, rules.loss, batch.get("weight"))
+    grad = layout.backward(online, inputs, torch.zeros_like(q).scatter(2, action, slope.unsqueeze(2)))
+    stepping = apply_gradient(rules, state, hyper, grad, loss, mask, _adam)
+    return torch.where(stepping, loss, torch.nan), error
+
+
+def td_target(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor],
+              batch: dict[str, torch.Tensor], online: list[tuple[torch.Tensor, ...]]) -> torch.Tensor:
+    """The TD targets y ``(K, B)`` of :func:`gradient_step`'s batch, without gradients: bootstrapped
+    from the target network, from θ itself (``online``, its layers) where an agent has none, with
+    double DQN's argmax of θ where the rules say so."""
+    layout, theta = rules.layout, state["theta"]
     with torch.no_grad():
         if rules.bootstrap == "online":     # no target network: r + γ·max Q(s′) from θ itself
             bootstrap = online
@@ -135,11 +149,17 @@ def gradient_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str,
         next_online = None
         if rules.double_dqn:                # Q(s′) of θ is next_q itself where θ is the bootstrap net
             next_online = next_q if rules.bootstrap == "online" else layout.forward(online, batch["next_obs"])
-        y = td_targets(batch["reward"], batch["done"], hyper["gamma"], next_q, next_online, batch.get("horizon"))
-    action = batch["action"].unsqueeze(2)
-    error = q.gather(2, action).squeeze(2) - y                                 # (K, B)
-    loss, slope = _loss_and_slope(error, rules.loss, batch.get("weight"))
-    grad = layout.backward(online, inputs, torch.zeros_like(q).scatter(2, action, slope.unsqueeze(2)))
+        return td_targets(batch["reward"], batch["done"], hyper["gamma"], next_q, next_online, batch.get("horizon"))
+
+
+AdamFn = Callable[["Rules", dict[str, torch.Tensor], dict[str, torch.Tensor], torch.Tensor, torch.Tensor], None]
+
+
+def apply_gradient(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor], grad: torch.Tensor,
+                   loss: torch.Tensor, mask: torch.Tensor, adam: AdamFn) -> torch.Tensor:
+    """:func:`gradient_step`'s gradient ``grad`` ``(K, P)`` of ``loss`` ``(K,)`` taken by the agents
+    of ``mask`` that have not diverged: divergence flags, per-agent norm clipping, ``adam``, the
+    Polyak-averaged weights; the agents that stepped ``(K,)``."""
     norm = grad.norm(dim=1)                                                    # (K,)
     finite = torch.isfinite(loss) & torch.isfinite(norm) & (loss <= hyper["loss_limit"])
     asked = mask & ~state["diverged"]
@@ -147,11 +167,12 @@ def gradient_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str,
     stepping = asked & finite
     max_norm = hyper["max_norm"]
     clip = torch.where(max_norm > 0, (max_norm / (norm + 1e-6)).clamp(max=1.0), 1.0)
-    _adam(rules, state, hyper, grad * clip.unsqueeze(1), stepping)
+    adam(rules, state, hyper, grad * clip.unsqueeze(1), stepping)
     if rules.average:  # ē ← ē + rate·(θ − ē) for the agents that stepped
         average = state["average"]
-        average.copy_(torch.where(stepping.unsqueeze(1), torch.lerp(average, theta, hyper["average_rate"]), average))
-    return torch.where(stepping, loss, torch.nan), error
+        average.copy_(torch.where(stepping.unsqueeze(1), torch.lerp(average, state["theta"], hyper["average_rate"]),
+                                  average))
+    return stepping
 
 
 def _adam(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor], grad: torch.Tensor,
@@ -165,23 +186,11 @@ def _adam(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.T
     not hoist it), about 60 µs a step at one agent. Eager, PyTorch's fused kernel computes them
     from the step count; the formula run eager made a paper tick at K = 12 2.4-3x slower
     (docs/benchmarks.md, "Backward pass: hand-written against autograd")."""
-    theta, m, v, step = state["theta"], state["adam_m"], state["adam_v"], state["adam_step"]
-    beta1, beta2 = hyper["beta1"], hyper["beta2"]
-    row = stepping.unsqueeze(1)
-    power1 = torch.where(row, state["adam_beta1_power"].unsqueeze(1) * beta1, state["adam_beta1_power"].unsqueeze(1))
-    power2 = torch.where(row, state["adam_beta2_power"].unsqueeze(1) * beta2, state["adam_beta2_power"].unsqueeze(1))
-    state["adam_beta1_power"].copy_(power1.squeeze(1))
-    state["adam_beta2_power"].copy_(power2.squeeze(1))
     if torch.compiler.is_compiling():
-        step.add_(stepping.to(step.dtype))
-        new_m = torch.lerp(m, grad, 1.0 - beta1)
-        new_v = v * beta2 + (1.0 - beta2) * grad * grad
-        denom = new_v.sqrt() / (1.0 - power2).sqrt() + hyper["eps"]
-        new_theta = theta - hyper["lr"] / (1.0 - power1) * new_m / denom
-        theta.copy_(torch.where(row, new_theta, theta))
-        m.copy_(torch.where(row, new_m, m))
-        v.copy_(torch.where(row, new_v, v))
+        adam_formula(rules, state, hyper, grad, stepping)
         return
+    _advance_powers(state, hyper, stepping)
+    theta, m, v, step = state["theta"], state["adam_m"], state["adam_v"], state["adam_step"]
     on = stepping.cpu().numpy()
     if not on.any():
         return
@@ -196,6 +205,37 @@ def _adam(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.T
             params, grads, ms, vs, steps = ([part[k] for k in ks] for part in rows)
             adam(params, grads, ms, vs, [], steps, fused=True, amsgrad=False, beta1=b1, beta2=b2, lr=rate,
                  weight_decay=0.0, eps=eps, maximize=False)
+
+
+def _advance_powers(state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor],
+                    stepping: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """β1ᵗ and β2ᵗ ``(K,)`` one step on for the rows of ``stepping``, in place; returned ``(K, 1)``."""
+    row = stepping.unsqueeze(1)
+    power1 = torch.where(row, state["adam_beta1_power"].unsqueeze(1) * hyper["beta1"],
+                         state["adam_beta1_power"].unsqueeze(1))
+    power2 = torch.where(row, state["adam_beta2_power"].unsqueeze(1) * hyper["beta2"],
+                         state["adam_beta2_power"].unsqueeze(1))
+    state["adam_beta1_power"].copy_(power1.squeeze(1))
+    state["adam_beta2_power"].copy_(power2.squeeze(1))
+    return power1, power2
+
+
+def adam_formula(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor], grad: torch.Tensor,
+                 stepping: torch.Tensor) -> None:
+    """:func:`_adam`'s formula in tensor ops (what inductor fuses when the step is compiled; it runs
+    eager too): the rows of ``stepping`` take one Adam step of ``grad`` ``(K, P)``, in place."""
+    theta, m, v, step = state["theta"], state["adam_m"], state["adam_v"], state["adam_step"]
+    beta1, beta2 = hyper["beta1"], hyper["beta2"]
+    row = stepping.unsqueeze(1)
+    power1, power2 = _advance_powers(state, hyper, stepping)
+    step.add_(stepping.to(step.dtype))
+    new_m = torch.lerp(m, grad, 1.0 - beta1)
+    new_v = v * beta2 + (1.0 - beta2) * grad * grad
+    denom = new_v.sqrt() / (1.0 - power2).sqrt() + hyper["eps"]
+    new_theta = theta - hyper["lr"] / (1.0 - power1) * new_m / denom
+    theta.copy_(torch.where(row, new_theta, theta))
+    m.copy_(torch.where(row, new_m, m))
+    v.copy_(torch.where(row, new_v, v))
 
 
 def gradient_steps(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor],
