@@ -36,10 +36,10 @@ from lunar_dqn.core.learner import (
     Learner,
     Rules,
     StepFn,
-    _adam,
     _loss_and_slope,
     adam_formula,
     apply_gradient,
+    fused_adam,
     gradient_steps,
     td_target,
 )
@@ -131,7 +131,7 @@ def step_functions(compiled: bool) -> dict[str, StepFn]:
     """The steps compared, by name: eager, or each through ``torch.compile`` as the learner's is."""
     steps = {"hand": gradient_steps, "autograd": autograd_steps(adam_formula)}
     if not compiled:
-        steps["autograd, fused Adam"] = autograd_steps(_adam)
+        steps["autograd, fused Adam"] = autograd_steps(fused_adam)
         return steps
     compiling.compiled_step()  # inductor's settings, as training sets them
     return {name: torch.compile(step, dynamic=False, fullgraph=True) for name, step in steps.items()}

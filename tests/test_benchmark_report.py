@@ -184,7 +184,7 @@ def test_backward_compares_steps_that_make_the_same_update():
         config = lunar_dqn.make_config(preset).replace(hidden_sizes=(16, 8), batch_size=16, learning_starts=16)
         configs = [config.replace(seed=s, learning_rate=config.learning_rate * (1 + s)) for s in range(2)]
         layout = Layout((8, 16, 8, 4), layer_norm=config.layer_norm, dueling=config.dueling)
-        steps = {"hand": None, "fused": backward.autograd_steps(backward._adam),
+        steps = {"hand": None, "fused": backward.autograd_steps(backward.fused_adam),
                  "one": backward.autograd_steps(backward.adam_formula)}
         spec = learner_spec(configs)
         learners = {name: Learner(layout, spec) if step is None else Learner(layout, spec, step_fn=step)

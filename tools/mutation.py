@@ -4,9 +4,9 @@ module, run against that module's own test files, so that a module takes minutes
 Each run works in ``build/mutation/<module>/``: a copy of ``src/``, ``tests/`` and
 ``pyproject.toml`` with a ``setup.cfg`` naming the module's file and tests for mutmut, which
 writes its mutants under ``mutants/`` there; the working tree is never touched. The score is
-killed / (all − equivalent): :data:`EQUIVALENT` names, per module, the mutants that cannot change
-behaviour and why (docs/tests.md lists them); every other survivor is a gap (write the test
-that kills it). ``tools/mutants.py`` keeps the named faults that span modules.
+killed / (all − equivalent − out of reach): :data:`EQUIVALENT` names, per module, the mutants that
+cannot change behaviour and why, :data:`OUT_OF_REACH` those the tool cannot run (a compiled-only
+path; docs/tests.md lists both); every other survivor is a gap (write the test that kills it). ``tools/mutants.py`` keeps the named faults that span modules.
 
     python tools/mutation.py rng stats        # those modules (make mutation MODULE="rng stats")
     python tools/mutation.py --list           # the modules and their test files
@@ -42,7 +42,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "memory": ("core/memory.py", ("test_networks_memory.py", "test_nstep.py", "test_axes_meet.py",
                              "test_replay_properties.py")),
     "prioritized": ("core/prioritized.py", ("test_prioritized.py", "test_replay_properties.py")),  # noqa: E501
-    "learner": ("core/learner.py", ("test_learner.py",)),
+    "learner": ("core/learner.py", ("test_learner.py", "test_learner_parts.py")),
     "envs": ("core/envs.py", ("test_envs_axis.py", "test_env_processes.py")),
     "train_state": ("training/train_state.py", ("test_resume_cuts.py",)),
     "verdicts": ("apps/experiments/verdicts.py", ("test_experiments.py", "test_verdict_properties.py")),
@@ -153,6 +153,69 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         **{f"lunar_dqn.core.memory.x\u01c1ReplayMemory\u01c1load_state__mutmut_{n}": "a checkpoint's counters are lists "
            "of Python ints: int64 without the dtype" for n in (16, 18, 23, 25, 30, 32)},
     },
+    "learner": {
+        **{f"lunar_dqn.core.learner.x{f}__mutmut_{n}": "only a CUDA device tells: on the CPU a tensor made without "
+           "its device is where it would be (tests/test_devices.py, where a GPU is)"
+           for f, ns in (("\u01c1Learner\u01c1__init__", (4, 13, 16, 24, 26, 41, 43, 47, 49, 53, 55, 60, 63, 171, 173,
+                                                          185, 187)),
+                         ("\u01c1Learner\u01c1learn", (33, 35)), ("\u01c1Learner\u01c1sync_target", (10, 12)),
+                         ("\u01c1Learner\u01c1warm_up", (19, 23))) for n in ns},
+        **{f"lunar_dqn.core.learner.x{f}__mutmut_{n}": why for f, n, why in (
+            ("\u01c1Learner\u01c1__init__", 18, "the rates, betas and the rest are float64 arrays already (the "
+             "builder's np.asarray of Python floats), cast to float32 either way"),
+            ("\u01c1Learner\u01c1__init__", 20, "the same: float64 already, cast to float32 either way"),
+            ("\u01c1Learner\u01c1__init__", 66, "target periods are int64 already (the builder's)"),
+            ("\u01c1Learner\u01c1__init__", 68, "target periods are int64 already (the builder's)"),
+            ("\u01c1Learner\u01c1__init__", 95, "base rates are float64 already (the builder's)"),
+            ("\u01c1Learner\u01c1__init__", 97, "base rates are float64 already (the builder's)"),
+            ("\u01c1Learner\u01c1load_state", 5, "copy_ into the float32 step count converts a list of ints the same"),
+            ("\u01c1Learner\u01c1load_state", 7, "copy_ into the float32 step count converts a list of ints the same"),
+            ("\u01c1Learner\u01c1load_state", 46, "copy_ into the bool flags converts a list of bools the same"),
+            ("\u01c1Learner\u01c1load_state", 48, "copy_ into the bool flags converts a list of bools the same"),
+            ("\u01c1Learner\u01c1set_learning_rates", 25, "copy_ into the float32 rates rounds a float64 tensor as "
+             "as_tensor(float32) does"),
+            ("\u01c1Learner\u01c1set_learning_rates", 27, "copy_ into the float32 rates rounds a float64 tensor as "
+             "as_tensor(float32) does"),
+            ("\u01c1Learner\u01c1learn", 11, "np.full(shape, None, float32) fills NaN, as np.nan does"),
+            ("\u01c1Learner\u01c1learn", 39, "np.full(shape, None, float32) fills NaN, as np.nan does"),
+            ("\u01c1Learner\u01c1learn", 18, "every = None filters the steps when all are taken (the same steps) and "
+             "fills the errors of all of them: speed only"),
+            ("_adam_formula", 26, "adding a bool tensor to the float step count adds 1.0 and 0.0 as its float does"),
+            ("_fused_adam", 31, "reading the rates where no agent has a schedule: each is float32(lr), which picks lr"),
+            ("__loss_and_slope", 18, "Huber's two pieces agree at |error| = 1 (0.5 each)"),
+            ("\u01c1Learner\u01c1due_for_sync", 18, "for integers, floor(s / p) > b / p exactly when floor(s / p) > "
+             "floor(b / p)"),
+            ("\u01c1Learner\u01c1sync_target", 23, "torch.lerp at weight 1 is its end exactly, so tau = 1 blends to θ "
+             "either way"),
+            ("\u01c1Learner\u01c1sync_target", 24, "torch.lerp at weight 1 is its end exactly"),
+            ("\u01c1Learner\u01c1__init__", 101, "every population is 'scheduled' then: the rates it reads are float32(lr), "
+             "which pick lr, and set_learning_rates multiplies by 1: speed only"),
+            ("\u01c1Learner\u01c1__init__", 102, "the same as 'XXconstantXX': speed only"))},
+        **{f"lunar_dqn.core.learner.x{f}__mutmut_{n}": "zip's strict only raises where lengths differ, and these are "
+           "equal by construction (K agents each)" for f, ns in (("\u01c1Learner\u01c1__init__", (78, 83, 86)),
+                                                                 ("\u01c1Learner\u01c1set_learning_rates", (12, 15, 16)))
+           for n in ns},
+        **{f"lunar_dqn.core.learner.x\u01c1Learner\u01c1__init____mutmut_{n}": "a hard copy (tau 1 for all) taken by the "
+           "general blend instead: lerp at weight 1 is θ exactly, speed only" for n in (193, 194, 195, 196)},
+        **{f"lunar_dqn.core.learner.x{f}__mutmut_{n}": "a bootstrap label that falls through to the mixed branch, "
+           "torch.where(no_target, θ, target), which for an all-online or all-target population picks the same "
+           "rows: speed only" for f, ns in (("_td_target", (5, 6, 9, 10)),
+                                            ("\u01c1Learner\u01c1__init__", (114, 125, 127, 128, 129, 131, 132, 134,
+                                                                           135)))
+           for n in ns},
+        **{f"lunar_dqn.core.learner.x_td_target__mutmut_{n}": "double DQN's Q(s′) of θ computed again where θ is the "
+           "bootstrap network already: the same values" for n in (36, 39, 40)},
+    },
+}
+
+# module -> {mutant name: why the tool cannot run it}: not equivalent, but out of its reach (excluded from the
+# score, listed in docs/tests.md with the test outside the selection that covers it)
+OUT_OF_REACH: dict[str, dict[str, str]] = {
+    "learner": {
+        "lunar_dqn.core.learner.x_gradient_step__mutmut_66": "changes only the compiled step (fused Adam traced "
+        "instead of the formula), and torch.compile cannot trace mutmut's trampolines: tests/test_runtime.py's "
+        "compiled runs cover it",
+    },
 }
 
 # a mutant whose tests fail, or hang past mutmut's timeout, or crash their process, did not pass them
@@ -197,15 +260,21 @@ def run(module: str, show: bool) -> dict[str, object]:
                    stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     results = _results(work, env)
     equivalent = EQUIVALENT.get(module, {})
-    counted = {name: status for name, status in results.items() if name not in equivalent}
+    out_of_reach = OUT_OF_REACH.get(module, {})
+    counted = {name: status for name, status in results.items() if name not in equivalent and name not in out_of_reach}
+    stale = sorted(n for n in (*equivalent, *out_of_reach) if n not in results)
+    if stale:  # an edit renumbered the function's mutants: name them again
+        print(f"{module}: {len(stale)} excluded names match no mutant: {', '.join(stale)}")
     killed = [n for n, s in counted.items() if s in CAUGHT]
     survived = sorted(n for n, s in counted.items() if s not in CAUGHT)
     score = len(killed) / len(counted) if counted else float("nan")
-    summary = {"module": module, "mutants": len(results), "equivalent": len(equivalent), "killed": len(killed),
+    summary = {"module": module, "mutants": len(results), "equivalent": len(equivalent),
+               "out_of_reach": len(out_of_reach), "killed": len(killed),
                "score": round(100 * score, 1), "survivors": {n: counted[n] for n in survived},
                "minutes": round((time.monotonic() - began) / 60, 1)}
     print(f"{module}: {len(killed)} of {len(counted)} killed ({summary['score']}%), "
-          f"{len(equivalent)} equivalent excluded, {summary['minutes']} min")
+          f"{len(equivalent)} equivalent and {len(out_of_reach)} out of the tool's reach excluded, "
+          f"{summary['minutes']} min")
     for name in survived:
         print(f"  {counted[name]:<10} {name}")
         if show:

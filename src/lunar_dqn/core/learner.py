@@ -128,7 +128,9 @@ def gradient_step(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str,
     error = q.gather(2, action).squeeze(2) - y                                 # (K, B)
     loss, slope = _loss_and_slope(error, rules.loss, batch.get("weight"))
     grad = layout.backward(online, inputs, torch.zeros_like(q).scatter(2, action, slope.unsqueeze(2)))
-    stepping = apply_gradient(rules, state, hyper, grad, loss, mask, _adam)
+    # compiled, Adam is the formula inductor fuses; eager, PyTorch's fused kernel
+    adam = adam_formula if torch.compiler.is_compiling() else fused_adam
+    stepping = apply_gradient(rules, state, hyper, grad, loss, mask, adam)
     return torch.where(stepping, loss, torch.nan), error
 
 
@@ -175,20 +177,19 @@ def apply_gradient(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str
     return stepping
 
 
-def _adam(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor], grad: torch.Tensor,
-          stepping: torch.Tensor) -> None:
+def fused_adam(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor], grad: torch.Tensor,
+               stepping: torch.Tensor) -> None:
     """Adam on the rows of ``stepping`` ``(K,)``: m ← β1·m + (1−β1)·g, v ← β2·v + (1−β2)·g²,
     θ ← θ − lr/(1−β1ᵗ) · m / (√v/√(1−β2ᵗ) + ε), per agent.
 
     β1ᵗ and β2ᵗ are kept as running products (``adam_beta1_power``, ``adam_beta2_power``
     ``(K,)``), as TensorFlow's Adam does: compiled, a power of a per-row scalar would be
     recomputed for every element (inductor keeps libm's errno semantics, so the C++ compiler may
-    not hoist it), about 60 µs a step at one agent. Eager, PyTorch's fused kernel computes them
-    from the step count; the formula run eager made a paper tick at K = 12 2.4-3x slower
-    (docs/benchmarks.md, "Backward pass: hand-written against autograd")."""
-    if torch.compiler.is_compiling():
-        adam_formula(rules, state, hyper, grad, stepping)
-        return
+    not hoist it), about 60 µs a step at one agent. Eager (this function), PyTorch's fused kernel
+    computes them from the step count; the formula run eager (:func:`adam_formula`, what the
+    compiled step runs) made a paper tick at K = 12 2.4-3x slower (docs/benchmarks.md, "Backward
+    pass: hand-written against autograd"). Agents of one ``rules.adam_groups`` group at one rate
+    share a kernel call."""
     _advance_powers(state, hyper, stepping)
     theta, m, v, step = state["theta"], state["adam_m"], state["adam_v"], state["adam_step"]
     on = stepping.cpu().numpy()
@@ -222,7 +223,7 @@ def _advance_powers(state: dict[str, torch.Tensor], hyper: dict[str, torch.Tenso
 
 def adam_formula(rules: Rules, state: dict[str, torch.Tensor], hyper: dict[str, torch.Tensor], grad: torch.Tensor,
                  stepping: torch.Tensor) -> None:
-    """:func:`_adam`'s formula in tensor ops (what inductor fuses when the step is compiled; it runs
+    """:func:`fused_adam`'s formula in tensor ops (what inductor fuses when the step is compiled; it runs
     eager too): the rows of ``stepping`` take one Adam step of ``grad`` ``(K, P)``, in place."""
     theta, m, v, step = state["theta"], state["adam_m"], state["adam_v"], state["adam_step"]
     beta1, beta2 = hyper["beta1"], hyper["beta2"]
