@@ -44,7 +44,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "prioritized": ("core/prioritized.py", ("test_prioritized.py", "test_replay_properties.py")),  # noqa: E501
     "learner": ("core/learner.py", ("test_learner.py", "test_learner_parts.py")),
     "envs": ("core/envs.py", ("test_envs_axis.py", "test_env_processes.py")),
-    "train_state": ("training/train_state.py", ("test_resume_cuts.py",)),
+    "train_state": ("training/train_state.py", ("test_train_state.py", "test_resume_cuts.py")),
     "verdicts": ("apps/experiments/verdicts.py", ("test_experiments.py", "test_verdict_properties.py")),
     "shares": ("jobs/shares.py", ("test_parallel.py",)),
     "split": ("jobs/split.py", ("test_parallel.py",)),
@@ -206,6 +206,16 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         **{f"lunar_dqn.core.learner.x_td_target__mutmut_{n}": "double DQN's Q(s′) of θ computed again where θ is the "
            "bootstrap network already: the same values" for n in (36, 39, 40)},
     },
+    "train_state": {
+        **{f"lunar_dqn.training.train_state.x\u01c1TrainState\u01c1new__mutmut_{n}": "np.full of a Python int is int64 "
+           "without the dtype" for n in (59, 62, 67, 70)},
+        **{f"lunar_dqn.training.train_state.x\u01c1TrainState\u01c1from_json__mutmut_{n}": "a checkpoint's lists hold "
+           "the field's type already (to_json wrote them from arrays of that dtype; a missing field's value is of it "
+           "too), so NumPy infers the same dtype" for n in (21, 23)},
+        "lunar_dqn.training.train_state.x__per_agent__mutmut_2": "a field without its default of None: every "
+        "TrainState is made by new() or from_json(), which name every field (and it runs at import, out of the "
+        "tool's reach, as the others of _per_agent)",
+    },
 }
 
 # module -> {mutant name: why the tool cannot run it}: not equivalent, but out of its reach (excluded from the
@@ -215,6 +225,12 @@ OUT_OF_REACH: dict[str, dict[str, str]] = {
         "lunar_dqn.core.learner.x_gradient_step__mutmut_66": "changes only the compiled step (fused Adam traced "
         "instead of the formula), and torch.compile cannot trace mutmut's trampolines: tests/test_runtime.py's "
         "compiled runs cover it",
+    },
+    "train_state": {
+        **{f"lunar_dqn.training.train_state.x__per_agent__mutmut_{n}": "runs while the module is imported (the "
+           "dataclass's fields), before mutmut maps functions to tests, so it runs none; each breaks every "
+           "from_json (1, 3, 4 and 6 seen failing test_train_state.py by hand; 5 and 7 are 4 and 6 spelt "
+           "otherwise)" for n in (1, 3, 4, 5, 6, 7)},
     },
 }
 
