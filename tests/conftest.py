@@ -50,6 +50,32 @@ def tiny() -> Config:
     return make_config("default", overrides=dict(TINY))
 
 
+# a small population trained whole (3 agents in one process) and as two shares trained apart, as
+# `train --workers 2` cuts it (agent 0; agents 1-2): what tests of jobs.split and jobs.shares compare.
+# Two envs each, 10-step episodes, and agent 2's budget one step short, so that its last tick steps
+# one env (rows in a one-process run's order); agent 0 alone keeps averaged evaluation weights.
+SHARE_BOUNDS = [(0, 1), (1, 3)]
+SHARE_CONFIG = {**TINY, "env_steps": 2000,  # 1,000 ticks of 2 envs: one steps/s scalar
+                "num_envs": 2, "env_kwargs": {"max_episode_steps": 10}, "learning_starts": 100,
+                "eval_every": 1000, "checkpoint_every": 50, "test_episodes": 1}
+SHARE_AGENTS = [{"seed": 0, "eval_average": 0.1}, {"seed": 1}, {"seed": 2, "env_steps": 1999}]
+
+
+@pytest.fixture(scope="module")
+def trained_shares(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """{"whole": its run, "share0", "share1": each share's own run}, trained once per test module."""
+    import lunar_dqn
+
+    where = tmp_path_factory.mktemp("shares")
+    configs = [make_config("default", overrides={**SHARE_CONFIG, **agent}) for agent in SHARE_AGENTS]
+    out = {"whole": where / "whole"}
+    lunar_dqn.train(configs, out["whole"], workers=1)
+    for w, (a, b) in enumerate(SHARE_BOUNDS):
+        out[f"share{w}"] = where / f"share{w}"
+        lunar_dqn.train(configs[a:b], out[f"share{w}"], workers=1)
+    return out
+
+
 def _required() -> set[str]:
     return {name.strip() for name in os.environ.get(REQUIRE, "").split(",") if name.strip()}
 

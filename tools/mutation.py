@@ -47,7 +47,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "train_state": ("training/train_state.py", ("test_train_state.py", "test_resume_cuts.py")),
     "verdicts": ("apps/experiments/verdicts.py", ("test_experiments.py", "test_verdict_properties.py")),
     "shares": ("jobs/shares.py", ("test_parallel.py",)),
-    "split": ("jobs/split.py", ("test_parallel.py",)),
+    "split": ("jobs/split.py", ("test_split.py", "test_resume_cuts.py::test_shares_checkpointed_by_two_versions_still_merge")),
 }
 
 # module -> {mutant name: why it cannot change behaviour}; excluded from the score

@@ -81,8 +81,11 @@ def _merge_checkpoints(dest: Path, sources: Sequence[Path], counts: Sequence[int
 
     checkpoints = [load_checkpoint(d / rundir.CHECKPOINT) for d in sources]
     shares = widen_rings([c[0] for c in checkpoints], "memory_")  # side rings of differing widths
-    tensors = {name: torch.cat([share[name] for share in shares]) if t.dim() else t
-               for name, t in shares[0].items()}
+    if any("average" in share for share in shares):
+        # a share none of whose agents keeps averaged weights has none; its agents evaluate θ, and
+        # their rows of the whole's are never read: θ, as Learner.load_state fills them
+        shares = [share if "average" in share else {**share, "average": share["theta"]} for share in shares]
+    tensors = {name: torch.cat([share[name] for share in shares]) for name in shares[0]}  # every tensor is (K, ...)
     state = _merge_state([_as_current(c[1], k) for c, k in zip(checkpoints, counts, strict=True)])
     state["episodes_csv_bytes"], state["evaluations_csv_bytes"] = sizes[rundir.EPISODES], sizes[rundir.EVALUATIONS]
     save_checkpoint(dest / rundir.CHECKPOINT, tensors, state)
