@@ -43,7 +43,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                              "test_replay_properties.py")),
     "prioritized": ("core/prioritized.py", ("test_prioritized.py", "test_replay_properties.py")),  # noqa: E501
     "learner": ("core/learner.py", ("test_learner.py", "test_learner_parts.py")),
-    "envs": ("core/envs.py", ("test_envs_axis.py", "test_env_processes.py")),
+    "envs": ("core/envs.py", ("test_envs.py", "test_env_processes.py", "test_envs_axis.py")),
     "train_state": ("training/train_state.py", ("test_train_state.py", "test_resume_cuts.py")),
     "verdicts": ("apps/experiments/verdicts.py", ("test_experiments.py", "test_verdict_properties.py")),
     "shares": ("jobs/shares.py", ("test_parallel.py",)),
