@@ -5,6 +5,7 @@ loop itself, and the training envs' episodes, actions and resume (old checkpoint
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import signal
 import threading
@@ -159,18 +160,20 @@ def test_the_helpers_loop_steps_and_resets_the_wanted_slots_and_reports_errors()
     unused, parent_end = mp.Pipe()
     shared, answers = pool._shared, []
 
+    def ask(command: bytes) -> None:
+        parent.send_bytes(command)
+        answers.append(parent.recv_bytes() if parent.poll(30) else b"no answer")
+
     def drive() -> None:
-        shared.want[:] = [False, True, True]
-        shared.seed[:] = [0, 11, 12]
-        parent.send_bytes(b"r")
-        answers.append(parent.recv_bytes())
-        shared.action[:] = [0, 1, 0]
-        parent.send_bytes(b"s")
-        answers.append(parent.recv_bytes())
-        shared.action[1] = 9
-        parent.send_bytes(b"s")
-        answers.append(parent.recv_bytes())
-        parent.send_bytes(b"q")
+        with contextlib.suppress(OSError):  # the loop may have ended early (then the answers tell)
+            shared.want[:] = [False, True, True]
+            shared.seed[:] = [0, 11, 12]
+            ask(b"r")
+            shared.action[:] = [0, 1, 0]
+            ask(b"s")
+            shared.action[1] = 9
+            ask(b"s")
+            parent.send_bytes(b"q")
 
     before = signal.getsignal(signal.SIGINT)
     driver = threading.Thread(target=drive)

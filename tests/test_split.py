@@ -10,6 +10,7 @@ import json
 import shutil
 from pathlib import Path
 
+import pytest
 import torch
 from conftest import SHARE_BOUNDS
 
@@ -130,8 +131,9 @@ def test_a_merge_keeps_every_scalar_and_the_whole_of_a_tag_after_its_group(train
     assert [e.value for e in merged.Scalars("agent0/deep/name")] == [float(s) for s in range(10_001)]
 
 
-def test_one_share_merged_is_its_own_run(trained_shares: dict[str, Path], tmp_path: Path):
-    share = trained_shares["share0"]
+@pytest.mark.parametrize("which", ["share0", "share1"])  # one agent that averages; two that do not
+def test_one_share_merged_is_its_own_run(trained_shares: dict[str, Path], tmp_path: Path, which: str):
+    share = trained_shares[which]
     dest = tmp_path / "one"
     dest.mkdir()
     sizes, test = merge_runs(dest, [share], [0], rundir.load_configs(share), training=True)

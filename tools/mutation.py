@@ -11,6 +11,7 @@ path; docs/tests.md lists both); every other survivor is a gap (write the test t
     python tools/mutation.py rng stats        # those modules (make mutation MODULE="rng stats")
     python tools/mutation.py --list           # the modules and their test files
     python tools/mutation.py rng --show       # each survivor's diff too
+    python tools/mutation.py envs --again     # go on in build/mutation/envs/ (a stopped run, new tests)
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "envs": ("core/envs.py", ("test_envs.py", "test_env_processes.py", "test_envs_axis.py")),
     "train_state": ("training/train_state.py", ("test_train_state.py", "test_resume_cuts.py")),
     "verdicts": ("apps/experiments/verdicts.py", ("test_experiments.py", "test_verdict_properties.py")),
-    "shares": ("jobs/shares.py", ("test_parallel.py",)),
+    "shares": ("jobs/shares.py", ("test_shares.py", "test_parallel.py")),
     "split": ("jobs/split.py", ("test_split.py", "test_resume_cuts.py::test_shares_checkpointed_by_two_versions_still_merge")),
 }
 
@@ -216,6 +217,14 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         "TrainState is made by new() or from_json(), which name every field (and it runs at import, out of the "
         "tool's reach, as the others of _per_agent)",
     },
+    "split": {
+        **{f"lunar_dqn.jobs.split.x_{f}__mutmut_{n}": "zip's strict only raises where lengths differ, and these are "
+           "equal by construction (one offset, count and test per share)"
+           for f, ns in (("_merge_checkpoints", (38, 41, 42)), ("_merge_events", (7, 10, 11)),
+                         ("_merge_videos", (3, 6, 7)), ("merge_runs", (44, 47, 48))) for n in ns},
+        **{f"lunar_dqn.jobs.split.x__merge_state__mutmut_{n}": "the max of values that are all equal is that value "
+           "(where they differ it is taken either way)" for n in (6, 9)},
+    },
 }
 
 # module -> {mutant name: why the tool cannot run it}: not equivalent, but out of its reach (excluded from the
@@ -252,7 +261,10 @@ def _prepare(module: str) -> Path:
         "[mutmut]\nsource_paths = src\n"
         f"only_mutate = src/lunar_dqn/{source}\n"
         f"pytest_add_cli_args_test_selection =\n    {selection}\n"
-        "pytest_add_cli_args = -p no:randomly -x -q -p no:cacheprovider\n")
+        "pytest_add_cli_args = -p no:randomly -x -q -p no:cacheprovider\n"
+        # a mutant that spins is stopped after 8x its tests' CPU time (mutmut's default, 30x, let one loop
+        # of core.envs run for minutes); a blocked one is stopped by the tests' own waits
+        "timeout_multiplier = 4\n")
     return work
 
 
@@ -267,8 +279,11 @@ def _results(work: Path, env: dict[str, str]) -> dict[str, str]:
     return out
 
 
-def run(module: str, show: bool) -> dict[str, object]:
-    work = _prepare(module)
+def run(module: str, show: bool, again: bool = False) -> dict[str, object]:
+    work = WORK / module if again and (WORK / module / "mutants").is_dir() else _prepare(module)
+    if again:  # this tree's tests into the kept copy (mutmut checks again what a change of them may alter)
+        shutil.rmtree(work / "tests")
+        shutil.copytree(ROOT / "tests", work / "tests", ignore=shutil.ignore_patterns("__pycache__"))
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # the mutated copy, not this tree
     env.update(OMP_NUM_THREADS="1", MPLBACKEND="Agg", HYPOTHESIS_PROFILE="ci")
     began = time.monotonic()
@@ -306,6 +321,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("modules", nargs="*", help=f"of: {', '.join(MODULES)}")
     parser.add_argument("--list", action="store_true", help="list the modules and their tests")
     parser.add_argument("--show", action="store_true", help="print each survivor's diff")
+    parser.add_argument("--again", action="store_true",
+                        help="go on in the module's kept work folder (a stopped run), with this tree's tests; "
+                             "mutmut decides which of its results still hold")
     args = parser.parse_args(argv)
     if args.list or not args.modules:
         for name, (source, tests) in MODULES.items():
@@ -316,7 +334,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown modules {unknown}; known: {', '.join(MODULES)}")
     survivors = 0
     for module in args.modules:
-        survivors += len(run(module, args.show)["survivors"])
+        survivors += len(run(module, args.show, args.again)["survivors"])
     return 1 if survivors else 0
 
 
