@@ -12,12 +12,15 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import SHARE_BOUNDS
+from conftest import SHARE_BOUNDS, SHARE_CONFIG
 
-from lunar_dqn.errors import RunDirError
+from lunar_dqn.config import make_config
+from lunar_dqn.errors import LunarDQNError, RunDirError
 from lunar_dqn.io import rundir
 from lunar_dqn.io.checkpoint import load_model
 from lunar_dqn.jobs import shares
+from lunar_dqn.jobs.backends import JobsFailed
+from lunar_dqn.jobs.job import Job
 
 
 def rows(path: Path, drop: int) -> list[list[str]]:
@@ -84,3 +87,79 @@ def test_a_shards_file_that_is_corrupt_or_misses_agents_is_refused_in_one_line(t
     assert sorted(str(p.relative_to(run)) for p in run.rglob("*") if p.name != rundir.LOCK) == \
         [p for p in before if not p.endswith(rundir.LOCK)]
     assert not (run / rundir.TEST).exists()
+
+
+def test_a_share_trained_in_this_process_reports_its_agents(tmp_path: Path):
+    configs = [make_config("default", overrides={**SHARE_CONFIG, "env_steps": 300, "seed": s}) for s in (4, 5)]
+    out = shares.train_share(Job(1, [c.to_dict() for c in configs], str(tmp_path / "share")))
+    test = rundir.read_test(tmp_path / "share")
+    assert out == {"job": 1, "interrupted": False, "env_steps": [300, 300],
+                   "episodes": [a["episodes"] for a in test["agents"]], "diverged": [False, False],
+                   "notes": out["notes"], "resumed_from": [0, 0]}
+    assert isinstance(out["notes"], list)
+
+
+def _configs(n: int = 3) -> list:
+    return [make_config("default", overrides={**SHARE_CONFIG, "seed": s}) for s in range(n)]
+
+
+def test_a_start_writes_config_and_shards_then_a_failure_before_any_checkpoint_takes_them_back(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    run = tmp_path / "run"
+    seen = {}
+
+    def failing(jobs, work, backend, on_progress=None):  # the workers' backend: both fail at once
+        seen["shards"] = json.loads((run / shares.SHARDS).read_text())
+        seen["agents"] = len(rundir.load_configs(run))
+        seen["jobs"] = [(job.index, len(job.configs), job.run_dir) for job in jobs]
+        raise JobsFailed("worker 0 failed: boom", death=False)
+
+    monkeypatch.setattr(shares, "run_jobs", failing)
+    with pytest.raises(LunarDQNError, match="^worker 0 failed: boom$"):
+        shares.train_sharded(_configs(), run, 2, None)
+    assert seen == {"shards": {"shards": [[0, 2], [2, 3]]}, "agents": 3,
+                    "jobs": [(0, 2, str(run / shares.WORKERS / "0")), (1, 1, str(run / shares.WORKERS / "1"))]}
+    assert not (run / rundir.CONFIG).exists() and not (run / shares.WORKERS).exists()
+
+
+@pytest.mark.parametrize("checkpointed", [False, True])
+def test_a_worker_that_dies_names_what_resume_can_do(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                     checkpointed: bool):
+    run = tmp_path / "run"
+
+    def dying(jobs, work, backend, on_progress=None):
+        if checkpointed:  # share 1 had checkpointed before worker 0 died
+            (run / shares.WORKERS / "1" / rundir.CHECKPOINT).parent.mkdir(parents=True)
+            (run / shares.WORKERS / "1" / rundir.CHECKPOINT).write_bytes(b"")
+        raise JobsFailed("worker 0 was killed by SIGKILL", death=True)
+
+    monkeypatch.setattr(shares, "run_jobs", dying)
+    with pytest.raises(LunarDQNError) as failed:
+        shares.train_sharded(_configs(), run, 2, None)
+    hint = (f"`lunar-dqn resume {run}` continues from the last checkpoints" if checkpointed
+            else "nothing was checkpointed yet, so train again")
+    assert str(failed.value) == f"worker 0 was killed by SIGKILL; {hint}"
+    assert (run / rundir.CONFIG).exists() == checkpointed and (run / shares.SHARDS).exists() == checkpointed
+
+
+def test_an_interrupted_share_leaves_the_run_unmerged_with_each_agents_counts(tmp_path: Path,
+                                                                          monkeypatch: pytest.MonkeyPatch):
+    run = tmp_path / "run"
+
+    def interrupted(jobs, work, backend, on_progress=None):  # worker 0 stopped by Ctrl-C; worker 1 never reported
+        yield {"job": 0, "interrupted": True, "env_steps": [40, 40], "episodes": [2, 3], "diverged": [False, True],
+               "notes": ["a note"], "resumed_from": [0, 0]}
+
+    monkeypatch.setattr(shares, "run_jobs", interrupted)
+    result = shares.train_sharded(_configs(), run, 2, None)
+    assert result.interrupted and result.tests == [None] * 3 and result.notes == ["a note"]
+    assert (result.env_steps, result.episodes, result.diverged) == ([40, 40, 0], [2, 3, 0], [False, True, False])
+    assert result.resumed_from == [0, 0, 0] and result.wall_s >= 0
+    assert shares.is_sharded(run) and not (run / rundir.TEST).exists()
+
+
+def test_a_start_checks_the_env_before_writing_anything(tmp_path: Path):
+    bad = [c.replace(env_kwargs={"gravity": 1.0}) for c in _configs(2)]
+    with pytest.raises(LunarDQNError, match="do not fit LunarLander-v3"):
+        shares.train_sharded(bad, tmp_path / "run", 2, None)
+    assert not (tmp_path / "run").exists()
