@@ -210,6 +210,9 @@ def test_the_helpers_loop_steps_and_resets_the_wanted_slots_and_reports_errors()
 def test_training_envs_number_episodes_per_agent_and_record_their_actions():
     envs = TrainEnvs("CartPole-v1", SHORT, [5, 6], num_envs=2)
     assert envs.processes == 1 and TrainEnvs("CartPole-v1", {}, [5], 1, processes=2).processes == 1
+    two = TrainEnvs("CartPole-v1", {}, [5, 6], 1, processes=2)
+    assert two.processes == 2
+    two.close()
     for slot in range(4):
         envs.start(slot)
     envs.step(np.arange(4), np.array([0, 1, 1, 0]))
@@ -239,8 +242,81 @@ def test_a_resume_rebuilds_each_episode_in_flight_and_refuses_one_that_ends_earl
     old.restore({"actions": [[1, 0], [0]]}, np.array([True, True]), np.array([3, 5]))
     assert old.state(np.array([True, True])) == {"env_episode": [[3], [5]], "env_actions": [[[1, 0]], [[0]]],
                                                  "next_episode": [4, 6]}
+    done = TrainEnvs("CartPole-v1", SHORT, [5, 6])  # agent 1 finished: not rebuilt, its count kept
+    done.restore({"actions": [[1, 0], []]}, np.array([True, False]), np.array([3, 5]))
+    assert done.state(np.array([True, False]))["next_episode"] == [4, 6]
     fresh = TrainEnvs("CartPole-v1", SHORT, [5, 6])
     fresh.start(0, 3, [1, 0])
     np.testing.assert_array_equal(old.obs[0], fresh.obs[0])
     with pytest.raises(RuntimeError, match="^replayed episode ended early: the environment is not deterministic$"):
-        TrainEnvs("CartPole-v1", SHORT, [5]).start(0, 0, [0] * 9)  # the time limit (8) ends it: truncated
+        TrainEnvs("CartPole-v1", SHORT, [5]).start(0, 0, [0, 1] * 5)  # the time limit (8) ends it: truncated
+
+
+def test_a_continuous_env_is_refused_with_the_fix_for_it():
+    with pytest.raises(ConfigError, match=r"^LunarLanderContinuous-v3 has a Box \(continuous\) action space; DQN "
+                                          "needs discrete actions: use LunarLander-v3$"):
+        probe_env("LunarLanderContinuous-v3", {})
+    with pytest.raises(ConfigError, match=r"^MountainCarContinuous-v0 has a Box \(continuous\) action space; DQN "
+                                          "needs discrete actions: choose an env with discrete actions$"):
+        EnvPool("MountainCarContinuous-v0", {}, 1)
+
+
+def test_one_slot_stepped_alone_in_the_helper_ends_its_episode_as_here():
+    pools = [EnvPool("CartPole-v1", {}, 2, processes) for processes in (1, 2)]
+    try:
+        seen = []
+        for pool in pools:
+            pool.reset(1, 5)
+            steps = []
+            while not steps or not (steps[-1][1] or steps[-1][2]):  # always left: the pole falls (terminated)
+                steps.append(pool.step_one(1, 0))
+            seen.append(steps)
+        assert seen[0] == seen[1] and any(terminated for _, terminated, _ in seen[0])
+    finally:
+        for pool in pools:
+            pool.close()
+
+
+class _Dies(gym.Env):
+    """An env whose step with action 1 ends its process (as a crash of Box2D would)."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+    action_space = gym.spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(2, np.float32), {}
+
+    def step(self, action):
+        if action == 1:
+            import os
+
+            os._exit(3)
+        return np.zeros(2, np.float32), 0.0, False, False, {}
+
+
+def test_a_helper_that_dies_mid_step_is_one_line():
+    gym.register("lunar-dqn-test/Dies-v0", entry_point=_Dies)
+    pool = EnvPool("lunar-dqn-test/Dies-v0", {}, 2, 2)
+    try:
+        pool.reset(0, 1)
+        pool.reset(1, 1)
+        with pytest.raises(RuntimeError, match="^the env pool's helper process has died$"):
+            pool.step(np.array([0, 1]), np.array([0, 1]))   # slot 1 (the helper's) dies in its step
+    finally:
+        pool.close()
+
+
+def test_a_process_that_leaves_its_two_process_pool_open_still_exits(tmp_path):
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import lunar_dqn
+
+    EnvPool("CartPole-v1", {}, 2, 2).close()
+    code = "from lunar_dqn.core.envs import EnvPool\npool = EnvPool('CartPole-v1', {}, 2, 2)\npool.reset(1, 0)\n"
+    env = {**os.environ, "PYTHONPATH": str(Path(lunar_dqn.__file__).parents[1])}  # this lunar_dqn, as imported
+    done = subprocess.run([sys.executable, "-c", code], env=env, timeout=60, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
