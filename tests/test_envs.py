@@ -18,10 +18,12 @@ from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, RecordEpisodeS
 
 from lunar_dqn.core.envs import (
     LIST_IDS,
+    EnvInfo,
     EnvPool,
     TrainEnvs,
     _serve,
     base_and_limit,
+    env_info,
     make_env,
     probe_env,
     train_episode_seed,
@@ -320,3 +322,25 @@ def test_a_process_that_leaves_its_two_process_pool_open_still_exits(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(Path(lunar_dqn.__file__).parents[1])}  # this lunar_dqn, as imported
     done = subprocess.run([sys.executable, "-c", code], env=env, timeout=60, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
+
+
+class _Spaces(gym.Env):
+    """An env of the given spaces (never stepped: env_info only reads them)."""
+
+    def __init__(self, observation_space: gym.Space, action_space: gym.Space):
+        self.observation_space, self.action_space = observation_space, action_space
+
+
+@pytest.mark.parametrize(("obs", "actions", "message"), [
+    (gym.spaces.Box(-1, 1, (3,)), gym.spaces.MultiDiscrete([2, 2]),
+     "Odd-v0 has a MultiDiscrete action space; DQN needs discrete actions: choose an env with discrete actions"),
+    (gym.spaces.Box(-1, 1, (2, 2)), gym.spaces.Discrete(3),
+     "Odd-v0 has observations of shape (2, 2); lunar-dqn needs a flat vector observation (a 1-D Box)"),
+    (gym.spaces.Discrete(5), gym.spaces.Discrete(3),
+     "Odd-v0 has observations of shape (); lunar-dqn needs a flat vector observation (a 1-D Box)"),
+])
+def test_an_env_dqn_cannot_drive_is_refused_by_what_it_has(obs: gym.Space, actions: gym.Space, message: str):
+    with pytest.raises(ConfigError) as refused:
+        env_info(_Spaces(obs, actions), "Odd-v0")
+    assert str(refused.value) == message
+    assert env_info(_Spaces(gym.spaces.Box(-1, 1, (3,)), gym.spaces.Discrete(4)), "Fine-v0") == EnvInfo(3, 4)

@@ -225,6 +225,29 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         **{f"lunar_dqn.jobs.split.x__merge_state__mutmut_{n}": "the max of values that are all equal is that value "
            "(where they differ it is taken either way)" for n in (6, 9)},
     },
+    "envs": {
+        **{f"lunar_dqn.core.envs.x_unknown_env_message__mutmut_{n}": "get_close_matches' defaults are n=3 and "
+           "cutoff=0.6, and only the best match (close[0]) is read, which n does not change" for n in (13, 14, 17)},
+        **{f"lunar_dqn.core.envs.x{f}__mutmut_{n}": "zip's strict only raises where lengths differ, and these are "
+           "equal by construction (a slot per action, a limit per env, a size per array, an episode per env)"
+           for f, ns in (("\u01c1EnvPool\u01c1__init__", (13, 15, 17)), ("\u01c1EnvPool\u01c1step", (21, 24, 25, 42, 46, 47)),
+                         ("\u01c1_Shared\u01c1__init__", (48, 51, 52)), ("\u01c1TrainEnvs\u01c1step", (3, 6, 7)),
+                         ("\u01c1TrainEnvs\u01c1restore", (25, 28, 33))) for n in ns},
+        **{f"lunar_dqn.core.envs.x\u01c1_Shared\u01c1__init____mutmut_{n}": "a larger mapping than needed (8 bytes an "
+           "element, or more padding): the same arrays at offsets that still fit" for n in (24, 36, 43)},
+        "lunar_dqn.core.envs.x\u01c1_Helper\u01c1__init____mutmut_3": "get_context(None) is the platform's default "
+        "start method: fork on Linux before Python 3.14 (the project's is 3.11)",
+        **{f"lunar_dqn.core.envs.x\u01c1_Helper\u01c1__init____mutmut_{n}": "the process's name is multiprocessing's "
+           "label, which nothing reads" for n in (11, 15, 17, 18)},
+        **{f"lunar_dqn.core.envs.x\u01c1_Helper\u01c1_answer__mutmut_{n}": "the helper sends its message UTF-8 encoded, "
+           "so decoding never meets an invalid byte and errors= is never used" for n in (11, 12)},
+        **{f"lunar_dqn.core.envs.x\u01c1_Helper\u01c1{f}__mutmut_1": "a bool array assigned None is all False"
+           for f in ("send_step", "reset")},
+        **{f"lunar_dqn.core.envs.x\u01c1_Helper\u01c1reset__mutmut_{n}": "the helper takes every command but q and s "
+           "for a reset" for n in (7, 8)},
+        **{f"lunar_dqn.core.envs.x\u01c1_Helper\u01c1close__mutmut_{n}": "the helper quits when told (q), so join "
+           "returns before any timeout" for n in (5, 6)},
+    },
 }
 
 # module -> {mutant name: why the tool cannot run it}: not equivalent, but out of its reach (excluded from the
