@@ -91,7 +91,9 @@ def test_a_shards_file_that_is_corrupt_or_misses_agents_is_refused_in_one_line(t
 
 def test_a_share_trained_in_this_process_reports_its_agents(tmp_path: Path):
     configs = [make_config("default", overrides={**SHARE_CONFIG, "env_steps": 300, "seed": s}) for s in (4, 5)]
-    out = shares.train_share(Job(1, [c.to_dict() for c in configs], str(tmp_path / "share")))
+    heard = []
+    out = shares.train_share(Job(1, [c.to_dict() for c in configs], str(tmp_path / "share")), heard.append)
+    assert heard and heard[-1].agents == 2  # its progress goes to the caller
     test = rundir.read_test(tmp_path / "share")
     assert out == {"job": 1, "interrupted": False, "env_steps": [300, 300],
                    "episodes": [a["episodes"] for a in test["agents"]], "diverged": [False, False],
@@ -160,6 +162,34 @@ def test_an_interrupted_share_leaves_the_run_unmerged_with_each_agents_counts(tm
 
 def test_a_start_checks_the_env_before_writing_anything(tmp_path: Path):
     bad = [c.replace(env_kwargs={"gravity": 1.0}) for c in _configs(2)]
-    with pytest.raises(LunarDQNError, match="do not fit LunarLander-v3"):
+    with pytest.raises(LunarDQNError) as refused:
         shares.train_sharded(bad, tmp_path / "run", 2, None)
+    assert str(refused.value) == ("env_kwargs {'gravity': 1.0} do not fit LunarLander-v3: gravity (current value: "
+                                  "1.0) must be between -12 and 0")  # the probe's line, not a worker's
     assert not (tmp_path / "run").exists()
+
+
+def test_a_start_whose_first_write_fails_reports_that_failure(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    def full(run_dir, configs):
+        raise LunarDQNError("no space left on the device")  # before config.yaml and workers/ exist
+
+    monkeypatch.setattr(rundir, "save_configs", full)
+    with pytest.raises(LunarDQNError, match="^no space left on the device$"):
+        shares.train_sharded(_configs(2), tmp_path / "run", 2, None)
+    assert not (tmp_path / "run" / shares.WORKERS).exists()
+
+
+def test_a_workers_compile_note_reaches_the_caller_as_it_is(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    from lunar_dqn.training.progress import Progress
+
+    note = Progress(phase="compile", note="building the compiled step")
+
+    def compiling(jobs, work, backend, on_progress=None):
+        on_progress(1, note)
+        yield {"job": 0, "interrupted": True, "env_steps": [0, 0], "episodes": [0, 0], "diverged": [False] * 2,
+               "notes": [], "resumed_from": [0, 0]}
+
+    monkeypatch.setattr(shares, "run_jobs", compiling)
+    seen = []
+    shares.train_sharded(_configs(), tmp_path / "run", 2, seen.append)
+    assert seen == [note]

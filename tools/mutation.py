@@ -248,6 +248,22 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         **{f"lunar_dqn.core.envs.x\u01c1_Helper\u01c1close__mutmut_{n}": "the helper quits when told (q), so join "
            "returns before any timeout" for n in (5, 6)},
     },
+    "shares": {
+        "lunar_dqn.jobs.shares.x_train_sharded__mutmut_2": "a sharded population has at least two agents (workers "
+        "are never more than the agents), which share env, device and widths (check_population)",
+        "lunar_dqn.jobs.shares.x_train_sharded__mutmut_7": "only a CUDA device tells: None resolves as 'cpu' here",
+        "lunar_dqn.jobs.shares.x_resume_sharded__mutmut_4": "fresh=None is falsy, as fresh=False",
+        **{f"lunar_dqn.jobs.shares.x_resume_sharded__mutmut_{n}": "zip's strict=False is its default" for n in (40, 43)},
+        "lunar_dqn.jobs.shares.x__run__mutmut_13": "a finished share's result is filed under its index; its job field "
+        "is never read",
+        "lunar_dqn.jobs.shares.x__run__mutmut_18": "a finished share's TrainResult is read for its counts only, not "
+        "its configs",
+        **{f"lunar_dqn.jobs.shares.x__finished_progress__mutmut_{n}": "Progress.combine counts a testing share's whole "
+           "budget and takes the unit from its caller, so a finished share's done_units and unit are never read"
+           for n in (5, 7, 12, 14, 23)},
+        **{f"lunar_dqn.jobs.shares.x_merge__mutmut_{n}": "RUN/workers/ holds the shares just merged, so it is there to "
+           "remove" for n in (25, 27, 29)},
+    },
 }
 
 # module -> {mutant name: why the tool cannot run it}: not equivalent, but out of its reach (excluded from the
