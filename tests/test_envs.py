@@ -46,6 +46,11 @@ def test_make_env_passes_the_render_mode_and_refuses_in_lines_a_user_can_act_on(
     with pytest.raises(ConfigError) as refused:
         make_env("NoSuchEnv-v0")
     assert str(refused.value) == unknown_env_message("NoSuchEnv-v0")
+    gym.register("lunar-dqn-test/NeedsExtra-v0", entry_point="no_such_module_xyz:Env")  # an extra not installed
+    with pytest.raises(ConfigError) as refused:
+        make_env("lunar-dqn-test/NeedsExtra-v0")
+    assert str(refused.value) == ("lunar-dqn-test/NeedsExtra-v0 needs an extra: No module named 'no_such_module_xyz'; "
+                                  "pip install 'gymnasium[box2d]'")
     with pytest.raises(ConfigError) as refused:
         make_env("LunarLander-v3", {"gravity": 1.0})
     assert str(refused.value) == ("env_kwargs {'gravity': 1.0} do not fit LunarLander-v3: gravity (current value: "
