@@ -53,6 +53,7 @@ def test_a_sharded_run_whose_shares_finished_resumes_to_the_one_process_run(trai
     assert test["agents"] == rundir.read_test(whole)["agents"]
     assert torch.equal(load_model(run / rundir.MODEL)[0], load_model(whole / rundir.MODEL)[0])
     assert not result.interrupted and result.run_dir == run
+    assert result.configs == rundir.load_configs(whole)
     assert result.env_steps == [2000, 2000, 1999] == result.resumed_from
     assert result.episodes == [a["episodes"] for a in test["agents"]]
     assert [t["mean"] for t in result.tests] == [a["mean"] for a in test["agents"]]
@@ -153,11 +154,43 @@ def test_an_interrupted_share_leaves_the_run_unmerged_with_each_agents_counts(tm
                "notes": ["a note"], "resumed_from": [0, 0]}
 
     monkeypatch.setattr(shares, "run_jobs", interrupted)
-    result = shares.train_sharded(_configs(), run, 2, None)
+    configs = _configs()
+    result = shares.train_sharded(configs, run, 2, None)
     assert result.interrupted and result.tests == [None] * 3 and result.notes == ["a note"]
     assert (result.env_steps, result.episodes, result.diverged) == ([40, 40, 0], [2, 3, 0], [False, True, False])
-    assert result.resumed_from == [0, 0, 0] and result.wall_s >= 0
+    assert result.resumed_from == [0, 0, 0] and 0 <= result.wall_s < 60
+    assert result.run_dir == run and result.configs == configs
     assert shares.is_sharded(run) and not (run / rundir.TEST).exists()
+
+
+def test_every_share_reported_but_one_interrupted_is_not_merged(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    def one_interrupted(jobs, work, backend, on_progress=None):
+        for job in jobs:
+            k = len(job.configs)
+            yield {"job": job.index, "interrupted": job.index == 1, "env_steps": [9] * k, "episodes": [1] * k,
+                   "diverged": [False] * k, "notes": [], "resumed_from": [0] * k}
+
+    monkeypatch.setattr(shares, "run_jobs", one_interrupted)
+    result = shares.train_sharded(_configs(), tmp_path / "run", 2, None)
+    assert result.interrupted and result.env_steps == [9, 9, 9] and shares.is_sharded(tmp_path / "run")
+
+
+@pytest.mark.parametrize("guarded", [False, True])
+def test_a_script_without_a_main_guard_gets_one_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, guarded: bool):
+    import sys
+
+    from lunar_dqn.jobs.backends import NO_GUARD
+
+    monkeypatch.setattr(sys, "excepthook", sys.excepthook)  # one_line_if_uncaught installs a hook: put it back
+    message = "worker 0 failed: boom" if guarded else NO_GUARD
+
+    def reimported(jobs, work, backend, on_progress=None):
+        raise JobsFailed(message, death=False)
+
+    monkeypatch.setattr(shares, "run_jobs", reimported)
+    with pytest.raises(LunarDQNError) as failed:
+        shares.train_sharded(_configs(), tmp_path / "run", 2, None)
+    assert str(failed.value) == message and getattr(failed.value, "one_line", False) is not guarded
 
 
 def test_a_start_checks_the_env_before_writing_anything(tmp_path: Path):

@@ -12,6 +12,7 @@ path; docs/tests.md lists both); every other survivor is a gap (write the test t
     python tools/mutation.py --list           # the modules and their test files
     python tools/mutation.py rng --show       # each survivor's diff too
     python tools/mutation.py envs --again     # go on in build/mutation/envs/ (a stopped run, new tests)
+    python tools/mutation.py envs --survivors # its survivors again, against this tree's tests
 """
 
 from __future__ import annotations
@@ -235,6 +236,8 @@ EQUIVALENT: dict[str, dict[str, str]] = {
                          ("\u01c1TrainEnvs\u01c1restore", (25, 28, 33))) for n in ns},
         **{f"lunar_dqn.core.envs.x\u01c1_Shared\u01c1__init____mutmut_{n}": "a larger mapping than needed (8 bytes an "
            "element, or more padding): the same arrays at offsets that still fit" for n in (24, 36, 43)},
+        "lunar_dqn.core.envs.x_env_info__mutmut_45": "every gymnasium Space has a shape attribute (None where it has "
+        "none), so getattr's default is never used",
         "lunar_dqn.core.envs.x\u01c1_Helper\u01c1__init____mutmut_3": "get_context(None) is the platform's default "
         "start method: fork on Linux before Python 3.14 (the project's is 3.11)",
         **{f"lunar_dqn.core.envs.x\u01c1_Helper\u01c1__init____mutmut_{n}": "the process's name is multiprocessing's "
@@ -263,6 +266,9 @@ EQUIVALENT: dict[str, dict[str, str]] = {
            for n in (5, 7, 12, 14, 23)},
         **{f"lunar_dqn.jobs.shares.x_merge__mutmut_{n}": "RUN/workers/ holds the shares just merged, so it is there to "
            "remove" for n in (25, 27, 29)},
+        "lunar_dqn.jobs.shares.x__run__mutmut_62": "a local backend of 3 slots for 2 shares starts the same 2 workers",
+        **{f"lunar_dqn.jobs.shares.x__run__mutmut_{n}": "every share's result has notes (_share_result writes them), so "
+           "get's default is never used" for n in (90, 92)},
     },
 }
 
@@ -355,11 +361,40 @@ def run(module: str, show: bool, again: bool = False) -> dict[str, object]:
     return summary
 
 
+def rerun_survivors(module: str) -> dict[str, str]:
+    """Each survivor (not named equivalent or out of reach) of the module's kept work folder run again against this
+    tree's tests, switched on as mutmut does (``MUTANT_UNDER_TEST``) in its mutants folder: {name: killed or
+    survived}. For tests written after a run, where ``mutmut run NAMES`` checks every mutant again."""
+    work = WORK / module / "mutants"
+    summary = json.loads((WORK / f"{module}.json").read_text())
+    names = [n for n, status in summary["survivors"].items() if status in ("survived", "no tests")  # not unchecked
+             and n not in EQUIVALENT.get(module, {}) and n not in OUT_OF_REACH.get(module, {})]
+    shutil.rmtree(work / "tests")
+    shutil.copytree(ROOT / "tests", work / "tests", ignore=shutil.ignore_patterns("__pycache__"))
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env.update(OMP_NUM_THREADS="1", MPLBACKEND="Agg", HYPOTHESIS_PROFILE="ci", PYTHONPATH="src")
+    tests = [f"tests/{t}" for t in MODULES[module][1]]
+    verdicts = {}
+    for name in names:
+        try:
+            done = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:randomly", "-p",
+                                   "no:cacheprovider", *tests], cwd=work, env={**env, "MUTANT_UNDER_TEST": name},
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=600)
+            verdicts[name] = "survived" if done.returncode == 0 else "killed"
+        except subprocess.TimeoutExpired:
+            verdicts[name] = "killed"  # past 10 minutes: it hangs, as a timeout counts
+        print(f"  {verdicts[name]:<10} {name}")
+    print(f"{module}: {sum(v == 'killed' for v in verdicts.values())} of {len(names)} survivors killed now")
+    return verdicts
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("modules", nargs="*", help=f"of: {', '.join(MODULES)}")
     parser.add_argument("--list", action="store_true", help="list the modules and their tests")
     parser.add_argument("--show", action="store_true", help="print each survivor's diff")
+    parser.add_argument("--survivors", action="store_true",
+                        help="run the kept work folder's survivors again against this tree's tests")
     parser.add_argument("--again", action="store_true",
                         help="go on in the module's kept work folder (a stopped run), with this tree's tests; "
                              "mutmut decides which of its results still hold")
@@ -371,6 +406,8 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [m for m in args.modules if m not in MODULES]
     if unknown:
         parser.error(f"unknown modules {unknown}; known: {', '.join(MODULES)}")
+    if args.survivors:
+        return 1 if any(v == "survived" for m in args.modules for v in rerun_survivors(m).values()) else 0
     survivors = 0
     for module in args.modules:
         survivors += len(run(module, args.show, args.again)["survivors"])
