@@ -255,6 +255,8 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         "lunar_dqn.jobs.shares.x_train_sharded__mutmut_2": "a sharded population has at least two agents (workers "
         "are never more than the agents), which share env, device and widths (check_population)",
         "lunar_dqn.jobs.shares.x_train_sharded__mutmut_7": "only a CUDA device tells: None resolves as 'cpu' here",
+        "lunar_dqn.jobs.shares.x_train_sharded__mutmut_4": "env_kwargs left out of the first probe: each worker's own "
+        "probe then refuses them with the same line, and the failed start takes back what it wrote (only slower)",
         "lunar_dqn.jobs.shares.x_resume_sharded__mutmut_4": "fresh=None is falsy, as fresh=False",
         **{f"lunar_dqn.jobs.shares.x_resume_sharded__mutmut_{n}": "zip's strict=False is its default" for n in (40, 43)},
         "lunar_dqn.jobs.shares.x__run__mutmut_13": "a finished share's result is filed under its index; its job field "
