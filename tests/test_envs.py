@@ -282,6 +282,15 @@ def test_one_slot_stepped_alone_in_the_helper_ends_its_episode_as_here():
     finally:
         for pool in pools:
             pool.close()
+    pools = [EnvPool("CartPole-v1", SHORT, 2, processes) for processes in (1, 2)]
+    try:  # and by the time limit (truncated): 8 steps of a pole kept up
+        for pool in pools:
+            pool.reset(1, 6)
+        ends = [[pool.step_one(1, step % 2) for step in range(8)] for pool in pools]
+        assert ends[0] == ends[1] and ends[0][-1][2] and not any(t for _, _, t in ends[0][:-1])
+    finally:
+        for pool in pools:
+            pool.close()
 
 
 class _Dies(gym.Env):
