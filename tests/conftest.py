@@ -61,6 +61,14 @@ SHARE_CONFIG = {**TINY, "env_steps": 2000,  # 1,000 ticks of 2 envs: one steps/s
 SHARE_AGENTS = [{"seed": 0, "eval_average": 0.1}, {"seed": 1}, {"seed": 2, "env_steps": 1999}]
 
 
+def csv_rows(path: Path, drop: int) -> list[list[str]]:
+    """A CSV log's rows, header included, without their last ``drop`` columns (wall-clock times)."""
+    import csv
+
+    with path.open() as handle:
+        return [row[:-drop] for row in csv.reader(handle)]
+
+
 @pytest.fixture(scope="module")
 def trained_shares(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """{"whole": its run, "share0", "share1": each share's own run}, trained once per test module."""

@@ -203,13 +203,10 @@ def test_the_helpers_loop_steps_and_resets_the_wanted_slots_and_reports_errors()
     # the parent gone (its end closed): the loop returns
     parent.close()
     _, other_end = mp.Pipe()
-    done = threading.Event()
     try:
-        _serve(pool, child, other_end)
-        done.set()
+        _serve(pool, child, other_end)  # returns (a loop that did not would hang here)
     finally:
         signal.signal(signal.SIGINT, before)
-    assert done.is_set()
 
 
 # --- training envs ---------------------------------------------------------------------------------
@@ -323,7 +320,7 @@ def test_a_helper_that_dies_mid_step_is_one_line():
         pool.close()
 
 
-def test_a_process_that_leaves_its_two_process_pool_open_still_exits(tmp_path):
+def test_a_process_that_leaves_its_two_process_pool_open_still_exits():
     import os
     import subprocess
     import sys

@@ -5,14 +5,13 @@ tests/test_parallel.py runs the workers themselves (train, Ctrl-C, SIGKILL, resu
 
 from __future__ import annotations
 
-import csv
 import json
 import shutil
 from pathlib import Path
 
 import pytest
 import torch
-from conftest import SHARE_BOUNDS, SHARE_CONFIG
+from conftest import SHARE_BOUNDS, SHARE_CONFIG, csv_rows
 
 from lunar_dqn.config import make_config
 from lunar_dqn.errors import LunarDQNError, RunDirError
@@ -23,17 +22,12 @@ from lunar_dqn.jobs.backends import JobsFailed
 from lunar_dqn.jobs.job import Job
 
 
-def rows(path: Path, drop: int) -> list[list[str]]:
-    with path.open() as handle:
-        return [row[:-drop] for row in csv.reader(handle)]
-
-
-def sharded(trained: dict[str, Path], run: Path, bounds: object = SHARE_BOUNDS) -> Path:
+def sharded(trained: dict[str, Path], run: Path) -> Path:
     """A sharded run as `train --workers 2` leaves it once both workers finished, before the merge."""
     run.mkdir()
     rundir.save_configs(run, rundir.load_configs(trained["whole"]))
     (run / shares.WORKERS).mkdir()
-    (run / shares.SHARDS).write_text(json.dumps({"shards": bounds}))
+    (run / shares.SHARDS).write_text(json.dumps({"shards": SHARE_BOUNDS}))
     for w in range(len(SHARE_BOUNDS)):
         shutil.copytree(trained[f"share{w}"], run / shares.WORKERS / str(w))
     return run
@@ -48,7 +42,7 @@ def test_a_sharded_run_whose_shares_finished_resumes_to_the_one_process_run(trai
     result = shares.resume_sharded(run, seen.append)
     assert not shares.is_sharded(run) and not (run / shares.WORKERS).exists()
     for name, drop in ((rundir.EPISODES, 1), (rundir.EVALUATIONS, 2)):
-        assert rows(run / name, drop) == rows(whole / name, drop), name
+        assert csv_rows(run / name, drop) == csv_rows(whole / name, drop), name
     test = rundir.read_test(run)
     assert test["agents"] == rundir.read_test(whole)["agents"]
     assert torch.equal(load_model(run / rundir.MODEL)[0], load_model(whole / rundir.MODEL)[0])

@@ -5,14 +5,13 @@ videos and curve too) are the whole, agent for agent."""
 
 from __future__ import annotations
 
-import csv
 import json
 import shutil
 from pathlib import Path
 
 import pytest
 import torch
-from conftest import SHARE_BOUNDS
+from conftest import SHARE_BOUNDS, csv_rows
 
 from lunar_dqn.io import rundir
 from lunar_dqn.io.checkpoint import load_checkpoint, load_model
@@ -22,11 +21,6 @@ BOUNDS = SHARE_BOUNDS
 WALL = {rundir.EPISODES: 1, rundir.EVALUATIONS: 2}  # trailing wall-clock columns
 
 
-def rows(path: Path, drop: int) -> list[list[str]]:
-    with path.open() as handle:
-        return [row[:-drop] for row in csv.reader(handle)]
-
-
 def test_a_split_is_each_share_as_it_would_be_alone(trained_shares: dict[str, Path], tmp_path: Path):
     whole = trained_shares["whole"]
     for w, (a, b) in enumerate(BOUNDS):
@@ -34,8 +28,8 @@ def test_a_split_is_each_share_as_it_would_be_alone(trained_shares: dict[str, Pa
         split_run(whole, a, b, dest)
         assert rundir.load_configs(dest) == rundir.load_configs(alone) == rundir.load_configs(whole)[a:b]
         for name, drop in WALL.items():
-            assert rows(dest / name, drop) == rows(alone / name, drop), name
-            agents = [row[0] for row in rows(dest / name, drop)[1:]]
+            assert csv_rows(dest / name, drop) == csv_rows(alone / name, drop), name
+            agents = [row[0] for row in csv_rows(dest / name, drop)[1:]]
             assert sorted(set(agents)) == [str(k) for k in range(b - a)], name
         test, whole_test = rundir.read_test(dest), rundir.read_test(whole)
         assert test["population_size"] == 3 and test["wall_s"] == whole_test["wall_s"]
@@ -58,7 +52,7 @@ def test_shares_trained_apart_merge_into_the_whole_run(trained_shares: dict[str,
     configs = rundir.load_configs(whole)
     sizes, test = merge_runs(dest, shares, [a for a, _ in BOUNDS], configs, training=True)
     for name, drop in WALL.items():
-        assert rows(dest / name, drop) == rows(whole / name, drop), name
+        assert csv_rows(dest / name, drop) == csv_rows(whole / name, drop), name
         assert sizes[name] == (dest / name).stat().st_size
     whole_test = rundir.read_test(whole)
     assert test["agents"] == whole_test["agents"]

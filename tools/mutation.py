@@ -295,13 +295,27 @@ CAUGHT = ("killed", "timeout", "segfault")
 MUTANT_NAME = re.compile(r"^\s*(\S+__mutmut_\d+): (\w[\w ]*)$")  # statuses such as "no tests"
 
 
+def _copy_tests(work: Path) -> None:
+    """This tree's tests/ into the work folder ``work`` (in place of any copy there)."""
+    shutil.rmtree(work / "tests", ignore_errors=True)
+    shutil.copytree(ROOT / "tests", work / "tests", ignore=shutil.ignore_patterns("__pycache__"))
+
+
+def _env(**extra: str) -> dict[str, str]:
+    """The environment the mutants' tests run in: the mutated copy, not this tree (no PYTHONPATH of ours), one
+    thread, no display, Hypothesis' CI profile; ``extra`` on top."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env.update(OMP_NUM_THREADS="1", MPLBACKEND="Agg", HYPOTHESIS_PROFILE="ci", **extra)
+    return env
+
+
 def _prepare(module: str) -> Path:
     source, tests = MODULES[module]
     work = WORK / module
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
     shutil.copytree(ROOT / "src", work / "src", ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
-    shutil.copytree(ROOT / "tests", work / "tests", ignore=shutil.ignore_patterns("__pycache__"))
+    _copy_tests(work)
     shutil.copy(ROOT / "pyproject.toml", work / "pyproject.toml")
     selection = "\n    ".join(f"tests/{t}" for t in tests)
     (work / "setup.cfg").write_text(
@@ -329,10 +343,8 @@ def _results(work: Path, env: dict[str, str]) -> dict[str, str]:
 def run(module: str, show: bool, again: bool = False) -> dict[str, object]:
     work = WORK / module if again and (WORK / module / "mutants").is_dir() else _prepare(module)
     if again:  # this tree's tests into the kept copy (mutmut checks again what a change of them may alter)
-        shutil.rmtree(work / "tests")
-        shutil.copytree(ROOT / "tests", work / "tests", ignore=shutil.ignore_patterns("__pycache__"))
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # the mutated copy, not this tree
-    env.update(OMP_NUM_THREADS="1", MPLBACKEND="Agg", HYPOTHESIS_PROFILE="ci")
+        _copy_tests(work)
+    env = _env()
     began = time.monotonic()
     subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", "1"], cwd=work, env=env,
                    stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
@@ -371,10 +383,8 @@ def rerun_survivors(module: str) -> dict[str, str]:
     summary = json.loads((WORK / f"{module}.json").read_text())
     names = [n for n, status in summary["survivors"].items() if status in ("survived", "no tests")  # not unchecked
              and n not in EQUIVALENT.get(module, {}) and n not in OUT_OF_REACH.get(module, {})]
-    shutil.rmtree(work / "tests")
-    shutil.copytree(ROOT / "tests", work / "tests", ignore=shutil.ignore_patterns("__pycache__"))
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    env.update(OMP_NUM_THREADS="1", MPLBACKEND="Agg", HYPOTHESIS_PROFILE="ci", PYTHONPATH="src")
+    _copy_tests(work)
+    env = _env(PYTHONPATH="src")
     tests = [f"tests/{t}" for t in MODULES[module][1]]
     verdicts = {}
     for name in names:
